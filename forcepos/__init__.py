@@ -1,0 +1,51 @@
+"""forcepos: combined position/force control of a one-dimensional manipulator."""
+
+from .analysis import (
+    G_E,
+    INTEGRATORS,
+    ForceGainBound,
+    Gl,
+    Go,
+    Gp,
+    RootLocus,
+    SteadyState,
+    Verdict,
+    force_gain_bound,
+    force_loop_poles,
+    force_loop_polynomials,
+    max_force_gain,
+    open_loop_poles,
+    root_locus,
+    sampled_loop_matrix,
+    stability,
+    steady_state,
+)
+from .design import PositionController, closed_loop_polynomial, design_position_controller
+from .model import Plant
+
+__all__ = [
+    "Plant",
+    "PositionController",
+    "design_position_controller",
+    "closed_loop_polynomial",
+    "Gp",
+    "Go",
+    "G_E",
+    "Gl",
+    "open_loop_poles",
+    "force_loop_polynomials",
+    "force_loop_poles",
+    "sampled_loop_matrix",
+    "ForceGainBound",
+    "force_gain_bound",
+    "max_force_gain",
+    "Verdict",
+    "stability",
+    "RootLocus",
+    "root_locus",
+    "SteadyState",
+    "steady_state",
+    "INTEGRATORS",
+]
+
+__version__ = "0.1.0"

@@ -1,0 +1,223 @@
+"""Command line: ``python -m forcepos tables`` (and the other commands), each with ``--help``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from decimal import Decimal
+
+from . import paper
+from .analysis import INTEGRATORS, force_gain_bound, force_loop_poles, open_loop_poles
+
+__all__ = ["main", "format_tables", "build_parser"]
+
+_HOW = {
+    "rounded": "rounded",
+    "truncated": "truncated",
+    "rounded or truncated": "either",
+    "rounded twice": "rounded twice",
+    "neither": "NOT REPRODUCED",
+}
+
+
+def _fmt(x: float, printed: paper.Printed, extra: int = 2) -> str:
+    """``x`` with ``extra`` more decimals than the printed number."""
+    decimals = max(0, printed.decimals + extra)
+    return f"{x:.{decimals}f}"
+
+
+def _pair_text(re, im) -> str:
+    return f"{re} ± j{im}" if im is not None else f"{re}"
+
+
+def _summarize(hows) -> str:
+    """One word for a list of printed numbers: rounded, truncated, or the mix."""
+    kinds = set(hows)
+    extra = " (one value rounded twice)" if "rounded twice" in kinds else ""
+    kinds.discard("rounded twice")
+    if kinds <= {"rounded", "rounded or truncated"} and "rounded" in kinds:
+        return "rounded" + extra
+    if kinds <= {"truncated", "rounded or truncated"} and "truncated" in kinds:
+        return "truncated" + extra
+    if kinds == {"rounded or truncated"}:
+        return "either" + extra
+    return ", ".join(sorted(_HOW[h] for h in kinds)) + extra
+
+
+def _pole_rows(printed_poles, computed):
+    """Printed and computed pole lists as text, matched pole by pole, and how they were printed."""
+    remaining = list(computed[computed.imag >= 0])
+    paper_txt, comp_txt, hows = [], [], []
+    for pp in printed_poles:
+        target = complex(pp.re.value, pp.im.value if pp.im is not None else 0.0)
+        best = min(remaining, key=lambda z: abs(z - target))
+        remaining.remove(best)
+        paper_txt.append(str(pp))
+        if pp.im is None:
+            comp_txt.append(_fmt(best.real, pp.re))
+            hows.append(pp.re.how(best.real))
+        else:
+            comp_txt.append(_pair_text(_fmt(best.real, pp.re), _fmt(best.imag, pp.im)))
+            hows += [pp.re.how(best.real), pp.im.how(best.imag)]
+    return ", ".join(paper_txt), ", ".join(comp_txt), hows
+
+
+def format_tables(pole_sets=(1, 2), T=None, integrator="forward") -> str:
+    """Both tables of section 5 with the printed values beside the computed ones.
+
+    Parameters
+    ----------
+    pole_sets : iterable of int
+        Which pole sets (1, 2).
+    T : float or None
+        If given, add a column with the bound of the loop sampled at ``T`` (s).
+    integrator : str
+        The sampled controller's integrator, with ``T``.
+    """
+    out = []
+    for s in pole_sets:
+        ctl = paper.controller(s)
+        poles = ", ".join(f"{p:g}" for p in paper.POLE_SETS[s])
+        out.append(f"Pole set #{s}: poles of Gp(s) = {poles} (1/s)")
+        out.append("")
+        names = ["", "k1 (N/m)", "k2 (N s/m)", "k3 (N/m)", "k4 (N s/m)", "k5 (N/(m s))"]
+        rows = [
+            ["paper", *[g.text for g in paper.GAINS[s]]],
+            ["computed", *[_fmt(k, g) for k, g in zip(ctl.gains, paper.GAINS[s])]],
+            ["printed", *[_HOW[g.how(k)] for k, g in zip(ctl.gains, paper.GAINS[s])]],
+        ]
+        widths = [max(len(r[i]) for r in [names, *rows]) for i in range(len(names))]
+        for r in [names, *rows]:
+            out.append(
+                "  "
+                + "  ".join(
+                    c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths))
+                )
+            )
+        out.append("")
+        header = ["k_E (N/m)", "", "poles of Go(s) (1/s)", "max k_f k_E"]
+        if T is not None:
+            header.append(f"sampled T = {T * 1e3:g} ms ({integrator})")
+        table = [header]
+        for k_E in paper.K_E_VALUES:
+            p_txt, c_txt, hows = _pole_rows(paper.GO_POLES[s, k_E], open_loop_poles(ctl, k_E))
+            printed_g = paper.MAX_G[s, k_E]
+            bound = force_gain_bound(ctl, k_E)
+            sampled = []
+            if T is not None:
+                sb = force_gain_bound(ctl, k_E, T=T, integrator=integrator)
+                sampled = [f"{sb.g_max:.2f}"]
+            table.append([f"{k_E:,.0f}", "paper", p_txt, printed_g.text, *([""] * len(sampled))])
+            table.append(["", "computed", c_txt, _fmt(bound.g_max, printed_g), *sampled])
+            table.append(
+                [
+                    "",
+                    "printed",
+                    _summarize(hows),
+                    _HOW[printed_g.how(bound.g_max)],
+                    *([""] * len(sampled)),
+                ]
+            )
+        widths = [max(len(r[i]) for r in table) for i in range(len(header))]
+        for r in table:
+            out.append("  " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
+        out.append("")
+    out.append("Closed-loop poles of the force loop (section 5, text)")
+    out.append("")
+    table = [["case", "", "poles (1/s)"]]
+    for (s, k_E, k_f), printed in paper.FORCE_LOOP_POLES.items():
+        p_txt, c_txt, hows = _pole_rows(printed, force_loop_poles(paper.controller(s), k_E, k_f))
+        case = f"set #{s}, k_E = {k_E:,.0f} N/m, k_f = {k_f:g} m/N"
+        table += [
+            [case, "paper", p_txt],
+            ["", "computed", c_txt],
+            ["", "printed", _summarize(hows)],
+        ]
+    widths = [max(len(r[i]) for r in table) for i in range(3)]
+    for r in table:
+        out.append("  " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
+    out.append("")
+    bad = [c for c in paper.compare_all() if not c.reproduced]
+    twice = [c for c in paper.compare_all() if c.how == "rounded twice"]
+    total = len(paper.compare_all())
+    out.append(
+        f"{total - len(bad)} of {total} printed numbers reproduced at the printed precision"
+        + (f"; not reproduced: {', '.join(c.quantity for c in bad)}" if bad else "")
+        + "."
+    )
+    for c in twice:
+        once = Decimal(repr(c.computed)).quantize(Decimal(1).scaleb(-(c.paper.decimals + 1)))
+        out.append(
+            f"Rounded twice: {c.quantity}: computed {c.computed:.5f} rounds to {once} and then to "
+            f"{c.paper.text}, as printed; rounded once it would be {c.paper.rounded(c.computed):g}."
+        )
+    out.append("'max k_f k_E' is printed truncated (16.81 -> 16, 185.77 -> 185, 79.68 -> 79).")
+    out.append("'either': rounding and truncation give the same printed digits.")
+    return "\n".join(out)
+
+
+def _positive_float(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not value > 0 or value != value or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``python -m forcepos`` argument parser."""
+    parser = argparse.ArgumentParser(
+        prog="python -m forcepos",
+        description="Combined position/force control of a one-dimensional manipulator: "
+        "reproduce the report's tables and figures.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    tables = sub.add_parser(
+        "tables",
+        help="print both tables of section 5, printed beside computed values",
+        description="Print the gains, the poles of Go(s) and max k_f k_E for both pole sets, "
+        "each printed value beside the computed one and whether it was printed rounded or "
+        "truncated; then the closed-loop poles quoted in section 5.",
+    )
+    tables.add_argument(
+        "--set",
+        type=int,
+        choices=(1, 2),
+        action="append",
+        dest="sets",
+        help="only this pole set (repeatable); default both",
+    )
+    tables.add_argument(
+        "--T",
+        type=_positive_float,
+        default=None,
+        metavar="SECONDS",
+        help="add the bound of the loop sampled at this period, e.g. 0.01",
+    )
+    tables.add_argument(
+        "--integrator",
+        choices=INTEGRATORS,
+        default="forward",
+        help="the sampled controller's integral of x_i - x_e (with --T)",
+    )
+    return parser
+
+
+def main(argv=None) -> int:
+    """Run the command line; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    if args.command == "tables":
+        print(format_tables(tuple(args.sets or (1, 2)), T=args.T, integrator=args.integrator))
+        return 0
+    parser.error(f"unknown command {args.command!r}")  # pragma: no cover
+    return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,340 @@
+"""Position controller: state feedback with integral action by pole placement (eqs. 7-10)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from ._checks import check_array_finite
+from ._poly import pmul
+from .model import Plant
+
+__all__ = [
+    "PositionController",
+    "design_position_controller",
+    "closed_loop_polynomial",
+    "PLACEMENT_RTOL",
+    "MAX_VERIFIABLE_RTOL",
+]
+
+#: Floor of the placement check's tolerances (relative to ``max(1, |p|)``). The check is on the
+#: state matrix ``A_cl = A_uz - B_z k^T``, independent of the polynomial algebra of the design:
+#: each eigenvalue must lie within ``max(PLACEMENT_RTOL, 10 * spread)`` of its requested pole, and
+#: the mean of each cluster of close poles (within 10 % of each other) within the same bound for
+#: the cluster mean. ``spread`` is how far the eigenvalues (or the cluster mean) move when
+#: ``A_cl`` is perturbed at its rounding level, ``16 eps ||A_cl||_F``, measured on a few random
+#: perturbations (statistical condition estimation, Kenney and Laub 1994). A pole of
+#: multiplicity ``m`` moves like the ``m``-th root of a perturbation (five repeated poles are only
+#: determined to about 1 %), but the mean of a cluster is well conditioned.
+PLACEMENT_RTOL = 1e-8
+
+#: A design in which rounding alone could move a simple pole, or the mean of a cluster, by more
+#: than this (relative) cannot be verified and is refused as ill-conditioned.
+MAX_VERIFIABLE_RTOL = 1e-3
+
+_CLUSTER_RTOL = 0.1  # poles within 10 % of each other (in a chain) form a cluster
+_PROBES = 4  # random perturbations of the statistical condition estimate
+_SAFETY = 10.0  # factor on the observed spread
+
+# Imaginary parts below this (relative to |p|) are rounding noise: the pole is taken as real.
+_REAL_RTOL = 1e-12
+# Complex poles are taken as a conjugate pair when they match to this relative tolerance.
+_CONJ_RTOL = 1e-9
+
+
+def _feedback_terms(plant: Plant, k_E: float):
+    """Polynomials of ``m_r m_e det(sI - (A_z(k_E) - B_z k^T))`` as ``base + sum_i k_i cols[i]``.
+
+    From the transfer functions of the plant (``X_r/U = a_e/det``, ``X_e/U = n/det``) and the
+    control law (9), ``u = -(k1 + k2 s) x_r - (k3 + k4 s + k5/s) x_e + k5 x_i/s``; multiplying the
+    characteristic equation by ``s`` gives ``s det + s(k1 + k2 s) a_e + (k3 s + k4 s^2 + k5) n``.
+
+    Returns
+    -------
+    base : ndarray, shape (6,)
+        ``s * det`` (degree 5, leading coefficient ``m_r m_e``).
+    cols : ndarray, shape (5, 6)
+        ``cols[i]`` multiplies ``k_{i+1}``, zero-padded to degree 5.
+    """
+    pp = plant.polynomials(k_E)
+    s = np.array([1.0, 0.0])
+    s2 = np.array([1.0, 0.0, 0.0])
+    terms = [
+        pmul(s, pp.a_e),  # k1: x_r
+        pmul(s2, pp.a_e),  # k2: dx_r/dt
+        pmul(s, pp.n),  # k3: x_e
+        pmul(s2, pp.n),  # k4: dx_e/dt
+        pp.n,  # k5: integral of x_e
+    ]
+    cols = np.zeros((5, 6))
+    for i, term in enumerate(terms):
+        cols[i, 6 - len(term) :] = term
+    base = pmul(s, pp.det)
+    return base, cols
+
+
+def closed_loop_polynomial(plant: Plant, gains, k_E: float = 0.0) -> np.ndarray:
+    """Characteristic polynomial ``det(sI - (A_z(k_E) - B_z k^T))``, monic, highest power first.
+
+    Its roots are the poles of ``Gp(s)`` for ``k_E = 0`` (eq. 10) and of ``Go(s)``, ``G_E(s)``
+    for ``k_E > 0`` (eqs. 14, 15). The constant term is exactly ``k5 k_s / (m_r m_e)``, so that
+    ``Go(0) = 1`` holds exactly in floating point.
+
+    Parameters
+    ----------
+    plant : Plant
+    gains : array_like, shape (5,)
+        ``k = [k1, ..., k5]`` of eq. (9) (N/m, N s/m, N/m, N s/m, N/(m s)).
+    k_E : float
+        Barrier stiffness (N/m); 0 for unconstrained motion.
+    """
+    base, cols = _feedback_terms(plant, k_E)
+    poly = base + np.asarray(gains, dtype=float) @ cols
+    return poly / (plant.m_r * plant.m_e)
+
+
+@dataclass(frozen=True, eq=False)
+class PositionController:
+    """A position controller (eq. 9) designed for a plant: ``u = k5 int(x_i - x_e) dt - k1 x_r - k2 dx_r/dt - k3 x_e - k4 dx_e/dt``.
+
+    Attributes
+    ----------
+    plant : Plant
+        The plant the gains were designed for.
+    poles : ndarray, shape (5,)
+        The requested closed-loop poles of ``Gp(s)`` (1/s); real dtype if all are real.
+    gains : ndarray, shape (5,)
+        ``k = [k1, k2, k3, k4, k5]`` in the report's order (N/m, N s/m, N/m, N s/m, N/(m s)).
+    placement_error : float
+        Largest deviation of the eigenvalues of ``A_uz - B_z k^T`` from the requested poles,
+        relative to ``max(1, |p|)``.
+    """
+
+    plant: Plant
+    poles: np.ndarray
+    gains: np.ndarray
+    placement_error: float = field(default=0.0)
+
+    def __post_init__(self):
+        for name in ("poles", "gains"):
+            arr = np.array(getattr(self, name))
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @property
+    def k5(self) -> float:
+        """Integral gain ``k5`` (N/(m s)), which also scales the command ``x_i`` (eq. 9)."""
+        return float(self.gains[4])
+
+    def A_cl(self, k_E: float = 0.0) -> np.ndarray:
+        """Closed-loop matrix ``A_z(k_E) - B_z k^T`` (shape (5, 5)); ``k_E = 0`` gives ``A_uz - B_z k^T``."""
+        return self.plant.A_z(k_E) - self.plant.B_z @ self.gains[None, :]
+
+    def __repr__(self) -> str:
+        poles = ", ".join(_format_complex(p) for p in np.atleast_1d(self.poles))
+        gains = ", ".join(f"{g:.6g}" for g in self.gains)
+        return f"PositionController(poles=[{poles}] 1/s, gains=[{gains}], plant={self.plant!r})"
+
+    @classmethod
+    def from_gains(cls, plant: Plant, gains) -> PositionController:
+        """Wrap given gains (e.g. the report's printed, rounded ones) as a controller.
+
+        ``poles`` are then the eigenvalues of ``A_uz - B_z k^T`` the gains actually produce.
+        """
+        if not isinstance(plant, Plant):
+            raise ValueError(f"plant must be a forcepos.Plant; got {type(plant).__name__}")
+        gains = check_array_finite("gains", gains, shape=(5,))
+        poles = np.roots(closed_loop_polynomial(plant, gains, 0.0))
+        poles = poles[np.lexsort((poles.imag, poles.real))]
+        if np.all(poles.imag == 0):
+            poles = poles.real
+        return cls(plant=plant, poles=poles, gains=gains, placement_error=0.0)
+
+
+def _format_complex(p) -> str:
+    p = complex(p)
+    if p.imag == 0:
+        return f"{p.real:.6g}"
+    return f"{p.real:.6g}{p.imag:+.6g}j"
+
+
+def _validate_poles(poles) -> np.ndarray:
+    """Return the requested poles as a 1-D array with exact conjugate pairs, or raise ValueError."""
+    try:
+        arr = np.asarray(poles, dtype=complex)
+    except (TypeError, ValueError):
+        raise ValueError(f"poles must be 5 real or complex numbers; got {poles!r}") from None
+    arr = np.atleast_1d(arr)
+    if arr.ndim != 1 or arr.size != 5:
+        raise ValueError(
+            "poles must hold exactly 5 poles (one per state of the integral-augmented system, "
+            f"eq. 7); got {arr.size} ({np.asarray(poles).tolist()!r})"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"poles must be finite numbers; got {arr.tolist()!r}")
+    for p in arr:
+        if p.real >= 0.0:
+            where = "on the imaginary axis" if p.real == 0.0 else "in the right half-plane"
+            raise ValueError(
+                f"poles must lie in the open left half-plane (real part < 0); got {_format_complex(p)} "
+                f"{where}"
+            )
+    # Rounding noise in the imaginary part of a real pole is dropped.
+    arr = np.where(np.abs(arr.imag) <= _REAL_RTOL * np.abs(arr), arr.real + 0j, arr)
+    upper = sorted((p for p in arr if p.imag > 0), key=lambda p: (p.real, p.imag))
+    lower = sorted((p.conjugate() for p in arr if p.imag < 0), key=lambda p: (p.real, p.imag))
+    unmatched = []
+    remaining = list(lower)
+    for p in upper:
+        match = next((q for q in remaining if abs(q - p) <= _CONJ_RTOL * abs(p)), None)
+        if match is None:
+            unmatched.append(p)
+        else:
+            remaining.remove(match)
+    unmatched += [q.conjugate() for q in remaining]
+    if unmatched:
+        raise ValueError(
+            "poles: complex poles must come in complex-conjugate pairs (the gains are real); "
+            f"{', '.join(_format_complex(p) for p in unmatched)} has no conjugate partner"
+        )
+    # Make the pairs exactly conjugate.
+    arr = np.array([p if p.imag >= 0 else _nearest(upper, p.conjugate()).conjugate() for p in arr])
+    return arr
+
+
+def _nearest(candidates, p):
+    return min(candidates, key=lambda q: abs(q - p))
+
+
+def design_position_controller(plant: Plant, poles) -> PositionController:
+    """Place the five closed-loop poles of ``Gp(s)`` by state feedback with integral action.
+
+    Solves ``det(sI - (A_uz - B_z k^T)) = prod_i (s - p_i)`` for ``k`` (eqs. 7-10), "equating the
+    desired closed-loop polynomial to the characteristic polynomial" as the report does. Unlike
+    ``control.place`` this accepts repeated poles. The result is verified on the matrix: the
+    eigenvalues of ``A_uz - B_z k^T`` must match the requested poles to the tolerance stated
+    at :data:`PLACEMENT_RTOL` (at least 1e-8 relative; wider where rounding alone moves them
+    more, as it does repeated poles).
+
+    Parameters
+    ----------
+    plant : Plant
+        The manipulator; needs ``k_s > 0`` (otherwise the end effector is not controllable).
+    poles : array_like, shape (5,)
+        Desired poles (1/s): real, complex-conjugate pairs or repeated, all with real part < 0.
+
+    Returns
+    -------
+    PositionController
+        With ``.plant``, ``.poles``, ``.gains`` (k1..k5 in the report's order) and
+        ``.placement_error``.
+
+    Raises
+    ------
+    ValueError
+        For a pole count other than 5, non-finite poles, poles with real part >= 0, complex poles
+        without a conjugate, a plant with ``k_s = 0``, or a placement that rounding makes
+        impossible to verify (the message gives the deviation and the tolerance).
+
+    Examples
+    --------
+    >>> import forcepos
+    >>> ctl = forcepos.design_position_controller(forcepos.Plant(), [-5, -9, -14, -18, -20])
+    >>> [round(k, 1) for k in ctl.gains]   # report, section 5, pole set #1
+    [-356.1, 765.0, 1827.1, -1002.5, 3024.0]
+    """
+    if not isinstance(plant, Plant):
+        raise ValueError(f"plant must be a forcepos.Plant; got {type(plant).__name__}")
+    poles = _validate_poles(poles)
+    if plant.k_s == 0.0:
+        raise ValueError(
+            "plant.k_s must be > 0 to design a position controller: with k_s = 0 N/m the end "
+            "effector is not coupled to the actuator and x_e cannot be controlled"
+        )
+    base, cols = _feedback_terms(plant, 0.0)
+    desired = np.poly(poles).real * (plant.m_r * plant.m_e)
+    # Coefficients of s^4 ... s^0 (the s^5 coefficients agree: m_r m_e on both sides).
+    M = cols[:, 1:].T
+    rhs = desired[1:] - base[1:]
+    # Equilibrate rows and columns: coefficients span many orders of magnitude.
+    row = 1.0 / np.max(np.abs(M), axis=1)
+    col = 1.0 / np.max(np.abs(M * row[:, None]), axis=0)
+    Ms = M * row[:, None] * col[None, :]
+    gains = np.linalg.solve(Ms, rhs * row) * col
+
+    if not np.all(np.isfinite(gains)):
+        raise ValueError(f"poles: the gain equations have no finite solution for {poles.tolist()}")
+    placement_error = _verify_placement(plant, poles, gains, np.linalg.cond(Ms))
+    if np.all(poles.imag == 0):
+        poles = poles.real
+    return PositionController(
+        plant=plant, poles=poles, gains=gains, placement_error=placement_error
+    )
+
+
+def _clusters(poles: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    """Cluster label of each pole: chains of poles closer than ``reach`` (pairwise) to each other."""
+    n = len(poles)
+    close = np.abs(poles[:, None] - poles[None, :]) <= reach
+    label = np.arange(n)
+    for _ in range(n):  # propagate the smallest label along chains
+        label = np.min(np.where(close, label[None, :], n), axis=1)
+    return label
+
+
+def _verify_placement(plant: Plant, poles: np.ndarray, gains: np.ndarray, cond: float) -> float:
+    """Check ``A_uz - B_z k^T`` against the requested poles; return the largest eigenvalue error.
+
+    See :data:`PLACEMENT_RTOL` for the tolerance.
+    """
+    A_cl = plant.A_z(0.0) - plant.B_z @ gains[None, :]
+    eig = np.linalg.eigvals(A_cl)
+    rows, cols = linear_sum_assignment(np.abs(poles[:, None] - eig[None, :]))
+    requested, eig = poles[rows], eig[cols]
+    scale = np.maximum(1.0, np.abs(requested))
+    deviation = np.abs(requested - eig) / scale
+    # Statistical condition estimate: perturb at the rounding level, see how far things move.
+    level = 16 * np.finfo(float).eps * np.linalg.norm(A_cl)
+    E = np.random.default_rng(0).standard_normal((_PROBES, *A_cl.shape))
+    E *= level / np.linalg.norm(E, axis=(1, 2), keepdims=True)
+    moved_all = np.linalg.eigvals(A_cl[None] + E)
+    probes = np.empty((_PROBES, len(eig)), dtype=complex)
+    for k, moved in enumerate(moved_all):
+        r, c = linear_sum_assignment(np.abs(eig[:, None] - moved[None, :]))
+        probes[k, r] = moved[c]
+    spread = np.max(np.abs(probes - eig[None, :]), axis=0)
+    tolerance = np.maximum(PLACEMENT_RTOL, _SAFETY * spread / scale)
+    # Close poles form clusters whose mean is well conditioned even where the members are not.
+    label = _clusters(requested, _CLUSTER_RTOL * np.maximum(scale[:, None], scale[None, :]))
+    groups = [np.flatnonzero(label == k) for k in np.unique(label)]
+    mean_req = np.array([requested[g].mean() for g in groups])
+    mean_eig = np.array([eig[g].mean() for g in groups])
+    mean_probe = np.stack([probes[:, g].mean(axis=1) for g in groups], axis=1)
+    mean_scale = np.maximum(1.0, np.abs(mean_req))
+    mean_deviation = np.abs(mean_req - mean_eig) / mean_scale
+    mean_spread = np.max(np.abs(mean_probe - mean_eig[None, :]), axis=0)
+    mean_tolerance = np.maximum(PLACEMENT_RTOL, _SAFETY * mean_spread / mean_scale)
+    if np.max(mean_tolerance) > MAX_VERIFIABLE_RTOL:
+        bad = int(np.argmax(mean_tolerance))
+        raise ValueError(
+            "poles: the placement is too ill-conditioned to verify: rounding alone (perturbations "
+            f"of {16 * np.finfo(float).eps:.1e} relative) moves the closed-loop poles near "
+            f"{_format_complex(mean_req[bad])} by up to {mean_tolerance[bad]:.3g} (relative), "
+            f"more than the {MAX_VERIFIABLE_RTOL:g} that can be verified; choose poles of less "
+            "extreme magnitude or spread"
+        )
+    worst = int(np.argmax(deviation / tolerance))
+    worst_mean = int(np.argmax(mean_deviation / mean_tolerance))
+    if (
+        deviation[worst] > tolerance[worst]
+        or mean_deviation[worst_mean] > mean_tolerance[worst_mean]
+    ):
+        raise ValueError(
+            f"poles: the placement failed: the closed-loop eigenvalue {_format_complex(eig[worst])} "
+            f"deviates from the requested pole {_format_complex(requested[worst])} by "
+            f"{deviation[worst]:.3g} (relative; tolerance {tolerance[worst]:.3g}), gain equations "
+            f"of condition number {cond:.3g}; choose poles of less extreme magnitude or spread"
+        )
+    return float(np.max(deviation))

@@ -1,0 +1,193 @@
+"""The one-dimensional manipulator: robot mass, compliant sensor, end effector and barrier (eqs. 1-8, 11-12)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from scipy.linalg import expm
+
+from ._checks import check_nonnegative, check_positive
+from ._poly import pmul, psub
+
+__all__ = ["Plant", "PlantPolynomials"]
+
+
+class PlantPolynomials(NamedTuple):
+    """Polynomials of the plant's transfer functions, highest power first (``numpy.polyval`` order).
+
+    With ``det = a_r * a_e - n**2`` (which equals ``m_r * m_e * det(sI - A)``):
+    ``X_r/U = a_e/det``, ``X_e/U = n/det`` and ``X_e/F = a_r/det`` for a force ``F`` on the end
+    effector (the barrier's ``k_E x_E`` enters this way, eq. 5).
+    """
+
+    a_r: np.ndarray
+    """``m_r s^2 + (c_r + c_s) s + k_s`` (N/m): the robot side of the coupled equations."""
+    a_e: np.ndarray
+    """``m_e s^2 + c_s s + k_s + k_E`` (N/m): the end-effector side, barrier included."""
+    n: np.ndarray
+    """``c_s s + k_s`` (N/m): the sensor coupling."""
+    det: np.ndarray
+    """``a_r a_e - n^2`` (N^2/m^2): ``m_r m_e`` times the characteristic polynomial of ``A``."""
+
+
+@dataclass(frozen=True)
+class Plant:
+    """Physical parameters of the one-dimensional manipulator of Fig. 2, in SI units.
+
+    The defaults are the report's values (section 5): ``m_r = 20 kg``, ``m_e = 2 kg``,
+    ``c_r = 500 N s/m``, ``c_s = 5 N s/m``, ``k_s = 3000 N/m``.
+
+    Parameters
+    ----------
+    m_r : float
+        Robot plus actuator inertia (kg), > 0.
+    m_e : float
+        End effector plus force-sensor mass (kg), > 0.
+    c_r : float
+        Robot/actuator damping to ground (N s/m), >= 0.
+    c_s : float
+        Force-sensor damping (N s/m), >= 0.
+    k_s : float
+        Force-sensor stiffness (N/m), >= 0 (a controller can only be designed for ``k_s > 0``).
+
+    Notes
+    -----
+    State ``x = [x_r, dx_r/dt, x_e, dx_e/dt]`` (m, m/s, m, m/s); input ``u`` (N); output
+    ``y = x_e`` (eq. 2). In contact (``x_e >= x_E``) the barrier adds the force
+    ``-k_E (x_e - x_E)`` on the end effector (eqs. 1, 5).
+    """
+
+    m_r: float = 20.0
+    m_e: float = 2.0
+    c_r: float = 500.0
+    c_s: float = 5.0
+    k_s: float = 3000.0
+
+    def __post_init__(self):
+        for name, unit in (("m_r", "kg"), ("m_e", "kg")):
+            object.__setattr__(self, name, check_positive(name, getattr(self, name), unit))
+        for name, unit in (("c_r", "N s/m"), ("c_s", "N s/m"), ("k_s", "N/m")):
+            object.__setattr__(self, name, check_nonnegative(name, getattr(self, name), unit))
+
+    # ----------------------------------------------------------------- state space, eqs. (1)-(6)
+    def A(self, k_E: float = 0.0) -> np.ndarray:
+        """State matrix ``A`` of eq. (1) with barrier stiffness ``k_E`` (N/m) acting, shape (4, 4).
+
+        ``A(0)`` is ``A_u`` (unconstrained motion, eq. 3); ``A(k_E)`` is ``A_c`` (eq. 5).
+        """
+        k_E = check_nonnegative("k_E", k_E, "N/m")
+        m_r, m_e, c_r, c_s, k_s = self.m_r, self.m_e, self.c_r, self.c_s, self.k_s
+        return np.array(
+            [
+                [0.0, 1.0, 0.0, 0.0],
+                [-k_s / m_r, -(c_r + c_s) / m_r, k_s / m_r, c_s / m_r],
+                [0.0, 0.0, 0.0, 1.0],
+                [k_s / m_e, c_s / m_e, -(k_s + k_E) / m_e, -c_s / m_e],
+            ]
+        )
+
+    @property
+    def A_u(self) -> np.ndarray:
+        """State matrix of unconstrained motion ``A_u = A(0)``, eq. (3), shape (4, 4)."""
+        return self.A(0.0)
+
+    def A_c(self, k_E: float) -> np.ndarray:
+        """State matrix of constrained motion ``A_c = A(k_E)``, eq. (5), shape (4, 4)."""
+        return self.A(k_E)
+
+    @property
+    def B(self) -> np.ndarray:
+        """Input matrix ``B = [0, 1/m_r, 0, 0]^T`` of eq. (1), shape (4, 1), 1/kg."""
+        return np.array([[0.0], [1.0 / self.m_r], [0.0], [0.0]])
+
+    @property
+    def C(self) -> np.ndarray:
+        """Output matrix ``C^T = [0, 0, 1, 0]`` of eq. (2) (``y = C @ x = x_e``), shape (1, 4)."""
+        return np.array([[0.0, 0.0, 1.0, 0.0]])
+
+    @property
+    def D(self) -> np.ndarray:
+        """Barrier input matrix ``D = [0, 0, 0, 1/m_e]^T`` of eq. (1), shape (4, 1), 1/kg.
+
+        In contact the barrier contributes ``D k_E x_E`` (eq. 5).
+        """
+        return np.array([[0.0], [0.0], [0.0], [1.0 / self.m_e]])
+
+    # ------------------------------------------------- integral-augmented system, eqs. (7), (11)
+    def A_z(self, k_E: float = 0.0) -> np.ndarray:
+        """Augmented state matrix ``[[A, 0], [C^T, 0]]`` of eqs. (7)/(11), shape (5, 5).
+
+        The fifth state is ``z5 = integral of x_e dt`` (m s). ``A_z(0)`` is ``A_uz``;
+        ``A_z(k_E)`` is ``A_cz``.
+        """
+        out = np.zeros((5, 5))
+        out[:4, :4] = self.A(k_E)
+        out[4, :4] = self.C[0]
+        return out
+
+    @property
+    def B_z(self) -> np.ndarray:
+        """Augmented input matrix ``[B; 0]`` of eq. (7), shape (5, 1)."""
+        return np.vstack([self.B, [[0.0]]])
+
+    @property
+    def C_z(self) -> np.ndarray:
+        """Augmented output matrix ``C_z^T = [0, 0, 1, 0, 0]`` of eq. (8), shape (1, 5)."""
+        return np.array([[0.0, 0.0, 1.0, 0.0, 0.0]])
+
+    @property
+    def D_z(self) -> np.ndarray:
+        """Augmented barrier input matrix ``[D; 0]`` of eq. (11), shape (5, 1)."""
+        return np.vstack([self.D, [[0.0]]])
+
+    # ------------------------------------------------------------------ transfer polynomials
+    def polynomials(self, k_E: float = 0.0) -> PlantPolynomials:
+        """Exact transfer-function polynomials of the plant for barrier stiffness ``k_E`` (N/m).
+
+        Built from the physical parameters (no matrix inversion), so the analysis keeps exact
+        structural zeros, e.g. the constant term of ``s * det``.
+
+        Returns
+        -------
+        PlantPolynomials
+            ``a_r``, ``a_e``, ``n`` and ``det``, highest power first.
+        """
+        k_E = check_nonnegative("k_E", k_E, "N/m")
+        a_r = np.array([self.m_r, self.c_r + self.c_s, self.k_s])
+        a_e = np.array([self.m_e, self.c_s, self.k_s + k_E])
+        n = np.array([self.c_s, self.k_s])
+        det = psub(pmul(a_r, a_e), pmul(n, n))
+        return PlantPolynomials(a_r, a_e, n, det)
+
+    def eigenvalues(self, k_E: float = 0.0) -> np.ndarray:
+        """Open-loop eigenvalues of ``A(k_E)`` (1/s), sorted by imaginary part then real part.
+
+        Without the barrier one eigenvalue is 0 (the free rigid-body mode); the oscillatory pair
+        is the end effector ringing on the sensor spring (and, in contact, on the barrier).
+        """
+        eig = np.linalg.eigvals(self.A(k_E))
+        return eig[np.lexsort((eig.real, eig.imag))]
+
+    def zoh(self, k_E: float, T: float):
+        """Exact zero-order-hold discretization of the plant in one mode over a period ``T`` (s).
+
+        For ``x' = A(k_E) x + B u + D w`` with ``u`` and ``w`` held constant over ``[0, T]``
+        (in contact ``w = k_E x_E``, eq. 5)::
+
+            x(T) = Phi x(0) + Gamma u + Gamma_D w,  [Phi, Gamma, Gamma_D] = expm([[A, B, D], [0, 0, 0]] T)
+
+        Returns
+        -------
+        Phi : ndarray, shape (4, 4)
+        Gamma : ndarray, shape (4, 1)
+        Gamma_D : ndarray, shape (4, 1)
+        """
+        T = check_positive("T", T, "s")
+        M = np.zeros((6, 6))
+        M[:4, :4] = self.A(k_E)
+        M[:4, 4:5] = self.B
+        M[:4, 5:6] = self.D
+        E = expm(M * T)
+        return E[:4, :4], E[:4, 4:5], E[:4, 5:6]

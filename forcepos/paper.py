@@ -1,0 +1,400 @@
+"""The report's plant, pole sets, printed numbers and section-5 scenarios, with side-by-side comparisons."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from decimal import ROUND_DOWN, ROUND_HALF_UP, Decimal
+
+from .analysis import force_gain_bound, force_loop_poles, open_loop_poles
+from .design import PositionController, design_position_controller
+from .model import Plant
+
+__all__ = [
+    "PLANT",
+    "POLE_SETS",
+    "K_E_VALUES",
+    "K_F_VALUES",
+    "T",
+    "Printed",
+    "PrintedPole",
+    "GAINS",
+    "GO_POLES",
+    "MAX_G",
+    "FORCE_LOOP_POLES",
+    "TEXT",
+    "Scenario",
+    "FIG8",
+    "FIG9",
+    "FIG10",
+    "FIG11",
+    "FIG12",
+    "FIG13",
+    "FIG14",
+    "FIG15",
+    "SCENARIOS",
+    "ROOT_LOCUS_FIGURES",
+    "controller",
+    "Comparison",
+    "compare_gains",
+    "compare_tables",
+    "compare_force_loop_poles",
+    "compare_all",
+]
+
+#: The plant of section 5: m_r = 20 kg, m_e = 2 kg, c_r = 500 N s/m, c_s = 5 N s/m, k_s = 3000 N/m.
+PLANT = Plant(m_r=20.0, m_e=2.0, c_r=500.0, c_s=5.0, k_s=3000.0)
+
+#: The two pole sets of ``Gp(s)`` (1/s), section 5.
+POLE_SETS = {
+    1: (-5.0, -9.0, -14.0, -18.0, -20.0),
+    2: (-2.0, -4.0, -20.0, -25.0, -30.0),
+}
+
+#: Barrier stiffnesses of the tables (N/m).
+K_E_VALUES = (1e3, 1e4, 1e5)
+
+#: Force-feedback gains of the simulations (m/N).
+K_F_VALUES = (0.02, 0.002)
+
+#: Sampling period of the simulations (s): "the control input u was updated every 10 msec".
+T = 0.01
+
+
+@dataclass(frozen=True)
+class Printed:
+    """A number as the report prints it, keeping its printed precision.
+
+    ``decimals`` is the number of digits after the decimal point; an integer's trailing zeros are
+    taken as not significant (``"27540"`` has ``decimals == -1``).
+    """
+
+    text: str
+
+    @property
+    def value(self) -> float:
+        """The printed number as a float."""
+        return float(self.text)
+
+    @property
+    def decimals(self) -> int:
+        """Digits after the decimal point (negative for an integer printed with trailing zeros)."""
+        t = self.text.lstrip("+-")
+        if "." in t:
+            return len(t.split(".")[1])
+        stripped = t.rstrip("0")
+        return -(len(t) - len(stripped)) if stripped else 0
+
+    def _quantize(self, x: float, rounding) -> Decimal:
+        q = Decimal(1).scaleb(-self.decimals)
+        return Decimal(repr(float(x))).quantize(q, rounding=rounding)
+
+    def rounded(self, x: float) -> float:
+        """``x`` rounded (half away from zero) to the printed precision."""
+        return float(self._quantize(x, ROUND_HALF_UP))
+
+    def truncated(self, x: float) -> float:
+        """``x`` truncated (towards zero) to the printed precision."""
+        return float(self._quantize(x, ROUND_DOWN))
+
+    def how(self, x: float) -> str:
+        """How the printed text relates to ``x``.
+
+        One of ``"rounded"``, ``"truncated"``, ``"rounded or truncated"`` (both give the printed
+        digits), ``"rounded twice"`` (only rounding first to one more digit and then to the
+        printed one gives it, e.g. -2.1446 -> -2.145 -> -2.15) or ``"neither"``.
+        """
+        printed = Decimal(self.text)
+        r = self._quantize(x, ROUND_HALF_UP) == printed
+        t = self._quantize(x, ROUND_DOWN) == printed
+        if r or t:
+            return {(True, True): "rounded or truncated", (True, False): "rounded"}.get(
+                (r, t), "truncated"
+            )
+        once = Decimal(repr(float(x))).quantize(
+            Decimal(1).scaleb(-(self.decimals + 1)), rounding=ROUND_HALF_UP
+        )
+        twice = once.quantize(Decimal(1).scaleb(-self.decimals), rounding=ROUND_HALF_UP)
+        return "rounded twice" if twice == printed else "neither"
+
+    def matches(self, x: float) -> bool:
+        """Whether ``x`` reproduces the printed digits (rounded once or twice, or truncated)."""
+        return self.how(x) != "neither"
+
+    def __str__(self) -> str:
+        return self.text
+
+
+def _p(*texts):
+    return tuple(Printed(t) for t in texts)
+
+
+@dataclass(frozen=True)
+class PrintedPole:
+    """A printed pole: real (``im is None``) or a conjugate pair ``re +- j im`` (1/s)."""
+
+    re: Printed
+    im: Printed | None = None
+
+    @classmethod
+    def of(cls, re: str, im: str | None = None) -> PrintedPole:
+        """Build from the printed texts, e.g. ``PrintedPole.of("-10.4", "30.9")``."""
+        return cls(Printed(re), Printed(im) if im is not None else None)
+
+    def __str__(self) -> str:
+        return f"{self.re} ± j{self.im}" if self.im is not None else str(self.re)
+
+
+def _poles(*items):
+    return tuple(PrintedPole.of(*(i if isinstance(i, tuple) else (i,))) for i in items)
+
+
+#: Printed gains ``k1 ... k5`` (section 5), per pole set.
+GAINS = {
+    1: _p("-356.1", "765", "1827.1", "-1002.5", "3024"),
+    2: _p("12276", "1065", "-10881", "-1211.3", "1600"),
+}
+
+#: Printed poles of ``Go(s)`` (tables of section 5), per ``(pole set, k_E)``.
+GO_POLES = {
+    (1, 1e3): _poles("-41.4", ("-10.4", "30.9"), ("-1.9", "1.25")),
+    (1, 1e4): _poles("-53.8", ("-4.92", "77.2"), "-2.04", "-0.346"),
+    (1, 1e5): _poles("-60.1", ("-1.87", "226.5"), "-2.15", "-0.0343"),
+    (2, 1e3): _poles("-46.2", ("-11.8", "28.2"), "-10.9", "-0.255"),
+    (2, 1e4): _poles("-58.7", ("-5.45", "76.5"), "-11.3", "-0.0307"),
+    (2, 1e5): _poles("-65.7", ("-1.98", "226.4"), "-11.4", "-0.00313"),
+}
+
+#: Printed "max k_f k_E" (tables of section 5), per ``(pole set, k_E)``. Printed truncated.
+MAX_G = {
+    (1, 1e3): Printed("16"),
+    (1, 1e4): Printed("185"),
+    (1, 1e5): Printed("2041"),
+    (2, 1e3): Printed("79"),
+    (2, 1e4): Printed("1981"),
+    (2, 1e5): Printed("27540"),
+}
+
+#: Printed closed-loop poles of the force loop (section 5 text), per ``(pole set, k_E, k_f)``.
+FORCE_LOOP_POLES = {
+    (1, 1e5, 0.02): _poles("-62.1", ("-1.94", "226.4"), ("-0.021", "11.9")),
+    (2, 1e5, 0.02): _poles("-66.7", ("-2.02", "226.4"), ("-5.13", "6.63")),
+    (1, 1e5, 0.002): _poles("-60.3", ("-1.87", "226.5"), ("-0.98", "3.71")),
+}
+
+#: Other numbers of section 5's text.
+TEXT = {
+    "k_f k_E of the simulations": Printed("2000"),
+    "combined: steady-state position error (mm), delta/(1 + k_f k_E)": Printed("0.001"),
+    "pure force, k_f = 0.02: steady-state force error (N), f_d/(1 + k_f k_E)": Printed("0.05"),
+    "pure force, k_f = 0.002: steady-state force error (N), f_d/(1 + k_f k_E)": Printed("0.5"),
+    "Fig. 10 vs Fig. 8: contact force ratio": Printed("10"),
+}
+
+
+def controller(pole_set: int) -> PositionController:
+    """The position controller of pole set 1 or 2 on the report's plant."""
+    if pole_set not in POLE_SETS:
+        raise ValueError(f"pole_set must be 1 or 2; got {pole_set!r}")
+    return design_position_controller(PLANT, POLE_SETS[pole_set])
+
+
+# ----------------------------------------------------------------------------- scenarios
+@dataclass(frozen=True)
+class Scenario(Mapping):
+    """One simulation of section 5; unpacks into :func:`forcepos.simulate` keywords.
+
+    ``simulate(FIG8.controller(), **FIG8)`` runs Fig. 8. The report does not print the time span
+    of its plots; ``t_end = 5 s`` is this study's choice.
+    """
+
+    figure: str
+    title: str
+    pole_set: int
+    k_E: float
+    k_f: float
+    x_E: float
+    x_d: float
+    f_d: float
+    T: float = T
+    t_end: float = 5.0
+    x0: tuple | None = field(default=None)
+
+    _KEYS = ("k_E", "k_f", "x_E", "x_d", "f_d", "T", "t_end", "x0")
+
+    def __getitem__(self, key):
+        if key not in self._KEYS:
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def __iter__(self):
+        return iter(self._KEYS)
+
+    def __len__(self):
+        return len(self._KEYS)
+
+    def controller(self) -> PositionController:
+        """The position controller of this scenario's pole set."""
+        return controller(self.pole_set)
+
+    @property
+    def g(self) -> float:
+        """``k_f k_E`` of the scenario."""
+        return self.k_f * self.k_E
+
+
+def _combined(fig, pole_set, k_E, k_f, note):
+    return Scenario(
+        figure=fig,
+        title=f"{fig}: combined position/force control, pole set #{pole_set}, "
+        f"k_E = {k_E:,.0f} N/m, k_f = {k_f:g} m/N{note}",
+        pole_set=pole_set,
+        k_E=k_E,
+        k_f=k_f,
+        x_E=0.2,
+        x_d=0.202,
+        f_d=0.0,
+    )
+
+
+def _pure_force(fig, pole_set, k_f):
+    return Scenario(
+        figure=fig,
+        title=f"{fig}: pure force control, pole set #{pole_set}, k_E = 100,000 N/m, "
+        f"k_f = {k_f:g} m/N, f_d = 100 N",
+        pole_set=pole_set,
+        k_E=1e5,
+        k_f=k_f,
+        x_E=0.0,
+        x_d=0.0,
+        f_d=100.0,
+    )
+
+
+FIG8 = _combined("Fig. 8", 1, 1e5, 0.02, "")
+FIG9 = _combined("Fig. 9", 2, 1e5, 0.02, "")
+FIG10 = _combined("Fig. 10", 1, 1e5, 0.002, " (contact force about 10x larger)")
+FIG11 = _combined("Fig. 11", 1, 1e4, 0.02, " (softer barrier)")
+FIG12 = _combined("Fig. 12", 1, 1e3, 0.02, " (softer barrier)")
+FIG13 = _pure_force("Fig. 13", 1, 0.02)
+FIG14 = _pure_force("Fig. 14", 2, 0.02)
+FIG15 = _pure_force("Fig. 15", 1, 0.002)
+
+#: All section-5 scenarios by figure number.
+SCENARIOS = {
+    8: FIG8,
+    9: FIG9,
+    10: FIG10,
+    11: FIG11,
+    12: FIG12,
+    13: FIG13,
+    14: FIG14,
+    15: FIG15,
+}
+
+#: Root-locus figures: (figure, pole set, k_E, printed range of k_f k_E).
+ROOT_LOCUS_FIGURES = (
+    ("Fig. 6a", 1, 1e3, None),
+    ("Fig. 6b", 1, 1e4, None),
+    ("Fig. 6c", 1, 1e5, (0.0, 2100.0)),
+    ("Fig. 7a", 2, 1e3, (0.0, 80.0)),
+    ("Fig. 7b", 2, 1e4, None),
+    ("Fig. 7c", 2, 1e5, None),
+)
+
+
+# ----------------------------------------------------------------------------- comparisons
+@dataclass(frozen=True)
+class Comparison:
+    """One printed number beside its computed value.
+
+    Attributes
+    ----------
+    quantity : str
+        What the number is (with units).
+    paper : Printed
+    computed : float
+    how : str
+        ``Printed.how(computed)``: rounded, truncated, both, or neither.
+    """
+
+    quantity: str
+    paper: Printed
+    computed: float
+    how: str
+
+    @property
+    def difference(self) -> float:
+        """``computed - paper``."""
+        return self.computed - self.paper.value
+
+    @property
+    def reproduced(self) -> bool:
+        """Whether the computed value gives the printed digits (possibly by rounding twice)."""
+        return self.how != "neither"
+
+
+def _compare(quantity, printed: Printed, computed: float) -> Comparison:
+    return Comparison(quantity, printed, float(computed), printed.how(computed))
+
+
+def _pole_comparisons(label, printed_poles, computed):
+    """Match each printed pole to the nearest computed one (upper half-plane for pairs)."""
+    rows = []
+    remaining = list(computed[computed.imag >= 0])
+    for pp in printed_poles:
+        target = complex(pp.re.value, pp.im.value if pp.im is not None else 0.0)
+        best = min(remaining, key=lambda z: abs(z - target))
+        remaining.remove(best)
+        if pp.im is None:
+            rows.append(_compare(f"{label}: real pole (1/s)", pp.re, best.real))
+        else:
+            rows.append(_compare(f"{label}: pair, real part (1/s)", pp.re, best.real))
+            rows.append(_compare(f"{label}: pair, imaginary part (1/s)", pp.im, best.imag))
+    return rows
+
+
+def compare_gains(pole_set: int) -> list[Comparison]:
+    """Printed gains ``k1 .. k5`` of a pole set beside the designed ones."""
+    ctl = controller(pole_set)
+    units = ("N/m", "N s/m", "N/m", "N s/m", "N/(m s)")
+    return [
+        _compare(f"pole set #{pole_set}: k{i + 1} ({u})", printed, k)
+        for i, (printed, k, u) in enumerate(zip(GAINS[pole_set], ctl.gains, units))
+    ]
+
+
+def compare_tables(pole_set: int) -> list[Comparison]:
+    """The table of a pole set: poles of ``Go(s)`` and max ``k_f k_E`` per ``k_E``."""
+    ctl = controller(pole_set)
+    rows = []
+    for k_E in K_E_VALUES:
+        label = f"pole set #{pole_set}, k_E = {k_E:,.0f} N/m: Go"
+        rows += _pole_comparisons(label, GO_POLES[pole_set, k_E], open_loop_poles(ctl, k_E))
+        rows.append(
+            _compare(
+                f"pole set #{pole_set}, k_E = {k_E:,.0f} N/m: max k_f k_E (-)",
+                MAX_G[pole_set, k_E],
+                force_gain_bound(ctl, k_E).g_max,
+            )
+        )
+    return rows
+
+
+def compare_force_loop_poles() -> list[Comparison]:
+    """The closed-loop poles printed in section 5 beside the computed ones."""
+    rows = []
+    for (pole_set, k_E, k_f), printed in FORCE_LOOP_POLES.items():
+        label = f"pole set #{pole_set}, k_E = {k_E:,.0f} N/m, k_f = {k_f:g} m/N: force loop"
+        rows += _pole_comparisons(label, printed, force_loop_poles(controller(pole_set), k_E, k_f))
+    return rows
+
+
+def compare_all() -> list[Comparison]:
+    """Every printed number of the tables and the section-5 pole lists, compared."""
+    rows = []
+    for s in POLE_SETS:
+        rows += compare_gains(s)
+        rows += compare_tables(s)
+    rows += compare_force_loop_poles()
+    return rows

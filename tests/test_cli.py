@@ -1,0 +1,51 @@
+"""Tests of forcepos.cli: `python -m forcepos tables` and the help of every command."""
+
+import subprocess
+import sys
+
+import pytest
+
+from forcepos import cli
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "forcepos", *args], capture_output=True, text=True, timeout=120)
+
+
+def test_tables_prints_both_tables_with_paper_beside_computed():
+    out = run("tables")
+    assert out.returncode == 0, out.stderr
+    text = out.stdout
+    assert "Pole set #1: poles of Gp(s) = -5, -9, -14, -18, -20 (1/s)" in text
+    assert "Pole set #2: poles of Gp(s) = -2, -4, -20, -25, -30 (1/s)" in text
+    # Set #1, k_E = 1,000: printed 16 beside computed 16.81, truncated.
+    lines = text.splitlines()
+    i = next(k for k, line in enumerate(lines) if line.strip().startswith("1,000") and "16" in line)
+    assert "-41.4, -10.4 ± j30.9, -1.9 ± j1.25" in lines[i]
+    assert "16.81" in lines[i + 1] and "-41.407" in lines[i + 1]
+    assert "truncated" in lines[i + 2]
+    assert "61 of 61 printed numbers reproduced at the printed precision." in text
+    assert "Rounded twice:" in text and "-2.15" in text
+
+
+def test_tables_with_sampling_period_adds_the_sampled_bound():
+    out = cli.format_tables((1,), T=0.01)
+    assert "sampled T = 10 ms (forward)" in out
+    assert "1386.12" in out  # set #1, k_E = 1e5, sampled at 10 ms
+    assert "Pole set #2" not in out
+
+
+@pytest.mark.parametrize("args", [["--help"], ["tables", "--help"]])
+def test_help(args):
+    out = run(*args)
+    assert out.returncode == 0
+    assert "usage: python -m forcepos" in out.stdout
+
+
+def test_bad_arguments_exit_nonzero_with_a_message():
+    out = run("tables", "--T", "-1")
+    assert out.returncode == 2 and "must be a finite number > 0, got '-1'" in out.stderr
+    out = run("tables", "--set", "3")
+    assert out.returncode == 2 and "invalid choice" in out.stderr
+    out = run()
+    assert out.returncode == 2 and "tables" in out.stdout

@@ -1,0 +1,117 @@
+"""Tests of forcepos.model: the plant's parameters, state-space matrices and polynomials."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from forcepos import Plant
+
+
+def test_defaults_are_the_reports_values():
+    # Report, section 5: m_r = 20 kg, m_e = 2 kg, c_r = 500 N s/m, c_s = 5 N s/m, k_s = 3000 N/m.
+    p = Plant()
+    assert (p.m_r, p.m_e, p.c_r, p.c_s, p.k_s) == (20.0, 2.0, 500.0, 5.0, 3000.0)
+
+
+def test_plant_is_frozen():
+    with pytest.raises(AttributeError):
+        Plant().m_r = 3.0
+
+
+def test_state_matrix_matches_eq_1():
+    p = Plant()
+    k_E = 1e5
+    expected = np.array(
+        [
+            [0, 1, 0, 0],
+            [-3000 / 20, -505 / 20, 3000 / 20, 5 / 20],
+            [0, 0, 0, 1],
+            [3000 / 2, 5 / 2, -(3000 + 1e5) / 2, -5 / 2],
+        ]
+    )
+    np.testing.assert_array_equal(p.A(k_E), expected)
+    np.testing.assert_array_equal(p.A_c(k_E), expected)
+    np.testing.assert_array_equal(p.A_u, p.A(0.0))
+    np.testing.assert_array_equal(p.B.ravel(), [0, 1 / 20, 0, 0])
+    np.testing.assert_array_equal(p.C.ravel(), [0, 0, 1, 0])
+    np.testing.assert_array_equal(p.D.ravel(), [0, 0, 0, 1 / 2])
+
+
+def test_augmented_matrices_eq_7_and_11():
+    p = Plant()
+    Az = p.A_z(1e4)
+    np.testing.assert_array_equal(Az[:4, :4], p.A(1e4))
+    np.testing.assert_array_equal(Az[4], [0, 0, 1, 0, 0])
+    np.testing.assert_array_equal(Az[:, 4], 0)
+    np.testing.assert_array_equal(p.B_z.ravel(), [0, 1 / 20, 0, 0, 0])
+    np.testing.assert_array_equal(p.C_z.ravel(), [0, 0, 1, 0, 0])
+    np.testing.assert_array_equal(p.D_z.ravel(), [0, 0, 0, 1 / 2, 0])
+
+
+@pytest.mark.parametrize("k_E", [0.0, 1e3, 1e4, 1e5])
+def test_polynomials_match_the_state_space(k_E):
+    p = Plant()
+    pp = p.polynomials(k_E)
+    # det = m_r m_e det(sI - A): compare with the characteristic polynomial from eigenvalues.
+    np.testing.assert_allclose(pp.det / (p.m_r * p.m_e), np.poly(p.A(k_E)).real, rtol=1e-10, atol=1e-9)
+    # Transfer functions evaluated directly, C (sI - A)^-1 B, at a few complex frequencies.
+    for s in (0.3 + 2j, 5j, -1 + 40j, 200j):
+        resolvent = np.linalg.solve(s * np.eye(4) - p.A(k_E), np.eye(4))
+        det = np.polyval(pp.det, s)
+        assert resolvent[2] @ p.B[:, 0] == pytest.approx(np.polyval(pp.n, s) / det, rel=1e-10)
+        assert resolvent[0] @ p.B[:, 0] == pytest.approx(np.polyval(pp.a_e, s) / det, rel=1e-10)
+        assert resolvent[2] @ p.D[:, 0] * p.m_e == pytest.approx(
+            np.polyval(pp.a_r, s) / det * p.m_e, rel=1e-10
+        )
+
+
+def test_free_plant_has_a_rigid_body_mode_and_contact_removes_it():
+    p = Plant()
+    assert np.min(np.abs(p.eigenvalues(0.0))) == pytest.approx(0.0, abs=1e-12)
+    # In contact with k_E = 1e5 N/m the end effector rings at about sqrt((k_s + k_E)/m_e).
+    eig = p.eigenvalues(1e5)
+    assert np.max(eig.imag) == pytest.approx(math.sqrt(103000 / 2), rel=0.01)
+    assert np.all(eig.real < 0)
+
+
+def test_zoh_matches_an_independent_integration():
+    p = Plant()
+    k_E, T, u, w = 1e5, 0.01, 3.0, 1e5 * 0.2
+    Phi, Gamma, Gamma_D = p.zoh(k_E, T)
+    x0 = np.array([0.1, -0.2, 0.2, 0.5])
+    A, B, D = p.A(k_E), p.B[:, 0], p.D[:, 0]
+    ref = solve_ivp(lambda t, x: A @ x + B * u + D * w, (0, T), x0, method="DOP853", rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(Phi @ x0 + Gamma[:, 0] * u + Gamma_D[:, 0] * w, ref.y[:, -1], rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"m_r": 0.0}, "m_r must be > 0 kg; got 0.0"),
+        ({"m_r": -1.0}, "m_r must be > 0"),
+        ({"m_e": float("inf")}, "m_e must be a finite real number"),
+        ({"m_e": float("nan")}, "m_e must be a finite real number"),
+        ({"c_r": -0.1}, "c_r must be >= 0 N s/m"),
+        ({"c_s": -5.0}, "c_s must be >= 0"),
+        ({"k_s": -1.0}, "k_s must be >= 0 N/m"),
+        ({"k_s": float("nan")}, "k_s must be a finite real number"),
+        ({"m_r": "20"}, "m_r must be a finite real number; got '20'"),
+        ({"c_s": True}, "c_s must be a finite real number"),
+    ],
+)
+def test_bad_plant_parameters_are_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Plant(**kwargs)
+
+
+@pytest.mark.parametrize("k_E", [-1.0, float("nan"), float("inf")])
+def test_bad_barrier_stiffness_is_refused(k_E):
+    with pytest.raises(ValueError, match="k_E"):
+        Plant().A(k_E)
+
+
+def test_bad_sampling_period_is_refused():
+    with pytest.raises(ValueError, match="T must be > 0 s"):
+        Plant().zoh(1e5, 0.0)

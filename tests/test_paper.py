@@ -1,0 +1,75 @@
+"""Tests of forcepos.paper: the report's numbers, their printed precision, and the scenarios."""
+
+import pytest
+
+import forcepos
+from forcepos import paper
+from forcepos.paper import Printed
+
+
+@pytest.mark.parametrize(
+    "text, x, how",
+    [
+        ("16", 16.807, "truncated"),
+        ("17", 16.807, "rounded"),
+        ("2041", 2041.338, "rounded or truncated"),
+        ("27540", 27542.4, "rounded or truncated"),  # trailing zero: four significant figures
+        ("-356.1", -356.138, "rounded or truncated"),  # truncation is towards zero
+        ("1827.1", 1827.098, "rounded"),
+        ("-2.15", -2.14456, "rounded twice"),
+        ("-2.15", -2.1412, "neither"),
+        ("0.05", 0.04998, "rounded"),
+    ],
+)
+def test_printed_precision(text, x, how):
+    assert Printed(text).how(x) == how
+    assert Printed(text).matches(x) == (how != "neither")
+
+
+def test_printed_decimals():
+    assert Printed("-0.00313").decimals == 5
+    assert Printed("765").decimals == 0
+    assert Printed("27540").decimals == -1
+    assert Printed("1600").decimals == -2
+    assert Printed("-1002.5").rounded(-1002.545) == -1002.5
+    assert Printed("16").truncated(16.9) == 16.0
+
+
+def test_every_printed_number_reproduces():
+    rows = paper.compare_all()
+    # Gains 10, table poles 2 x (7 + 8 + 8) values... counted: every number SPEC lists.
+    assert len(rows) == 61
+    assert [r for r in rows if not r.reproduced] == []
+    # Truncated, as SPEC says of "max k_f k_E": three of the six need truncation, none rounding.
+    maxg = [r for r in rows if "max k_f k_E" in r.quantity]
+    assert len(maxg) == 6
+    assert {r.how for r in maxg} == {"truncated", "rounded or truncated"}
+    assert [r.paper.text for r in rows if r.how == "rounded twice"] == ["-2.15"]
+
+
+def test_comparison_difference():
+    row = paper.compare_tables(1)[-1]  # set #1, k_E = 1e5: max k_f k_E
+    assert row.paper.text == "2041"
+    assert row.difference == pytest.approx(0.338, abs=1e-3)
+
+
+def test_scenarios_unpack_into_simulate_keywords():
+    assert dict(paper.FIG8) == {
+        "k_E": 1e5, "k_f": 0.02, "x_E": 0.2, "x_d": 0.202, "f_d": 0.0,
+        "T": 0.01, "t_end": 5.0, "x0": None,
+    }
+    assert paper.FIG8.g == 2000.0  # "Since k_f k_E = 2000"
+    assert paper.FIG13.f_d == 100.0 and paper.FIG13.x_d == paper.FIG13.x_E == 0.0
+    assert [s.pole_set for s in paper.SCENARIOS.values()] == [1, 2, 1, 1, 1, 1, 2, 1]
+    assert [s.k_E for s in paper.SCENARIOS.values()] == [1e5, 1e5, 1e5, 1e4, 1e3, 1e5, 1e5, 1e5]
+    assert [s.k_f for s in paper.SCENARIOS.values()] == [0.02, 0.02, 0.002, 0.02, 0.02, 0.02, 0.02, 0.002]
+    ctl = paper.FIG9.controller()
+    assert isinstance(ctl, forcepos.PositionController)
+    assert list(ctl.poles) == list(paper.POLE_SETS[2])
+    with pytest.raises(KeyError):
+        paper.FIG8["pole_set"]
+
+
+def test_controller_rejects_unknown_set():
+    with pytest.raises(ValueError, match="pole_set must be 1 or 2; got 3"):
+        paper.controller(3)
