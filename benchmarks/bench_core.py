@@ -50,8 +50,12 @@ def main():
         t = median_time(fn, number=number)
         base = base or t
         print(f"{name:45s} {t * 1e3:9.3f} ms {t / base:11.2f}x")
-    t = median_time(lambda: forcepos.max_force_gain(forcepos.design_position_controller(plant, poles), 1e5))
-    print(f"\ndesign + bound: {t * 1e3:.3f} ms median (target <= 1 ms): {'met' if t <= 1e-3 else 'NOT met'}")
+    t = median_time(
+        lambda: forcepos.max_force_gain(forcepos.design_position_controller(plant, poles), 1e5)
+    )
+    print(
+        f"\ndesign + bound: {t * 1e3:.3f} ms median (target <= 1 ms): {'met' if t <= 1e-3 else 'NOT met'}"
+    )
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ from .analysis import (
 )
 from .design import PositionController, closed_loop_polynomial, design_position_controller
 from .model import Plant
+from .simulation import ContactEvent, HybridLoop, SimulationResult, build_loop, simulate
 
 __all__ = [
     "Plant",
@@ -46,6 +47,11 @@ __all__ = [
     "SteadyState",
     "steady_state",
     "INTEGRATORS",
+    "simulate",
+    "SimulationResult",
+    "ContactEvent",
+    "HybridLoop",
+    "build_loop",
 ]
 
 __version__ = "0.1.0"

@@ -89,7 +89,12 @@ def test_transfer_functions_match_the_state_space(controllers, pole_set, k_E):
 
 
 def test_transfer_functions_are_python_control_objects(controllers):
-    for tf in (Gp(controllers[1]), Go(controllers[1], 1e5), G_E(controllers[1], 1e5), Gl(controllers[1], 1e5)):
+    for tf in (
+        Gp(controllers[1]),
+        Go(controllers[1], 1e5),
+        G_E(controllers[1], 1e5),
+        Gl(controllers[1], 1e5),
+    ):
         assert isinstance(tf, control.TransferFunction)
 
 
@@ -164,7 +169,9 @@ def test_force_loop_poles_reproduce_section_5(controllers, key):
     # Section 5 text: closed-loop poles at k_E = 1e5 with k_f = 0.02 (both sets) and 0.002 (set #1).
     pole_set, k_E, k_f = key
     for row in paper.compare_force_loop_poles():
-        if row.quantity.startswith(f"pole set #{pole_set}, k_E = {k_E:,.0f} N/m, k_f = {k_f:g} m/N"):
+        if row.quantity.startswith(
+            f"pole set #{pole_set}, k_E = {k_E:,.0f} N/m, k_f = {k_f:g} m/N"
+        ):
             assert row.reproduced, (row.quantity, row.paper.text, row.computed)
     computed = force_loop_poles(controllers[pole_set], k_E, k_f)
     eig = np.linalg.eigvals(force_loop_matrix(controllers[pole_set], k_E, k_f))
@@ -236,8 +243,14 @@ def test_sampled_bound_tends_to_the_continuous_one(controllers):
 def test_sampled_bounds_at_10_ms_are_below_the_papers(controllers):
     # The report's continuous-time bounds do not hold for its 10 ms controller: every sampled
     # bound is lower (1386 for set #1 at k_E = 1e5, below the k_f k_E = 2000 of Figs. 8, 13).
-    expected = {(1, 1e3): 13.629, (1, 1e4): 132.79, (1, 1e5): 1386.12,
-                (2, 1e3): 68.281, (2, 1e4): 1388.53, (2, 1e5): 17320.4}
+    expected = {
+        (1, 1e3): 13.629,
+        (1, 1e4): 132.79,
+        (1, 1e5): 1386.12,
+        (2, 1e3): 68.281,
+        (2, 1e4): 1388.53,
+        (2, 1e5): 17320.4,
+    }
     for (s, k_E), g in expected.items():
         assert max_force_gain(controllers[s], k_E, T=0.01) == pytest.approx(g, rel=1e-4)
     assert max_force_gain(controllers[1], 1e5, T=0.01) < paper.FIG8.g
@@ -270,7 +283,9 @@ def test_sampled_loop_matrix_matches_a_step_by_step_recursion(controllers):
     M = sampled_loop_matrix(ctl, k_E, k_f, T)
     np.testing.assert_allclose(M @ np.append(x, q), np.append(x_next, q_next), rtol=1e-12)
     z = force_loop_poles(ctl, k_E, k_f, T=T)
-    np.testing.assert_allclose(np.sort_complex(z), np.sort_complex(np.linalg.eigvals(M)), rtol=1e-12)
+    np.testing.assert_allclose(
+        np.sort_complex(z), np.sort_complex(np.linalg.eigvals(M)), rtol=1e-12
+    )
 
 
 # ----------------------------------------------------------------------------- root locus
@@ -291,7 +306,9 @@ def test_root_locus_is_smooth_and_contains_the_bound(controllers, pole_set):
     # Points agree with the independent state-space eigenvalues.
     for i in (1, len(rl.gains) // 3, len(rl.gains) - 1):
         eig = np.linalg.eigvals(force_loop_matrix(ctl, 1e5, rl.gains[i] / 1e5))
-        np.testing.assert_allclose(np.sort_complex(rl.roots[i]), np.sort_complex(eig), rtol=1e-7, atol=1e-9)
+        np.testing.assert_allclose(
+            np.sort_complex(rl.roots[i]), np.sort_complex(eig), rtol=1e-7, atol=1e-9
+        )
 
 
 def test_root_locus_resolves_the_near_origin_branch_better_than_root_locus_map(controllers):
@@ -320,7 +337,12 @@ def test_steady_state_combined_eqs_22_to_24():
     ss = steady_state(x_d=0.202, f_d=0.0, x_E=0.2, k_E=1e5, k_f=0.02)
     assert ss.in_contact
     assert ss.e_y == pytest.approx(0.002 / 2001, rel=1e-9)
-    assert paper.TEXT["combined: steady-state position error (mm), delta/(1 + k_f k_E)"].how(ss.e_y * 1e3) != "neither"
+    assert (
+        paper.TEXT["combined: steady-state position error (mm), delta/(1 + k_f k_E)"].how(
+            ss.e_y * 1e3
+        )
+        != "neither"
+    )
     assert ss.y == pytest.approx(0.2 + 0.002 / 2001, rel=1e-12)  # eq. (22)
     assert ss.f_e == pytest.approx(1e5 * 0.002 / 2001, rel=1e-9)  # eq. (24)
     # Fig. 10 vs Fig. 8: k_f = 0.002 gives a contact force about 10x larger (eq. 24).
@@ -364,11 +386,17 @@ def test_steady_state_off_the_barrier_is_honest():
         (lambda c: max_force_gain(c, 1e5, T=0.0), "T must be > 0 s; got 0.0"),
         (lambda c: max_force_gain(c, 1e5, T=-0.01), "T must be > 0 s"),
         (lambda c: max_force_gain(c, 1e5, T=float("nan")), "T must be a finite real number"),
-        (lambda c: max_force_gain(c, 1e5, T=0.01, integrator="trapezoid"), "integrator must be one of 'forward', 'continuous'; got 'trapezoid'"),
+        (
+            lambda c: max_force_gain(c, 1e5, T=0.01, integrator="trapezoid"),
+            "integrator must be one of 'forward', 'continuous'; got 'trapezoid'",
+        ),
         (lambda c: max_force_gain("ctl", 1e5), "ctl must be a PositionController"),
         (lambda c: Go(c, -1.0), "k_E must be >= 0"),
         (lambda c: root_locus(c, 1e5, g_max=-1.0), "g_max must be > 0"),
-        (lambda c: steady_state(x_d=float("nan"), f_d=0.0, x_E=0.2, k_E=1e5, k_f=0.02), "x_d must be a finite real number"),
+        (
+            lambda c: steady_state(x_d=float("nan"), f_d=0.0, x_E=0.2, k_E=1e5, k_f=0.02),
+            "x_d must be a finite real number",
+        ),
         (lambda c: steady_state(x_d=0.2, f_d=0.0, x_E=0.2, k_E=1e5, k_f=-1.0), "k_f must be >= 0"),
     ],
 )

@@ -9,7 +9,9 @@ from forcepos import cli
 
 
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "forcepos", *args], capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "forcepos", *args], capture_output=True, text=True, timeout=120
+    )
 
 
 def test_tables_prints_both_tables_with_paper_beside_computed():

@@ -128,7 +128,10 @@ def test_bad_plant_argument_and_uncontrollable_plant():
 def test_ill_conditioned_placement_says_so():
     # Poles a hundred times faster than the plant: rounding alone moves the eigenvalues of the
     # closed loop by more than can be verified, and the error says so instead of returning gains.
-    with pytest.raises(ValueError, match="too ill-conditioned to verify: rounding alone .* moves the closed-loop poles near -4000 by up to"):
+    with pytest.raises(
+        ValueError,
+        match="too ill-conditioned to verify: rounding alone .* moves the closed-loop poles near -4000 by up to",
+    ):
         design_position_controller(Plant(), [-1e3, -2e3, -3e3, -4e3, -5e3])
 
 

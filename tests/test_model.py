@@ -55,7 +55,9 @@ def test_polynomials_match_the_state_space(k_E):
     p = Plant()
     pp = p.polynomials(k_E)
     # det = m_r m_e det(sI - A): compare with the characteristic polynomial from eigenvalues.
-    np.testing.assert_allclose(pp.det / (p.m_r * p.m_e), np.poly(p.A(k_E)).real, rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(
+        pp.det / (p.m_r * p.m_e), np.poly(p.A(k_E)).real, rtol=1e-10, atol=1e-9
+    )
     # Transfer functions evaluated directly, C (sI - A)^-1 B, at a few complex frequencies.
     for s in (0.3 + 2j, 5j, -1 + 40j, 200j):
         resolvent = np.linalg.solve(s * np.eye(4) - p.A(k_E), np.eye(4))
@@ -82,8 +84,12 @@ def test_zoh_matches_an_independent_integration():
     Phi, Gamma, Gamma_D = p.zoh(k_E, T)
     x0 = np.array([0.1, -0.2, 0.2, 0.5])
     A, B, D = p.A(k_E), p.B[:, 0], p.D[:, 0]
-    ref = solve_ivp(lambda t, x: A @ x + B * u + D * w, (0, T), x0, method="DOP853", rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(Phi @ x0 + Gamma[:, 0] * u + Gamma_D[:, 0] * w, ref.y[:, -1], rtol=1e-9, atol=1e-12)
+    ref = solve_ivp(
+        lambda t, x: A @ x + B * u + D * w, (0, T), x0, method="DOP853", rtol=1e-12, atol=1e-14
+    )
+    np.testing.assert_allclose(
+        Phi @ x0 + Gamma[:, 0] * u + Gamma_D[:, 0] * w, ref.y[:, -1], rtol=1e-9, atol=1e-12
+    )
 
 
 @pytest.mark.parametrize(

@@ -55,14 +55,29 @@ def test_comparison_difference():
 
 def test_scenarios_unpack_into_simulate_keywords():
     assert dict(paper.FIG8) == {
-        "k_E": 1e5, "k_f": 0.02, "x_E": 0.2, "x_d": 0.202, "f_d": 0.0,
-        "T": 0.01, "t_end": 5.0, "x0": None,
+        "k_E": 1e5,
+        "k_f": 0.02,
+        "x_E": 0.2,
+        "x_d": 0.202,
+        "f_d": 0.0,
+        "T": 0.01,
+        "t_end": 5.0,
+        "x0": None,
     }
     assert paper.FIG8.g == 2000.0  # "Since k_f k_E = 2000"
     assert paper.FIG13.f_d == 100.0 and paper.FIG13.x_d == paper.FIG13.x_E == 0.0
     assert [s.pole_set for s in paper.SCENARIOS.values()] == [1, 2, 1, 1, 1, 1, 2, 1]
     assert [s.k_E for s in paper.SCENARIOS.values()] == [1e5, 1e5, 1e5, 1e4, 1e3, 1e5, 1e5, 1e5]
-    assert [s.k_f for s in paper.SCENARIOS.values()] == [0.02, 0.02, 0.002, 0.02, 0.02, 0.02, 0.02, 0.002]
+    assert [s.k_f for s in paper.SCENARIOS.values()] == [
+        0.02,
+        0.02,
+        0.002,
+        0.02,
+        0.02,
+        0.02,
+        0.02,
+        0.002,
+    ]
     ctl = paper.FIG9.controller()
     assert isinstance(ctl, forcepos.PositionController)
     assert list(ctl.poles) == list(paper.POLE_SETS[2])

@@ -30,7 +30,10 @@ def pole_sets(draw):
     poles = [-draw(log_uniform(0.5, 100.0)) for _ in range(5 - 2 * pairs)]
     for _ in range(pairs):
         w, zeta = draw(log_uniform(0.5, 100.0)), draw(st.floats(0.1, 0.999))
-        poles += [complex(-zeta * w, w * math.sqrt(1 - zeta**2)), complex(-zeta * w, -w * math.sqrt(1 - zeta**2))]
+        poles += [
+            complex(-zeta * w, w * math.sqrt(1 - zeta**2)),
+            complex(-zeta * w, -w * math.sqrt(1 - zeta**2)),
+        ]
     return poles
 
 
@@ -50,7 +53,11 @@ def clusters(poles, rtol=0.1):
     """Groups of poles chained within 10 % of each other (written out here, not imported)."""
     groups = []
     for i, p in enumerate(poles):
-        near = [g for g in groups if any(abs(p - poles[j]) <= rtol * max(1, abs(p), abs(poles[j])) for j in g)]
+        near = [
+            g
+            for g in groups
+            if any(abs(p - poles[j]) <= rtol * max(1, abs(p), abs(poles[j])) for j in g)
+        ]
         merged = [i] + [j for g in near for j in g]
         groups = [g for g in groups if g not in near] + [merged]
     return groups
@@ -67,7 +74,9 @@ def test_placed_poles_match(plant, poles):
     rows, cols = linear_sum_assignment(np.abs(poles[:, None] - eig[None, :]))
     poles, eig = poles[rows], eig[cols]
     scale = np.maximum(1.0, np.abs(poles))
-    assert ctl.placement_error == pytest.approx(np.max(np.abs(eig - poles) / scale), rel=1e-6, abs=1e-15)
+    assert ctl.placement_error == pytest.approx(
+        np.max(np.abs(eig - poles) / scale), rel=1e-6, abs=1e-15
+    )
     for g in clusters(list(poles)):
         if len(g) == 1:
             # An isolated pole: to the 1e-3 the design guarantees (it refuses worse).

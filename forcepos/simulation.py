@@ -1,0 +1,895 @@
+"""Exact hybrid simulation of the force loop with unilateral contact and a sampled controller (section 5)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.linalg import expm, matrix_balance
+from scipy.optimize import brentq
+
+from ._checks import (
+    check_array_finite,
+    check_choice,
+    check_nonnegative,
+    check_positive,
+    check_real,
+)
+from .analysis import INTEGRATORS, SteadyState, Verdict, stability, steady_state
+from .design import PositionController
+
+__all__ = [
+    "HybridLoop",
+    "build_loop",
+    "SimulationResult",
+    "ContactEvent",
+    "simulate",
+    "MAX_SAMPLES",
+    "DIVERGENCE_LIMIT",
+]
+
+#: Largest number of samples (or output steps) a run may have: the result keeps a few dozen
+#: floats per sample, so 2e7 samples take a few GB.
+MAX_SAMPLES = 20_000_000
+
+#: A run stops, flagged as diverged, when ``|x_r - x_E|`` or ``|x_e - x_E|`` exceeds this (m).
+DIVERGENCE_LIMIT = 1e3
+
+_TAYLOR_ORDER = 12  # degree of the local polynomial of the switching function on a sub-step
+_SUBSTEP_NORM = 0.25  # sub-steps are short enough that ||G_balanced|| * width <= this
+_MAX_BLOCK = 64  # most samples stepped at once while no contact event can occur
+_MAX_EVENTS_PER_SAMPLE = 10_000
+
+
+# ----------------------------------------------------------------------------- the loop
+@dataclass(frozen=True)
+class HybridLoop:
+    """The closed loop as a piecewise-affine hybrid system; ``z`` holds states and a constant 1.
+
+    Between samples ``dz/dt = flow[s] z`` in contact mode ``s`` (0: free, 1: in contact, i.e.
+    ``x_e >= x_E``); at each sample instant the controller acts as ``z <- jump[s] z`` with ``s``
+    the mode it measures. Positions in ``z`` are measured from the barrier, ``origin = x_E``, so
+    the switching function is the component ``x_e`` itself and the barrier force carries no
+    large constant. The last component of ``z`` is the constant 1, which carries the set points.
+
+    This is the seam for extensions (integral force control, a residual force, a wrist sensor,
+    an observer): they change ``flow``, ``jump`` and the components of ``z``, not the stepping.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Component names of ``z``; always ``x_r, v_r, x_e, v_e`` first and ``one`` last.
+    flow : tuple of ndarray
+        ``(G_free, G_contact)``, each ``(d, d)``.
+    jump : tuple of ndarray
+        ``(J_free, J_contact)``, each ``(d, d)``; identity matrices for a continuous controller.
+    origin : float
+        ``x_E`` (m): positions in ``z`` are ``x - origin``.
+    period : float
+        Sampling period ``T`` (s), or the output step of a continuous controller.
+    sampled : bool
+        Whether ``jump`` is a sampled controller (False for ``T=None``).
+    """
+
+    names: tuple
+    flow: tuple
+    jump: tuple
+    origin: float
+    period: float
+    sampled: bool
+
+    def index(self, name: str) -> int:
+        """Position of component ``name`` in ``z``."""
+        return self.names.index(name)
+
+
+def build_loop(
+    ctl: PositionController,
+    *,
+    k_E: float,
+    k_f: float,
+    x_E: float,
+    x_d: float,
+    f_d: float,
+    T: float | None,
+    integrator: str = "forward",
+    output_step: float = 1e-3,
+) -> HybridLoop:
+    """The closed loop of Fig. 4 with ``H = k_f`` as a :class:`HybridLoop` (SPEC's semantics).
+
+    ``"forward"`` (default), at each sample ``t_k``::
+
+        f_e[k] = k_E (x_e - x_E) if x_e >= x_E else 0
+        x_i[k] = x_d + k_f (f_d - f_e[k])
+        u[k]   = k5 q[k] - k1 x_r - k2 v_r - k3 x_e - k4 v_e          (eq. 9)
+        q[k+1] = q[k] + T (x_i[k] - x_e)
+
+    and ``u[k]`` is held while the plant (eqs. 1-6) switches modes in continuous time.
+    ``"continuous"``: ``q' = x_i - x_e`` integrated in continuous time with ``x_i`` formed from the
+    continuous ``f_e``; ``u[k] = k5 q(t_k) - k x(t_k)`` held. ``T=None``: the continuous-time
+    controller of the report's analysis, ``u = k5 q - k x`` at all times, reported every
+    ``output_step`` seconds.
+    """
+    plant = ctl.plant
+    K4, k5 = ctl.gains[:4], ctl.k5
+    # In barrier-relative positions the plant is x' = A(s k_E) x + B u exactly: the constant
+    # D k_E x_E of eq. (5) cancels against A's position columns.
+    A = (plant.A(0.0), plant.A(k_E))
+    B = plant.B[:, 0]
+    offset = x_d - x_E + k_f * f_d  # x_i - x_E when f_e = 0
+    u_const = -(K4[0] + K4[2]) * x_E  # from -k1 x_r - k3 x_e with x = xi + x_E
+    if T is None:
+        names = ("x_r", "v_r", "x_e", "v_e", "q", "one")
+        d = 6
+        flows = []
+        for s in (0, 1):
+            G = np.zeros((d, d))
+            G[:4, :4] = A[s] - np.outer(B, K4)  # u = k5 q - K4 x, eq. (9)
+            G[:4, 4] = B * k5
+            G[:4, 5] = B * u_const
+            G[4, 2] = -(1.0 + s * k_f * k_E)  # q' = x_i - x_e, f_e = s k_E (x_e - x_E)
+            G[4, 5] = offset
+            flows.append(G)
+        jumps = (np.eye(d), np.eye(d))
+        period, sampled = output_step, False
+    else:
+        names = ("x_r", "v_r", "x_e", "v_e", "q", "u", "one")
+        d = 7
+        flows, jumps = [], []
+        for s in (0, 1):
+            G = np.zeros((d, d))
+            G[:4, :4] = A[s]
+            G[:4, 5] = B  # held u
+            J = np.eye(d)
+            J[5, :] = 0.0
+            J[5, :4] = -K4  # u[k] = k5 q[k] - K4 x(t_k)
+            J[5, 4] = k5
+            J[5, 6] = u_const
+            if integrator == "forward":
+                # q[k+1] = q[k] + T (x_i[k] - x_e(t_k))
+                J[4, 2] -= T * (1.0 + s * k_f * k_E)
+                J[4, 6] += T * offset
+            else:
+                G[4, 2] = -(1.0 + s * k_f * k_E)
+                G[4, 6] = offset
+            flows.append(G)
+            jumps.append(J)
+        period, sampled = T, True
+    return HybridLoop(
+        names=names,
+        flow=tuple(flows),
+        jump=tuple(jumps),
+        origin=float(x_E),
+        period=float(period),
+        sampled=sampled,
+    )
+
+
+# ----------------------------------------------------------------------------- per-mode data
+def _powers(M: np.ndarray, count: int) -> np.ndarray:
+    """``[I, M, M^2, ..., M^(count-1)]`` by doubling (batched products), shape (count, d, d)."""
+    out = np.empty((count, len(M), len(M)))
+    out[0] = np.eye(len(M))
+    have, step = 1, M
+    while have < count:
+        take = min(have, count - have)
+        out[have : have + take] = out[:take] @ step  # M^(have + j) = M^j M^have
+        have += take
+        step = out[have - 1] @ M if have < count else step
+    return out
+
+
+class _Mode:
+    """Precomputed exponentials, Taylor matrices and certified bounds of one contact mode."""
+
+    def __init__(self, G, J, i_h, period, n_sub, block, balanced):
+        d = len(G)
+        K = _TAYLOR_ORDER
+        self.G, self.J = G, J
+        self.dt = dt = period / n_sub
+        grid = _powers(expm(G * dt), n_sub + 1)  # e^{G i dt}
+        grid[n_sub] = expm(G * period)  # the full sample exactly, not as a product
+        self.grid = grid
+        # z_grid.reshape(L, -1) = post @ grid_flat for a batch of states post (L, d)
+        self.grid_flat = grid.transpose(2, 0, 1).reshape(d, -1)
+        gk = _powers(G, K + 3)  # G^k, k = 0 .. K+2
+        inv_fact = np.array([1.0 / math.factorial(k) for k in range(K + 3)])
+        powers = gk[: K + 1] * inv_fact[: K + 1, None, None]  # G^k / k!
+        self.powers = powers
+        self.powers_flat = powers.reshape(-1, d)
+        self.h_rows = powers[:, i_h, :]  # Taylor coefficients of h: h_rows @ z, (K+1, d)
+        self.widths = np.full(n_sub, dt)
+        # Remainder bounds in the balanced norm: |e_h G^k z| <= c_norm g_norm^k |z / scale|_inf.
+        Gb, (scale, _) = balanced
+        self.inv_scale = 1.0 / scale
+        self.inv_scale_max = float(np.max(self.inv_scale))
+        self.c_norm = float(scale[i_h])
+        self.g_norm = float(np.linalg.norm(Gb, np.inf))
+        x = self.g_norm * dt
+        tail = self.c_norm * math.exp(x) * x ** (K + 1) / math.factorial(K + 1)
+        # Componentwise bound on |h''| over a sub-step from its left end z: curvature @ |z|, with
+        # h''(dt u) = sum_k e_h G^(k+2) z (dt u)^k / k! (K+1 terms exactly, the rest bounded).
+        weights = (dt ** np.arange(K + 1)) * inv_fact[: K + 1]
+        w = weights @ np.abs(gk[2 : K + 3, i_h, :])
+        self.curvature = w * (1 + 1e-12) + tail * self.g_norm**2 * self.inv_scale
+        self.bend = self.curvature * dt**2 / 8.0  # chord test on a whole sub-step
+        # Sample map (jump, then flow over one period) and its powers for bulk stepping.
+        pw = _powers(grid[n_sub] @ J, block)
+        finite = np.all(np.isfinite(pw.reshape(block, -1)), axis=1)
+        self.block = max(1, block if np.all(finite) else int(np.argmin(finite)))
+        post = J @ pw[: self.block]  # w_{k+j} = post[j] z_k (z_k pre-jump at sample k)
+        post_flat = post.reshape(-1, d)
+        # From grid point c of a sample: post-jump states of the next samples, post_from[c] @ z.
+        self.post_from = post_flat[None, :, :] @ grid[::-1]  # grid[n_sub - c]
+
+
+# ----------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class ContactEvent:
+    """A crossing of ``x_e = x_E``: ``kind`` is ``"make"`` (into contact) or ``"break"``."""
+
+    time: float
+    kind: str
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Result of :func:`simulate`.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n+1,)
+        Sample instants ``k T`` (s); for ``T=None`` the output instants.
+    x : ndarray, shape (n+1, 4)
+        Plant state ``[x_r, v_r, x_e, v_e]`` at the samples (m, m/s).
+    x_e : ndarray, shape (n+1,)
+        End-effector position at the samples (m).
+    f_e : ndarray, shape (n+1,)
+        Contact force ``k_E max(0, x_e - x_E)`` at the samples (N).
+    u : ndarray, shape (n+1,)
+        Actuator force (N): ``u[k]`` is computed at ``t[k]`` and held on ``[t[k], t[k+1])``;
+        ``u[n]`` is what the controller outputs at the last instant.
+    q : ndarray, shape (n+1,)
+        The controller's integral of ``x_i - x_e`` at the samples (m s), the value ``u[k]`` uses.
+    contact_times : ndarray
+        Every crossing of ``x_e = x_E`` (s), in order.
+    contact_kinds : tuple of str
+        ``"make"`` or ``"break"`` for each crossing.
+    diverged : bool
+        Whether the run was stopped because the state left :data:`DIVERGENCE_LIMIT`.
+    message : str
+        What happened, e.g. ``"completed: 5 s, 52 contact events"`` or when and why it stopped.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    x_e: np.ndarray
+    f_e: np.ndarray
+    u: np.ndarray
+    q: np.ndarray
+    contact_times: np.ndarray
+    contact_kinds: tuple
+    diverged: bool
+    message: str
+    k_E: float
+    k_f: float
+    x_E: float
+    x_d: float
+    f_d: float
+    T: float | None
+    integrator: str
+    controller: PositionController = field(repr=False)
+    _loop: HybridLoop = field(repr=False)
+    _modes: tuple = field(repr=False)
+    _seg_t: np.ndarray = field(repr=False)
+    _seg_z: np.ndarray = field(repr=False)
+    _seg_mode: np.ndarray = field(repr=False)
+
+    @property
+    def contacts(self) -> list[ContactEvent]:
+        """The crossings as :class:`ContactEvent` objects."""
+        return [ContactEvent(float(t), k) for t, k in zip(self.contact_times, self.contact_kinds)]
+
+    @property
+    def t_end(self) -> float:
+        """Last instant simulated (s); earlier than requested if the run diverged."""
+        return float(self.t[-1])
+
+    def _z_at(self, t) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if not np.all(np.isfinite(t)) or np.any((t < 0) | (t > self.t_end * (1 + 1e-12))):
+            raise ValueError(
+                f"t must lie within the simulated span [0, {self.t_end:g}] s; got values from "
+                f"{np.min(t):g} to {np.max(t):g}"
+            )
+        seg = np.clip(np.searchsorted(self._seg_t, t, side="right") - 1, 0, len(self._seg_t) - 1)
+        tau = np.maximum(t - self._seg_t[seg], 0.0)
+        out = np.empty((len(t), self._seg_z.shape[1]))
+        for s, mode in enumerate(self._modes):
+            sel = self._seg_mode[seg] == s
+            if not np.any(sel):
+                continue
+            i = np.minimum((tau[sel] / mode.dt).astype(int), len(mode.grid) - 1)
+            delta = tau[sel] - i * mode.dt
+            z_grid = np.einsum("nde,ne->nd", mode.grid[i], self._seg_z[seg[sel]])
+            terms = np.einsum("kde,ne->nkd", mode.powers, z_grid)
+            weights = delta[:, None] ** np.arange(_TAYLOR_ORDER + 1)[None, :]
+            out[sel] = np.einsum("nk,nkd->nd", weights, terms)
+        out[:, [0, 2]] += self._loop.origin
+        return out
+
+    def state_at(self, t) -> np.ndarray:
+        """Exact plant state ``[x_r, v_r, x_e, v_e]`` at any times within the run, shape (len(t), 4).
+
+        Between samples the state comes from the exact piecewise solution (matrix exponentials and
+        the certified local polynomials), so bouncing inside a sample is resolved.
+        """
+        return self._z_at(t)[:, :4]
+
+    def x_e_at(self, t) -> np.ndarray:
+        """End-effector position (m) at any times within the run."""
+        return self._z_at(t)[:, 2]
+
+    def f_e_at(self, t) -> np.ndarray:
+        """Contact force ``k_E max(0, x_e - x_E)`` (N) at any times within the run."""
+        return self.k_E * np.maximum(self.x_e_at(t) - self.x_E, 0.0)
+
+    def dense(self, points_per_sample: int = 20):
+        """A fine time grid with every contact instant included, for plots.
+
+        Returns
+        -------
+        t : ndarray
+            Times (s): ``points_per_sample`` per sample plus the contact instants.
+        x_e : ndarray
+            End-effector position (m).
+        f_e : ndarray
+            Contact force (N).
+        """
+        points_per_sample = int(check_positive("points_per_sample", points_per_sample))
+        n = len(self.t) - 1
+        grid = np.linspace(0.0, self.t_end, n * points_per_sample + 1)
+        t = np.union1d(grid, self.contact_times)
+        x_e = self.x_e_at(t)
+        return t, x_e, self.k_E * np.maximum(x_e - self.x_E, 0.0)
+
+    @property
+    def expected(self) -> SteadyState:
+        """The steady state of eqs. (19)-(24) for this run's set points."""
+        return steady_state(x_d=self.x_d, f_d=self.f_d, x_E=self.x_E, k_E=self.k_E, k_f=self.k_f)
+
+    @property
+    def verdict(self) -> Verdict:
+        """Linear stability of the loop in permanent contact, as this run's controller samples it."""
+        return stability(self.controller, self.k_E, self.k_f, T=self.T, integrator=self.integrator)
+
+
+# ----------------------------------------------------------------------------- the stepper
+def _horner(p, u):
+    """``p`` (Python floats, highest power first) at ``u``."""
+    acc = 0.0
+    for c in p:
+        acc = acc * u + c
+    return acc
+
+
+def _horner_with_derivative(p, u):
+    """``p(u)`` and ``p'(u)`` together."""
+    f, df = 0.0, 0.0
+    for c in p:
+        df = df * u + f
+        f = f * u + c
+    return f, df
+
+
+class _Stepper:
+    """Steps a HybridLoop exactly: bulk sample maps while no event can occur, events otherwise.
+
+    Inside a sample, time is cut into sub-steps short enough (``||G_balanced|| dt <= 0.25``) that
+    the switching function ``h = x_e - x_E`` is its degree-12 Taylor polynomial to rounding level,
+    with a rigorous remainder bound. A sub-step is cleared (proved free of crossings) by
+
+    1. the chord test: ``h`` has one sign at both ends and ``|h''| dt^2 / 8`` (bounded
+       componentwise from the state) is smaller than both end values; or
+    2. the Taylor test: the polynomial cannot reach zero, or it is monotone with one sign at both
+       ends.
+
+    A monotone sub-step with a sign change holds exactly one crossing (safeguarded Newton); any
+    other has the roots of its polynomial isolated and the first sign change located by Brent's
+    method. Crossings closer together than about 1e-13 s count as a graze (no contact).
+    """
+
+    def __init__(self, loop: HybridLoop, h_scale: float):
+        self.loop = loop
+        self.period = loop.period
+        self.i_h = loop.index("x_e")
+        self.i_pos = [loop.index("x_r"), self.i_h]
+        balanced = [matrix_balance(G, permute=False, separate=True) for G in loop.flow]
+        norms = [np.linalg.norm(b[0], np.inf) for b in balanced]
+        self.n_sub = max(1, math.ceil(max(norms) * loop.period / _SUBSTEP_NORM))
+        self.modes = tuple(
+            _Mode(G, J, self.i_h, loop.period, self.n_sub, _MAX_BLOCK, b)
+            for G, J, b in zip(loop.flow, loop.jump, balanced)
+        )
+        self.dt = loop.period / self.n_sub
+        # Positions within this of the barrier are on it: the rounding level of x_e - x_E.
+        self.h_tol = 64 * np.finfo(float).eps * h_scale
+        K = _TAYLOR_ORDER
+        self._k = np.arange(K + 1)
+        self._k2 = np.arange(2, K + 1)
+        self._fact0 = 1.0 / math.factorial(K + 1)
+        self._fact1 = 1.0 / math.factorial(K)
+
+    # -- certified tests on sub-steps ---------------------------------------------------------
+    def taylor_classify_one(self, mode: _Mode, coeffs, h_right, width, znorm):
+        """Test 2 for one sub-step in plain Python (cheaper than numpy for a handful).
+
+        ``coeffs`` is a list of K+1 floats. Returns ``(clear, single, remainder, p)`` with ``p``
+        the polynomial in u = fraction of the sub-step, highest power first.
+        """
+        K = _TAYLOR_ORDER
+        x = mode.g_norm * width
+        r = mode.c_norm * znorm * math.exp(x) * x ** (K + 1)
+        wk, scaled = 1.0, []
+        for c in coeffs:
+            scaled.append(c * wk)
+            wk *= width
+        variation = r * self._fact0
+        rest = r * self._fact1
+        for k in range(1, K + 1):
+            b = abs(scaled[k])
+            variation += b
+            if k >= 2:
+                rest += k * b
+        a0, tol = abs(scaled[0]), self.h_tol
+        monotone = abs(scaled[1]) > rest
+        away = a0 > tol and abs(h_right) > tol
+        product = scaled[0] * h_right
+        clear = a0 > variation + tol or (monotone and away and product > 0)
+        single = monotone and away and product < 0
+        return clear, single, r * self._fact0, scaled[::-1]
+
+    def leading_sign(self, mode: _Mode, z) -> float:
+        """Sign of h just after a point where h = 0, from its first significant Taylor term."""
+        a = mode.h_rows @ z
+        terms = np.abs(a[1:]) * self.dt ** self._k[1:]
+        big = float(np.max(terms))
+        if big <= self.h_tol:
+            return 0.0  # at rest on the surface
+        j = int(np.argmax(terms > 1e-8 * big)) + 1
+        return math.copysign(1.0, a[j])
+
+    @staticmethod
+    def single_root(p):
+        """The one root in (0, 1) of a monotone polynomial with a sign change: safeguarded Newton."""
+        lo, hi = 0.0, 1.0
+        flo, fhi = p[-1], sum(p)  # p(0), p(1)
+        u = flo / (flo - fhi)  # secant start
+        for _ in range(100):
+            f, df = _horner_with_derivative(p, u)
+            if f == 0.0:
+                return u
+            if (f > 0) == (flo > 0):
+                lo = u
+            else:
+                hi = u
+            new = u - f / df if df != 0 else 0.5 * (lo + hi)
+            if not lo <= new <= hi:
+                new = 0.5 * (lo + hi)
+            if abs(new - u) <= 1e-15:  # quadratic convergence: this step's error is ~1e-30
+                return new
+            u = new
+        return u  # pragma: no cover
+
+    def first_crossing(self, p, start_sign):
+        """First crossing in (0, 1] of a sub-step polynomial ``p`` (u = fraction), or None.
+
+        ``start_sign`` is the sign of h just after u = 0. The roots of ``p`` are isolated first,
+        so that a crossing after a near-graze is not missed and a graze is not taken for one.
+        """
+        tol = self.h_tol
+        if max(abs(c) for c in p) <= tol:
+            return None  # resting on the surface
+        roots = np.roots(p)
+        real = sorted({r.real for r in roots if abs(r.imag) <= 1e-6 and 0.0 < r.real < 1.0})
+        edges = [0.0, *real, 1.0]
+        checks = [0.5 * (a + b) for a, b in zip(edges, edges[1:])] + [1.0]
+        lo = 0.0
+        for c in checks:
+            val = _horner(p, c)
+            if abs(val) <= tol:
+                continue
+            if math.copysign(1.0, val) != start_sign:
+                return self._refine(p, lo, c, start_sign)
+            lo = c
+        return None
+
+    @staticmethod
+    def _refine(p, lo, hi, sign_lo):
+        """The point in ``[lo, hi]`` where ``p`` leaves ``sign_lo``, by Brent's method."""
+        if _horner(p, lo) * sign_lo <= 0:  # lo is on the surface: step inwards to the right sign
+            step = (hi - lo) * 1e-12
+            while step < hi - lo and _horner(p, lo + step) * sign_lo <= 0:
+                step *= 4.0
+            if step >= hi - lo:
+                return lo  # leaves at once
+            lo += step
+        return brentq(lambda u: _horner(p, u), lo, hi, xtol=1e-16, rtol=4 * np.finfo(float).eps)
+
+    def surface_start(self, p, mode_sign, remainder):
+        """On a sub-step that starts on the surface (h(0) = 0): its first crossing, or None.
+
+        ``p(u) = u q(u)``; the crossings in (0, 1] are those of ``q``, which starts with the mode's
+        sign. ``q`` is cleared when its constant term dominates the rest (and the remainder,
+        ``|R(u)/u| <= remainder / u`` bounded on ``u >= 1e-9`` by ``1e9 remainder``).
+        """
+        q = p[:-1]
+        q0 = q[-1]
+        if q0 * mode_sign > 0 and abs(q0) > sum(abs(c) for c in q[:-1]) + 1e9 * remainder:
+            return None
+        return self.first_crossing(p, mode_sign)
+
+    @staticmethod
+    def taylor_state(mode: _Mode, z, delta):
+        """``e^{G delta} z`` for ``delta`` within one sub-step: ``sum_k delta^k (G^k/k!) z``."""
+        terms = mode.powers_flat @ z
+        return (delta ** np.arange(_TAYLOR_ORDER + 1)) @ terms.reshape(_TAYLOR_ORDER + 1, -1)
+
+    # -- the run ------------------------------------------------------------------------------
+    def _partial(self, s, z, width, t0, events):
+        """From an event state ``z`` on the surface (mode ``s``), the rest of its grid cell.
+
+        The cell's remainder (``width`` seconds) is certified on the local polynomial; further
+        crossings in it are located and recorded. Returns the state at the cell's end and the mode.
+        """
+        i_h, K = self.i_h, _TAYLOR_ORDER
+        done = 0.0
+        for _ in range(_MAX_EVENTS_PER_SAMPLE):
+            mode = self.modes[s]
+            left = width - done
+            if left <= 1e-12 * self.dt:
+                return z, s
+            terms = (mode.powers_flat @ z).reshape(K + 1, -1)  # (G^k/k!) z: Taylor terms
+            coeffs = terms[:, i_h].tolist()
+            znorm = max(map(abs, z.tolist())) * mode.inv_scale_max  # >= |z / scale|_inf
+            _, _, rem, p = self.taylor_classify_one(mode, coeffs, 0.0, left, znorm)
+            u = self.surface_start(p, 1.0 if s == 1 else -1.0, rem)
+            if u is None:
+                return (left ** np.arange(K + 1)) @ terms, s
+            z = ((u * left) ** np.arange(K + 1)) @ terms
+            z[i_h] = 0.0
+            done += u * left
+            s = 1 - s
+            events.append((t0 + done, "make" if s else "break", z, s))
+        raise RuntimeError(f"more than {_MAX_EVENTS_PER_SAMPLE} contact events in one cell")
+
+    def _first_hit(self, mode, s, lefts, h_right, bad, on_surface):
+        """Among the cells ``bad`` (indices, in time order) the first crossing: ``(cell, u)``.
+
+        Cells are taken a few at a time: the first is usually the crossing, and the cells after
+        it (the block's prediction in the wrong mode) need no look.
+        """
+        tol, dt = self.h_tol, self.dt
+        mode_sign = 1.0 if s == 1 else -1.0
+        for start in range(0, len(bad), 4):
+            chunk = bad[start : start + 4]
+            chosen = lefts[chunk]
+            coeffs_all = (chosen @ mode.h_rows.T).tolist()
+            znorm = float(np.max(np.abs(chosen * mode.inv_scale)))  # one bound for the chunk
+            rights = h_right[chunk].tolist()
+            for j, i in enumerate(chunk.tolist()):
+                coeffs = coeffs_all[j]
+                clear, single, rem, p = self.taylor_classify_one(mode, coeffs, rights[j], dt, znorm)
+                surface = on_surface and i == 0
+                if clear and not surface:
+                    continue
+                if surface:
+                    u = self.surface_start(p, mode_sign, rem)
+                elif single:
+                    u = self.single_root(p)
+                elif abs(coeffs[0]) > tol:
+                    u = self.first_crossing(p, math.copysign(1.0, coeffs[0]))
+                else:  # the cell starts on the surface: a crossing exactly at a grid point?
+                    sign = self.leading_sign(mode, lefts[i])
+                    u = (
+                        0.0
+                        if sign != 0 and sign != mode_sign
+                        else self.surface_start(p, mode_sign, rem)
+                    )
+                if u is not None:
+                    return i, u
+        return None
+
+    def run(self, z0, s, n):
+        """Step ``n`` samples from the pre-jump state ``z0`` at t = 0 in mode ``s``.
+
+        Each pass takes the rest of the current sample (from grid point ``c``) and up to ``L``
+        whole samples after it, all by matrix products; the cells are certified by the chord test
+        (vectorized) and the failing ones by the Taylor test in order, until the first crossing.
+        The crossing is located, the rest of its cell certified from the event state, and the
+        next pass starts at the following grid point. Returns a dict of arrays.
+        """
+        N, dt, tol, i_h, T = self.n_sub, self.dt, self.h_tol, self.i_h, self.period
+        d = len(z0)
+        limit = DIVERGENCE_LIMIT
+        pre = np.empty((n + 1, d))
+        post = np.empty((n + 1, d))
+        sample_mode = np.empty(n + 1, dtype=np.int8)
+        events: list = []  # (time, kind, state, new mode)
+        pre[0] = z0
+        z = self.modes[s].J @ z0
+        post[0] = z
+        k, c, L = 0, 0, 16  # z sits at grid point c of sample k
+        decided = False  # after an event the mode on the surface is known
+        diverged = False
+        n_done = n
+        while True:
+            mode = self.modes[s]
+            on_surface = abs(z[i_h]) <= tol
+            if on_surface and not decided:  # where does the motion go next?
+                sign = self.leading_sign(mode, z)
+                want = s if sign == 0 else (1 if sign > 0 else 0)
+                if want != s:
+                    s = want
+                    events.append((k * T + c * dt, "make" if s else "break", z.copy(), s))
+                    mode = self.modes[s]
+            decided = False
+            if c == 0:
+                sample_mode[k] = s
+            n_rest = N - c
+            Lb = max(0, min(L, mode.block, n - k - 1))
+            R = (mode.grid_flat[:, : (n_rest + 1) * d].T @ z).reshape(n_rest + 1, d)
+            if Lb:
+                W = (mode.post_from[c][: Lb * d] @ z).reshape(Lb, d)
+                Z = (W @ mode.grid_flat).reshape(Lb, N + 1, d)
+                lefts = np.concatenate([R[:-1], Z[:, :-1].reshape(-1, d)])
+                h_right = np.concatenate([R[1:, i_h], Z[:, 1:, i_h].ravel()])
+                ends = np.concatenate([R[-1:], Z[:, -1]])  # pre-jump states of k+1 .. k+Lb+1
+            else:
+                lefts, h_right, ends = R[:-1], R[1:, i_h], R[-1:]
+            h_left = lefts[:, i_h]
+            bend = np.abs(lefts) @ mode.bend
+            clear = (h_left * h_right > 0) & (
+                np.minimum(np.abs(h_left), np.abs(h_right)) > bend + tol
+            )
+            clear &= (h_left > 0) == (s == 1)  # h keeps the mode's sign
+            if on_surface:
+                clear[0] = False
+            bad = np.flatnonzero(~clear)
+            hit = self._first_hit(mode, s, lefts, h_right, bad, on_surface) if len(bad) else None
+            stop = hit[0] if hit is not None else len(lefts)
+            # samples k+1 .. k+entered have begun before the stop
+            entered = 0 if stop < n_rest else min(Lb, (stop - n_rest) // N + 1)
+            if hit is None:
+                entered = Lb + 1 if k + Lb + 1 <= n else Lb
+            sizes = np.abs(ends[:entered, [0, i_h]]).max(axis=1) if entered else np.zeros(0)
+            if entered and not np.all(sizes <= limit):  # also catches inf and nan
+                first_big = int(np.argmin(sizes <= limit))
+                n_done, diverged = k + first_big, True
+                if first_big:  # first_big <= Lb: those samples' post-jump states are in W
+                    pre[k + 1 : k + first_big + 1] = ends[:first_big]
+                    post[k + 1 : k + first_big + 1] = W[:first_big]
+                    sample_mode[k + 1 : k + first_big + 1] = s
+                break
+            if entered:
+                pre[k + 1 : k + entered + 1] = ends[:entered]
+                n_post = min(entered, Lb)
+                post[k + 1 : k + n_post + 1] = W[:n_post]
+                sample_mode[k + 1 : k + n_post + 1] = s
+                if entered > Lb:  # the last sample end of the run, or the start of the next pass
+                    post[k + entered] = mode.J @ ends[Lb]
+                    sample_mode[k + entered] = s
+            if hit is None:
+                k += entered
+                if k >= n:
+                    break
+                z, c = post[k], 0
+                L = min(2 * L, _MAX_BLOCK)
+                continue
+            i, u = hit
+            if i < n_rest:
+                m, cell = k, c + i
+            else:
+                m, cell = k + 1 + (i - n_rest) // N, (i - n_rest) % N
+            t_cell = m * T + cell * dt
+            z = self.taylor_state(mode, lefts[i], u * dt)
+            if not abs(z[self.i_pos[0]]) <= limit:  # x_r far out, inf or nan: diverged
+                n_done, diverged = m, True
+                break
+            z[i_h] = 0.0  # exactly on the surface
+            s = 1 - s
+            events.append((t_cell + u * dt, "make" if s else "break", z, s))
+            z, s = self._partial(s, z, (1.0 - u) * dt, t_cell + u * dt, events)
+            decided = True
+            k, c, L = m, cell + 1, 8
+            if c == N:  # the event's cell ends the sample
+                pre[k + 1] = z
+                k += 1
+                if k >= n:
+                    post[k] = self.modes[s].J @ z
+                    sample_mode[k] = s
+                    break
+                z = self.modes[s].J @ z
+                post[k], c = z, 0
+        return {
+            "pre": pre[: n_done + 1],
+            "post": post[: n_done + 1],
+            "sample_mode": sample_mode[: n_done + 1],
+            "events": [e for e in events if e[0] <= n_done * T * (1 + 1e-15)],
+            "diverged": diverged,
+        }
+
+
+# ----------------------------------------------------------------------------- simulate
+def simulate(
+    ctl: PositionController,
+    *,
+    k_E: float,
+    k_f: float,
+    x_E: float,
+    x_d: float,
+    f_d: float,
+    T: float | None = 0.01,
+    t_end: float,
+    integrator: str = "forward",
+    x0=None,
+    output_step: float = 1e-3,
+) -> SimulationResult:
+    """Simulate the combined position/force loop with unilateral contact, exactly.
+
+    The plant is piecewise linear, so it is stepped exactly: matrix exponentials of the
+    augmented ``[state; held input; 1]`` system per contact mode; inside each sample the
+    switching function ``x_e - x_E`` is certified on short sub-steps (a chord bound on its
+    curvature, or its Taylor polynomial with a remainder bound) and every crossing is located on
+    the local polynomial to rounding level. Several make/break events per sample, resting contact
+    with zero force and grazing touches are handled; no fixed-step integration is used. While no
+    event can occur, blocks of samples advance at once by powers of the sample map.
+
+    Parameters
+    ----------
+    ctl : PositionController
+    k_E : float
+        Barrier stiffness (N/m), >= 0.
+    k_f : float
+        Force-feedback gain ``H = k_f`` (m/N), >= 0.
+    x_E : float
+        Barrier location (m).
+    x_d : float
+        Desired position (m).
+    f_d : float
+        Desired contact force (N).
+    T : float or None
+        Sampling period (s), default the report's 10 ms; ``None`` for the continuous-time
+        controller of the report's analysis.
+    t_end : float
+        Duration (s), > 0; a whole number of periods (or of ``output_step`` with ``T=None``).
+    integrator : {"forward", "continuous"}
+        How the sampled controller integrates ``x_i - x_e`` (see :func:`build_loop`).
+    x0 : array_like, shape (4,), optional
+        Initial plant state ``[x_r, v_r, x_e, v_e]`` (m, m/s); default at rest at the origin.
+    output_step : float
+        With ``T=None``: spacing of the reported instants (s).
+
+    Returns
+    -------
+    SimulationResult
+
+    Examples
+    --------
+    >>> from forcepos import paper, simulate
+    >>> run = simulate(paper.FIG14.controller(), **paper.FIG14)
+    >>> round(float(run.f_e[-1]), 2)   # eq. (20): k_E k_f f_d / (1 + k_E k_f) = 99.95 N
+    99.95
+    """
+    if not isinstance(ctl, PositionController):
+        raise ValueError(
+            "ctl must be a PositionController (from forcepos.design_position_controller); "
+            f"got {type(ctl).__name__}"
+        )
+    k_E = check_nonnegative("k_E", k_E, "N/m")
+    k_f = check_nonnegative("k_f", k_f, "m/N")
+    x_E = check_real("x_E", x_E)
+    x_d = check_real("x_d", x_d)
+    f_d = check_real("f_d", f_d)
+    t_end = check_positive("t_end", t_end, "s")
+    check_choice("integrator", integrator, INTEGRATORS)
+    if T is not None:
+        T = check_positive("T", T, "s")
+        step = T
+    else:
+        step = check_positive("output_step", output_step, "s")
+    n_float = t_end / step
+    if n_float > MAX_SAMPLES:
+        raise ValueError(
+            f"t_end = {t_end:g} s with a step of {step:g} s needs {n_float:.3g} samples; at most "
+            f"{MAX_SAMPLES:.3g} fit in memory (a few GB)"
+        )
+    n = int(round(n_float))
+    if n < 1 or abs(n * step - t_end) > 1e-9 * t_end:
+        raise ValueError(
+            f"t_end must be a whole number of steps of {step:g} s; got t_end = {t_end!r} s "
+            f"({n_float:.6g} steps)"
+        )
+    x0 = np.zeros(4) if x0 is None else check_array_finite("x0", x0, shape=(4,))
+
+    loop = build_loop(
+        ctl,
+        k_E=k_E,
+        k_f=k_f,
+        x_E=x_E,
+        x_d=x_d,
+        f_d=f_d,
+        T=T,
+        integrator=integrator,
+        output_step=step,
+    )
+    d = len(loop.names)
+    z = np.zeros(d)
+    z[:4] = x0
+    z[[0, 2]] -= x_E  # barrier-relative positions
+    z[-1] = 1.0
+    h_scale = max(1e-3, abs(x_d - x_E) + k_f * abs(f_d), float(np.max(np.abs(z[:4]))))
+    stepper = _Stepper(loop, h_scale)
+    i_h = stepper.i_h
+    # In contact if x_e >= x_E (SPEC); on the surface the stepper decides by where the motion
+    # goes next.
+    out = stepper.run(z, 1 if z[i_h] >= 0 else 0, n)
+    pre, post, diverged = out["pre"], out["post"], out["diverged"]
+    t = np.arange(len(pre)) * step
+    events = out["events"]
+    # Dense-output segments: every sample start and every event, in time order.
+    seg_t = np.concatenate([t, [e[0] for e in events]])
+    seg_z = np.concatenate([post, np.array([e[2] for e in events]).reshape(-1, d)])
+    seg_mode = np.concatenate([out["sample_mode"], np.array([e[3] for e in events], np.int8)])
+    order = np.argsort(seg_t, kind="stable")
+    seg_t, seg_z, seg_mode = seg_t[order], seg_z[order], seg_mode[order]
+    # an event at a sample instant (deciding the mode on the surface) supersedes the sample start
+    keep = np.append(np.diff(seg_t) > 0, True)
+    seg_t, seg_z, seg_mode = seg_t[keep], seg_z[keep], seg_mode[keep]
+    limit = DIVERGENCE_LIMIT
+    if diverged:
+        message = (
+            f"diverged: stopped at t = {t[-1]:.6g} s, where |x_r| or |x_e| would leave "
+            f"{limit:g} m of the barrier within the next sample "
+            f"({_why(ctl, k_E, k_f, T, integrator)})"
+        )
+    else:
+        message = f"completed: {t[-1]:g} s, {len(events)} contact events"
+    x = pre[:, :4].copy()
+    x[:, [0, 2]] += x_E
+    if loop.sampled:
+        u = post[:, loop.index("u")]
+    else:
+        u = ctl.k5 * pre[:, loop.index("q")] - x @ ctl.gains[:4]
+    return SimulationResult(
+        t=t,
+        x=x,
+        x_e=x[:, 2],
+        f_e=k_E * np.maximum(pre[:, i_h], 0.0),
+        u=u,
+        q=pre[:, loop.index("q")],
+        contact_times=np.array([e[0] for e in events]),
+        contact_kinds=tuple(e[1] for e in events),
+        diverged=diverged,
+        message=message,
+        k_E=k_E,
+        k_f=k_f,
+        x_E=x_E,
+        x_d=x_d,
+        f_d=f_d,
+        T=T,
+        integrator=integrator,
+        controller=ctl,
+        _loop=loop,
+        _modes=stepper.modes,
+        _seg_t=seg_t,
+        _seg_z=seg_z,
+        _seg_mode=seg_mode,
+    )
+
+
+def _why(ctl, k_E, k_f, T, integrator) -> str:
+    """The linear verdict of the loop in contact, for a divergence message."""
+    v = stability(ctl, k_E, k_f, T=T, integrator=integrator)
+    return f"the loop in permanent contact is {v.message}"

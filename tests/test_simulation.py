@@ -1,0 +1,316 @@
+"""Tests of forcepos.simulation against an independent solve_ivp reference (tests/reference.py)."""
+
+import math
+
+import numpy as np
+import pytest
+from reference import reference, reference_continuous
+from scipy.integrate import solve_ivp
+from scipy.optimize import minimize_scalar
+
+import forcepos
+from forcepos import design_position_controller, max_force_gain, paper, simulate, steady_state
+from forcepos.simulation import DIVERGENCE_LIMIT, MAX_SAMPLES
+
+SIM_KEYS = ("k_E", "k_f", "x_E", "x_d", "f_d", "T", "t_end")
+
+
+def ref_args(sc):
+    return {k: sc[k] for k in SIM_KEYS}
+
+
+def agreeing_span(a, b, tol=1e-9):
+    """Number of leading samples on which two reference runs agree to ``tol`` (m)."""
+    bad = np.flatnonzero(np.abs(a - b) > tol)
+    return len(a) if len(bad) == 0 else int(bad[0])
+
+
+def assert_matches(run, t_ref, xe_ref, ev_ref, kinds_ref, span=None):
+    """x_e at the samples to 1e-8 m and contact instants to 1e-7 s (the issue's tolerances)."""
+    span = len(t_ref) if span is None else span
+    np.testing.assert_allclose(run.t[:span], t_ref[:span], rtol=0, atol=1e-12)
+    assert np.max(np.abs(run.x_e[:span] - xe_ref[:span])) <= 1e-8
+    t_lim = t_ref[span - 1]
+    ours = run.contact_times[run.contact_times <= t_lim - 1e-6]
+    theirs = ev_ref[ev_ref <= t_lim - 1e-6]
+    assert len(ours) == len(theirs)
+    if len(ours):
+        assert np.max(np.abs(ours - theirs)) <= 1e-7
+    assert list(run.contact_kinds[: len(ours)]) == list(kinds_ref[: len(ours)])
+
+
+# ----------------------------------------------------------------------------- the paper's runs
+# Loops that are stable as sampled at T = 10 ms (the sampled bound exceeds k_f k_E): the whole run
+# is compared. Figs. 11 and 12 are unstable in contact but bounce in a bounded, reproducible way.
+@pytest.mark.parametrize("fig", [9, 10, 11, 12, 14, 15])
+def test_paper_scenarios_match_the_reference(fig):
+    sc = paper.SCENARIOS[fig]
+    ctl = sc.controller()
+    run = simulate(ctl, **sc)
+    t, xe, ev, kinds = reference(ctl, **ref_args(sc))
+    assert run.message.startswith("completed: 5 s")
+    assert_matches(run, t, xe, ev, kinds)
+
+
+# Figs. 8 and 13 run k_f k_E = 2000 on pole set #1, above the sampled bound of 1386: the loop is
+# unstable as sampled and amplifies rounding differences, so the reference is compared over the
+# span where it agrees with itself at two tolerances (rtol 1e-12 and 1e-10).
+@pytest.mark.parametrize("fig", [8, 13])
+def test_sampled_unstable_scenarios_match_where_the_reference_is_reproducible(fig):
+    sc = paper.SCENARIOS[fig]
+    ctl = sc.controller()
+    run = simulate(ctl, **sc)
+    t, xe, ev, kinds = reference(ctl, **ref_args(sc))
+    _, xe2, _, _ = reference(ctl, rtol=1e-10, atol=1e-13, **ref_args(sc))
+    span = agreeing_span(xe, xe2)
+    assert span >= 100  # at least the first second, through the first impacts
+    assert_matches(run, t, xe, ev, kinds, span=span)
+
+
+def test_fig8_has_about_fifty_contact_events_and_alternates():
+    run = simulate(paper.FIG8.controller(), **paper.FIG8)
+    assert 40 <= len(run.contact_times) <= 60
+    assert np.all(np.diff(run.contact_times) > 0)
+    assert all(k == ("make" if i % 2 == 0 else "break") for i, k in enumerate(run.contact_kinds))
+    # every crossing is on the barrier, exactly
+    np.testing.assert_allclose(run.x_e_at(run.contact_times), 0.2, rtol=0, atol=1e-15)
+
+
+# ----------------------------------------------------------------------------- random designs
+def random_cases(count=5, seed=7):
+    rng = np.random.default_rng(seed)
+    cases = []
+    while len(cases) < count:
+        poles = -np.exp(rng.uniform(np.log(1.0), np.log(40.0), 5))
+        try:
+            ctl = design_position_controller(paper.PLANT, poles)
+        except ValueError:
+            continue
+        k_E = float(rng.choice([1e3, 1e4, 1e5]))
+        g_max = max_force_gain(ctl, k_E, T=0.01)
+        if not 0 < g_max < math.inf:
+            continue
+        k_f = 0.5 * g_max / k_E  # stable as sampled
+        cases.append(
+            (
+                ctl,
+                dict(
+                    k_E=k_E,
+                    k_f=k_f,
+                    x_E=0.1,
+                    x_d=0.1 + rng.uniform(1e-4, 5e-3),
+                    f_d=float(rng.uniform(0, 5)),
+                    T=0.01,
+                    t_end=3.0,
+                ),
+            )
+        )
+    return cases
+
+
+@pytest.mark.parametrize(
+    "case", random_cases(), ids=lambda c: f"poles{np.round(c[0].poles, 1).tolist()}"
+)
+def test_random_stable_designs_match_the_reference(case):
+    ctl, kw = case
+    run = simulate(ctl, **kw)
+    t, xe, ev, kinds = reference(ctl, **kw)
+    assert_matches(run, t, xe, ev, kinds)
+
+
+# ----------------------------------------------------------------------------- options
+def test_continuous_integrator_matches_the_reference():
+    sc = paper.FIG10
+    ctl = sc.controller()
+    run = simulate(ctl, **sc, integrator="continuous")
+    t, xe, ev, kinds = reference(ctl, integrator="continuous", **ref_args(sc))
+    assert_matches(run, t, xe, ev, kinds)
+
+
+def test_continuous_controller_matches_the_reference():
+    # T=None: the continuous-time controller of the report's analysis (Fig. 9 set-up, 3 s).
+    sc = paper.FIG9
+    ctl = sc.controller()
+    kw = dict(k_E=sc.k_E, k_f=sc.k_f, x_E=sc.x_E, x_d=sc.x_d, f_d=sc.f_d, t_end=3.0)
+    run = simulate(ctl, T=None, output_step=0.005, **kw)
+    t, xe, ev, kinds = reference_continuous(ctl, output_step=0.005, **kw)
+    assert len(run.t) == 601
+    assert_matches(run, t, xe, ev, kinds)
+
+
+def test_scenarios_unpack_into_simulate():
+    run = simulate(paper.FIG12.controller(), **paper.FIG12)
+    assert run.k_E == 1e3 and run.T == 0.01 and len(run.t) == 501
+
+
+# ----------------------------------------------------------------------------- steady states
+@pytest.mark.parametrize("fig", [9, 10, 14, 15])
+def test_stable_runs_end_at_the_steady_state(fig):
+    # Eqs. (19)-(24): combined e_y = delta/(1 + k_f k_E); pure force e_f = f_d/(1 + k_f k_E).
+    sc = paper.SCENARIOS[fig]
+    run = simulate(sc.controller(), **{**sc, "t_end": 40.0})
+    ss = steady_state(x_d=sc.x_d, f_d=sc.f_d, x_E=sc.x_E, k_E=sc.k_E, k_f=sc.k_f)
+    assert run.expected == ss
+    g = sc.k_f * sc.k_E
+    if sc.f_d == 0:
+        assert ss.e_y == pytest.approx((sc.x_d - sc.x_E) / (1 + g), rel=1e-12)  # eq. (23)
+    else:
+        assert ss.e_f == pytest.approx(sc.f_d / (1 + g), rel=1e-9)  # eq. (21)
+    assert run.x_e[-1] == pytest.approx(ss.y, abs=1e-12)
+    assert run.f_e[-1] == pytest.approx(ss.f_e, abs=1e-6)
+
+
+def test_sampled_unstable_run_does_not_settle():
+    # Fig. 8 as sampled: the force keeps dropping to zero (bouncing) instead of settling at eq. (24).
+    run = simulate(paper.FIG8.controller(), **{**paper.FIG8, "t_end": 20.0})
+    late = run.f_e[run.t > 15.0]
+    assert np.min(late) == 0.0 and np.max(late) > 10 * run.expected.f_e
+
+
+# ----------------------------------------------------------------------------- dense output
+def test_dense_output_between_samples():
+    sc = paper.FIG9
+    run = simulate(sc.controller(), **sc)
+    np.testing.assert_allclose(run.state_at(run.t), run.x, rtol=0, atol=1e-13)
+    # Between samples the state is continuous and the bounces (shorter than a sample) show up.
+    t, x_e, f_e = run.dense(points_per_sample=40)
+    assert np.all(np.diff(t) > 0) and np.all(np.isin(run.contact_times, t))
+    assert np.max(np.abs(np.diff(x_e))) < 1e-4
+    # The first contact starts and ends between sample instants; the dense output shows it.
+    a, b = run.contact_times[:2]
+    assert a % 0.01 > 1e-4 and b % 0.01 > 1e-4 and b - a < 0.02
+    assert run.f_e_at([(a + b) / 2])[0] > 0
+    assert np.all(run.f_e_at([a - 1e-4, b + 1e-4]) == 0)
+    assert np.all(run.f_e[(run.t > a) & (run.t < b)] > 0)
+
+
+def test_dense_output_matches_the_reference_mid_sample():
+    # At t = 2.765 s, between samples and inside a contact of Fig. 9: integrate the plant from
+    # the sample before with the held input, switching at the run's contact instants.
+    sc = paper.FIG9
+    ctl = sc.controller()
+    run = simulate(ctl, **sc)
+    t_mid = 2.765
+    p = ctl.plant
+    k = int(t_mid // 0.01)
+    x0 = run.x[k]
+    u = run.u[k]
+    s = 1 if run.x_e_at([k * 0.01 + 1e-9])[0] >= 0.2 else 0
+    events = run.contact_times[(run.contact_times > k * 0.01) & (run.contact_times < t_mid)]
+
+    def rhs(_t, x, s):
+        return p.A(s * sc.k_E) @ x + p.B[:, 0] * u + s * p.D[:, 0] * sc.k_E * sc.x_E
+
+    t0, x = k * 0.01, x0
+    for te in [*events, t_mid]:
+        x = solve_ivp(rhs, (t0, te), x, args=(s,), method="DOP853", rtol=1e-13, atol=1e-15).y[:, -1]
+        t0, s = te, 1 - s
+    np.testing.assert_allclose(run.state_at([t_mid])[0], x, rtol=0, atol=1e-11)
+
+
+# ----------------------------------------------------------------------------- contact corner cases
+def test_resting_contact_with_zero_force_neither_hangs_nor_chatters():
+    # At rest on the barrier with nothing to do: x_d = x_E, f_d = 0.
+    ctl = paper.controller(2)
+    run = simulate(ctl, k_E=1e5, k_f=0.02, x_E=0.0, x_d=0.0, f_d=0.0, t_end=2.0)
+    assert len(run.contact_times) == 0
+    assert np.all(run.x == 0.0) and np.all(run.f_e == 0.0)
+    # Pulling away from a resting contact: one break at t = 0+, then free motion.
+    run = simulate(ctl, k_E=1e5, k_f=0.02, x_E=0.0, x_d=-0.001, f_d=0.0, t_end=8.0)
+    assert run.contact_kinds == ("break",) and run.contact_times[0] < 0.02
+    assert run.x_e[-1] == pytest.approx(-0.001, abs=1e-7)
+
+
+def test_grazing_touch_changes_nothing():
+    # Free motion without barrier (k_E = 0), then a barrier exactly at the apex of an overshoot
+    # (a lightly damped pair): the end effector only grazes it, so the run is the same.
+    ctl = design_position_controller(paper.PLANT, [-2 + 6j, -2 - 6j, -8, -12, -15])
+    free = simulate(ctl, k_E=0.0, k_f=0.0, x_E=10.0, x_d=0.2, f_d=0.0, t_end=2.0)
+    t = np.linspace(0, 2.0, 200001)
+    x_e = free.x_e_at(t)
+    apex = float(np.max(x_e))
+    i = int(np.argmax(x_e))
+    # refine the apex on the exact dense output
+    best = minimize_scalar(
+        lambda tt: -free.x_e_at([tt])[0],
+        bounds=(t[i - 1], t[i + 1]),
+        method="bounded",
+        options={"xatol": 1e-12},
+    )
+    apex = -best.fun
+    assert 0.26 < apex < 0.27 and 0.8 < best.x < 1.0
+    graze = simulate(ctl, k_E=1e5, k_f=0.0, x_E=apex, x_d=0.2, f_d=0.0, t_end=2.0)
+    # at most a touch of no duration (within the apex's rounding), never chatter
+    assert len(graze.contact_times) in (0, 2)
+    if len(graze.contact_times) == 2:
+        assert np.diff(graze.contact_times)[0] < 1e-5
+    np.testing.assert_allclose(graze.x_e, free.x_e, rtol=0, atol=1e-10)
+    # and just below the apex it is a real, short contact, found between samples
+    touch = simulate(ctl, k_E=1e5, k_f=0.0, x_E=apex - 1e-6, x_d=0.2, f_d=0.0, t_end=2.0)
+    assert touch.contact_kinds[:2] == ("make", "break")
+    assert 0 < np.diff(touch.contact_times[:2])[0] < 0.01
+
+
+def test_several_contact_events_in_one_sample():
+    # A stiff barrier and a slow controller (T = 100 ms): the end effector bounces several times
+    # within one held input.
+    ctl = paper.controller(2)
+    kw = dict(k_E=1e6, k_f=0.0, x_E=0.05, x_d=0.06, f_d=0.0, T=0.1, t_end=3.0)
+    run = simulate(ctl, **kw)
+    samples = np.floor(run.contact_times / 0.1)
+    assert np.max(np.unique(samples, return_counts=True)[1]) >= 3
+    t, xe, ev, kinds = reference(ctl, **kw)
+    span = agreeing_span(xe, reference(ctl, rtol=1e-10, atol=1e-13, **kw)[1])
+    assert_matches(run, t, xe, ev, kinds, span=span)
+
+
+# ----------------------------------------------------------------------------- divergence
+def test_unstable_loop_stops_cleanly():
+    # Poles far too fast for a 50 ms controller: the sampled position loop diverges in free motion.
+    ctl = design_position_controller(paper.PLANT, [-30, -35, -40, -45, -50])
+    run = simulate(ctl, k_E=1e5, k_f=0.02, x_E=100.0, x_d=0.1, f_d=0.0, T=0.05, t_end=60.0)
+    assert run.diverged
+    assert run.t_end < 60.0
+    assert (
+        np.all(np.isfinite(run.x)) and np.max(np.abs(run.x[:, [0, 2]] - 100.0)) <= DIVERGENCE_LIMIT
+    )
+    assert run.message.startswith(f"diverged: stopped at t = {run.t_end:.6g} s")
+    assert "unstable" in run.message
+
+
+# ----------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        ({"T": 0.0}, "T must be > 0 s; got 0.0"),
+        ({"T": -0.01}, "T must be > 0 s"),
+        ({"t_end": 0.0}, "t_end must be > 0 s"),
+        ({"t_end": -1.0}, "t_end must be > 0 s"),
+        ({"t_end": 1e9}, "needs 1e\\+11 samples; at most 2e\\+07 fit in memory"),
+        ({"t_end": 0.015}, "t_end must be a whole number of steps of 0.01 s"),
+        ({"k_f": -0.02}, "k_f must be >= 0 m/N; got -0.02"),
+        ({"k_E": -1.0}, "k_E must be >= 0 N/m"),
+        ({"x_d": float("nan")}, "x_d must be a finite real number"),
+        ({"x_E": float("inf")}, "x_E must be a finite real number"),
+        ({"f_d": float("nan")}, "f_d must be a finite real number"),
+        ({"k_E": float("nan")}, "k_E must be a finite real number"),
+        ({"x0": [0, 0, 0]}, "x0 must have shape \\(4,\\); got shape \\(3,\\)"),
+        ({"x0": [0, 0, float("nan"), 0]}, "x0 must contain only finite numbers"),
+        ({"integrator": "euler"}, "integrator must be one of 'forward', 'continuous'; got 'euler'"),
+        ({"T": None, "output_step": 0.0}, "output_step must be > 0 s"),
+    ],
+)
+def test_bad_input_is_refused(change, match):
+    kw = {**dict(paper.FIG9), **change}
+    with pytest.raises(ValueError, match=match):
+        simulate(paper.FIG9.controller(), **kw)
+
+
+def test_bad_controller_and_times_for_dense_output():
+    with pytest.raises(ValueError, match="ctl must be a PositionController"):
+        simulate(None, **paper.FIG9)
+    run = simulate(paper.FIG9.controller(), **{**paper.FIG9, "t_end": 0.1})
+    with pytest.raises(ValueError, match="t must lie within the simulated span"):
+        run.state_at([0.5])
+    assert MAX_SAMPLES == 20_000_000
+    assert isinstance(run, forcepos.SimulationResult)
