@@ -16,7 +16,7 @@ from ._checks import (
     check_positive,
     check_real,
 )
-from .analysis import INTEGRATORS, SteadyState, Verdict, stability, steady_state
+from .analysis import INTEGRATORS, SteadyState, Verdict, _check_ctl, stability, steady_state
 from .design import PositionController
 
 __all__ = [
@@ -782,11 +782,7 @@ def simulate(
     >>> round(float(run.f_e[-1]), 2)   # eq. (20): k_E k_f f_d / (1 + k_E k_f) = 99.95 N
     99.95
     """
-    if not isinstance(ctl, PositionController):
-        raise ValueError(
-            "ctl must be a PositionController (from forcepos.design_position_controller); "
-            f"got {type(ctl).__name__}"
-        )
+    _check_ctl(ctl)
     k_E = check_nonnegative("k_E", k_E, "N/m")
     k_f = check_nonnegative("k_f", k_f, "m/N")
     x_E = check_real("x_E", x_E)
