@@ -9,7 +9,7 @@ from decimal import Decimal
 from . import paper
 from .analysis import INTEGRATORS, force_gain_bound, force_loop_poles, open_loop_poles
 
-__all__ = ["main", "format_tables", "build_parser"]
+__all__ = ["main", "format_tables", "format_scenarios", "build_parser"]
 
 _HOW = {
     "rounded": "rounded",
@@ -156,6 +156,45 @@ def format_tables(pole_sets=(1, 2), T=None, integrator="forward") -> str:
     return "\n".join(out)
 
 
+def format_scenarios() -> str:
+    """Figs. 8-15: k_f k_E against the continuous-time and the 10 ms sampled bounds."""
+    header = [
+        "figure",
+        "set",
+        "k_E (N/m)",
+        "k_f (m/N)",
+        "k_f k_E",
+        "bound: continuous",
+        "sampled 10 ms",
+        "10 ms, analog integral",
+        "as simulated",
+    ]
+    rows = [header]
+    for r in paper.scenario_stability():
+        sc = r.scenario
+        verdict = "stable" if r.stable_sampled else "UNSTABLE"
+        if not r.stable_continuous:
+            verdict += " (even in continuous time)"
+        rows.append(
+            [
+                sc.figure,
+                f"#{sc.pole_set}",
+                f"{sc.k_E:,.0f}",
+                f"{sc.k_f:g}",
+                f"{r.g:g}",
+                f"{r.g_max:.6g}",
+                f"{r.g_max_sampled:.6g}",
+                f"{r.g_max_analog:.6g}",
+                verdict,
+            ]
+        )
+    widths = [max(len(row[i]) for row in rows) for i in range(len(header))]
+    out = ["  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in rows]
+    out.append("")
+    out += [r.note for r in paper.scenario_stability() if not r.stable_sampled]
+    return "\n".join(out)
+
+
 def _positive_float(text):
     try:
         value = float(text)
@@ -202,6 +241,13 @@ def build_parser() -> argparse.ArgumentParser:
         default="forward",
         help="the sampled controller's integral of x_i - x_e (with --T)",
     )
+    sub.add_parser(
+        "scenarios",
+        help="print whether each simulated figure (Figs. 8-15) is stable, by each theory",
+        description="For the loops of Figs. 8-15: k_f k_E beside the report's continuous-time "
+        "bound and the exact bounds of the loop sampled at 10 ms (forward-rectangle integral, "
+        "and an analog integrator), and the verdict as simulated.",
+    )
     return parser
 
 
@@ -214,6 +260,9 @@ def main(argv=None) -> int:
         return 2
     if args.command == "tables":
         print(format_tables(tuple(args.sets or (1, 2)), T=args.T, integrator=args.integrator))
+        return 0
+    if args.command == "scenarios":
+        print(format_scenarios())
         return 0
     parser.error(f"unknown command {args.command!r}")  # pragma: no cover
     return 2

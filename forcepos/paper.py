@@ -40,6 +40,8 @@ __all__ = [
     "compare_tables",
     "compare_force_loop_poles",
     "compare_all",
+    "ScenarioStability",
+    "scenario_stability",
 ]
 
 #: The plant of section 5: m_r = 20 kg, m_e = 2 kg, c_r = 500 N s/m, c_s = 5 N s/m, k_s = 3000 N/m.
@@ -397,4 +399,77 @@ def compare_all() -> list[Comparison]:
         rows += compare_gains(s)
         rows += compare_tables(s)
     rows += compare_force_loop_poles()
+    return rows
+
+
+# ----------------------------------------------------------------------------- the simulated loops
+@dataclass(frozen=True)
+class ScenarioStability:
+    """Whether the loop a section-5 figure simulates is stable, by each theory.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    g : float
+        ``k_f k_E`` of the figure.
+    g_max : float
+        The report's continuous-time bound (its tables).
+    g_max_sampled : float
+        The bound of the loop sampled at 10 ms as SPEC defines it (forward-rectangle integral).
+    g_max_analog : float
+        The bound with an analog integrator inside the 10 ms loop.
+    """
+
+    scenario: Scenario
+    g: float
+    g_max: float
+    g_max_sampled: float
+    g_max_analog: float
+
+    @property
+    def stable_continuous(self) -> bool:
+        """Stable by the report's own continuous-time analysis (its tables)."""
+        return self.g < self.g_max
+
+    @property
+    def stable_sampled(self) -> bool:
+        """Stable as the 10 ms controller of SPEC's semantics runs it."""
+        return self.g < self.g_max_sampled
+
+    @property
+    def note(self) -> str:
+        """A sentence for the notebook, next to the figure."""
+        f = self.scenario.figure
+        if not self.stable_continuous:
+            return (
+                f"{f} runs k_f k_E = {self.g:g}, above the report's own bound "
+                f"{self.g_max:.6g} for this k_E: the loop in contact is unstable even in "
+                "continuous time, and what bounds the motion is the unilateral contact (bouncing)."
+            )
+        if not self.stable_sampled:
+            return (
+                f"{f} runs k_f k_E = {self.g:g}: within the report's continuous-time bound "
+                f"{self.g_max:.6g}, but above the bound {self.g_max_sampled:.6g} of the loop "
+                "sampled at 10 ms, so as simulated the loop in contact is unstable."
+            )
+        return (
+            f"{f} runs k_f k_E = {self.g:g}, within both the continuous-time bound "
+            f"{self.g_max:.6g} and the 10 ms sampled bound {self.g_max_sampled:.6g}: stable."
+        )
+
+
+def scenario_stability() -> list[ScenarioStability]:
+    """For each of Figs. 8-15: ``k_f k_E`` against the continuous and sampled bounds."""
+    rows = []
+    for sc in SCENARIOS.values():
+        ctl = sc.controller()
+        rows.append(
+            ScenarioStability(
+                scenario=sc,
+                g=sc.g,
+                g_max=force_gain_bound(ctl, sc.k_E).g_max,
+                g_max_sampled=force_gain_bound(ctl, sc.k_E, T=sc.T).g_max,
+                g_max_analog=force_gain_bound(ctl, sc.k_E, T=sc.T, integrator="continuous").g_max,
+            )
+        )
     return rows

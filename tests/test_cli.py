@@ -37,7 +37,15 @@ def test_tables_with_sampling_period_adds_the_sampled_bound():
     assert "Pole set #2" not in out
 
 
-@pytest.mark.parametrize("args", [["--help"], ["tables", "--help"]])
+def test_scenarios_command():
+    out = run("scenarios")
+    assert out.returncode == 0, out.stderr
+    line = next(x for x in out.stdout.splitlines() if x.startswith("Fig. 8 "))
+    assert "2041.34" in line and "1386.12" in line and "UNSTABLE" in line
+    assert "UNSTABLE (even in continuous time)" in out.stdout
+
+
+@pytest.mark.parametrize("args", [["--help"], ["tables", "--help"], ["scenarios", "--help"]])
 def test_help(args):
     out = run(*args)
     assert out.returncode == 0

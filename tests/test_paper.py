@@ -88,3 +88,23 @@ def test_scenarios_unpack_into_simulate_keywords():
 def test_controller_rejects_unknown_set():
     with pytest.raises(ValueError, match="pole_set must be 1 or 2; got 3"):
         paper.controller(3)
+
+
+def test_which_simulated_figures_fall_outside_the_theory():
+    # Fig. 8/13 (set #1, k_f k_E = 2000): inside the tables' 2041 but above the 10 ms sampled bound
+    # 1386; Figs. 11/12 (k_f = 0.02 at k_E = 1e4, 1e3): above the tables' own 185 and 16.
+    rows = {r.scenario.figure: r for r in paper.scenario_stability()}
+    assert [f for f, r in rows.items() if not r.stable_sampled] == [
+        "Fig. 8",
+        "Fig. 11",
+        "Fig. 12",
+        "Fig. 13",
+    ]
+    assert [f for f, r in rows.items() if not r.stable_continuous] == ["Fig. 11", "Fig. 12"]
+    r8 = rows["Fig. 8"]
+    assert r8.g == 2000 and r8.g_max == pytest.approx(2041.338, abs=1e-3)
+    assert r8.g_max_sampled == pytest.approx(1386.121, abs=1e-3)
+    assert r8.g_max_sampled < r8.g_max_analog < r8.g_max
+    assert "above the bound 1386.12 of the loop sampled at 10 ms" in r8.note
+    assert "even in continuous time" in rows["Fig. 12"].note
+    assert rows["Fig. 9"].note.endswith("stable.")
