@@ -1,5 +1,6 @@
 """forcepos: combined position/force control of a one-dimensional manipulator."""
 
+from ._table import Table
 from .analysis import (
     G_E,
     INTEGRATORS,
@@ -52,6 +53,7 @@ __all__ = [
     "ContactEvent",
     "HybridLoop",
     "build_loop",
+    "Table",
 ]
 
 __version__ = "0.1.0"

@@ -11,7 +11,20 @@ from scipy.linalg import expm
 from ._checks import check_nonnegative, check_positive
 from ._poly import pmul, psub
 
-__all__ = ["Plant", "PlantPolynomials"]
+__all__ = ["Plant", "PlantPolynomials", "Mode"]
+
+
+class Mode(NamedTuple):
+    """One mode of the plant: an eigenvalue and what it means physically."""
+
+    eigenvalue: complex
+    """The eigenvalue (1/s); for a pair, the one with positive imaginary part."""
+    omega_n: float
+    """Natural frequency ``|eigenvalue|`` (rad/s)."""
+    zeta: float
+    """Damping ratio ``-Re / |eigenvalue|`` (1 for real modes, 0 for the rigid-body mode)."""
+    kind: str
+    """``"rigid body"``, ``"real"`` or ``"oscillatory"``."""
 
 
 class PlantPolynomials(NamedTuple):
@@ -191,3 +204,28 @@ class Plant:
         M[:4, 5:6] = self.D
         E = expm(M * T)
         return E[:4, :4], E[:4, 4:5], E[:4, 5:6]
+
+    def modes(self, k_E: float = 0.0) -> list[Mode]:
+        """The plant's modes for barrier stiffness ``k_E`` (N/m), slowest first.
+
+        Free (``k_E = 0``): the rigid-body mode (eigenvalue 0), a real robot-damping mode and the
+        end effector ringing on the sensor spring. In contact the rigid-body mode becomes a real
+        mode and the ringing stiffens with the barrier, ``omega_n ~ sqrt((k_s + k_E)/m_e)``.
+        """
+        out = []
+        for e in self.eigenvalues(k_E):
+            if e.imag < 0:
+                continue
+            w = abs(e)
+            if w <= 1e-9 * max(1.0, self.k_s / self.m_e):
+                out.append(Mode(0j, 0.0, 0.0, "rigid body"))
+            else:
+                out.append(
+                    Mode(
+                        complex(e),
+                        float(w),
+                        float(-e.real / w),
+                        "oscillatory" if e.imag > 0 else "real",
+                    )
+                )
+        return sorted(out, key=lambda m: m.omega_n)

@@ -6,6 +6,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from decimal import ROUND_DOWN, ROUND_HALF_UP, Decimal
 
+from ._table import Table
 from .analysis import force_gain_bound, force_loop_poles, open_loop_poles
 from .design import PositionController, design_position_controller
 from .model import Plant
@@ -42,6 +43,7 @@ __all__ = [
     "compare_all",
     "ScenarioStability",
     "scenario_stability",
+    "comparison_table",
 ]
 
 #: The plant of section 5: m_r = 20 kg, m_e = 2 kg, c_r = 500 N s/m, c_s = 5 N s/m, k_s = 3000 N/m.
@@ -473,3 +475,24 @@ def scenario_stability() -> list[ScenarioStability]:
             )
         )
     return rows
+
+
+def comparison_table(rows: list[Comparison], title: str = "") -> Table:
+    """``paper | computed | difference | printed`` for notebooks and terminals."""
+
+    def fmt(c: Comparison):
+        decimals = max(0, c.paper.decimals + 2)
+        return [
+            c.quantity,
+            c.paper.text,
+            f"{c.computed:.{decimals}f}",
+            f"{c.difference:+.{decimals}f}",
+            c.how,
+        ]
+
+    return Table(
+        ["quantity", "paper", "computed", "difference", "printed"],
+        [fmt(c) for c in rows],
+        title=title,
+        align=["left", "right", "right", "right", "left"],
+    )

@@ -121,3 +121,20 @@ def test_bad_barrier_stiffness_is_refused(k_E):
 def test_bad_sampling_period_is_refused():
     with pytest.raises(ValueError, match="T must be > 0 s"):
         Plant().zoh(1e5, 0.0)
+
+
+def test_modes_free_and_in_contact():
+    p = Plant()
+    free = p.modes(0.0)
+    assert [m.kind for m in free] == ["rigid body", "real", "oscillatory"]
+    assert free[1].omega_n == pytest.approx(23.307, abs=1e-3)
+    assert free[2].omega_n == pytest.approx(40.112, abs=1e-3) and free[2].zeta == pytest.approx(
+        0.0554, abs=1e-4
+    )
+    contact = p.modes(1e5)
+    assert [m.kind for m in contact] == ["real", "real", "oscillatory"]
+    # the ringing stiffens like sqrt((k_s + k_E)/m_e) (the robot side adds a little)
+    assert contact[-1].omega_n == pytest.approx(226.94, abs=0.01)
+    for m in contact:
+        lam = m.eigenvalue
+        assert abs(np.linalg.det(lam * np.eye(4) - p.A(1e5))) < 1e-6 * max(1.0, abs(lam)) ** 4
