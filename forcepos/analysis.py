@@ -714,12 +714,16 @@ def _batched_roots(P, N, gains):
     return np.linalg.eigvals(comp)
 
 
-def _match_steps(raw):
-    """Best permutation (by total distance) from each row of ``raw`` to the next."""
-    D = np.abs(raw[1:, None, :] - raw[:-1, :, None])  # D[k, i, j] = |raw[k+1, j] - raw[k, i]|
-    cost = D[:, np.arange(5)[None, :], _PERMS].sum(axis=2)  # (n-1, 120)
-    best = _PERMS[np.argmin(cost, axis=1)]  # best[k, i] = j
-    moved = np.take_along_axis(D, best[:, :, None], axis=2)[:, :, 0]  # (n-1, 5)
+def _match_pairs(A, B):
+    """Best permutation (by total distance) from each row of ``A`` to the same row of ``B``.
+
+    Returns ``best`` (``best[k, i] = j``: root ``i`` of ``A[k]`` continues as root ``j`` of
+    ``B[k]``) and how far each root moved.
+    """
+    D = np.abs(B[:, None, :] - A[:, :, None])  # D[k, i, j] = |B[k, j] - A[k, i]|
+    cost = D[:, np.arange(5)[None, :], _PERMS].sum(axis=2)  # (n, 120)
+    best = _PERMS[np.argmin(cost, axis=1)]
+    moved = np.take_along_axis(D, best[:, :, None], axis=2)[:, :, 0]  # (n, 5)
     return best, moved
 
 
@@ -785,16 +789,25 @@ def root_locus(
         )
     )
     scale_floor = 1e-9 * max(1.0, float(np.max(np.abs(np.roots(P)))))
-    for _ in range(40):
-        raw = _batched_roots(P, N, gains)
-        _, moved = _match_steps(raw)
-        # A step is too coarse if any root moved more than rel_step of its own magnitude.
-        too_far = np.any(moved > rel_step * np.maximum(np.abs(raw[:-1]), scale_floor), axis=1)
-        if not np.any(too_far) or len(gains) >= max_points:
+
+    def too_coarse(A, B):  # a step is too coarse if a root moved more than rel_step of itself
+        _, moved = _match_pairs(A, B)
+        return np.any(moved > rel_step * np.maximum(np.abs(A), scale_floor), axis=1)
+
+    raw = _batched_roots(P, N, gains)
+    coarse = too_coarse(raw[:-1], raw[1:])
+    for _ in range(40):  # halve the coarse steps; only new gains are solved
+        idx = np.flatnonzero(coarse)[: max(0, max_points - len(gains))]
+        if len(idx) == 0:
             break
-        mids = 0.5 * (gains[:-1][too_far] + gains[1:][too_far])
-        gains = np.unique(np.concatenate([gains, mids[: max_points - len(gains)]]))
-    best, _ = _match_steps(raw)
+        mids = 0.5 * (gains[idx] + gains[idx + 1])
+        new = _batched_roots(P, N, mids)
+        left, right = too_coarse(raw[idx], new), too_coarse(new, raw[idx + 1])
+        coarse[idx] = left
+        coarse = np.insert(coarse, idx + 1, right)
+        gains = np.insert(gains, idx + 1, mids)
+        raw = np.insert(raw, idx + 1, new, axis=0)
+    best, _ = _match_pairs(raw[:-1], raw[1:])
     idx = np.empty((len(gains), 5), dtype=int)
     idx[0] = np.arange(5)
     for k in range(len(gains) - 1):
