@@ -198,6 +198,7 @@ class _Mode:
         powers = gk[: K + 1] * inv_fact[: K + 1, None, None]  # G^k / k!
         self.powers = powers
         self.powers_flat = powers.reshape(-1, d)
+        self.k_range = np.arange(K + 1, dtype=float)
         self.h_rows = powers[:, i_h, :]  # Taylor coefficients of h: h_rows @ z, (K+1, d)
         self.widths = np.full(n_sub, dt)
         # Remainder bounds in the balanced norm: |e_h G^k z| <= c_norm g_norm^k |z / scale|_inf.
@@ -534,7 +535,7 @@ class _Stepper:
     def taylor_state(mode: _Mode, z, delta):
         """``e^{G delta} z`` for ``delta`` within one sub-step: ``sum_k delta^k (G^k/k!) z``."""
         terms = mode.powers_flat @ z
-        return (delta ** np.arange(_TAYLOR_ORDER + 1)) @ terms.reshape(_TAYLOR_ORDER + 1, -1)
+        return (delta**mode.k_range) @ terms.reshape(_TAYLOR_ORDER + 1, -1)
 
     # -- the run ------------------------------------------------------------------------------
     def _partial(self, s, z, width, t0, events):
@@ -556,8 +557,8 @@ class _Stepper:
             _, _, rem, p = self.taylor_classify_one(mode, coeffs, 0.0, left, znorm)
             u = self.surface_start(p, 1.0 if s == 1 else -1.0, rem)
             if u is None:
-                return (left ** np.arange(K + 1)) @ terms, s
-            z = ((u * left) ** np.arange(K + 1)) @ terms
+                return (left**mode.k_range) @ terms, s
+            z = ((u * left) ** mode.k_range) @ terms
             z[i_h] = 0.0
             done += u * left
             s = 1 - s
@@ -576,7 +577,7 @@ class _Stepper:
             chunk = bad[start : start + 4]
             chosen = lefts[chunk]
             coeffs_all = (chosen @ mode.h_rows.T).tolist()
-            znorm = float(np.max(np.abs(chosen * mode.inv_scale)))  # one bound for the chunk
+            znorm = float(np.abs(chosen).max()) * mode.inv_scale_max  # >= |z / scale|_inf
             rights = h_right[chunk].tolist()
             for j, i in enumerate(chunk.tolist()):
                 coeffs = coeffs_all[j]
