@@ -223,6 +223,12 @@ class _Mode:
         post_flat = post.reshape(-1, d)
         # From grid point c of a sample: post-jump states of the next samples, post_from[c] @ z.
         self.post_from = post_flat[None, :, :] @ grid[::-1]  # grid[n_sub - c]
+        # The rest of a sample from grid point c: rest_from[c] @ z gives grid points c .. n_sub.
+        self.rest_from = [
+            np.ascontiguousarray(self.grid_flat[:, : (n_sub - c + 1) * d].T) for c in range(n_sub + 1)
+        ]
+        # One buffer for the grid states of a pass: the rest of a sample, then whole samples.
+        self.buffer = np.empty(((n_sub + 1) * (self.block + 1), d))
 
 
 # ----------------------------------------------------------------------------- results
@@ -640,28 +646,30 @@ class _Stepper:
                 sample_mode[k] = s
             n_rest = N - c
             Lb = max(0, min(L, mode.block, n - k - 1))
-            R = (mode.grid_flat[:, : (n_rest + 1) * d].T @ z).reshape(n_rest + 1, d)
+            # Grid states in one buffer: rows 0..n_rest are the rest of sample k (grid points
+            # c..N), then N + 1 rows per whole sample (post-jump start .. pre-jump end).
+            n_R, total = n_rest + 1, n_rest + 1 + Lb * (N + 1)
+            states = mode.buffer[:total]
+            np.matmul(mode.rest_from[c], z, out=states[:n_R].reshape(-1))
             if Lb:
                 W = (mode.post_from[c][: Lb * d] @ z).reshape(Lb, d)
-                Z = (W @ mode.grid_flat).reshape(Lb, N + 1, d)
-                lefts = np.concatenate([R[:-1], Z[:, :-1].reshape(-1, d)])
-                h_right = np.concatenate([R[1:, i_h], Z[:, 1:, i_h].ravel()])
-                ends = np.concatenate([R[-1:], Z[:, -1]])  # pre-jump states of k+1 .. k+Lb+1
-            else:
-                lefts, h_right, ends = R[:-1], R[1:, i_h], R[-1:]
-            h_left = lefts[:, i_h]
-            bend = np.abs(lefts) @ mode.bend
-            clear = (h_left * h_right > 0) & (
-                np.minimum(np.abs(h_left), np.abs(h_right)) > bend + tol
-            )
-            clear &= (h_left > 0) == (s == 1)  # h keeps the mode's sign
+                np.matmul(W, mode.grid_flat, out=states[n_R:].reshape(Lb, -1))
+            ends = states[n_rest::N + 1]  # pre-jump states of samples k+1 .. k+Lb+1
+            lefts, h = states[:-1], states[:, i_h]
+            # Chord test with the mode's sign: h stays beyond the curvature bound at both ends.
+            sh = h if s == 1 else -h
+            floor = np.abs(lefts) @ mode.bend + tol
+            clear = (sh[:-1] > floor) & (sh[1:] > floor)
+            h_right = h[1:]
             if on_surface:
                 clear[0] = False
             bad = np.flatnonzero(~clear)
+            if len(bad) and Lb:  # drop the pairs that straddle a sample instant (the jump)
+                bad = bad[(bad < n_rest) | ((bad - n_rest) % (N + 1) != 0)]
             hit = self._first_hit(mode, s, lefts, h_right, bad, on_surface) if len(bad) else None
             stop = hit[0] if hit is not None else len(lefts)
             # samples k+1 .. k+entered have begun before the stop
-            entered = 0 if stop < n_rest else min(Lb, (stop - n_rest) // N + 1)
+            entered = 0 if stop < n_rest else min(Lb, (stop - n_R) // (N + 1) + 1)
             if hit is None:
                 entered = Lb + 1 if k + Lb + 1 <= n else Lb
             sizes = np.abs(ends[:entered, [0, i_h]]).max(axis=1) if entered else np.zeros(0)
@@ -692,7 +700,7 @@ class _Stepper:
             if i < n_rest:
                 m, cell = k, c + i
             else:
-                m, cell = k + 1 + (i - n_rest) // N, (i - n_rest) % N
+                m, cell = k + 1 + (i - n_R) // (N + 1), (i - n_R) % (N + 1)
             t_cell = m * T + cell * dt
             z = self.taylor_state(mode, lefts[i], u * dt)
             if not abs(z[self.i_pos[0]]) <= limit:  # x_r far out, inf or nan: diverged
