@@ -424,7 +424,6 @@ class _Stepper:
         self.h_tol = 64 * np.finfo(float).eps * h_scale
         K = _TAYLOR_ORDER
         self._k = np.arange(K + 1)
-        self._k2 = np.arange(2, K + 1)
         self._fact0 = 1.0 / math.factorial(K + 1)
         self._fact1 = 1.0 / math.factorial(K)
 
