@@ -1,0 +1,1224 @@
+"""Live explorers for the notebooks: ipywidgets controls wired to the forcepos core and to forcepos.plots."""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import math
+import time
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+import ipywidgets as widgets
+import numpy as np
+from matplotlib.ticker import LogLocator
+from scipy.linalg import expm
+
+from . import paper, plots
+from ._checks import check_positive, check_real
+from .analysis import (
+    ForceGainBound,
+    Verdict,
+    force_gain_bound,
+    force_loop_poles,
+    open_loop_poles,
+    root_locus,
+    stability,
+)
+from .design import PositionController, design_position_controller
+from .model import Plant
+from .simulation import SimulationResult, simulate
+
+__all__ = [
+    "Explorer",
+    "PositionDesignExplorer",
+    "ForceLoopExplorer",
+    "SimulationExplorer",
+    "gp_step_response",
+    "plant_mode_frequencies",
+    "readout_html",
+    "POLE_RANGE",
+    "K_E_RANGE",
+    "K_F_RANGE",
+    "T_RANGE",
+    "F_D_RANGE",
+    "DELTA_RANGE",
+]
+
+#: Range of the pole sliders: magnitudes ``|p_i|`` (1/s) of the real poles ``p_i = -|p_i|``.
+POLE_RANGE = (1e-2, 1e4)
+#: Range of the barrier stiffness slider ``k_E`` (N/m).
+K_E_RANGE = (1e2, 1e6)
+#: Range of the force-feedback gain slider ``k_f`` (m/N).
+K_F_RANGE = (1e-5, 1.0)
+#: Range of the sampling-period slider ``T`` (s).
+T_RANGE = (1e-3, 5e-2)
+#: Range of the desired-force slider ``f_d`` (N).
+F_D_RANGE = (0.0, 500.0)
+#: Range of the position-error slider ``delta = x_d - x_E`` (m).
+DELTA_RANGE = (-5e-3, 1e-2)
+
+_PRESETS = [("set #1", 1), ("set #2", 2), ("custom", "custom")]
+_SLIDER_LAYOUT = {"width": "340px"}
+_STYLE = {"description_width": "4.5em"}
+_GAIN_UNITS = ("N/m", "N s/m", "N/m", "N s/m", "N/(m s)")
+
+
+# ----------------------------------------------------------------------------- computing helpers
+def gp_step_response(ctl: PositionController, t_end: float | None = None, n: int = 501):
+    """Exact unit-step response of the free-motion position loop ``Gp(s)`` (eq. 10).
+
+    Realisation of Fig. 3 with ``q = integral of (x_i - x_e) dt``: ``u = k5 q - k1 x_r - k2 dx_r/dt
+    - k3 x_e - k4 dx_e/dt`` (eq. 9), ``dq/dt = x_i - x_e``; for a unit step of ``x_i`` the state
+    ``w = [x; q; 1]`` obeys ``dw/dt = M w`` and is stepped exactly on a uniform grid by
+    ``w_{k+1} = expm(M dt) w_k``.
+
+    Parameters
+    ----------
+    ctl : PositionController
+    t_end : float, optional
+        Duration (s); default ``10 / min|Re p_i|`` (settled to 0.03 % for the report's pole
+        sets; repeated poles settle more slowly: 3 % for five poles at -5 1/s).
+    n : int
+        Number of instants, >= 2.
+
+    Returns
+    -------
+    t : ndarray, shape (n,)
+        Times (s), uniform from 0.
+    y : ndarray, shape (n,)
+        ``x_e`` per unit of ``x_i`` (m/m); tends to ``Gp(0) = 1``.
+    """
+    if not isinstance(ctl, PositionController):
+        raise ValueError(f"ctl must be a PositionController; got {type(ctl).__name__}")
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+        raise ValueError(f"n must be an integer >= 2; got {n!r}")
+    if t_end is None:
+        t_end = 10.0 / float(np.min(np.abs(np.real(ctl.poles))))
+    t_end = check_positive("t_end", t_end, "s")
+    plant = ctl.plant
+    K4, k5 = ctl.gains[:4], ctl.k5
+    M = np.zeros((6, 6))
+    M[:4, :4] = plant.A(0.0) - plant.B @ K4[None, :]  # u = k5 q - K4 x, eq. (9)
+    M[:4, 4] = plant.B[:, 0] * k5
+    M[4, 2] = -1.0  # dq/dt = x_i - x_e, x_i = 1
+    M[4, 5] = 1.0
+    t = np.linspace(0.0, t_end, int(n))
+    E = expm(M * (t[1] - t[0]))
+    w = np.zeros(6)
+    w[5] = 1.0
+    y = np.empty(len(t))
+    for k in range(len(t)):
+        y[k] = w[2]
+        w = E @ w
+    return t, y
+
+
+def plant_mode_frequencies(plant: Plant, k_E) -> np.ndarray:
+    """Undamped natural frequencies (rad/s) of the plant's two modes for barrier stiffness ``k_E``.
+
+    The two masses of Fig. 2 with the sensor spring ``k_s`` and the barrier ``k_E`` in contact
+    (eqs. 1, 5, dampers removed): ``omega^2`` are the roots of ``det(K - omega^2 M) = 0`` with
+    ``M = diag(m_r, m_e)`` and ``K = [[k_s, -k_s], [-k_s, k_s + k_E]]``, i.e.
+    ``m_r m_e l^2 - (k_s m_e + (k_s + k_E) m_r) l + k_s k_E = 0``. The small root is formed as
+    ``k_s k_E / (m_r m_e l_fast)`` so that it keeps its digits. Free motion (``k_E = 0``): the
+    rigid-body mode at 0 and ``sqrt(k_s (1/m_r + 1/m_e))``; stiff barrier: ``~ sqrt(k_s/m_r)``
+    and ``~ sqrt((k_s + k_E)/m_e)`` (the ``+-j226 1/s`` of the tables at ``k_E = 1e5``).
+
+    Parameters
+    ----------
+    plant : Plant
+    k_E : float or array_like
+        Barrier stiffness (N/m), >= 0.
+
+    Returns
+    -------
+    ndarray, shape (2,) or (2, n)
+        ``[slow, fast]`` natural frequencies (rad/s).
+    """
+    if not isinstance(plant, Plant):
+        raise ValueError(f"plant must be a forcepos.Plant; got {type(plant).__name__}")
+    k = np.asarray(k_E, dtype=float)
+    if not np.all(np.isfinite(k)) or np.any(k < 0):
+        raise ValueError(f"k_E must be finite and >= 0 N/m; got {k_E!r}")
+    m_r, m_e, k_s = plant.m_r, plant.m_e, plant.k_s
+    b = k_s * m_e + (k_s + k) * m_r
+    disc = np.maximum(b * b - 4.0 * m_r * m_e * k_s * k, 0.0)
+    fast = (b + np.sqrt(disc)) / (2.0 * m_r * m_e)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slow = np.where(fast > 0, k_s * k / (m_r * m_e * fast), 0.0)
+    return np.sqrt(np.stack([slow, fast]))
+
+
+def readout_html(g: float, g_max, g_max_sampled, verdict: str, *, ok=None, rows=()) -> str:
+    """The readout of every explorer, as HTML with the browser tests' span classes.
+
+    ``<span class="fp-g">`` holds ``f"{g:.6g}"`` (the current ``k_f k_E``),
+    ``<span class="fp-g-max">`` the continuous bound ``f"{g_max:.6g}"``,
+    ``<span class="fp-g-max-sampled">`` the sampled bound (or ``n/a``) and
+    ``<span class="fp-verdict">`` the verdict text (``forcepos.stability(...).message``, or why
+    there is none). Each span holds text only; ``rows`` adds ``(label, text, css_class)`` lines.
+
+    Parameters
+    ----------
+    g : float
+        ``k_f k_E`` (dimensionless).
+    g_max, g_max_sampled : float or None
+        Bounds; ``None`` shows ``n/a``.
+    verdict : str
+    ok : bool or None
+        Colour of the verdict line (green stable, red unstable/failed).
+    rows : sequence of (str, str, str)
+    """
+
+    def num(x):
+        return "n/a" if x is None else f"{x:.6g}"
+
+    color = plots.VERDICT_COLORS[ok]
+    lines = [
+        f'<b>k_f k_E</b> = <span class="fp-g">{num(g)}</span> &nbsp; '
+        f'<b>max k_f k_E</b>: continuous <span class="fp-g-max">{num(g_max)}</span>, '
+        f'sampled <span class="fp-g-max-sampled">{num(g_max_sampled)}</span>',
+        f'<b style="color:{color}"><span class="fp-verdict">{html.escape(verdict)}</span></b>',
+    ]
+    for label, text, css in rows:
+        lines.append(f'{html.escape(label)}: <span class="{css}">{html.escape(text)}</span>')
+    return '<div style="line-height:1.45">' + "<br>".join(lines) + "</div>"
+
+
+# ----------------------------------------------------------------------------- small machinery
+class _Memo:
+    """A small least-recently-used cache: ``get(key, compute)``."""
+
+    def __init__(self, size: int = 64):
+        self._data: OrderedDict = OrderedDict()
+        self.size = size
+
+    def get(self, key, compute):
+        if key in self._data:
+            self._data.move_to_end(key)
+            return self._data[key]
+        value = compute()
+        self._data[key] = value
+        if len(self._data) > self.size:
+            self._data.popitem(last=False)
+        return value
+
+
+def _check_range(name: str, value, lo: float, hi: float, unit: str) -> float:
+    value = check_real(name, value)
+    if not lo <= value <= hi:
+        raise ValueError(f"{name} must lie in [{lo:g}, {hi:g}] {unit}; got {value!r}")
+    return value
+
+
+def _check_pole_set(pole_set):
+    """``(preset, magnitudes)`` for 1, 2 or five real negative poles."""
+    if isinstance(pole_set, (int, np.integer)) and not isinstance(pole_set, bool):
+        if pole_set not in paper.POLE_SETS:
+            raise ValueError(
+                f"pole_set must be 1, 2 or a sequence of 5 negative real poles (1/s); got {pole_set!r}"
+            )
+        return int(pole_set), tuple(-p for p in paper.POLE_SETS[pole_set])
+    try:
+        poles = np.asarray(pole_set, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"pole_set must be 1, 2 or a sequence of 5 negative real poles (1/s); got {pole_set!r}"
+        ) from None
+    lo, hi = POLE_RANGE
+    if poles.shape != (5,) or not np.all((-poles >= lo) & (-poles <= hi)):
+        raise ValueError(
+            f"pole_set must be 1, 2 or a sequence of 5 real poles p_i with {lo:g} <= -p_i <= "
+            f"{hi:g} 1/s (the sliders' range); got {pole_set!r}"
+        )
+    mags = tuple(float(-p) for p in poles)
+    return _match_preset(mags), mags
+
+
+def _match_preset(mags) -> int | str:
+    for key, preset in paper.POLE_SETS.items():
+        if np.allclose(mags, [-p for p in preset], rtol=1e-9, atol=0):
+            return key
+    return "custom"
+
+
+def _log_grid(rng, step, anchors):
+    """``(min, max, step)`` exponents of a log slider whose grid holds every value in ``anchors``.
+
+    The browser's slider puts its handle on the grid ``min + k step`` (in the exponent) and, with
+    ``continuous_update``, sends that grid value back to the kernel as soon as it is shown: a
+    value off the grid would silently become another (the report's pole 9 1/s would turn into
+    8.913 1/s). The step is adjusted (to within a few per cent) so that the anchors, e.g. the
+    same slider's values in pole sets #1 and #2, are all grid points, and the range is widened
+    to whole steps around ``rng``.
+    """
+    logs = sorted({math.log10(a) for a in anchors})
+    origin = logs[0]
+    if len(logs) > 1:
+        span = logs[-1] - logs[0]
+        step = span / max(1, round(span / step))
+    lo = origin - math.ceil((origin - math.log10(rng[0])) / step - 1e-9) * step
+    hi = origin + math.ceil((math.log10(rng[1]) - origin) / step - 1e-9) * step
+    return lo, hi, step
+
+
+def _log_slider(name, value, rng, tooltip, *, anchors, fmt=".4g", step=0.01):
+    lo, hi, step = _log_grid(rng, step, anchors)
+    return widgets.FloatLogSlider(
+        value=value,
+        base=10,
+        min=lo,
+        max=hi,
+        step=step,
+        description=name,
+        readout_format=fmt,
+        tooltip=tooltip,
+        continuous_update=True,
+        style=_STYLE,
+        layout=_SLIDER_LAYOUT,
+    )
+
+
+def _fit(text: str, width: int) -> str:
+    """``text`` cut to ``width`` characters (the figure's line; the readout has it whole)."""
+    return text if len(text) <= width else text[: width - 1] + "\u2026"
+
+
+def _t_text(T) -> str:
+    return "continuous controller" if T is None else f"sampled, T = {T * 1e3:.4g} ms"
+
+
+# ----------------------------------------------------------------------------- the base class
+class Explorer:
+    """What every explorer has: controls, a readout, one persistent figure, and :meth:`update`.
+
+    Not used directly: :class:`ForceLoopExplorer`, :class:`PositionDesignExplorer` and
+    :class:`SimulationExplorer` build on it. Each control's observer calls :meth:`update`, which
+    recomputes only what the changed value affects (designs, loci, bounds and runs are cached by
+    the values they depend on), moves the existing artists (``set_data``) and asks the canvas
+    for a redraw (``draw_idle``); no figure is created after construction.
+
+    Attributes
+    ----------
+    widget : ipywidgets.VBox
+        Controls, readout and figure, to display (the explorer itself displays as it too).
+    controls : dict of str -> ipywidgets control
+        By name; each control's ``description`` is its name. The pole sliders ``p1`` .. ``p5``
+        hold magnitudes ``|p_i|`` (1/s) of the real poles ``p_i = -|p_i|``; ``pole_set`` is
+        ``1``, ``2`` or ``"custom"``; ``k_E`` (N/m), ``k_f`` (m/N) and ``T`` (s) are log
+        sliders; ``continuous`` selects the continuous-time controller (``T = None``).
+    readout : ipywidgets.HTML
+        CSS class ``fp-readout``; spans ``fp-g``, ``fp-g-max``, ``fp-g-max-sampled`` and
+        ``fp-verdict`` as :func:`readout_html` describes, plus explorer-specific lines.
+    figure : matplotlib.figure.Figure
+        The one figure, an ipympl canvas under ``%matplotlib widget``.
+    axes : tuple of Axes
+    artists : dict or dataclass
+        The artists of :mod:`forcepos.plots` the explorer updates.
+    state
+        The values of the last update (controller, bounds, verdict, locus or run, ...).
+    auto_draw : bool
+        Whether a control change redraws the canvas (``False`` to time the callback alone).
+    last_update_ms : float
+        Duration of the last :meth:`update` without the canvas draw (ms).
+    last_error : Exception or None
+        The last unexpected exception a control change raised (shown in the readout, not raised).
+    """
+
+    #: Update while a slider is dragged (the callback stays within its 20 ms budget).
+    continuous_update = True
+
+    def __init__(self, plant: Plant):
+        if not isinstance(plant, Plant):
+            raise ValueError(f"plant must be a forcepos.Plant; got {type(plant).__name__}")
+        self.plant = plant
+        self.controls: dict = {}
+        self.readout = widgets.HTML()
+        self.readout.add_class("fp-readout")
+        self.figure = None
+        #: Whether a control change redraws the canvas (``False`` for timing the callback alone).
+        self.auto_draw = True
+        #: Time of the last :meth:`update` without the canvas draw (ms).
+        self.last_update_ms = math.nan
+        #: The last exception a control change caused outside the expected verdicts, if any.
+        self.last_error = None
+        self._batch = 0
+        self._widget = None
+        self._image = None
+        self._designs = _Memo(256)
+
+    # -- controls ----------------------------------------------------------------------------
+    def _add_pole_controls(self, preset, mags):
+        self.controls["pole_set"] = widgets.Dropdown(
+            options=_PRESETS,
+            value=preset,
+            description="pole_set",
+            tooltip="the report's pole sets of Gp(s) (section 5), or custom",
+            style=_STYLE,
+            layout={"width": "200px"},
+        )
+        for i, m in enumerate(mags):
+            name = f"p{i + 1}"
+            self.controls[name] = _log_slider(
+                name,
+                m,
+                POLE_RANGE,
+                f"|{name}| (1/s): pole {name} = -|{name}| of Gp(s), eq. (10)",
+                anchors=[-paper.POLE_SETS[k][i] for k in paper.POLE_SETS],
+                step=0.005,
+            )
+
+    def _add_gain_controls(self, k_E, k_f, T):
+        self.controls["k_E"] = _log_slider(
+            "k_E",
+            k_E,
+            K_E_RANGE,
+            "barrier stiffness k_E (N/m)",
+            anchors=paper.K_E_VALUES,
+            fmt=",.0f",
+        )
+        self.controls["k_f"] = _log_slider(
+            "k_f", k_f, K_F_RANGE, "force-feedback gain k_f (m/N)", anchors=paper.K_F_VALUES
+        )
+        self.controls["T"] = _log_slider(
+            "T",
+            paper.T if T is None else T,
+            T_RANGE,
+            "sampling period T (s)",
+            anchors=[paper.T, 1e-3],
+            fmt=".3g",
+            step=0.005,
+        )
+        self.controls["continuous"] = widgets.Checkbox(
+            value=T is None,
+            description="continuous",
+            tooltip="continuous-time controller (T = None), as in the report's analysis",
+            indent=False,
+        )
+        self.controls["T"].disabled = T is None
+
+    def _wire(self):
+        for c in self.controls.values():
+            if hasattr(c, "continuous_update"):
+                c.continuous_update = self.continuous_update
+            c.observe(self._on_change, names="value")
+
+    def _on_change(self, change):
+        if self._batch:
+            return
+        try:
+            self._batch += 1
+            try:
+                self._control_changed(change["owner"].description, change["new"])
+            finally:
+                self._batch -= 1
+            self.update(draw=self.auto_draw)
+        except Exception as err:  # a slider callback must leave the explorer usable
+            self.last_error = err
+            self._show_internal_error(err)
+
+    def _control_changed(self, name, value):
+        """Preset logic before an update: load a pole set, enable/disable T."""
+        if name == "pole_set" and value != "custom":
+            self._set_values({f"p{i + 1}": -p for i, p in enumerate(paper.POLE_SETS[value])})
+        elif name == "continuous":
+            self.controls["T"].disabled = bool(value)
+
+    def _set_values(self, values: dict):
+        """Set several controls without an update per control (the caller updates once)."""
+        self._batch += 1
+        try:
+            for name, value in values.items():
+                self.controls[name].value = value
+        finally:
+            self._batch -= 1
+
+    def _sync_presets(self):
+        """Show ``pole_set`` as the preset the pole sliders match, or ``custom``."""
+        if "pole_set" in self.controls:
+            mags = [self.controls[f"p{i}"].value for i in range(1, 6)]
+            self._set_values({"pole_set": _match_preset(mags)})
+
+    def poles(self) -> tuple:
+        """The poles of the sliders (1/s): ``p_i = -|p_i|``."""
+        return tuple(-float(self.controls[f"p{i}"].value) for i in range(1, 6))
+
+    def T(self):
+        """The sampling period (s), ``None`` when the continuous controller is selected."""
+        if self.controls["continuous"].value:
+            return None
+        return float(self.controls["T"].value)
+
+    def _design(self, poles):
+        """``(controller, None)`` or ``(None, message)`` for these poles; cached."""
+
+        def compute():
+            try:
+                return design_position_controller(self.plant, poles), None
+            except ValueError as err:
+                return None, f"no design: {err}"
+
+        return self._designs.get(poles, compute)
+
+    # -- display -----------------------------------------------------------------------------
+    def _controls_box(self):
+        c = self.controls
+        first = [c[n] for n in ("scenario", "pole_set") if n in c]
+        poles = [c[f"p{i}"] for i in range(1, 6)]
+        rest = [c[n] for n in ("k_E", "k_f", "T", "continuous", "f_d", "delta") if n in c]
+        return widgets.HBox(
+            [widgets.VBox([widgets.HBox(first), *poles]), widgets.VBox(rest)],
+            layout={"flex_flow": "row wrap"},
+        )
+
+    @property
+    def widget(self):
+        """The container to display: controls, readout and the figure (an ipympl canvas if available)."""
+        if self._widget is None:
+            canvas = self.figure.canvas
+            if isinstance(canvas, widgets.DOMWidget):
+                view = canvas
+                self._embed_static_image()
+            else:  # no ipympl: a static image refreshed on every update
+                self._image = widgets.Image(value=self.png(), format="png")
+                view = self._image
+            self._widget = widgets.VBox([self._controls_box(), self.readout, view])
+        return self._widget
+
+    def _repr_mimebundle_(self, **kwargs):
+        return self.widget._repr_mimebundle_(**kwargs)
+
+    def png(self, dpi=None) -> bytes:
+        """The figure as PNG bytes (works without a frontend, e.g. under Agg or nbconvert).
+
+        Parameters
+        ----------
+        dpi : float, optional
+            Resolution (dots per inch); default the figure's.
+        """
+        buf = io.BytesIO()
+        self.figure.savefig(buf, format="png", dpi=dpi or "figure")
+        return buf.getvalue()
+
+    def draw(self):
+        """Redraw: ``draw_idle`` on an ipympl canvas, else refresh the static image if shown."""
+        if self._image is not None:
+            self._image.value = self.png()
+            return
+        self.figure.canvas.draw_idle()
+        if self._widget is not None:
+            self._embed_static_image()
+
+    def _embed_static_image(self):
+        """Without a frontend (nbconvert), keep the ipympl canvas's saved image current.
+
+        ipympl keeps a PNG of the figure in the canvas's ``_data_url`` trait only while no
+        frontend has connected (``syncing_data_url``); it is what a notebook saved with its widget
+        state shows. ipympl fills it when the canvas is displayed on its own, not when it sits in a
+        container, so the explorer does it.
+        """
+        canvas = self.figure.canvas
+        if getattr(canvas, "syncing_data_url", False) and hasattr(canvas, "_data_url"):
+            png = base64.b64encode(self.png()).decode("ascii")
+            canvas._data_url = f"data:image/png;base64,{png}"
+
+    def close(self):
+        """Release the figure (pyplot keeps ipympl figures until closed)."""
+        import matplotlib.pyplot as plt
+
+        plt.close(self.figure)
+
+    def update(self, draw: bool = True):
+        """Recompute from the current control values, update the artists and the readout.
+
+        This is what the controls' observers call. An ill-conditioned design or a loop that is
+        unstable in contact is shown as a verdict, not raised.
+
+        Parameters
+        ----------
+        draw : bool
+            Also redraw the canvas (:meth:`draw`).
+        """
+        t0 = time.perf_counter()
+        try:
+            self._refresh()
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
+            # The core's way of saying a setting cannot be analysed: a verdict, not a traceback.
+            self._show_failure(f"cannot compute this setting: {err}")
+        self._sync_presets()
+        self.last_update_ms = (time.perf_counter() - t0) * 1e3
+        if draw:
+            self.draw()
+
+    def _refresh(self):
+        raise NotImplementedError
+
+    def _finish(self, state):
+        """End of construction: first render, layout computed once and frozen, observers on."""
+        for ax in self.axes:  # fewer tick labels: text is most of a draw
+            for name in ("x", "y"):
+                if getattr(ax, f"get_{name}scale")() == "linear":
+                    ax.locator_params(axis=name, nbins=5)
+        self.state = state
+        self._render(state)
+        self.relayout()
+        # ipympl lets the user resize the canvas: lay out again for the new size.
+        self.figure.canvas.mpl_connect("resize_event", lambda event: self.relayout())
+        self._wire()
+
+    def relayout(self):
+        """Lay the figure out again (constrained layout, once) and freeze it.
+
+        Constrained layout costs about as much as the rest of a draw (it measures every text
+        twice); the explorers run it once and keep the axes where it put them, with a verdict
+        of a fixed two lines. It runs again when the canvas is resized (ipympl); call it after
+        changing the figure's size by hand.
+        """
+        from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+        engine = ConstrainedLayoutEngine()
+        self.figure.set_layout_engine(engine)
+        engine.execute(self.figure)
+        self.figure.set_layout_engine("none")
+
+    def _say(self, head: str, verdict: str, ok):
+        """The figure's verdict: exactly two lines, each cut to the figure's width."""
+        width = int(self.figure.get_figwidth() * 72 / (0.6 * self._verdict.get_fontsize()))
+        plots.update_verdict(self._verdict, f"{_fit(head, width)}\n{_fit(verdict, width)}", ok=ok)
+
+    def _stale_artists(self):
+        """The artists that depend on the design (faded while there is none)."""
+        return self.artists
+
+    def _current_g(self) -> float:
+        return float(self.controls["k_f"].value) * float(self.controls["k_E"].value)
+
+    def _show_failure(self, message: str, head: str = "no result for this setting"):
+        """Fade the design-dependent artists and show ``message`` as the verdict."""
+        plots.set_stale(self._stale_artists(), True)
+        self._say(head, message, ok=False)
+        self.readout.value = readout_html(self._current_g(), None, None, message, ok=False)
+
+    def _show_internal_error(self, err):
+        message = f"internal error ({type(err).__name__}): {err}"
+        self.readout.value = readout_html(self._current_g(), None, None, message, ok=False)
+        if getattr(self, "_verdict", None) is not None:
+            self._say("the explorer could not update", message, ok=False)
+
+
+# ----------------------------------------------------------------------------- force loop
+@dataclass
+class _ForceLoopState:
+    poles: tuple
+    k_E: float
+    k_f: float
+    T: float | None
+    error: str | None = None
+    ctl: PositionController | None = None
+    rl: object = None
+    bound: ForceGainBound | None = None
+    bound_sampled: ForceGainBound | None = None
+    verdict: Verdict | None = None
+    poles_s: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def g(self) -> float:
+        return self.k_f * self.k_E
+
+
+class _ForceLoopMixin:
+    """Bounds and verdicts shared by the explorers (cached by what they depend on)."""
+
+    def _bounds(self, poles, ctl, k_E, T, bound=None):
+        if bound is None:
+            bound = self._bound_memo.get((poles, k_E), lambda: force_gain_bound(ctl, k_E))
+        sampled = None
+        if T is not None:
+            sampled = self._bound_memo.get((poles, k_E, T), lambda: force_gain_bound(ctl, k_E, T=T))
+        return bound, sampled
+
+    @staticmethod
+    def _bound_rows(bound, sampled, T):
+        rows = [("bound, continuous", bound.describe(), "fp-bound")]
+        if sampled is not None:
+            rows.append((f"bound, T = {T * 1e3:.4g} ms", sampled.describe(), "fp-bound-sampled"))
+        return rows
+
+
+class ForceLoopExplorer(Explorer, _ForceLoopMixin):
+    """Root locus of the force loop in ``k_f k_E`` (Figs. 6, 7) with the bounds and a live verdict.
+
+    Three panels: the whole locus, the same locus near the origin (where the slow branches cross
+    the imaginary axis and set "max k_f k_E"), and the z-plane poles of the sampled loop with
+    the unit circle. The red squares are the closed-loop poles at the current ``k_f k_E``. The
+    locus is recomputed only when the design or ``k_E`` changes (or ``k_f k_E`` leaves its
+    range); moving ``k_f`` only moves the markers.
+
+    Parameters
+    ----------
+    pole_set : 1, 2 or sequence of 5 floats
+        The report's pole set of ``Gp(s)`` or five negative real poles (1/s).
+    k_E : float
+        Barrier stiffness (N/m), in :data:`K_E_RANGE`.
+    k_f : float
+        Force-feedback gain (m/N), in :data:`K_F_RANGE`.
+    T : float or None
+        Sampling period (s), in :data:`T_RANGE`; ``None`` for the continuous controller.
+    plant : Plant
+    rel_step : float
+        Smoothness of the locus (see :func:`forcepos.root_locus`).
+    figsize : (float, float)
+        Inches.
+
+    Notes
+    -----
+    See :class:`Explorer` for the attributes. ``controls``: ``pole_set``, ``p1`` .. ``p5``,
+    ``k_E``, ``k_f``, ``T``, ``continuous``. ``state`` holds ``ctl``, ``rl`` (the locus shown),
+    ``bound`` (continuous, the tables' "max k_f k_E"), ``bound_sampled``, ``verdict`` and
+    ``poles_s`` (the continuous-loop poles at the current ``k_f k_E``).
+    """
+
+    def __init__(
+        self,
+        pole_set=1,
+        *,
+        k_E: float = 1e5,
+        k_f: float = 0.02,
+        T: float | None = paper.T,
+        plant: Plant = paper.PLANT,
+        rel_step: float = 0.03,
+        figsize=(9.6, 4.6),
+    ):
+        super().__init__(plant)
+        preset, mags = _check_pole_set(pole_set)
+        k_E = _check_range("k_E", k_E, *K_E_RANGE, "N/m")
+        k_f = _check_range("k_f", k_f, *K_F_RANGE, "m/N")
+        if T is not None:
+            T = _check_range("T", T, *T_RANGE, "s")
+        self.rel_step = check_positive("rel_step", rel_step)
+        self._add_pole_controls(preset, mags)
+        self._add_gain_controls(k_E, k_f, T)
+        self._loci = _Memo(32)
+        self._bound_memo = _Memo(128)
+
+        self.figure, axes = plots.new_figure(
+            1, 3, figsize=figsize, gridspec_kw={"width_ratios": [1.5, 1.0, 1.0]}
+        )
+        self.axes = tuple(axes)
+        state = self._compute()
+        seed = state if state.error is None else self._compute(tuple(paper.POLE_SETS[1]))
+        ax_rl, ax_zoom, ax_z = self.axes
+        self.artists = {
+            "locus": plots.plot_root_locus(ax_rl, seed.rl, current=seed.poles_s),
+            "zoom": plots.plot_root_locus_zoom(ax_zoom, seed.rl, current=seed.poles_s),
+            "z": plots.plot_pole_map(
+                ax_z,
+                {"sampled loop": None, "e^(sT) of the continuous-loop poles": None},
+                plane="z",
+            ),
+        }
+        self._verdict = plots.add_verdict(self.figure, "\n")
+        self._shown_rl = seed.rl
+        self._finish(state)
+
+    def _locus(self, poles, ctl, k_E, g):
+        """The locus for display (covering ``g``) and the default one (whose bound is the tables')."""
+        base = self._loci.get(
+            (poles, k_E, None), lambda: root_locus(ctl, k_E, rel_step=self.rel_step)
+        )
+        if g <= base.gains[-1]:
+            return base, base
+        g_hi = 2.0 ** math.ceil(math.log2(1.1 * g))  # grow in octaves: a drag reuses it
+        wide = self._loci.get(
+            (poles, k_E, g_hi),
+            lambda: root_locus(ctl, k_E, g_max=g_hi, rel_step=self.rel_step),
+        )
+        return wide, base
+
+    def _compute(self, poles=None) -> _ForceLoopState:
+        c = self.controls
+        poles = self.poles() if poles is None else poles
+        k_E, k_f, T = float(c["k_E"].value), float(c["k_f"].value), self.T()
+        st = _ForceLoopState(poles, k_E, k_f, T)
+        st.ctl, st.error = self._design(poles)
+        if st.error:
+            return st
+        st.rl, base = self._locus(poles, st.ctl, k_E, st.g)
+        st.bound, st.bound_sampled = self._bounds(poles, st.ctl, k_E, T, bound=base.bound)
+        st.verdict = stability(st.ctl, k_E, k_f, T=T)
+        st.poles_s = st.verdict.poles if T is None else force_loop_poles(st.ctl, k_E, k_f)
+        return st
+
+    def _refresh(self):
+        self.state = self._compute()
+        self._render(self.state)
+
+    def _render(self, st: _ForceLoopState):
+        a = self.artists
+        head = (
+            f"k_E = {st.k_E:,.0f} N/m, k_f = {st.k_f:.4g} m/N, k_f k_E = {st.g:.6g}; "
+            f"{_t_text(st.T)}"
+        )
+        if st.error:
+            self._show_failure(st.error, head)
+            return
+        plots.set_stale(a, False)
+        if st.rl is not self._shown_rl:
+            plots.update_root_locus(a["locus"], st.rl, current=st.poles_s)
+            plots.update_root_locus(a["zoom"], st.rl, current=st.poles_s)
+            self._shown_rl = st.rl
+        else:
+            plots.update_root_locus_marker(a["locus"], st.poles_s)
+            plots.update_root_locus_marker(a["zoom"], st.poles_s)
+        a["locus"].ax.set_title(f"root locus in k_f k_E, k_E = {st.k_E:,.0f} N/m")
+        if st.T is None:
+            plots.update_pole_map(a["z"], dict.fromkeys(a["z"].sets))
+            a["z"].ax.set_title("continuous: no sampling")
+        else:
+            zs = st.verdict.poles
+            plots.update_pole_map(
+                a["z"],
+                {
+                    "sampled loop": zs,
+                    "e^(sT) of the continuous-loop poles": np.exp(st.poles_s * st.T),
+                },
+            )
+            a["z"].ax.set_title(f"sampled loop, T = {st.T * 1e3:.4g} ms")
+        bounds = st.bound.describe()
+        if st.bound_sampled is not None:
+            bounds += " | " + st.bound_sampled.describe()
+        self._say(f"{head}: {st.verdict.message}", bounds, ok=st.verdict.stable)
+        poles_text = ", ".join(_fmt_pole(p) for p in st.poles_s if p.imag >= 0)
+        self.readout.value = readout_html(
+            st.g,
+            st.bound.g_max,
+            None if st.bound_sampled is None else st.bound_sampled.g_max,
+            st.verdict.message,
+            ok=st.verdict.stable,
+            rows=[
+                *self._bound_rows(st.bound, st.bound_sampled, st.T),
+                ("continuous-loop poles (1/s)", poles_text, "fp-poles"),
+            ],
+        )
+
+
+def _fmt_pole(p) -> str:
+    p = complex(p)
+    if p.imag == 0:
+        return f"{p.real:.4g}"
+    return f"{p.real:.4g} ± j{abs(p.imag):.4g}"
+
+
+# ----------------------------------------------------------------------------- position design
+@dataclass
+class _DesignState:
+    poles: tuple
+    k_E: float
+    k_f: float
+    T: float | None
+    error: str | None = None
+    ctl: PositionController | None = None
+    step: tuple | None = None
+    go_poles: np.ndarray | None = None
+    bound: ForceGainBound | None = None
+    bound_sampled: ForceGainBound | None = None
+    verdict: Verdict | None = None
+    modes: np.ndarray | None = None
+
+    @property
+    def g(self) -> float:
+        return self.k_f * self.k_E
+
+
+class PositionDesignExplorer(Explorer, _ForceLoopMixin):
+    """Position controller by pole placement (eqs. 7-10): gains, the step of ``Gp(s)`` and what the design means in contact.
+
+    Three panels: the exact unit-step response of ``Gp(s)`` (eq. 10), the designed poles of
+    ``Gp`` beside the poles of ``Go(s)`` in contact with a barrier ``k_E`` (eq. 14), and the
+    natural frequencies of the plant's two modes against ``k_E``. The readout gives the gains
+    ``k1 .. k5`` and, for ``k_E``, ``k_f`` and ``T``, the force-loop bounds and verdict.
+
+    Parameters
+    ----------
+    pole_set : 1, 2 or sequence of 5 floats
+        The report's pole set or five negative real poles (1/s).
+    k_E : float
+        Barrier stiffness (N/m), in :data:`K_E_RANGE`.
+    k_f : float
+        Force-feedback gain (m/N), in :data:`K_F_RANGE`.
+    T : float or None
+        Sampling period (s) or ``None`` (continuous controller).
+    plant : Plant
+    figsize : (float, float)
+        Inches.
+
+    Notes
+    -----
+    See :class:`Explorer` for the attributes. ``controls``: ``pole_set``, ``p1`` .. ``p5``,
+    ``k_E``, ``k_f``, ``T``, ``continuous``. ``state`` holds ``ctl``, ``step`` (``t``, ``y``),
+    ``go_poles``, ``bound``, ``bound_sampled``, ``verdict`` and ``modes``.
+    """
+
+    def __init__(
+        self,
+        pole_set=1,
+        *,
+        k_E: float = 1e5,
+        k_f: float = 0.02,
+        T: float | None = paper.T,
+        plant: Plant = paper.PLANT,
+        figsize=(9.6, 4.0),
+    ):
+        super().__init__(plant)
+        preset, mags = _check_pole_set(pole_set)
+        k_E = _check_range("k_E", k_E, *K_E_RANGE, "N/m")
+        k_f = _check_range("k_f", k_f, *K_F_RANGE, "m/N")
+        if T is not None:
+            T = _check_range("T", T, *T_RANGE, "s")
+        self._add_pole_controls(preset, mags)
+        self._add_gain_controls(k_E, k_f, T)
+        self._bound_memo = _Memo(128)
+        self._steps = _Memo(64)
+        self._go = _Memo(128)
+        self.mode_k_E = np.geomspace(*K_E_RANGE, 200)
+        self.mode_omega = plant_mode_frequencies(plant, self.mode_k_E)
+
+        self.figure, axes = plots.new_figure(1, 3, figsize=figsize)
+        self.axes = tuple(axes)
+        state = self._compute()
+        seed = state if state.error is None else self._compute(tuple(paper.POLE_SETS[1]))
+        ax_step, ax_poles, ax_modes = self.axes
+        self.artists = {
+            "step": plots.plot_step_response(
+                ax_step, *seed.step, title="step of Gp(s), eq. (10); final value 1", legend=False
+            ),
+            "poles": plots.plot_pole_map(
+                ax_poles,
+                {"Gp: designed poles": seed.ctl.poles, "Go: poles in contact": seed.go_poles},
+                plane="s",
+                title="poles of Gp and Go(s), eq. (14)",
+            ),
+            "modes": plots.plot_mode_frequencies(
+                ax_modes,
+                self.mode_k_E,
+                self.mode_omega,
+                current=(seed.k_E, seed.modes),
+                title="plant modes (undamped)",
+            ),
+        }
+        self._shown = (seed.poles, seed.k_E)
+        # Minor ticks at 2 and 5 only: a log axis's 32 minor ticks cost 10 ms of every draw.
+        ax_modes.xaxis.set_minor_locator(LogLocator(base=10.0, subs=(2.0, 5.0)))
+        self._verdict = plots.add_verdict(self.figure, "\n")
+        self._finish(state)
+
+    def _stale_artists(self):
+        return [self.artists["step"], self.artists["poles"]]  # the plant's modes stay current
+
+    def _compute(self, poles=None) -> _DesignState:
+        c = self.controls
+        poles = self.poles() if poles is None else poles
+        k_E, k_f, T = float(c["k_E"].value), float(c["k_f"].value), self.T()
+        st = _DesignState(poles, k_E, k_f, T)
+        st.modes = plant_mode_frequencies(self.plant, k_E)
+        st.ctl, st.error = self._design(poles)
+        if st.error:
+            return st
+        st.step = self._steps.get(poles, lambda: gp_step_response(st.ctl))
+        st.go_poles = self._go.get((poles, k_E), lambda: open_loop_poles(st.ctl, k_E))
+        st.bound, st.bound_sampled = self._bounds(poles, st.ctl, k_E, T)
+        st.verdict = stability(st.ctl, k_E, k_f, T=T)
+        return st
+
+    def _refresh(self):
+        self.state = self._compute()
+        self._render(self.state)
+
+    def _render(self, st: _DesignState):
+        a = self.artists
+        plots.update_mode_marker(a["modes"], st.k_E, st.modes)
+        head = f"poles {', '.join(f'{p:.4g}' for p in st.poles)} 1/s"
+        if st.error:
+            self._show_failure(st.error, head)
+            return
+        plots.set_stale([a["step"], a["poles"]], False)
+        if self._shown != (st.poles, st.k_E):  # k_f and T move neither the step nor the poles
+            plots.update_step_response(a["step"], *st.step)
+            plots.update_pole_map(
+                a["poles"],
+                {"Gp: designed poles": st.ctl.poles, "Go: poles in contact": st.go_poles},
+            )
+            self._shown = (st.poles, st.k_E)
+        gains = ", ".join(
+            f"k{i + 1} = {k:.6g} {u}" for i, (k, u) in enumerate(zip(st.ctl.gains, _GAIN_UNITS))
+        )
+        in_contact = (
+            f"in contact, k_E = {st.k_E:,.0f} N/m, k_f = {st.k_f:.4g} m/N, {_t_text(st.T)}: "
+            f"{st.verdict.message}"
+        )
+        self._say(f"{head}: {gains}", in_contact, ok=st.verdict.stable)
+        go = ", ".join(_fmt_pole(p) for p in st.go_poles if p.imag >= 0)
+        self.readout.value = readout_html(
+            st.g,
+            st.bound.g_max,
+            None if st.bound_sampled is None else st.bound_sampled.g_max,
+            st.verdict.message,
+            ok=st.verdict.stable,
+            rows=[
+                ("gains", gains, "fp-gains"),
+                ("placement error (relative)", f"{st.ctl.placement_error:.2g}", "fp-placement"),
+                (f"poles of Go at k_E = {st.k_E:,.0f} N/m (1/s)", go, "fp-go-poles"),
+                *self._bound_rows(st.bound, st.bound_sampled, st.T),
+            ],
+        )
+
+
+# ----------------------------------------------------------------------------- simulation
+@dataclass
+class _SimState:
+    poles: tuple
+    k_E: float
+    k_f: float
+    T: float | None
+    f_d: float
+    delta: float
+    error: str | None = None
+    ctl: PositionController | None = None
+    run: SimulationResult | None = None
+    dense: tuple | None = field(default=None, repr=False)
+    bound: ForceGainBound | None = None
+    bound_sampled: ForceGainBound | None = None
+    verdict: Verdict | None = None
+
+    @property
+    def g(self) -> float:
+        return self.k_f * self.k_E
+
+
+def _scenario_of(scenario) -> paper.Scenario:
+    if isinstance(scenario, paper.Scenario):
+        return scenario
+    if isinstance(scenario, (int, np.integer)) and not isinstance(scenario, bool):
+        if int(scenario) in paper.SCENARIOS:
+            return paper.SCENARIOS[int(scenario)]
+    raise ValueError(
+        "scenario must be a forcepos.paper.Scenario or a figure number in "
+        f"{sorted(paper.SCENARIOS)}; got {scenario!r}"
+    )
+
+
+class SimulationExplorer(Explorer, _ForceLoopMixin):
+    """Time responses of the combined position/force loop with unilateral contact (Figs. 8-15).
+
+    ``u`` (held between samples), ``x_e`` and ``f_e`` from the exact simulation, between samples
+    included, with the barrier and the steady state of eqs. (19)-(24); the verdict of the loop in
+    permanent contact and the bounds are in the readout and the figure. ``x_d = x_E + delta``;
+    ``x_E``, the start state and the duration come from the scenario (the duration is rounded to
+    a whole number of sampling periods).
+
+    Parameters
+    ----------
+    scenario : forcepos.paper.Scenario or int
+        E.g. ``paper.FIG8`` or ``8``; the ``scenario`` control loads the others.
+    plant : Plant
+    max_points : int
+        Most points of the dense output drawn (between 1 and 20 per sample).
+    figsize : (float, float)
+        Inches.
+
+    Notes
+    -----
+    See :class:`Explorer` for the attributes. ``controls``: ``scenario`` (a figure number or
+    ``"custom"``; choosing one loads its settings), ``pole_set``, ``p1`` .. ``p5``, ``k_E``,
+    ``k_f``, ``T``, ``continuous``, ``f_d`` (N) and ``delta`` (m). ``state`` holds ``ctl``,
+    ``run`` (the :class:`~forcepos.SimulationResult`), ``dense``, ``bound``, ``bound_sampled``
+    and ``verdict`` (of the loop in permanent contact).
+    """
+
+    def __init__(
+        self,
+        scenario=paper.FIG8,
+        *,
+        plant: Plant = paper.PLANT,
+        max_points: int = 5000,
+        figsize=(9.6, 7.0),
+    ):
+        super().__init__(plant)
+        sc = _scenario_of(scenario)
+        if isinstance(max_points, bool) or not isinstance(max_points, (int, np.integer)):
+            raise ValueError(f"max_points must be an integer >= 100; got {max_points!r}")
+        if max_points < 100:
+            raise ValueError(f"max_points must be an integer >= 100; got {max_points!r}")
+        self.max_points = int(max_points)
+        self.base = sc
+        key = next((k for k, v in paper.SCENARIOS.items() if v == sc), "custom")
+        self.controls["scenario"] = widgets.Dropdown(
+            options=[(v.figure, k) for k, v in paper.SCENARIOS.items()] + [("custom", "custom")],
+            value=key,
+            description="scenario",
+            tooltip="load the settings of a section-5 figure",
+            style=_STYLE,
+            layout={"width": "200px"},
+        )
+        self._add_pole_controls(sc.pole_set, tuple(-p for p in paper.POLE_SETS[sc.pole_set]))
+        self._add_gain_controls(
+            _check_range("k_E", sc.k_E, *K_E_RANGE, "N/m"),
+            _check_range("k_f", sc.k_f, *K_F_RANGE, "m/N"),
+            None if sc.T is None else _check_range("T", sc.T, *T_RANGE, "s"),
+        )
+        self.controls["f_d"] = widgets.FloatSlider(
+            value=_check_range("f_d", sc.f_d, *F_D_RANGE, "N"),
+            min=F_D_RANGE[0],
+            max=F_D_RANGE[1],
+            step=0.5,
+            description="f_d",
+            readout_format=".4g",
+            tooltip="desired contact force f_d (N)",
+            style=_STYLE,
+            layout=_SLIDER_LAYOUT,
+        )
+        self.controls["delta"] = widgets.FloatSlider(
+            value=_check_range("delta", sc.x_d - sc.x_E, *DELTA_RANGE, "m"),
+            min=DELTA_RANGE[0],
+            max=DELTA_RANGE[1],
+            step=1e-5,
+            description="delta",
+            readout_format=".5f",
+            tooltip="position error delta = x_d - x_E (m)",
+            style=_STYLE,
+            layout=_SLIDER_LAYOUT,
+        )
+        self._bound_memo = _Memo(128)
+        self._runs = _Memo(16)
+
+        self.figure, axes = plots.new_figure(3, 1, figsize=figsize, sharex=True)
+        self.axes = tuple(axes)
+        state = self._compute()
+        seed = state
+        if state.error is not None:
+            seed = self._compute(tuple(paper.POLE_SETS[1]))
+        self.artists = plots.plot_time_response(self.axes, seed.run, dense=seed.dense)
+        self._verdict = plots.add_verdict(self.figure, "\n")
+        self._finish(state)
+
+    def _control_changed(self, name, value):
+        if name == "scenario" and value != "custom":
+            sc = paper.SCENARIOS[value]
+            self.base = sc
+            values = {f"p{i + 1}": -p for i, p in enumerate(paper.POLE_SETS[sc.pole_set])}
+            values.update(
+                pole_set=sc.pole_set,
+                k_E=sc.k_E,
+                k_f=sc.k_f,
+                continuous=sc.T is None,
+                f_d=sc.f_d,
+                delta=sc.x_d - sc.x_E,
+            )
+            if sc.T is not None:
+                values["T"] = sc.T
+            self._set_values(values)
+            self.controls["T"].disabled = sc.T is None
+        else:
+            super()._control_changed(name, value)
+
+    def _sync_presets(self):
+        super()._sync_presets()
+        c = self.controls
+        key = "custom"
+        for k, sc in paper.SCENARIOS.items():
+            same = (
+                c["pole_set"].value == sc.pole_set
+                and math.isclose(c["k_E"].value, sc.k_E, rel_tol=1e-9)
+                and math.isclose(c["k_f"].value, sc.k_f, rel_tol=1e-9)
+                and self.T() == sc.T
+                and math.isclose(c["f_d"].value, sc.f_d, rel_tol=1e-9, abs_tol=1e-12)
+                and math.isclose(c["delta"].value, sc.x_d - sc.x_E, rel_tol=1e-9, abs_tol=1e-12)
+                and sc.x_E == self.base.x_E
+                and sc.x0 == self.base.x0
+                and sc.t_end == self.base.t_end
+            )
+            if same:
+                key = k
+                break
+        self._set_values({"scenario": key})
+
+    def t_end(self) -> float:
+        """Duration of the runs (s): the scenario's, rounded to a whole number of periods."""
+        T = self.T()
+        step = 1e-3 if T is None else T
+        return max(1, round(self.base.t_end / step)) * step
+
+    def _compute(self, poles=None) -> _SimState:
+        c = self.controls
+        poles = self.poles() if poles is None else poles
+        k_E, k_f, T = float(c["k_E"].value), float(c["k_f"].value), self.T()
+        f_d, delta = float(c["f_d"].value), float(c["delta"].value)
+        st = _SimState(poles, k_E, k_f, T, f_d, delta)
+        st.ctl, st.error = self._design(poles)
+        if st.error:
+            return st
+        st.bound, st.bound_sampled = self._bounds(poles, st.ctl, k_E, T)
+        st.verdict = stability(st.ctl, k_E, k_f, T=T)
+        base = self.base
+        t_end = self.t_end()
+        key = (poles, k_E, k_f, T, f_d, delta, base.x_E, base.x0, t_end)
+
+        def run():
+            r = simulate(
+                st.ctl,
+                k_E=k_E,
+                k_f=k_f,
+                x_E=base.x_E,
+                x_d=base.x_E + delta,
+                f_d=f_d,
+                T=T,
+                t_end=t_end,
+                x0=base.x0,
+                output_step=1e-3,
+            )
+            n = len(r.t) - 1
+            return r, r.dense(max(1, min(20, self.max_points // n)))
+
+        st.run, st.dense = self._runs.get(key, run)
+        return st
+
+    def _refresh(self):
+        self.state = self._compute()
+        self._render(self.state)
+
+    def _render(self, st: _SimState):
+        a = self.artists
+        c = self.controls
+        label = next((lab for lab, v in c["scenario"].options if v == c["scenario"].value), "")
+        head = (
+            f"{label}: k_E = {st.k_E:,.0f} N/m, k_f = {st.k_f:.4g} m/N, f_d = {st.f_d:g} N, "
+            f"delta = {st.delta * 1e3:.4g} mm, {_t_text(st.T)}"
+        )
+        if st.error:
+            self._show_failure(st.error, head)
+            return
+        plots.set_stale(a, False)
+        plots.update_time_response(a, st.run, dense=st.dense)
+        ok = st.verdict.stable and not st.run.diverged
+        self._say(head, f"in permanent contact: {st.verdict.message}; run: {st.run.message}", ok=ok)
+        ss = st.run.expected
+        where = "on the barrier" if ss.in_contact else "off the barrier"
+        self.readout.value = readout_html(
+            st.g,
+            st.bound.g_max,
+            None if st.bound_sampled is None else st.bound_sampled.g_max,
+            st.verdict.message,
+            ok=st.verdict.stable,
+            rows=[
+                ("run", st.run.message, "fp-run"),
+                (
+                    "steady state, eqs. (19)-(24)",
+                    f"x_e = {ss.y * 1e3:.6g} mm ({where}), f_e = {ss.f_e:.6g} N, "
+                    f"e_y = {ss.e_y * 1e3:.4g} mm, e_f = {ss.e_f:.4g} N",
+                    "fp-steady-state",
+                ),
+                *self._bound_rows(st.bound, st.bound_sampled, st.T),
+            ],
+        )

@@ -1,0 +1,376 @@
+"""Tests of forcepos.plots: the artists hold exactly the data of the core's objects, with units on every axis."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from matplotlib.colors import to_hex  # noqa: E402
+
+import forcepos  # noqa: E402
+from forcepos import paper, plots  # noqa: E402
+
+# Pole set #1 moved so that Go is unstable in contact at k_E = 1e5: max_force_gain is 0.
+UNSTABLE_IN_CONTACT = (-14.61, -2.09, -0.62, -0.55, -37.18)
+
+
+@pytest.fixture(scope="module")
+def loci():
+    return {s: forcepos.root_locus(paper.controller(s), 1e5) for s in paper.POLE_SETS}
+
+
+@pytest.fixture(scope="module")
+def fig8():
+    sc = paper.FIG8
+    return forcepos.simulate(sc.controller(), **sc)
+
+
+def xy(line):
+    return np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
+
+
+def assert_points(line, points):
+    x, y = xy(line)
+    points = np.asarray(points, complex).ravel()
+    np.testing.assert_array_equal(x, points.real)
+    np.testing.assert_array_equal(y, points.imag)
+
+
+# ----------------------------------------------------------------------------- figures
+def test_new_figure_is_not_registered_and_changes_no_global_state():
+    before = dict(matplotlib.rcParams)
+    nums = plt.get_fignums()
+    fig, axes = plots.new_figure(1, 3, figsize=(9.0, 3.0))
+    assert plt.get_fignums() == nums  # a plain Figure: nothing for pyplot to keep alive
+    assert len(axes) == 3 and all(ax.figure is fig for ax in axes)
+    assert tuple(fig.get_size_inches()) == (9.0, 3.0)
+    fig.canvas.draw()  # a real Agg canvas, not FigureCanvasBase
+    assert fig.canvas.get_renderer() is not None
+    assert dict(matplotlib.rcParams) == before
+
+
+def test_plot_functions_create_no_figures_and_never_show(monkeypatch, loci, fig8):
+    def fail(*args, **kwargs):
+        raise AssertionError("plots must not call plt.show()")
+
+    monkeypatch.setattr(plt, "show", fail)
+    monkeypatch.setattr(plt, "figure", fail)
+    before = dict(matplotlib.rcParams)
+    fig, axes = plots.new_figure(2, 3)
+    plots.plot_root_locus(axes[0, 0], loci[1])
+    plots.plot_root_locus_zoom(axes[0, 1], loci[1])
+    plots.plot_pole_map(axes[0, 2], {"z": [0.5]}, plane="z")
+    plots.plot_time_response(axes[1], fig8)
+    plots.add_verdict(fig, "verdict")
+    fig.canvas.draw()
+    assert dict(matplotlib.rcParams) == before
+
+
+# ----------------------------------------------------------------------------- root locus
+def test_root_locus_artists_hold_the_locus(loci, pole_set):
+    rl = loci[pole_set]
+    ctl = paper.controller(pole_set)
+    current = forcepos.force_loop_poles(ctl, 1e5, 0.02)
+    fig, ax = plots.new_figure()
+    art = plots.plot_root_locus(ax, rl, current=current)
+    assert len(art.branches) == rl.roots.shape[1] == 5
+    for j, line in enumerate(art.branches):
+        assert_points(line, rl.roots[:, j])
+    assert_points(art.poles, rl.poles)
+    assert_points(art.zeros, rl.zeros)
+    # The zero of Go is -k_s/c_s = -3000/5 = -600 1/s.
+    assert xy(art.zeros)[0] == pytest.approx([-600.0], rel=1e-12)
+    assert art.poles.get_marker() == "x" and art.zeros.get_marker() == "o"
+    assert_points(art.current, current)
+    # The stability crossing: s = +-j omega at g_max (12.06 rad/s for set #1, 29.18 for set #2).
+    x, y = xy(art.crossing)
+    np.testing.assert_array_equal(x, [0.0, 0.0])
+    np.testing.assert_array_equal(y, [rl.bound.omega, -rl.bound.omega])
+    assert rl.bound.omega == pytest.approx({1: 12.059, 2: 29.176}[pole_set], abs=1e-3)
+    assert ax.get_xlabel() == "Re s (1/s)" and ax.get_ylabel() == "Im s (1/s)"
+
+
+def test_root_locus_default_view_holds_the_whole_locus_and_names_the_zero(loci):
+    rl = loci[1]
+    fig, ax = plots.new_figure()
+    art = plots.plot_root_locus(ax, rl)
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    assert x0 < np.min(rl.roots.real) and x1 > max(0.0, np.max(rl.roots.real))
+    assert y0 < -226.4 and y1 > 226.4  # the fast pair +-j226.5 is in view
+    assert (x0, x1) == pytest.approx(plots.root_locus_limits(rl)[0])
+    # The zero at -600 is far left of the locus (-62): off the view, named in a note.
+    assert x0 > -600.0
+    assert art.zero_note.get_visible() and "-600 1/s" in art.zero_note.get_text()
+
+
+def test_zoom_shows_the_slow_branches(loci, pole_set):
+    rl = loci[pole_set]
+    fig, ax = plots.new_figure()
+    art = plots.plot_root_locus_zoom(ax, rl)
+    extent = plots.root_locus_zoom_extent(rl)
+    # The slow branches start at the two smallest poles of Go (-0.0343, -2.14 for set #1;
+    # -0.00313, -11.4 for set #2) and reach past the crossing; the fast pair (226 1/s) and the
+    # pole near -60 are outside.
+    start = np.abs(rl.roots[0])
+    slow = np.argsort(start)[:2]
+    assert extent == pytest.approx(1.15 * np.max(np.abs(rl.roots[:, slow])), rel=1e-12)
+    assert ax.get_ylim() == pytest.approx((-extent, extent))
+    assert ax.get_xlim()[0] == pytest.approx(-extent)
+    assert rl.bound.omega < extent < 60.0
+    for line in art.branches:  # same data as the full view
+        assert len(line.get_xdata()) == len(rl.gains)
+
+
+def test_zoom_reaches_right_half_plane_poles():
+    ctl = forcepos.design_position_controller(paper.PLANT, UNSTABLE_IN_CONTACT)
+    rl = forcepos.root_locus(ctl, 1e5)
+    assert rl.bound.g_max == 0.0
+    fig, ax = plots.new_figure()
+    art = plots.plot_root_locus_zoom(ax, rl)
+    unstable = rl.poles[rl.poles.real > 1.0].real  # 12.11 1/s
+    assert unstable == pytest.approx([12.1146], abs=1e-3)
+    assert ax.get_xlim()[1] > unstable[0]
+    # No crossing: the loop is unstable already at g = 0.
+    assert len(art.crossing.get_xdata()) == 0
+
+
+def test_update_root_locus_reuses_the_artists(loci):
+    fig, ax = plots.new_figure()
+    art = plots.plot_root_locus(ax, loci[1])
+    lines = list(ax.lines)
+    current = forcepos.force_loop_poles(paper.controller(2), 1e5, 0.02)
+    same = plots.update_root_locus(art, loci[2], current=current)
+    assert same is art and list(ax.lines) == lines
+    for j, line in enumerate(art.branches):
+        assert_points(line, loci[2].roots[:, j])
+    assert_points(art.poles, loci[2].poles)
+    assert_points(art.current, current)
+    assert xy(art.crossing)[1] == pytest.approx([29.176, -29.176], abs=1e-3)
+    assert ax.get_xlim() == pytest.approx(plots.root_locus_limits(loci[2], current)[0])
+    poles = forcepos.force_loop_poles(paper.controller(2), 1e5, 0.002)
+    plots.update_root_locus_marker(art, poles)
+    assert_points(art.current, poles)
+    plots.update_root_locus_marker(art, None)
+    assert len(art.current.get_xdata()) == 0
+
+
+# ----------------------------------------------------------------------------- time responses
+def test_time_response_artists_hold_the_run(fig8):
+    run = fig8
+    t, x_e, f_e = run.dense()
+    fig, axes = plots.new_figure(3, 1, sharex=True)
+    art = plots.plot_time_response(axes, run)
+    # u: the held controller output, a step function of run.u on the samples.
+    np.testing.assert_array_equal(art.u.get_xdata(), run.t)
+    np.testing.assert_array_equal(art.u.get_ydata(), run.u)
+    assert art.u.get_drawstyle() == "steps-post"
+    v = art.u.get_path().vertices
+    assert len(v) == 2 * len(run.t) - 1
+    np.testing.assert_array_equal(v[0::2, 1], run.u)  # u[k] at t_k ...
+    np.testing.assert_array_equal(v[1::2, 0], run.t[1:])  # ... held until t_{k+1}
+    np.testing.assert_array_equal(v[1::2, 1], run.u[:-1])
+    # x_e (mm) and f_e (N) from the dense output between samples.
+    np.testing.assert_array_equal(art.x_e.get_xdata(), t)
+    np.testing.assert_allclose(art.x_e.get_ydata(), x_e * 1e3, rtol=0, atol=0)
+    np.testing.assert_array_equal(art.f_e.get_xdata(), t)
+    np.testing.assert_array_equal(art.f_e.get_ydata(), f_e)
+    assert len(t) > 10 * (len(run.t) - 1)
+    # The bouncing happens between the samples: the force peaks the controller never sees.
+    assert np.max(art.f_e.get_ydata()) > 1.2 * np.max(run.f_e)
+    # The force the controller samples, where it is in contact.
+    touching = run.f_e > 0
+    np.testing.assert_array_equal(art.f_samples.get_xdata(), run.t[touching])
+    np.testing.assert_array_equal(art.f_samples.get_ydata(), run.f_e[touching])
+    # Reference lines: barrier x_E = 200 mm and the steady state of eqs. (19), (24).
+    ss = run.expected
+    assert art.x_E.get_ydata() == pytest.approx([200.0, 200.0], rel=1e-15)
+    assert art.x_ss.get_ydata() == pytest.approx([ss.y * 1e3] * 2, rel=1e-15)
+    assert ss.y * 1e3 == pytest.approx(200.0 + 2.0 / 2001.0, rel=1e-12)  # delta/(1 + k_f k_E)
+    assert art.f_ss.get_ydata() == pytest.approx([ss.f_e] * 2)
+    assert ss.f_e == pytest.approx(1e5 * 0.002 / 2001.0, rel=1e-9)  # eq. (24): 0.09995 N
+    # Contact instants on the barrier line.
+    kinds = np.array(run.contact_kinds)
+    np.testing.assert_array_equal(art.makes.get_xdata(), run.contact_times[kinds == "make"])
+    np.testing.assert_array_equal(art.breaks.get_xdata(), run.contact_times[kinds == "break"])
+    assert len(art.makes.get_xdata()) + len(art.breaks.get_xdata()) == 52
+    np.testing.assert_array_equal(art.makes.get_ydata(), 200.0)
+    assert [ax.get_ylabel() for ax in axes] == ["u (N)", "x_e (mm)", "f_e (N)"]
+    assert axes[-1].get_xlabel() == "t (s)"
+    assert axes[0].get_xlim() == pytest.approx((0.0, 5.0))
+
+
+def test_time_response_in_metres_and_a_given_dense_output(fig8):
+    dense = fig8.dense(3)
+    fig, axes = plots.new_figure(3, 1)
+    art = plots.plot_time_response(axes, fig8, dense=dense, x_unit="m", contacts=False)
+    np.testing.assert_array_equal(art.x_e.get_ydata(), dense[1])
+    assert art.x_scale == 1.0 and axes[1].get_ylabel() == "x_e (m)"
+    assert art.x_E.get_ydata() == pytest.approx([0.2, 0.2])
+    assert not art.makes.get_visible()
+
+
+def test_update_time_response_reuses_the_artists(fig8):
+    fig, axes = plots.new_figure(3, 1)
+    art = plots.plot_time_response(axes, fig8)
+    lines = [list(ax.lines) for ax in axes]
+    sc = paper.FIG13  # pure force: x_E = 0, f_d = 100 N
+    run = forcepos.simulate(sc.controller(), **sc)
+    assert plots.update_time_response(art, run) is art
+    assert [list(ax.lines) for ax in axes] == lines
+    t, x_e, f_e = run.dense()
+    np.testing.assert_array_equal(art.f_e.get_ydata(), f_e)
+    np.testing.assert_array_equal(art.u.get_ydata(), run.u)
+    assert art.x_E.get_ydata() == pytest.approx([0.0, 0.0])
+    # eq. (20): f_e = k_E k_f f_d / (1 + k_E k_f) = 2000 * 100 / 2001 N.
+    assert art.f_ss.get_ydata() == pytest.approx([200000.0 / 2001.0] * 2, rel=1e-12)
+    # The axes follow the new data (f_e around 100 N now).
+    assert axes[2].get_ylim()[1] >= np.max(f_e)
+
+
+def test_time_response_of_the_continuous_controller_is_not_held():
+    sc = paper.FIG9
+    run = forcepos.simulate(sc.controller(), **{**sc, "T": None, "t_end": 1.0})
+    fig, axes = plots.new_figure(3, 1)
+    art = plots.plot_time_response(axes, run)
+    assert art.u.get_drawstyle() == "default"
+    np.testing.assert_array_equal(art.u.get_ydata(), run.u)
+
+
+def test_time_response_rejects_an_unknown_unit(fig8):
+    fig, axes = plots.new_figure(3, 1)
+    with pytest.raises(ValueError, match="x_unit must be one of 'mm', 'm'; got 'km'"):
+        plots.plot_time_response(axes, fig8, x_unit="km")
+
+
+# ----------------------------------------------------------------------------- other plots
+def test_step_response_artists():
+    t = np.linspace(0.0, 2.0, 11)
+    y = 1.0 - np.exp(-3.0 * t)
+    fig, ax = plots.new_figure()
+    art = plots.plot_step_response(ax, t, y)
+    np.testing.assert_array_equal(art.line.get_xdata(), t)
+    np.testing.assert_array_equal(art.line.get_ydata(), y)
+    assert art.final.get_ydata() == pytest.approx([1.0, 1.0])
+    assert ax.get_xlabel() == "t (s)" and "(m/m)" in ax.get_ylabel()
+    t2, y2 = t * 2, y * 0.5
+    plots.update_step_response(art, t2, y2, final=0.5)
+    np.testing.assert_array_equal(art.line.get_ydata(), y2)
+    assert art.final.get_ydata() == pytest.approx([0.5, 0.5])
+    assert ax.get_xlim() == pytest.approx((0.0, 4.0))
+
+
+def test_mode_frequency_artists():
+    k_E = np.geomspace(1e2, 1e6, 7)
+    omega = np.vstack([np.sqrt(k_E / 20.0), np.sqrt(k_E / 2.0)])
+    fig, ax = plots.new_figure()
+    art = plots.plot_mode_frequencies(ax, k_E, omega, current=(1e5, [12.05, 227.2]))
+    for line, row in zip(art.lines, omega):
+        np.testing.assert_array_equal(line.get_xdata(), k_E)
+        np.testing.assert_array_equal(line.get_ydata(), row)
+    assert list(art.current.get_xdata()) == [1e5, 1e5] and art.current.get_visible()
+    np.testing.assert_array_equal(art.points.get_ydata(), [12.05, 227.2])
+    assert ax.get_xscale() == "log"
+    assert ax.get_xlabel() == "k_E (N/m)" and ax.get_ylabel() == "natural frequency (rad/s)"
+    plots.update_mode_marker(art, 1e3)
+    assert list(art.current.get_xdata()) == [1e3, 1e3] and len(art.points.get_xdata()) == 0
+
+
+def test_z_plane_pole_map():
+    ctl = paper.controller(1)
+    z = forcepos.force_loop_poles(ctl, 1e5, 0.02, T=0.01)
+    fig, ax = plots.new_figure()
+    art = plots.plot_pole_map(ax, {"sampled loop": z, "other": None}, plane="z")
+    assert_points(art.sets["sampled loop"], z)
+    assert len(art.sets["other"].get_xdata()) == 0
+    circle = np.hypot(*xy(art.boundary))
+    np.testing.assert_allclose(circle, 1.0, rtol=1e-15)
+    # Fig. 8's loop as sampled at 10 ms: spectral radius 1.004502 > 1, outside the circle.
+    assert np.max(np.abs(z)) == pytest.approx(1.004502, abs=1e-6)
+    assert ax.get_xlim() == pytest.approx((-1.12, 1.12)) and ax.get_ylim() == ax.get_xlim()
+    assert ax.get_xlabel() == "Re z (-)" and ax.get_ylabel() == "Im z (-)"
+    big = np.array([-1.5, 0.2 + 0.1j])
+    plots.update_pole_map(art, {"other": big})
+    assert_points(art.sets["other"], big)
+    assert_points(art.sets["sampled loop"], z)  # untouched
+    assert ax.get_xlim()[1] == pytest.approx(1.05 * 1.5)
+
+
+def test_s_plane_pole_map():
+    fig, ax = plots.new_figure()
+    poles = np.array([-5.0, -9.0, -2.0 + 30.0j, -2.0 - 30.0j])
+    art = plots.plot_pole_map(ax, {"Gp": poles}, plane="s")
+    assert_points(art.sets["Gp"], poles)
+    assert ax.get_xlabel() == "Re s (1/s)" and ax.get_ylabel() == "Im s (1/s)"
+    x0, x1 = ax.get_xlim()
+    assert x0 < -9.0 and x1 > 0.0 and ax.get_ylim()[1] > 30.0
+    with pytest.raises(ValueError, match="plane must be one of 's', 'z'; got 'w'"):
+        plots.plot_pole_map(ax, {}, plane="w")
+
+
+def test_verdict_text_and_stale_artists(loci):
+    fig, ax = plots.new_figure()
+    text = plots.add_verdict(ax, "stable: largest real part -0.0207 1/s", ok=True)
+    assert text.get_text() == "stable: largest real part -0.0207 1/s"
+    assert to_hex(text.get_color()) == plots.VERDICT_COLORS[True]
+    plots.update_verdict(text, "unstable: largest real part +0.3 1/s", ok=False)
+    assert text.get_text() == "unstable: largest real part +0.3 1/s"
+    assert to_hex(text.get_color()) == plots.VERDICT_COLORS[False]
+    title = plots.add_verdict(fig, "a\nb")
+    assert fig._suptitle is title and title.get_text() == "a\nb"
+    art = plots.plot_root_locus(ax, loci[1])
+    plots.set_stale(art, True)
+    assert all(line.get_alpha() == plots.STALE_ALPHA for line in art.branches)
+    assert art.poles.get_alpha() == plots.STALE_ALPHA
+    plots.set_stale(art, False)
+    assert all(line.get_alpha() is None for line in (*art.branches, art.current))
+
+
+# ----------------------------------------------------------------------------- documentation
+def documented_parameters(doc):
+    """Names in the numpydoc ``Parameters`` section of ``doc`` (``a, b : type`` counts both)."""
+    lines = (doc or "").splitlines()
+    names, inside = set(), False
+    for i, line in enumerate(lines):
+        text = line.strip()
+        if i + 1 < len(lines) and set(lines[i + 1].strip()) == {"-"}:
+            inside = text == "Parameters"
+            continue
+        if inside and text and not line.startswith(" " * 8) and set(text) != {"-"}:
+            head = text.split(" : ")[0]
+            names.update(n.strip().lstrip("*") for n in head.split(","))
+    return names
+
+
+def public_callables():
+    import inspect
+
+    from forcepos import widgets
+
+    for module in (plots, widgets):
+        for name in module.__all__:
+            obj = getattr(module, name)
+            if inspect.isfunction(obj):
+                yield f"{module.__name__}.{name}", obj, obj
+            elif inspect.isclass(obj) and obj.__init__ is not object.__init__:
+                if "Parameters" in (obj.__doc__ or ""):
+                    yield f"{module.__name__}.{name}", obj.__init__, obj
+
+
+@pytest.mark.parametrize("name, fn, owner", list(public_callables()), ids=lambda x: str(x))
+def test_every_argument_is_documented(name, fn, owner):
+    import inspect
+
+    params = [
+        p
+        for p in inspect.signature(fn).parameters.values()
+        if p.name not in ("self",) and not p.name.startswith("_")
+    ]
+    doc = owner.__doc__
+    assert doc and doc.strip().splitlines()[0], f"{name} has no docstring"
+    missing = {p.name for p in params} - documented_parameters(doc)
+    # Documented by the sentence "Parameters and return value as for ..." (the zoom wrapper).
+    if "as for :func:" in doc:
+        missing = set()
+    assert not missing, f"{name}: undocumented arguments {sorted(missing)}"

@@ -1,0 +1,760 @@
+"""Tests of forcepos.widgets: every control moved programmatically, artists and readout checked against the core."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import html  # noqa: E402
+import math  # noqa: E402
+import os  # noqa: E402
+import re  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+import control  # noqa: E402
+import ipywidgets  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from scipy.linalg import eigh  # noqa: E402
+
+import forcepos  # noqa: E402
+from forcepos import paper, plots, widgets  # noqa: E402
+from forcepos.widgets import (  # noqa: E402
+    ForceLoopExplorer,
+    PositionDesignExplorer,
+    SimulationExplorer,
+)
+
+PLANT = paper.PLANT
+# Pole set #1 moved so that Go is unstable in contact at k_E = 1e5: max_force_gain is 0.
+UNSTABLE_IN_CONTACT = (-14.61, -2.09, -0.62, -0.55, -37.18)
+# Far too fast and spread for the placement to be verified: design_position_controller raises.
+ILL_CONDITIONED = (-1000.0, -2000.0, -3000.0, -4000.0, -5000.0)
+EXPLORERS = (ForceLoopExplorer, PositionDesignExplorer, SimulationExplorer)
+
+
+def span(ex, css):
+    """Text of ``<span class="css">`` in the readout (the browser tests' contract)."""
+    found = re.findall(f'<span class="{css}">([^<]*)</span>', ex.readout.value)
+    assert len(found) == 1, (css, ex.readout.value)
+    return html.unescape(found[0])
+
+
+def assert_readout(ex, ctl, k_E, k_f, T):
+    """The four spans equal what the core computes for these values."""
+    assert span(ex, "fp-g") == f"{k_f * k_E:.6g}"
+    assert span(ex, "fp-g-max") == f"{forcepos.max_force_gain(ctl, k_E):.6g}"
+    sampled = "n/a" if T is None else f"{forcepos.max_force_gain(ctl, k_E, T=T):.6g}"
+    assert span(ex, "fp-g-max-sampled") == sampled
+    assert span(ex, "fp-verdict") == forcepos.stability(ctl, k_E, k_f, T=T).message
+
+
+def set_poles(ex, poles):
+    for i, p in enumerate(poles):
+        ex.controls[f"p{i + 1}"].value = -p
+
+
+def xy(line):
+    return np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
+
+
+def assert_points(line, points, rtol=0.0):
+    x, y = xy(line)
+    points = np.asarray(points, complex).ravel()
+    np.testing.assert_allclose(x, points.real, rtol=rtol, atol=0)
+    np.testing.assert_allclose(y, points.imag, rtol=rtol, atol=0)
+
+
+def quiet(ex):
+    """No canvas draw per control change: the tests check data, one test renders."""
+    ex.auto_draw = False
+    return ex
+
+
+@pytest.fixture
+def force():
+    return quiet(ForceLoopExplorer())
+
+
+@pytest.fixture
+def design():
+    return quiet(PositionDesignExplorer())
+
+
+@pytest.fixture
+def sim():
+    return quiet(SimulationExplorer(paper.FIG8))
+
+
+# ----------------------------------------------------------------------------- common contract
+@pytest.mark.parametrize("cls", EXPLORERS)
+def test_readout_contract_at_the_reports_setting(cls):
+    ex = cls()
+    # Fig. 8 / section 5: pole set #1, k_E = 1e5, k_f = 0.02 (k_f k_E = 2000), T = 10 ms.
+    assert span(ex, "fp-g") == "2000"
+    assert span(ex, "fp-g-max") == "2041.34"
+    assert span(ex, "fp-g-max-sampled") == "1386.12"
+    assert span(ex, "fp-verdict") == "unstable: spectral radius 1.004502 (growth rate +0.449 1/s)"
+    assert_readout(ex, paper.controller(1), 1e5, 0.02, 0.01)
+    assert "fp-readout" in ex.readout._dom_classes
+    for name, widget in ex.controls.items():
+        assert widget.description == name
+    assert ex.last_error is None
+
+
+@pytest.mark.parametrize("cls", EXPLORERS)
+def test_widget_container_and_static_rendering(cls):
+    ex = cls()
+    box = ex.widget
+    assert isinstance(box, ipywidgets.VBox) and ex.readout in box.children
+    # Under Agg there is no ipympl canvas: the figure is shown as a PNG image, kept current.
+    view = box.children[-1]
+    assert isinstance(view, ipywidgets.Image) and view.value[:8] == b"\x89PNG\r\n\x1a\n"
+    first = view.value
+    ex.controls["k_f"].value = 0.002
+    assert view.value != first and view.value[:8] == b"\x89PNG\r\n\x1a\n"
+    png = ex.png()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+    controls = [c for row in box.children[0].children for c in row.children]
+    flat = [w for c in controls for w in (c.children if isinstance(c, ipywidgets.HBox) else [c])]
+    assert set(ex.controls.values()) <= set(flat)
+    assert ex.widget is box  # built once
+
+
+@pytest.mark.parametrize("cls", EXPLORERS)
+def test_one_persistent_figure(cls):
+    ex = quiet(cls())
+    fig = ex.figure
+    counts = [(len(ax.lines), len(ax.texts)) for ax in fig.axes]
+    for v in (0.01, 0.03, 0.005):
+        ex.controls["k_f"].value = v
+    ex.controls["k_E"].value = 2e4
+    ex.controls["pole_set"].value = 2
+    assert ex.figure is fig and fig.axes == list(ex.axes)
+    assert [(len(ax.lines), len(ax.texts)) for ax in fig.axes] == counts
+    assert ex.last_update_ms > 0
+    fig.canvas.draw()
+
+
+@pytest.mark.parametrize("cls", EXPLORERS)
+def test_ill_conditioned_design_is_a_verdict(cls):
+    ex = quiet(cls())
+    with pytest.raises(ValueError, match="ill-conditioned"):
+        forcepos.design_position_controller(PLANT, ILL_CONDITIONED)
+    set_poles(ex, ILL_CONDITIONED)
+    assert ex.last_error is None
+    assert ex.controls["pole_set"].value == "custom"
+    verdict = span(ex, "fp-verdict")
+    assert verdict.startswith("no design: poles: the placement is too ill-conditioned to verify")
+    assert span(ex, "fp-g") == "2000"
+    assert span(ex, "fp-g-max") == "n/a" and span(ex, "fp-g-max-sampled") == "n/a"
+    # The figure says so too, in red, and the last valid curves stay, faded.
+    text = ex.figure._suptitle.get_text()
+    assert "no design: poles: the placement is too ill-conditioned" in text
+    assert text.count("\n") == 1
+    faded = [a for ax in ex.axes for a in ax.lines if a.get_alpha() == plots.STALE_ALPHA]
+    assert len(faded) >= 2
+    ex.figure.canvas.draw()
+    # Back to a valid design: everything current again.
+    ex.controls["pole_set"].value = 1
+    assert_readout(ex, paper.controller(1), 1e5, 0.02, 0.01)
+    assert all(a.get_alpha() is None for ax in ex.axes for a in ax.lines)
+
+
+@pytest.mark.parametrize("cls", EXPLORERS)
+def test_unstable_in_contact_is_a_verdict(cls):
+    ex = quiet(cls())
+    set_poles(ex, UNSTABLE_IN_CONTACT)
+    ctl = forcepos.design_position_controller(PLANT, UNSTABLE_IN_CONTACT)
+    assert forcepos.max_force_gain(ctl, 1e5) == 0.0
+    assert ex.last_error is None
+    assert_readout(ex, ctl, 1e5, 0.02, 0.01)
+    assert span(ex, "fp-g-max") == "0" and span(ex, "fp-g-max-sampled") == "0"
+    assert span(ex, "fp-verdict").startswith("unstable: spectral radius 1.12368")
+    assert "unstable" in ex.figure._suptitle.get_text()
+    ex.figure.canvas.draw()
+
+
+@pytest.mark.parametrize("cls", EXPLORERS)
+def test_a_failing_update_leaves_the_explorer_usable(cls, monkeypatch):
+    ex = quiet(cls())
+
+    def broken():
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(ex, "_refresh", broken)
+    ex.controls["k_f"].value = 0.01  # no exception escapes the callback
+    assert isinstance(ex.last_error, RuntimeError)
+    assert span(ex, "fp-verdict") == "internal error (RuntimeError): boom"
+    monkeypatch.undo()
+    ex.controls["k_f"].value = 0.02
+    assert_readout(ex, paper.controller(1), 1e5, 0.02, 0.01)
+
+
+@pytest.mark.parametrize("cls", EXPLORERS)
+def test_pole_set_preset_updates_once(cls, monkeypatch):
+    ex = quiet(cls())
+    calls = []
+    refresh = ex._refresh
+    monkeypatch.setattr(ex, "_refresh", lambda: (calls.append(ex.poles()), refresh())[1])
+    ex.controls["pole_set"].value = 2
+    assert calls == [(-2.0, -4.0, -20.0, -25.0, -30.0)]  # five sliders moved, one update
+    assert [ex.controls[f"p{i}"].value for i in range(1, 6)] == [2.0, 4.0, 20.0, 25.0, 30.0]
+    assert_readout(ex, paper.controller(2), 1e5, 0.02, 0.01)
+    assert span(ex, "fp-g-max") == "27542.4"
+    ex.controls["p1"].value = 2.5
+    assert ex.controls["pole_set"].value == "custom"
+    ctl = forcepos.design_position_controller(PLANT, [-2.5, -4, -20, -25, -30])
+    assert_readout(ex, ctl, 1e5, 0.02, 0.01)
+    ex.controls["p1"].value = 2.0
+    assert ex.controls["pole_set"].value == 2
+
+
+# ----------------------------------------------------------------------------- force loop
+def test_force_loop_explorer_follows_every_control(force):
+    ex = force
+    ctl = paper.controller(1)
+    a = ex.artists
+    # k_f only: markers and verdict move, the locus stays.
+    locus = ex.state.rl
+    ex.controls["k_f"].value = 0.015
+    assert ex.state.rl is locus
+    assert_readout(ex, ctl, 1e5, 0.015, 0.01)
+    assert_points(a["locus"].current, forcepos.force_loop_poles(ctl, 1e5, 0.015))
+    assert_points(a["zoom"].current, forcepos.force_loop_poles(ctl, 1e5, 0.015))
+    z = forcepos.force_loop_poles(ctl, 1e5, 0.015, T=0.01)
+    assert_points(a["z"].sets["sampled loop"], z)
+    cont = forcepos.force_loop_poles(ctl, 1e5, 0.015)
+    assert_points(a["z"].sets["e^(sT) of the continuous-loop poles"], np.exp(cont * 0.01))
+    # k_f k_E = 1500: inside the continuous bound 2041.34, above the sampled 1386.12.
+    assert span(ex, "fp-verdict").startswith("unstable: spectral radius")
+    # k_E: a new locus, the tables' bound for k_E = 1e4 (185.769, printed 185).
+    ex.controls["k_E"].value = 1e4
+    rl = forcepos.root_locus(ctl, 1e4)
+    for j, line in enumerate(a["locus"].branches):
+        assert_points(line, rl.roots[:, j])
+        assert_points(a["zoom"].branches[j], rl.roots[:, j])
+    assert_points(a["locus"].poles, forcepos.open_loop_poles(ctl, 1e4))
+    assert_readout(ex, ctl, 1e4, 0.015, 0.01)
+    assert span(ex, "fp-g-max") == "185.769"
+    assert xy(a["locus"].crossing)[1] == pytest.approx([11.349, -11.349], abs=1e-3)
+    # T: the sampled bound and verdict.
+    ex.controls["T"].value = 0.005
+    assert_readout(ex, ctl, 1e4, 0.015, 0.005)
+    assert_points(a["z"].sets["sampled loop"], forcepos.force_loop_poles(ctl, 1e4, 0.015, T=0.005))
+    assert a["z"].ax.get_title() == "sampled loop, T = 5 ms"
+    # continuous: no sampled bound, continuous verdict, no z-plane poles.
+    ex.controls["continuous"].value = True
+    assert ex.controls["T"].disabled
+    assert_readout(ex, ctl, 1e4, 0.015, None)
+    assert span(ex, "fp-g-max-sampled") == "n/a"
+    assert span(ex, "fp-verdict") == "stable: largest real part -0.222 1/s"
+    assert all(len(line.get_xdata()) == 0 for line in a["z"].sets.values())
+    ex.controls["continuous"].value = False
+    assert not ex.controls["T"].disabled
+    assert_readout(ex, ctl, 1e4, 0.015, 0.005)
+
+
+def test_force_loop_locus_follows_a_gain_beyond_its_range(force):
+    ex = force
+    ctl = paper.controller(1)
+    ex.controls["k_f"].value = 0.01
+    ex.controls["k_E"].value = 1e4  # k_f k_E = 100: inside the default locus
+    default = ex.state.rl
+    assert default.gains[-1] == pytest.approx(1.05 * 185.769, rel=1e-5)
+    # k_f k_E = 300 > 195: the locus is extended to the next octave, 2^ceil(log2(330)) = 512.
+    ex.controls["k_f"].value = 0.03
+    assert ex.state.rl.gains[-1] == 512.0
+    wide = forcepos.root_locus(ctl, 1e4, g_max=512.0)
+    for j, line in enumerate(ex.artists["locus"].branches):
+        assert_points(line, wide.roots[:, j])
+    # The bound shown stays the tables' one, not the wider locus's.
+    assert span(ex, "fp-g-max") == "185.769"
+    assert_readout(ex, ctl, 1e4, 0.03, 0.01)
+    # Unstable even in continuous time: the markers lie right of the imaginary axis.
+    assert np.max(xy(ex.artists["locus"].current)[0]) > 0
+    first = ex.state.rl
+    ex.controls["k_f"].value = 0.031  # 341 < 512: the same wide locus, not recomputed
+    assert ex.state.rl is first
+
+
+def test_moving_k_f_does_not_recompute_the_locus(force, monkeypatch):
+    ex = force
+    calls = []
+    real = widgets.root_locus
+
+    def counting(*args, **kwargs):
+        calls.append(args[1])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(widgets, "root_locus", counting)
+    for v in (0.001, 0.005, 0.01, 0.019):
+        ex.controls["k_f"].value = v
+    ex.controls["T"].value = 0.02
+    assert calls == []
+    ex.controls["k_E"].value = 5e4
+    assert calls == [5e4]
+    ex.controls["k_E"].value = 1e5  # cached
+    assert calls == [5e4]
+
+
+def test_force_loop_explorer_continuous_from_the_start():
+    ex = quiet(ForceLoopExplorer(pole_set=2, k_E=1e3, k_f=0.05, T=None))
+    ctl = paper.controller(2)
+    assert ex.controls["continuous"].value and ex.controls["T"].disabled
+    assert ex.controls["pole_set"].value == 2
+    assert_readout(ex, ctl, 1e3, 0.05, None)
+    assert span(ex, "fp-g-max") == "79.6798"  # printed 79 (truncated)
+    assert span(ex, "fp-g") == "50"
+
+
+def test_force_loop_explorer_with_custom_poles():
+    poles = (-3.0, -6.0, -12.0, -24.0, -48.0)
+    ex = quiet(ForceLoopExplorer(pole_set=poles))
+    assert ex.controls["pole_set"].value == "custom"
+    assert ex.poles() == poles
+    assert_readout(ex, forcepos.design_position_controller(PLANT, poles), 1e5, 0.02, 0.01)
+
+
+def test_force_loop_explorer_starting_on_a_failing_design():
+    ex = quiet(ForceLoopExplorer(pole_set=ILL_CONDITIONED))
+    assert span(ex, "fp-verdict").startswith("no design:")
+    assert ex.artists["locus"].branches[0].get_alpha() == plots.STALE_ALPHA
+    ex.controls["pole_set"].value = 1
+    assert_readout(ex, paper.controller(1), 1e5, 0.02, 0.01)
+
+
+# ----------------------------------------------------------------------------- position design
+def test_gp_step_response_is_exact(pole_set):
+    ctl = paper.controller(pole_set)
+    t, y = widgets.gp_step_response(ctl)
+    # Default span: 10 / slowest |pole| (5 1/s for set #1, 2 1/s for set #2).
+    assert t[-1] == pytest.approx(10.0 / {1: 5.0, 2: 2.0}[pole_set])
+    assert len(t) == 501 and y[0] == 0.0
+    ref = control.step_response(forcepos.Gp(ctl), T=t).outputs
+    np.testing.assert_allclose(y, ref, rtol=0, atol=1e-10)
+    assert y[-1] == pytest.approx(1.0, abs=3e-4)  # Gp(0) = 1
+
+
+def test_plant_mode_frequencies_solve_the_eigenproblem():
+    M = np.diag([PLANT.m_r, PLANT.m_e])
+    k_E = np.array([0.0, 1e3, 1e4, 1e5, 1e6])
+    omega = widgets.plant_mode_frequencies(PLANT, k_E)
+    assert omega.shape == (2, 5)
+    for i, k in enumerate(k_E):
+        K = np.array([[PLANT.k_s, -PLANT.k_s], [-PLANT.k_s, PLANT.k_s + k]])
+        ref = np.sqrt(np.maximum(eigh(K, M, eigvals_only=True), 0.0))
+        np.testing.assert_allclose(omega[:, i], ref, rtol=1e-9, atol=1e-6)
+    # Free motion: the rigid-body mode and sqrt(k_s (1/m_r + 1/m_e)) = sqrt(1650) rad/s.
+    assert omega[:, 0] == pytest.approx([0.0, math.sqrt(1650.0)], rel=1e-14)
+    # k_E = 1e5: the fast mode near the +-j226.5 of the tables, the slow one near 12 rad/s.
+    assert omega[:, 3] == pytest.approx([12.0673, 226.9458], abs=1e-4)
+    assert widgets.plant_mode_frequencies(PLANT, 1e5).shape == (2,)
+
+
+def test_position_design_explorer_follows_every_control(design):
+    ex = design
+    a = ex.artists
+    ctl = paper.controller(1)
+    t, y = widgets.gp_step_response(ctl)
+    np.testing.assert_array_equal(a["step"].line.get_xdata(), t)
+    np.testing.assert_array_equal(a["step"].line.get_ydata(), y)
+    assert span(ex, "fp-gains") == (
+        "k1 = -356.138 N/m, k2 = 765 N s/m, k3 = 1827.1 N/m, k4 = -1002.54 N s/m, k5 = 3024 N/(m s)"
+    )
+    assert_points(a["poles"].sets["Gp: designed poles"], ctl.poles)
+    assert_points(a["poles"].sets["Go: poles in contact"], forcepos.open_loop_poles(ctl, 1e5))
+    assert list(a["modes"].current.get_xdata()) == [1e5, 1e5]
+    # Pole set #2: its gains (section 5: 12276, 1065, -10881, -1211.3, 1600).
+    ex.controls["pole_set"].value = 2
+    ctl2 = paper.controller(2)
+    gains = [float(g.split()[2]) for g in span(ex, "fp-gains").split(", ")]
+    np.testing.assert_allclose(gains, ctl2.gains, rtol=1e-5)
+    np.testing.assert_array_equal(a["step"].line.get_ydata(), widgets.gp_step_response(ctl2)[1])
+    assert a["step"].ax.get_xlim() == pytest.approx((0.0, 5.0))
+    assert_readout(ex, ctl2, 1e5, 0.02, 0.01)
+    # A pole slider.
+    ex.controls["p3"].value = 15.0
+    ctl3 = forcepos.design_position_controller(PLANT, [-2, -4, -15, -25, -30])
+    np.testing.assert_allclose(a["step"].line.get_ydata(), widgets.gp_step_response(ctl3)[1])
+    assert_points(a["poles"].sets["Gp: designed poles"], ctl3.poles)
+    assert_readout(ex, ctl3, 1e5, 0.02, 0.01)
+    # k_E: Go's poles and the mode marker move; the step of Gp does not depend on k_E.
+    ex.controls["k_E"].value = 1e3
+    assert_points(a["poles"].sets["Go: poles in contact"], forcepos.open_loop_poles(ctl3, 1e3))
+    assert list(a["modes"].current.get_xdata()) == [1e3, 1e3]
+    np.testing.assert_allclose(
+        a["modes"].points.get_ydata(), widgets.plant_mode_frequencies(PLANT, 1e3)
+    )
+    assert_readout(ex, ctl3, 1e3, 0.02, 0.01)
+    # k_f, T and the continuous controller.
+    ex.controls["k_f"].value = 0.01
+    assert_readout(ex, ctl3, 1e3, 0.01, 0.01)
+    assert span(ex, "fp-g") == "10"
+    ex.controls["T"].value = 0.002
+    assert_readout(ex, ctl3, 1e3, 0.01, 0.002)
+    ex.controls["continuous"].value = True
+    assert_readout(ex, ctl3, 1e3, 0.01, None)
+    assert span(ex, "fp-placement") == f"{ctl3.placement_error:.2g}"
+
+
+def test_position_design_failure_keeps_the_modes_current(design):
+    ex = design
+    set_poles(ex, ILL_CONDITIONED)
+    ex.controls["k_E"].value = 1e4
+    assert span(ex, "fp-verdict").startswith("no design:")
+    # The plant's modes do not depend on the design: still drawn, not faded.
+    assert list(ex.artists["modes"].current.get_xdata()) == [1e4, 1e4]
+    assert ex.artists["modes"].lines[0].get_alpha() is None
+    assert ex.artists["step"].line.get_alpha() == plots.STALE_ALPHA
+
+
+# ----------------------------------------------------------------------------- simulation
+def expected_run(ctl, *, k_E, k_f, T, f_d, delta, x_E, t_end=5.0, x0=None, pps=None):
+    run = forcepos.simulate(
+        ctl,
+        k_E=k_E,
+        k_f=k_f,
+        x_E=x_E,
+        x_d=x_E + delta,
+        f_d=f_d,
+        T=T,
+        t_end=t_end,
+        x0=x0,
+        output_step=1e-3,
+    )
+    n = len(run.t) - 1
+    return run, run.dense(pps or max(1, min(20, 5000 // n)))
+
+
+def assert_run_drawn(ex, run, dense):
+    a = ex.artists
+    np.testing.assert_array_equal(a.u.get_xdata(), run.t)
+    np.testing.assert_array_equal(a.u.get_ydata(), run.u)
+    np.testing.assert_array_equal(a.f_e.get_xdata(), dense[0])
+    np.testing.assert_array_equal(a.f_e.get_ydata(), dense[2])
+    np.testing.assert_array_equal(a.x_e.get_ydata(), dense[1] * 1e3)
+    assert a.x_ss.get_ydata() == pytest.approx([run.expected.y * 1e3] * 2, rel=1e-15)
+    assert a.f_ss.get_ydata() == pytest.approx([run.expected.f_e] * 2, rel=1e-15)
+    assert span(ex, "fp-run") == run.message
+
+
+def test_simulation_explorer_draws_fig8(sim):
+    ex = sim
+    ctl = paper.controller(1)
+    run, dense = expected_run(ctl, k_E=1e5, k_f=0.02, T=0.01, f_d=0.0, delta=0.002, x_E=0.2)
+    assert len(dense[0]) >= 5001  # 10 points per 10 ms sample, plus the contact instants
+    assert_run_drawn(ex, run, dense)
+    assert span(ex, "fp-run") == "completed: 5 s, 52 contact events"
+    assert "x_e = 200.001 mm (on the barrier), f_e = 0.09995 N" in span(ex, "fp-steady-state")
+    assert ex.controls["scenario"].value == 8
+    assert ex.artists.u.get_drawstyle() == "steps-post"
+
+
+def test_simulation_explorer_follows_every_control(sim):
+    ex = sim
+    ctl = paper.controller(1)
+    # k_f = 0.002 is Fig. 10: the scenario selector follows.
+    ex.controls["k_f"].value = 0.002
+    assert ex.controls["scenario"].value == 10
+    run, dense = expected_run(ctl, k_E=1e5, k_f=0.002, T=0.01, f_d=0.0, delta=0.002, x_E=0.2)
+    assert_run_drawn(ex, run, dense)
+    assert_readout(ex, ctl, 1e5, 0.002, 0.01)
+    # k_E = 1e4 with k_f = 0.02 is Fig. 11.
+    ex.controls["k_f"].value = 0.02
+    ex.controls["k_E"].value = 1e4
+    assert ex.controls["scenario"].value == 11
+    assert_run_drawn(
+        ex, *expected_run(ctl, k_E=1e4, k_f=0.02, T=0.01, f_d=0.0, delta=0.002, x_E=0.2)
+    )
+    # f_d and delta.
+    ex.controls["f_d"].value = 50.0
+    ex.controls["delta"].value = 0.001
+    assert ex.controls["scenario"].value == "custom"
+    run, dense = expected_run(ctl, k_E=1e4, k_f=0.02, T=0.01, f_d=50.0, delta=0.001, x_E=0.2)
+    assert_run_drawn(ex, run, dense)
+    # eq. (19): y = (x_d + k_f f_d + k_E k_f x_E) / (1 + k_E k_f).
+    y = (0.201 + 0.02 * 50.0 + 200.0 * 0.2) / 201.0
+    assert run.expected.y == pytest.approx(y, rel=1e-14)
+    # T = 13.7 ms: the duration becomes a whole number of periods, 365 T = 5.0005 s.
+    ex.controls["T"].value = 0.0137
+    assert ex.t_end() == pytest.approx(365 * 0.0137)
+    run, dense = expected_run(
+        ctl, k_E=1e4, k_f=0.02, T=0.0137, f_d=50.0, delta=0.001, x_E=0.2, t_end=365 * 0.0137
+    )
+    assert len(run.t) == 366
+    assert_run_drawn(ex, run, dense)
+    assert_readout(ex, ctl, 1e4, 0.02, 0.0137)
+    # The continuous controller: u is not held, 1 ms output steps.
+    ex.controls["continuous"].value = True
+    run, dense = expected_run(ctl, k_E=1e4, k_f=0.02, T=None, f_d=50.0, delta=0.001, x_E=0.2)
+    assert len(run.t) == 5001
+    assert_run_drawn(ex, run, dense)
+    assert ex.artists.u.get_drawstyle() == "default"
+    assert_readout(ex, ctl, 1e4, 0.02, None)
+    # A pole slider and a pole set.
+    ex.controls["continuous"].value = False
+    ex.controls["T"].value = 0.01
+    ex.controls["pole_set"].value = 2
+    ctl2 = paper.controller(2)
+    run, dense = expected_run(ctl2, k_E=1e4, k_f=0.02, T=0.01, f_d=50.0, delta=0.001, x_E=0.2)
+    assert_run_drawn(ex, run, dense)
+    ex.controls["p2"].value = 5.0
+    ctl3 = forcepos.design_position_controller(PLANT, [-2, -5, -20, -25, -30])
+    run, dense = expected_run(ctl3, k_E=1e4, k_f=0.02, T=0.01, f_d=50.0, delta=0.001, x_E=0.2)
+    assert_run_drawn(ex, run, dense)
+    assert_readout(ex, ctl3, 1e4, 0.02, 0.01)
+
+
+def test_simulation_explorer_loads_a_pure_force_scenario(sim):
+    ex = sim
+    ex.controls["scenario"].value = 14
+    sc = paper.FIG14
+    assert ex.base is sc
+    values = {n: ex.controls[n].value for n in ("pole_set", "k_E", "k_f", "f_d", "delta")}
+    assert values == {"pole_set": 2, "k_E": 1e5, "k_f": 0.02, "f_d": 100.0, "delta": 0.0}
+    run, dense = expected_run(
+        sc.controller(), k_E=1e5, k_f=0.02, T=0.01, f_d=100.0, delta=0.0, x_E=0.0
+    )
+    assert_run_drawn(ex, run, dense)
+    # Fig. 14 is stable as sampled: the force settles at eq. (20)'s 99.95 N.
+    assert span(ex, "fp-verdict").startswith("stable:")
+    assert run.f_e[-1] == pytest.approx(200000.0 / 2001.0, abs=1e-3)
+    assert ex.artists.x_E.get_ydata() == pytest.approx([0.0, 0.0])
+
+
+def test_simulation_explorer_from_a_figure_number():
+    ex = quiet(SimulationExplorer(15))
+    assert ex.controls["scenario"].value == 15 and ex.controls["k_f"].value == 0.002
+    assert_readout(ex, paper.controller(1), 1e5, 0.002, 0.01)
+
+
+def test_simulation_explorer_unstable_run_is_a_result(sim):
+    ex = sim
+    set_poles(ex, UNSTABLE_IN_CONTACT)
+    ctl = forcepos.design_position_controller(PLANT, UNSTABLE_IN_CONTACT)
+    run, dense = expected_run(ctl, k_E=1e5, k_f=0.02, T=0.01, f_d=0.0, delta=0.002, x_E=0.2)
+    assert_run_drawn(ex, run, dense)
+    assert_readout(ex, ctl, 1e5, 0.02, 0.01)
+    assert ex.last_error is None
+
+
+# ----------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"pole_set": 3}, "pole_set must be 1, 2 or a sequence of 5 negative real poles"),
+        ({"pole_set": (-1, -2, -3)}, "pole_set must be 1, 2 or a sequence of 5 real poles"),
+        ({"pole_set": (-1, -2, -3, -4, 5)}, "pole_set must be 1, 2 or a sequence of 5 real poles"),
+        ({"pole_set": "fast"}, "pole_set must be 1, 2 or a sequence"),
+        ({"k_E": 10.0}, r"k_E must lie in \[100, 1e\+06\] N/m; got 10.0"),
+        ({"k_E": float("nan")}, "k_E must be a finite real number"),
+        ({"k_f": 2.0}, r"k_f must lie in \[1e-05, 1\] m/N; got 2.0"),
+        ({"T": 0.5}, r"T must lie in \[0.001, 0.05\] s; got 0.5"),
+        ({"plant": "PLANT"}, "plant must be a forcepos.Plant; got str"),
+    ],
+)
+@pytest.mark.parametrize("cls", [ForceLoopExplorer, PositionDesignExplorer])
+def test_bad_arguments_are_rejected(cls, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        cls(**kwargs)
+
+
+def test_force_loop_rejects_a_bad_rel_step():
+    with pytest.raises(ValueError, match="rel_step must be > 0"):
+        ForceLoopExplorer(rel_step=0.0)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"scenario": 99}, r"scenario must be a forcepos.paper.Scenario or a figure number in \[8"),
+        ({"scenario": "Fig. 8"}, "scenario must be a forcepos.paper.Scenario"),
+        ({"max_points": 10}, "max_points must be an integer >= 100; got 10"),
+        ({"max_points": 1e4}, "max_points must be an integer >= 100; got 10000.0"),
+    ],
+)
+def test_simulation_explorer_rejects_bad_arguments(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        SimulationExplorer(**kwargs)
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (("ctl",), "ctl must be a PositionController; got str"),
+        ((None, None, 1), "n must be an integer >= 2; got 1"),
+        ((None, -1.0), "t_end must be > 0 s; got -1.0"),
+    ],
+)
+def test_gp_step_response_rejects_bad_arguments(args, message):
+    args = tuple(paper.controller(1) if a is None and i == 0 else a for i, a in enumerate(args))
+    with pytest.raises(ValueError, match=message):
+        widgets.gp_step_response(*args)
+
+
+def test_plant_mode_frequencies_rejects_bad_arguments():
+    with pytest.raises(ValueError, match="k_E must be finite and >= 0 N/m"):
+        widgets.plant_mode_frequencies(PLANT, [1e3, -1.0])
+    with pytest.raises(ValueError, match="plant must be a forcepos.Plant"):
+        widgets.plant_mode_frequencies(None, 1e3)
+
+
+# ----------------------------------------------------------------------------- under ipympl
+@pytest.mark.parametrize("backend", ["widget", "module://ipympl.backend_nbagg"])
+def test_explorers_under_ipympl_without_a_frontend(backend):
+    # As in a notebook with %matplotlib widget executed by nbconvert: the canvas is a widget.
+    code = f"""
+import matplotlib
+matplotlib.use({backend!r})
+import ipywidgets, matplotlib.pyplot as plt
+from forcepos import widgets
+for cls in (widgets.ForceLoopExplorer, widgets.PositionDesignExplorer, widgets.SimulationExplorer):
+    ex = cls()
+    canvas = ex.figure.canvas
+    assert isinstance(canvas, ipywidgets.DOMWidget), type(canvas)
+    assert ex.widget.children[-1] is canvas and not canvas.header_visible
+    # No frontend: the image saved with the widget state is the figure, kept current.
+    first = canvas._data_url
+    assert first.startswith("data:image/png;base64,iVBORw0KGgo")
+    ex.controls["k_f"].value = 0.01
+    assert canvas._data_url.startswith("data:image/png;base64,") and canvas._data_url != first
+    assert '<span class="fp-g">1000</span>' in ex.readout.value
+    assert "image/png" in str(canvas._repr_mimebundle_())
+    ex.close()
+print("ok", len(plt.get_fignums()))
+"""
+    env = {**os.environ, "MPLBACKEND": backend}
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["ok", "0"]
+
+
+# ----------------------------------------------------------------------------- robustness
+def test_a_core_error_on_the_way_is_a_verdict(force, monkeypatch):
+    ex = force
+
+    def singular(*args, **kwargs):
+        raise np.linalg.LinAlgError("Singular matrix")
+
+    monkeypatch.setattr(widgets, "stability", singular)
+    ex.controls["k_f"].value = 0.01
+    assert ex.last_error is None  # an expected kind of failure, shown, not an internal error
+    assert span(ex, "fp-verdict") == "cannot compute this setting: Singular matrix"
+    assert span(ex, "fp-g") == "1000"
+    assert ex.artists["locus"].branches[0].get_alpha() == plots.STALE_ALPHA
+    monkeypatch.undo()
+    ex.controls["k_f"].value = 0.011
+    assert_readout(ex, paper.controller(1), 1e5, 0.011, 0.01)
+    assert ex.artists["locus"].branches[0].get_alpha() is None
+
+
+def test_the_explorer_displays_as_its_widget(force):
+    bundle = force._repr_mimebundle_()
+    assert bundle["application/vnd.jupyter.widget-view+json"]["model_id"] == force.widget.model_id
+
+
+def random_moves(ex, rng, count):
+    """Move randomly chosen controls to random values within their ranges."""
+    names = [n for n in ex.controls if n not in ("scenario", "pole_set")]
+    ranges = {
+        "k_E": widgets.K_E_RANGE,
+        "k_f": widgets.K_F_RANGE,
+        "T": widgets.T_RANGE,
+        "f_d": widgets.F_D_RANGE,
+        "delta": widgets.DELTA_RANGE,
+    }
+    for _ in range(count):
+        name = str(rng.choice(names))
+        if name == "continuous":
+            value = bool(rng.random() < 0.5)
+        elif name in ("f_d", "delta"):
+            value = float(rng.uniform(*ranges[name]))
+        else:
+            lo, hi = ranges.get(name, (0.3, 60.0))  # poles: around the report's sets (1/s)
+            value = float(10 ** rng.uniform(math.log10(lo), math.log10(hi)))
+        ex.controls[name].value = value
+        yield name, value
+
+
+@pytest.mark.parametrize("cls", [ForceLoopExplorer, PositionDesignExplorer])
+def test_random_settings_match_the_core(cls):
+    ex = quiet(cls())
+    rng = np.random.default_rng(20261214)
+    for _ in random_moves(ex, rng, 25):
+        assert ex.last_error is None
+        k_E, k_f = ex.controls["k_E"].value, ex.controls["k_f"].value
+        try:
+            ctl = forcepos.design_position_controller(PLANT, ex.poles())
+        except ValueError as err:
+            assert span(ex, "fp-verdict") == f"no design: {err}"
+            continue
+        assert_readout(ex, ctl, k_E, k_f, ex.T())
+
+
+def test_random_settings_match_the_core_in_simulation():
+    ex = quiet(SimulationExplorer(paper.FIG9))
+    rng = np.random.default_rng(7)
+    for _ in random_moves(ex, rng, 8):
+        assert ex.last_error is None
+        c = ex.controls
+        ctl = forcepos.design_position_controller(PLANT, ex.poles())
+        run, dense = expected_run(
+            ctl,
+            k_E=c["k_E"].value,
+            k_f=c["k_f"].value,
+            T=ex.T(),
+            f_d=c["f_d"].value,
+            delta=c["delta"].value,
+            x_E=0.2,
+            t_end=ex.t_end(),
+        )
+        assert_run_drawn(ex, run, dense)
+        assert_readout(ex, ctl, c["k_E"].value, c["k_f"].value, ex.T())
+
+
+def verdict_clear_of_axes(fig):
+    """Whether the verdict (suptitle) lies above every axes, titles and labels included."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    top = fig._suptitle.get_window_extent(renderer)
+    return all(ax.get_tightbbox(renderer).y1 <= top.y0 + 1.0 for ax in fig.axes)
+
+
+@pytest.mark.parametrize("cls", EXPLORERS)
+def test_frozen_layout_and_relayout_on_resize(cls):
+    from matplotlib.backend_bases import ResizeEvent
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+    ex = quiet(cls())
+    fig = ex.figure
+    assert not isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine)  # laid out once
+    assert verdict_clear_of_axes(fig)
+    before = [ax.get_position().bounds for ax in fig.axes]
+    ex.controls["k_f"].value = 0.001  # updates do not move the axes
+    assert [ax.get_position().bounds for ax in fig.axes] == before
+    fig.set_size_inches(8.0, 6.0)
+    ResizeEvent("resize_event", fig.canvas)._process()
+    assert [ax.get_position().bounds for ax in fig.axes] != before
+    assert verdict_clear_of_axes(fig)
+
+
+@pytest.mark.parametrize("cls", EXPLORERS)
+def test_the_reports_values_are_slider_grid_points(cls):
+    # A browser's slider snaps its handle to min + k step (in the exponent) and sends that value
+    # back: every value of the report must be a grid point, or it would silently change.
+    ex = cls()
+    values = {f"p{i + 1}": [-paper.POLE_SETS[s][i] for s in paper.POLE_SETS] for i in range(5)}
+    values |= {"k_E": paper.K_E_VALUES, "k_f": paper.K_F_VALUES, "T": [paper.T]}
+    for name, wanted in values.items():
+        c = ex.controls[name]
+        assert 0.004 <= c.step <= 0.011
+        for v in wanted:
+            k = (math.log10(v) - c.min) / c.step
+            assert abs(k - round(k)) < 1e-9, (name, v, k)
+    lo, hi = widgets.POLE_RANGE
+    assert ex.controls["p1"].min <= math.log10(lo) and ex.controls["p1"].max >= math.log10(hi)
+    assert 10 ** ex.controls["k_f"].min <= widgets.K_F_RANGE[0]
+    assert 10 ** ex.controls["k_E"].max >= widgets.K_E_RANGE[1]
