@@ -7,6 +7,7 @@ import sys
 from decimal import Decimal
 
 from . import paper
+from . import report as _report
 from .analysis import INTEGRATORS, force_gain_bound, force_loop_poles, open_loop_poles
 
 __all__ = ["main", "format_tables", "format_scenarios", "build_parser"]
@@ -241,6 +242,12 @@ def build_parser() -> argparse.ArgumentParser:
         default="forward",
         help="the sampled controller's integral of x_i - x_e (with --T)",
     )
+    _report.add_arguments(
+        sub.add_parser(
+            "report",
+            help="execute the notebooks and write an offline HTML report (one page each)",
+        )
+    )
     sub.add_parser(
         "scenarios",
         help="print whether each simulated figure (Figs. 8-15) is stable, by each theory",
@@ -264,6 +271,8 @@ def main(argv=None) -> int:
     if args.command == "scenarios":
         print(format_scenarios())
         return 0
+    if args.command == "report":
+        return _report.run(args)
     parser.error(f"unknown command {args.command!r}")  # pragma: no cover
     return 2
 

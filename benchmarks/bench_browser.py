@@ -1,0 +1,222 @@
+"""Benchmark: keypress-to-redraw latency of a live explorer in JupyterLab (target <= 300 ms).
+
+Drives the stand-in explorer (tests/data/explorer_fixture.ipynb: k_f and pole sliders, the
+readout contract, an ipympl figure of the force-loop poles) in Debian's Chromium through
+Playwright, exactly as tests/test_browser.py does, and prints from one run, each as the median
+over the presses (time from the browser's keydown event to the canvas showing new pixels, both
+on the page's performance.now() clock):
+
+- the explorer: keydown -> new figure pixels, and keydown -> readout text changed;
+- baseline "echo": a slider whose observer copies its value into an HTML widget (no figure, no
+  computation): the bare browser -> kernel -> browser round trip of ipywidgets;
+- baseline "draw": a slider whose observer moves one marker on an ipympl figure of the
+  explorer's size and calls draw_idle: the round trip plus ipympl's draw protocol (draw request,
+  Agg render, PNG transfer, decode, drawImage), without forcepos;
+- for reference, the explorer's Python update (controller design, poles, both bounds, verdict)
+  timed in this process.
+
+Run: python benchmarks/bench_browser.py [--presses N]   (needs /usr/bin/chromium)
+"""
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import nbformat
+from nbformat.v4 import new_code_cell, new_notebook
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from browser import (  # noqa: E402
+    FIXTURE,
+    Explorer,
+    ExplorerSpec,
+    JupyterLabServer,
+    LabNotebook,
+    chromium_context,
+    chromium_missing,
+)
+
+import forcepos  # noqa: E402
+from forcepos import paper  # noqa: E402
+
+BASELINES = [
+    new_code_cell(
+        "%matplotlib widget\n"
+        "import ipywidgets as widgets\n"
+        "import matplotlib.pyplot as plt\n"
+        "from IPython.display import display\n"
+        "\n"
+        "echo = widgets.FloatSlider(value=0, min=0, max=1000, step=1, description='echo')\n"
+        "echo_out = widgets.HTML('0.0')\n"
+        "echo_out.add_class('fp-echo')\n"
+        "echo.observe(lambda change: setattr(echo_out, 'value', repr(change['new'])), 'value')\n"
+        "display(widgets.VBox([echo, echo_out]))"
+    ),
+    new_code_cell(
+        "draw = widgets.FloatSlider(value=0, min=0, max=100, step=1, description='draw')\n"
+        "with plt.ioff():\n"
+        "    fig, ax = plt.subplots(figsize=(8, 3.5), layout='constrained')\n"
+        "ax.set(xlim=(-5, 105), ylim=(-1, 1))\n"
+        "(dot,) = ax.plot([0], [0], 'o')\n"
+        "\n"
+        "\n"
+        "def move(change):\n"
+        "    dot.set_data([change['new']], [0])\n"
+        "    fig.canvas.draw_idle()\n"
+        "\n"
+        "\n"
+        "draw.observe(move, 'value')\n"
+        "fig.canvas.header_visible = False\n"
+        "fig.canvas.toolbar_visible = False\n"
+        "display(widgets.VBox([draw, fig.canvas]))"
+    ),
+]
+
+
+def _handle(page, cell, name):
+    slider = cell.locator(".widget-slider").filter(has=page.locator(".widget-label", has_text=name))
+    return slider.locator(".noUi-handle").first
+
+
+def _press_and_wait(page, handle, wait_js, arg, timeout_ms=20_000):
+    """Press ArrowRight on ``handle``; ``wait_js(arg)`` returns the event time (ms) or null."""
+    keys = page.evaluate("window.__fp.keys.length")
+    handle.focus()
+    handle.press("ArrowRight")
+    done = page.wait_for_function(
+        f"([a, k]) => {{ const fp = window.__fp; if (fp.keys.length <= k) return null;"
+        f" const t = ({wait_js})(a, fp.keys[k].t); return t === null ? null : t - fp.keys[k].t; }}",
+        arg=[arg, keys],
+        timeout=timeout_ms,
+        polling="raf",
+    )
+    return done.json_value()
+
+
+def _quiet(page, ms=400):
+    page.wait_for_function(
+        """(q) => { const fp = window.__fp, d = fp.draws, r = fp.readouts;
+            const last = Math.max(d.length ? d[d.length - 1].t : 0, r.length ? r[r.length - 1].t : 0);
+            return window.__fp.panel.sessionContext.session.kernel.status === 'idle'
+                && performance.now() - last > q; }""",
+        arg=ms,
+        polling=50,
+    )
+
+
+def baselines(page, server, notebook, presses):
+    nb = LabNotebook(page, server, notebook).open().run_all()
+    cells = nb.panel.locator(".jp-Notebook .jp-Cell")
+    echo_cell = cells.filter(has=page.locator(".fp-echo")).first
+    draw_cell = cells.filter(has=page.locator(".jupyter-matplotlib-canvas-div")).first
+    echo_cell.locator(".fp-echo").evaluate("(el) => window.__fp.watchReadout(el)")
+    canvas = draw_cell.locator(".jupyter-matplotlib-canvas-div > canvas").first
+    canvas.wait_for()
+    canvas.evaluate("(c) => { window.__fp.watched = c; }")
+    _quiet(page)
+    echo, draw = [], []
+    for _ in range(presses):
+        _quiet(page)
+        n = page.evaluate("window.__fp.readouts.length")
+        echo.append(
+            _press_and_wait(
+                page,
+                _handle(page, echo_cell, "echo"),
+                "(n, t0) => { const r = window.__fp.readouts.slice(n).find(r => r.t >= t0);"
+                " return r ? r.t : null; }",
+                n,
+            )
+        )
+        _quiet(page)
+        state = canvas.evaluate("(c) => [window.__fp.draws.length, window.__fp.hash(c)]")
+        draw.append(
+            _press_and_wait(
+                page,
+                _handle(page, draw_cell, "draw"),
+                "([n, h], t0) => { const d = window.__fp.draws.slice(n)"
+                ".find(d => d.t >= t0 && d.hash !== h); return d ? d.t : null; }",
+                state,
+            )
+        )
+    if nb.console_errors:
+        print(f"console errors in the baseline notebook: {nb.console_errors}")
+    return echo, draw
+
+
+def explorer(page, server, presses):
+    half = max(1, presses // 2)
+    spec = ExplorerSpec(FIXTURE)
+    nb = LabNotebook(page, server, FIXTURE).open().run_all()
+    ex = Explorer(nb, spec).attach()
+    runs = [ex.press(spec.k_f, "ArrowRight") for _ in range(half)]
+    runs += [ex.press(spec.pole, "ArrowRight") for _ in range(presses - half)]
+    return [p.redraw_ms for p in runs], [p.readout_ms for p in runs if p.readout_ms is not None]
+
+
+def python_update_ms(repeat=50):
+    k_E, T = 1e5, paper.T
+    times = []
+    for i in range(repeat):
+        k_f = 0.002 * 10 ** (0.05 * (i % 10))
+        t0 = time.perf_counter()
+        ctl = forcepos.design_position_controller(paper.PLANT, paper.POLE_SETS[1])
+        forcepos.open_loop_poles(ctl, k_E)
+        forcepos.force_loop_poles(ctl, k_E, k_f)
+        forcepos.max_force_gain(ctl, k_E)
+        forcepos.max_force_gain(ctl, k_E, T=T)
+        forcepos.stability(ctl, k_E, k_f, T=T)
+        times.append((time.perf_counter() - t0) * 1e3)
+    return statistics.median(times)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--presses", type=int, default=10, help="key presses per slider kind")
+    args = parser.parse_args(argv)
+    reason = chromium_missing()
+    if reason:
+        print(f"skipped: {reason}")
+        return 0
+    with tempfile.TemporaryDirectory() as tmp:
+        base_nb = Path(tmp) / "bench_baselines.ipynb"
+        nb = new_notebook(cells=BASELINES)
+        nb.metadata["kernelspec"] = {
+            "name": "python3",
+            "display_name": "Python 3",
+            "language": "python",
+        }
+        nbformat.write(nb, base_nb)
+        with chromium_context() as ctx, JupyterLabServer([FIXTURE, base_nb]) as server:
+            page = ctx.new_page()
+            redraw, readout = explorer(page, server, args.presses)
+            page.close()
+            page = ctx.new_page()
+            echo, draw = baselines(page, server, base_nb, args.presses)
+            page.close()
+    py = python_update_ms()
+    rows = [
+        ("explorer: keydown -> new figure pixels", redraw),
+        ("explorer: keydown -> readout text", readout),
+        ("baseline echo: keydown -> HTML widget text", echo),
+        ("baseline draw: keydown -> new pixels, 1 marker", draw),
+    ]
+    print(f"{'latency (median over presses)':48s} {'median':>9s} {'min':>7s} {'max':>7s}  n")
+    for name, ms in rows:
+        print(
+            f"{name:48s} {statistics.median(ms):6.0f} ms {min(ms):4.0f} ms {max(ms):4.0f} ms  {len(ms)}"
+        )
+    print(f"{'explorer update in Python (this process)':48s} {py:6.1f} ms")
+    m = statistics.median(redraw)
+    print(
+        f"\nkeypress -> redraw: {m:.0f} ms median (target <= 300 ms): "
+        f"{'met' if m <= 300 else 'NOT met'}; the bare round trip is "
+        f"{statistics.median(echo):.0f} ms, a trivial ipympl redraw {statistics.median(draw):.0f} ms"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,164 @@
+"""The study in a real browser: Debian's Chromium, driven by Playwright.
+
+(a) JupyterLab: open each explorer notebook of ``EXPLORERS``, run all cells, move the k_f slider
+    and a pole slider with the keyboard; after every press the ipympl figure must redraw with
+    new pixels and the readout must equal what forcepos computes for the kernel's new values.
+    Prints the median keypress-to-redraw latency (target <= 300 ms; a warning above it).
+(b) The offline HTML report: every page loads with no console error and no request beyond
+    file:// (any other is refused and fails the test), and every image decodes.
+
+Screenshots and the latency numbers go to ``artifacts/browser/`` (ignored by git). Skipped only
+when Chromium is missing (``/usr/bin/chromium``, or ``FORCEPOS_CHROMIUM``).
+"""
+
+import json
+import shutil
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import pytest
+from browser import (
+    ARTIFACTS,
+    FIXTURE,
+    REPO,
+    ExplorerSpec,
+    JupyterLabServer,
+    chromium_context,
+    chromium_missing,
+    drive_explorer,
+)
+
+pytestmark = pytest.mark.skipif(chromium_missing() is not None, reason=str(chromium_missing()))
+
+#: The live explorers to drive. The study's own, once written, e.g.
+#: ExplorerSpec(REPO / "notebooks" / "03_constrained_motion.ipynb"),
+#: ExplorerSpec(REPO / "notebooks" / "04_combined_simulation.ipynb"),
+EXPLORERS = [ExplorerSpec(FIXTURE)]
+
+#: Notebooks exported to HTML and loaded offline.
+REPORT_NOTEBOOKS = [FIXTURE]
+
+LATENCY_TARGET_MS = 300.0
+
+
+@pytest.fixture(scope="module")
+def context():
+    with chromium_context() as ctx:
+        yield ctx
+
+
+@pytest.fixture(scope="module")
+def lab_server():
+    server = JupyterLabServer(sorted({spec.notebook for spec in EXPLORERS})).start()
+    yield server
+    if not server.stop():
+        pytest.fail(f"JupyterLab did not shut down cleanly; log:\n{server.log()[-3000:]}")
+
+
+@pytest.mark.parametrize("spec", EXPLORERS, ids=lambda s: s.id)
+def test_explorer_redraws_and_readout_matches_core(context, lab_server, spec, capsys):
+    page = context.new_page()
+    try:
+        run = drive_explorer(
+            page, lab_server, spec, screenshot=ARTIFACTS / f"lab-{spec.notebook.stem}.png"
+        )
+    finally:
+        page.close()
+    median = run.median_redraw_ms()
+    readout = run.median_readout_ms()
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    (ARTIFACTS / f"latency-{spec.notebook.stem}.json").write_text(
+        json.dumps(
+            {
+                "median_keypress_to_redraw_ms": median,
+                "median_keypress_to_readout_ms": readout,
+                "presses": [p.__dict__ for p in run.presses],
+            },
+            indent=2,
+        )
+    )
+    with capsys.disabled():
+        print(
+            f"\n{spec.id}: keypress -> redraw median {median:.0f} ms over {len(run.presses)} presses "
+            f"(min {min(p.redraw_ms for p in run.presses):.0f}, "
+            f"max {max(p.redraw_ms for p in run.presses):.0f}); "
+            f"keypress -> readout median {readout:.0f} ms; target <= {LATENCY_TARGET_MS:g} ms"
+        )
+    if median > LATENCY_TARGET_MS:
+        warnings.warn(
+            f"{spec.id}: median keypress-to-redraw {median:.0f} ms > {LATENCY_TARGET_MS:g} ms",
+            stacklevel=1,
+        )
+    assert len(run.presses) == 2 * len(spec.presses)
+    assert not run.console_errors, f"console errors in JupyterLab: {run.console_errors}"
+    assert not run.failed_requests, f"failed requests in JupyterLab: {run.failed_requests}"
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    """The offline report of ``REPORT_NOTEBOOKS``, built by the command line in a subprocess."""
+    src = tmp_path_factory.mktemp("notebooks")
+    for i, nb in enumerate(REPORT_NOTEBOOKS, 1):
+        shutil.copy(nb, src / f"{i:02d}_{nb.stem}.ipynb")
+    out = tmp_path_factory.mktemp("report")
+    proc = subprocess.run(
+        [sys.executable, "-m", "forcepos.report", "--notebooks", str(src), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return out
+
+
+def test_report_pages_load_offline(context, report):
+    pages = [
+        report / "index.html",
+        *sorted(p for p in report.glob("*.html") if p.name != "index.html"),
+    ]
+    assert len(pages) == 1 + len(REPORT_NOTEBOOKS)
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    for path in pages:
+        page = context.new_page()
+        errors, refused, failed = [], [], []
+        page.on("console", lambda m, e=errors: e.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda exc, e=errors: e.append(f"pageerror: {exc}"))
+        page.on("requestfailed", lambda r, f=failed: f.append(f"{r.url[:120]}: {r.failure}"))
+
+        def route(r, refused=refused):
+            if r.request.url.startswith("file://"):
+                r.continue_()
+            else:
+                refused.append(r.request.url[:200])
+                r.abort()
+
+        page.route("**/*", route)
+        try:
+            page.goto(path.as_uri(), wait_until="load")
+            page.wait_for_load_state("networkidle")
+            images = page.evaluate(
+                """async () => Promise.all(Array.from(document.images).map(async (img) => {
+                    try { await img.decode(); } catch (e) {}
+                    return {src: img.src.slice(0, 40), complete: img.complete,
+                            width: img.naturalWidth, height: img.naturalHeight};
+                }))"""
+            )
+            page.screenshot(path=str(ARTIFACTS / f"report-{path.stem}.png"), full_page=True)
+            if path.name == "index.html":
+                links = page.eval_on_selector_all("a[href]", "as => as.map(a => a.href)")
+                assert len(links) == len(REPORT_NOTEBOOKS)
+                for link in links:
+                    assert Path(link.removeprefix("file://")).is_file(), link
+            else:
+                assert images, f"{path.name}: no images"
+                assert page.locator(".fp-widget-note").count() >= 1
+        finally:
+            page.close()
+        assert not refused, f"{path.name} asked for non-file resources: {refused}"
+        assert not failed, f"{path.name}: failed requests: {failed}"
+        assert not errors, f"{path.name}: console errors: {errors}"
+        bad = [i for i in images if not (i["complete"] and i["width"] > 0 and i["height"] > 0)]
+        assert not bad, f"{path.name}: images that did not decode: {bad}"

@@ -1,0 +1,355 @@
+"""The offline HTML report: ``forcepos.report`` (``python -m forcepos report``)."""
+
+import argparse
+import base64
+import re
+import shutil
+from html.parser import HTMLParser
+from pathlib import Path
+
+import nbformat
+import pytest
+from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
+
+import forcepos
+from forcepos import paper, report
+
+FIXTURE = Path(__file__).parent / "data" / "explorer_fixture.ipynb"
+FIXTURE_SUMMARY = (
+    "max k_f k_E for pole set #1 at k_E = 100,000 N/m is 2041.34 (paper: 2041, reproduced); "
+    "sampled at 10 ms it drops to 1386.12."
+)
+TAGGED_SUMMARY = "Tagged summary: a plain inline figure and no widgets."
+
+
+def _notebook(*cells):
+    nb = new_notebook(cells=list(cells))
+    nb.metadata["kernelspec"] = {
+        "name": "python3",
+        "display_name": "Python 3",
+        "language": "python",
+    }
+    return nb
+
+
+def _tagged_notebook():
+    summary = new_markdown_cell(f"**Summary:** {TAGGED_SUMMARY}")
+    summary.metadata["tags"] = ["summary"]
+    return _notebook(
+        new_markdown_cell("# An inline figure"),
+        summary,
+        new_code_cell(
+            "%matplotlib inline\n"
+            "import matplotlib.pyplot as plt\n"
+            "plt.plot([0, 1, 2], [0, 1, 4])\n"
+            "plt.show()\n"
+            "secret_marker = 'only in the code'"
+        ),
+    )
+
+
+def _failing_notebook():
+    return _notebook(
+        new_markdown_cell("# Fails"),
+        new_code_cell("x = 1\nprint('Summary: never complete')"),
+        new_code_cell("y = x / 0  # the failing line\nprint(y)"),
+        new_code_cell("print('not reached')"),
+    )
+
+
+def _write(directory: Path, name: str, nb) -> Path:
+    path = directory / name
+    nbformat.write(nb, path)
+    return path
+
+
+def _run(*argv) -> int:
+    parser = argparse.ArgumentParser()
+    report.add_arguments(parser)
+    return report.run(parser.parse_args([str(a) for a in argv]))
+
+
+@pytest.fixture(scope="module")
+def notebooks(tmp_path_factory):
+    d = tmp_path_factory.mktemp("notebooks")
+    shutil.copy(FIXTURE, d / "01_explorer_fixture.ipynb")
+    _write(d, "02_tagged.ipynb", _tagged_notebook())
+    (d / "README.ipynb").write_text("not a study notebook: no leading digit")
+    return d
+
+
+@pytest.fixture(scope="module")
+def built(notebooks, tmp_path_factory):
+    """The report with code hidden, and what it printed."""
+    out = tmp_path_factory.mktemp("report")
+    lines = []
+    results = report.build_report(notebooks, out, progress=lambda *a, **k: lines.append(a[0]))
+    return out, results, "".join(lines)
+
+
+@pytest.fixture(scope="module")
+def built_with_code(notebooks, tmp_path_factory):
+    out = tmp_path_factory.mktemp("report-code")
+    report.build_report(notebooks, out, with_code=True, progress=None)
+    return out
+
+
+def _pages(out: Path):
+    return {p.name: p.read_text(encoding="utf-8") for p in out.glob("*.html")}
+
+
+# ----------------------------------------------------------------------------- offline checks
+class _Resources(HTMLParser):
+    """Every resource reference of a page: <script src>, <link href>, <img src>, ... and CSS."""
+
+    ATTRS = {
+        "script": "src",
+        "link": "href",
+        "img": "src",
+        "iframe": "src",
+        "source": "src",
+        "video": "src",
+        "audio": "src",
+        "embed": "src",
+        "object": "data",
+    }
+
+    def __init__(self):
+        super().__init__()
+        self.refs, self.css, self.scripts = [], [], 0
+        self._in_style = False
+
+    def handle_starttag(self, tag, attrs):
+        attrs = dict(attrs)
+        if tag == "script":
+            self.scripts += 1
+        if tag in self.ATTRS and attrs.get(self.ATTRS[tag]) is not None:
+            self.refs.append((tag, attrs[self.ATTRS[tag]]))
+        if "style" in attrs:
+            self.css.append(attrs["style"] or "")
+        self._in_style = tag == "style"
+
+    def handle_endtag(self, tag):
+        self._in_style = False
+
+    def handle_data(self, data):
+        if self._in_style:
+            self.css.append(data)
+
+
+def _resources(page: str) -> _Resources:
+    parser = _Resources()
+    parser.feed(page)
+    return parser
+
+
+def _css_refs(css: str):
+    urls = [m.group(2) for m in re.finditer(r"""url\(\s*(['"]?)(.*?)\1\s*\)""", css)]
+    imports = re.findall(r"""@import\s+(?:url\()?\s*['"]?([^'")\s;]+)""", css)
+    return urls + imports
+
+
+def _assert_offline(name: str, page: str):
+    res = _resources(page)
+    remote = [(t, r) for t, r in res.refs if re.match(r"\s*(https?:)?//", r)]
+    assert not remote, f"{name}: network references {remote[:5]}"
+    css_remote = [r for css in res.css for r in _css_refs(css) if not r.startswith("data:")]
+    assert not css_remote, f"{name}: CSS references {css_remote[:5]}"
+    assert not [r for t, r in res.refs if t == "script"], f"{name}: external scripts"
+    for cdn in ("cdnjs", "unpkg", "jsdelivr", "require.js", "MathJax.Hub", "embed-amd"):
+        assert cdn not in page, f"{name}: mentions {cdn}"
+    return res
+
+
+# ----------------------------------------------------------------------------- the report
+def test_pages_and_index_exist_with_links_and_summaries(built):
+    out, results, _ = built
+    pages = _pages(out)
+    assert set(pages) == {"index.html", "01_explorer_fixture.html", "02_tagged.html"}
+    assert [r.name for r in results] == ["01_explorer_fixture.ipynb", "02_tagged.ipynb"]
+    assert all(r.ok for r in results)
+    index = pages["index.html"]
+    hrefs = re.findall(r'<a href="([^"]+)"', index)
+    assert hrefs == ["01_explorer_fixture.html", "02_tagged.html"]
+    rows = re.findall(r'<tr class="fp-notebook">(.*?)</tr>', index, re.S)
+    assert FIXTURE_SUMMARY in rows[0] and TAGGED_SUMMARY in rows[1]
+    assert results[0].summary == FIXTURE_SUMMARY
+    # each page links back to the index and repeats its summary
+    assert 'href="index.html"' in pages["01_explorer_fixture.html"]
+    assert FIXTURE_SUMMARY in pages["01_explorer_fixture.html"]
+
+
+def test_progress_lines(built):
+    _, _, printed = built
+    assert re.search(r"\[1/2\] 01_explorer_fixture\.ipynb \.\.\. ok \(\d+\.\d s\)", printed)
+    assert re.search(r"\[2/2\] 02_tagged\.ipynb \.\.\. ok \(\d+\.\d s\)", printed)
+
+
+def test_pages_load_nothing_from_the_network(built, built_with_code):
+    for out in (built[0], built_with_code):
+        for name, page in _pages(out).items():
+            _assert_offline(name, page)
+            assert report.remote_resources(page) == []
+
+
+def test_images_are_data_uris_of_png(built):
+    pages = _pages(built[0])
+    for name in ("01_explorer_fixture.html", "02_tagged.html"):
+        res = _resources(pages[name])
+        srcs = [r for t, r in res.refs if t == "img"]
+        assert srcs, name
+        for src in srcs:
+            assert src.startswith("data:image/png;base64,"), (name, src[:60])
+            png = base64.b64decode(src.split(",", 1)[1], validate=True)
+            assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    # the explorer's figure twice (in its VBox and on its own), drawn at the end of the run
+    assert (
+        len([t for t, _ in _resources(pages["01_explorer_fixture.html"]).refs if t == "img"]) == 2
+    )
+
+
+def test_code_hidden_unless_with_code(built, built_with_code):
+    hidden, shown = _pages(built[0]), _pages(built_with_code)
+    for name in ("01_explorer_fixture.html", "02_tagged.html"):
+        assert 'jp-InputArea-editor" data-type' not in hidden[name]
+        assert 'jp-InputArea-editor" data-type' in shown[name]
+    assert "readout_html" not in hidden["01_explorer_fixture.html"]
+    assert "readout_html" in shown["01_explorer_fixture.html"]
+    assert "secret_marker" not in hidden["02_tagged.html"]
+    assert "secret_marker" in shown["02_tagged.html"]
+    # outputs and markdown stay
+    assert "Explorer fixture" in hidden["01_explorer_fixture.html"]
+
+
+def test_widgets_are_a_static_snapshot_with_a_note(built):
+    page = _pages(built[0])["01_explorer_fixture.html"]
+    notes = re.findall(r'<p class="fp-widget-note">(.*?)</p>', page, re.S)
+    assert len(notes) == 2
+    assert all("sliders" in n and "need JupyterLab" in n for n in notes)
+    assert "application/vnd.jupyter.widget" not in page  # no widget state or views left
+    # the readout as the kernel left it, per the readout contract
+    ctl = paper.controller(1)
+    assert f'<span class="fp-g-max">{forcepos.max_force_gain(ctl, 1e5):.6g}</span>' in page
+    sampled = forcepos.max_force_gain(ctl, 1e5, T=0.01)
+    assert f'<span class="fp-g-max-sampled">{sampled:.6g}</span>' in page
+    verdict = forcepos.stability(ctl, 1e5, 0.002, T=0.01).message
+    assert f'<span class="fp-verdict">{verdict}</span>' in page
+    assert re.search(r'fp-static-label">k_f</span> <b>0.002</b>', page)
+    # no widget notes where there are no widgets
+    assert 'class="fp-widget-note"' not in _pages(built[0])["02_tagged.html"]
+
+
+def test_math_is_kept_as_tex_source(built):
+    page = _pages(built[0])["01_explorer_fixture.html"]
+    assert r'<code class="fp-tex">k_f k_E &lt; g_{\max}</code>' in page
+    assert r'<code class="fp-tex fp-tex-display">e_f = \frac{f_d}{1 + k_f k_E}.</code>' in page
+
+
+# ----------------------------------------------------------------------------- failures
+def test_failure_names_notebook_and_cell_and_exits_nonzero(tmp_path, capsys):
+    d = tmp_path / "nbs"
+    d.mkdir()
+    _write(d, "01_tagged.ipynb", _tagged_notebook())
+    _write(d, "02_fails.ipynb", _failing_notebook())
+    out = tmp_path / "out"
+    assert _run("--notebooks", d, "--out", out) == 1
+    captured = capsys.readouterr()
+    assert re.search(r"\[1/2\] 01_tagged\.ipynb \.\.\. ok", captured.out)
+    assert re.search(r"\[2/2\] 02_fails\.ipynb \.\.\. FAILED \(\d+\.\d s\)", captured.out)
+    err = captured.err
+    assert "02_fails.ipynb" in err
+    assert "cell 2" in err
+    assert "y = x / 0  # the failing line" in err
+    assert "ZeroDivisionError: division by zero" in err
+    assert "1 of 2 notebooks failed" in err
+    # the index marks it, the page shows the error and the failing cell's code
+    index = (out / "index.html").read_text()
+    assert "FAILED" in index and "ZeroDivisionError" in index
+    page = (out / "02_fails.html").read_text()
+    assert "ZeroDivisionError" in page and "y = x / 0" in page
+    assert "not reached" not in page
+
+
+def test_no_notebooks_is_a_usage_error(tmp_path, capsys):
+    assert _run("--notebooks", tmp_path, "--out", tmp_path / "out") == 2
+    assert "no notebooks" in capsys.readouterr().err
+    assert _run("--notebooks", tmp_path / "missing", "--out", tmp_path / "out") == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_help_is_complete(capsys):
+    parser = argparse.ArgumentParser(prog="python -m forcepos report")
+    report.add_arguments(parser)
+    with pytest.raises(SystemExit) as exc:
+        parser.parse_args(["--help"])
+    assert exc.value.code == 0
+    text = capsys.readouterr().out
+    for option in ("--out", "--with-code", "--notebooks", "--timeout", "Summary:", "Exit status"):
+        assert option in text
+
+
+# ----------------------------------------------------------------------------- units
+def test_summary_convention():
+    nb = _notebook(new_code_cell("x"), new_code_cell("y"))
+    assert report.find_summary(nb) is None
+    nb.cells[1].outputs = [
+        nbformat.v4.new_output("stream", name="stdout", text="a\nSummary: from output \n")
+    ]
+    tagged = new_markdown_cell("## Summary: from the tagged cell")
+    tagged.metadata["tags"] = ["summary"]
+    nb.cells.insert(0, tagged)
+    assert report.find_summary(nb) == "from output"  # an output line wins
+    nb.cells[2].outputs = []
+    assert report.find_summary(nb) == "from the tagged cell"
+    nb.cells[0].source = "\n*Figs. 8-12* reproduced"
+    assert report.find_summary(nb) == "Figs. 8-12 reproduced"
+    # an untagged Markdown paragraph starting with "Summary:" beats the tagged cell
+    nb.cells.append(
+        new_markdown_cell(
+            "# Title\n\nText.\n\n**Summary:** $k_f k_E$ = 2041 reproduced;\nthe `10 ms` bound is lower.\n\nMore."
+        )
+    )
+    assert report.find_summary(nb) == "k_f k_E = 2041 reproduced; the 10 ms bound is lower."
+    nb.cells[2].outputs = [
+        nbformat.v4.new_output(
+            "execute_result", data={"text/plain": "'x'", "text/markdown": "Summary: **md**"}
+        )
+    ]
+    assert report.find_summary(nb) == "**md**"
+
+
+def test_remote_resources_finds_every_kind():
+    page = """<html><head>
+    <script src="https://cdn.example/require.js"></script>
+    <link rel="stylesheet" href="//fonts.example/css">
+    <style>@import url("https://x.example/a.css"); .a { background: url(http://x.example/b.png) }
+    .b { background: url(data:image/png;base64,AAAA) }</style></head>
+    <body><img src="data:image/png;base64,AAAA"><img src="figure.png">
+    <a href="https://example.org/">a link is not a resource</a>
+    <div style="background-image: url('https://x.example/c.png')"></div></body></html>"""
+    found = report.remote_resources(page)
+    assert len(found) == 6, found
+    assert any("require.js" in f for f in found) and any("figure.png" in f for f in found)
+    assert not any("example.org" in f for f in found)
+
+
+def test_cell_tags_and_latex_outputs():
+    gone = new_markdown_cell("GONE_CELL")
+    gone.metadata["tags"] = ["remove-cell"]
+    hidden = new_code_cell("HIDDEN_INPUT = 1")
+    hidden.metadata["tags"] = ["remove-input"]
+    hidden.outputs = [nbformat.v4.new_output("stream", name="stdout", text="VISIBLE_OUT\n")]
+    quiet = new_code_cell("x")
+    quiet.metadata["tags"] = ["remove-output"]
+    quiet.outputs = [nbformat.v4.new_output("stream", name="stdout", text="GONE_OUT\n")]
+    latex = new_code_cell("Math(r'\\alpha')")
+    latex.outputs = [
+        nbformat.v4.new_output(
+            "display_data", data={"text/latex": "$\\alpha < 1$", "text/plain": "<Math>"}
+        )
+    ]
+    page = report.export_html(_notebook(gone, hidden, quiet, latex), name="t.ipynb", with_code=True)
+    assert "GONE_CELL" not in page and "GONE_OUT" not in page and "HIDDEN_INPUT" not in page
+    assert "VISIBLE_OUT" in page
+    assert '<pre class="fp-tex">$\\alpha &lt; 1$</pre>' in page
+    _assert_offline("t.html", page)
