@@ -52,7 +52,9 @@ def main():
     # accuracy on Fig. 9 against DOP853 at its tightest tolerance
     truth = reference(ctl9, rtol=2.3e-14, atol=1e-16, **kw9)[1]
     our_err = float(np.max(np.abs(simulate(ctl9, **sc9).x_e - truth)))
-    print(f"  accuracy (Fig. 9, x_e at the samples vs DOP853 at rtol 2.3e-14): forcepos {our_err:.1e} m")
+    print(
+        f"  accuracy (Fig. 9, x_e at the samples vs DOP853 at rtol 2.3e-14): forcepos {our_err:.1e} m"
+    )
     print(f"  {'solve_ivp reference':24s} {'Fig. 8 time':>12s} {'error (m)':>10s} {'ratio':>8s}")
     for rtol, atol in ((1e-10, 1e-13), (1e-12, 1e-14), (1e-13, 1e-15)):
         t_ref = median_time(lambda r=rtol, a=atol: reference(ctl8, rtol=r, atol=a, **kw8), 3)
@@ -62,7 +64,9 @@ def main():
     print("  cost against t_end (linear):")
     for t_end in (5.0, 10.0, 20.0, 40.0):
         t = median_time(lambda t_end=t_end: simulate(ctl8, **{**sc8, "t_end": t_end}), 7)
-        print(f"    t_end = {t_end:4.0f} s: {t * 1e3:7.2f} ms, {t / t_end * 1e3:5.2f} ms per simulated second")
+        print(
+            f"    t_end = {t_end:4.0f} s: {t * 1e3:7.2f} ms, {t / t_end * 1e3:5.2f} ms per simulated second"
+        )
 
 
 if __name__ == "__main__":

@@ -225,7 +225,8 @@ class _Mode:
         self.post_from = post_flat[None, :, :] @ grid[::-1]  # grid[n_sub - c]
         # The rest of a sample from grid point c: rest_from[c] @ z gives grid points c .. n_sub.
         self.rest_from = [
-            np.ascontiguousarray(self.grid_flat[:, : (n_sub - c + 1) * d].T) for c in range(n_sub + 1)
+            np.ascontiguousarray(self.grid_flat[:, : (n_sub - c + 1) * d].T)
+            for c in range(n_sub + 1)
         ]
         # One buffer for the grid states of a pass: the rest of a sample, then whole samples.
         self.buffer = np.empty(((n_sub + 1) * (self.block + 1), d))
@@ -653,7 +654,7 @@ class _Stepper:
             if Lb:
                 W = (mode.post_from[c][: Lb * d] @ z).reshape(Lb, d)
                 np.matmul(W, mode.grid_flat, out=states[n_R:].reshape(Lb, -1))
-            ends = states[n_rest::N + 1]  # pre-jump states of samples k+1 .. k+Lb+1
+            ends = states[n_rest :: N + 1]  # pre-jump states of samples k+1 .. k+Lb+1
             lefts, h = states[:-1], states[:, i_h]
             # Chord test with the mode's sign: h stays beyond the curvature bound at both ends.
             sh = h if s == 1 else -h
