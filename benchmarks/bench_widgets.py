@@ -117,8 +117,8 @@ def design_core():
 
     def at(ctl, k_E, k_f, new_design):
         if new_design:
-            widgets.gp_step_response(ctl)
-        widgets.plant_mode_frequencies(PLANT, k_E)
+            forcepos.gp_step_response(ctl)
+        PLANT.natural_frequencies(k_E)
         forcepos.open_loop_poles(ctl, k_E)
         forcepos.force_gain_bound(ctl, k_E)
         forcepos.force_gain_bound(ctl, k_E, T=T)

@@ -33,6 +33,7 @@ __all__ = [
     "root_locus",
     "SteadyState",
     "steady_state",
+    "gp_step_response",
     "INTEGRATORS",
     "SCAN_RTOL",
 ]
@@ -885,3 +886,53 @@ def steady_state(*, x_d: float, f_d: float, x_E: float, k_E: float, k_f: float) 
     y = (x_d + k_f * f_d + g * x_E) / (1.0 + g)  # eq. (19)
     f_e = k_E * (y - x_E)  # eqs. (20), (24)
     return SteadyState(y=y, f_e=f_e, in_contact=True, e_y=y - x_E, e_f=f_d - f_e)
+
+
+# ----------------------------------------------------------------------------- step response
+def gp_step_response(ctl: PositionController, t_end: float | None = None, n: int = 501):
+    """Exact unit-step response of the free-motion position loop ``Gp(s)`` (eq. 10).
+
+    Realisation of Fig. 3 with ``q = integral of (x_i - x_e) dt``: ``u = k5 q - k1 x_r - k2 dx_r/dt
+    - k3 x_e - k4 dx_e/dt`` (eq. 9), ``dq/dt = x_i - x_e``; for a unit step of ``x_i`` the state
+    ``w = [x; q; 1]`` obeys ``dw/dt = M w`` and is stepped exactly on a uniform grid by
+    ``w_{k+1} = expm(M dt) w_k``.
+
+    Parameters
+    ----------
+    ctl : PositionController
+    t_end : float, optional
+        Duration (s); default ``10 / min|Re p_i|`` (settled to 0.03 % for the report's pole
+        sets; repeated poles settle more slowly: 3 % for five poles at -5 1/s).
+    n : int
+        Number of instants, >= 2.
+
+    Returns
+    -------
+    t : ndarray, shape (n,)
+        Times (s), uniform from 0.
+    y : ndarray, shape (n,)
+        ``x_e`` per unit of ``x_i`` (m/m); tends to ``Gp(0) = 1``.
+    """
+    if not isinstance(ctl, PositionController):
+        raise ValueError(f"ctl must be a PositionController; got {type(ctl).__name__}")
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+        raise ValueError(f"n must be an integer >= 2; got {n!r}")
+    if t_end is None:
+        t_end = 10.0 / float(np.min(np.abs(np.real(ctl.poles))))
+    t_end = check_positive("t_end", t_end, "s")
+    plant = ctl.plant
+    K4, k5 = ctl.gains[:4], ctl.k5
+    M = np.zeros((6, 6))
+    M[:4, :4] = plant.A(0.0) - plant.B @ K4[None, :]  # u = k5 q - K4 x, eq. (9)
+    M[:4, 4] = plant.B[:, 0] * k5
+    M[4, 2] = -1.0  # dq/dt = x_i - x_e, x_i = 1
+    M[4, 5] = 1.0
+    t = np.linspace(0.0, t_end, int(n))
+    E = expm(M * (t[1] - t[0]))
+    w = np.zeros(6)
+    w[5] = 1.0
+    y = np.empty(len(t))
+    for k in range(len(t)):
+        y[k] = w[2]
+        w = E @ w
+    return t, y

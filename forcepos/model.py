@@ -229,3 +229,36 @@ class Plant:
                     )
                 )
         return sorted(out, key=lambda m: m.omega_n)
+
+    def natural_frequencies(self, k_E) -> np.ndarray:
+        """Undamped natural frequencies (rad/s) of the plant's two modes for barrier stiffness ``k_E``.
+
+        The two masses of Fig. 2 with the sensor spring ``k_s`` and the barrier ``k_E`` in contact
+        (eqs. 1, 5, dampers removed): ``omega^2`` are the roots of ``det(K - omega^2 M) = 0`` with
+        ``M = diag(m_r, m_e)`` and ``K = [[k_s, -k_s], [-k_s, k_s + k_E]]``, i.e.
+        ``m_r m_e l^2 - (k_s m_e + (k_s + k_E) m_r) l + k_s k_E = 0``. The small root is formed as
+        ``k_s k_E / (m_r m_e l_fast)`` so that it keeps its digits. Free motion (``k_E = 0``): the
+        rigid-body mode at 0 and ``sqrt(k_s (1/m_r + 1/m_e))``; stiff barrier: ``~ sqrt(k_s/m_r)``
+        and ``~ sqrt((k_s + k_E)/m_e)`` (the ``+-j226 1/s`` of the tables at ``k_E = 1e5``).
+        :meth:`modes` gives the damped modes (eigenvalues of ``A``) instead.
+
+        Parameters
+        ----------
+        k_E : float or array_like
+            Barrier stiffness (N/m), >= 0.
+
+        Returns
+        -------
+        ndarray, shape (2,) or (2, n)
+            ``[slow, fast]`` natural frequencies (rad/s).
+        """
+        k = np.asarray(k_E, dtype=float)
+        if not np.all(np.isfinite(k)) or np.any(k < 0):
+            raise ValueError(f"k_E must be finite and >= 0 N/m; got {k_E!r}")
+        m_r, m_e, k_s = self.m_r, self.m_e, self.k_s
+        b = k_s * m_e + (k_s + k) * m_r
+        disc = np.maximum(b * b - 4.0 * m_r * m_e * k_s * k, 0.0)
+        fast = (b + np.sqrt(disc)) / (2.0 * m_r * m_e)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slow = np.where(fast > 0, k_s * k / (m_r * m_e * fast), 0.0)
+        return np.sqrt(np.stack([slow, fast]))

@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 import ipywidgets as widgets
 import numpy as np
 from matplotlib.ticker import LogLocator
-from scipy.linalg import expm
 
 from . import paper, plots
 from ._checks import check_positive, check_real
@@ -22,6 +21,7 @@ from .analysis import (
     Verdict,
     force_gain_bound,
     force_loop_poles,
+    gp_step_response,
     open_loop_poles,
     root_locus,
     stability,
@@ -35,8 +35,6 @@ __all__ = [
     "PositionDesignExplorer",
     "ForceLoopExplorer",
     "SimulationExplorer",
-    "gp_step_response",
-    "plant_mode_frequencies",
     "readout_html",
     "POLE_RANGE",
     "K_E_RANGE",
@@ -66,91 +64,6 @@ _GAIN_UNITS = ("N/m", "N s/m", "N/m", "N s/m", "N/(m s)")
 
 
 # ----------------------------------------------------------------------------- computing helpers
-def gp_step_response(ctl: PositionController, t_end: float | None = None, n: int = 501):
-    """Exact unit-step response of the free-motion position loop ``Gp(s)`` (eq. 10).
-
-    Realisation of Fig. 3 with ``q = integral of (x_i - x_e) dt``: ``u = k5 q - k1 x_r - k2 dx_r/dt
-    - k3 x_e - k4 dx_e/dt`` (eq. 9), ``dq/dt = x_i - x_e``; for a unit step of ``x_i`` the state
-    ``w = [x; q; 1]`` obeys ``dw/dt = M w`` and is stepped exactly on a uniform grid by
-    ``w_{k+1} = expm(M dt) w_k``.
-
-    Parameters
-    ----------
-    ctl : PositionController
-    t_end : float, optional
-        Duration (s); default ``10 / min|Re p_i|`` (settled to 0.03 % for the report's pole
-        sets; repeated poles settle more slowly: 3 % for five poles at -5 1/s).
-    n : int
-        Number of instants, >= 2.
-
-    Returns
-    -------
-    t : ndarray, shape (n,)
-        Times (s), uniform from 0.
-    y : ndarray, shape (n,)
-        ``x_e`` per unit of ``x_i`` (m/m); tends to ``Gp(0) = 1``.
-    """
-    if not isinstance(ctl, PositionController):
-        raise ValueError(f"ctl must be a PositionController; got {type(ctl).__name__}")
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
-        raise ValueError(f"n must be an integer >= 2; got {n!r}")
-    if t_end is None:
-        t_end = 10.0 / float(np.min(np.abs(np.real(ctl.poles))))
-    t_end = check_positive("t_end", t_end, "s")
-    plant = ctl.plant
-    K4, k5 = ctl.gains[:4], ctl.k5
-    M = np.zeros((6, 6))
-    M[:4, :4] = plant.A(0.0) - plant.B @ K4[None, :]  # u = k5 q - K4 x, eq. (9)
-    M[:4, 4] = plant.B[:, 0] * k5
-    M[4, 2] = -1.0  # dq/dt = x_i - x_e, x_i = 1
-    M[4, 5] = 1.0
-    t = np.linspace(0.0, t_end, int(n))
-    E = expm(M * (t[1] - t[0]))
-    w = np.zeros(6)
-    w[5] = 1.0
-    y = np.empty(len(t))
-    for k in range(len(t)):
-        y[k] = w[2]
-        w = E @ w
-    return t, y
-
-
-def plant_mode_frequencies(plant: Plant, k_E) -> np.ndarray:
-    """Undamped natural frequencies (rad/s) of the plant's two modes for barrier stiffness ``k_E``.
-
-    The two masses of Fig. 2 with the sensor spring ``k_s`` and the barrier ``k_E`` in contact
-    (eqs. 1, 5, dampers removed): ``omega^2`` are the roots of ``det(K - omega^2 M) = 0`` with
-    ``M = diag(m_r, m_e)`` and ``K = [[k_s, -k_s], [-k_s, k_s + k_E]]``, i.e.
-    ``m_r m_e l^2 - (k_s m_e + (k_s + k_E) m_r) l + k_s k_E = 0``. The small root is formed as
-    ``k_s k_E / (m_r m_e l_fast)`` so that it keeps its digits. Free motion (``k_E = 0``): the
-    rigid-body mode at 0 and ``sqrt(k_s (1/m_r + 1/m_e))``; stiff barrier: ``~ sqrt(k_s/m_r)``
-    and ``~ sqrt((k_s + k_E)/m_e)`` (the ``+-j226 1/s`` of the tables at ``k_E = 1e5``).
-
-    Parameters
-    ----------
-    plant : Plant
-    k_E : float or array_like
-        Barrier stiffness (N/m), >= 0.
-
-    Returns
-    -------
-    ndarray, shape (2,) or (2, n)
-        ``[slow, fast]`` natural frequencies (rad/s).
-    """
-    if not isinstance(plant, Plant):
-        raise ValueError(f"plant must be a forcepos.Plant; got {type(plant).__name__}")
-    k = np.asarray(k_E, dtype=float)
-    if not np.all(np.isfinite(k)) or np.any(k < 0):
-        raise ValueError(f"k_E must be finite and >= 0 N/m; got {k_E!r}")
-    m_r, m_e, k_s = plant.m_r, plant.m_e, plant.k_s
-    b = k_s * m_e + (k_s + k) * m_r
-    disc = np.maximum(b * b - 4.0 * m_r * m_e * k_s * k, 0.0)
-    fast = (b + np.sqrt(disc)) / (2.0 * m_r * m_e)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        slow = np.where(fast > 0, k_s * k / (m_r * m_e * fast), 0.0)
-    return np.sqrt(np.stack([slow, fast]))
-
-
 def readout_html(g: float, g_max, g_max_sampled, verdict: str, *, ok=None, rows=()) -> str:
     """The readout of every explorer, as HTML with the browser tests' span classes.
 
@@ -883,7 +796,7 @@ class PositionDesignExplorer(Explorer, _ForceLoopMixin):
         self._steps = _Memo(64)
         self._go = _Memo(128)
         self.mode_k_E = np.geomspace(*K_E_RANGE, 200)
-        self.mode_omega = plant_mode_frequencies(plant, self.mode_k_E)
+        self.mode_omega = plant.natural_frequencies(self.mode_k_E)
 
         self.figure, axes = plots.new_figure(1, 3, figsize=figsize)
         self.axes = tuple(axes)
@@ -922,7 +835,7 @@ class PositionDesignExplorer(Explorer, _ForceLoopMixin):
         poles = self.poles() if poles is None else poles
         k_E, k_f, T = float(c["k_E"].value), float(c["k_f"].value), self.T()
         st = _DesignState(poles, k_E, k_f, T)
-        st.modes = plant_mode_frequencies(self.plant, k_E)
+        st.modes = self.plant.natural_frequencies(k_E)
         st.ctl, st.error = self._design(poles)
         if st.error:
             return st

@@ -327,7 +327,7 @@ def test_force_loop_explorer_starting_on_a_failing_design():
 # ----------------------------------------------------------------------------- position design
 def test_gp_step_response_is_exact(pole_set):
     ctl = paper.controller(pole_set)
-    t, y = widgets.gp_step_response(ctl)
+    t, y = forcepos.gp_step_response(ctl)
     # Default span: 10 / slowest |pole| (5 1/s for set #1, 2 1/s for set #2).
     assert t[-1] == pytest.approx(10.0 / {1: 5.0, 2: 2.0}[pole_set])
     assert len(t) == 501 and y[0] == 0.0
@@ -336,10 +336,10 @@ def test_gp_step_response_is_exact(pole_set):
     assert y[-1] == pytest.approx(1.0, abs=3e-4)  # Gp(0) = 1
 
 
-def test_plant_mode_frequencies_solve_the_eigenproblem():
+def test_plant_natural_frequencies_solve_the_eigenproblem():
     M = np.diag([PLANT.m_r, PLANT.m_e])
     k_E = np.array([0.0, 1e3, 1e4, 1e5, 1e6])
-    omega = widgets.plant_mode_frequencies(PLANT, k_E)
+    omega = PLANT.natural_frequencies(k_E)
     assert omega.shape == (2, 5)
     for i, k in enumerate(k_E):
         K = np.array([[PLANT.k_s, -PLANT.k_s], [-PLANT.k_s, PLANT.k_s + k]])
@@ -349,14 +349,14 @@ def test_plant_mode_frequencies_solve_the_eigenproblem():
     assert omega[:, 0] == pytest.approx([0.0, math.sqrt(1650.0)], rel=1e-14)
     # k_E = 1e5: the fast mode near the +-j226.5 of the tables, the slow one near 12 rad/s.
     assert omega[:, 3] == pytest.approx([12.0673, 226.9458], abs=1e-4)
-    assert widgets.plant_mode_frequencies(PLANT, 1e5).shape == (2,)
+    assert PLANT.natural_frequencies(1e5).shape == (2,)
 
 
 def test_position_design_explorer_follows_every_control(design):
     ex = design
     a = ex.artists
     ctl = paper.controller(1)
-    t, y = widgets.gp_step_response(ctl)
+    t, y = forcepos.gp_step_response(ctl)
     np.testing.assert_array_equal(a["step"].line.get_xdata(), t)
     np.testing.assert_array_equal(a["step"].line.get_ydata(), y)
     assert span(ex, "fp-gains") == (
@@ -370,22 +370,20 @@ def test_position_design_explorer_follows_every_control(design):
     ctl2 = paper.controller(2)
     gains = [float(g.split()[2]) for g in span(ex, "fp-gains").split(", ")]
     np.testing.assert_allclose(gains, ctl2.gains, rtol=1e-5)
-    np.testing.assert_array_equal(a["step"].line.get_ydata(), widgets.gp_step_response(ctl2)[1])
+    np.testing.assert_array_equal(a["step"].line.get_ydata(), forcepos.gp_step_response(ctl2)[1])
     assert a["step"].ax.get_xlim() == pytest.approx((0.0, 5.0))
     assert_readout(ex, ctl2, 1e5, 0.02, 0.01)
     # A pole slider.
     ex.controls["p3"].value = 15.0
     ctl3 = forcepos.design_position_controller(PLANT, [-2, -4, -15, -25, -30])
-    np.testing.assert_allclose(a["step"].line.get_ydata(), widgets.gp_step_response(ctl3)[1])
+    np.testing.assert_allclose(a["step"].line.get_ydata(), forcepos.gp_step_response(ctl3)[1])
     assert_points(a["poles"].sets["Gp: designed poles"], ctl3.poles)
     assert_readout(ex, ctl3, 1e5, 0.02, 0.01)
     # k_E: Go's poles and the mode marker move; the step of Gp does not depend on k_E.
     ex.controls["k_E"].value = 1e3
     assert_points(a["poles"].sets["Go: poles in contact"], forcepos.open_loop_poles(ctl3, 1e3))
     assert list(a["modes"].current.get_xdata()) == [1e3, 1e3]
-    np.testing.assert_allclose(
-        a["modes"].points.get_ydata(), widgets.plant_mode_frequencies(PLANT, 1e3)
-    )
+    np.testing.assert_allclose(a["modes"].points.get_ydata(), PLANT.natural_frequencies(1e3))
     assert_readout(ex, ctl3, 1e3, 0.02, 0.01)
     # k_f, T and the continuous controller.
     ex.controls["k_f"].value = 0.01
@@ -590,14 +588,12 @@ def test_simulation_explorer_rejects_bad_arguments(kwargs, message):
 def test_gp_step_response_rejects_bad_arguments(args, message):
     args = tuple(paper.controller(1) if a is None and i == 0 else a for i, a in enumerate(args))
     with pytest.raises(ValueError, match=message):
-        widgets.gp_step_response(*args)
+        forcepos.gp_step_response(*args)
 
 
-def test_plant_mode_frequencies_rejects_bad_arguments():
+def test_plant_natural_frequencies_reject_bad_arguments():
     with pytest.raises(ValueError, match="k_E must be finite and >= 0 N/m"):
-        widgets.plant_mode_frequencies(PLANT, [1e3, -1.0])
-    with pytest.raises(ValueError, match="plant must be a forcepos.Plant"):
-        widgets.plant_mode_frequencies(None, 1e3)
+        PLANT.natural_frequencies([1e3, -1.0])
 
 
 # ----------------------------------------------------------------------------- under ipympl
