@@ -735,6 +735,7 @@ def root_locus(
     *,
     rel_step: float = 0.03,
     max_points: int = 3000,
+    bound: ForceGainBound | None = None,
 ) -> RootLocus:
     """Root locus of ``P(s) + g N(s)`` for ``0 <= g <= g_max`` with smooth branches.
 
@@ -759,6 +760,9 @@ def root_locus(
         Largest relative move of a root between consecutive gains.
     max_points : int
         Cap on the number of gains.
+    bound : ForceGainBound, optional
+        The continuous-time bound of this ``ctl`` and ``k_E`` if already computed (it is not
+        computed again).
 
     Returns
     -------
@@ -766,7 +770,13 @@ def root_locus(
     """
     _check_ctl(ctl)
     k_E = check_nonnegative("k_E", k_E, "N/m")
-    bound = force_gain_bound(ctl, k_E)
+    if bound is None:
+        bound = force_gain_bound(ctl, k_E)
+    elif not isinstance(bound, ForceGainBound) or bound.T is not None or bound.k_E != k_E:
+        raise ValueError(
+            "bound must be the continuous-time ForceGainBound of this k_E (from "
+            f"force_gain_bound(ctl, k_E)); got {bound!r}"
+        )
     if g_max is None:
         g_max = 1.05 * bound.g_max if 0 < bound.g_max < math.inf else 1e4
     g_max = check_positive("g_max", g_max)

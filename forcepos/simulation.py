@@ -304,7 +304,8 @@ class SimulationResult:
         """Last instant simulated (s); earlier than requested if the run diverged."""
         return float(self.t[-1])
 
-    def _z_at(self, t) -> np.ndarray:
+    def _z_at(self, t, component: int | None = None) -> np.ndarray:
+        """Exact states at times ``t`` (all components, or just ``component`` of ``z``)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         if not np.all(np.isfinite(t)) or np.any((t < 0) | (t > self.t_end * (1 + 1e-12))):
             raise ValueError(
@@ -313,18 +314,28 @@ class SimulationResult:
             )
         seg = np.clip(np.searchsorted(self._seg_t, t, side="right") - 1, 0, len(self._seg_t) - 1)
         tau = np.maximum(t - self._seg_t[seg], 0.0)
-        out = np.empty((len(t), self._seg_z.shape[1]))
+        width = self._seg_z.shape[1] if component is None else 1
+        out = np.empty((len(t), width))
         for s, mode in enumerate(self._modes):
-            sel = self._seg_mode[seg] == s
-            if not np.any(sel):
+            sel = np.flatnonzero(self._seg_mode[seg] == s)
+            if not len(sel):
                 continue
             i = np.minimum((tau[sel] / mode.dt).astype(int), len(mode.grid) - 1)
             delta = tau[sel] - i * mode.dt
-            z_grid = np.einsum("nde,ne->nd", mode.grid[i], self._seg_z[seg[sel]])
-            terms = np.einsum("kde,ne->nkd", mode.powers, z_grid)
-            weights = delta[:, None] ** np.arange(_TAYLOR_ORDER + 1)[None, :]
-            out[sel] = np.einsum("nk,nkd->nd", weights, terms)
-        out[:, [0, 2]] += self._loop.origin
+            z_grid = np.matmul(mode.grid[i], self._seg_z[seg[sel], :, None])[:, :, 0]
+            # Taylor from the grid point, by Horner's rule in delta
+            if component is None:
+                terms = (z_grid @ mode.powers_flat.T).reshape(len(sel), _TAYLOR_ORDER + 1, -1)
+            else:
+                terms = (z_grid @ mode.powers[:, component, :].T)[:, :, None]  # (n, K+1, 1)
+            acc = terms[:, -1, :]
+            for k in range(_TAYLOR_ORDER - 1, -1, -1):
+                acc = acc * delta[:, None] + terms[:, k, :]
+            out[sel] = acc
+        if component is None:
+            out[:, [0, 2]] += self._loop.origin
+        elif component in (0, 2):
+            out += self._loop.origin
         return out
 
     def state_at(self, t) -> np.ndarray:
@@ -337,7 +348,7 @@ class SimulationResult:
 
     def x_e_at(self, t) -> np.ndarray:
         """End-effector position (m) at any times within the run."""
-        return self._z_at(t)[:, 2]
+        return self._z_at(t, component=2)[:, 0]
 
     def f_e_at(self, t) -> np.ndarray:
         """Contact force ``k_E max(0, x_e - x_E)`` (N) at any times within the run."""
