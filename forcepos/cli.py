@@ -196,6 +196,26 @@ def format_scenarios() -> str:
     return "\n".join(out)
 
 
+def _execute(paths) -> int:
+    """``python -m forcepos execute``: save executed notebooks; nonzero if one fails."""
+    import time
+    from pathlib import Path
+
+    paths = [Path(p) for p in paths] or _report.find_notebooks(Path("notebooks"))
+    status = 0
+    for i, path in enumerate(paths, 1):
+        t0 = time.perf_counter()
+        print(f"[{i}/{len(paths)}] {path.name} ...", end=" ", flush=True)
+        error = _report.save_executed(path)
+        if error is None:
+            print(f"saved ({time.perf_counter() - t0:.1f} s)")
+        else:
+            print("FAILED")
+            print(f"error: {error.describe()}", file=sys.stderr)
+            status = 1
+    return status
+
+
 def _positive_float(text):
     try:
         value = float(text)
@@ -248,6 +268,19 @@ def build_parser() -> argparse.ArgumentParser:
             help="execute the notebooks and write an offline HTML report (one page each)",
         )
     )
+    execute = sub.add_parser(
+        "execute",
+        help="execute notebooks in place and save their outputs (what nbval compares)",
+        description="Run each notebook top to bottom in a fresh kernel and save it with its "
+        "outputs, without widget state or execution timestamps. Re-run this whenever the core "
+        "changes what the notebooks show; python -m pytest then checks the saved outputs.",
+    )
+    execute.add_argument(
+        "notebooks",
+        nargs="*",
+        metavar="NOTEBOOK",
+        help="notebooks to execute (default: notebooks/[0-9]*.ipynb)",
+    )
     sub.add_parser(
         "scenarios",
         help="print whether each simulated figure (Figs. 8-15) is stable, by each theory",
@@ -273,6 +306,8 @@ def main(argv=None) -> int:
         return 0
     if args.command == "report":
         return _report.run(args)
+    if args.command == "execute":
+        return _execute(args.notebooks)
     parser.error(f"unknown command {args.command!r}")  # pragma: no cover
     return 2
 

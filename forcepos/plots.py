@@ -29,6 +29,11 @@ __all__ = [
     "TimeResponseArtists",
     "plot_time_response",
     "update_time_response",
+    "NearBarrierArtists",
+    "plot_near_barrier",
+    "update_near_barrier",
+    "ComparedArtists",
+    "plot_compared_responses",
     "StepArtists",
     "plot_step_response",
     "update_step_response",
@@ -528,6 +533,128 @@ def update_time_response(
         ax.autoscale_view()
         ax.set_xlim(0.0, run.t_end)
     return art
+
+
+@dataclass(eq=False)
+class NearBarrierArtists:
+    """Artists of :func:`plot_near_barrier`.
+
+    Attributes
+    ----------
+    ax : Axes
+    gap : Line2D
+        ``(t, (x_e - x_E) * 1e6)`` from ``run.dense()`` (s, µm): penetration above 0, flight below.
+    e_y : Line2D
+        The steady-state position error of eq. (23), ``(y - x_E) * 1e6`` (µm).
+    makes, breaks : Line2D
+        Contact instants on the zero line.
+    """
+
+    ax: Axes
+    gap: Line2D
+    e_y: Line2D
+    makes: Line2D
+    breaks: Line2D
+
+
+def plot_near_barrier(
+    ax: Axes, run: SimulationResult, *, dense=None, window=None
+) -> NearBarrierArtists:
+    """Draw ``x_e - x_E`` in micrometres: the bounces and the penetration the full view hides.
+
+    Parameters
+    ----------
+    ax : Axes
+    run : SimulationResult
+    dense : (t, x_e, f_e), optional
+        Precomputed ``run.dense(...)``; default ``run.dense()``.
+    window : float, optional
+        Half-height of the view (µm); default: the range of the motion after the first contact
+        (or the whole run when there is none), so that the approach does not squeeze it.
+    """
+    (gap,) = ax.plot([], [], color="C0", lw=1.0, label="x_e - x_E (between samples)")
+    ax.axhline(0.0, color="0.4", lw=0.9, label="barrier")
+    e_y = ax.axhline(0.0, color="C2", lw=1.0, ls="--", label="steady state, eq. (23)")
+    (makes,) = ax.plot([], [], "^", color="#b00020", ms=4, label="contact made")
+    (breaks,) = ax.plot([], [], "v", color="C1", ms=4, label="contact broken")
+    ax.set_ylabel("x_e - x_E (µm)")
+    ax.set_xlabel("t (s)")
+    ax.legend(loc="upper right", fontsize="x-small")
+    art = NearBarrierArtists(ax, gap, e_y, makes, breaks)
+    update_near_barrier(art, run, dense=dense, window=window)
+    return art
+
+
+def update_near_barrier(art: NearBarrierArtists, run: SimulationResult, *, dense=None, window=None):
+    """Put a new run into the artists of :func:`plot_near_barrier` and rescale.
+
+    Parameters
+    ----------
+    art : NearBarrierArtists
+    run : SimulationResult
+    dense : (t, x_e, f_e), optional
+        Precomputed ``run.dense(...)``; default ``run.dense()``.
+    window : float, optional
+        Half-height of the view (µm), as for :func:`plot_near_barrier`.
+    """
+    t, x_e, _ = run.dense() if dense is None else dense
+    gap = (x_e - run.x_E) * 1e6
+    art.gap.set_data(t, gap)
+    e_y = run.expected.e_y * 1e6
+    art.e_y.set_ydata([e_y, e_y])
+    makes, breaks = _contacts(run)
+    art.makes.set_data(makes, np.zeros(len(makes)))
+    art.breaks.set_data(breaks, np.zeros(len(breaks)))
+    if window is None:
+        after = gap[t >= makes[0]] if len(makes) else gap
+        window = 1.1 * max(float(np.max(np.abs(after))), abs(e_y), 1e-3)
+    art.ax.set_ylim(-window, window)
+    art.ax.set_xlim(0.0, run.t_end)
+    return art
+
+
+@dataclass(eq=False)
+class ComparedArtists:
+    """Artists of :func:`plot_compared_responses`: per label, the force and the gap lines."""
+
+    axes: tuple
+    f_e: dict
+    gap: dict
+
+
+def plot_compared_responses(axes, runs: Mapping, *, title: str | None = None) -> ComparedArtists:
+    """Contact force and ``x_e - x_E`` of several runs on shared axes, one colour per run.
+
+    Parameters
+    ----------
+    axes : sequence of 2 Axes
+        For ``f_e`` (N) and ``x_e - x_E`` (µm).
+    runs : mapping of str -> SimulationResult
+        Legend label -> run.
+    title : str, optional
+    """
+    ax_f, ax_g = axes
+    f_lines, g_lines = {}, {}
+    lim = 1e-3
+    for i, (label, run) in enumerate(runs.items()):
+        t, x_e, f_e = run.dense()
+        (f_lines[label],) = ax_f.plot(t, f_e, color=f"C{i}", lw=0.9, label=label)
+        gap = (x_e - run.x_E) * 1e6
+        (g_lines[label],) = ax_g.plot(t, gap, color=f"C{i}", lw=0.9, label=label)
+        makes, _ = _contacts(run)
+        after = gap[t >= makes[0]] if len(makes) else gap
+        lim = max(lim, float(np.max(np.abs(after))))
+    ax_g.axhline(0.0, color="0.4", lw=0.9)
+    ax_g.set_ylim(-1.1 * lim, 1.1 * lim)
+    ax_f.set_ylabel("f_e (N)")
+    ax_g.set_ylabel("x_e - x_E (µm)")
+    ax_g.set_xlabel("t (s)")
+    ax_f.legend(loc="upper right", fontsize="x-small")
+    for ax in axes:
+        ax.set_xlim(0.0, max(r.t_end for r in runs.values()))
+    if title:
+        ax_f.set_title(title)
+    return ComparedArtists(tuple(axes), f_lines, g_lines)
 
 
 # ----------------------------------------------------------------------------- step response

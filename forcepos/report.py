@@ -66,6 +66,7 @@ __all__ = [
     "export_html",
     "find_summary",
     "remote_resources",
+    "save_executed",
 ]
 
 NOTEBOOK_GLOB = "[0-9]*.ipynb"
@@ -256,6 +257,26 @@ def execute_notebook(path: Path | str, *, timeout: float | None = 600):
         first = _first_line(nb.cells[index].source) if index is not None else None
         error = ReportError(path.name, message, index, first)
     return nb, snapshots, error
+
+
+def save_executed(path: Path | str, *, timeout: float | None = 600) -> ReportError | None:
+    """Execute the notebook at ``path`` in a fresh kernel and save it in place with its outputs.
+
+    What nbval compares later is what this run printed. Machine-specific noise is not saved: the
+    widget state (model ids, the kernel's snapshot PNGs) and the cells' execution timestamps.
+    Returns the error if a cell failed (the notebook is then left unchanged).
+    """
+    import nbformat
+
+    path = Path(path)
+    nb, _, error = execute_notebook(path, timeout=timeout)
+    if error is not None:
+        return error
+    nb.metadata.pop("widgets", None)
+    for cell in nb.cells:
+        cell.metadata.pop("execution", None)
+    nbformat.write(nb, path)
+    return None
 
 
 # ----------------------------------------------------------------------------- summary

@@ -4,6 +4,9 @@ import pytest
 
 from forcepos import paper
 
+# tests/data holds notebooks the tests execute themselves; nbval must not collect them.
+collect_ignore_glob = ["data/*.ipynb"]
+
 
 @pytest.fixture(scope="session", params=[1, 2], ids=["set1", "set2"])
 def pole_set(request):

@@ -32,10 +32,12 @@ from browser import (
 
 pytestmark = pytest.mark.skipif(chromium_missing() is not None, reason=str(chromium_missing()))
 
-#: The live explorers to drive. The study's own, once written, e.g.
-#: ExplorerSpec(REPO / "notebooks" / "03_constrained_motion.ipynb"),
-#: ExplorerSpec(REPO / "notebooks" / "04_combined_simulation.ipynb"),
-EXPLORERS = [ExplorerSpec(FIXTURE)]
+#: The live explorers to drive: the study's force-loop explorer (notebook 3) and simulation
+#: explorer (notebook 4, Fig. 8 set-up: pole set #1, k_E = 1e5 N/m, T = 10 ms).
+EXPLORERS = [
+    ExplorerSpec(REPO / "notebooks" / "03_constrained_motion.ipynb"),
+    ExplorerSpec(REPO / "notebooks" / "04_combined_simulation.ipynb"),
+]
 
 #: Notebooks exported to HTML and loaded offline.
 REPORT_NOTEBOOKS = [FIXTURE]

@@ -374,3 +374,31 @@ def test_every_argument_is_documented(name, fn, owner):
     if "as for :func:" in doc:
         missing = set()
     assert not missing, f"{name}: undocumented arguments {sorted(missing)}"
+
+
+def test_near_barrier_draws_the_gap_in_micrometres():
+    run = forcepos.simulate(paper.FIG9.controller(), **paper.FIG9)
+    fig, ax = plots.new_figure(interactive=False)
+    dense = run.dense()
+    art = plots.plot_near_barrier(ax, run, dense=dense)
+    np.testing.assert_array_equal(art.gap.get_xdata(), dense[0])
+    np.testing.assert_allclose(art.gap.get_ydata(), (dense[1] - 0.2) * 1e6, rtol=0, atol=1e-9)
+    assert art.e_y.get_ydata()[0] == pytest.approx(0.002 / 2001 * 1e6)  # eq. (23), 0.9995 µm
+    assert len(art.makes.get_xdata()) == run.contact_kinds.count("make")
+    lo, hi = ax.get_ylim()
+    assert lo == -hi and hi < 1e3  # the approach from -200 mm does not squeeze the bounces
+    assert ax.get_ylabel() == "x_e - x_E (µm)"
+
+
+def test_compared_responses_one_colour_per_run():
+    sc = paper.FIG12
+    runs = {
+        "10 ms": forcepos.simulate(sc.controller(), **sc),
+        "continuous": forcepos.simulate(sc.controller(), **{**sc, "T": None}),
+    }
+    fig, axes = plots.new_figure(2, 1, sharex=True, interactive=False)
+    art = plots.plot_compared_responses(axes, runs, title="Fig. 12")
+    assert set(art.f_e) == set(runs)
+    assert art.f_e["10 ms"].get_color() != art.f_e["continuous"].get_color()
+    np.testing.assert_array_equal(art.f_e["continuous"].get_ydata(), runs["continuous"].dense()[2])
+    assert [t.get_text() for t in axes[0].get_legend().get_texts()] == ["10 ms", "continuous"]
