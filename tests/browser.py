@@ -435,6 +435,7 @@ class Press:
 class ExplorerRun:
     spec: ExplorerSpec
     presses: list[Press] = field(default_factory=list)
+    drags: list[Press] = field(default_factory=list)
     console_errors: list[str] = field(default_factory=list)
     failed_requests: list[str] = field(default_factory=list)
 
@@ -630,6 +631,31 @@ class Explorer:
     def press(self, name: str, key: str, timeout_ms: float = 20_000) -> Press:
         """Press ``key`` on slider ``name``; wait for the canvas pixels and the readout to change;
         check the readout against the kernel's new values. Returns the timings."""
+
+        def act():
+            handle = self.handle(name)
+            handle.focus()
+            handle.press(key)
+
+        return self._act(name, key, act, timeout_ms)
+
+    def drag(self, name: str, dx: float = 40.0, timeout_ms: float = 20_000) -> Press:
+        """Drag the handle of slider ``name`` by ``dx`` pixels with the mouse, as a user would,
+        then check as for :meth:`press` (timed from the mouse press)."""
+
+        def act():
+            box = self.handle(name).bounding_box()
+            x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+            self.page.mouse.move(x, y)
+            self.page.evaluate("() => window.__fp.keys.push({t: performance.now(), key: 'drag'})")
+            self.page.mouse.down()
+            self.page.mouse.move(x + dx / 2, y, steps=4)
+            self.page.mouse.move(x + dx, y, steps=4)
+            self.page.mouse.up()
+
+        return self._act(name, f"drag {dx:+g} px", act, timeout_ms)
+
+    def _act(self, name: str, key: str, act, timeout_ms: float) -> Press:
         self.quiesce()
         before = self.nb.kernel_values(self.cell_index)
         self.quiesce()
@@ -638,9 +664,7 @@ class Explorer:
                         readouts: window.__fp.readouts.length, keys: window.__fp.keys.length})""",
             self.canvas.element_handle(),
         )
-        handle = self.handle(name)
-        handle.focus()
-        handle.press(key)
+        act()
         try:
             self.page.wait_for_function(
                 """([h, n, k]) => {
@@ -723,6 +747,7 @@ def drive_explorer(
     for name in (spec.k_f, spec.pole):
         for key in spec.presses:
             run.presses.append(explorer.press(name, key))
+    run.drags.append(explorer.drag(spec.k_f))
     if screenshot is not None:
         Path(screenshot).parent.mkdir(parents=True, exist_ok=True)
         explorer.cell.scroll_into_view_if_needed()

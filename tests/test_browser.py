@@ -21,7 +21,6 @@ from pathlib import Path
 import pytest
 from browser import (
     ARTIFACTS,
-    FIXTURE,
     REPO,
     ExplorerSpec,
     JupyterLabServer,
@@ -32,15 +31,14 @@ from browser import (
 
 pytestmark = pytest.mark.skipif(chromium_missing() is not None, reason=str(chromium_missing()))
 
-#: The live explorers to drive: the study's force-loop explorer (notebook 3) and simulation
-#: explorer (notebook 4, Fig. 8 set-up: pole set #1, k_E = 1e5 N/m, T = 10 ms).
-EXPLORERS = [
-    ExplorerSpec(REPO / "notebooks" / "03_constrained_motion.ipynb"),
-    ExplorerSpec(REPO / "notebooks" / "04_combined_simulation.ipynb"),
-]
+NOTEBOOKS = sorted((REPO / "notebooks").glob("[0-9]*.ipynb"))
 
-#: Notebooks exported to HTML and loaded offline.
-REPORT_NOTEBOOKS = [FIXTURE]
+#: The live explorers to drive: every notebook that has one (02 position design, 03 force loop,
+#: 04 and 05 simulation; all start from pole set #1, k_E = 1e5 N/m, T = 10 ms).
+EXPLORERS = [ExplorerSpec(nb) for nb in NOTEBOOKS if "Explorer(" in nb.read_text()]
+
+#: Notebooks exported to HTML and loaded offline: the study's own.
+REPORT_NOTEBOOKS = NOTEBOOKS
 
 LATENCY_TARGET_MS = 300.0
 
@@ -94,6 +92,7 @@ def test_explorer_redraws_and_readout_matches_core(context, lab_server, spec, ca
             stacklevel=1,
         )
     assert len(run.presses) == 2 * len(spec.presses)
+    assert len(run.drags) == 1  # the k_f slider dragged with the mouse, checked like the presses
     assert not run.console_errors, f"console errors in JupyterLab: {run.console_errors}"
     assert not run.failed_requests, f"failed requests in JupyterLab: {run.failed_requests}"
 
@@ -156,7 +155,9 @@ def test_report_pages_load_offline(context, report):
                     assert Path(link.removeprefix("file://")).is_file(), link
             else:
                 assert images, f"{path.name}: no images"
-                assert page.locator(".fp-widget-note").count() >= 1
+                source = next(nb for nb in REPORT_NOTEBOOKS if path.stem.endswith(nb.stem))
+                if "Explorer(" in source.read_text():  # a live explorer: its static snapshot
+                    assert page.locator(".fp-widget-note").count() >= 1
         finally:
             page.close()
         assert not refused, f"{path.name} asked for non-file resources: {refused}"
