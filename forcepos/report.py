@@ -10,8 +10,9 @@ The pages load nothing from the network and need no JavaScript:
 - figures are embedded as ``data:`` URIs (PNG);
 - nbconvert's CDN scripts (require.js, MathJax, Mermaid, the Jupyter widgets HTML manager) are
   left out of the template;
-- LaTeX math is kept as its TeX source, set in a code font (``<code class="fp-tex">``, display
-  math in ``<pre class="fp-tex">``): exact, searchable and copyable, with no renderer to ship;
+- LaTeX math in Markdown is converted to MathML by latex2mathml, which browsers render natively
+  (no MathJax from a CDN), ``\tag{}`` as an equation number; the TeX stays in a ``data-tex``
+  attribute, and whatever latex2mathml cannot convert is shown as TeX source in a code font;
 - a live widget (an ipywidgets explorer, an ipympl figure) appears as a static snapshot of its
   state at the end of the run: the figure as a PNG drawn by the kernel from the figure itself,
   the readouts' HTML, each slider's name and value, and a note that the sliders need JupyterLab.
@@ -486,6 +487,10 @@ code.fp-tex, pre.fp-tex { font-family: var(--jp-code-font-family, monospace); ba
 code.fp-tex { padding: 0 0.2em; }
 pre.fp-tex, code.fp-tex-display { display: block; padding: 0.4em 0.8em; margin: 0.5em 2em;
   white-space: pre-wrap; }
+.fp-math-display { display: flex; align-items: center; justify-content: center; gap: 2em;
+  margin: 0.6em 0; overflow-x: auto; }
+.fp-math-display math { font-size: 1.1em; }
+.fp-eqno { color: #555; }
 .fp-widget-static { border-left: 3px solid #8ab; padding: 0.2em 0 0.4em 0.8em; }
 .fp-widget-note { font-family: var(--jp-ui-font-family, sans-serif); font-size: 0.85em;
   color: #456; background: #eef5f8; padding: 0.3em 0.6em; margin: 0.2em 0 0.6em; }
@@ -514,23 +519,48 @@ _TEMPLATE = r"""{%- extends 'index.html.j2' -%}
 """
 
 
+_TAG = re.compile(r"\\tag\{([^{}]*)\}")
+
+
+def tex_to_html(tex: str, display: bool = False) -> str:
+    """LaTeX math as MathML (rendered by the browser, nothing to load), its TeX kept alongside.
+
+    ``\\tag{13}`` becomes an equation number at the right. If latex2mathml cannot convert the
+    input, the TeX source is shown in a code font instead.
+    """
+    from latex2mathml.converter import convert
+
+    tex = tex.strip()
+    tags = _TAG.findall(tex)
+    body = _TAG.sub("", tex).strip()
+    source = html.escape(tex, quote=True)
+    try:
+        mathml = convert(body, display="block" if display else "inline")
+    except Exception:  # latex2mathml covers most of LaTeX math, not all of it
+        cls = "fp-tex fp-tex-display" if display else "fp-tex"
+        return f'<code class="{cls}">{html.escape(tex, quote=False)}</code>'
+    if not display:
+        return f'<span class="fp-math" data-tex="{source}">{mathml}</span>'
+    number = f'<span class="fp-eqno">({html.escape(", ".join(tags))})</span>' if tags else ""
+    return f'<div class="fp-math fp-math-display" data-tex="{source}">{mathml}{number}</div>'
+
+
 def _tex_renderer_class():
     from nbconvert.filters.markdown_mistune import IPythonRenderer
 
-    class TexAsSource(IPythonRenderer):
-        """Math as its TeX source in a code font: nothing to load, nothing mis-rendered."""
+    class TexAsMathML(IPythonRenderer):
+        """Math as MathML, which Chromium, Firefox and Safari render natively, offline."""
 
         def inline_math(self, body: str) -> str:
-            return f'<code class="fp-tex">{html.escape(body.strip(), quote=False)}</code>'
+            return tex_to_html(body)
 
         def block_math(self, body: str) -> str:
-            return f'<code class="fp-tex fp-tex-display">{html.escape(body.strip(), quote=False)}</code>'
+            return tex_to_html(body, display=True)
 
         def latex_environment(self, name: str, body: str) -> str:
-            text = f"\\begin{{{name}}}{body}\\end{{{name}}}"
-            return f'<code class="fp-tex fp-tex-display">{html.escape(text, quote=False)}</code>'
+            return tex_to_html(f"\\begin{{{name}}}{body}\\end{{{name}}}", display=True)
 
-    return TexAsSource
+    return TexAsMathML
 
 
 def _exporter(with_code: bool):
@@ -599,7 +629,7 @@ def _header(title: str, summary: str, error: ReportError | None, with_code: bool
         f'<p class="fp-summary">{html.escape(summary)}</p>{failed}'
         f'<p class="fp-meta">Executed {now} with forcepos {html.escape(__version__)}, '
         f"Python {sys.version.split()[0]}; {code}. This page loads nothing from the network; "
-        "math is shown as its TeX source.</p>"
+        "math is MathML, rendered by the browser.</p>"
         "</header>"
     )
 
@@ -880,7 +910,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
             "top to bottom in a fresh Python kernel of this environment and write an offline "
             "HTML report into the --out directory: one self-contained page per notebook "
             "(figures embedded as data: URIs, no scripts, styles or fonts from the network, "
-            "math shown as TeX source, live widgets as a static snapshot of their final state "
+            "math as MathML, live widgets as a static snapshot of their final state "
             "with a note that the sliders need JupyterLab) and index.html linking them with a "
             "one-line summary each. A notebook's summary is the first output line starting "
             "with 'Summary:', else the first Markdown paragraph starting with 'Summary:', else "

@@ -239,10 +239,22 @@ def test_widgets_are_a_static_snapshot_with_a_note(built):
     assert 'class="fp-widget-note"' not in _pages(built[0])["02_tagged.html"]
 
 
-def test_math_is_kept_as_tex_source(built):
+def test_math_is_mathml_with_its_tex_kept(built):
     page = _pages(built[0])["01_explorer_fixture.html"]
-    assert r'<code class="fp-tex">k_f k_E &lt; g_{\max}</code>' in page
-    assert r'<code class="fp-tex fp-tex-display">e_f = \frac{f_d}{1 + k_f k_E}.</code>' in page
+    assert '<span class="fp-math" data-tex="k_f k_E &lt; g_{\\max}"><math ' in page
+    assert (
+        '<div class="fp-math fp-math-display" data-tex="e_f = \\frac{f_d}{1 + k_f k_E}."><math '
+        in page
+    )
+    assert "<mfrac>" in page  # the fraction is typeset, not shown as TeX
+
+
+def test_tex_to_html_numbers_equations_and_falls_back():
+    out = report.tex_to_html(r"Y(s) = G_o(s) X_i(s) \tag{13}", display=True)
+    assert out.endswith('<span class="fp-eqno">(13)</span></div>') and "<math" in out
+    assert "tag" not in out.split('data-tex="')[1].split('">', 1)[1]  # not rendered as text
+    bad = report.tex_to_html(r"\frac{1}{", display=False)
+    assert bad.startswith('<code class="fp-tex">') or "<math" in bad
 
 
 # ----------------------------------------------------------------------------- failures
