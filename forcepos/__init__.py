@@ -1,5 +1,6 @@
 """forcepos: combined position/force control of a one-dimensional manipulator."""
 
+from . import tables
 from ._table import Table
 from .analysis import (
     G_E,
@@ -56,6 +57,7 @@ __all__ = [
     "HybridLoop",
     "build_loop",
     "Table",
+    "tables",
 ]
 
 __version__ = "0.1.0"

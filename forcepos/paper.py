@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from decimal import ROUND_DOWN, ROUND_HALF_UP, Decimal
 
 from ._table import Table
-from .analysis import force_gain_bound, force_loop_poles, open_loop_poles
+from .analysis import force_gain_bound, force_loop_poles, open_loop_poles, root_locus
 from .design import PositionController, design_position_controller
 from .model import Plant
 
@@ -44,6 +44,7 @@ __all__ = [
     "ScenarioStability",
     "scenario_stability",
     "comparison_table",
+    "root_loci",
 ]
 
 #: The plant of section 5: m_r = 20 kg, m_e = 2 kg, c_r = 500 N s/m, c_s = 5 N s/m, k_s = 3000 N/m.
@@ -496,3 +497,20 @@ def comparison_table(rows: list[Comparison], title: str = "") -> Table:
         title=title,
         align=["left", "right", "right", "right", "left"],
     )
+
+
+def root_loci(pole_set: int, k_f: float = 0.02):
+    """The root loci of Figs. 6 (set #1) or 7 (set #2), one per ``k_E`` of the tables.
+
+    Each locus runs over the printed range of ``k_f k_E`` where the report gives one (Figs. 6c,
+    7a), else to 1.05 times the bound. Returns ``(figure label, k_E, RootLocus, closed-loop poles
+    at k_f)`` per ``k_E``; ``k_f`` defaults to the simulations' 0.02 m/N.
+    """
+    ctl = controller(pole_set)
+    out = []
+    for label, s, k_E, printed_range in ROOT_LOCUS_FIGURES:
+        if s != pole_set:
+            continue
+        rl = root_locus(ctl, k_E, printed_range[1] if printed_range else None)
+        out.append((label, k_E, rl, force_loop_poles(ctl, k_E, k_f)))
+    return out

@@ -1,0 +1,65 @@
+"""Tests of forcepos.tables: the study's tables hold the numbers the core computes."""
+
+import pytest
+
+import forcepos
+from forcepos import paper, tables
+
+
+def row(table, first):
+    return next(r for r in table.rows if r[0] == first)
+
+
+def test_parameters_and_modes():
+    t = tables.parameters()
+    assert row(t, "k_s") == ["k_s", "sensor stiffness", "3000", "N/m"]
+    m = tables.modes()
+    # k_E = 1e5: the contact mode at 226.94 rad/s, damping ratio 0.0055
+    fast = [r for r in m.rows if r[0] == "100,000" and r[1] == "oscillatory"][0]
+    assert fast[3] == "226.94" and fast[4] == "0.0055"
+
+
+def test_bounds_and_sampled_bounds():
+    b = tables.bounds()
+    assert b.rows[2][:4] == ["#1", "100,000", "2041.3380", "12.059"]  # tables of section 5
+    s = tables.sampled_bounds(0.01)
+    assert s.header[3] == "sampled 10 ms"
+    assert s.rows[2][:5] == ["#1", "100,000", "2041.34", "1386.12", "-32.1%"]
+    assert s.rows[5][:5] == ["#2", "100,000", "27542.41", "17320.40", "-37.1%"]
+
+
+def test_scenarios_and_runs():
+    t = tables.scenarios()
+    assert row(t, "Fig. 8") == ["Fig. 8", "2000", "2041.34", "1386.12", "UNSTABLE"]
+    assert row(t, "Fig. 9")[-1] == "stable"
+    run = forcepos.simulate(paper.FIG12.controller(), **paper.FIG12)
+    r = row(tables.runs({"Fig. 12": run}), "Fig. 12")
+    assert r[:5] == ["Fig. 12", "#1", "1,000", "0.02", "20"]
+    assert r[5] == str(len(run.contact_times)) and r[7] == "unstable"
+
+
+def test_steady_states_against_eqs_19_to_24():
+    t = tables.steady_states([paper.FIG9, paper.FIG8, paper.FIG15], t_end=40.0)
+    fig9 = row(t, "Fig. 9")
+    assert fig9[1] == fig9[2] == "0.001000"  # eq. (23): 2 mm / 2001
+    assert fig9[3] == fig9[4] == "0.099950"  # eq. (24)
+    assert row(t, "Fig. 8")[2] == "(bouncing)"
+    fig15 = row(t, "Fig. 15")
+    assert fig15[5] == fig15[6] == "0.497512"  # eq. (21): 100 N / 201
+    assert fig15[7] == "0.5"  # printed in the report
+
+
+def test_controllers_compared():
+    sc = paper.FIG10
+    results = {"10 ms": forcepos.simulate(sc.controller(), **sc)}
+    t = tables.controllers_compared(results)
+    assert t.rows[0][2] == results["10 ms"].verdict.message
+    assert t.rows[0][2].startswith("stable: spectral radius")
+
+
+def test_root_loci_use_the_printed_ranges():
+    loci = paper.root_loci(1)
+    assert [label for label, *_ in loci] == ["Fig. 6a", "Fig. 6b", "Fig. 6c"]
+    label, k_E, rl, at = loci[2]
+    assert rl.gains[-1] == 2100.0  # "Fig. 6c: k_f k_E = 0-2100"
+    assert at == pytest.approx(forcepos.force_loop_poles(paper.controller(1), 1e5, 0.02))
