@@ -54,6 +54,10 @@ def check_choice(name: str, value, choices):
 
 def check_array_finite(name: str, values, shape=None) -> np.ndarray:
     """Return ``values`` as a float array of the given shape with finite entries."""
+    if isinstance(values, bool) or any(
+        isinstance(v, (bool, np.bool_)) for v in np.ravel(np.asarray(values, dtype=object))
+    ):
+        raise ValueError(f"{name} must be an array of finite real numbers; got {values!r}")
     try:
         arr = np.asarray(values, dtype=float)
     except (TypeError, ValueError):

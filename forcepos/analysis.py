@@ -61,8 +61,16 @@ def _check_ctl(ctl) -> PositionController:
     return ctl
 
 
-def _check_T(T):
+def _check_T(T, integrator="forward"):
+    """``T`` as a float or None; ``integrator`` must be one of INTEGRATORS and, without a
+    sampling period, the default (it only says how a *sampled* controller integrates)."""
+    check_choice("integrator", integrator, INTEGRATORS)
     if T is None:
+        if integrator != "forward":
+            raise ValueError(
+                f"integrator = {integrator!r} applies to a sampled controller only; give a "
+                "sampling period T or leave integrator at its default"
+            )
         return None
     return check_positive("T", T, "s")
 
@@ -269,8 +277,7 @@ def force_loop_poles(
     """
     _check_ctl(ctl)
     k_E, k_f = _check_gains(k_E, k_f)
-    T = _check_T(T)
-    check_choice("integrator", integrator, INTEGRATORS)
+    T = _check_T(T, integrator)
     if T is None:
         P, N = force_loop_polynomials(ctl, k_E)
         return _roots(padd(P, k_f * k_E * N))
@@ -507,8 +514,20 @@ def force_gain_bound(
     """
     _check_ctl(ctl)
     k_E = check_nonnegative("k_E", k_E, "N/m")
-    T = _check_T(T)
-    check_choice("integrator", integrator, INTEGRATORS)
+    T = _check_T(T, integrator)
+    if k_E == 0.0:
+        # No barrier, no contact force: the force loop is open whatever k_f (g = 0 always).
+        v = stability(ctl, 0.0, 0.0, T=T, integrator=integrator)
+        return ForceGainBound(
+            g_max=math.inf if v.stable else 0.0,
+            omega=math.nan,
+            stable_at_zero=v.stable,
+            intervals=((0.0, math.inf),) if v.stable else (),
+            k_E=k_E,
+            T=T,
+            integrator=None if T is None else integrator,
+            method="k_E = 0: no barrier, the force loop is open",
+        )
     P, N = force_loop_polynomials(ctl, k_E)
     if T is None:
 
@@ -527,22 +546,8 @@ def force_gain_bound(
         )
 
     def rho(g):
-        M = sampled_loop_matrix(ctl, k_E, g / k_E if k_E > 0 else 0.0, T, integrator)
+        M = sampled_loop_matrix(ctl, k_E, g / k_E, T, integrator)
         return float(np.max(np.abs(np.linalg.eigvals(M))))
-
-    if k_E == 0.0:
-        # No force feedback is possible without a barrier: g = 0 only.
-        stable0 = rho(0.0) < 1.0
-        return ForceGainBound(
-            g_max=0.0 if not stable0 else math.inf,
-            omega=math.nan,
-            stable_at_zero=stable0,
-            intervals=((0.0, math.inf),) if stable0 else (),
-            k_E=k_E,
-            T=T,
-            integrator=integrator,
-            method="k_E = 0: the force loop is open",
-        )
 
     if integrator == "forward":
         M0 = sampled_loop_matrix(ctl, k_E, 0.0, T, "forward")
@@ -769,7 +774,13 @@ def root_locus(
     RootLocus
     """
     _check_ctl(ctl)
-    k_E = check_nonnegative("k_E", k_E, "N/m")
+    k_E = check_positive("k_E", k_E, "N/m (at k_E = 0 there is no force loop, hence no locus)")
+    if (
+        isinstance(max_points, bool)
+        or not isinstance(max_points, (int, np.integer))
+        or max_points < 2
+    ):
+        raise ValueError(f"max_points must be an integer >= 2; got {max_points!r}")
     if bound is None:
         bound = force_gain_bound(ctl, k_E)
     elif not isinstance(bound, ForceGainBound) or bound.T is not None or bound.k_E != k_E:

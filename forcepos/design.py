@@ -90,8 +90,11 @@ def closed_loop_polynomial(plant: Plant, gains, k_E: float = 0.0) -> np.ndarray:
     k_E : float
         Barrier stiffness (N/m); 0 for unconstrained motion.
     """
+    if not isinstance(plant, Plant):
+        raise ValueError(f"plant must be a forcepos.Plant; got {type(plant).__name__}")
+    gains = check_array_finite("gains", gains, shape=(5,))
     base, cols = _feedback_terms(plant, k_E)
-    poly = base + np.asarray(gains, dtype=float) @ cols
+    poly = base + gains @ cols
     return poly / (plant.m_r * plant.m_e)
 
 

@@ -16,6 +16,7 @@ from ._checks import (
     check_positive,
     check_real,
 )
+from ._poly import horner as _horner
 from .analysis import INTEGRATORS, SteadyState, Verdict, _check_ctl, stability, steady_state
 from .design import PositionController
 
@@ -33,13 +34,15 @@ __all__ = [
 #: floats per sample, so 2e7 samples take a few GB.
 MAX_SAMPLES = 20_000_000
 
-#: A run stops, flagged as diverged, when ``|x_r - x_E|`` or ``|x_e - x_E|`` exceeds this (m).
-DIVERGENCE_LIMIT = 1e3
+#: A run stops, flagged as diverged, when ``|x_r - x_E|`` or ``|x_e - x_E|`` exceeds this many
+#: times the problem's own scale: the largest of 1 mm, the set-point offset ``|x_d - x_E| +
+#: k_f |f_d|`` and the initial distances ``|x_r(0) - x_E|``, ``|x_e(0) - x_E|``.
+DIVERGENCE_LIMIT = 1e6
 
 _TAYLOR_ORDER = 12  # degree of the local polynomial of the switching function on a sub-step
 _SUBSTEP_NORM = 0.25  # sub-steps are short enough that ||G_balanced|| * width <= this
 _MAX_BLOCK = 64  # most samples stepped at once while no contact event can occur
-_MAX_EVENTS_PER_SAMPLE = 10_000
+_MAX_EVENTS_PER_CELL = 10_000
 
 
 # ----------------------------------------------------------------------------- the loop
@@ -111,6 +114,20 @@ def build_loop(
     controller of the report's analysis, ``u = k5 q - k x`` at all times, reported every
     ``output_step`` seconds.
     """
+    _check_ctl(ctl)
+    k_E = check_nonnegative("k_E", k_E, "N/m")
+    k_f = check_nonnegative("k_f", k_f, "m/N")
+    x_E, x_d, f_d = (check_real(n, v) for n, v in (("x_E", x_E), ("x_d", x_d), ("f_d", f_d)))
+    check_choice("integrator", integrator, INTEGRATORS)
+    if T is None:
+        output_step = check_positive("output_step", output_step, "s")
+        if integrator != "forward":
+            raise ValueError(
+                f"integrator = {integrator!r} applies to a sampled controller only; give a "
+                "sampling period T or leave integrator at its default"
+            )
+    else:
+        T = check_positive("T", T, "s")
     plant = ctl.plant
     K4, k5 = ctl.gains[:4], ctl.k5
     # In barrier-relative positions the plant is x' = A(s k_E) x + B u exactly: the constant
@@ -186,7 +203,7 @@ class _Mode:
     def __init__(self, G, J, i_h, period, n_sub, block, balanced):
         d = len(G)
         K = _TAYLOR_ORDER
-        self.G, self.J = G, J
+        self.J = J
         self.dt = dt = period / n_sub
         grid = _powers(expm(G * dt), n_sub + 1)  # e^{G i dt}
         grid[n_sub] = expm(G * period)  # the full sample exactly, not as a product
@@ -200,7 +217,6 @@ class _Mode:
         self.powers_flat = powers.reshape(-1, d)
         self.k_range = np.arange(K + 1, dtype=float)
         self.h_rows = powers[:, i_h, :]  # Taylor coefficients of h: h_rows @ z, (K+1, d)
-        self.widths = np.full(n_sub, dt)
         # Remainder bounds in the balanced norm: |e_h G^k z| <= c_norm g_norm^k |z / scale|_inf.
         Gb, (scale, _) = balanced
         self.inv_scale = 1.0 / scale
@@ -307,6 +323,8 @@ class SimulationResult:
     def _z_at(self, t, component: int | None = None) -> np.ndarray:
         """Exact states at times ``t`` (all components, or just ``component`` of ``z``)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
+        if t.ndim != 1:
+            raise ValueError(f"t must be a number or a 1-D array of times (s); got shape {t.shape}")
         if not np.all(np.isfinite(t)) or np.any((t < 0) | (t > self.t_end * (1 + 1e-12))):
             raise ValueError(
                 f"t must lie within the simulated span [0, {self.t_end:g}] s; got values from "
@@ -366,7 +384,14 @@ class SimulationResult:
         f_e : ndarray
             Contact force (N).
         """
-        points_per_sample = int(check_positive("points_per_sample", points_per_sample))
+        if (
+            isinstance(points_per_sample, bool)
+            or not isinstance(points_per_sample, (int, np.integer))
+            or points_per_sample < 1
+        ):
+            raise ValueError(
+                f"points_per_sample must be an integer >= 1; got {points_per_sample!r}"
+            )
         n = len(self.t) - 1
         grid = np.linspace(0.0, self.t_end, n * points_per_sample + 1)
         t = np.union1d(grid, self.contact_times)
@@ -385,14 +410,6 @@ class SimulationResult:
 
 
 # ----------------------------------------------------------------------------- the stepper
-def _horner(p, u):
-    """``p`` (Python floats, highest power first) at ``u``."""
-    acc = 0.0
-    for c in p:
-        acc = acc * u + c
-    return acc
-
-
 def _horner_with_derivative(p, u):
     """``p(u)`` and ``p'(u)`` together."""
     f, df = 0.0, 0.0
@@ -416,14 +433,15 @@ class _Stepper:
 
     A monotone sub-step with a sign change holds exactly one crossing (safeguarded Newton); any
     other has the roots of its polynomial isolated and the first sign change located by Brent's
-    method. Crossings closer together than about 1e-13 s count as a graze (no contact).
+    method. A touch whose penetration stays within the rounding tolerance ``64 eps`` times the
+    problem's scale (about 1e-17 to 1e-14 m) counts as a graze: no contact.
     """
 
     def __init__(self, loop: HybridLoop, h_scale: float):
         self.loop = loop
         self.period = loop.period
         self.i_h = loop.index("x_e")
-        self.i_pos = [loop.index("x_r"), self.i_h]
+        self.i_xr = loop.index("x_r")
         balanced = [matrix_balance(G, permute=False, separate=True) for G in loop.flow]
         norms = [np.linalg.norm(b[0], np.inf) for b in balanced]
         self.n_sub = max(1, math.ceil(max(norms) * loop.period / _SUBSTEP_NORM))
@@ -500,13 +518,15 @@ class _Stepper:
             u = new
         return u  # pragma: no cover
 
-    def first_crossing(self, p, start_sign):
+    def first_crossing(self, p, start_sign, remainder=0.0):
         """First crossing in (0, 1] of a sub-step polynomial ``p`` (u = fraction), or None.
 
-        ``start_sign`` is the sign of h just after u = 0. The roots of ``p`` are isolated first,
-        so that a crossing after a near-graze is not missed and a graze is not taken for one.
+        ``start_sign`` is the sign of h just after u = 0; ``remainder`` bounds ``|h - p|`` (m).
+        The roots of ``p`` are isolated first, so that a crossing after a near-graze is not
+        missed and a graze is not taken for one. Values of ``p`` within the tolerance plus the
+        remainder of zero count as on the surface.
         """
-        tol = self.h_tol
+        tol = self.h_tol + remainder
         if max(abs(c) for c in p) <= tol:
             return None  # resting on the surface
         roots = np.roots(p)
@@ -539,14 +559,15 @@ class _Stepper:
         """On a sub-step that starts on the surface (h(0) = 0): its first crossing, or None.
 
         ``p(u) = u q(u)``; the crossings in (0, 1] are those of ``q``, which starts with the mode's
-        sign. ``q`` is cleared when its constant term dominates the rest (and the remainder,
-        ``|R(u)/u| <= remainder / u`` bounded on ``u >= 1e-9`` by ``1e9 remainder``).
+        sign. ``q`` is cleared when its constant term dominates the rest and the remainder
+        (``|R(u)/u|`` is bounded by the remainder bound at ``u = 1``, all its terms being
+        ``|a_k| w^k u^(k-1)`` with ``k > K``).
         """
         q = p[:-1]
         q0 = q[-1]
-        if q0 * mode_sign > 0 and abs(q0) > sum(abs(c) for c in q[:-1]) + 1e9 * remainder:
+        if q0 * mode_sign > 0 and abs(q0) > sum(abs(c) for c in q[:-1]) + remainder:
             return None
-        return self.first_crossing(p, mode_sign)
+        return self.first_crossing(p, mode_sign, remainder)
 
     @staticmethod
     def taylor_state(mode: _Mode, z, delta):
@@ -563,7 +584,7 @@ class _Stepper:
         """
         i_h, K = self.i_h, _TAYLOR_ORDER
         done = 0.0
-        for _ in range(_MAX_EVENTS_PER_SAMPLE):
+        for _ in range(_MAX_EVENTS_PER_CELL):
             mode = self.modes[s]
             left = width - done
             if left <= 1e-12 * self.dt:
@@ -580,7 +601,7 @@ class _Stepper:
             done += u * left
             s = 1 - s
             events.append((t0 + done, "make" if s else "break", z, s))
-        raise RuntimeError(f"more than {_MAX_EVENTS_PER_SAMPLE} contact events in one cell")
+        raise RuntimeError(f"more than {_MAX_EVENTS_PER_CELL} contact events in one cell")
 
     def _first_hit(self, mode, s, lefts, h_right, bad, on_surface):
         """Among the cells ``bad`` (indices, in time order) the first crossing: ``(cell, u)``.
@@ -607,7 +628,7 @@ class _Stepper:
                 elif single:
                     u = self.single_root(p)
                 elif abs(coeffs[0]) > tol:
-                    u = self.first_crossing(p, math.copysign(1.0, coeffs[0]))
+                    u = self.first_crossing(p, math.copysign(1.0, coeffs[0]), rem)
                 else:  # the cell starts on the surface: a crossing exactly at a grid point?
                     sign = self.leading_sign(mode, lefts[i])
                     u = (
@@ -619,8 +640,11 @@ class _Stepper:
                     return i, u
         return None
 
-    def run(self, z0, s, n):
+    def run(self, z0, s, n, limit):
         """Step ``n`` samples from the pre-jump state ``z0`` at t = 0 in mode ``s``.
+
+        The run stops, flagged as diverged, where ``|x_r - x_E|`` or ``|x_e - x_E|`` would
+        exceed ``limit`` (m).
 
         Each pass takes the rest of the current sample (from grid point ``c``) and up to ``L``
         whole samples after it, all by matrix products; the cells are certified by the chord test
@@ -630,7 +654,6 @@ class _Stepper:
         """
         N, dt, tol, i_h, T = self.n_sub, self.dt, self.h_tol, self.i_h, self.period
         d = len(z0)
-        limit = DIVERGENCE_LIMIT
         pre = np.empty((n + 1, d))
         post = np.empty((n + 1, d))
         sample_mode = np.empty(n + 1, dtype=np.int8)
@@ -662,6 +685,7 @@ class _Stepper:
             n_R, total = n_rest + 1, n_rest + 1 + Lb * (N + 1)
             states = mode.buffer[:total]
             np.matmul(mode.rest_from[c], z, out=states[:n_R].reshape(-1))
+            W = np.empty((0, d))  # post-jump states of this pass's whole samples
             if Lb:
                 W = (mode.post_from[c][: Lb * d] @ z).reshape(Lb, d)
                 np.matmul(W, mode.grid_flat, out=states[n_R:].reshape(Lb, -1))
@@ -682,7 +706,7 @@ class _Stepper:
             # samples k+1 .. k+entered have begun before the stop
             entered = 0 if stop < n_rest else min(Lb, (stop - n_R) // (N + 1) + 1)
             if hit is None:
-                entered = Lb + 1 if k + Lb + 1 <= n else Lb
+                entered = Lb + 1  # Lb <= n - k - 1: the pass ends at a sample instant
             sizes = np.abs(ends[:entered, [0, i_h]]).max(axis=1) if entered else np.zeros(0)
             if entered and not np.all(sizes <= limit):  # also catches inf and nan
                 first_big = int(np.argmin(sizes <= limit))
@@ -695,8 +719,9 @@ class _Stepper:
             if entered:
                 pre[k + 1 : k + entered + 1] = ends[:entered]
                 n_post = min(entered, Lb)
-                post[k + 1 : k + n_post + 1] = W[:n_post]
-                sample_mode[k + 1 : k + n_post + 1] = s
+                if n_post:
+                    post[k + 1 : k + n_post + 1] = W[:n_post]
+                    sample_mode[k + 1 : k + n_post + 1] = s
                 if entered > Lb:  # the last sample end of the run, or the start of the next pass
                     post[k + entered] = mode.J @ ends[Lb]
                     sample_mode[k + entered] = s
@@ -714,7 +739,7 @@ class _Stepper:
                 m, cell = k + 1 + (i - n_R) // (N + 1), (i - n_R) % (N + 1)
             t_cell = m * T + cell * dt
             z = self.taylor_state(mode, lefts[i], u * dt)
-            if not abs(z[self.i_pos[0]]) <= limit:  # x_r far out, inf or nan: diverged
+            if not abs(z[self.i_xr]) <= limit:  # x_r far out, inf or nan: diverged
                 n_done, diverged = m, True
                 break
             z[i_h] = 0.0  # exactly on the surface
@@ -738,6 +763,7 @@ class _Stepper:
             "sample_mode": sample_mode[: n_done + 1],
             "events": [e for e in events if e[0] <= n_done * T * (1 + 1e-15)],
             "diverged": diverged,
+            "mode": s,
         }
 
 
@@ -754,7 +780,7 @@ def simulate(
     t_end: float,
     integrator: str = "forward",
     x0=None,
-    output_step: float = 1e-3,
+    output_step: float | None = None,
 ) -> SimulationResult:
     """Simulate the combined position/force loop with unilateral contact, exactly.
 
@@ -788,8 +814,8 @@ def simulate(
         How the sampled controller integrates ``x_i - x_e`` (see :func:`build_loop`).
     x0 : array_like, shape (4,), optional
         Initial plant state ``[x_r, v_r, x_e, v_e]`` (m, m/s); default at rest at the origin.
-    output_step : float
-        With ``T=None``: spacing of the reported instants (s).
+    output_step : float, optional
+        With ``T=None`` only: spacing of the reported instants (s), default 1 ms.
 
     Returns
     -------
@@ -812,9 +838,20 @@ def simulate(
     check_choice("integrator", integrator, INTEGRATORS)
     if T is not None:
         T = check_positive("T", T, "s")
+        if output_step is not None:
+            raise ValueError(
+                f"output_step applies to the continuous-time controller (T=None) only; with a "
+                f"sampling period the run is reported at its samples; got T = {T!r} s and "
+                f"output_step = {output_step!r} s"
+            )
         step = T
     else:
-        step = check_positive("output_step", output_step, "s")
+        if integrator != "forward":
+            raise ValueError(
+                f"integrator = {integrator!r} applies to a sampled controller only; give a "
+                "sampling period T or leave integrator at its default"
+            )
+        step = check_positive("output_step", 1e-3 if output_step is None else output_step, "s")
     n_float = t_end / step
     if n_float > MAX_SAMPLES:
         raise ValueError(
@@ -845,12 +882,14 @@ def simulate(
     z[:4] = x0
     z[[0, 2]] -= x_E  # barrier-relative positions
     z[-1] = 1.0
-    h_scale = max(1e-3, abs(x_d - x_E) + k_f * abs(f_d), float(np.max(np.abs(z[:4]))))
-    stepper = _Stepper(loop, h_scale)
+    # the problem's length scale (m): set-point offset and initial distances from the barrier
+    scale = max(1e-3, abs(x_d - x_E) + k_f * abs(f_d), abs(z[0]), abs(z[2]))
+    stepper = _Stepper(loop, scale)
+    limit = DIVERGENCE_LIMIT * scale
     i_h = stepper.i_h
     # In contact if x_e >= x_E (SPEC); on the surface the stepper decides by where the motion
     # goes next.
-    out = stepper.run(z, 1 if z[i_h] >= 0 else 0, n)
+    out = stepper.run(z, 1 if z[i_h] >= 0 else 0, n, limit)
     pre, post, diverged = out["pre"], out["post"], out["diverged"]
     t = np.arange(len(pre)) * step
     events = out["events"]
@@ -863,12 +902,11 @@ def simulate(
     # an event at a sample instant (deciding the mode on the surface) supersedes the sample start
     keep = np.append(np.diff(seg_t) > 0, True)
     seg_t, seg_z, seg_mode = seg_t[keep], seg_z[keep], seg_mode[keep]
-    limit = DIVERGENCE_LIMIT
     if diverged:
         message = (
-            f"diverged: stopped at t = {t[-1]:.6g} s, where |x_r| or |x_e| would leave "
-            f"{limit:g} m of the barrier within the next sample "
-            f"({_why(ctl, k_E, k_f, T, integrator)})"
+            f"diverged: stopped at t = {t[-1]:.6g} s, where x_r or x_e would leave the simulated "
+            f"region ({limit:.3g} m from the barrier) within the next sample; "
+            + _why(ctl, k_E, k_f, T, integrator, out["mode"])
         )
     else:
         message = f"completed: {t[-1]:g} s, {len(events)} contact events"
@@ -905,7 +943,10 @@ def simulate(
     )
 
 
-def _why(ctl, k_E, k_f, T, integrator) -> str:
-    """The linear verdict of the loop in contact, for a divergence message."""
+def _why(ctl, k_E, k_f, T, integrator, mode) -> str:
+    """The linear verdict of the loop the run was in when it stopped (free motion or contact)."""
+    if mode == 0:
+        v = stability(ctl, 0.0, 0.0, T=T, integrator=integrator)
+        return f"it was in free motion, where the position loop is {v.message}"
     v = stability(ctl, k_E, k_f, T=T, integrator=integrator)
-    return f"the loop in permanent contact is {v.message}"
+    return f"it was in contact, where the loop is {v.message}"

@@ -1089,7 +1089,7 @@ class SimulationExplorer(Explorer, _ForceLoopMixin):
                 T=T,
                 t_end=t_end,
                 x0=base.x0,
-                output_step=1e-3,
+                output_step=1e-3 if T is None else None,
             )
             n = len(r.t) - 1
             return r, r.dense(max(1, min(20, self.max_points // n)))

@@ -14,6 +14,16 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 
+def _direction(A, w, x, thresholds=(1e-12, 1e-8, 1e-5, 1e-2, 1e1)):
+    """Sign (+1, -1, or 0 at rest) of the first clearly nonzero time derivative of x_e at x."""
+    d = A @ x + w
+    for tol in thresholds:
+        if abs(d[2]) > tol:
+            return np.sign(d[2])
+        d = A @ d
+    return 0.0
+
+
 def reference(
     ctl, *, k_E, k_f, x_E, x_d, f_d, T, t_end, x0=None, rtol=1e-12, atol=1e-14, integrator="forward"
 ):
@@ -53,6 +63,15 @@ def reference(
                 rhs, (t, t0 + T), state, method="DOP853", rtol=rtol, atol=atol, events=hit
             )
             if sol.status == 1 and sol.t_events[0][0] <= t + 1e-12:
+                # On the surface at the start: which way does the motion go? The sign of the
+                # first derivative of x_e - x_E that is clearly nonzero (the thresholds sit far
+                # above the rounding noise of the absolute coordinates and far below the
+                # derivatives a pushing or pulling controller produces).
+                going = _direction(A[s], B * u + s * D * k_E * x_E, state[:4])
+                if (s == 1 and going < 0) or (s == 0 and going > 0):
+                    s = 1 - s
+                    events.append((t, "make" if s else "break"))
+                    continue
                 # resting on the surface (h = 0 throughout): no crossing to find here
                 sol = solve_ivp(rhs, (t, t0 + T), state, method="DOP853", rtol=rtol, atol=atol)
             if sol.status == 1:  # crossing

@@ -235,9 +235,14 @@ def test_sampled_bound_is_exact(controllers, pole_set, k_E):
 
 
 def test_sampled_bound_tends_to_the_continuous_one(controllers):
+    # The sampled bound approaches the continuous one linearly in T (0.45 % short at 0.1 ms).
     g_c = max_force_gain(controllers[2], 1e4)
-    g_s = max_force_gain(controllers[2], 1e4, T=1e-4)
-    assert g_s == pytest.approx(g_c, rel=0.01)
+    gaps = [1 - max_force_gain(controllers[2], 1e4, T=T) / g_c for T in (1e-3, 1e-4, 1e-5)]
+    assert 0 < gaps[2] < gaps[1] < gaps[0]
+    assert gaps[1] < 0.005 and gaps[2] < 0.0005
+    assert gaps[0] / gaps[1] == pytest.approx(10, rel=0.2) and gaps[1] / gaps[2] == pytest.approx(
+        10, rel=0.1
+    )
 
 
 def test_sampled_bounds_at_10_ms_are_below_the_papers(controllers):
@@ -271,21 +276,40 @@ def test_continuous_integrator_bound_to_scan_tolerance(controllers):
 
 
 def test_sampled_loop_matrix_matches_a_step_by_step_recursion(controllers):
-    # One sample of the forward-rectangle semantics (SPEC), written out from the ZOH matrices.
+    # One sample of the forward-rectangle semantics (SPEC), the plant integrated independently
+    # by solve_ivp over the sample with the held input (not with the ZOH matrices under test).
+    from scipy.integrate import solve_ivp
+
     ctl = controllers[1]
     k_E, k_f, T = 1e5, 0.02, 0.01
-    Phi, Gamma, _ = ctl.plant.zoh(k_E, T)
+    p = ctl.plant
     x, q = np.array([1e-3, 0.02, 2e-3, -0.01]), 1e-4
     u = ctl.k5 * q - ctl.gains[:4] @ x
-    x_i = -k_f * k_E * x[2]
-    x_next = Phi @ x + Gamma[:, 0] * u
+    x_i = -k_f * k_E * x[2]  # homogeneous part: x_d = f_d = x_E = 0
+    A, B = p.A(k_E), p.B[:, 0]
+    sol = solve_ivp(lambda t, y: A @ y + B * u, (0, T), x, method="DOP853", rtol=1e-13, atol=1e-16)
+    x_next = sol.y[:, -1]
     q_next = q + T * (x_i - x[2])
     M = sampled_loop_matrix(ctl, k_E, k_f, T)
-    np.testing.assert_allclose(M @ np.append(x, q), np.append(x_next, q_next), rtol=1e-12)
+    np.testing.assert_allclose(
+        M @ np.append(x, q), np.append(x_next, q_next), rtol=1e-9, atol=1e-15
+    )
     z = force_loop_poles(ctl, k_E, k_f, T=T)
     np.testing.assert_allclose(
         np.sort_complex(z), np.sort_complex(np.linalg.eigvals(M)), rtol=1e-12
     )
+
+
+def test_no_barrier_means_no_force_loop(controllers):
+    # k_E = 0: g = k_f k_E = 0 whatever k_f; both bounds say so, the same way.
+    ctl = controllers[1]
+    for T in (None, 0.01):
+        b = force_gain_bound(ctl, 0.0, T=T)
+        assert b.g_max == math.inf and b.stable_at_zero and "force loop is open" in b.method
+    with pytest.raises(
+        ValueError, match="k_E must be > 0 N/m \\(at k_E = 0 there is no force loop"
+    ):
+        root_locus(ctl, 0.0)
 
 
 # ----------------------------------------------------------------------------- root locus
@@ -393,6 +417,28 @@ def test_steady_state_off_the_barrier_is_honest():
         (lambda c: max_force_gain("ctl", 1e5), "ctl must be a PositionController"),
         (lambda c: Go(c, -1.0), "k_E must be >= 0"),
         (lambda c: root_locus(c, 1e5, g_max=-1.0), "g_max must be > 0"),
+        (lambda c: root_locus(c, 1e5, max_points=0), "max_points must be an integer >= 2; got 0"),
+        (lambda c: root_locus(c, 1e5, max_points=2.5), "max_points must be an integer >= 2"),
+        (
+            lambda c: force_loop_poles(c, 1e5, 0.02, integrator="continuous"),
+            "applies to a sampled controller only",
+        ),
+        (
+            lambda c: max_force_gain(c, 1e5, integrator="continuous"),
+            "applies to a sampled controller only",
+        ),
+        (
+            lambda c: forcepos.closed_loop_polynomial(c.plant, [1.0, 2.0, 3.0]),
+            "gains must have shape \\(5,\\); got shape \\(3,\\)",
+        ),
+        (
+            lambda c: forcepos.closed_loop_polynomial(c.plant, [1, 2, 3, 4, float("nan")]),
+            "gains must contain only finite numbers",
+        ),
+        (
+            lambda c: forcepos.closed_loop_polynomial(None, c.gains),
+            "plant must be a forcepos.Plant; got NoneType",
+        ),
         (
             lambda c: steady_state(x_d=float("nan"), f_d=0.0, x_E=0.2, k_E=1e5, k_f=0.02),
             "x_d must be a finite real number",

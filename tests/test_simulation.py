@@ -266,16 +266,67 @@ def test_several_contact_events_in_one_sample():
 
 # ----------------------------------------------------------------------------- divergence
 def test_unstable_loop_stops_cleanly():
-    # Poles far too fast for a 50 ms controller: the sampled position loop diverges in free motion.
+    # Poles far too fast for a 50 ms controller: the sampled position loop diverges in free motion
+    # (spectral radius 17.1); it swings through the barrier 100 m away and on.
     ctl = design_position_controller(paper.PLANT, [-30, -35, -40, -45, -50])
     run = simulate(ctl, k_E=1e5, k_f=0.02, x_E=100.0, x_d=0.1, f_d=0.0, T=0.05, t_end=60.0)
-    assert run.diverged
-    assert run.t_end < 60.0
-    assert (
-        np.all(np.isfinite(run.x)) and np.max(np.abs(run.x[:, [0, 2]] - 100.0)) <= DIVERGENCE_LIMIT
-    )
+    free = forcepos.stability(ctl, 0.0, 0.0, T=0.05)
+    assert not free.stable and free.spectral_radius == pytest.approx(17.1379, abs=1e-4)
+    assert run.diverged and run.t_end < 1.0
+    assert np.all(np.isfinite(run.x))
+    limit = DIVERGENCE_LIMIT * 100.0  # the problem's scale: the start is 100 m from the barrier
+    assert np.max(np.abs(run.x[:, [0, 2]] - 100.0)) <= limit
     assert run.message.startswith(f"diverged: stopped at t = {run.t_end:.6g} s")
-    assert "unstable" in run.message
+    assert f"it was in free motion, where the position loop is {free.message}" in run.message
+
+
+def test_divergence_in_contact_names_the_contact_loop():
+    # The report's set #1 with k_f = 0.2 at k_E = 1e5 (k_f k_E = 20000, ten times its bound) and
+    # a 1 ms controller, pressed into the barrier from the start: the loop in contact diverges.
+    ctl = paper.controller(1)
+    kw = dict(k_E=1e5, k_f=0.2, x_E=0.0, x_d=0.0, f_d=100.0, T=0.001)
+    contact = forcepos.stability(ctl, kw["k_E"], kw["k_f"], T=kw["T"])
+    assert not contact.stable
+    run = simulate(ctl, **kw, t_end=20.0)
+    if run.diverged:
+        assert (
+            "in contact, where the loop is unstable" in run.message
+            or "in free motion" in run.message
+        )
+    else:  # the unilateral contact bounds it: it bounces instead
+        assert len(run.contact_times) > 10
+
+
+def test_a_one_sample_run():
+    sc = paper.FIG9
+    for kw in ({"T": 0.01, "t_end": 0.01}, {"T": None, "t_end": 0.001}, {"T": 0.2, "t_end": 0.2}):
+        run = simulate(sc.controller(), **{**sc, **kw})
+        assert len(run.t) == 2 and run.message.startswith("completed")
+        assert np.all(np.isfinite(run.x))
+    t, xe, _, _ = reference(sc.controller(), **{**ref_args(sc), "t_end": 0.01})
+    run = simulate(sc.controller(), **{**sc, "t_end": 0.01})
+    np.testing.assert_allclose(run.x_e, xe, rtol=0, atol=1e-12)
+
+
+def test_a_start_far_from_the_barrier_is_not_a_divergence():
+    # Fig. 10's loop (stable) with the barrier 1.5 km away, started at the origin: the transient
+    # is kilometres long, the run is not stopped as diverged.
+    sc = paper.FIG10
+    run = simulate(sc.controller(), **{**sc, "x_E": 1500.0, "x_d": 1500.002, "t_end": 20.0})
+    assert not run.diverged and run.message.startswith("completed: 20 s")
+    assert run.x_e[-1] == pytest.approx(1500.0, abs=1e-3)
+
+
+def test_starting_on_the_surface_and_leaving_matches_the_reference():
+    # At rest on the barrier with the set point 2 mm beyond it: the controller first pulls back
+    # (u = -(k1 + k3) x_E ... the loop is not translation invariant), a break at t = 0.
+    ctl = paper.controller(1)
+    kw = dict(k_E=1e5, k_f=0.02, x_E=0.2, x_d=0.202, f_d=0.0, T=0.01, t_end=1.0)
+    x0 = [0.2, 0.0, 0.2, 0.0]
+    run = simulate(ctl, **kw, x0=x0)
+    t, xe, ev, kinds = reference(ctl, **kw, x0=x0)
+    assert run.contact_kinds[:1] == ("break",) and run.contact_times[0] == 0.0
+    assert_matches(run, t, xe, ev, kinds)
 
 
 # ----------------------------------------------------------------------------- bad input
@@ -298,6 +349,9 @@ def test_unstable_loop_stops_cleanly():
         ({"x0": [0, 0, float("nan"), 0]}, "x0 must contain only finite numbers"),
         ({"integrator": "euler"}, "integrator must be one of 'forward', 'continuous'; got 'euler'"),
         ({"T": None, "output_step": 0.0}, "output_step must be > 0 s"),
+        ({"output_step": 0.001}, "output_step applies to the continuous-time controller"),
+        ({"T": None, "integrator": "continuous"}, "applies to a sampled controller only"),
+        ({"x0": [True, 0, 0, 0]}, "x0 must be an array of finite real numbers"),
     ],
 )
 def test_bad_input_is_refused(change, match):
@@ -306,11 +360,35 @@ def test_bad_input_is_refused(change, match):
         simulate(paper.FIG9.controller(), **kw)
 
 
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        ({"integrator": "euler"}, "integrator must be one of 'forward', 'continuous'; got 'euler'"),
+        ({"T": 0.0}, "T must be > 0 s; got 0.0"),
+        ({"x_E": float("nan")}, "x_E must be a finite real number"),
+        ({"k_f": -1.0}, "k_f must be >= 0 m/N; got -1.0"),
+        ({"ctl": None}, "ctl must be a PositionController"),
+    ],
+)
+def test_build_loop_refuses_bad_input(change, match):
+    kw = {
+        "ctl": paper.FIG9.controller(),
+        **{k: paper.FIG9[k] for k in ("k_E", "k_f", "x_E", "x_d", "f_d", "T")},
+    }
+    kw.update(change)
+    with pytest.raises(ValueError, match=match):
+        forcepos.build_loop(kw.pop("ctl"), **kw)
+
+
 def test_bad_controller_and_times_for_dense_output():
     with pytest.raises(ValueError, match="ctl must be a PositionController"):
         simulate(None, **paper.FIG9)
     run = simulate(paper.FIG9.controller(), **{**paper.FIG9, "t_end": 0.1})
     with pytest.raises(ValueError, match="t must lie within the simulated span"):
         run.state_at([0.5])
+    with pytest.raises(ValueError, match="t must be a number or a 1-D array of times"):
+        run.state_at([[0.01, 0.02]])
+    with pytest.raises(ValueError, match="points_per_sample must be an integer >= 1; got 2.5"):
+        run.dense(2.5)
     assert MAX_SAMPLES == 20_000_000
     assert isinstance(run, forcepos.SimulationResult)

@@ -419,7 +419,7 @@ def expected_run(ctl, *, k_E, k_f, T, f_d, delta, x_E, t_end=5.0, x0=None, pps=N
         T=T,
         t_end=t_end,
         x0=x0,
-        output_step=1e-3,
+        output_step=1e-3 if T is None else None,
     )
     n = len(run.t) - 1
     return run, run.dense(pps or max(1, min(20, 5000 // n)))
