@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import expm, matrix_balance
+from scipy.linalg import expm
+from scipy.linalg.lapack import dgebal
 from scipy.optimize import brentq
 
 from ._checks import (
@@ -41,6 +43,7 @@ DIVERGENCE_LIMIT = 1e6
 
 _TAYLOR_ORDER = 12  # degree of the local polynomial of the switching function on a sub-step
 _SUBSTEP_NORM = 0.25  # sub-steps are short enough that ||G_balanced|| * width <= this
+_EPS = float(np.finfo(float).eps)
 _MAX_BLOCK = 64  # most samples stepped at once while no contact event can occur
 _MAX_EVENTS_PER_CELL = 10_000
 
@@ -185,9 +188,13 @@ def build_loop(
 
 # ----------------------------------------------------------------------------- per-mode data
 def _powers(M: np.ndarray, count: int) -> np.ndarray:
-    """``[I, M, M^2, ..., M^(count-1)]`` by doubling (batched products), shape (count, d, d)."""
-    out = np.empty((count, len(M), len(M)))
-    out[0] = np.eye(len(M))
+    """``[I, M, M^2, ..., M^(count-1)]`` by doubling (batched products).
+
+    ``M`` has shape (..., d, d), a stack of matrices; the result has shape (count, ..., d, d).
+    """
+    d = M.shape[-1]
+    out = np.empty((count, *M.shape))
+    out[0] = np.eye(d)
     have, step = 1, M
     while have < count:
         take = min(have, count - have)
@@ -198,54 +205,111 @@ def _powers(M: np.ndarray, count: int) -> np.ndarray:
 
 
 class _Mode:
-    """Precomputed exponentials, Taylor matrices and certified bounds of one contact mode."""
+    """Precomputed exponentials, Taylor matrices and certified bounds of one contact mode.
 
-    def __init__(self, G, J, i_h, period, n_sub, block, balanced):
-        d = len(G)
-        K = _TAYLOR_ORDER
-        self.J = J
-        self.dt = dt = period / n_sub
-        grid = _powers(expm(G * dt), n_sub + 1)  # e^{G i dt}
-        grid[n_sub] = expm(G * period)  # the full sample exactly, not as a product
-        self.grid = grid
-        # z_grid.reshape(L, -1) = post @ grid_flat for a batch of states post (L, d)
-        self.grid_flat = grid.transpose(2, 0, 1).reshape(d, -1)
-        gk = _powers(G, K + 3)  # G^k, k = 0 .. K+2
-        inv_fact = np.array([1.0 / math.factorial(k) for k in range(K + 3)])
-        powers = gk[: K + 1] * inv_fact[: K + 1, None, None]  # G^k / k!
-        self.powers = powers
-        self.powers_flat = powers.reshape(-1, d)
-        self.k_range = np.arange(K + 1, dtype=float)
-        self.h_rows = powers[:, i_h, :]  # Taylor coefficients of h: h_rows @ z, (K+1, d)
-        # Remainder bounds in the balanced norm: |e_h G^k z| <= c_norm g_norm^k |z / scale|_inf.
-        Gb, (scale, _) = balanced
-        self.inv_scale = 1.0 / scale
-        self.inv_scale_max = float(np.max(self.inv_scale))
-        self.c_norm = float(scale[i_h])
-        self.g_norm = float(np.linalg.norm(Gb, np.inf))
-        x = self.g_norm * dt
-        tail = self.c_norm * math.exp(x) * x ** (K + 1) / math.factorial(K + 1)
-        # Componentwise bound on |h''| over a sub-step from its left end z: curvature @ |z|, with
-        # h''(dt u) = sum_k e_h G^(k+2) z (dt u)^k / k! (K+1 terms exactly, the rest bounded).
-        weights = (dt ** np.arange(K + 1)) * inv_fact[: K + 1]
-        w = weights @ np.abs(gk[2 : K + 3, i_h, :])
-        self.curvature = w * (1 + 1e-12) + tail * self.g_norm**2 * self.inv_scale
-        self.bend = self.curvature * dt**2 / 8.0  # chord test on a whole sub-step
-        # Sample map (jump, then flow over one period) and its powers for bulk stepping.
-        pw = _powers(grid[n_sub] @ J, block)
-        finite = np.all(np.isfinite(pw.reshape(block, -1)), axis=1)
-        self.block = max(1, block if np.all(finite) else int(np.argmin(finite)))
-        post = J @ pw[: self.block]  # w_{k+j} = post[j] z_k (z_k pre-jump at sample k)
-        post_flat = post.reshape(-1, d)
-        # From grid point c of a sample: post-jump states of the next samples, post_from[c] @ z.
-        self.post_from = post_flat[None, :, :] @ grid[::-1]  # grid[n_sub - c]
+    Built for all the loop's modes at once by :func:`_build_modes` (batched products).
+    """
+
+    J: np.ndarray  # the jump map at a sample instant
+    dt: float  # sub-step (s)
+    grid: np.ndarray  # e^{G i dt}, i = 0 .. n_sub (the last one e^{G period} exactly)
+    grid_flat: np.ndarray  # z_grid.reshape(L, -1) = post @ grid_flat for a batch of states
+    powers: np.ndarray  # G^k / k!, k = 0 .. K
+    powers_flat: np.ndarray
+    k_range: np.ndarray
+    h_rows: np.ndarray  # Taylor coefficients of h: h_rows @ z, (K+1, d)
+    h_rows_dt: np.ndarray  # the same in u = fraction of a whole sub-step: a_k dt^k
+    inv_scale: np.ndarray
+    inv_scale_max: float
+    c_norm: float
+    g_norm: float
+    remainder_dt: float
+    curvature: np.ndarray
+    bend: np.ndarray
+    floor_weights: np.ndarray
+    block: int
+    post_from: np.ndarray
+    rest_from: list
+    buffer: np.ndarray
+
+
+def _balance(G: np.ndarray) -> tuple[float, np.ndarray]:
+    """Diagonal balancing (LAPACK gebal, no permutation), ``G_b = D^-1 G D``: ``(||G_b||_inf,
+    diag(D))``. Remainder bounds use ``|e_h G^k z| <= D_hh ||G_b||^k |D^-1 z|_inf``."""
+    Gb, _, _, scale, info = dgebal(G, permute=0, scale=1)
+    if info != 0:  # pragma: no cover - gebal fails only on invalid arguments
+        raise RuntimeError(f"LAPACK dgebal failed (info = {info})")
+    return float(np.abs(Gb).sum(axis=1).max()), scale
+
+
+def _build_modes(flows, jumps, balanced, i_h, period, n_sub, block, h_tol) -> tuple:
+    """The :class:`_Mode` data of every contact mode, computed together (batched products).
+
+    ``balanced`` holds :func:`_balance` of each flow; ``h_tol`` (m) is the rounding tolerance
+    of the switching function; the last component of the state is the augmented constant 1.
+    """
+    K = _TAYLOR_ORDER
+    m, d = len(flows), len(flows[0])
+    Gs, Js = np.stack(flows), np.stack(jumps)
+    dt = period / n_sub
+    # all the exponentials in one batched call: e^{G dt} and e^{G period} for each mode
+    exps = expm(np.concatenate([Gs * dt, Gs * period]))
+    grid = _powers(exps[:m], n_sub + 1)  # (n_sub + 1, m, d, d): e^{G i dt}
+    grid[n_sub] = exps[m:]  # the full sample exactly, not as a product
+    grid_flat = grid.transpose(1, 3, 0, 2).reshape(m, d, -1)  # grid_flat[j][a, i d + b]
+    gk = _powers(Gs, K + 3)  # G^k, k = 0 .. K+2
+    inv_fact = np.array([1.0 / math.factorial(k) for k in range(K + 3)])
+    powers = gk[: K + 1] * inv_fact[: K + 1, None, None, None]  # G^k / k!
+    dt_k = dt ** np.arange(K + 1)
+    # Componentwise bound on |h''| over a sub-step from its left end z: curvature @ |z|, with
+    # h''(dt u) = sum_k e_h G^(k+2) z (dt u)^k / k! (K+1 terms exactly, the rest bounded).
+    w = ((dt_k * inv_fact[: K + 1]) @ np.abs(gk[2 : K + 3, :, i_h, :]).reshape(K + 1, -1)).reshape(
+        m, d
+    )
+    # Sample map (jump, then flow over one period) and its powers for bulk stepping.
+    pw = _powers(grid[n_sub] @ Js, block)  # (block, m, d, d)
+    finite = np.isfinite(pw).all(axis=(2, 3))  # (block, m)
+    post = Js[None] @ pw  # w_{k+j} = post[j] z_k (z_k pre-jump at sample k)
+    # From grid point c of a sample: post-jump states of the next samples, post_from[c] @ z.
+    post_flat = post.transpose(1, 0, 2, 3).reshape(m, 1, block * d, d)
+    post_from = post_flat @ grid[::-1].transpose(1, 0, 2, 3)  # (m, n_sub + 1, block d, d)
+    modes = []
+    for j in range(m):
+        mode = _Mode()
+        mode.J = Js[j]
+        mode.dt = dt
+        mode.grid = np.ascontiguousarray(grid[:, j])
+        mode.grid_flat = grid_flat[j]
+        mode.powers = np.ascontiguousarray(powers[:, j])
+        mode.powers_flat = mode.powers.reshape(-1, d)
+        mode.k_range = np.arange(K + 1, dtype=float)
+        mode.h_rows = mode.powers[:, i_h, :]
+        mode.h_rows_dt = mode.h_rows * dt_k[:, None]
+        g_norm, scale = balanced[j]
+        mode.inv_scale = 1.0 / scale
+        mode.inv_scale_max = float(np.max(mode.inv_scale))
+        mode.c_norm = float(scale[i_h])
+        mode.g_norm = g_norm
+        x = g_norm * dt
+        mode.remainder_dt = mode.c_norm * math.exp(x) * x ** (K + 1)  # per unit |z / scale|_inf
+        tail = mode.remainder_dt / math.factorial(K + 1)
+        mode.curvature = w[j] * (1 + 1e-12) + tail * g_norm**2 * mode.inv_scale
+        mode.bend = mode.curvature * dt**2 / 8.0  # chord test on a whole sub-step
+        # the chord test's floor |z| @ bend + h_tol in one product (z[-1] is the constant 1)
+        mode.floor_weights = mode.bend.copy()
+        mode.floor_weights[-1] += h_tol
+        ok = finite[:, j]
+        mode.block = max(1, block if ok.all() else int(np.argmin(ok)))
+        mode.post_from = post_from[j][:, : mode.block * d]
         # The rest of a sample from grid point c: rest_from[c] @ z gives grid points c .. n_sub.
-        self.rest_from = [
-            np.ascontiguousarray(self.grid_flat[:, : (n_sub - c + 1) * d].T)
+        mode.rest_from = [
+            np.ascontiguousarray(mode.grid_flat[:, : (n_sub - c + 1) * d].T)
             for c in range(n_sub + 1)
         ]
         # One buffer for the grid states of a pass: the rest of a sample, then whole samples.
-        self.buffer = np.empty(((n_sub + 1) * (self.block + 1), d))
+        mode.buffer = np.empty(((n_sub + 1) * (mode.block + 1), d))
+        modes.append(mode)
+    return tuple(modes)
 
 
 # ----------------------------------------------------------------------------- results
@@ -442,49 +506,57 @@ class _Stepper:
         self.period = loop.period
         self.i_h = loop.index("x_e")
         self.i_xr = loop.index("x_r")
-        balanced = [matrix_balance(G, permute=False, separate=True) for G in loop.flow]
-        norms = [np.linalg.norm(b[0], np.inf) for b in balanced]
-        self.n_sub = max(1, math.ceil(max(norms) * loop.period / _SUBSTEP_NORM))
-        self.modes = tuple(
-            _Mode(G, J, self.i_h, loop.period, self.n_sub, _MAX_BLOCK, b)
-            for G, J, b in zip(loop.flow, loop.jump, balanced)
-        )
+        # the components watched for divergence, x_r and x_e, as a basic slice (no copy)
+        self.size_cols = slice(self.i_xr, self.i_h + 1, self.i_h - self.i_xr)
+        # Sub-steps short enough that ||G_balanced|| dt <= _SUBSTEP_NORM in every mode.
+        balanced = [_balance(G) for G in loop.flow]
+        self.n_sub = max(1, math.ceil(max(b[0] for b in balanced) * loop.period / _SUBSTEP_NORM))
         self.dt = loop.period / self.n_sub
         # Positions within this of the barrier are on it: the rounding level of x_e - x_E.
-        self.h_tol = 64 * np.finfo(float).eps * h_scale
+        self.h_tol = 64 * _EPS * h_scale
+        if loop.names[-1] != "one":  # pragma: no cover - build_loop always ends with it
+            raise ValueError(f"the loop's last state must be the constant 'one'; got {loop.names}")
+        self.modes = _build_modes(
+            loop.flow,
+            loop.jump,
+            balanced,
+            self.i_h,
+            loop.period,
+            self.n_sub,
+            _MAX_BLOCK,
+            self.h_tol,
+        )
         K = _TAYLOR_ORDER
         self._k = np.arange(K + 1)
         self._fact0 = 1.0 / math.factorial(K + 1)
         self._fact1 = 1.0 / math.factorial(K)
+        self._k2 = tuple(float(k) for k in range(2, K + 1))
 
     # -- certified tests on sub-steps ---------------------------------------------------------
-    def taylor_classify_one(self, mode: _Mode, coeffs, h_right, width, znorm):
+    def taylor_classify_one(self, mode: _Mode, scaled, h_right, r):
         """Test 2 for one sub-step in plain Python (cheaper than numpy for a handful).
 
-        ``coeffs`` is a list of K+1 floats. Returns ``(clear, single, remainder, p)`` with ``p``
-        the polynomial in u = fraction of the sub-step, highest power first.
+        ``scaled`` is the list of the K+1 Taylor coefficients of ``h`` in u = fraction of the
+        sub-step, lowest power first (``a_k w^k``, w the sub-step's width); ``r`` the remainder
+        factor ``c_norm |z / scale|_inf e^x x^(K+1)``, x = ``g_norm w`` (see :meth:`remainder`).
+        Returns ``(clear, single, remainder, p)`` with ``p`` the polynomial highest power first.
         """
-        K = _TAYLOR_ORDER
-        x = mode.g_norm * width
-        r = mode.c_norm * znorm * math.exp(x) * x ** (K + 1)
-        wk, scaled = 1.0, []
-        for c in coeffs:
-            scaled.append(c * wk)
-            wk *= width
-        variation = r * self._fact0
-        rest = r * self._fact1
-        for k in range(1, K + 1):
-            b = abs(scaled[k])
-            variation += b
-            if k >= 2:
-                rest += k * b
-        a0, tol = abs(scaled[0]), self.h_tol
-        monotone = abs(scaled[1]) > rest
+        size = list(map(abs, scaled))
+        variation = r * self._fact0 + sum(size[1:])  # bounds |h(u) - h(0)| on [0, 1]
+        rest = r * self._fact1 + sum(map(operator.mul, self._k2, size[2:]))  # |h' - a_1 w|
+        a0, tol = size[0], self.h_tol
+        monotone = size[1] > rest
         away = a0 > tol and abs(h_right) > tol
         product = scaled[0] * h_right
         clear = a0 > variation + tol or (monotone and away and product > 0)
         single = monotone and away and product < 0
         return clear, single, r * self._fact0, scaled[::-1]
+
+    @staticmethod
+    def remainder(mode: _Mode, width, znorm):
+        """The remainder factor of :meth:`taylor_classify_one` for a sub-step of ``width`` s."""
+        x = mode.g_norm * width
+        return mode.c_norm * znorm * math.exp(x) * x ** (_TAYLOR_ORDER + 1)
 
     def leading_sign(self, mode: _Mode, z) -> float:
         """Sign of h just after a point where h = 0, from its first significant Taylor term."""
@@ -553,7 +625,7 @@ class _Stepper:
             if step >= hi - lo:
                 return lo  # leaves at once
             lo += step
-        return brentq(lambda u: _horner(p, u), lo, hi, xtol=1e-16, rtol=4 * np.finfo(float).eps)
+        return brentq(lambda u: _horner(p, u), lo, hi, xtol=1e-16, rtol=4 * _EPS)
 
     def surface_start(self, p, mode_sign, remainder):
         """On a sub-step that starts on the surface (h(0) = 0): its first crossing, or None.
@@ -565,7 +637,7 @@ class _Stepper:
         """
         q = p[:-1]
         q0 = q[-1]
-        if q0 * mode_sign > 0 and abs(q0) > sum(abs(c) for c in q[:-1]) + remainder:
+        if q0 * mode_sign > 0 and abs(q0) > sum(map(abs, q[:-1])) + remainder:
             return None
         return self.first_crossing(p, mode_sign, remainder)
 
@@ -590,12 +662,13 @@ class _Stepper:
             if left <= 1e-12 * self.dt:
                 return z, s
             terms = (mode.powers_flat @ z).reshape(K + 1, -1)  # (G^k/k!) z: Taylor terms
-            coeffs = terms[:, i_h].tolist()
+            widths = left**mode.k_range
+            scaled = (terms[:, i_h] * widths).tolist()
             znorm = max(map(abs, z.tolist())) * mode.inv_scale_max  # >= |z / scale|_inf
-            _, _, rem, p = self.taylor_classify_one(mode, coeffs, 0.0, left, znorm)
-            u = self.surface_start(p, 1.0 if s == 1 else -1.0, rem)
+            rem = self.remainder(mode, left, znorm) * self._fact0  # bounds |h - p| on the cell
+            u = self.surface_start(scaled[::-1], 1.0 if s == 1 else -1.0, rem)
             if u is None:
-                return (left**mode.k_range) @ terms, s
+                return widths @ terms, s
             z = ((u * left) ** mode.k_range) @ terms
             z[i_h] = 0.0
             done += u * left
@@ -603,39 +676,53 @@ class _Stepper:
             events.append((t0 + done, "make" if s else "break", z, s))
         raise RuntimeError(f"more than {_MAX_EVENTS_PER_CELL} contact events in one cell")
 
-    def _first_hit(self, mode, s, lefts, h_right, bad, on_surface):
-        """Among the cells ``bad`` (indices, in time order) the first crossing: ``(cell, u)``.
+    def _cell_hit(self, mode, mode_sign, left, coeffs, h_right, znorm, surface):
+        """The first crossing in one sub-step (``u`` in (0, 1]) from its left state, or None."""
+        r = mode.remainder_dt * znorm
+        clear, single, rem, p = self.taylor_classify_one(mode, coeffs, h_right, r)
+        if clear and not surface:
+            return None
+        if surface:
+            return self.surface_start(p, mode_sign, rem)
+        if single:
+            return self.single_root(p)
+        if abs(coeffs[0]) > self.h_tol:
+            return self.first_crossing(p, math.copysign(1.0, coeffs[0]), rem)
+        # the cell starts on the surface: a crossing exactly at a grid point?
+        sign = self.leading_sign(mode, left)
+        if sign != 0 and sign != mode_sign:
+            return 0.0
+        return self.surface_start(p, mode_sign, rem)
 
-        Cells are taken a few at a time: the first is usually the crossing, and the cells after
-        it (the block's prediction in the wrong mode) need no look.
+    def _first_hit(self, mode, s, lefts, h_right, unclear, first, on_surface):
+        """Among the cells not cleared by the chord test (``unclear``, a boolean mask whose first
+        True is at ``first``) the first crossing: ``(cell, u)``, or None.
+
+        The first is usually the crossing and is taken alone; the rest a few at a time (the
+        cells after a crossing, the block's prediction in the wrong mode, need no look).
         """
-        tol, dt = self.h_tol, self.dt
+        if not unclear[first]:
+            return None  # all cleared
         mode_sign = 1.0 if s == 1 else -1.0
+        i = first
+        left = lefts[i]
+        coeffs = (mode.h_rows_dt @ left).tolist()
+        znorm = max(map(abs, left.tolist())) * mode.inv_scale_max  # >= |z / scale|_inf
+        surface = on_surface and i == 0
+        u = self._cell_hit(mode, mode_sign, left, coeffs, float(h_right[i]), znorm, surface)
+        if u is not None:
+            return i, u
+        bad = np.flatnonzero(unclear[first + 1 :]) + (first + 1)
         for start in range(0, len(bad), 4):
             chunk = bad[start : start + 4]
             chosen = lefts[chunk]
-            coeffs_all = (chosen @ mode.h_rows.T).tolist()
-            znorm = float(np.abs(chosen).max()) * mode.inv_scale_max  # >= |z / scale|_inf
+            coeffs_all = (chosen @ mode.h_rows_dt.T).tolist()
+            znorm = float(np.abs(chosen).max()) * mode.inv_scale_max
             rights = h_right[chunk].tolist()
             for j, i in enumerate(chunk.tolist()):
-                coeffs = coeffs_all[j]
-                clear, single, rem, p = self.taylor_classify_one(mode, coeffs, rights[j], dt, znorm)
-                surface = on_surface and i == 0
-                if clear and not surface:
-                    continue
-                if surface:
-                    u = self.surface_start(p, mode_sign, rem)
-                elif single:
-                    u = self.single_root(p)
-                elif abs(coeffs[0]) > tol:
-                    u = self.first_crossing(p, math.copysign(1.0, coeffs[0]), rem)
-                else:  # the cell starts on the surface: a crossing exactly at a grid point?
-                    sign = self.leading_sign(mode, lefts[i])
-                    u = (
-                        0.0
-                        if sign != 0 and sign != mode_sign
-                        else self.surface_start(p, mode_sign, rem)
-                    )
+                u = self._cell_hit(
+                    mode, mode_sign, lefts[i], coeffs_all[j], rights[j], znorm, False
+                )
                 if u is not None:
                     return i, u
         return None
@@ -685,30 +772,28 @@ class _Stepper:
             n_R, total = n_rest + 1, n_rest + 1 + Lb * (N + 1)
             states = mode.buffer[:total]
             np.matmul(mode.rest_from[c], z, out=states[:n_R].reshape(-1))
-            W = np.empty((0, d))  # post-jump states of this pass's whole samples
-            if Lb:
+            if Lb:  # W: post-jump states of this pass's whole samples
                 W = (mode.post_from[c][: Lb * d] @ z).reshape(Lb, d)
                 np.matmul(W, mode.grid_flat, out=states[n_R:].reshape(Lb, -1))
             ends = states[n_rest :: N + 1]  # pre-jump states of samples k+1 .. k+Lb+1
             lefts, h = states[:-1], states[:, i_h]
             # Chord test with the mode's sign: h stays beyond the curvature bound at both ends.
             sh = h if s == 1 else -h
-            floor = np.abs(lefts) @ mode.bend + tol
-            clear = (sh[:-1] > floor) & (sh[1:] > floor)
+            floor = np.abs(lefts) @ mode.floor_weights  # curvature bound + tolerance
+            unclear = ~(np.minimum(sh[:-1], sh[1:]) > floor)  # nan is unclear too
             h_right = h[1:]
-            if on_surface:
-                clear[0] = False
-            bad = np.flatnonzero(~clear)
-            if len(bad) and Lb:  # drop the pairs that straddle a sample instant (the jump)
-                bad = bad[(bad < n_rest) | ((bad - n_rest) % (N + 1) != 0)]
-            hit = self._first_hit(mode, s, lefts, h_right, bad, on_surface) if len(bad) else None
+            unclear[0] |= on_surface
+            unclear[n_rest :: N + 1] = False  # pairs straddling a sample instant (the jump)
+            first = int(unclear.argmax())
+            hit = self._first_hit(mode, s, lefts, h_right, unclear, first, on_surface)
             stop = hit[0] if hit is not None else len(lefts)
             # samples k+1 .. k+entered have begun before the stop
             entered = 0 if stop < n_rest else min(Lb, (stop - n_R) // (N + 1) + 1)
             if hit is None:
                 entered = Lb + 1  # Lb <= n - k - 1: the pass ends at a sample instant
-            sizes = np.abs(ends[:entered, [0, i_h]]).max(axis=1) if entered else np.zeros(0)
-            if entered and not np.all(sizes <= limit):  # also catches inf and nan
+            if entered and not np.abs(ends[:entered, self.size_cols]).max() <= limit:
+                # also catches inf and nan
+                sizes = np.abs(ends[:entered, self.size_cols]).max(axis=1)
                 first_big = int(np.argmin(sizes <= limit))
                 n_done, diverged = k + first_big, True
                 if first_big:  # first_big <= Lb: those samples' post-jump states are in W
