@@ -4,12 +4,17 @@ Fig. 8: 5 s, T = 10 ms, k_E = 1e5, about 50 contact events. Prints, from one run
 
 - the median time of forcepos.simulate for Fig. 8 (target <= 5 ms on a 2-core machine);
 - the solve_ivp reference (DOP853 with event location and restarts, tests/reference.py) at
-  several tolerances: its median time on Fig. 8 and the ratio to ours (target >= 100x), and its
-  accuracy. Accuracy is measured on Fig. 9 (45 contact events, stable): Fig. 8's loop is unstable
-  as sampled and amplifies rounding-level differences, so errors there say more about the loop
-  than about the integrator. A ratio is only claimed against references no more accurate than
-  forcepos ("equal or better accuracy").
+  several tolerances: its median time on Fig. 8, the ratio to ours (target >= 100x at equal or
+  better accuracy), and its accuracy next to ours;
 - the cost per simulated second for t_end = 5, 10, 20, 40 s (linear in t_end).
+
+Accuracy is measured on Fig. 9 (45 contact events, stable; Fig. 8's loop is unstable as sampled
+and amplifies rounding-level differences, so errors there say more about the loop than about the
+integrator) against tests/reference.py:reference_extended, the exact piecewise solution in
+80-bit extended precision (self-consistent to 3e-17 m, the float64 spacing of x_e = 0.2 m).
+The ratio is claimed against references at least as accurate as forcepos; where none is (DOP853
+cannot reach rounding level in float64), against the most accurate one, which bounds the ratio at
+equal accuracy from below.
 
 Run: python benchmarks/bench_simulation.py
 """
@@ -23,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from reference import reference  # noqa: E402
+from reference import reference, reference_extended  # noqa: E402
 
 from forcepos import paper, simulate  # noqa: E402
 
@@ -49,18 +54,43 @@ def main():
     ours = median_time(lambda: simulate(ctl8, **sc8), 31)
     print(f"Fig. 8: {len(run8.contact_times)} contact events, {len(run8.t) - 1} samples")
     print(f"  forcepos.simulate: median {ours * 1e3:.2f} ms (target <= 5 ms)")
-    # accuracy on Fig. 9 against DOP853 at its tightest tolerance
-    truth = reference(ctl9, rtol=2.3e-14, atol=1e-16, **kw9)[1]
-    our_err = float(np.max(np.abs(simulate(ctl9, **sc9).x_e - truth)))
+    _, xe_true, ev_true, _ = reference_extended(ctl9, **kw9)
+    ev_true = ev_true.astype(float)
+
+    def errors(xe, ev):
+        return float(np.max(np.abs(xe - xe_true))), float(np.max(np.abs(ev - ev_true)))
+
+    run9 = simulate(ctl9, **sc9)
+    our_err = errors(run9.x_e, run9.contact_times)
     print(
-        f"  accuracy (Fig. 9, x_e at the samples vs DOP853 at rtol 2.3e-14): forcepos {our_err:.1e} m"
+        "  accuracy on Fig. 9 against the extended-precision solution: forcepos "
+        f"{our_err[0]:.1e} m (x_e at the samples), {our_err[1]:.1e} s (contact instants)"
     )
-    print(f"  {'solve_ivp reference':24s} {'Fig. 8 time':>12s} {'error (m)':>10s} {'ratio':>8s}")
-    for rtol, atol in ((1e-10, 1e-13), (1e-12, 1e-14), (1e-13, 1e-15)):
+    print(
+        f"  {'solve_ivp reference':25s} {'Fig. 8 time':>11s} {'x_e error':>10s} "
+        f"{'t error':>9s} {'ratio':>7s}"
+    )
+    rows = []
+    for rtol, atol in ((1e-10, 1e-13), (1e-12, 1e-14), (1e-13, 1e-15), (2.3e-14, 1e-17)):
         t_ref = median_time(lambda r=rtol, a=atol: reference(ctl8, rtol=r, atol=a, **kw8), 3)
-        err = float(np.max(np.abs(reference(ctl9, rtol=rtol, atol=atol, **kw9)[1] - truth)))
-        ratio = f"{t_ref / ours:7.0f}x" if err >= our_err else "  (more accurate than forcepos)"
-        print(f"  DOP853 rtol={rtol:<8g}    {t_ref * 1e3:9.0f} ms {err:10.1e} {ratio}")
+        _, xe, ev, _ = reference(ctl9, rtol=rtol, atol=atol, **kw9)
+        err = errors(xe, ev)
+        rows.append((t_ref, err))
+        print(
+            f"  DOP853 rtol={rtol:<7g} atol={atol:<5g} {t_ref * 1e3:6.0f} ms {err[0]:10.1e} "
+            f"{err[1]:9.1e} {t_ref / ours:6.0f}x"
+        )
+    as_good = [r for r in rows if r[1][0] <= our_err[0]]
+    if as_good:
+        t_ref = min(r[0] for r in as_good)
+        print(f"  at equal or better accuracy: {t_ref / ours:.0f}x faster (target >= 100x)")
+    else:
+        t_ref, err = min(rows, key=lambda r: r[1][0])  # the most accurate
+        print(
+            f"  no DOP853 setting is as accurate as forcepos (its best: {err[0]:.1e} m against "
+            f"{our_err[0]:.1e} m); against that one forcepos is {t_ref / ours:.0f}x faster, a "
+            "lower bound at equal accuracy (target >= 100x)"
+        )
     print("  cost against t_end (linear):")
     for t_end in (5.0, 10.0, 20.0, 40.0):
         t = median_time(lambda t_end=t_end: simulate(ctl8, **{**sc8, "t_end": t_end}), 7)

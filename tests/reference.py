@@ -1,4 +1,5 @@
-"""An independent reference simulator for the tests: scipy's solve_ivp with event location.
+"""Independent reference simulators for the tests: scipy's solve_ivp with event location, and
+(``reference_extended``) the exact piecewise solution in 80-bit extended precision.
 
 Contacts shorter than 1e-10 s would be missed (see the restart below); the simulations compared
 have none.
@@ -12,6 +13,7 @@ surface does not find the crossing it starts from).
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from scipy.linalg.lapack import dgebal
 
 
 def _direction(A, w, x, thresholds=(1e-12, 1e-8, 1e-5, 1e-2, 1e1)):
@@ -169,3 +171,133 @@ def reference_continuous(
             break
         xs.append(y[2])
     return grid, np.array(xs), np.array([e[0] for e in events]), [e[1] for e in events]
+
+
+# ----------------------------------------------------------------------------- extended precision
+LD = np.longdouble  # x87 80-bit extended on x86-64: eps 1.08e-19
+
+
+def _expm_ld(M):
+    """``e^M`` in extended precision: diagonal balancing, then scaling and squaring of a
+    32-term Taylor sum at ``||X|| <= 1`` (few squarings: each one doubles the rounding error)."""
+    scale = dgebal(np.asarray(M, dtype=float), permute=0, scale=1)[3].astype(LD)  # powers of 2
+    Mb = M / scale[:, None] * scale[None, :]  # D^-1 M D, exactly
+    norm = float(np.max(np.sum(np.abs(Mb), axis=0)))
+    s = max(0, int(np.ceil(np.log2(norm)))) if norm > 0 else 0
+    X = Mb / LD(2) ** s  # ||X|| <= 1: the Taylor tail is below 1/33! = 1e-37
+    eye = np.eye(len(M), dtype=LD)
+    E = eye.copy()
+    for k in range(32, 0, -1):  # Horner: I + X (I + X/2 (I + X/3 (...)))
+        E = eye + (X @ E) / LD(k)
+    for _ in range(s):
+        E = E @ E
+    return E * scale[:, None] / scale[None, :]
+
+
+def reference_extended(ctl, *, k_E, k_f, x_E, x_d, f_d, T, t_end, x0=None):
+    """The exact piecewise solution in extended precision (forward integrator only).
+
+    Independent of the float64 codes' rounding (and of forcepos.simulation entirely): the plant
+    with its held input is the affine system ``y' = M_s y``, ``y = [x, u, 1]``, stepped by
+    ``e^{M_s dt}`` (scaling and squaring in long double) on a grid of ``dt`` at most a tenth of a
+    radian of the fastest mode, so that no grid interval holds more than one turning point of
+    x_e. A crossing shows as a sign change of ``h = x_e - x_E`` across a grid interval, or as a
+    turning point inside one (a sign change of v_e) where ``h`` has the wrong sign; either is
+    located by safeguarded Newton on the exact flow to ~1e-19 relative. Accurate to about
+    1e-17 m, some hundred times below float64 simulations' rounding; about 0.5 s per simulated
+    second. Returns (t, x_e at the samples, contact times, contact kinds), all float64 except the
+    contact times (long double).
+    """
+    p = ctl.plant
+    A = (p.A(0.0), p.A(k_E))
+    B, D = p.B[:, 0], p.D[:, 0]
+    K4, k5 = ctl.gains[:4].astype(LD), LD(ctl.gains[4])
+    k_E, k_f, x_E, x_d, f_d, T = (LD(v) for v in (k_E, k_f, x_E, x_d, f_d, T))
+    M = []
+    for s in (0, 1):
+        Ms = np.zeros((6, 6), dtype=LD)
+        Ms[:4, :4] = A[s]
+        Ms[:4, 4] = B
+        Ms[:4, 5] = s * D * k_E * x_E
+        M.append(Ms)
+    fastest = max(float(np.max(np.abs(np.linalg.eigvals(a)))) for a in A)
+    n_grid = max(50, int(np.ceil(float(T) * fastest / 0.1)))
+    dt = T / n_grid
+    # e^{M_s j dt}, each computed directly (no products of steps, whose rounding would add up
+    # and be amplified by the slow integral loop); the last one is e^{M_s T} exactly
+    taus = [j * dt for j in range(n_grid)] + [T]
+    powers = [[_expm_ld(Ms * tau) for tau in taus] for Ms in M]
+
+    def flow(s, y, tau):
+        return _expm_ld(M[s] * tau) @ y
+
+    def locate(s, y_a, a, b, component, target):
+        """The instant in (a, b] where ``y[component]`` reaches ``target`` (sign change)."""
+        g_a = y_a[component] - target
+        lo, hi, tau = LD(0), b - a, (b - a) / 2
+        for _ in range(200):
+            y = flow(s, y_a, tau)
+            g = y[component] - target
+            if g == 0:
+                return a + tau, y
+            if (g > 0) == (g_a > 0):
+                lo = tau
+            else:
+                hi = tau
+            dg = (M[s] @ y)[component]
+            new = tau - g / dg if dg != 0 else (lo + hi) / 2
+            if not lo < new < hi:
+                new = (lo + hi) / 2
+            if abs(new - tau) <= 4 * np.finfo(LD).eps * (b - a) or hi - lo <= 1e-30:
+                return a + new, flow(s, y_a, new)
+            tau = new
+        raise RuntimeError("no convergence")  # pragma: no cover
+
+    n = int(round(float(t_end) / float(T)))
+    x = np.zeros(4, dtype=LD) if x0 is None else np.asarray(x0, dtype=LD).copy()
+    q = LD(0)
+    s = 1 if x[2] >= x_E else 0
+    xs, events = [x[2]], []
+    for k in range(n):
+        f_e = k_E * (x[2] - x_E) if x[2] >= x_E else LD(0)
+        x_i = x_d + k_f * (f_d - f_e)
+        u = k5 * q - K4 @ x
+        q = q + T * (x_i - x[2])
+        y = np.concatenate([x, [u, LD(1)]])
+        # the segment starts at grid point j0 with state y0 (after an event: the first grid point
+        # after it); y is the state at t_in, grid point j or (after an event) between j and j+1
+        j, t_in, j0, y0 = 0, LD(0), 0, y
+        while j < n_grid:
+            b = taus[j + 1]
+            y_b = powers[s][j + 1 - j0] @ y0 if j >= j0 else flow(s, y, b - t_in)
+            if j < j0:  # the first grid point after an event starts the segment
+                j0, y0 = j + 1, y_b
+            sign = 1 if s == 1 else -1  # the sign h keeps in this mode
+            h_b = (y_b[2] - x_E) * sign
+            crossing = None
+            if h_b < 0:
+                crossing = locate(s, y, t_in, b, 2, x_E)
+            elif (y[3] * sign < 0) != (y_b[3] * sign < 0) and y[3] * sign < 0:
+                # a turning point towards the surface inside: does h get there?
+                t_turn, y_turn = locate(s, y, t_in, b, 3, LD(0))
+                if (y_turn[2] - x_E) * sign < 0:
+                    crossing = locate(s, y, t_in, t_turn, 2, x_E)
+            if crossing is None:
+                y, t_in, j = y_b, b, j + 1
+                continue
+            t_c, y = crossing
+            y = y.copy()
+            y[2] = x_E
+            s = 1 - s
+            events.append((k * T + t_c, "make" if s else "break"))
+            t_in = t_c
+            j = min(int(t_c / dt), n_grid - 1)  # the grid interval the crossing lies in
+            j0 = j + 1  # y_b of the next step comes from flow(), and restarts the segment
+        x = y[:4]
+        xs.append(x[2])
+    return (
+        np.arange(n + 1) * float(T),
+        np.array(xs, dtype=float),
+        np.array([e[0] for e in events], dtype=LD),
+        [e[1] for e in events],
+    )

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from reference import reference, reference_continuous
+from reference import LD, reference, reference_continuous, reference_extended
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize_scalar
 
@@ -37,6 +37,28 @@ def assert_matches(run, t_ref, xe_ref, ev_ref, kinds_ref, span=None):
     if len(ours):
         assert np.max(np.abs(ours - theirs)) <= 1e-7
     assert list(run.contact_kinds[: len(ours)]) == list(kinds_ref[: len(ours)])
+
+
+@pytest.mark.skipif(np.finfo(LD).eps > 1e-18, reason="long double is not extended precision here")
+def test_fig9_matches_the_extended_precision_solution():
+    """Rounding-level accuracy: against the exact piecewise solution in 80-bit arithmetic.
+
+    reference_extended is self-consistent to 3e-17 m (changing its grid or its exponential's
+    scaling); forcepos measured 1.0e-15 m and 2.2e-13 s on Fig. 9 (45 contact events), DOP853 at
+    its tightest 2.1e-15 m and 8.5e-12 s.
+    """
+    sc = paper.FIG9
+    ctl = sc.controller()
+    t, xe, ev, kinds = reference_extended(ctl, **ref_args(sc))
+    run = simulate(ctl, **sc)
+    assert len(ev) == len(run.contact_times) == 45
+    assert list(run.contact_kinds) == kinds
+    assert np.max(np.abs(run.x_e - xe)) <= 1e-14
+    assert np.max(np.abs(run.contact_times - ev.astype(float))) <= 2e-12
+    # the extended solution itself agrees with the independent DOP853 reference (measured 4.9e-15)
+    _, xe_ivp, ev_ivp, _ = reference(ctl, rtol=1e-13, atol=1e-15, **ref_args(sc))
+    assert np.max(np.abs(xe_ivp - xe)) <= 1e-13
+    assert np.max(np.abs(ev_ivp - ev.astype(float))) <= 1e-10
 
 
 # ----------------------------------------------------------------------------- the paper's runs
