@@ -161,7 +161,9 @@ def steady_states(figures: Iterable[Scenario], t_end: float = 40.0) -> Table:
 
     Combined position/force figures (``f_d = 0``): ``e_y`` (eq. 23) and ``f_e`` (eq. 24); pure
     force figures: ``e_f`` (eq. 21) beside what the report prints. A loop that is unstable as
-    sampled does not settle: the range of its contact force over the last 10 s is shown instead.
+    sampled does not settle: the range of its contact force over the last 10 s is shown instead,
+    to one significant figure (Fig. 8's bouncing is chaotic: its peak force moves by a few per
+    cent when the start moves by 1e-15 m, so further digits would report rounding).
     """
     stable = {r.scenario.figure: r.stable_sampled for r in paper.scenario_stability()}
     printed = {
@@ -185,7 +187,7 @@ def steady_states(figures: Iterable[Scenario], t_end: float = 40.0) -> Table:
                 f"{ss.e_y * 1e3:.6f}",
                 f"{(run.x_e[-1] - sc.x_E) * 1e3:.6f}" if settled else "(bouncing)",
                 f"{ss.f_e:.6f}",
-                f"{run.f_e[-1]:.6f}" if settled else f"(0 to {late.max():.1f})",
+                f"{run.f_e[-1]:.6f}" if settled else f"(0 to {late.max():.1g})",
                 f"{ss.e_f:.6f}" if sc.f_d else "-",
                 f"{sc.f_d - run.f_e[-1]:.6f}" if sc.f_d and settled else "-",
                 p.text if p else "-",

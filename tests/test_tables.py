@@ -44,6 +44,9 @@ def test_steady_states_against_eqs_19_to_24():
     assert fig9[1] == fig9[2] == "0.001000"  # eq. (23): 2 mm / 2001
     assert fig9[3] == fig9[4] == "0.099950"  # eq. (24)
     assert row(t, "Fig. 8")[2] == "(bouncing)"
+    # peak contact force of the chaotic bouncing over 30-40 s: 1.97 to 2.10 N when the start
+    # moves by 1e-15 to 1e-9 m, hence one significant figure
+    assert row(t, "Fig. 8")[4] == "(0 to 2)"
     fig15 = row(t, "Fig. 15")
     assert fig15[5] == fig15[6] == "0.497512"  # eq. (21): 100 N / 201
     assert fig15[7] == "0.5"  # printed in the report
