@@ -6,24 +6,11 @@ python-control's `place` on the same augmented system (which cannot place repeat
 Run: python benchmarks/bench_core.py
 """
 
-import statistics
-import time
-
 import control
+from _timing import median_time
 
 import forcepos
 from forcepos import paper
-
-
-def median_time(fn, repeat=7, number=200):
-    """Median over ``repeat`` runs of the mean time of ``number`` calls (seconds)."""
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        for _ in range(number):
-            fn()
-        times.append((time.perf_counter() - t0) / number)
-    return statistics.median(times)
 
 
 def main():
@@ -51,7 +38,8 @@ def main():
         base = base or t
         print(f"{name:45s} {t * 1e3:9.3f} ms {t / base:11.2f}x")
     t = median_time(
-        lambda: forcepos.max_force_gain(forcepos.design_position_controller(plant, poles), 1e5)
+        lambda: forcepos.max_force_gain(forcepos.design_position_controller(plant, poles), 1e5),
+        number=200,
     )
     print(
         f"\ndesign + bound: {t * 1e3:.3f} ms median (target <= 1 ms): {'met' if t <= 1e-3 else 'NOT met'}"

@@ -19,42 +19,28 @@ equal accuracy from below.
 Run: python benchmarks/bench_simulation.py
 """
 
-import statistics
 import sys
-import time
 import warnings
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from _timing import median_time  # noqa: E402
 from reference import reference, reference_extended  # noqa: E402
 
 from forcepos import paper, simulate  # noqa: E402
-
-KEYS = ("k_E", "k_f", "x_E", "x_d", "f_d", "T", "t_end")
-
-
-def median_time(fn, repeat):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def main():
     warnings.simplefilter("ignore", UserWarning)  # scipy clips rtol below 2.2e-14
     sc8, sc9 = paper.FIG8, paper.FIG9
     ctl8, ctl9 = sc8.controller(), sc9.controller()
-    kw8 = {k: sc8[k] for k in KEYS}
-    kw9 = {k: sc9[k] for k in KEYS}
     run8 = simulate(ctl8, **sc8)
     ours = median_time(lambda: simulate(ctl8, **sc8), 31)
     print(f"Fig. 8: {len(run8.contact_times)} contact events, {len(run8.t) - 1} samples")
     print(f"  forcepos.simulate: median {ours * 1e3:.2f} ms (target <= 5 ms)")
-    _, xe_true, ev_true, _ = reference_extended(ctl9, **kw9)
+    _, xe_true, ev_true, _ = reference_extended(ctl9, **sc9)
     ev_true = ev_true.astype(float)
 
     def errors(xe, ev):
@@ -72,8 +58,8 @@ def main():
     )
     rows = []
     for rtol, atol in ((1e-10, 1e-13), (1e-12, 1e-14), (1e-13, 1e-15), (2.3e-14, 1e-17)):
-        t_ref = median_time(lambda r=rtol, a=atol: reference(ctl8, rtol=r, atol=a, **kw8), 3)
-        _, xe, ev, _ = reference(ctl9, rtol=rtol, atol=atol, **kw9)
+        t_ref = median_time(lambda r=rtol, a=atol: reference(ctl8, rtol=r, atol=a, **sc8), 3)
+        _, xe, ev, _ = reference(ctl9, rtol=rtol, atol=atol, **sc9)
         err = errors(xe, ev)
         rows.append((t_ref, err))
         print(

@@ -22,6 +22,7 @@ import matplotlib
 matplotlib.use("Agg")
 
 import numpy as np  # noqa: E402
+from _timing import median_time  # noqa: E402
 
 import forcepos  # noqa: E402
 from forcepos import paper, plots, widgets  # noqa: E402
@@ -71,13 +72,8 @@ def time_core(fn, values):
 
 
 def time_draw(fig, repeat=15):
-    fig.canvas.draw()
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fig.canvas.draw()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times) * 1e3
+    fig.canvas.draw()  # the first draw lays out and caches text; time the ones after
+    return median_time(fig.canvas.draw, repeat) * 1e3
 
 
 def bare_figure(ex):
