@@ -409,6 +409,9 @@ class TimeResponseArtists:
         Contact instants ``x_e = x_E`` (into and out of contact), on the barrier line.
     x_scale : float
         1e3 for millimetres, 1 for metres.
+    samples : bool
+        Whether ``f_samples`` is shown for a sampled run (the ``samples`` argument of
+        :func:`plot_time_response`); it is hidden for a continuous one (``run.T is None``).
     """
 
     axes: tuple
@@ -422,6 +425,7 @@ class TimeResponseArtists:
     makes: Line2D
     breaks: Line2D
     x_scale: float
+    samples: bool = True
 
 
 _X_UNITS = {"mm": 1e3, "m": 1.0}
@@ -484,7 +488,7 @@ def plot_time_response(
     f_ss = ax_f.axhline(0.0, color="C2", lw=1.0, ls="--", label="steady state, eqs. (20)/(24)")
     makes.set_visible(contacts)
     breaks.set_visible(contacts)
-    f_samples.set_visible(samples)
+    f_samples.set_visible(samples)  # before the legend, which copies the visibility
     ax_u.set_ylabel("u (N)")
     ax_x.set_ylabel(f"x_e ({x_unit})")
     ax_f.set_ylabel("f_e (N)")
@@ -494,7 +498,7 @@ def plot_time_response(
     if title:
         ax_u.set_title(title)
     art = TimeResponseArtists(
-        tuple(axes), u, x_e, x_E, x_ss, f_e, f_samples, f_ss, makes, breaks, scale
+        tuple(axes), u, x_e, x_E, x_ss, f_e, f_samples, f_ss, makes, breaks, scale, samples
     )
     update_time_response(art, run, dense=dense)
     return art
@@ -523,7 +527,7 @@ def update_time_response(
     art.f_e.set_data(t, f_e)
     touching = run.f_e > 0.0  # the samples at zero force would hide the time axis
     art.f_samples.set_data(run.t[touching], run.f_e[touching])
-    art.f_samples.set_visible(art.f_samples.get_visible() and run.T is not None)
+    art.f_samples.set_visible(art.samples and run.T is not None)
     art.f_ss.set_ydata([ss.f_e, ss.f_e])
     makes, breaks = _contacts(run)
     art.makes.set_data(makes, np.full(len(makes), run.x_E * s))

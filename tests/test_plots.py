@@ -238,6 +238,24 @@ def test_time_response_of_the_continuous_controller_is_not_held():
     np.testing.assert_array_equal(art.u.get_ydata(), run.u)
 
 
+def test_sampled_force_markers_come_back_after_a_continuous_run(fig8):
+    sc = paper.FIG8
+    continuous = forcepos.simulate(sc.controller(), **{**sc, "T": None, "t_end": 1.0})
+    fig, axes = plots.new_figure(3, 1)
+    art = plots.plot_time_response(axes, fig8)
+    assert art.samples and art.f_samples.get_visible()
+    plots.update_time_response(art, continuous)
+    assert not art.f_samples.get_visible()  # a continuous controller samples nothing
+    plots.update_time_response(art, fig8)
+    assert art.f_samples.get_visible()  # sampled again: the markers are back
+    # Turned off by the caller: they stay off for every run.
+    art = plots.plot_time_response(plots.new_figure(3, 1)[1], fig8, samples=False)
+    assert not art.samples and not art.f_samples.get_visible()
+    for run in (continuous, fig8):
+        plots.update_time_response(art, run)
+        assert not art.f_samples.get_visible()
+
+
 def test_time_response_rejects_an_unknown_unit(fig8):
     fig, axes = plots.new_figure(3, 1)
     with pytest.raises(ValueError, match="x_unit must be one of 'mm', 'm'; got 'km'"):
