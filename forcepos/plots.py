@@ -61,6 +61,7 @@ _Z_LABELS = ("Re z (-)", "Im z (-)")
 _EMPTY = np.empty(0)
 _BRANCH_COLORS = ("C0", "C1", "C2", "C4", "C5")  # C3 (red) is kept for the current poles
 _UNIT_CIRCLE = np.exp(1j * np.linspace(0.0, 2.0 * np.pi, 361))
+_MODE_LABELS = ("slow (robot) mode", "fast (end-effector) mode")
 
 
 def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(8.0, 4.5), interactive=None, **kwargs):
@@ -138,10 +139,8 @@ class RootLocusArtists:
         The closed-loop poles at the current ``k_f k_E`` (see :func:`update_root_locus_marker`).
     zero_note : Text
         Names the zero when it lies outside the view (e.g. ``-600 1/s`` beside a ``-65`` locus).
-    view : str or tuple or None
-        ``"full"``, ``"zoom"``, fixed ``((x0, x1), (y0, y1))`` limits, or ``None`` (autoscale).
-    extent : float or None
-        Half-width (1/s) of the zoomed view, ``None`` for the automatic one.
+    view : {"full", "zoom"}
+        The whole locus, or the view near the origin of :func:`root_locus_zoom_extent`.
     """
 
     ax: Axes
@@ -151,8 +150,7 @@ class RootLocusArtists:
     crossing: Line2D
     current: Line2D
     zero_note: Text
-    view: object = "full"
-    extent: float | None = None
+    view: str = "full"
 
 
 def root_locus_limits(rl: RootLocus, current=None):
@@ -214,21 +212,12 @@ def _zoom_limits(rl: RootLocus, extent: float):
 
 
 def _apply_view(art: RootLocusArtists, rl: RootLocus, current=None):
-    ax = art.ax
-    if art.view == "full":
-        xlim, ylim = root_locus_limits(rl, current)
-    elif art.view == "zoom":
-        xlim, ylim = _zoom_limits(rl, art.extent or root_locus_zoom_extent(rl))
-    elif art.view is None:
-        ax.relim()
-        ax.autoscale_view()
-        xlim = ax.get_xlim()
-        ylim = None
+    if art.view == "zoom":
+        xlim, ylim = _zoom_limits(rl, root_locus_zoom_extent(rl))
     else:
-        xlim, ylim = art.view
-    if art.view is not None:
-        ax.set_xlim(*xlim)
-        ax.set_ylim(*ylim)
+        xlim, ylim = root_locus_limits(rl, current)
+    art.ax.set_xlim(*xlim)
+    art.ax.set_ylim(*ylim)
     # Name the zero when it is out of view.
     off = [z.real for z in np.ravel(rl.zeros) if not xlim[0] <= z.real <= xlim[1]]
     art.zero_note.set_visible(bool(off))
@@ -252,8 +241,7 @@ def plot_root_locus(
     rl: RootLocus,
     *,
     current=None,
-    view="full",
-    extent: float | None = None,
+    view: str = "full",
     legend: bool = True,
     title: str | None = None,
 ) -> RootLocusArtists:
@@ -270,11 +258,9 @@ def plot_root_locus(
         From :func:`forcepos.root_locus`.
     current : array_like of complex, optional
         Closed-loop poles at the current ``k_f k_E`` (1/s), marked as red squares.
-    view : {"full", "zoom"} or ((x0, x1), (y0, y1)) or None
+    view : {"full", "zoom"}
         ``"full"``: the whole locus (:func:`root_locus_limits`); ``"zoom"``: near the origin
-        (:func:`root_locus_zoom_extent`); fixed limits (1/s); ``None``: matplotlib's autoscale.
-    extent : float, optional
-        Half-width of the zoomed view (1/s); default automatic.
+        (:func:`root_locus_zoom_extent`).
     legend : bool
     title : str, optional
 
@@ -282,6 +268,8 @@ def plot_root_locus(
     -------
     RootLocusArtists
     """
+    if view not in ("full", "zoom"):
+        raise ValueError(f"view must be one of 'full', 'zoom'; got {view!r}")
     ax.axvline(0.0, color="0.55", lw=0.8, zorder=1)
     ax.axhline(0.0, color="0.85", lw=0.6, zorder=0)
     branches = []
@@ -317,7 +305,7 @@ def plot_root_locus(
         ax.set_title(title)
     if legend:
         ax.legend(loc="upper left", fontsize="small")
-    art = RootLocusArtists(ax, tuple(branches), poles, zeros, crossing, cur, note, view, extent)
+    art = RootLocusArtists(ax, tuple(branches), poles, zeros, crossing, cur, note, view)
     _apply_view(art, rl, current)
     return art
 
@@ -327,7 +315,6 @@ def plot_root_locus_zoom(
     rl: RootLocus,
     *,
     current=None,
-    extent: float | None = None,
     legend: bool = False,
     title: str | None = "near the origin",
 ) -> RootLocusArtists:
@@ -339,9 +326,7 @@ def plot_root_locus_zoom(
     roots need it, see :func:`root_locus_zoom_extent`.
     Parameters and return value as for :func:`plot_root_locus`.
     """
-    return plot_root_locus(
-        ax, rl, current=current, view="zoom", extent=extent, legend=legend, title=title
-    )
+    return plot_root_locus(ax, rl, current=current, view="zoom", legend=legend, title=title)
 
 
 def update_root_locus(art: RootLocusArtists, rl: RootLocus, current=None) -> RootLocusArtists:
@@ -561,10 +546,11 @@ class NearBarrierArtists:
     breaks: Line2D
 
 
-def plot_near_barrier(
-    ax: Axes, run: SimulationResult, *, dense=None, window=None
-) -> NearBarrierArtists:
+def plot_near_barrier(ax: Axes, run: SimulationResult, *, dense=None) -> NearBarrierArtists:
     """Draw ``x_e - x_E`` in micrometres: the bounces and the penetration the full view hides.
+
+    The view's half-height is the range of the motion after the first contact (or over the
+    whole run when there is none), so that the approach does not squeeze it.
 
     Parameters
     ----------
@@ -572,9 +558,6 @@ def plot_near_barrier(
     run : SimulationResult
     dense : (t, x_e, f_e), optional
         Precomputed ``run.dense(...)``; default ``run.dense()``.
-    window : float, optional
-        Half-height of the view (µm); default: the range of the motion after the first contact
-        (or the whole run when there is none), so that the approach does not squeeze it.
     """
     (gap,) = ax.plot([], [], color="C0", lw=1.0, label="x_e - x_E (between samples)")
     ax.axhline(0.0, color="0.4", lw=0.9, label="barrier")
@@ -585,11 +568,11 @@ def plot_near_barrier(
     ax.set_xlabel("t (s)")
     ax.legend(loc="upper right", fontsize="x-small")
     art = NearBarrierArtists(ax, gap, e_y, makes, breaks)
-    update_near_barrier(art, run, dense=dense, window=window)
+    update_near_barrier(art, run, dense=dense)
     return art
 
 
-def update_near_barrier(art: NearBarrierArtists, run: SimulationResult, *, dense=None, window=None):
+def update_near_barrier(art: NearBarrierArtists, run: SimulationResult, *, dense=None):
     """Put a new run into the artists of :func:`plot_near_barrier` and rescale.
 
     Parameters
@@ -598,8 +581,6 @@ def update_near_barrier(art: NearBarrierArtists, run: SimulationResult, *, dense
     run : SimulationResult
     dense : (t, x_e, f_e), optional
         Precomputed ``run.dense(...)``; default ``run.dense()``.
-    window : float, optional
-        Half-height of the view (µm), as for :func:`plot_near_barrier`.
     """
     t, x_e, _ = run.dense() if dense is None else dense
     gap = (x_e - run.x_E) * 1e6
@@ -609,9 +590,8 @@ def update_near_barrier(art: NearBarrierArtists, run: SimulationResult, *, dense
     makes, breaks = _contacts(run)
     art.makes.set_data(makes, np.zeros(len(makes)))
     art.breaks.set_data(breaks, np.zeros(len(breaks)))
-    if window is None:
-        after = gap[t >= makes[0]] if len(makes) else gap
-        window = 1.1 * max(float(np.max(np.abs(after))), abs(e_y), 1e-3)
+    after = gap[t >= makes[0]] if len(makes) else gap
+    window = 1.1 * max(float(np.max(np.abs(after))), abs(e_y), 1e-3)
     art.ax.set_ylim(-window, window)
     art.ax.set_xlim(0.0, run.t_end)
     return art
@@ -750,7 +730,6 @@ def plot_mode_frequencies(
     omega,
     *,
     current=None,
-    labels=("slow (robot) mode", "fast (end-effector) mode"),
     title: str | None = None,
 ) -> ModeArtists:
     """Draw the natural frequencies of the plant's two modes against the barrier stiffness.
@@ -764,13 +743,12 @@ def plot_mode_frequencies(
         Natural frequency of each mode at each ``k_E`` (rad/s).
     current : (float, array_like of shape (m,)), optional
         A ``k_E`` (N/m) and the mode frequencies there (rad/s), marked.
-    labels : sequence of str
     title : str, optional
     """
     omega = np.atleast_2d(np.asarray(omega, dtype=float))
     lines = []
     for i, row in enumerate(omega):
-        label = labels[i] if i < len(labels) else f"mode {i + 1}"
+        label = _MODE_LABELS[i] if i < len(_MODE_LABELS) else f"mode {i + 1}"
         (line,) = ax.plot(k_E, row, color=f"C{i}", lw=1.5, label=label)
         lines.append(line)
     vline = ax.axvline(float(np.ravel(k_E)[0]), color="C3", lw=1.0, ls=":", label="_nolegend_")
@@ -935,7 +913,7 @@ def update_pole_map(art: PoleMapArtists, poles: Mapping) -> PoleMapArtists:
 
 
 # ----------------------------------------------------------------------------- verdicts
-def add_verdict(target, text: str = "", *, ok: bool | None = None, fontsize="small") -> Text:
+def add_verdict(target, text: str = "", *, ok: bool | None = None) -> Text:
     """A text artist for a verdict or a bound, to be changed with :func:`update_verdict`.
 
     Parameters
@@ -946,7 +924,6 @@ def add_verdict(target, text: str = "", *, ok: bool | None = None, fontsize="sma
     text : str
     ok : bool or None
         Colour: stable (green), unstable or failed (red), neutral (black).
-    fontsize : str or float
 
     Returns
     -------
@@ -954,7 +931,7 @@ def add_verdict(target, text: str = "", *, ok: bool | None = None, fontsize="sma
     """
     color = VERDICT_COLORS[ok]
     if isinstance(target, Figure):
-        return target.suptitle(text, x=0.01, ha="left", fontsize=fontsize, color=color)
+        return target.suptitle(text, x=0.01, ha="left", fontsize="small", color=color)
     return target.text(
         0.02,
         0.98,
@@ -962,7 +939,7 @@ def add_verdict(target, text: str = "", *, ok: bool | None = None, fontsize="sma
         transform=target.transAxes,
         va="top",
         ha="left",
-        fontsize=fontsize,
+        fontsize="small",
         color=color,
         wrap=True,
         zorder=10,

@@ -136,6 +136,12 @@ def test_zoom_reaches_right_half_plane_poles():
     assert len(art.crossing.get_xdata()) == 0
 
 
+def test_root_locus_rejects_an_unknown_view(loci):
+    fig, ax = plots.new_figure()
+    with pytest.raises(ValueError, match="view must be one of 'full', 'zoom'; got None"):
+        plots.plot_root_locus(ax, loci[1], view=None)
+
+
 def test_update_root_locus_reuses_the_artists(loci):
     fig, ax = plots.new_figure()
     art = plots.plot_root_locus(ax, loci[1])
