@@ -546,6 +546,23 @@ class NearBarrierArtists:
     breaks: Line2D
 
 
+def _gap(run: SimulationResult, t, x_e):
+    """``x_e - x_E`` (µm) on the dense grid, and its largest magnitude from the first contact on.
+
+    The largest magnitude is taken over the whole run when it never touches, so that the
+    approach from far away does not squeeze the bounces out of the view.
+    """
+    gap = (x_e - run.x_E) * 1e6
+    makes, _ = _contacts(run)
+    after = gap[t >= makes[0]] if len(makes) else gap
+    return gap, float(np.max(np.abs(after)))
+
+
+def _gap_half_height(*reaches: float) -> float:
+    """Half-height (µm) of a gap view holding every reach: 1.1 times the largest, at least 1e-3."""
+    return 1.1 * max(1e-3, *reaches)
+
+
 def plot_near_barrier(ax: Axes, run: SimulationResult, *, dense=None) -> NearBarrierArtists:
     """Draw ``x_e - x_E`` in micrometres: the bounces and the penetration the full view hides.
 
@@ -583,15 +600,14 @@ def update_near_barrier(art: NearBarrierArtists, run: SimulationResult, *, dense
         Precomputed ``run.dense(...)``; default ``run.dense()``.
     """
     t, x_e, _ = run.dense() if dense is None else dense
-    gap = (x_e - run.x_E) * 1e6
+    gap, reach = _gap(run, t, x_e)
     art.gap.set_data(t, gap)
     e_y = run.expected.e_y * 1e6
     art.e_y.set_ydata([e_y, e_y])
     makes, breaks = _contacts(run)
     art.makes.set_data(makes, np.zeros(len(makes)))
     art.breaks.set_data(breaks, np.zeros(len(breaks)))
-    after = gap[t >= makes[0]] if len(makes) else gap
-    window = 1.1 * max(float(np.max(np.abs(after))), abs(e_y), 1e-3)
+    window = _gap_half_height(reach, abs(e_y))
     art.ax.set_ylim(-window, window)
     art.ax.set_xlim(0.0, run.t_end)
     return art
@@ -606,8 +622,13 @@ class ComparedArtists:
     gap: dict
 
 
-def plot_compared_responses(axes, runs: Mapping, *, title: str | None = None) -> ComparedArtists:
+def plot_compared_responses(
+    axes, runs: Mapping, *, dense: Mapping | None = None, title: str | None = None
+) -> ComparedArtists:
     """Contact force and ``x_e - x_E`` of several runs on shared axes, one colour per run.
+
+    The gap axis holds every run's motion from its first contact on, as in
+    :func:`plot_near_barrier`.
 
     Parameters
     ----------
@@ -615,21 +636,23 @@ def plot_compared_responses(axes, runs: Mapping, *, title: str | None = None) ->
         For ``f_e`` (N) and ``x_e - x_E`` (µm).
     runs : mapping of str -> SimulationResult
         Legend label -> run.
+    dense : mapping of str -> (t, x_e, f_e), optional
+        Precomputed ``run.dense(...)`` per label; a label it does not name gets ``run.dense()``.
     title : str, optional
     """
     ax_f, ax_g = axes
+    dense = {} if dense is None else dense
     f_lines, g_lines = {}, {}
-    lim = 1e-3
+    reaches = []
     for i, (label, run) in enumerate(runs.items()):
-        t, x_e, f_e = run.dense()
+        t, x_e, f_e = dense[label] if label in dense else run.dense()
         (f_lines[label],) = ax_f.plot(t, f_e, color=f"C{i}", lw=0.9, label=label)
-        gap = (x_e - run.x_E) * 1e6
+        gap, reach = _gap(run, t, x_e)
         (g_lines[label],) = ax_g.plot(t, gap, color=f"C{i}", lw=0.9, label=label)
-        makes, _ = _contacts(run)
-        after = gap[t >= makes[0]] if len(makes) else gap
-        lim = max(lim, float(np.max(np.abs(after))))
+        reaches.append(reach)
     ax_g.axhline(0.0, color="0.4", lw=0.9)
-    ax_g.set_ylim(-1.1 * lim, 1.1 * lim)
+    lim = _gap_half_height(*reaches)
+    ax_g.set_ylim(-lim, lim)
     ax_f.set_ylabel("f_e (N)")
     ax_g.set_ylabel("x_e - x_E (µm)")
     ax_g.set_xlabel("t (s)")

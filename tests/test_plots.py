@@ -426,3 +426,26 @@ def test_compared_responses_one_colour_per_run():
     assert art.f_e["10 ms"].get_color() != art.f_e["continuous"].get_color()
     np.testing.assert_array_equal(art.f_e["continuous"].get_ydata(), runs["continuous"].dense()[2])
     assert [t.get_text() for t in axes[0].get_legend().get_texts()] == ["10 ms", "continuous"]
+
+
+def test_compared_responses_take_precomputed_dense_output_and_share_the_gap_view():
+    sc = paper.FIG12
+    runs = {
+        "10 ms": forcepos.simulate(sc.controller(), **sc),
+        "continuous": forcepos.simulate(sc.controller(), **{**sc, "T": None}),
+    }
+    coarse = runs["10 ms"].dense(3)
+    fig, axes = plots.new_figure(2, 1, interactive=False)
+    art = plots.plot_compared_responses(axes, runs, dense={"10 ms": coarse})
+    np.testing.assert_array_equal(art.f_e["10 ms"].get_xdata(), coarse[0])
+    np.testing.assert_array_equal(art.f_e["10 ms"].get_ydata(), coarse[2])
+    np.testing.assert_array_equal(art.f_e["continuous"].get_ydata(), runs["continuous"].dense()[2])
+    # The gap view: 1.1 times the largest |x_e - x_E| of any run from its first contact on.
+    reach = 0.0
+    for label, run in runs.items():
+        t, gap = xy(art.gap[label])
+        dense = coarse if label == "10 ms" else run.dense()
+        np.testing.assert_allclose(gap, (dense[1] - 0.2) * 1e6, rtol=0, atol=1e-9)
+        first = run.contact_times[np.array(run.contact_kinds) == "make"][0]
+        reach = max(reach, np.max(np.abs(gap[t >= first])))
+    assert axes[1].get_ylim() == pytest.approx((-1.1 * reach, 1.1 * reach), rel=1e-15)
