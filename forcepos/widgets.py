@@ -544,9 +544,8 @@ class _ForceLoopState:
 class _ForceLoopMixin:
     """Bounds and verdicts shared by the explorers (cached by what they depend on)."""
 
-    def _bounds(self, poles, ctl, k_E, T, bound=None):
-        if bound is None:
-            bound = self._bound_memo.get((poles, k_E), lambda: force_gain_bound(ctl, k_E))
+    def _bounds(self, poles, ctl, k_E, T):
+        bound = self._bound_memo.get((poles, k_E), lambda: force_gain_bound(ctl, k_E))
         sampled = None
         if T is not None:
             sampled = self._bound_memo.get((poles, k_E, T), lambda: force_gain_bound(ctl, k_E, T=T))
@@ -636,19 +635,20 @@ class ForceLoopExplorer(Explorer, _ForceLoopMixin):
         self._shown_rl = seed.rl
         self._finish(state)
 
-    def _locus(self, poles, ctl, k_E, g):
-        """The locus for display (covering ``g``) and the default one (whose bound is the tables')."""
-        base = self._loci.get(
-            (poles, k_E, None), lambda: root_locus(ctl, k_E, rel_step=self.rel_step)
+    def _locus(self, poles, ctl, k_E, g, bound):
+        """The locus for display: up to ``root_locus``'s default end, or far enough to cover ``g``.
+
+        The default end is :func:`forcepos.root_locus`'s (1.05 times the bound, or 1e4 when the
+        bound is 0 or infinite); a ``g`` beyond it widens the range in octaves, so that a drag
+        reuses the wider locus. One ``root_locus`` per range, given the bound already computed.
+        """
+        hi = 1.05 * bound.g_max if 0 < bound.g_max < math.inf else 1e4
+        if g > hi:
+            hi = 2.0 ** math.ceil(math.log2(1.1 * g))
+        return self._loci.get(
+            (poles, k_E, hi),
+            lambda: root_locus(ctl, k_E, g_max=hi, bound=bound, rel_step=self.rel_step),
         )
-        if g <= base.gains[-1]:
-            return base, base
-        g_hi = 2.0 ** math.ceil(math.log2(1.1 * g))  # grow in octaves: a drag reuses it
-        wide = self._loci.get(
-            (poles, k_E, g_hi),
-            lambda: root_locus(ctl, k_E, g_max=g_hi, rel_step=self.rel_step),
-        )
-        return wide, base
 
     def _compute(self, poles=None) -> _ForceLoopState:
         c = self.controls
@@ -658,8 +658,8 @@ class ForceLoopExplorer(Explorer, _ForceLoopMixin):
         st.ctl, st.error = self._design(poles)
         if st.error:
             return st
-        st.rl, base = self._locus(poles, st.ctl, k_E, st.g)
-        st.bound, st.bound_sampled = self._bounds(poles, st.ctl, k_E, T, bound=base.bound)
+        st.bound, st.bound_sampled = self._bounds(poles, st.ctl, k_E, T)
+        st.rl = self._locus(poles, st.ctl, k_E, st.g, st.bound)
         st.verdict = stability(st.ctl, k_E, k_f, T=T)
         st.poles_s = st.verdict.poles if T is None else force_loop_poles(st.ctl, k_E, k_f)
         return st

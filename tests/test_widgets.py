@@ -298,6 +298,30 @@ def test_moving_k_f_does_not_recompute_the_locus(force, monkeypatch):
     assert calls == [5e4]
 
 
+def test_a_gain_beyond_the_default_range_computes_one_locus_and_one_bound(force, monkeypatch):
+    ex = force
+    ex.controls["k_f"].value = 0.03
+    loci, bounds = [], []
+    real_rl, real_bound = widgets.root_locus, widgets.force_gain_bound
+
+    def counting_rl(*args, **kwargs):
+        loci.append((args[1], kwargs.get("g_max"), kwargs.get("bound")))
+        return real_rl(*args, **kwargs)
+
+    def counting_bound(*args, **kwargs):
+        bounds.append((args[1], kwargs.get("T")))
+        return real_bound(*args, **kwargs)
+
+    monkeypatch.setattr(widgets, "root_locus", counting_rl)
+    monkeypatch.setattr(widgets, "force_gain_bound", counting_bound)
+    ex.controls["k_E"].value = 1e4  # k_f k_E = 300, beyond the default 1.05 * 185.769
+    assert bounds == [(1e4, None), (1e4, 0.01)]
+    assert [(k_E, g_max) for k_E, g_max, _ in loci] == [(1e4, 512.0)]
+    assert loci[0][2] is ex.state.bound  # the bound is not computed again inside root_locus
+    assert ex.state.rl.gains[-1] == 512.0
+    assert ex.state.rl.bound is ex.state.bound
+
+
 def test_force_loop_explorer_continuous_from_the_start():
     ex = quiet(ForceLoopExplorer(pole_set=2, k_E=1e3, k_f=0.05, T=None))
     ctl = paper.controller(2)
