@@ -153,6 +153,21 @@ class RootLocusArtists:
     view: str = "full"
 
 
+def _s_plane_limits(pts, x_margin: float, y_factor: float):
+    """Limits holding finite s-plane points and the imaginary axis, with the given padding.
+
+    ``x`` spans the points' real parts and 0, widened by ``x_margin`` times that span on each
+    side; ``y`` is ``+-y_factor`` times the largest imaginary part (half the span when every
+    point is real).
+    """
+    x0, x1 = min(float(np.min(pts.real)), 0.0), max(float(np.max(pts.real)), 0.0)
+    ymax = float(np.max(np.abs(pts.imag)))
+    span = max(x1 - x0, 1e-9)
+    if ymax <= 0.0:
+        ymax = 0.5 * span
+    return (x0 - x_margin * span, x1 + x_margin * span), (-y_factor * ymax, y_factor * ymax)
+
+
 def root_locus_limits(rl: RootLocus, current=None):
     """Default view of a root locus: every branch point and pole, the imaginary axis included.
 
@@ -173,13 +188,7 @@ def root_locus_limits(rl: RootLocus, current=None):
     pts = np.concatenate([np.ravel(rl.roots), np.ravel(rl.poles)])
     if current is not None:
         pts = np.concatenate([pts, np.ravel(current)])
-    pts = pts[np.isfinite(pts)]
-    x0, x1 = min(float(np.min(pts.real)), 0.0), max(float(np.max(pts.real)), 0.0)
-    ymax = float(np.max(np.abs(pts.imag)))
-    span = max(x1 - x0, 1e-9)
-    if ymax <= 0.0:
-        ymax = 0.5 * span
-    return (x0 - 0.06 * span, x1 + 0.06 * span), (-1.08 * ymax, 1.08 * ymax)
+    return _s_plane_limits(pts[np.isfinite(pts)], 0.06, 1.08)
 
 
 def root_locus_zoom_extent(rl: RootLocus, fraction: float = 0.2) -> float:
@@ -911,12 +920,9 @@ def _pole_map_view(art: PoleMapArtists):
         return
     if not pts.size:
         pts = np.array([-1.0, 1j, -1j])
-    x0, x1 = min(float(np.min(pts.real)), 0.0), max(float(np.max(pts.real)), 0.0)
-    span = max(x1 - x0, 1e-9)
-    ymax = float(np.max(np.abs(pts.imag)))
-    ymax = ymax if ymax > 0 else 0.5 * span
-    art.ax.set_xlim(x0 - 0.08 * span, x1 + 0.08 * span)
-    art.ax.set_ylim(-1.12 * ymax, 1.12 * ymax)
+    xlim, ylim = _s_plane_limits(pts, 0.08, 1.12)
+    art.ax.set_xlim(*xlim)
+    art.ax.set_ylim(*ylim)
 
 
 def update_pole_map(art: PoleMapArtists, poles: Mapping) -> PoleMapArtists:
