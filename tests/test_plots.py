@@ -1,5 +1,7 @@
 """Tests of forcepos.plots: the artists hold exactly the data of the core's objects, with units on every axis."""
 
+import re
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -393,10 +395,14 @@ def test_every_argument_is_documented(name, fn, owner):
     ]
     doc = owner.__doc__
     assert doc and doc.strip().splitlines()[0], f"{name} has no docstring"
-    missing = {p.name for p in params} - documented_parameters(doc)
-    # Documented by the sentence "Parameters and return value as for ..." (the zoom wrapper).
-    if "as for :func:" in doc:
-        missing = set()
+    documented = documented_parameters(doc)
+    # A wrapper may say "Parameters and return value as for :func:`other`" (the zoom view):
+    # its arguments are then those documented for `other` in the same module.
+    same_as = re.search(r"Parameters and return value as for :func:`(\w+)`", doc)
+    if same_as:
+        other = getattr(inspect.getmodule(fn), same_as.group(1))
+        documented |= documented_parameters(other.__doc__)
+    missing = {p.name for p in params} - documented
     assert not missing, f"{name}: undocumented arguments {sorted(missing)}"
 
 
