@@ -22,6 +22,7 @@ __all__ = [
     "RootLocusArtists",
     "plot_root_locus",
     "plot_root_locus_zoom",
+    "plot_root_locus_grid",
     "update_root_locus",
     "update_root_locus_marker",
     "root_locus_limits",
@@ -34,6 +35,7 @@ __all__ = [
     "update_near_barrier",
     "ComparedArtists",
     "plot_compared_responses",
+    "plot_run",
     "StepArtists",
     "plot_step_response",
     "update_step_response",
@@ -338,6 +340,37 @@ def plot_root_locus_zoom(
     return plot_root_locus(ax, rl, current=current, view="zoom", legend=legend, title=title)
 
 
+def plot_root_locus_grid(loci, *, figsize=(13.0, 8.0)):
+    """Root loci side by side, each over its zoom on the origin (Figs. 6, 7 with their details).
+
+    Column ``j`` shows locus ``j`` whole (:func:`plot_root_locus`, the legend in the first
+    column only) above the same locus near the origin (:func:`plot_root_locus_zoom`). Each
+    column is titled ``"<heading>, k_E = <k_E> N/m"`` over the range ``k_f k_E = 0 - <g>``
+    it covers. The figure is a static one (:func:`new_figure` with ``interactive=False``).
+
+    Parameters
+    ----------
+    loci : sequence of (str, RootLocus, array_like of complex or None)
+        Per column: a heading, the locus, and the closed-loop poles to mark (1/s) or ``None``.
+    figsize : (float, float)
+        Width and height (inches).
+
+    Returns
+    -------
+    fig : Figure
+    artists : list of (RootLocusArtists, RootLocusArtists)
+        The full and the zoomed view of each column.
+    """
+    fig, axes = new_figure(2, len(loci), figsize=figsize, interactive=False)
+    axes = np.asarray(axes).reshape(2, len(loci))
+    artists = []
+    for j, (heading, rl, current) in enumerate(loci):
+        title = f"{heading}, k_E = {rl.k_E:,.0f} N/m\nk_f k_E = 0 - {rl.gains[-1]:,.0f}"
+        full = plot_root_locus(axes[0, j], rl, current=current, legend=j == 0, title=title)
+        artists.append((full, plot_root_locus_zoom(axes[1, j], rl, current=current)))
+    return fig, artists
+
+
 def update_root_locus(art: RootLocusArtists, rl: RootLocus, current=None) -> RootLocusArtists:
     """Put a new root locus into existing artists (``set_data``) and reapply the view.
 
@@ -620,6 +653,34 @@ def update_near_barrier(art: NearBarrierArtists, run: SimulationResult, *, dense
     art.ax.set_ylim(-window, window)
     art.ax.set_xlim(0.0, run.t_end)
     return art
+
+
+def plot_run(run: SimulationResult, *, title: str | None = None, figsize=(8.5, 9.0)):
+    """The figure of one simulation (Figs. 8-15): ``u``, ``x_e``, ``x_e - x_E`` and ``f_e``.
+
+    Four axes sharing the time axis, top to bottom: :func:`plot_time_response`'s ``u`` and
+    ``x_e``, then :func:`plot_near_barrier`'s gap in micrometres, then the time response's
+    ``f_e``. Both plots draw the same ``run.dense()``, computed once. The figure is a static one
+    (:func:`new_figure` with ``interactive=False``).
+
+    Parameters
+    ----------
+    run : SimulationResult
+    title : str, optional
+        Above the top axes.
+    figsize : (float, float)
+        Width and height (inches).
+
+    Returns
+    -------
+    fig : Figure
+    response : TimeResponseArtists
+    near_barrier : NearBarrierArtists
+    """
+    fig, axes = new_figure(4, 1, sharex=True, figsize=figsize, interactive=False)
+    dense = run.dense()
+    response = plot_time_response(axes[[0, 1, 3]], run, dense=dense, title=title)
+    return fig, response, plot_near_barrier(axes[2], run, dense=dense)
 
 
 @dataclass(eq=False)

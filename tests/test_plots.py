@@ -455,3 +455,52 @@ def test_compared_responses_take_precomputed_dense_output_and_share_the_gap_view
         first = run.contact_times[np.array(run.contact_kinds) == "make"][0]
         reach = max(reach, np.max(np.abs(gap[t >= first])))
     assert axes[1].get_ylim() == pytest.approx((-1.1 * reach, 1.1 * reach), rel=1e-15)
+
+
+def test_plot_run_draws_both_plots_from_one_dense_output(monkeypatch, fig8):
+    calls = []
+    dense = type(fig8).dense
+
+    def counted(run, *args, **kwargs):
+        calls.append((args, kwargs))
+        return dense(run, *args, **kwargs)
+
+    monkeypatch.setattr(type(fig8), "dense", counted)
+    fig, art, near = plots.plot_run(fig8, title=paper.FIG8.title)
+    assert calls == [((), {})]  # computed once, for both plots
+    assert repr(fig) == "<Figure size 850x900 with 4 Axes>"
+    axes = fig.axes
+    assert art.axes == (axes[0], axes[1], axes[3]) and near.ax is axes[2]
+    assert all(ax.get_shared_x_axes().joined(axes[0], ax) for ax in axes)
+    assert axes[0].get_title() == paper.FIG8.title
+    # The same artists as the two plots drawn on their own.
+    t, x_e, f_e = dense(fig8)
+    np.testing.assert_array_equal(art.f_e.get_ydata(), f_e)
+    np.testing.assert_allclose(art.x_e.get_ydata(), x_e * 1e3, rtol=0, atol=0)
+    np.testing.assert_array_equal(near.gap.get_xdata(), t)
+    fig1, ax1 = plots.new_figure(interactive=False)
+    plots.plot_near_barrier(ax1, fig8, dense=(t, x_e, f_e))
+    assert axes[2].get_ylim() == ax1.get_ylim()
+    assert [ax.get_ylabel() for ax in axes] == ["u (N)", "x_e (mm)", "x_e - x_E (µm)", "f_e (N)"]
+    assert tuple(plots.plot_run(fig8, figsize=(6.0, 7.0))[0].get_size_inches()) == (6.0, 7.0)
+
+
+def test_root_locus_grid_puts_each_zoom_under_its_locus(loci):
+    columns = [("first", loci[1], None), ("second", loci[2], [-1.0 + 2.0j])]
+    fig, artists = plots.plot_root_locus_grid(columns)
+    assert repr(fig) == "<Figure size 1300x800 with 4 Axes>"
+    assert len(artists) == 2
+    for j, ((heading, rl, current), (full, zoom)) in enumerate(zip(columns, artists)):
+        assert full.ax is fig.axes[j] and zoom.ax is fig.axes[2 + j]  # row-major 2 x 2
+        assert full.view == "full" and zoom.view == "zoom"
+        assert full.ax.get_title() == (
+            f"{heading}, k_E = 100,000 N/m\nk_f k_E = 0 - {rl.gains[-1]:,.0f}"
+        )
+        assert zoom.ax.get_title() == "near the origin"
+        assert (full.ax.get_legend() is not None) == (j == 0)
+        assert full.ax.get_xlim() == pytest.approx(plots.root_locus_limits(rl, current)[0])
+        extent = plots.root_locus_zoom_extent(rl)
+        assert zoom.ax.get_ylim() == pytest.approx((-extent, extent))
+        assert_points(full.current, current if current is not None else [])
+    fig, artists = plots.plot_root_locus_grid([("one", loci[1], None)], figsize=(4.0, 8.0))
+    assert len(fig.axes) == 2 and len(artists) == 1
