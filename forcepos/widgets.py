@@ -194,6 +194,32 @@ def _log_slider(name, value, rng, tooltip, *, anchors, fmt=".4g", step=0.01):
     )
 
 
+def _linear_slider(name, value, rng, unit, tooltip, *, step, fmt):
+    """A linear slider over ``rng``; ``value`` is checked to lie in it."""
+    return widgets.FloatSlider(
+        value=_check_range(name, value, *rng, unit),
+        min=rng[0],
+        max=rng[1],
+        step=step,
+        description=name,
+        readout_format=fmt,
+        tooltip=tooltip,
+        style=_STYLE,
+        layout=_SLIDER_LAYOUT,
+    )
+
+
+def _dropdown(name, options, value, tooltip):
+    return widgets.Dropdown(
+        options=options,
+        value=value,
+        description=name,
+        tooltip=tooltip,
+        style=_STYLE,
+        layout={"width": "200px"},
+    )
+
+
 def _fit(text: str, width: int) -> str:
     """``text`` cut to ``width`` characters (the figure's line; the readout has it whole)."""
     return text if len(text) <= width else text[: width - 1] + "\u2026"
@@ -204,6 +230,26 @@ def _t_text(T) -> str:
 
 
 # ----------------------------------------------------------------------------- the base class
+@dataclass
+class _State:
+    """What every explorer's update holds: the settings, the design, the bounds and the verdict."""
+
+    poles: tuple
+    k_E: float
+    k_f: float
+    T: float | None
+    error: str | None = None
+    ctl: PositionController | None = None
+    bound: ForceGainBound | None = None
+    bound_sampled: ForceGainBound | None = None
+    verdict: Verdict | None = None
+
+    @property
+    def g(self) -> float:
+        """``k_f k_E`` (dimensionless)."""
+        return self.k_f * self.k_E
+
+
 class Explorer:
     """What every explorer has: controls, a readout, one persistent figure, and :meth:`update`.
 
@@ -243,6 +289,9 @@ class Explorer:
     #: Update while a slider is dragged (the callback stays within its 20 ms budget).
     continuous_update = True
 
+    #: The class of :attr:`state` (a ``_State`` with the explorer's own fields).
+    _state_type = _State
+
     def __init__(self, plant: Plant):
         if not isinstance(plant, Plant):
             raise ValueError(f"plant must be a forcepos.Plant; got {type(plant).__name__}")
@@ -261,16 +310,14 @@ class Explorer:
         self._widget = None
         self._image = None
         self._designs = _Memo(256)
+        self._bound_memo = _Memo(128)
 
     # -- controls ----------------------------------------------------------------------------
-    def _add_pole_controls(self, preset, mags):
-        self.controls["pole_set"] = widgets.Dropdown(
-            options=_PRESETS,
-            value=preset,
-            description="pole_set",
-            tooltip="the report's pole sets of Gp(s) (section 5), or custom",
-            style=_STYLE,
-            layout={"width": "200px"},
+    def _add_pole_controls(self, pole_set):
+        """The ``pole_set`` preset and the sliders ``p1`` .. ``p5``; ``pole_set`` is checked."""
+        preset, mags = _check_pole_set(pole_set)
+        self.controls["pole_set"] = _dropdown(
+            "pole_set", _PRESETS, preset, "the report's pole sets of Gp(s) (section 5), or custom"
         )
         for i, m in enumerate(mags):
             name = f"p{i + 1}"
@@ -284,6 +331,11 @@ class Explorer:
             )
 
     def _add_gain_controls(self, k_E, k_f, T):
+        """The sliders ``k_E``, ``k_f``, ``T`` and the ``continuous`` box; the values are checked."""
+        k_E = _check_range("k_E", k_E, *K_E_RANGE, "N/m")
+        k_f = _check_range("k_f", k_f, *K_F_RANGE, "m/N")
+        if T is not None:
+            T = _check_range("T", T, *T_RANGE, "s")
         self.controls["k_E"] = _log_slider(
             "k_E",
             k_E,
@@ -375,6 +427,40 @@ class Explorer:
 
         return self._designs.get(poles, compute)
 
+    def _bounds(self, poles, ctl, k_E, T):
+        """The continuous and (with ``T``) sampled bounds of ``k_f k_E``; cached."""
+        bound = self._bound_memo.get((poles, k_E), lambda: force_gain_bound(ctl, k_E))
+        sampled = None
+        if T is not None:
+            sampled = self._bound_memo.get((poles, k_E, T), lambda: force_gain_bound(ctl, k_E, T=T))
+        return bound, sampled
+
+    def _settings(self, cls=_State, poles=None, **extra):
+        """A ``cls`` holding the controls' values (``poles`` instead of the sliders' if given)."""
+        c = self.controls
+        poles = self.poles() if poles is None else poles
+        return cls(poles, float(c["k_E"].value), float(c["k_f"].value), self.T(), **extra)
+
+    def _base_state(self, poles=None, **extra):
+        """The explorer's state for the controls' values with the design, bounds and verdict.
+
+        Without a design, ``error`` says why and the rest stays ``None``.
+        """
+        st = self._settings(self._state_type, poles, **extra)
+        st.ctl, st.error = self._design(st.poles)
+        if st.error is None:
+            st.bound, st.bound_sampled = self._bounds(st.poles, st.ctl, st.k_E, st.T)
+            st.verdict = stability(st.ctl, st.k_E, st.k_f, T=st.T)
+        return st
+
+    def _first_states(self):
+        """The state of the initial settings, and the one to build the artists from.
+
+        The second is the first unless it has no design, then it is pole set #1's.
+        """
+        state = self._compute()
+        return state, state if state.error is None else self._compute(tuple(paper.POLE_SETS[1]))
+
     # -- display -----------------------------------------------------------------------------
     def _controls_box(self):
         c = self.controls
@@ -465,8 +551,12 @@ class Explorer:
         if draw:
             self.draw()
 
-    def _refresh(self):
+    def _compute(self, poles=None) -> _State:
         raise NotImplementedError
+
+    def _refresh(self):
+        self.state = self._compute()
+        self._render(self.state)
 
     def _finish(self, state):
         """End of construction: first render, layout computed once and frozen, observers on."""
@@ -506,7 +596,28 @@ class Explorer:
         return self.artists
 
     def _current_g(self) -> float:
-        return float(self.controls["k_f"].value) * float(self.controls["k_E"].value)
+        return self._settings().g
+
+    def _readout(self, st: _State, rows):
+        """The readout of a state with a design: ``g``, the bounds, the verdict and ``rows``."""
+        sampled = st.bound_sampled
+        self.readout.value = readout_html(
+            st.g,
+            st.bound.g_max,
+            None if sampled is None else sampled.g_max,
+            st.verdict.message,
+            ok=st.verdict.stable,
+            rows=rows,
+        )
+
+    @staticmethod
+    def _bound_rows(st: _State):
+        rows = [("bound, continuous", st.bound.describe(), "fp-bound")]
+        if st.bound_sampled is not None:
+            rows.append(
+                (f"bound, T = {st.T * 1e3:.4g} ms", st.bound_sampled.describe(), "fp-bound-sampled")
+            )
+        return rows
 
     def _show_failure(self, message: str, head: str = "no result for this setting"):
         """Fade the design-dependent artists and show ``message`` as the verdict."""
@@ -523,43 +634,12 @@ class Explorer:
 
 # ----------------------------------------------------------------------------- force loop
 @dataclass
-class _ForceLoopState:
-    poles: tuple
-    k_E: float
-    k_f: float
-    T: float | None
-    error: str | None = None
-    ctl: PositionController | None = None
+class _ForceLoopState(_State):
     rl: object = None
-    bound: ForceGainBound | None = None
-    bound_sampled: ForceGainBound | None = None
-    verdict: Verdict | None = None
     poles_s: np.ndarray | None = field(default=None, repr=False)
 
-    @property
-    def g(self) -> float:
-        return self.k_f * self.k_E
 
-
-class _ForceLoopMixin:
-    """Bounds and verdicts shared by the explorers (cached by what they depend on)."""
-
-    def _bounds(self, poles, ctl, k_E, T):
-        bound = self._bound_memo.get((poles, k_E), lambda: force_gain_bound(ctl, k_E))
-        sampled = None
-        if T is not None:
-            sampled = self._bound_memo.get((poles, k_E, T), lambda: force_gain_bound(ctl, k_E, T=T))
-        return bound, sampled
-
-    @staticmethod
-    def _bound_rows(bound, sampled, T):
-        rows = [("bound, continuous", bound.describe(), "fp-bound")]
-        if sampled is not None:
-            rows.append((f"bound, T = {T * 1e3:.4g} ms", sampled.describe(), "fp-bound-sampled"))
-        return rows
-
-
-class ForceLoopExplorer(Explorer, _ForceLoopMixin):
+class ForceLoopExplorer(Explorer):
     """Root locus of the force loop in ``k_f k_E`` (Figs. 6, 7) with the bounds and a live verdict.
 
     Three panels: the whole locus, the same locus near the origin (where the slow branches cross
@@ -592,6 +672,8 @@ class ForceLoopExplorer(Explorer, _ForceLoopMixin):
     ``poles_s`` (the continuous-loop poles at the current ``k_f k_E``).
     """
 
+    _state_type = _ForceLoopState
+
     def __init__(
         self,
         pole_set=1,
@@ -604,23 +686,16 @@ class ForceLoopExplorer(Explorer, _ForceLoopMixin):
         figsize=(9.6, 4.6),
     ):
         super().__init__(plant)
-        preset, mags = _check_pole_set(pole_set)
-        k_E = _check_range("k_E", k_E, *K_E_RANGE, "N/m")
-        k_f = _check_range("k_f", k_f, *K_F_RANGE, "m/N")
-        if T is not None:
-            T = _check_range("T", T, *T_RANGE, "s")
-        self.rel_step = check_positive("rel_step", rel_step)
-        self._add_pole_controls(preset, mags)
+        self._add_pole_controls(pole_set)
         self._add_gain_controls(k_E, k_f, T)
+        self.rel_step = check_positive("rel_step", rel_step)
         self._loci = _Memo(32)
-        self._bound_memo = _Memo(128)
 
         self.figure, axes = plots.new_figure(
             1, 3, figsize=figsize, gridspec_kw={"width_ratios": [1.5, 1.0, 1.0]}
         )
         self.axes = tuple(axes)
-        state = self._compute()
-        seed = state if state.error is None else self._compute(tuple(paper.POLE_SETS[1]))
+        state, seed = self._first_states()
         ax_rl, ax_zoom, ax_z = self.axes
         self.artists = {
             "locus": plots.plot_root_locus(ax_rl, seed.rl, current=seed.poles_s),
@@ -651,22 +726,15 @@ class ForceLoopExplorer(Explorer, _ForceLoopMixin):
         )
 
     def _compute(self, poles=None) -> _ForceLoopState:
-        c = self.controls
-        poles = self.poles() if poles is None else poles
-        k_E, k_f, T = float(c["k_E"].value), float(c["k_f"].value), self.T()
-        st = _ForceLoopState(poles, k_E, k_f, T)
-        st.ctl, st.error = self._design(poles)
+        st = self._base_state(poles)
         if st.error:
             return st
-        st.bound, st.bound_sampled = self._bounds(poles, st.ctl, k_E, T)
-        st.rl = self._locus(poles, st.ctl, k_E, st.g, st.bound)
-        st.verdict = stability(st.ctl, k_E, k_f, T=T)
-        st.poles_s = st.verdict.poles if T is None else force_loop_poles(st.ctl, k_E, k_f)
+        st.rl = self._locus(st.poles, st.ctl, st.k_E, st.g, st.bound)
+        if st.T is None:
+            st.poles_s = st.verdict.poles
+        else:
+            st.poles_s = force_loop_poles(st.ctl, st.k_E, st.k_f)
         return st
-
-    def _refresh(self):
-        self.state = self._compute()
-        self._render(self.state)
 
     def _render(self, st: _ForceLoopState):
         a = self.artists
@@ -704,16 +772,8 @@ class ForceLoopExplorer(Explorer, _ForceLoopMixin):
             bounds += " | " + st.bound_sampled.describe()
         self._say(f"{head}: {st.verdict.message}", bounds, ok=st.verdict.stable)
         poles_text = ", ".join(_fmt_pole(p) for p in st.poles_s if p.imag >= 0)
-        self.readout.value = readout_html(
-            st.g,
-            st.bound.g_max,
-            None if st.bound_sampled is None else st.bound_sampled.g_max,
-            st.verdict.message,
-            ok=st.verdict.stable,
-            rows=[
-                *self._bound_rows(st.bound, st.bound_sampled, st.T),
-                ("continuous-loop poles (1/s)", poles_text, "fp-poles"),
-            ],
+        self._readout(
+            st, [*self._bound_rows(st), ("continuous-loop poles (1/s)", poles_text, "fp-poles")]
         )
 
 
@@ -726,26 +786,13 @@ def _fmt_pole(p) -> str:
 
 # ----------------------------------------------------------------------------- position design
 @dataclass
-class _DesignState:
-    poles: tuple
-    k_E: float
-    k_f: float
-    T: float | None
-    error: str | None = None
-    ctl: PositionController | None = None
+class _DesignState(_State):
     step: tuple | None = None
     go_poles: np.ndarray | None = None
-    bound: ForceGainBound | None = None
-    bound_sampled: ForceGainBound | None = None
-    verdict: Verdict | None = None
     modes: np.ndarray | None = None
 
-    @property
-    def g(self) -> float:
-        return self.k_f * self.k_E
 
-
-class PositionDesignExplorer(Explorer, _ForceLoopMixin):
+class PositionDesignExplorer(Explorer):
     """Position controller by pole placement (eqs. 7-10): gains, the step of ``Gp(s)`` and what the design means in contact.
 
     Three panels: the exact unit-step response of ``Gp(s)`` (eq. 10), the designed poles of
@@ -774,6 +821,8 @@ class PositionDesignExplorer(Explorer, _ForceLoopMixin):
     ``go_poles``, ``bound``, ``bound_sampled``, ``verdict`` and ``modes``.
     """
 
+    _state_type = _DesignState
+
     def __init__(
         self,
         pole_set=1,
@@ -785,14 +834,8 @@ class PositionDesignExplorer(Explorer, _ForceLoopMixin):
         figsize=(9.6, 4.0),
     ):
         super().__init__(plant)
-        preset, mags = _check_pole_set(pole_set)
-        k_E = _check_range("k_E", k_E, *K_E_RANGE, "N/m")
-        k_f = _check_range("k_f", k_f, *K_F_RANGE, "m/N")
-        if T is not None:
-            T = _check_range("T", T, *T_RANGE, "s")
-        self._add_pole_controls(preset, mags)
+        self._add_pole_controls(pole_set)
         self._add_gain_controls(k_E, k_f, T)
-        self._bound_memo = _Memo(128)
         self._steps = _Memo(64)
         self._go = _Memo(128)
         self.mode_k_E = np.geomspace(*K_E_RANGE, 200)
@@ -800,8 +843,7 @@ class PositionDesignExplorer(Explorer, _ForceLoopMixin):
 
         self.figure, axes = plots.new_figure(1, 3, figsize=figsize)
         self.axes = tuple(axes)
-        state = self._compute()
-        seed = state if state.error is None else self._compute(tuple(paper.POLE_SETS[1]))
+        state, seed = self._first_states()
         ax_step, ax_poles, ax_modes = self.axes
         self.artists = {
             "step": plots.plot_step_response(
@@ -831,23 +873,13 @@ class PositionDesignExplorer(Explorer, _ForceLoopMixin):
         return [self.artists["step"], self.artists["poles"]]  # the plant's modes stay current
 
     def _compute(self, poles=None) -> _DesignState:
-        c = self.controls
-        poles = self.poles() if poles is None else poles
-        k_E, k_f, T = float(c["k_E"].value), float(c["k_f"].value), self.T()
-        st = _DesignState(poles, k_E, k_f, T)
-        st.modes = self.plant.natural_frequencies(k_E)
-        st.ctl, st.error = self._design(poles)
+        st = self._base_state(poles)
+        st.modes = self.plant.natural_frequencies(st.k_E)  # with or without a design
         if st.error:
             return st
-        st.step = self._steps.get(poles, lambda: gp_step_response(st.ctl))
-        st.go_poles = self._go.get((poles, k_E), lambda: open_loop_poles(st.ctl, k_E))
-        st.bound, st.bound_sampled = self._bounds(poles, st.ctl, k_E, T)
-        st.verdict = stability(st.ctl, k_E, k_f, T=T)
+        st.step = self._steps.get(st.poles, lambda: gp_step_response(st.ctl))
+        st.go_poles = self._go.get((st.poles, st.k_E), lambda: open_loop_poles(st.ctl, st.k_E))
         return st
-
-    def _refresh(self):
-        self.state = self._compute()
-        self._render(self.state)
 
     def _render(self, st: _DesignState):
         a = self.artists
@@ -873,41 +905,24 @@ class PositionDesignExplorer(Explorer, _ForceLoopMixin):
         )
         self._say(f"{head}: {gains}", in_contact, ok=st.verdict.stable)
         go = ", ".join(_fmt_pole(p) for p in st.go_poles if p.imag >= 0)
-        self.readout.value = readout_html(
-            st.g,
-            st.bound.g_max,
-            None if st.bound_sampled is None else st.bound_sampled.g_max,
-            st.verdict.message,
-            ok=st.verdict.stable,
-            rows=[
+        self._readout(
+            st,
+            [
                 ("gains", gains, "fp-gains"),
                 ("placement error (relative)", f"{st.ctl.placement_error:.2g}", "fp-placement"),
                 (f"poles of Go at k_E = {st.k_E:,.0f} N/m (1/s)", go, "fp-go-poles"),
-                *self._bound_rows(st.bound, st.bound_sampled, st.T),
+                *self._bound_rows(st),
             ],
         )
 
 
 # ----------------------------------------------------------------------------- simulation
-@dataclass
-class _SimState:
-    poles: tuple
-    k_E: float
-    k_f: float
-    T: float | None
+@dataclass(kw_only=True)
+class _SimState(_State):
     f_d: float
     delta: float
-    error: str | None = None
-    ctl: PositionController | None = None
     run: SimulationResult | None = None
     dense: tuple | None = field(default=None, repr=False)
-    bound: ForceGainBound | None = None
-    bound_sampled: ForceGainBound | None = None
-    verdict: Verdict | None = None
-
-    @property
-    def g(self) -> float:
-        return self.k_f * self.k_E
 
 
 def _scenario_of(scenario) -> paper.Scenario:
@@ -922,7 +937,7 @@ def _scenario_of(scenario) -> paper.Scenario:
     )
 
 
-class SimulationExplorer(Explorer, _ForceLoopMixin):
+class SimulationExplorer(Explorer):
     """Time responses of the combined position/force loop with unilateral contact (Figs. 8-15).
 
     ``u`` (held between samples), ``x_e`` and ``f_e`` from the exact simulation, between samples
@@ -950,6 +965,8 @@ class SimulationExplorer(Explorer, _ForceLoopMixin):
     and ``verdict`` (of the loop in permanent contact).
     """
 
+    _state_type = _SimState
+
     def __init__(
         self,
         scenario=paper.FIG8,
@@ -967,51 +984,31 @@ class SimulationExplorer(Explorer, _ForceLoopMixin):
         self.max_points = int(max_points)
         self.base = sc
         key = next((k for k, v in paper.SCENARIOS.items() if v == sc), "custom")
-        self.controls["scenario"] = widgets.Dropdown(
-            options=[(v.figure, k) for k, v in paper.SCENARIOS.items()] + [("custom", "custom")],
-            value=key,
-            description="scenario",
-            tooltip="load the settings of a section-5 figure",
-            style=_STYLE,
-            layout={"width": "200px"},
+        self.controls["scenario"] = _dropdown(
+            "scenario",
+            [(v.figure, k) for k, v in paper.SCENARIOS.items()] + [("custom", "custom")],
+            key,
+            "load the settings of a section-5 figure",
         )
-        self._add_pole_controls(sc.pole_set, tuple(-p for p in paper.POLE_SETS[sc.pole_set]))
-        self._add_gain_controls(
-            _check_range("k_E", sc.k_E, *K_E_RANGE, "N/m"),
-            _check_range("k_f", sc.k_f, *K_F_RANGE, "m/N"),
-            None if sc.T is None else _check_range("T", sc.T, *T_RANGE, "s"),
+        self._add_pole_controls(sc.pole_set)
+        self._add_gain_controls(sc.k_E, sc.k_f, sc.T)
+        self.controls["f_d"] = _linear_slider(
+            "f_d", sc.f_d, F_D_RANGE, "N", "desired contact force f_d (N)", step=0.5, fmt=".4g"
         )
-        self.controls["f_d"] = widgets.FloatSlider(
-            value=_check_range("f_d", sc.f_d, *F_D_RANGE, "N"),
-            min=F_D_RANGE[0],
-            max=F_D_RANGE[1],
-            step=0.5,
-            description="f_d",
-            readout_format=".4g",
-            tooltip="desired contact force f_d (N)",
-            style=_STYLE,
-            layout=_SLIDER_LAYOUT,
-        )
-        self.controls["delta"] = widgets.FloatSlider(
-            value=_check_range("delta", sc.x_d - sc.x_E, *DELTA_RANGE, "m"),
-            min=DELTA_RANGE[0],
-            max=DELTA_RANGE[1],
+        self.controls["delta"] = _linear_slider(
+            "delta",
+            sc.x_d - sc.x_E,
+            DELTA_RANGE,
+            "m",
+            "position error delta = x_d - x_E (m)",
             step=1e-5,
-            description="delta",
-            readout_format=".5f",
-            tooltip="position error delta = x_d - x_E (m)",
-            style=_STYLE,
-            layout=_SLIDER_LAYOUT,
+            fmt=".5f",
         )
-        self._bound_memo = _Memo(128)
         self._runs = _Memo(16)
 
         self.figure, axes = plots.new_figure(3, 1, figsize=figsize, sharex=True)
         self.axes = tuple(axes)
-        state = self._compute()
-        seed = state
-        if state.error is not None:
-            seed = self._compute(tuple(paper.POLE_SETS[1]))
+        state, seed = self._first_states()
         self.artists = plots.plot_time_response(self.axes, seed.run, dense=seed.dense)
         self._verdict = plots.add_verdict(self.figure, "\n")
         self._finish(state)
@@ -1065,15 +1062,10 @@ class SimulationExplorer(Explorer, _ForceLoopMixin):
 
     def _compute(self, poles=None) -> _SimState:
         c = self.controls
-        poles = self.poles() if poles is None else poles
-        k_E, k_f, T = float(c["k_E"].value), float(c["k_f"].value), self.T()
-        f_d, delta = float(c["f_d"].value), float(c["delta"].value)
-        st = _SimState(poles, k_E, k_f, T, f_d, delta)
-        st.ctl, st.error = self._design(poles)
+        st = self._base_state(poles, f_d=float(c["f_d"].value), delta=float(c["delta"].value))
         if st.error:
             return st
-        st.bound, st.bound_sampled = self._bounds(poles, st.ctl, k_E, T)
-        st.verdict = stability(st.ctl, k_E, k_f, T=T)
+        poles, k_E, k_f, T, f_d, delta = st.poles, st.k_E, st.k_f, st.T, st.f_d, st.delta
         base = self.base
         t_end = self.t_end()
         key = (poles, k_E, k_f, T, f_d, delta, base.x_E, base.x0, t_end)
@@ -1097,10 +1089,6 @@ class SimulationExplorer(Explorer, _ForceLoopMixin):
         st.run, st.dense = self._runs.get(key, run)
         return st
 
-    def _refresh(self):
-        self.state = self._compute()
-        self._render(self.state)
-
     def _render(self, st: _SimState):
         a = self.artists
         c = self.controls
@@ -1118,13 +1106,9 @@ class SimulationExplorer(Explorer, _ForceLoopMixin):
         self._say(head, f"in permanent contact: {st.verdict.message}; run: {st.run.message}", ok=ok)
         ss = st.run.expected
         where = "on the barrier" if ss.in_contact else "off the barrier"
-        self.readout.value = readout_html(
-            st.g,
-            st.bound.g_max,
-            None if st.bound_sampled is None else st.bound_sampled.g_max,
-            st.verdict.message,
-            ok=st.verdict.stable,
-            rows=[
+        self._readout(
+            st,
+            [
                 ("run", st.run.message, "fp-run"),
                 (
                     "steady state, eqs. (19)-(24)",
@@ -1132,6 +1116,6 @@ class SimulationExplorer(Explorer, _ForceLoopMixin):
                     f"e_y = {ss.e_y * 1e3:.4g} mm, e_f = {ss.e_f:.4g} N",
                     "fp-steady-state",
                 ),
-                *self._bound_rows(st.bound, st.bound_sampled, st.T),
+                *self._bound_rows(st),
             ],
         )

@@ -602,6 +602,33 @@ def test_simulation_explorer_rejects_bad_arguments(kwargs, message):
 
 
 @pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"k_E": 10.0}, r"k_E must lie in \[100, 1e\+06\] N/m; got 10.0"),
+        ({"k_f": 2.0}, r"k_f must lie in \[1e-05, 1\] m/N; got 2.0"),
+        ({"T": 0.5}, r"T must lie in \[0.001, 0.05\] s; got 0.5"),
+        ({"f_d": 600.0}, r"f_d must lie in \[0, 500\] N; got 600.0"),
+        ({"x_d": 0.3}, r"delta must lie in \[-0.005, 0.01\] m; got 0.0999"),
+    ],
+)
+def test_simulation_explorer_rejects_a_scenario_beyond_the_sliders(change, message):
+    import dataclasses
+
+    with pytest.raises(ValueError, match=message):
+        SimulationExplorer(dataclasses.replace(paper.FIG8, **change))
+
+
+def test_the_states_share_the_settings_and_the_bounds(force, design, sim):
+    for ex in (force, design, sim):
+        st = ex.state
+        assert (st.poles, st.k_E, st.k_f, st.T) == (ex.poles(), 1e5, 0.02, 0.01)
+        assert st.g == 2000.0 and st.error is None
+        assert st.bound.g_max == forcepos.max_force_gain(st.ctl, 1e5)
+        assert st.bound_sampled.g_max == forcepos.max_force_gain(st.ctl, 1e5, T=0.01)
+        assert st.verdict.message == forcepos.stability(st.ctl, 1e5, 0.02, T=0.01).message
+
+
+@pytest.mark.parametrize(
     "args, message",
     [
         (("ctl",), "ctl must be a PositionController; got str"),
