@@ -362,7 +362,6 @@ class Explorer:
             tooltip="continuous-time controller (T = None), as in the report's analysis",
             indent=False,
         )
-        self.controls["T"].disabled = T is None
 
     def _wire(self):
         for c in self.controls.values():
@@ -385,11 +384,14 @@ class Explorer:
             self._show_internal_error(err)
 
     def _control_changed(self, name, value):
-        """Preset logic before an update: load a pole set, enable/disable T."""
+        """Preset logic before an update: a preset chosen loads its values."""
+        self._set_values(self._preset_values(name, value))
+
+    def _preset_values(self, name, value) -> dict:
+        """The control values that choosing ``value`` for control ``name`` loads (maybe none)."""
         if name == "pole_set" and value != "custom":
-            self._set_values({f"p{i + 1}": -p for i, p in enumerate(paper.POLE_SETS[value])})
-        elif name == "continuous":
-            self.controls["T"].disabled = bool(value)
+            return {f"p{i + 1}": -p for i, p in enumerate(paper.POLE_SETS[value])}
+        return {}
 
     def _set_values(self, values: dict):
         """Set several controls without an update per control (the caller updates once)."""
@@ -399,6 +401,11 @@ class Explorer:
                 self.controls[name].value = value
         finally:
             self._batch -= 1
+
+    def _sync_controls(self):
+        """Make the controls agree: ``T`` disabled with the continuous controller, the presets."""
+        self.controls["T"].disabled = bool(self.controls["continuous"].value)
+        self._sync_presets()
 
     def _sync_presets(self):
         """Show ``pole_set`` as the preset the pole sliders match, or ``custom``."""
@@ -541,12 +548,12 @@ class Explorer:
             Also redraw the canvas (:meth:`draw`).
         """
         t0 = time.perf_counter()
+        self._sync_controls()  # before the render: the figure names the preset the values match
         try:
             self._refresh()
         except (ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
             # The core's way of saying a setting cannot be analysed: a verdict, not a traceback.
             self._show_failure(f"cannot compute this setting: {err}")
-        self._sync_presets()
         self.last_update_ms = (time.perf_counter() - t0) * 1e3
         if draw:
             self.draw()
@@ -565,6 +572,7 @@ class Explorer:
                 if getattr(ax, f"get_{name}scale")() == "linear":
                     ax.locator_params(axis=name, nbins=5)
         self.state = state
+        self._sync_controls()
         self._render(state)
         self.relayout()
         # ipympl lets the user resize the canvas: lay out again for the new size.
@@ -1015,23 +1023,25 @@ class SimulationExplorer(Explorer):
 
     def _control_changed(self, name, value):
         if name == "scenario" and value != "custom":
-            sc = paper.SCENARIOS[value]
-            self.base = sc
-            values = {f"p{i + 1}": -p for i, p in enumerate(paper.POLE_SETS[sc.pole_set])}
-            values.update(
-                pole_set=sc.pole_set,
-                k_E=sc.k_E,
-                k_f=sc.k_f,
-                continuous=sc.T is None,
-                f_d=sc.f_d,
-                delta=sc.x_d - sc.x_E,
-            )
-            if sc.T is not None:
-                values["T"] = sc.T
-            self._set_values(values)
-            self.controls["T"].disabled = sc.T is None
-        else:
-            super()._control_changed(name, value)
+            self.base = paper.SCENARIOS[value]  # x_E, the start state and the duration
+        super()._control_changed(name, value)
+
+    def _preset_values(self, name, value) -> dict:
+        if name != "scenario" or value == "custom":
+            return super()._preset_values(name, value)
+        sc = paper.SCENARIOS[value]
+        values = super()._preset_values("pole_set", sc.pole_set)
+        values.update(
+            pole_set=sc.pole_set,
+            k_E=sc.k_E,
+            k_f=sc.k_f,
+            continuous=sc.T is None,
+            f_d=sc.f_d,
+            delta=sc.x_d - sc.x_E,
+        )
+        if sc.T is not None:
+            values["T"] = sc.T
+        return values
 
     def _sync_presets(self):
         super()._sync_presets()

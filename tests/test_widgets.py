@@ -545,6 +545,26 @@ def test_simulation_explorer_loads_a_pure_force_scenario(sim):
     assert ex.artists.x_E.get_ydata() == pytest.approx([0.0, 0.0])
 
 
+def test_the_figure_names_the_scenario_the_controls_match(sim):
+    ex = sim
+    ex.controls["k_f"].value = 0.002  # Fig. 10's setting
+    assert ex.controls["scenario"].value == 10
+    assert ex.figure._suptitle.get_text().startswith("Fig. 10: ")
+    ex.controls["f_d"].value = 5.0
+    assert ex.controls["scenario"].value == "custom"
+    assert ex.figure._suptitle.get_text().startswith("custom: ")
+
+
+def test_loading_a_scenario_enables_T_again(sim):
+    ex = sim
+    ex.controls["continuous"].value = True
+    assert ex.controls["T"].disabled and ex.T() is None
+    ex.controls["scenario"].value = 12  # sampled at 10 ms
+    assert not ex.controls["continuous"].value and not ex.controls["T"].disabled
+    assert ex.T() == 0.01
+    assert_readout(ex, paper.FIG12.controller(), paper.FIG12.k_E, paper.FIG12.k_f, 0.01)
+
+
 def test_simulation_explorer_from_a_figure_number():
     ex = quiet(SimulationExplorer(15))
     assert ex.controls["scenario"].value == 15 and ex.controls["k_f"].value == 0.002
