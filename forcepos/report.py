@@ -45,6 +45,7 @@ from __future__ import annotations
 import argparse
 import ast
 import asyncio
+import copy
 import datetime as _dt
 import html
 import json
@@ -501,7 +502,24 @@ pre.fp-tex, code.fp-tex-display { display: block; padding: 0.4em 0.8em; margin: 
 .fp-static-figure { max-width: 100%; height: auto; }
 """
 
+# The codecell block is lab/base.html.j2's, with ``jp-mod-noInput`` also on a cell whose source is
+# removed per cell (``metadata.transient.remove_source``, as TagRemovePreprocessor marks it), not
+# only when every input is excluded; ``super.super()`` is the cell body of base/null.j2.
 _TEMPLATE = r"""{%- extends 'index.html.j2' -%}
+{% from 'celltags.j2' import celltags %}
+{% from 'cell_id_anchor.j2' import cell_id_anchor %}
+{% block codecell %}
+{%- if not cell.outputs -%}
+{%- set no_output_class="jp-mod-noOutputs" -%}
+{%- endif -%}
+{%- if not resources.global_content_filter.include_input
+      or cell.metadata.get("transient", {}).get("remove_source", false) -%}
+{%- set no_input_class="jp-mod-noInput" -%}
+{%- endif -%}
+<div {{ cell_id_anchor(cell) }} class="jp-Cell jp-CodeCell jp-Notebook-cell {{ no_output_class }} {{ no_input_class }} {{ celltags(cell) }}">
+{{ super.super() }}
+</div>
+{%- endblock codecell %}
 {%- block html_head_js -%}{%- endblock html_head_js -%}
 {%- block jupyter_widgets -%}{%- endblock jupyter_widgets -%}
 {%- block html_head_js_mathjax -%}{%- endblock html_head_js_mathjax -%}
@@ -590,7 +608,6 @@ def _exporter(with_code: bool):
 
     exporter = OfflineHTMLExporter(template_name="lab", embed_images=True)
     exporter.raw_template = _TEMPLATE
-    exporter.exclude_input = not with_code
     exporter.exclude_input_prompt = not with_code
     exporter.exclude_output_prompt = not with_code
     tags = TagRemovePreprocessor(
@@ -645,7 +662,24 @@ def export_html(
     notebook_hint: str | None = None,
     path: Path | str = ".",
 ) -> str:
-    """One self-contained HTML page for the executed notebook ``nb`` (modified in place)."""
+    """One self-contained HTML page for the executed notebook ``nb`` (which is left unchanged).
+
+    Without ``with_code`` the code cells' source is left out, each cell marked as
+    TagRemovePreprocessor marks a ``remove-input`` cell; the cell at ``error.cell_index`` keeps
+    its source (even if tagged ``remove-input``), so a failed notebook's page shows the code that
+    failed above its traceback.
+    """
+    nb = copy.deepcopy(nb)
+    failed_at = error.cell_index if error is not None else None
+    for index, cell in enumerate(nb.cells):
+        if cell.cell_type != "code":
+            continue
+        if index == failed_at:
+            tags = cell.metadata.get("tags", [])
+            if "remove-input" in tags:
+                cell.metadata["tags"] = [t for t in tags if t != "remove-input"]
+        elif not with_code:
+            cell.metadata["transient"] = {"remove_source": True}
     _staticize_widgets(nb, snapshots or {}, notebook_hint or f"jupyter lab {name}")
     exporter = _exporter(with_code)
     title = name.removesuffix(".ipynb")
@@ -829,11 +863,6 @@ def build_report(
         nb, snapshots, error = execute_notebook(path, timeout=timeout)
         summary = find_summary(nb) or NO_SUMMARY
         page = out / (path.stem + ".html")
-        if error is not None and error.cell_index is not None:
-            # show the failing cell's code even when code is hidden
-            cell = nb.cells[error.cell_index]
-            cell.metadata.setdefault("tags", [])
-            cell.metadata["tags"] = [t for t in cell.metadata["tags"] if t != "remove-input"]
         try:
             text = export_html(
                 nb,
@@ -845,8 +874,6 @@ def build_report(
                 notebook_hint=_hint(path),
                 path=path.parent,
             )
-            if error is not None and error.cell_index is not None and not with_code:
-                text = _reveal_cell_input(text, nb.cells[error.cell_index])
             remote = remote_resources(text)
             if remote:
                 raise ValueError(
@@ -864,23 +891,6 @@ def build_report(
             say(f"  error: {error.describe()}")
     (out / "index.html").write_text(_index_html(results, with_code), encoding="utf-8")
     return results
-
-
-def _reveal_cell_input(page: str, cell) -> str:
-    """Insert the failing cell's source above its error output (code otherwise hidden)."""
-    cell_id = cell.get("id")
-    if not cell_id:
-        return page
-    anchor = f'id="cell-id={cell_id}"'
-    at = page.find(anchor)
-    if at < 0:
-        return page
-    close = page.find(">", at) + 1
-    block = (
-        '<div class="jp-Cell-inputWrapper"><pre class="fp-failed-source">'
-        f"{html.escape(cell.source)}</pre></div>"
-    )
-    return page[:close] + block + page[close:]
 
 
 def _hint(path: Path) -> str:

@@ -365,3 +365,54 @@ def test_cell_tags_and_latex_outputs():
     assert "VISIBLE_OUT" in page
     assert '<pre class="fp-tex">$\\alpha &lt; 1$</pre>' in page
     _assert_offline("t.html", page)
+
+
+def _input_areas(page: str):
+    from bs4 import BeautifulSoup
+
+    soup = BeautifulSoup(page, "html.parser")
+    cells = soup.select("div.jp-CodeCell")
+    return cells, [c.select_one(".jp-InputArea-editor") for c in cells]
+
+
+def test_failing_cell_shows_its_code_when_code_is_hidden(tmp_path):
+    """Code hidden: the failing cell keeps its input area (nbformat 4.5 or 4.4, no cell ids);
+    every other code cell has none and is marked jp-mod-noInput, as with exclude_input."""
+    d = tmp_path / "nbs"
+    d.mkdir()
+    _write(d, "01_fails.ipynb", _failing_notebook())
+    old = _failing_notebook()
+    old.nbformat_minor = 4
+    for cell in old.cells:
+        del cell["id"]
+    nbformat.write(old, d / "02_fails_v44.ipynb")
+    assert "id" not in nbformat.read(d / "02_fails_v44.ipynb", as_version=4).cells[2]
+    out = tmp_path / "out"
+    results = report.build_report(d, out, progress=None)
+    assert [r.error.cell_index for r in results] == [2, 2]
+    for name in ("01_fails.html", "02_fails_v44.html"):
+        page = (out / name).read_text()
+        cells, inputs = _input_areas(page)
+        assert len(cells) == 3, name
+        for i in (0, 2):  # before the failure, and never run
+            assert inputs[i] is None and "jp-mod-noInput" in cells[i]["class"], (name, i)
+        assert inputs[1] is not None, f"{name}: the failing cell's code is not shown"
+        assert "y = x / 0  # the failing line" in inputs[1].get_text()
+        assert "jp-mod-noInput" not in cells[1]["class"]
+        assert "ZeroDivisionError" in cells[1].get_text()
+
+
+def test_export_html_shows_the_failing_cell_and_leaves_the_notebook_alone():
+    shown = new_code_cell("HIDDEN_BUT_FAILED = 1 / 0")
+    shown.metadata["tags"] = ["remove-input"]  # the failing cell is shown even so
+    shown.outputs = [
+        nbformat.v4.new_output("error", ename="ZeroDivisionError", evalue="x", traceback=[])
+    ]
+    nb = _notebook(new_code_cell("NEVER_SHOWN = 1"), shown)
+    before = nbformat.writes(nb)
+    error = report.ReportError("t.ipynb", "ZeroDivisionError: x", 1, "HIDDEN_BUT_FAILED = 1 / 0")
+    page = report.export_html(nb, name="t.ipynb", error=error)
+    _, inputs = _input_areas(page)
+    assert inputs[0] is None and "HIDDEN_BUT_FAILED" in inputs[1].get_text()
+    assert "NEVER_SHOWN" not in page
+    assert nbformat.writes(nb) == before
