@@ -753,7 +753,7 @@ class ForceLoopExplorer(Explorer):
         if st.error:
             self._show_failure(st.error, head)
             return
-        plots.set_stale(a, False)
+        plots.set_stale(self._stale_artists(), False)
         if st.rl is not self._shown_rl:
             plots.update_root_locus(a["locus"], st.rl, current=st.poles_s)
             plots.update_root_locus(a["zoom"], st.rl, current=st.poles_s)
@@ -896,7 +896,7 @@ class PositionDesignExplorer(Explorer):
         if st.error:
             self._show_failure(st.error, head)
             return
-        plots.set_stale([a["step"], a["poles"]], False)
+        plots.set_stale(self._stale_artists(), False)
         if self._shown != (st.poles, st.k_E):  # k_f and T move neither the step nor the poles
             plots.update_step_response(a["step"], *st.step)
             plots.update_pole_map(
@@ -1110,7 +1110,7 @@ class SimulationExplorer(Explorer):
         if st.error:
             self._show_failure(st.error, head)
             return
-        plots.set_stale(a, False)
+        plots.set_stale(self._stale_artists(), False)
         plots.update_time_response(a, st.run, dense=st.dense)
         ok = st.verdict.stable and not st.run.diverged
         self._say(head, f"in permanent contact: {st.verdict.message}; run: {st.run.message}", ok=ok)
