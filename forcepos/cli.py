@@ -138,9 +138,10 @@ def format_tables(pole_sets=(1, 2), T=None, integrator="forward") -> str:
     for r in table:
         out.append("  " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
     out.append("")
-    bad = [c for c in paper.compare_all() if not c.reproduced]
-    twice = [c for c in paper.compare_all() if c.how == "rounded twice"]
-    total = len(paper.compare_all())
+    comparisons = paper.compare_all()
+    bad = [c for c in comparisons if not c.reproduced]
+    twice = [c for c in comparisons if c.how == "rounded twice"]
+    total = len(comparisons)
     out.append(
         f"{total - len(bad)} of {total} printed numbers reproduced at the printed precision"
         + (f"; not reproduced: {', '.join(c.quantity for c in bad)}" if bad else "")
@@ -171,7 +172,8 @@ def format_scenarios() -> str:
         "as simulated",
     ]
     rows = [header]
-    for r in paper.scenario_stability():
+    results = paper.scenario_stability()
+    for r in results:
         sc = r.scenario
         verdict = "stable" if r.stable_sampled else "UNSTABLE"
         if not r.stable_continuous:
@@ -192,7 +194,7 @@ def format_scenarios() -> str:
     widths = [max(len(row[i]) for row in rows) for i in range(len(header))]
     out = ["  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in rows]
     out.append("")
-    out += [r.note for r in paper.scenario_stability() if not r.stable_sampled]
+    out += [r.note for r in results if not r.stable_sampled]
     return "\n".join(out)
 
 
