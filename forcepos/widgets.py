@@ -871,7 +871,8 @@ class PositionDesignExplorer(Explorer):
                 title="plant modes (undamped)",
             ),
         }
-        self._shown = (seed.poles, seed.k_E)
+        # What the step and the pole map show: the step depends on the poles only.
+        self._shown_step, self._shown_map = seed.poles, (seed.poles, seed.k_E)
         # Minor ticks at 2 and 5 only: a log axis's 32 minor ticks cost 10 ms of every draw.
         ax_modes.xaxis.set_minor_locator(LogLocator(base=10.0, subs=(2.0, 5.0)))
         self._verdict = plots.add_verdict(self.figure, "\n")
@@ -897,13 +898,16 @@ class PositionDesignExplorer(Explorer):
             self._show_failure(st.error, head)
             return
         plots.set_stale(self._stale_artists(), False)
-        if self._shown != (st.poles, st.k_E):  # k_f and T move neither the step nor the poles
+        # k_f and T move neither the step nor the poles; k_E moves Go's poles, not the step.
+        if self._shown_step != st.poles:
             plots.update_step_response(a["step"], *st.step)
+            self._shown_step = st.poles
+        if self._shown_map != (st.poles, st.k_E):
             plots.update_pole_map(
                 a["poles"],
                 {"Gp: designed poles": st.ctl.poles, "Go: poles in contact": st.go_poles},
             )
-            self._shown = (st.poles, st.k_E)
+            self._shown_map = (st.poles, st.k_E)
         gains = ", ".join(
             f"k{i + 1} = {k:.6g} {u}" for i, (k, u) in enumerate(zip(st.ctl.gains, _GAIN_UNITS))
         )

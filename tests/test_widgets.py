@@ -420,6 +420,33 @@ def test_position_design_explorer_follows_every_control(design):
     assert span(ex, "fp-placement") == f"{ctl3.placement_error:.2g}"
 
 
+def test_position_design_redraws_the_step_only_for_new_poles(design, monkeypatch):
+    ex = design
+    steps, maps = [], []
+    real_step, real_map = plots.update_step_response, plots.update_pole_map
+    monkeypatch.setattr(
+        plots, "update_step_response", lambda *a, **k: (steps.append(1), real_step(*a, **k))[1]
+    )
+    monkeypatch.setattr(
+        plots, "update_pole_map", lambda *a, **k: (maps.append(1), real_map(*a, **k))[1]
+    )
+    ex.controls["k_E"].value = 1e4  # Go's poles move, the step of Gp does not
+    assert (len(steps), len(maps)) == (0, 1)
+    assert_points(
+        ex.artists["poles"].sets["Go: poles in contact"],
+        forcepos.open_loop_poles(paper.controller(1), 1e4),
+    )
+    ex.controls["k_f"].value = 0.01  # neither
+    ex.controls["T"].value = 0.02
+    assert (len(steps), len(maps)) == (0, 1)
+    ex.controls["p1"].value = 6.0  # both
+    assert (len(steps), len(maps)) == (1, 2)
+    ctl = forcepos.design_position_controller(PLANT, [-6, -9, -14, -18, -20])
+    np.testing.assert_array_equal(
+        ex.artists["step"].line.get_ydata(), forcepos.gp_step_response(ctl)[1]
+    )
+
+
 def test_position_design_failure_keeps_the_modes_current(design):
     ex = design
     set_poles(ex, ILL_CONDITIONED)
