@@ -448,16 +448,18 @@ class Explorer:
         poles = self.poles() if poles is None else poles
         return cls(poles, float(c["k_E"].value), float(c["k_f"].value), self.T(), **extra)
 
-    def _base_state(self, poles=None, **extra):
+    def _base_state(self, poles=None, *, with_verdict=True, **extra):
         """The explorer's state for the controls' values with the design, bounds and verdict.
 
-        Without a design, ``error`` says why and the rest stays ``None``.
+        Without a design, ``error`` says why and the rest stays ``None``; ``with_verdict=False``
+        leaves the verdict to the caller.
         """
         st = self._settings(self._state_type, poles, **extra)
         st.ctl, st.error = self._design(st.poles)
         if st.error is None:
             st.bound, st.bound_sampled = self._bounds(st.poles, st.ctl, st.k_E, st.T)
-            st.verdict = stability(st.ctl, st.k_E, st.k_f, T=st.T)
+            if with_verdict:
+                st.verdict = stability(st.ctl, st.k_E, st.k_f, T=st.T)
         return st
 
     def _first_states(self):
@@ -1076,7 +1078,9 @@ class SimulationExplorer(Explorer):
 
     def _compute(self, poles=None) -> _SimState:
         c = self.controls
-        st = self._base_state(poles, f_d=float(c["f_d"].value), delta=float(c["delta"].value))
+        st = self._base_state(
+            poles, with_verdict=False, f_d=float(c["f_d"].value), delta=float(c["delta"].value)
+        )
         if st.error:
             return st
         poles, k_E, k_f, T, f_d, delta = st.poles, st.k_E, st.k_f, st.T, st.f_d, st.delta
@@ -1095,12 +1099,12 @@ class SimulationExplorer(Explorer):
                 T=T,
                 t_end=t_end,
                 x0=base.x0,
-                output_step=1e-3 if T is None else None,
             )
             n = len(r.t) - 1
-            return r, r.dense(max(1, min(20, self.max_points // n)))
+            # The run's verdict is stability() of its loop in permanent contact: kept with it.
+            return r, r.dense(max(1, min(20, self.max_points // n))), r.verdict
 
-        st.run, st.dense = self._runs.get(key, run)
+        st.run, st.dense, st.verdict = self._runs.get(key, run)
         return st
 
     def _render(self, st: _SimState):

@@ -592,6 +592,29 @@ def test_loading_a_scenario_enables_T_again(sim):
     assert_readout(ex, paper.FIG12.controller(), paper.FIG12.k_E, paper.FIG12.k_f, 0.01)
 
 
+def test_a_cached_run_keeps_its_verdict(sim, monkeypatch):
+    from forcepos import simulation
+
+    ex = sim
+    calls = []
+    real = simulation.stability
+
+    def counting(*args, **kwargs):
+        calls.append(args[1:3])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(simulation, "stability", counting)
+    monkeypatch.setattr(widgets, "stability", counting)
+    ex.controls["k_f"].value = 0.002  # a new run: one verdict, the run's
+    assert calls == [(1e5, 0.002)]
+    expected = real(paper.controller(1), 1e5, 0.002, T=0.01)
+    assert ex.state.verdict.message == expected.message
+    np.testing.assert_array_equal(ex.state.verdict.poles, expected.poles)
+    ex.controls["k_f"].value = 0.02  # Fig. 8 again: the cached run and its verdict
+    assert calls == [(1e5, 0.002)]
+    assert_readout(ex, paper.controller(1), 1e5, 0.02, 0.01)
+
+
 def test_simulation_explorer_from_a_figure_number():
     ex = quiet(SimulationExplorer(15))
     assert ex.controls["scenario"].value == 15 and ex.controls["k_f"].value == 0.002
