@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
 from decimal import Decimal
 
 from . import paper
 from . import report as _report
+from ._table import Table
 from .analysis import INTEGRATORS, force_gain_bound, force_loop_poles, open_loop_poles
 
 __all__ = ["main", "format_tables", "format_scenarios", "build_parser"]
@@ -46,21 +48,30 @@ def _summarize(hows) -> str:
 
 
 def _pole_rows(printed_poles, computed):
-    """Printed and computed pole lists as text, matched pole by pole, and how they were printed."""
-    remaining = list(computed[computed.imag >= 0])
+    """Printed and computed pole lists as text, matched pole by pole, and how they were printed.
+
+    The matching is the one of the paper comparisons (:func:`paper._pole_comparisons`): one
+    comparison per real pole, two (real, imaginary part) per pair, in the printed order.
+    """
+    comparisons = iter(paper._pole_comparisons("", printed_poles, computed))
     paper_txt, comp_txt, hows = [], [], []
     for pp in printed_poles:
-        target = complex(pp.re.value, pp.im.value if pp.im is not None else 0.0)
-        best = min(remaining, key=lambda z: abs(z - target))
-        remaining.remove(best)
         paper_txt.append(str(pp))
+        re = next(comparisons)
         if pp.im is None:
-            comp_txt.append(_fmt(best.real, pp.re))
-            hows.append(pp.re.how(best.real))
+            comp_txt.append(_fmt(re.computed, pp.re))
+            hows.append(re.how)
         else:
-            comp_txt.append(_pair_text(_fmt(best.real, pp.re), _fmt(best.imag, pp.im)))
-            hows += [pp.re.how(best.real), pp.im.how(best.imag)]
+            im = next(comparisons)
+            comp_txt.append(_pair_text(_fmt(re.computed, pp.re), _fmt(im.computed, pp.im)))
+            hows += [re.how, im.how]
     return ", ".join(paper_txt), ", ".join(comp_txt), hows
+
+
+def _aligned(header, rows, align=None, indent: str = "  ") -> list[str]:
+    """The lines of a :class:`Table` (columns left-aligned unless ``align`` says), indented."""
+    table = Table(header, rows, align=align or ["left"] * len(header))
+    return textwrap.indent(str(table), indent).split("\n")
 
 
 def format_tables(pole_sets=(1, 2), T=None, integrator="forward") -> str:
@@ -87,19 +98,12 @@ def format_tables(pole_sets=(1, 2), T=None, integrator="forward") -> str:
             ["computed", *[_fmt(k, g) for k, g in zip(ctl.gains, paper.GAINS[s])]],
             ["printed", *[_HOW[g.how(k)] for k, g in zip(ctl.gains, paper.GAINS[s])]],
         ]
-        widths = [max(len(r[i]) for r in [names, *rows]) for i in range(len(names))]
-        for r in [names, *rows]:
-            out.append(
-                "  "
-                + "  ".join(
-                    c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths))
-                )
-            )
+        out += _aligned(names, rows, align=["left"] + ["right"] * (len(names) - 1))
         out.append("")
         header = ["k_E (N/m)", "", "poles of Go(s) (1/s)", "max k_f k_E"]
         if T is not None:
             header.append(f"sampled T = {T * 1e3:g} ms ({integrator})")
-        table = [header]
+        table = []
         for k_E in paper.K_E_VALUES:
             p_txt, c_txt, hows = _pole_rows(paper.GO_POLES[s, k_E], open_loop_poles(ctl, k_E))
             printed_g = paper.MAX_G[s, k_E]
@@ -119,13 +123,11 @@ def format_tables(pole_sets=(1, 2), T=None, integrator="forward") -> str:
                     *([""] * len(sampled)),
                 ]
             )
-        widths = [max(len(r[i]) for r in table) for i in range(len(header))]
-        for r in table:
-            out.append("  " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
+        out += _aligned(header, table)
         out.append("")
     out.append("Closed-loop poles of the force loop (section 5, text)")
     out.append("")
-    table = [["case", "", "poles (1/s)"]]
+    table = []
     for (s, k_E, k_f), printed in paper.FORCE_LOOP_POLES.items():
         p_txt, c_txt, hows = _pole_rows(printed, force_loop_poles(paper.controller(s), k_E, k_f))
         case = f"set #{s}, k_E = {k_E:,.0f} N/m, k_f = {k_f:g} m/N"
@@ -134,9 +136,7 @@ def format_tables(pole_sets=(1, 2), T=None, integrator="forward") -> str:
             ["", "computed", c_txt],
             ["", "printed", _summarize(hows)],
         ]
-    widths = [max(len(r[i]) for r in table) for i in range(3)]
-    for r in table:
-        out.append("  " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
+    out += _aligned(["case", "", "poles (1/s)"], table)
     out.append("")
     comparisons = paper.compare_all()
     bad = [c for c in comparisons if not c.reproduced]
@@ -171,7 +171,7 @@ def format_scenarios() -> str:
         "10 ms, analog integral",
         "as simulated",
     ]
-    rows = [header]
+    rows = []
     results = paper.scenario_stability()
     for r in results:
         sc = r.scenario
@@ -191,8 +191,7 @@ def format_scenarios() -> str:
                 verdict,
             ]
         )
-    widths = [max(len(row[i]) for row in rows) for i in range(len(header))]
-    out = ["  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in rows]
+    out = _aligned(header, rows, indent="")
     out.append("")
     out += [r.note for r in results if not r.stable_sampled]
     return "\n".join(out)
