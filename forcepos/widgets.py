@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib.ticker import LogLocator
 
 from . import paper, plots
-from ._checks import check_positive, check_real
+from ._checks import check_array_finite, check_positive, check_real
 from .analysis import (
     ForceGainBound,
     Verdict,
@@ -58,6 +58,11 @@ F_D_RANGE = (0.0, 500.0)
 DELTA_RANGE = (-5e-3, 1e-2)
 
 _PRESETS = [("set #1", 1), ("set #2", 2), ("custom", "custom")]
+#: What a pole_set that is neither a preset's number nor five poles in the sliders' range gets.
+_BAD_POLE_SET = (
+    "pole_set must be 1, 2 or a sequence of 5 real poles p_i with {lo:g} <= -p_i <= {hi:g} 1/s "
+    "(the sliders' range); got {value!r}"
+)
 _SLIDER_LAYOUT = {"width": "340px"}
 _STYLE = {"description_width": "4.5em"}
 _GAIN_UNITS = ("N/m", "N s/m", "N/m", "N s/m", "N/(m s)")
@@ -134,18 +139,13 @@ def _check_pole_set(pole_set):
                 f"pole_set must be 1, 2 or a sequence of 5 negative real poles (1/s); got {pole_set!r}"
             )
         return int(pole_set), tuple(-p for p in paper.POLE_SETS[pole_set])
-    try:
-        poles = np.asarray(pole_set, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"pole_set must be 1, 2 or a sequence of 5 negative real poles (1/s); got {pole_set!r}"
-        ) from None
     lo, hi = POLE_RANGE
-    if poles.shape != (5,) or not np.all((-poles >= lo) & (-poles <= hi)):
-        raise ValueError(
-            f"pole_set must be 1, 2 or a sequence of 5 real poles p_i with {lo:g} <= -p_i <= "
-            f"{hi:g} 1/s (the sliders' range); got {pole_set!r}"
-        )
+    try:
+        poles = check_array_finite("pole_set", pole_set, shape=(5,))
+    except (TypeError, ValueError):
+        raise ValueError(_BAD_POLE_SET.format(lo=lo, hi=hi, value=pole_set)) from None
+    if not np.all((-poles >= lo) & (-poles <= hi)):
+        raise ValueError(_BAD_POLE_SET.format(lo=lo, hi=hi, value=pole_set))
     mags = tuple(float(-p) for p in poles)
     return _match_preset(mags), mags
 

@@ -652,6 +652,29 @@ def test_bad_arguments_are_rejected(cls, kwargs, message):
         cls(**kwargs)
 
 
+@pytest.mark.parametrize(
+    "pole_set",
+    [
+        "fast",
+        (-1, -2, -3),
+        (-1, -2, -3, -4, 5),
+        (-1, -2, -3, -4, float("nan")),
+        (-1, -2, -3, -4, -1e5),
+        (-1, -2, -3, -4, True),
+        [[-1, -2, -3, -4, -5]],
+        None,
+    ],
+)
+def test_a_bad_pole_sequence_gets_the_sliders_range(pole_set):
+    message = (
+        "pole_set must be 1, 2 or a sequence of 5 real poles p_i with 0.01 <= -p_i <= 10000 "
+        f"1/s (the sliders' range); got {pole_set!r}"
+    )
+    with pytest.raises(ValueError) as err:
+        ForceLoopExplorer(pole_set=pole_set)
+    assert str(err.value) == message
+
+
 def test_force_loop_rejects_a_bad_rel_step():
     with pytest.raises(ValueError, match="rel_step must be > 0"):
         ForceLoopExplorer(rel_step=0.0)
