@@ -44,7 +44,6 @@ from __future__ import annotations
 
 import argparse
 import ast
-import asyncio
 import copy
 import datetime as _dt
 import html
@@ -177,7 +176,14 @@ def _cell_error_message(exc: BaseException) -> str:
 
 
 async def _execute(nb, cwd: Path, timeout: float | None, kernel_log):
-    """Run ``nb`` in place; returns (snapshots, error index or None, error message or None)."""
+    """Run ``nb`` in place; returns (snapshots, error index or None, error message or None).
+
+    The body follows ``NotebookClient.async_execute`` (kernel info, then each cell, then the
+    widget state) rather than calling it, for two reasons: the canvas snapshots must be taken in
+    the live kernel after the last cell, and nbclient's only hook after the last cell,
+    ``on_notebook_complete``, runs once the kernel has been shut down; and a failing cell
+    must end the run with its index and message, not an exception out of the kernel context.
+    """
     from nbclient import NotebookClient
 
     client = NotebookClient(
@@ -219,18 +225,6 @@ async def _execute(nb, cwd: Path, timeout: float | None, kernel_log):
     return snapshots, failed_at, message
 
 
-def _run_coroutine(coro):
-    """``asyncio.run``, also from a thread that already runs an event loop (a notebook)."""
-    try:
-        asyncio.get_running_loop()
-    except RuntimeError:
-        return asyncio.run(coro)
-    import concurrent.futures
-
-    with concurrent.futures.ThreadPoolExecutor(1) as pool:
-        return pool.submit(asyncio.run, coro).result()
-
-
 def execute_notebook(path: Path | str, *, timeout: float | None = 600):
     """Execute the notebook at ``path`` in a fresh kernel, in the notebook's directory.
 
@@ -239,14 +233,13 @@ def execute_notebook(path: Path | str, *, timeout: float | None = 600):
     :class:`ReportError` or ``None``.
     """
     import nbformat
+    from jupyter_core.utils import run_sync  # nbclient's: also from inside a running event loop
 
     path = Path(path)
     nb = nbformat.read(path, as_version=4)
     with tempfile.TemporaryFile(mode="w+", encoding="utf-8", errors="replace") as log:
         try:
-            snapshots, index, message = _run_coroutine(
-                _execute(nb, path.parent.resolve(), timeout, log)
-            )
+            snapshots, index, message = run_sync(_execute)(nb, path.parent.resolve(), timeout, log)
         except Exception as exc:  # kernel start-up failure and the like
             snapshots, index, message = {}, None, f"{type(exc).__name__}: {exc}"
         if message is not None and (index is None or "kernel died" in message):
