@@ -286,9 +286,6 @@ class Explorer:
         The last unexpected exception a control change raised (shown in the readout, not raised).
     """
 
-    #: Update while a slider is dragged (the callback stays within its 20 ms budget).
-    continuous_update = True
-
     #: The class of :attr:`state` (a ``_State`` with the explorer's own fields).
     _state_type = _State
 
@@ -362,12 +359,6 @@ class Explorer:
             tooltip="continuous-time controller (T = None), as in the report's analysis",
             indent=False,
         )
-
-    def _wire(self):
-        for c in self.controls.values():
-            if hasattr(c, "continuous_update"):
-                c.continuous_update = self.continuous_update
-            c.observe(self._on_change, names="value")
 
     def _on_change(self, change):
         if self._batch:
@@ -579,7 +570,8 @@ class Explorer:
         self.relayout()
         # ipympl lets the user resize the canvas: lay out again for the new size.
         self.figure.canvas.mpl_connect("resize_event", lambda event: self.relayout())
-        self._wire()
+        for c in self.controls.values():  # the sliders update while dragged (continuous_update)
+            c.observe(self._on_change, names="value")
 
     def relayout(self):
         """Lay the figure out again (constrained layout, once) and freeze it.
@@ -848,8 +840,7 @@ class PositionDesignExplorer(Explorer):
         self._add_gain_controls(k_E, k_f, T)
         self._steps = _Memo(64)
         self._go = _Memo(128)
-        self.mode_k_E = np.geomspace(*K_E_RANGE, 200)
-        self.mode_omega = plant.natural_frequencies(self.mode_k_E)
+        mode_k_E = np.geomspace(*K_E_RANGE, 200)
 
         self.figure, axes = plots.new_figure(1, 3, figsize=figsize)
         self.axes = tuple(axes)
@@ -867,8 +858,8 @@ class PositionDesignExplorer(Explorer):
             ),
             "modes": plots.plot_mode_frequencies(
                 ax_modes,
-                self.mode_k_E,
-                self.mode_omega,
+                mode_k_E,
+                plant.natural_frequencies(mode_k_E),
                 current=(seed.k_E, seed.modes),
                 title="plant modes (undamped)",
             ),

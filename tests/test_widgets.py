@@ -122,6 +122,14 @@ def test_widget_container_and_static_rendering(cls):
 
 
 @pytest.mark.parametrize("cls", EXPLORERS)
+def test_sliders_update_while_dragged(cls):
+    ex = cls()
+    sliders = [c for c in ex.controls.values() if hasattr(c, "continuous_update")]
+    assert len(sliders) == (10 if cls is SimulationExplorer else 8)
+    assert all(c.continuous_update for c in sliders)
+
+
+@pytest.mark.parametrize("cls", EXPLORERS)
 def test_one_persistent_figure(cls):
     ex = quiet(cls())
     fig = ex.figure
