@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from decimal import ROUND_DOWN, ROUND_HALF_UP, Decimal
 
 from ._table import Table
-from .analysis import force_gain_bound, force_loop_poles, open_loop_poles, root_locus
+from .analysis import (
+    ForceGainBound,
+    force_gain_bound,
+    force_loop_poles,
+    open_loop_poles,
+    root_locus,
+)
 from .design import PositionController, design_position_controller
 from .model import Plant
 
@@ -198,10 +205,38 @@ TEXT = {
 
 
 def controller(pole_set: int) -> PositionController:
-    """The position controller of pole set 1 or 2 on the report's plant."""
+    """The position controller of pole set 1 or 2 on the report's plant.
+
+    Designed once per pole set and then shared: a controller is immutable (a frozen dataclass
+    with read-only arrays).
+    """
     if pole_set not in POLE_SETS:
         raise ValueError(f"pole_set must be 1 or 2; got {pole_set!r}")
-    return design_position_controller(PLANT, POLE_SETS[pole_set])
+    return _design(POLE_SETS[pole_set])
+
+
+@functools.cache
+def _design(poles: tuple) -> PositionController:
+    return design_position_controller(PLANT, poles)
+
+
+def _bound(
+    pole_set: int, k_E: float, T: float | None = None, integrator: str = "forward"
+) -> ForceGainBound:
+    """:func:`force_gain_bound` of a pole set's controller, computed once per set of arguments.
+
+    The analog-integrator bound is a scan (a quarter of a second); the scenarios, the tables and
+    the command line ask for the same few bounds again and again. A ``ForceGainBound`` is a
+    frozen dataclass of floats, strings and tuples, so the cached one can be shared.
+    """
+    if pole_set not in POLE_SETS:
+        raise ValueError(f"pole_set must be 1 or 2; got {pole_set!r}")
+    return _bound_of(POLE_SETS[pole_set], k_E, T, integrator)
+
+
+@functools.cache
+def _bound_of(poles: tuple, k_E: float, T: float | None, integrator: str) -> ForceGainBound:
+    return force_gain_bound(_design(poles), k_E, T=T, integrator=integrator)
 
 
 # ----------------------------------------------------------------------------- scenarios
@@ -380,7 +415,7 @@ def compare_tables(pole_set: int) -> list[Comparison]:
             _compare(
                 f"pole set #{pole_set}, k_E = {k_E:,.0f} N/m: max k_f k_E (-)",
                 MAX_G[pole_set, k_E],
-                force_gain_bound(ctl, k_E).g_max,
+                _bound(pole_set, k_E).g_max,
             )
         )
     return rows
@@ -461,21 +496,27 @@ class ScenarioStability:
         )
 
 
-def scenario_stability() -> list[ScenarioStability]:
-    """For each of Figs. 8-15: ``k_f k_E`` against the continuous and sampled bounds."""
-    rows = []
-    for sc in SCENARIOS.values():
-        ctl = sc.controller()
-        rows.append(
-            ScenarioStability(
-                scenario=sc,
-                g=sc.g,
-                g_max=force_gain_bound(ctl, sc.k_E).g_max,
-                g_max_sampled=force_gain_bound(ctl, sc.k_E, T=sc.T).g_max,
-                g_max_analog=force_gain_bound(ctl, sc.k_E, T=sc.T, integrator="continuous").g_max,
-            )
+def scenario_stability() -> tuple[ScenarioStability, ...]:
+    """For each of Figs. 8-15: ``k_f k_E`` against the continuous and sampled bounds.
+
+    The bounds are computed once per pole set and ``k_E`` (four distinct pairs among the eight
+    figures) and shared between calls.
+    """
+    return tuple(
+        ScenarioStability(
+            scenario=sc,
+            g=sc.g,
+            g_max=_bound(sc.pole_set, sc.k_E).g_max,
+            g_max_sampled=_bound(sc.pole_set, sc.k_E, sc.T).g_max,
+            g_max_analog=_bound(sc.pole_set, sc.k_E, sc.T, "continuous").g_max,
         )
-    return rows
+        for sc in SCENARIOS.values()
+    )
+
+
+def _stable_sampled(sc: Scenario) -> bool:
+    """:attr:`ScenarioStability.stable_sampled` of ``sc`` without the analog-integrator scan."""
+    return sc.g < _bound(sc.pole_set, sc.k_E, sc.T).g_max
 
 
 def comparison_table(rows: list[Comparison], title: str = "") -> Table:

@@ -6,7 +6,7 @@ from collections.abc import Iterable, Mapping
 
 from . import paper
 from ._table import Table
-from .analysis import force_gain_bound, steady_state
+from .analysis import steady_state
 from .model import Plant
 from .paper import Scenario
 from .simulation import SimulationResult, simulate
@@ -66,7 +66,7 @@ def bounds() -> Table:
             [f"#{s}", f"{k_E:,.0f}", f"{b.g_max:.4f}", f"{b.omega:.3f}", b.method]
             for s in paper.POLE_SETS
             for k_E in paper.K_E_VALUES
-            for b in [force_gain_bound(paper.controller(s), k_E)]
+            for b in [paper._bound(s, k_E)]
         ],
     )
 
@@ -79,11 +79,10 @@ def sampled_bounds(T: float = paper.T) -> Table:
     """
     rows = []
     for s in paper.POLE_SETS:
-        ctl = paper.controller(s)
         for k_E in paper.K_E_VALUES:
-            g = force_gain_bound(ctl, k_E).g_max
-            gs = force_gain_bound(ctl, k_E, T=T).g_max
-            ga = force_gain_bound(ctl, k_E, T=T, integrator="continuous").g_max
+            g = paper._bound(s, k_E).g_max
+            gs = paper._bound(s, k_E, T).g_max
+            ga = paper._bound(s, k_E, T, "continuous").g_max
             rows.append(
                 [f"#{s}", f"{k_E:,.0f}", f"{g:.2f}", f"{gs:.2f}", f"{gs / g - 1:+.1%}", f"{ga:.2f}"]
             )
@@ -125,10 +124,10 @@ def runs(results: Mapping[str, SimulationResult]) -> Table:
     ----------
     results : mapping of figure (e.g. ``"Fig. 8"``) -> SimulationResult
     """
-    by_figure = {r.scenario.figure: r for r in paper.scenario_stability()}
+    by_figure = {sc.figure: sc for sc in paper.SCENARIOS.values()}
     rows = []
     for figure, run in results.items():
-        sc = by_figure[figure].scenario
+        sc = by_figure[figure]
         rows.append(
             [
                 figure,
@@ -138,7 +137,7 @@ def runs(results: Mapping[str, SimulationResult]) -> Table:
                 f"{run.k_f * run.k_E:g}",
                 str(len(run.contact_times)),
                 f"{run.contact_times[-1]:.4f}" if len(run.contact_times) else "-",
-                "stable" if by_figure[figure].stable_sampled else "unstable",
+                "stable" if paper._stable_sampled(sc) else "unstable",
             ]
         )
     return Table(
@@ -165,7 +164,6 @@ def steady_states(figures: Iterable[Scenario], t_end: float = 40.0) -> Table:
     to one significant figure (Fig. 8's bouncing is chaotic: its peak force moves by a few per
     cent when the start moves by 1e-15 m, so further digits would report rounding).
     """
-    stable = {r.scenario.figure: r.stable_sampled for r in paper.scenario_stability()}
     printed = {
         paper.FIG14.figure: paper.TEXT[
             "pure force, k_f = 0.02: steady-state force error (N), f_d/(1 + k_f k_E)"
@@ -179,7 +177,7 @@ def steady_states(figures: Iterable[Scenario], t_end: float = 40.0) -> Table:
         ss = steady_state(x_d=sc.x_d, f_d=sc.f_d, x_E=sc.x_E, k_E=sc.k_E, k_f=sc.k_f)
         run = simulate(sc.controller(), **{**sc, "t_end": t_end})
         late = run.f_e[run.t > t_end - 10.0]
-        settled = stable[sc.figure]
+        settled = paper._stable_sampled(sc)
         p = printed.get(sc.figure)
         rows.append(
             [

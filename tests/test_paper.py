@@ -1,5 +1,7 @@
 """Tests of forcepos.paper: the report's numbers, their printed precision, and the scenarios."""
 
+import dataclasses
+
 import pytest
 
 import forcepos
@@ -108,3 +110,44 @@ def test_which_simulated_figures_fall_outside_the_theory():
     assert "above the bound 1386.12 of the loop sampled at 10 ms" in r8.note
     assert "even in continuous time" in rows["Fig. 12"].note
     assert rows["Fig. 9"].note.endswith("stable.")
+
+
+def test_scenario_bounds_are_computed_once_and_shared(monkeypatch):
+    # Eight figures, four distinct (pole set, k_E) pairs: each bound is computed once, however
+    # often the scenarios, the tables or the command line ask; what is shared is immutable.
+    calls = []
+
+    def counting(ctl, k_E, *, T=None, integrator="forward"):
+        calls.append((tuple(ctl.poles), k_E, T, integrator))
+        return forcepos.force_gain_bound(ctl, k_E, T=T, integrator=integrator)
+
+    paper._bound_of.cache_clear()
+    monkeypatch.setattr(paper, "force_gain_bound", counting)
+    first = paper.scenario_stability()
+    assert isinstance(first, tuple) and len(first) == 8
+    assert len(calls) == 3 * 4
+    assert paper.scenario_stability() == first and len(calls) == 12
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        first[0].g_max = 0.0
+    b = paper._bound(1, 1e5, 0.01, "continuous")
+    assert isinstance(b.intervals, tuple) and b is paper._bound(1, 1e5, 0.01, "continuous")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        b.g_max = 0.0
+    # the controller is designed once per pole set; its arrays are read-only
+    ctl = paper.controller(1)
+    assert ctl is paper.FIG8.controller() is paper.controller(1)
+    with pytest.raises(ValueError, match="read-only"):
+        ctl.gains[0] = 0.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ctl.gains = None
+    with pytest.raises(ValueError, match="pole_set must be 1 or 2; got 3"):
+        paper._bound(3, 1e5)
+    paper._bound_of.cache_clear()  # the counting wrapper's entries are correct, but leave none
+
+
+def test_stable_sampled_needs_no_analog_scan():
+    paper._bound_of.cache_clear()
+    flags = {sc.figure: paper._stable_sampled(sc) for sc in paper.SCENARIOS.values()}
+    assert paper._bound_of.cache_info().currsize == 4  # the 10 ms bounds of the four pairs
+    assert flags == {r.scenario.figure: r.stable_sampled for r in paper.scenario_stability()}
+    assert paper._bound_of.cache_info().currsize == 12  # and now the others

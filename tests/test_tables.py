@@ -66,3 +66,14 @@ def test_root_loci_use_the_printed_ranges():
     label, k_E, rl, at = loci[2]
     assert rl.gains[-1] == 2100.0  # "Fig. 6c: k_f k_E = 0-2100"
     assert at == pytest.approx(forcepos.force_loop_poles(paper.controller(1), 1e5, 0.02))
+
+
+def test_runs_and_steady_states_need_no_analog_scan():
+    # They only say whether the 10 ms loop is stable: the analog-integrator bound (a scan) is
+    # not computed for them, only the 10 ms bound of each figure's pole set and k_E.
+    paper._bound_of.cache_clear()
+    sc = paper.FIG9
+    run = forcepos.simulate(sc.controller(), **{**sc, "t_end": 0.1})
+    assert row(tables.runs({"Fig. 9": run}), "Fig. 9")[7] == "stable"
+    assert row(tables.steady_states([paper.FIG12], t_end=10.0), "Fig. 12")[2] == "(bouncing)"
+    assert paper._bound_of.cache_info().currsize == 2
