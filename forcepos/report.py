@@ -175,8 +175,10 @@ def _cell_error_message(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}"
 
 
-async def _execute(nb, cwd: Path, timeout: float | None, kernel_log):
+async def _execute(nb, cwd: Path, timeout: float | None, kernel_log, widgets: bool = True):
     """Run ``nb`` in place; returns (snapshots, error index or None, error message or None).
+
+    ``widgets=False``: no widget state, canvas snapshots or execution timestamps are recorded.
 
     The body follows ``NotebookClient.async_execute`` (kernel info, then each cell, then the
     widget state) rather than calling it, for two reasons: the canvas snapshots must be taken in
@@ -191,7 +193,8 @@ async def _execute(nb, cwd: Path, timeout: float | None, kernel_log):
         km=_kernel_manager(),
         timeout=timeout,
         allow_errors=False,
-        store_widget_state=True,
+        store_widget_state=widgets,
+        record_timing=widgets,
         resources={"metadata": {"path": str(cwd)}},
     )
     client.reset_execution_trackers()
@@ -210,7 +213,7 @@ async def _execute(nb, cwd: Path, timeout: float | None, kernel_log):
             except Exception as exc:  # the failing cell: report it, run no further
                 failed_at, message = index, _cell_error_message(exc)
                 break
-        if failed_at is None:
+        if failed_at is None and widgets:
             msg_id = client.kc.execute(
                 _SNAPSHOT_SOURCE,
                 silent=True,
@@ -225,12 +228,14 @@ async def _execute(nb, cwd: Path, timeout: float | None, kernel_log):
     return snapshots, failed_at, message
 
 
-def execute_notebook(path: Path | str, *, timeout: float | None = 600):
+def execute_notebook(path: Path | str, *, timeout: float | None = 600, widgets: bool = True):
     """Execute the notebook at ``path`` in a fresh kernel, in the notebook's directory.
 
     Returns ``(nb, snapshots, error)``: the executed notebook (outputs filled in up to a failing
     cell), the PNG (base64) of every ipympl canvas by widget model id, and a
-    :class:`ReportError` or ``None``.
+    :class:`ReportError` or ``None``. With ``widgets=False`` neither the widget state
+    (``nb.metadata.widgets``) nor the cells' execution timestamps are recorded and
+    ``snapshots`` is empty: for saving the notebook, where they would be thrown away.
     """
     import nbformat
     from jupyter_core.utils import run_sync  # nbclient's: also from inside a running event loop
@@ -239,7 +244,9 @@ def execute_notebook(path: Path | str, *, timeout: float | None = 600):
     nb = nbformat.read(path, as_version=4)
     with tempfile.TemporaryFile(mode="w+", encoding="utf-8", errors="replace") as log:
         try:
-            snapshots, index, message = run_sync(_execute)(nb, path.parent.resolve(), timeout, log)
+            snapshots, index, message = run_sync(_execute)(
+                nb, path.parent.resolve(), timeout, log, widgets
+            )
         except Exception as exc:  # kernel start-up failure and the like
             snapshots, index, message = {}, None, f"{type(exc).__name__}: {exc}"
         if message is not None and (index is None or "kernel died" in message):
@@ -257,17 +264,18 @@ def execute_notebook(path: Path | str, *, timeout: float | None = 600):
 def save_executed(path: Path | str, *, timeout: float | None = 600) -> ReportError | None:
     """Execute the notebook at ``path`` in a fresh kernel and save it in place with its outputs.
 
-    What nbval compares later is what this run printed. Machine-specific noise is not saved: the
-    widget state (model ids, the kernel's snapshot PNGs) and the cells' execution timestamps.
+    What nbval compares later is what this run printed. Machine-specific noise is neither
+    recorded nor saved: the widget state (model ids, canvas snapshots) and the cells' execution
+    timestamps (also those an earlier run left in the file).
     Returns the error if a cell failed (the notebook is then left unchanged).
     """
     import nbformat
 
     path = Path(path)
-    nb, _, error = execute_notebook(path, timeout=timeout)
+    nb, _, error = execute_notebook(path, timeout=timeout, widgets=False)
     if error is not None:
         return error
-    nb.metadata.pop("widgets", None)
+    nb.metadata.pop("widgets", None)  # recorded by an earlier run, perhaps
     for cell in nb.cells:
         cell.metadata.pop("execution", None)
     nbformat.write(nb, path)

@@ -416,3 +416,20 @@ def test_export_html_shows_the_failing_cell_and_leaves_the_notebook_alone():
     assert inputs[0] is None and "HIDDEN_BUT_FAILED" in inputs[1].get_text()
     assert "NEVER_SHOWN" not in page
     assert nbformat.writes(nb) == before
+
+
+def test_save_executed_keeps_outputs_and_no_widget_state_or_timestamps(tmp_path):
+    nb = _notebook(
+        new_code_cell("import ipywidgets as w\nw.IntSlider(3, description='n')"),
+        new_code_cell("print('Summary: saved')"),
+    )
+    nb.metadata["widgets"] = {"stale": True}  # what an earlier run might have left
+    nb.cells[1].metadata["execution"] = {"iopub.status.busy": "2000-01-01T00:00:00Z"}
+    path = _write(tmp_path, "01_saved.ipynb", nb)
+    assert report.save_executed(path) is None
+    saved = nbformat.read(path, as_version=4)
+    assert "widgets" not in saved.metadata
+    assert all("execution" not in c.metadata for c in saved.cells)
+    assert report.WIDGET_VIEW in saved.cells[0].outputs[0].data
+    assert saved.cells[1].outputs[0].text == "Summary: saved\n"
+    assert [c.execution_count for c in saved.cells] == [1, 2]
