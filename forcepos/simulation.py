@@ -11,15 +11,17 @@ from scipy.linalg import expm
 from scipy.linalg.lapack import dgebal
 from scipy.optimize import brentq
 
-from ._checks import (
-    check_array_finite,
-    check_choice,
-    check_nonnegative,
-    check_positive,
-    check_real,
-)
+from ._checks import check_array_finite, check_positive, check_real
 from ._poly import horner as _horner
-from .analysis import INTEGRATORS, SteadyState, Verdict, _check_ctl, stability, steady_state
+from .analysis import (
+    SteadyState,
+    Verdict,
+    _check_ctl,
+    _check_gains,
+    _check_T,
+    stability,
+    steady_state,
+)
 from .design import PositionController
 
 __all__ = [
@@ -118,19 +120,11 @@ def build_loop(
     ``output_step`` seconds.
     """
     _check_ctl(ctl)
-    k_E = check_nonnegative("k_E", k_E, "N/m")
-    k_f = check_nonnegative("k_f", k_f, "m/N")
+    k_E, k_f = _check_gains(k_E, k_f)
     x_E, x_d, f_d = (check_real(n, v) for n, v in (("x_E", x_E), ("x_d", x_d), ("f_d", f_d)))
-    check_choice("integrator", integrator, INTEGRATORS)
+    T = _check_T(T, integrator)
     if T is None:
         output_step = check_positive("output_step", output_step, "s")
-        if integrator != "forward":
-            raise ValueError(
-                f"integrator = {integrator!r} applies to a sampled controller only; give a "
-                "sampling period T or leave integrator at its default"
-            )
-    else:
-        T = check_positive("T", T, "s")
     plant = ctl.plant
     K4, k5 = ctl.gains[:4], ctl.k5
     # In barrier-relative positions the plant is x' = A(s k_E) x + B u exactly: the constant
@@ -913,30 +907,20 @@ def simulate(
     >>> round(float(run.f_e[-1]), 2)   # eq. (20): k_E k_f f_d / (1 + k_E k_f) = 99.95 N
     99.95
     """
-    _check_ctl(ctl)
-    k_E = check_nonnegative("k_E", k_E, "N/m")
-    k_f = check_nonnegative("k_f", k_f, "m/N")
-    x_E = check_real("x_E", x_E)
-    x_d = check_real("x_d", x_d)
-    f_d = check_real("f_d", f_d)
+    if T is not None and output_step is not None:
+        raise ValueError(
+            f"output_step applies to the continuous-time controller (T=None) only; with a "
+            f"sampling period the run is reported at its samples; got T = {T!r} s and "
+            f"output_step = {output_step!r} s"
+        )
+    # build_loop checks the controller, the gains, the set points, T and the integrator.
+    setting = {"k_E": k_E, "k_f": k_f, "x_E": x_E, "x_d": x_d, "f_d": f_d, "T": T}
+    step = 1e-3 if output_step is None else output_step
+    loop = build_loop(ctl, **setting, integrator=integrator, output_step=step)
+    k_E, k_f, x_d, f_d = (float(setting[k]) for k in ("k_E", "k_f", "x_d", "f_d"))  # checked
+    x_E, step = loop.origin, loop.period
+    T = step if T is not None else None
     t_end = check_positive("t_end", t_end, "s")
-    check_choice("integrator", integrator, INTEGRATORS)
-    if T is not None:
-        T = check_positive("T", T, "s")
-        if output_step is not None:
-            raise ValueError(
-                f"output_step applies to the continuous-time controller (T=None) only; with a "
-                f"sampling period the run is reported at its samples; got T = {T!r} s and "
-                f"output_step = {output_step!r} s"
-            )
-        step = T
-    else:
-        if integrator != "forward":
-            raise ValueError(
-                f"integrator = {integrator!r} applies to a sampled controller only; give a "
-                "sampling period T or leave integrator at its default"
-            )
-        step = check_positive("output_step", 1e-3 if output_step is None else output_step, "s")
     n_float = t_end / step
     if n_float > MAX_SAMPLES:
         raise ValueError(
@@ -950,18 +934,6 @@ def simulate(
             f"({n_float:.6g} steps)"
         )
     x0 = np.zeros(4) if x0 is None else check_array_finite("x0", x0, shape=(4,))
-
-    loop = build_loop(
-        ctl,
-        k_E=k_E,
-        k_f=k_f,
-        x_E=x_E,
-        x_d=x_d,
-        f_d=f_d,
-        T=T,
-        integrator=integrator,
-        output_step=step,
-    )
     d = len(loop.names)
     z = np.zeros(d)
     z[:4] = x0

@@ -414,3 +414,23 @@ def test_bad_controller_and_times_for_dense_output():
         run.dense(2.5)
     assert MAX_SAMPLES == 20_000_000
     assert isinstance(run, forcepos.SimulationResult)
+
+
+@pytest.mark.parametrize(
+    "change", [{"T": None, "integrator": "continuous"}, {"T": -1.0}, {"k_E": -1.0}]
+)
+def test_simulate_build_loop_and_the_analysis_refuse_alike(change):
+    # One checker: the same words from simulate, build_loop and the analysis.
+    ctl = paper.FIG9.controller()
+    kw = {**{k: paper.FIG9[k] for k in ("k_E", "k_f", "x_E", "x_d", "f_d", "T")}, **change}
+    integrator = kw.get("integrator", "forward")
+    messages = []
+    for call in (
+        lambda: simulate(ctl, **kw, t_end=1.0),
+        lambda: forcepos.build_loop(ctl, **kw),
+        lambda: forcepos.stability(ctl, kw["k_E"], 0.02, T=kw["T"], integrator=integrator),
+    ):
+        with pytest.raises(ValueError) as err:
+            call()
+        messages.append(str(err.value))
+    assert len(set(messages)) == 1, messages
