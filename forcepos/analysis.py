@@ -227,24 +227,35 @@ def sampled_loop_matrix(
     k_E, k_f = _check_gains(k_E, k_f)
     T = check_positive("T", T, "s")
     check_choice("integrator", integrator, INTEGRATORS)
-    g = k_f * k_E
+    return _sampled_loop_matrices(ctl, k_E, [k_f * k_E], T, integrator)[0]
+
+
+def _sampled_loop_matrices(ctl, k_E, gs, T, integrator) -> np.ndarray:
+    """:func:`sampled_loop_matrix` for each ``g = k_f k_E`` in ``gs`` (arguments unchecked).
+
+    Shape ``(len(gs), 5, 5)``. With ``"forward"`` the plant is discretized once for all of them.
+    """
+    gs = np.asarray(gs, dtype=float)
     plant = ctl.plant
     K4, k5 = ctl.gains[:4], ctl.k5
     if integrator == "forward":
         Phi, Gamma, _ = plant.zoh(k_E, T)
-        M = np.zeros((5, 5))
-        M[:4, :4] = Phi - Gamma @ K4[None, :]
-        M[:4, 4] = Gamma[:, 0] * k5
-        M[4, 2] = -T * (1.0 + g)
-        M[4, 4] = 1.0
+        M = np.zeros((len(gs), 5, 5))
+        M[:, :4, :4] = Phi - Gamma @ K4[None, :]
+        M[:, :4, 4] = Gamma[:, 0] * k5
+        M[:, 4, 2] = -T * (1.0 + gs)
+        M[:, 4, 4] = 1.0
         return M
-    F = np.zeros((6, 6))
-    F[:4, :4] = plant.A(k_E)
-    F[:4, 5:6] = plant.B
-    F[4, 2] = -(1.0 + g)
-    E = expm(F * T)
     feedback = np.concatenate([-K4, [k5]])
-    return E[:5, :5] + E[:5, 5:6] @ feedback[None, :]
+    out = np.empty((len(gs), 5, 5))
+    for i, g in enumerate(gs):
+        F = np.zeros((6, 6))
+        F[:4, :4] = plant.A(k_E)
+        F[:4, 5:6] = plant.B
+        F[4, 2] = -(1.0 + g)
+        E = expm(F * T)
+        out[i] = E[:5, :5] + E[:5, 5:6] @ feedback[None, :]
+    return out
 
 
 def force_loop_poles(
@@ -550,9 +561,9 @@ def force_gain_bound(
         return float(np.max(np.abs(np.linalg.eigvals(M))))
 
     if integrator == "forward":
-        M0 = sampled_loop_matrix(ctl, k_E, 0.0, T, "forward")
-        M1 = M0.copy()
-        M1[4, 2] -= T  # M(g) = M0 - g T e5 c^T: affine in g with a rank-one term
+        # M(g) = M0 + g (M1 - M0): affine in g with a rank-one term (exactly, in floating point:
+        # g enters one entry, -T (1 + g))
+        M0, M1 = _sampled_loop_matrices(ctl, k_E, [0.0, 1.0], T, "forward")
         crossings = _unit_circle_crossings(M0, M1, T)
         return _bound_from_crossings(
             crossings,

@@ -449,3 +449,17 @@ def test_steady_state_off_the_barrier_is_honest():
 def test_bad_input_is_refused(controllers, call, match):
     with pytest.raises(ValueError, match=match):
         call(controllers[1])
+
+
+def test_the_bound_takes_the_g_term_from_the_loop_matrix(controllers):
+    # The exact bound writes M(g) = M0 + g (M1 - M0) with M0, M1 the builder's own matrices at
+    # g = 0 and g = 1; for the forward sum that is the matrix at every g, to rounding.
+    from forcepos.analysis import _sampled_loop_matrices
+
+    ctl, k_E, T = controllers[1], 1e5, 0.01
+    M0, M1 = _sampled_loop_matrices(ctl, k_E, [0.0, 1.0], T, "forward")
+    np.testing.assert_array_equal(M0, sampled_loop_matrix(ctl, k_E, 0.0, T))
+    for k_f in (0.002, 0.02):
+        M = sampled_loop_matrix(ctl, k_E, k_f, T)
+        affine = M0 + k_f * k_E * (M1 - M0)
+        np.testing.assert_allclose(M, affine, rtol=1e-15, atol=1e-15 * np.abs(M).max())
