@@ -583,35 +583,25 @@ def _scan_bound(rho, ctl, k_E, T, integrator):
     g_cont = force_gain_bound(ctl, k_E).g_max
     hi = 10.0 * g_cont if math.isfinite(g_cont) and g_cont > 0 else 1e6
     grid = np.concatenate([[0.0], np.geomspace(hi * 1e-9, hi, int(np.log(1e9) / np.log1p(0.005)))])
-    values = np.array([rho(g) - 1.0 for g in grid])
-    unstable = values >= 0
+    unstable = np.array([rho(g) >= 1.0 for g in grid])
     crossings = []
     for i in np.nonzero(unstable[1:] != unstable[:-1])[0]:
         a, b = grid[i], grid[i + 1]
-        g = brentq(lambda x: rho(x) - 1.0, a, b, xtol=SCAN_RTOL * b, rtol=1e-15)
-        crossings.append(float(g))
-    stable0 = not unstable[0]
-    intervals = []
-    edges = [0.0, *crossings, math.inf]
-    for lo, hi_ in zip(edges, edges[1:]):
-        mid = lo * 1.5 + 1.0 if math.isinf(hi_) else 0.5 * (lo + hi_)
-        if rho(mid) < 1.0:
-            intervals.append((lo, hi_))
-    g_max = (crossings[0] if crossings else math.inf) if stable0 else 0.0
-    omega = math.nan
-    if stable0 and crossings:
-        M = sampled_loop_matrix(ctl, k_E, g_max / k_E, T, integrator)
-        z = np.linalg.eigvals(M)
-        omega = float(abs(np.angle(z[np.argmax(np.abs(z))])) / T)
-    return ForceGainBound(
-        g_max=float(g_max),
-        omega=omega,
-        stable_at_zero=bool(stable0),
-        intervals=tuple(intervals),
-        k_E=k_E,
-        T=T,
-        integrator=integrator,
-        method=f"scan of the spectral radius + Brent, relative tolerance {SCAN_RTOL:g}",
+        g = float(brentq(lambda x: rho(x) - 1.0, a, b, xtol=SCAN_RTOL * b, rtol=1e-15))
+        crossings.append((g, g))  # the crossing's angle is needed at the bound only
+
+    def omega_at(g):  # the angle of the critical eigenvalue at the crossing g, over T
+        z = np.linalg.eigvals(sampled_loop_matrix(ctl, k_E, g / k_E, T, integrator))
+        return float(abs(np.angle(z[np.argmax(np.abs(z))])) / T)
+
+    return _bound_from_crossings(
+        crossings,
+        lambda g: rho(g) - 1.0,
+        k_E,
+        T,
+        integrator,
+        f"scan of the spectral radius + Brent, relative tolerance {SCAN_RTOL:g}",
+        omega_at,
     )
 
 
