@@ -145,7 +145,7 @@ def _strip(poly) -> np.ndarray:
     return poly[nz[0] :] if nz.size else poly[-1:]
 
 
-def _roots(poly: np.ndarray, polish: bool = True) -> np.ndarray:
+def _roots(poly: np.ndarray) -> np.ndarray:
     """Roots of a real polynomial, polished by one Newton step, sorted by real then imaginary part.
 
     ``numpy.roots`` takes the eigenvalues of the balanced companion matrix; the Newton step on
@@ -153,8 +153,12 @@ def _roots(poly: np.ndarray, polish: bool = True) -> np.ndarray:
     beside +-j226 1/s).
     """
     poly = _strip(np.asarray(poly, float))
-    r = np.roots(poly)
-    if polish and r.size:
+    return _polished(poly, np.roots(poly))
+
+
+def _polished(poly: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The roots ``r = numpy.roots(poly)`` polished and sorted as :func:`_roots` returns them."""
+    if r.size:
         d = np.polyval(np.polyder(poly), r)
         f = np.polyval(poly, r)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -811,7 +815,8 @@ def root_locus(
             [[0.0], np.geomspace(g_max * 1e-7, g_max, 80), np.linspace(0, g_max, 41), special]
         )
     )
-    scale_floor = 1e-9 * max(1.0, float(np.max(np.abs(np.roots(P)))))
+    raw_poles = np.roots(P)  # P = closed_loop_polynomial(...), whose roots open_loop_poles gives
+    scale_floor = 1e-9 * max(1.0, float(np.max(np.abs(raw_poles))))
 
     def too_coarse(A, B):  # a step is too coarse if a root moved more than rel_step of itself
         _, moved = _match_pairs(A, B)
@@ -840,7 +845,7 @@ def root_locus(
     return RootLocus(
         gains=gains,
         roots=roots,
-        poles=open_loop_poles(ctl, k_E),
+        poles=_polished(P, raw_poles),  # open_loop_poles(ctl, k_E), without solving P again
         zeros=zeros,
         bound=bound,
         breakaway=np.array(brk),

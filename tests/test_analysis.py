@@ -463,3 +463,9 @@ def test_the_bound_takes_the_g_term_from_the_loop_matrix(controllers):
         M = sampled_loop_matrix(ctl, k_E, k_f, T)
         affine = M0 + k_f * k_E * (M1 - M0)
         np.testing.assert_allclose(M, affine, rtol=1e-15, atol=1e-15 * np.abs(M).max())
+
+
+def test_root_locus_poles_are_the_open_loop_poles(controllers):
+    for ctl in controllers.values():
+        rl = root_locus(ctl, 1e4)
+        np.testing.assert_array_equal(rl.poles, open_loop_poles(ctl, 1e4))
