@@ -75,6 +75,17 @@ def _feedback_terms(plant: Plant, k_E: float):
     return base, cols
 
 
+def _check_plant(plant) -> Plant:
+    if not isinstance(plant, Plant):
+        raise ValueError(f"plant must be a forcepos.Plant; got {type(plant).__name__}")
+    return plant
+
+
+def _closed_loop_matrix(plant: Plant, gains: np.ndarray, k_E: float = 0.0) -> np.ndarray:
+    """``A_z(k_E) - B_z k^T`` (shape (5, 5)), the matrix the placement is verified on."""
+    return plant.A_z(k_E) - plant.B_z @ gains[None, :]
+
+
 def closed_loop_polynomial(plant: Plant, gains, k_E: float = 0.0) -> np.ndarray:
     """Characteristic polynomial ``det(sI - (A_z(k_E) - B_z k^T))``, monic, highest power first.
 
@@ -90,8 +101,7 @@ def closed_loop_polynomial(plant: Plant, gains, k_E: float = 0.0) -> np.ndarray:
     k_E : float
         Barrier stiffness (N/m); 0 for unconstrained motion.
     """
-    if not isinstance(plant, Plant):
-        raise ValueError(f"plant must be a forcepos.Plant; got {type(plant).__name__}")
+    _check_plant(plant)
     gains = check_array_finite("gains", gains, shape=(5,))
     base, cols = _feedback_terms(plant, k_E)
     poly = base + gains @ cols
@@ -133,7 +143,7 @@ class PositionController:
 
     def A_cl(self, k_E: float = 0.0) -> np.ndarray:
         """Closed-loop matrix ``A_z(k_E) - B_z k^T`` (shape (5, 5)); ``k_E = 0`` gives ``A_uz - B_z k^T``."""
-        return self.plant.A_z(k_E) - self.plant.B_z @ self.gains[None, :]
+        return _closed_loop_matrix(self.plant, self.gains, k_E)
 
     def __repr__(self) -> str:
         poles = ", ".join(_format_complex(p) for p in np.atleast_1d(self.poles))
@@ -146,8 +156,7 @@ class PositionController:
 
         ``poles`` are then the eigenvalues of ``A_uz - B_z k^T`` the gains actually produce.
         """
-        if not isinstance(plant, Plant):
-            raise ValueError(f"plant must be a forcepos.Plant; got {type(plant).__name__}")
+        _check_plant(plant)
         gains = check_array_finite("gains", gains, shape=(5,))
         poles = np.roots(closed_loop_polynomial(plant, gains, 0.0))
         poles = poles[np.lexsort((poles.imag, poles.real))]
@@ -248,8 +257,7 @@ def design_position_controller(plant: Plant, poles) -> PositionController:
     >>> [round(k, 1) for k in ctl.gains]   # report, section 5, pole set #1
     [-356.1, 765.0, 1827.1, -1002.5, 3024.0]
     """
-    if not isinstance(plant, Plant):
-        raise ValueError(f"plant must be a forcepos.Plant; got {type(plant).__name__}")
+    _check_plant(plant)
     poles = _validate_poles(poles)
     if plant.k_s == 0.0:
         raise ValueError(
@@ -292,7 +300,7 @@ def _verify_placement(plant: Plant, poles: np.ndarray, gains: np.ndarray, cond: 
 
     See :data:`PLACEMENT_RTOL` for the tolerance.
     """
-    A_cl = plant.A_z(0.0) - plant.B_z @ gains[None, :]
+    A_cl = _closed_loop_matrix(plant, gains)
     eig = np.linalg.eigvals(A_cl)
     rows, cols = linear_sum_assignment(np.abs(poles[:, None] - eig[None, :]))
     requested, eig = poles[rows], eig[cols]

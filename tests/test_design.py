@@ -142,3 +142,24 @@ def test_repeated_poles_are_verified_through_their_mean():
     eig = np.linalg.eigvals(ctl.A_cl())
     assert 1e-4 < ctl.placement_error < 0.05
     assert np.mean(eig) == pytest.approx(-1.0, abs=1e-10)
+
+
+def test_every_entry_point_refuses_a_non_plant_alike():
+    gains = [-356.1, 765, 1827.1, -1002.5, 3024]
+    for call in (
+        lambda: design_position_controller("plant", [-1, -2, -3, -4, -5]),
+        lambda: PositionController.from_gains("plant", gains),
+        lambda: closed_loop_polynomial("plant", gains),
+    ):
+        with pytest.raises(ValueError, match="^plant must be a forcepos.Plant; got str$"):
+            call()
+
+
+def test_a_cl_is_the_matrix_the_placement_was_verified_on():
+    ctl = design_position_controller(Plant(), paper.POLE_SETS[1])
+    eig = np.sort_complex(np.linalg.eigvals(ctl.A_cl()))
+    deviation = np.abs(eig - np.sort_complex(ctl.poles.astype(complex))) / np.abs(ctl.poles).max()
+    assert np.max(deviation) <= 1e-8 and ctl.placement_error <= 1e-8
+    np.testing.assert_array_equal(
+        ctl.A_cl(1e5), Plant().A_z(1e5) - Plant().B_z @ ctl.gains[None, :]
+    )
