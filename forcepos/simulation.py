@@ -76,8 +76,6 @@ class HybridLoop:
         ``x_E`` (m): positions in ``z`` are ``x - origin``.
     period : float
         Sampling period ``T`` (s), or the output step of a continuous controller.
-    sampled : bool
-        Whether ``jump`` is a sampled controller (False for ``T=None``).
     """
 
     names: tuple
@@ -85,7 +83,12 @@ class HybridLoop:
     jump: tuple
     origin: float
     period: float
-    sampled: bool
+
+    @property
+    def sampled(self) -> bool:
+        """Whether a controller acts at the sample instants: False when every ``jump`` is the
+        identity, as for the continuous-time controller (``T=None``)."""
+        return any(not np.array_equal(J, np.eye(len(J))) for J in self.jump)
 
     def index(self, name: str) -> int:
         """Position of component ``name`` in ``z``."""
@@ -146,7 +149,7 @@ def build_loop(
             G[4, 5] = offset
             flows.append(G)
         jumps = (np.eye(d), np.eye(d))
-        period, sampled = output_step, False
+        period = output_step
     else:
         names = ("x_r", "v_r", "x_e", "v_e", "q", "u", "one")
         d = 7
@@ -169,14 +172,13 @@ def build_loop(
                 G[4, 6] = offset
             flows.append(G)
             jumps.append(J)
-        period, sampled = T, True
+        period = T
     return HybridLoop(
         names=names,
         flow=tuple(flows),
         jump=tuple(jumps),
         origin=float(x_E),
         period=float(period),
-        sampled=sampled,
     )
 
 
@@ -213,13 +215,10 @@ class _Mode:
     k_range: np.ndarray
     h_rows: np.ndarray  # Taylor coefficients of h: h_rows @ z, (K+1, d)
     h_rows_dt: np.ndarray  # the same in u = fraction of a whole sub-step: a_k dt^k
-    inv_scale: np.ndarray
     inv_scale_max: float
     c_norm: float
     g_norm: float
     remainder_dt: float
-    curvature: np.ndarray
-    bend: np.ndarray
     floor_weights: np.ndarray
     block: int
     post_from: np.ndarray
@@ -280,17 +279,17 @@ def _build_modes(flows, jumps, balanced, i_h, period, n_sub, block, h_tol) -> tu
         mode.h_rows = mode.powers[:, i_h, :]
         mode.h_rows_dt = mode.h_rows * dt_k[:, None]
         g_norm, scale = balanced[j]
-        mode.inv_scale = 1.0 / scale
-        mode.inv_scale_max = float(np.max(mode.inv_scale))
+        inv_scale = 1.0 / scale
+        mode.inv_scale_max = float(np.max(inv_scale))
         mode.c_norm = float(scale[i_h])
         mode.g_norm = g_norm
         x = g_norm * dt
         mode.remainder_dt = mode.c_norm * math.exp(x) * x ** (K + 1)  # per unit |z / scale|_inf
         tail = mode.remainder_dt / math.factorial(K + 1)
-        mode.curvature = w[j] * (1 + 1e-12) + tail * g_norm**2 * mode.inv_scale
-        mode.bend = mode.curvature * dt**2 / 8.0  # chord test on a whole sub-step
+        curvature = w[j] * (1 + 1e-12) + tail * g_norm**2 * inv_scale
+        bend = curvature * dt**2 / 8.0  # chord test on a whole sub-step
         # the chord test's floor |z| @ bend + h_tol in one product (z[-1] is the constant 1)
-        mode.floor_weights = mode.bend.copy()
+        mode.floor_weights = bend
         mode.floor_weights[-1] += h_tol
         ok = finite[:, j]
         mode.block = max(1, block if ok.all() else int(np.argmin(ok)))
@@ -496,7 +495,6 @@ class _Stepper:
     """
 
     def __init__(self, loop: HybridLoop, h_scale: float):
-        self.loop = loop
         self.period = loop.period
         self.i_h = loop.index("x_e")
         self.i_xr = loop.index("x_r")
@@ -505,7 +503,6 @@ class _Stepper:
         # Sub-steps short enough that ||G_balanced|| dt <= _SUBSTEP_NORM in every mode.
         balanced = [_balance(G) for G in loop.flow]
         self.n_sub = max(1, math.ceil(max(b[0] for b in balanced) * loop.period / _SUBSTEP_NORM))
-        self.dt = loop.period / self.n_sub
         # Positions within this of the barrier are on it: the rounding level of x_e - x_E.
         self.h_tol = 64 * _EPS * h_scale
         if loop.names[-1] != "one":  # pragma: no cover - build_loop always ends with it
@@ -521,7 +518,6 @@ class _Stepper:
             self.h_tol,
         )
         K = _TAYLOR_ORDER
-        self._k = np.arange(K + 1)
         self._fact0 = 1.0 / math.factorial(K + 1)
         self._fact1 = 1.0 / math.factorial(K)
         self._k2 = tuple(float(k) for k in range(2, K + 1))
@@ -555,7 +551,7 @@ class _Stepper:
     def leading_sign(self, mode: _Mode, z) -> float:
         """Sign of h just after a point where h = 0, from its first significant Taylor term."""
         a = mode.h_rows @ z
-        terms = np.abs(a[1:]) * self.dt ** self._k[1:]
+        terms = np.abs(a[1:]) * mode.dt ** mode.k_range[1:]
         big = float(np.max(terms))
         if big <= self.h_tol:
             return 0.0  # at rest on the surface
@@ -653,7 +649,7 @@ class _Stepper:
         for _ in range(_MAX_EVENTS_PER_CELL):
             mode = self.modes[s]
             left = width - done
-            if left <= 1e-12 * self.dt:
+            if left <= 1e-12 * mode.dt:
                 return z, s
             terms = (mode.powers_flat @ z).reshape(K + 1, -1)  # (G^k/k!) z: Taylor terms
             widths = left**mode.k_range
@@ -733,7 +729,8 @@ class _Stepper:
         The crossing is located, the rest of its cell certified from the event state, and the
         next pass starts at the following grid point. Returns a dict of arrays.
         """
-        N, dt, tol, i_h, T = self.n_sub, self.dt, self.h_tol, self.i_h, self.period
+        N, tol, i_h, T = self.n_sub, self.h_tol, self.i_h, self.period
+        dt = self.modes[0].dt  # the same sub-step in every mode
         d = len(z0)
         pre = np.empty((n + 1, d))
         post = np.empty((n + 1, d))

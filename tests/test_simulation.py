@@ -434,3 +434,12 @@ def test_simulate_build_loop_and_the_analysis_refuse_alike(change):
             call()
         messages.append(str(err.value))
     assert len(set(messages)) == 1, messages
+
+
+def test_hybrid_loop_knows_whether_it_is_sampled():
+    kw = {k: paper.FIG9[k] for k in ("k_E", "k_f", "x_E", "x_d", "f_d")}
+    ctl = paper.FIG9.controller()
+    assert forcepos.build_loop(ctl, **kw, T=0.01).sampled
+    assert forcepos.build_loop(ctl, **kw, T=0.01, integrator="continuous").sampled
+    continuous = forcepos.build_loop(ctl, **kw, T=None)
+    assert not continuous.sampled and continuous.period == 1e-3
