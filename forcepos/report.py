@@ -176,7 +176,7 @@ def _cell_error_message(exc: BaseException) -> str:
 
 
 async def _execute(nb, cwd: Path, timeout: float | None, kernel_log, widgets: bool = True):
-    """Run ``nb`` in place; returns (snapshots, error index or None, error message or None).
+    """Run ``nb`` in place; returns (snapshots, failing cell's index or None, its exception or None).
 
     ``widgets=False``: no widget state, canvas snapshots or execution timestamps are recorded.
 
@@ -199,7 +199,7 @@ async def _execute(nb, cwd: Path, timeout: float | None, kernel_log, widgets: bo
     )
     client.reset_execution_trackers()
     snapshots: dict[str, str] = {}
-    failed_at = message = None
+    failed_at = failure = None
     async with client.async_setup_kernel(stderr=kernel_log, stdout=kernel_log):
         msg_id = client.kc.kernel_info()
         info = await client.async_wait_for_reply(msg_id)
@@ -211,7 +211,7 @@ async def _execute(nb, cwd: Path, timeout: float | None, kernel_log, widgets: bo
                     cell, index, execution_count=client.code_cells_executed + 1
                 )
             except Exception as exc:  # the failing cell: report it, run no further
-                failed_at, message = index, _cell_error_message(exc)
+                failed_at, failure = index, exc
                 break
         if failed_at is None and widgets:
             msg_id = client.kc.execute(
@@ -225,7 +225,7 @@ async def _execute(nb, cwd: Path, timeout: float | None, kernel_log, widgets: bo
             if expr.get("status") == "ok":
                 snapshots = json.loads(ast.literal_eval(expr["data"]["text/plain"]))
         client.set_widgets_metadata()
-    return snapshots, failed_at, message
+    return snapshots, failed_at, failure
 
 
 def execute_notebook(path: Path | str, *, timeout: float | None = 600, widgets: bool = True):
@@ -239,17 +239,19 @@ def execute_notebook(path: Path | str, *, timeout: float | None = 600, widgets: 
     """
     import nbformat
     from jupyter_core.utils import run_sync  # nbclient's: also from inside a running event loop
+    from nbclient.exceptions import DeadKernelError
 
     path = Path(path)
     nb = nbformat.read(path, as_version=4)
     with tempfile.TemporaryFile(mode="w+", encoding="utf-8", errors="replace") as log:
         try:
-            snapshots, index, message = run_sync(_execute)(
+            snapshots, index, failure = run_sync(_execute)(
                 nb, path.parent.resolve(), timeout, log, widgets
             )
+            message = None if failure is None else _cell_error_message(failure)
         except Exception as exc:  # kernel start-up failure and the like
-            snapshots, index, message = {}, None, f"{type(exc).__name__}: {exc}"
-        if message is not None and (index is None or "kernel died" in message):
+            snapshots, index, failure, message = {}, None, exc, f"{type(exc).__name__}: {exc}"
+        if message is not None and (index is None or isinstance(failure, DeadKernelError)):
             log.seek(0)
             tail = log.read()[-2000:].strip()
             if tail:
@@ -353,7 +355,6 @@ class _StaticWidgets:
     def __init__(self, state: dict, snapshots: dict[str, str]):
         self.state = state
         self.snapshots = snapshots
-        self.has_controls = False
 
     def render(self, model_id: str, depth: int = 0) -> str | None:
         model = self.state.get(model_id)
@@ -378,10 +379,8 @@ class _StaticWidgets:
         if name == "OutputModel":
             return self._outputs(s.get("outputs", []), depth)
         if name == "ButtonModel":
-            self.has_controls = True
             return f'<span class="fp-static-control {classes}">[{html.escape(desc)}]</span>'
         if "_options_labels" in s and "index" in s:
-            self.has_controls = True
             labels, index = s["_options_labels"], s["index"]
             if isinstance(index, int) and 0 <= index < len(labels):
                 value = html.escape(str(labels[index]))
@@ -391,7 +390,6 @@ class _StaticWidgets:
                 value = ""
             return f'<span class="fp-static-control {classes}">{label}{value}</span>'
         if "value" in s:
-            self.has_controls = True
             value = s["value"]
             if isinstance(value, list) and len(value) == 2:
                 text = " – ".join(_fmt_value(v, s.get("readout_format")) for v in value)
@@ -448,19 +446,16 @@ def _widget_note(notebook_hint: str) -> str:
     )
 
 
-def _staticize_widgets(nb, snapshots: dict[str, str], notebook_hint: str) -> int:
-    """Replace every widget output by static HTML; drop the widget state. Returns the count."""
+def _staticize_widgets(nb, snapshots: dict[str, str], notebook_hint: str) -> None:
+    """Replace every widget output by static HTML; drop the widget state."""
     state = nb.metadata.get("widgets", {}).get(WIDGET_STATE, {}).get("state", {})
-    count = 0
+    static = _StaticWidgets(state, snapshots)
     for cell in nb.cells:
         for out in cell.get("outputs", []):
             data = out.get("data")
             if not data or WIDGET_VIEW not in data:
                 continue
-            count += 1
-            model_id = data[WIDGET_VIEW].get("model_id", "")
-            static = _StaticWidgets(state, snapshots)
-            body = static.render(model_id)
+            body = static.render(data[WIDGET_VIEW].get("model_id", ""))
             if body is None and "image/png" in data:
                 body = f'<img alt="figure" src="data:image/png;base64,{data["image/png"]}">'
             if body is None:
@@ -471,7 +466,6 @@ def _staticize_widgets(nb, snapshots: dict[str, str], notebook_hint: str) -> int
             }
             out["metadata"] = {}
     nb.metadata.pop("widgets", None)
-    return count
 
 
 # ----------------------------------------------------------------------------- HTML export
@@ -583,6 +577,7 @@ def _tex_renderer_class():
 
 
 def _exporter(with_code: bool):
+    from jinja2 import pass_context
     from nbconvert import HTMLExporter
     from nbconvert.filters.markdown_mistune import MarkdownWithMath
     from nbconvert.preprocessors import TagRemovePreprocessor
@@ -596,7 +591,7 @@ def _exporter(with_code: bool):
             renderer = renderer_class(
                 escape=False,
                 attachments=cell.get("attachments", {}),
-                embed_images=True,
+                embed_images=self.embed_images,
                 path=path,
                 anchor_link_text=self.anchor_link_text,
                 exclude_anchor_links=self.exclude_anchor_links,
@@ -605,7 +600,7 @@ def _exporter(with_code: bool):
             return MarkdownWithMath(renderer=renderer).render(source)
 
     # markdown2html is a Jinja context filter in nbconvert: keep that marking on the override
-    OfflineHTMLExporter.markdown2html = _as_context_filter(OfflineHTMLExporter.markdown2html)
+    OfflineHTMLExporter.markdown2html = pass_context(OfflineHTMLExporter.markdown2html)
 
     exporter = OfflineHTMLExporter(template_name="lab", embed_images=True)
     exporter.raw_template = _TEMPLATE
@@ -618,14 +613,6 @@ def _exporter(with_code: bool):
     )
     exporter.register_preprocessor(tags, enabled=True)
     return exporter
-
-
-def _as_context_filter(fn):
-    try:
-        from jinja2 import pass_context
-    except ImportError:  # pragma: no cover - jinja2 < 3
-        from jinja2 import contextfilter as pass_context
-    return pass_context(fn)
 
 
 def _header(title: str, summary: str, error: ReportError | None, with_code: bool) -> str:

@@ -30,7 +30,7 @@ import tempfile
 import time
 import urllib.error
 import urllib.request
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -235,10 +235,6 @@ class JupyterLabServer:
         )
         return urllib.request.urlopen(req, timeout=timeout)
 
-    def api(self, path: str):
-        with self._request(path) as r:
-            return json.loads(r.read())
-
     def log(self) -> str:
         try:
             return self.log_path.read_text(errors="replace")
@@ -282,40 +278,35 @@ class JupyterLabServer:
 
 
 # ----------------------------------------------------------------------------- explorers
+#: Where every explorer starts: pole set #1, k_E = 1e5 N/m, T = 10 ms. The readout is recomputed
+#: from these where the explorer has no slider of that name.
+START_POLE_SET = 1
+START_K_E = 1e5
+START_T = 0.01
+
+
 @dataclass
 class ExplorerSpec:
-    """One live explorer to drive: which notebook, which sliders, how to recompute the readout.
-
-    ``expected(values, spec)`` gets the explorer's widget values from the kernel
-    (``{description: value}``) and returns the readout spans it must show: a ``str`` must match
-    the span's text exactly, a ``float`` to the precision the span prints. The default,
-    :func:`contract_expected`, recomputes the four spans of the readout contract with
-    forcepos, taking pole ``p<i>`` of pole set ``pole_set`` from slider ``p<i>`` when there is
-    one, and ``k_E`` and ``T`` likewise from sliders named so, else from the spec.
-    """
+    """One live explorer to drive (the first cell of the notebook holding an ``.fp-readout``):
+    which notebook, which sliders, which keys. The readout must show :func:`contract_expected`
+    of the kernel's widget values after every press."""
 
     notebook: Path
     k_f: str = "k_f"
     pole: str = "p1"
     #: keys pressed on each slider; every press must change the figure
     presses: tuple[str, ...] = ("ArrowRight", "ArrowRight", "ArrowRight", "PageUp")
-    pole_set: int = 1
-    k_E: float = 1e5
-    T: float | None = 0.01
-    #: which explorer of the notebook (cells holding an ``.fp-readout``, in order)
-    explorer: int = 0
-    expected: Callable[[dict, ExplorerSpec], dict] | None = None
 
     @property
     def id(self) -> str:
-        return f"{self.notebook.stem}[{self.explorer}]"
-
-    def expect(self, values: dict) -> dict:
-        return (self.expected or contract_expected)(values, self)
+        return self.notebook.stem
 
 
 def contract_expected(values: dict, spec: ExplorerSpec) -> dict:
-    """The readout spans for slider ``values``, recomputed with forcepos (see ExplorerSpec).
+    """The readout spans for the explorer's widget values (``{description: value}``, from the
+    kernel), recomputed with forcepos: a ``str`` must match the span's text exactly, a ``float``
+    to the precision the span prints. Pole ``p<i>`` comes from slider ``p<i>`` when there is
+    one, ``k_E`` and ``T`` from sliders named so, else from ``START_*``.
 
     Pole sliders may hold the pole or its magnitude (``forcepos.widgets`` shows ``|p_i|``):
     the pole is ``-abs(value)``. A ``continuous`` checkbox that is ticked means ``T = None``
@@ -324,11 +315,11 @@ def contract_expected(values: dict, spec: ExplorerSpec) -> dict:
     import forcepos
     from forcepos import paper
 
-    base = paper.POLE_SETS[spec.pole_set]
+    base = paper.POLE_SETS[START_POLE_SET]
     poles = tuple(-abs(float(values.get(f"p{i + 1}", p))) for i, p in enumerate(base))
-    k_E = float(values.get("k_E", spec.k_E))
+    k_E = float(values.get("k_E", START_K_E))
     k_f = float(values[spec.k_f])
-    T = None if values.get("continuous") is True else values.get("T", spec.T)
+    T = None if values.get("continuous") is True else values.get("T", START_T)
     try:
         ctl = forcepos.design_position_controller(paper.PLANT, poles)
     except ValueError as err:
@@ -560,10 +551,9 @@ class Explorer:
         self.page = nb.page
         self.spec = spec
         page = self.page
-        self.cell = nb.panel.locator(".jp-Notebook .jp-Cell").filter(
-            has=page.locator(".fp-readout")
+        self.cell = (
+            nb.panel.locator(".jp-Notebook .jp-Cell").filter(has=page.locator(".fp-readout")).first
         )
-        self.cell = self.cell.nth(spec.explorer)
         self.readout = self.cell.locator(".fp-readout").first
         self.canvas = self.cell.locator(".jupyter-matplotlib-canvas-div > canvas").first
 
@@ -712,7 +702,7 @@ class Explorer:
         assert abs(shown - values[name]) <= tol * 1.01 + 1e-12 * abs(values[name]), (
             f"{name}: the slider shows {self.slider_text(name)!r}, the kernel has {values[name]!r}"
         )
-        want = self.spec.expect(values)
+        want = contract_expected(values, self.spec)
         deadline = time.monotonic() + timeout_s
         while True:
             got = self.spans()

@@ -433,3 +433,16 @@ def test_save_executed_keeps_outputs_and_no_widget_state_or_timestamps(tmp_path)
     assert report.WIDGET_VIEW in saved.cells[0].outputs[0].data
     assert saved.cells[1].outputs[0].text == "Summary: saved\n"
     assert [c.execution_count for c in saved.cells] == [1, 2]
+
+
+def test_a_dead_kernel_is_reported_with_its_output(tmp_path):
+    nb = _notebook(
+        new_code_cell("x = 1"),
+        new_code_cell(
+            "import os, sys\nsys.__stderr__.write('DYING NOW\\n')\nsys.__stderr__.flush()\nos._exit(1)"
+        ),
+    )
+    _, _, error = report.execute_notebook(_write(tmp_path, "01_dies.ipynb", nb), timeout=60)
+    assert error is not None and error.cell_index == 1
+    assert error.message.startswith("the kernel died\nkernel output:\n")
+    assert "DYING NOW" in error.message
