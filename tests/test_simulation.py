@@ -443,3 +443,22 @@ def test_hybrid_loop_knows_whether_it_is_sampled():
     assert forcepos.build_loop(ctl, **kw, T=0.01, integrator="continuous").sampled
     continuous = forcepos.build_loop(ctl, **kw, T=None)
     assert not continuous.sampled and continuous.period == 1e-3
+
+
+@pytest.mark.parametrize("integrator", ["forward", "continuous"])
+def test_the_simulated_loop_is_the_analysed_one(integrator):
+    # build_loop (what simulate steps) and sampled_loop_matrix (what the bounds and verdicts
+    # analyse) are built separately: in permanent contact, one sample of the first, jump then
+    # flow (the stepper's sample map), must be the second on [x; q] (homogeneous: x_E = x_d =
+    # f_d = 0).
+    from scipy.linalg import expm
+
+    ctl, k_E, k_f, T = paper.controller(1), 1e5, 0.02, 0.01
+    loop = forcepos.build_loop(
+        ctl, k_E=k_E, k_f=k_f, x_E=0.0, x_d=0.0, f_d=0.0, T=T, integrator=integrator
+    )
+    S = expm(loop.flow[1] * T) @ loop.jump[1]
+    M = forcepos.sampled_loop_matrix(ctl, k_E, k_f, T, integrator)
+    xq = [loop.index(n) for n in ("x_r", "v_r", "x_e", "v_e", "q")]
+    np.testing.assert_allclose(S[np.ix_(xq, xq)], M, rtol=1e-12, atol=1e-12 * np.abs(M).max())
+    assert np.all(S[np.ix_(xq, [loop.index("u"), loop.index("one")])] == 0)
