@@ -31,12 +31,16 @@ from nbformat.v4 import new_code_cell, new_notebook
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from browser import (  # noqa: E402
     FIXTURE,
-    Explorer,
     ExplorerSpec,
     JupyterLabServer,
     LabNotebook,
     chromium_context,
     chromium_missing,
+    drive_explorer,
+    press_and_time,
+    quiesce,
+    slider_handle,
+    watch,
 )
 
 import forcepos  # noqa: E402
@@ -76,70 +80,21 @@ BASELINES = [
 ]
 
 
-def _handle(page, cell, name):
-    slider = cell.locator(".widget-slider").filter(has=page.locator(".widget-label", has_text=name))
-    return slider.locator(".noUi-handle").first
-
-
-def _press_and_wait(page, handle, wait_js, arg, timeout_ms=20_000):
-    """Press ArrowRight on ``handle``; ``wait_js(arg)`` returns the event time (ms) or null."""
-    keys = page.evaluate("window.__fp.keys.length")
-    handle.focus()
-    handle.press("ArrowRight")
-    done = page.wait_for_function(
-        f"([a, k]) => {{ const fp = window.__fp; if (fp.keys.length <= k) return null;"
-        f" const t = ({wait_js})(a, fp.keys[k].t); return t === null ? null : t - fp.keys[k].t; }}",
-        arg=[arg, keys],
-        timeout=timeout_ms,
-        polling="raf",
-    )
-    return done.json_value()
-
-
-def _quiet(page, ms=400):
-    page.wait_for_function(
-        """(q) => { const fp = window.__fp, d = fp.draws, r = fp.readouts;
-            const last = Math.max(d.length ? d[d.length - 1].t : 0, r.length ? r[r.length - 1].t : 0);
-            return window.__fp.panel.sessionContext.session.kernel.status === 'idle'
-                && performance.now() - last > q; }""",
-        arg=ms,
-        polling=50,
-    )
-
-
 def baselines(page, server, notebook, presses):
     nb = LabNotebook(page, server, notebook).open().run_all()
     cells = nb.panel.locator(".jp-Notebook .jp-Cell")
     echo_cell = cells.filter(has=page.locator(".fp-echo")).first
     draw_cell = cells.filter(has=page.locator(".jupyter-matplotlib-canvas-div")).first
-    echo_cell.locator(".fp-echo").evaluate("(el) => window.__fp.watchReadout(el)")
     canvas = draw_cell.locator(".jupyter-matplotlib-canvas-div > canvas").first
     canvas.wait_for()
-    canvas.evaluate("(c) => { window.__fp.watched = c; }")
-    _quiet(page)
+    watch(canvas, readout=echo_cell.locator(".fp-echo"))
+    quiesce(page)
     echo, draw = [], []
     for _ in range(presses):
-        _quiet(page)
-        n = page.evaluate("window.__fp.readouts.length")
-        echo.append(
-            _press_and_wait(
-                page,
-                _handle(page, echo_cell, "echo"),
-                "(n, t0) => { const r = window.__fp.readouts.slice(n).find(r => r.t >= t0);"
-                " return r ? r.t : null; }",
-                n,
-            )
-        )
-        _quiet(page)
-        state = canvas.evaluate("(c) => [window.__fp.draws.length, window.__fp.hash(c)]")
+        # the echo: keydown -> the HTML widget's text; the draw: keydown -> new canvas pixels
+        echo.append(press_and_time(page, slider_handle(echo_cell, "echo"), "ArrowRight").readout_ms)
         draw.append(
-            _press_and_wait(
-                page,
-                _handle(page, draw_cell, "draw"),
-                "([n, h], t0) => { const d = window.__fp.draws.slice(n)"
-                ".find(d => d.t >= t0 && d.hash !== h); return d ? d.t : null; }",
-                state,
-            )
+            press_and_time(page, slider_handle(draw_cell, "draw"), "ArrowRight", canvas).redraw_ms
         )
     if nb.console_errors:
         print(f"console errors in the baseline notebook: {nb.console_errors}")
@@ -147,12 +102,10 @@ def baselines(page, server, notebook, presses):
 
 
 def explorer(page, server, presses):
-    half = max(1, presses // 2)
-    spec = ExplorerSpec(FIXTURE)
-    nb = LabNotebook(page, server, FIXTURE).open().run_all()
-    ex = Explorer(nb, spec).attach()
-    runs = [ex.press(spec.k_f, "ArrowRight") for _ in range(half)]
-    runs += [ex.press(spec.pole, "ArrowRight") for _ in range(presses - half)]
+    """As the browser test drives it (each press checked against forcepos), without the drag:
+    ``presses // 2`` ArrowRight presses on the k_f slider, as many on the pole slider."""
+    spec = ExplorerSpec(FIXTURE, presses=("ArrowRight",) * max(1, presses // 2))
+    runs = drive_explorer(page, server, spec, drag=False).presses
     return [p.redraw_ms for p in runs], [p.readout_ms for p in runs if p.readout_ms is not None]
 
 

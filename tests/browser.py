@@ -543,6 +543,137 @@ class LabNotebook:
         return json.loads(ast.literal_eval(result["data"]["text/plain"]))
 
 
+# The page-side conditions and readings of quiesce and time_action (JavaScript, over window.__fp).
+_QUIET_JS = f"""(q) => {{
+                const fp = window.__fp, d = fp.draws, r = fp.readouts;
+                const last = Math.max(d.length ? d[d.length - 1].t : 0, r.length ? r[r.length - 1].t : 0);
+                return {_PANEL_JS}.sessionContext.session.kernel.status === 'idle'
+                    && performance.now() - last > q;
+            }}"""
+_STATE_JS = """(c) => ({hash: window.__fp.hash(c), draws: window.__fp.draws.length,
+                        readouts: window.__fp.readouts.length, keys: window.__fp.keys.length})"""
+_STATE_NO_CANVAS_JS = """() => ({hash: null, draws: window.__fp.draws.length,
+                        readouts: window.__fp.readouts.length, keys: window.__fp.keys.length})"""
+_REDRAWN_JS = """([h, n, k]) => {
+                    const fp = window.__fp;
+                    if (fp.keys.length <= k) return false;
+                    const t0 = fp.keys[k].t;
+                    return fp.draws.slice(n).some(d => d.t >= t0 && d.hash !== h);
+                }"""
+_READOUT_CHANGED_JS = """([r, k]) => {
+                    const fp = window.__fp;
+                    if (fp.keys.length <= k) return false;
+                    const t0 = fp.keys[k].t;
+                    return fp.readouts.slice(r).some(x => x.t >= t0);
+                }"""
+_SINCE_JS = """([n, r, k]) => ({key: window.__fp.keys[k], draws: window.__fp.draws.slice(n),
+                                readouts: window.__fp.readouts.slice(r)})"""
+
+
+def quiesce(page, quiet_ms: float = 400, timeout_ms: float = 30_000):
+    """Wait until the kernel is idle and the watched canvas and readout have not changed for
+    ``quiet_ms``."""
+    page.wait_for_function(
+        _QUIET_JS,
+        arg=quiet_ms,
+        timeout=timeout_ms,
+        polling=50,
+    )
+
+
+def watch(canvas=None, readout=None):
+    """Record the draws onto ``canvas`` (a locator; waits until it has a size) and the changes
+    of ``readout`` (a locator) in ``window.__fp``."""
+    if canvas is not None:
+        canvas.page.wait_for_function(
+            "(c) => c.width > 0 && c.height > 0", arg=canvas.element_handle()
+        )
+        canvas.evaluate("(c) => { window.__fp.watched = c; }")
+    if readout is not None:
+        readout.evaluate("(el) => window.__fp.watchReadout(el)")
+
+
+def slider(cell, name: str):
+    """The slider labelled exactly ``name`` in ``cell`` (a locator)."""
+    label = cell.page.locator(".widget-label", has_text=re.compile(rf"^\s*{re.escape(name)}\s*$"))
+    return cell.locator(".widget-slider").filter(has=label).first
+
+
+def slider_handle(cell, name: str):
+    """The handle of :func:`slider` ``(cell, name)``."""
+    return slider(cell, name).locator(".noUi-handle").first
+
+
+def press_key(handle, key: str):
+    handle.focus()
+    handle.press(key)
+
+
+@dataclass
+class Timing:
+    """From an action's key event (``window.__fp.keys``) to the first redraw with new pixels
+    and to the first readout change, in ms (``None``: none), and the draws that followed."""
+
+    redraw_ms: float | None
+    readout_ms: float | None
+    draws: int
+
+
+def time_action(page, act, canvas=None, *, what: str = "", timeout_ms: float = 20_000) -> Timing:
+    """Wait for quiet, run ``act()`` (which must cause a key event, or push one itself), then
+    wait for the watched ``canvas`` to show new pixels after it, or, without a canvas, for the
+    watched readout to change; wait for quiet again and return the :class:`Timing`."""
+    quiesce(page)
+    if canvas is None:
+        state = page.evaluate(_STATE_NO_CANVAS_JS)
+    else:
+        state = page.evaluate(_STATE_JS, canvas.element_handle())
+    act()
+    if canvas is not None:
+        try:
+            page.wait_for_function(
+                _REDRAWN_JS,
+                arg=[state["hash"], state["draws"], state["keys"]],
+                timeout=timeout_ms,
+                polling="raf",
+            )
+        except Exception as exc:
+            draws = page.evaluate("(n) => window.__fp.draws.slice(n)", state["draws"])
+            raise AssertionError(
+                f"{what}: the figure did not change within "
+                f"{timeout_ms / 1e3:g} s ({len(draws)} draws, none with new pixels)"
+            ) from exc
+    else:
+        page.wait_for_function(
+            _READOUT_CHANGED_JS,
+            arg=[state["readouts"], state["keys"]],
+            timeout=timeout_ms,
+            polling="raf",
+        )
+    quiesce(page)
+    fp = page.evaluate(
+        _SINCE_JS,
+        [state["draws"], state["readouts"], state["keys"]],
+    )
+    t0 = fp["key"]["t"]
+    redraw = next(
+        (d["t"] for d in fp["draws"] if d["t"] >= t0 and d["hash"] != state["hash"]), None
+    )
+    readout = next((r["t"] for r in fp["readouts"] if r["t"] >= t0), None)
+    return Timing(
+        redraw_ms=None if redraw is None else redraw - t0,
+        readout_ms=None if readout is None else readout - t0,
+        draws=len(fp["draws"]),
+    )
+
+
+def press_and_time(page, handle, key: str, canvas=None, timeout_ms: float = 20_000) -> Timing:
+    """Press ``key`` on a slider ``handle``; see :func:`time_action`."""
+    return time_action(
+        page, lambda: press_key(handle, key), canvas, what=key, timeout_ms=timeout_ms
+    )
+
+
 class Explorer:
     """One explorer (a cell holding an ``.fp-readout``) of an open notebook."""
 
@@ -574,11 +705,7 @@ class Explorer:
             raise AssertionError(
                 f"{self.spec.id}: no ipympl canvas in the explorer's cell"
             ) from None
-        self.page.wait_for_function(
-            "(c) => c.width > 0 && c.height > 0", arg=self.canvas.element_handle()
-        )
-        self.canvas.evaluate("(c) => { window.__fp.watched = c; }")
-        self.readout.evaluate("(el) => window.__fp.watchReadout(el)")
+        watch(self.canvas, self.readout)
         self.cell_index = self.cell.evaluate(
             f"(el) => {_PANEL_JS}.content.widgets.findIndex(w => w.node === el)"
         )
@@ -587,13 +714,10 @@ class Explorer:
         return self
 
     def slider(self, name: str):
-        label = self.page.locator(
-            ".widget-label", has_text=re.compile(rf"^\s*{re.escape(name)}\s*$")
-        )
-        return self.cell.locator(".widget-slider").filter(has=label).first
+        return slider(self.cell, name)
 
     def handle(self, name: str):
-        return self.slider(name).locator(".noUi-handle").first
+        return slider_handle(self.cell, name)
 
     def slider_text(self, name: str) -> str:
         return self.slider(name).locator(".widget-readout").first.inner_text()
@@ -606,28 +730,12 @@ class Explorer:
 
     def quiesce(self, quiet_ms: float = 400, timeout_ms: float = 30_000):
         """Wait until the kernel is idle and the canvas has not been drawn for ``quiet_ms``."""
-        self.page.wait_for_function(
-            f"""(q) => {{
-                const fp = window.__fp, d = fp.draws, r = fp.readouts;
-                const last = Math.max(d.length ? d[d.length - 1].t : 0, r.length ? r[r.length - 1].t : 0);
-                return {_PANEL_JS}.sessionContext.session.kernel.status === 'idle'
-                    && performance.now() - last > q;
-            }}""",
-            arg=quiet_ms,
-            timeout=timeout_ms,
-            polling=50,
-        )
+        quiesce(self.page, quiet_ms, timeout_ms)
 
     def press(self, name: str, key: str, timeout_ms: float = 20_000) -> Press:
         """Press ``key`` on slider ``name``; wait for the canvas pixels and the readout to change;
         check the readout against the kernel's new values. Returns the timings."""
-
-        def act():
-            handle = self.handle(name)
-            handle.focus()
-            handle.press(key)
-
-        return self._act(name, key, act, timeout_ms)
+        return self._act(name, key, lambda: press_key(self.handle(name), key), timeout_ms)
 
     def drag(self, name: str, dx: float = 40.0, timeout_ms: float = 20_000) -> Press:
         """Drag the handle of slider ``name`` by ``dx`` pixels with the mouse, as a user would,
@@ -648,40 +756,13 @@ class Explorer:
     def _act(self, name: str, key: str, act, timeout_ms: float) -> Press:
         self.quiesce()
         before = self.nb.kernel_values(self.cell_index)
-        self.quiesce()
-        state = self.page.evaluate(
-            """(c) => ({hash: window.__fp.hash(c), draws: window.__fp.draws.length,
-                        readouts: window.__fp.readouts.length, keys: window.__fp.keys.length})""",
-            self.canvas.element_handle(),
+        timing = time_action(
+            self.page,
+            act,
+            self.canvas,
+            what=f"{self.spec.id}: {key} on {name}",
+            timeout_ms=timeout_ms,
         )
-        act()
-        try:
-            self.page.wait_for_function(
-                """([h, n, k]) => {
-                    const fp = window.__fp;
-                    if (fp.keys.length <= k) return false;
-                    const t0 = fp.keys[k].t;
-                    return fp.draws.slice(n).some(d => d.t >= t0 && d.hash !== h);
-                }""",
-                arg=[state["hash"], state["draws"], state["keys"]],
-                timeout=timeout_ms,
-                polling="raf",
-            )
-        except Exception as exc:
-            draws = self.page.evaluate("(n) => window.__fp.draws.slice(n)", state["draws"])
-            raise AssertionError(
-                f"{self.spec.id}: {key} on {name}: the figure did not change within "
-                f"{timeout_ms / 1e3:g} s ({len(draws)} draws, none with new pixels)"
-            ) from exc
-        self.quiesce()
-        fp = self.page.evaluate(
-            """([n, r, k]) => ({key: window.__fp.keys[k], draws: window.__fp.draws.slice(n),
-                                readouts: window.__fp.readouts.slice(r)})""",
-            [state["draws"], state["readouts"], state["keys"]],
-        )
-        t0 = fp["key"]["t"]
-        redraw = next(d["t"] for d in fp["draws"] if d["t"] >= t0 and d["hash"] != state["hash"])
-        readout = next((r["t"] for r in fp["readouts"] if r["t"] >= t0), None)
         after = self.nb.kernel_values(self.cell_index)
         self.check_readout(after, name, before)
         return Press(
@@ -689,9 +770,9 @@ class Explorer:
             key=key,
             before=before[name],
             after=after[name],
-            redraw_ms=redraw - t0,
-            readout_ms=None if readout is None else readout - t0,
-            draws=len(fp["draws"]),
+            redraw_ms=timing.redraw_ms,
+            readout_ms=timing.readout_ms,
+            draws=timing.draws,
         )
 
     def check_readout(self, values: dict, name: str, before: dict, timeout_s: float = 10.0):
@@ -727,17 +808,19 @@ def _span_matches(text: str, want) -> bool:
 
 
 def drive_explorer(
-    page, server: JupyterLabServer, spec: ExplorerSpec, screenshot=None
+    page, server: JupyterLabServer, spec: ExplorerSpec, screenshot=None, drag: bool = True
 ) -> ExplorerRun:
     """Open ``spec.notebook``, run all cells, press each key of ``spec.presses`` on the k_f slider,
-    then on the pole slider, checking the figure and the readout after every press."""
+    then on the pole slider, then (``drag``) drag the k_f slider with the mouse, checking the
+    figure and the readout after every move."""
     nb = LabNotebook(page, server, spec.notebook).open().run_all()
     explorer = Explorer(nb, spec).attach()
     run = ExplorerRun(spec)
     for name in (spec.k_f, spec.pole):
         for key in spec.presses:
             run.presses.append(explorer.press(name, key))
-    run.drags.append(explorer.drag(spec.k_f))
+    if drag:
+        run.drags.append(explorer.drag(spec.k_f))
     if screenshot is not None:
         Path(screenshot).parent.mkdir(parents=True, exist_ok=True)
         explorer.cell.scroll_into_view_if_needed()
