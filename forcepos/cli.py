@@ -217,16 +217,6 @@ def _execute(paths) -> int:
     return status
 
 
-def _positive_float(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
-    if not value > 0 or value != value or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The ``python -m forcepos`` argument parser."""
     parser = argparse.ArgumentParser(
@@ -252,7 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     tables.add_argument(
         "--T",
-        type=_positive_float,
+        type=_report.parse_seconds,
         default=None,
         metavar="SECONDS",
         help="add the bound of the loop sampled at this period, e.g. 0.01",

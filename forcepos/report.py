@@ -890,14 +890,23 @@ def _hint(path: Path) -> str:
 
 
 # ----------------------------------------------------------------------------- CLI
-def _timeout(text: str) -> float | None:
+def parse_seconds(text: str, *, zero_means_none: bool = False) -> float | None:
+    """An argparse ``type``: a finite number of seconds > 0. With ``zero_means_none``, 0 or less
+    (or ``inf``) means no limit: ``None``."""
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
-    if value != value:
-        raise argparse.ArgumentTypeError("timeout must be a number")
-    return None if value <= 0 else value
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if zero_means_none and (value <= 0 or value == float("inf")):
+        return None
+    if not 0 < value < float("inf"):  # NaN too
+        none = " (or 0 for no limit)" if zero_means_none else ""
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0{none}, got {text!r}")
+    return value
+
+
+def _timeout(text: str) -> float | None:
+    return parse_seconds(text, zero_means_none=True)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:

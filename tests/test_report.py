@@ -446,3 +446,17 @@ def test_a_dead_kernel_is_reported_with_its_output(tmp_path):
     assert error is not None and error.cell_index == 1
     assert error.message.startswith("the kernel died\nkernel output:\n")
     assert "DYING NOW" in error.message
+
+
+def test_timeout_option(capsys):
+    parser = report.add_arguments(argparse.ArgumentParser())
+    assert parser.parse_args([]).timeout == 600.0
+    assert parser.parse_args(["--timeout", "2.5"]).timeout == 2.5
+    assert parser.parse_args(["--timeout", "0"]).timeout is None
+    for bad, message in [
+        ("nan", "must be a finite number > 0 (or 0 for no limit)"),
+        ("x", "expected a number of seconds, got 'x'"),
+    ]:
+        with pytest.raises(SystemExit):
+            parser.parse_args(["--timeout", bad])
+        assert message in capsys.readouterr().err
