@@ -199,22 +199,16 @@ def format_scenarios() -> str:
 
 def _execute(paths) -> int:
     """``python -m forcepos execute``: save executed notebooks; nonzero if one fails."""
-    import time
     from pathlib import Path
 
     paths = [Path(p) for p in paths] or _report.find_notebooks(Path("notebooks"))
-    status = 0
-    for i, path in enumerate(paths, 1):
-        t0 = time.perf_counter()
-        print(f"[{i}/{len(paths)}] {path.name} ...", end=" ", flush=True)
-        error = _report.save_executed(path)
-        if error is None:
-            print(f"saved ({time.perf_counter() - t0:.1f} s)")
-        else:
-            print("FAILED")
-            print(f"error: {error.describe()}", file=sys.stderr)
-            status = 1
-    return status
+    outcomes = _report.each_with_progress(
+        paths, lambda path: (None, _report.save_executed(path)), done="saved"
+    )
+    failed = [error for _, error, _ in outcomes if error is not None]
+    for error in failed:
+        print(f"error: {error.describe()}", file=sys.stderr)
+    return 1 if failed else 0
 
 
 def build_parser() -> argparse.ArgumentParser:

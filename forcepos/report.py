@@ -800,6 +800,31 @@ def _print(*args, **kwargs):
     print(*args, **kwargs, flush=True)
 
 
+def each_with_progress(
+    paths: list[Path],
+    work: Callable[[Path], tuple],
+    *,
+    done: str = "ok",
+    progress: Callable[..., None] | None = _print,
+) -> list[tuple]:
+    """``work(path)`` for each of ``paths``, returning ``(value, ReportError or None)``, each
+    with a progress line ``[i/n] name ... ok (3.1 s)`` (``done`` instead of ``ok``; ``FAILED``
+    and an indented ``error:`` line on failure) through ``progress`` (called like ``print``,
+    ``None`` for silence). Returns ``[(value, error, seconds)]`` in order."""
+    say = progress or (lambda *a, **k: None)
+    outcomes = []
+    for i, path in enumerate(paths, 1):
+        say(f"[{i}/{len(paths)}] {path.name} ... ", end="")
+        t0 = time.perf_counter()
+        value, error = work(path)
+        seconds = time.perf_counter() - t0
+        say(f"{done if error is None else 'FAILED'} ({seconds:.1f} s)")
+        if error is not None:
+            say(f"  error: {error.describe()}")
+        outcomes.append((value, error, seconds))
+    return outcomes
+
+
 def build_report(
     notebooks: Path | str | Iterable[Path | str] = "notebooks",
     out: Path | str = "reports",
@@ -828,7 +853,6 @@ def build_report(
     outputs up to the failing cell, the cell's code and error shown) and is marked in the index.
     Raises ``FileNotFoundError`` when there is no notebook to run.
     """
-    say = progress or (lambda *a, **k: None)
     if isinstance(notebooks, str | Path):
         directory = Path(notebooks)
         if not directory.is_dir():
@@ -844,10 +868,8 @@ def build_report(
             raise FileNotFoundError("no notebooks given")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    results: list[NotebookResult] = []
-    for i, path in enumerate(paths, 1):
-        say(f"[{i}/{len(paths)}] {path.name} ... ", end="")
-        t0 = time.perf_counter()
+
+    def build_page(path: Path):
         nb, snapshots, error = execute_notebook(path, timeout=timeout)
         summary = find_summary(nb) or NO_SUMMARY
         page = out / (path.stem + ".html")
@@ -872,11 +894,13 @@ def build_report(
             if error is None:
                 error = ReportError(path.name, f"export failed: {type(exc).__name__}: {exc}")
             page = None
-        seconds = time.perf_counter() - t0
-        results.append(NotebookResult(path.name, path, page, summary, seconds, error))
-        say(("ok" if error is None else "FAILED") + f" ({seconds:.1f} s)")
-        if error is not None:
-            say(f"  error: {error.describe()}")
+        return (page, summary), error
+
+    outcomes = each_with_progress(paths, build_page, progress=progress)
+    results = [
+        NotebookResult(path.name, path, page, summary, seconds, error)
+        for path, ((page, summary), error, seconds) in zip(paths, outcomes)
+    ]
     (out / "index.html").write_text(_index_html(results, with_code), encoding="utf-8")
     return results
 

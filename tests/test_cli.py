@@ -1,5 +1,6 @@
 """Tests of forcepos.cli: `python -m forcepos tables` and the help of every command."""
 
+import re
 import subprocess
 import sys
 
@@ -59,3 +60,22 @@ def test_bad_arguments_exit_nonzero_with_a_message():
     assert out.returncode == 2 and "invalid choice" in out.stderr
     out = run()
     assert out.returncode == 2 and "tables" in out.stdout
+
+
+def test_execute_saves_notebooks_and_names_the_failing_one(tmp_path):
+    import nbformat
+    from nbformat.v4 import new_code_cell, new_notebook
+
+    for name, source in [("01_ok.ipynb", "print('fine')"), ("02_bad.ipynb", "1 / 0")]:
+        nb = new_notebook(cells=[new_code_cell(source)])
+        nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3"}
+        nbformat.write(nb, tmp_path / name)
+    out = run("execute", str(tmp_path / "01_ok.ipynb"), str(tmp_path / "02_bad.ipynb"))
+    assert out.returncode == 1
+    assert re.search(r"\[1/2\] 01_ok\.ipynb \.\.\. saved \(\d+\.\d s\)", out.stdout), out.stdout
+    assert re.search(r"\[2/2\] 02_bad\.ipynb \.\.\. FAILED \(\d+\.\d s\)", out.stdout), out.stdout
+    assert "error: 02_bad.ipynb: cell 0" in out.stderr
+    assert "ZeroDivisionError" in out.stderr
+    saved = nbformat.read(tmp_path / "01_ok.ipynb", as_version=4)
+    assert saved.cells[0].outputs[0].text == "fine\n"
+    assert not nbformat.read(tmp_path / "02_bad.ipynb", as_version=4).cells[0].outputs
