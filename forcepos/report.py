@@ -267,8 +267,9 @@ def save_executed(path: Path | str, *, timeout: float | None = 600) -> ReportErr
     """Execute the notebook at ``path`` in a fresh kernel and save it in place with its outputs.
 
     What nbval compares later is what this run printed. Machine-specific noise is neither
-    recorded nor saved: the widget state (model ids, canvas snapshots) and the cells' execution
-    timestamps (also those an earlier run left in the file).
+    recorded nor saved: the widget state and the widget views that would need it (model ids,
+    canvas snapshots), and the cells' execution timestamps (also those an earlier run left in
+    the file).
     Returns the error if a cell failed (the notebook is then left unchanged).
     """
     import nbformat
@@ -280,6 +281,10 @@ def save_executed(path: Path | str, *, timeout: float | None = 600) -> ReportErr
     nb.metadata.pop("widgets", None)  # recorded by an earlier run, perhaps
     for cell in nb.cells:
         cell.metadata.pop("execution", None)
+        for output in cell.get("outputs", ()):
+            # Without the widget state a view can only render as "model not found", and its
+            # random model id changes on every run; the text/plain beside it stays.
+            output.get("data", {}).pop(WIDGET_VIEW, None)
     nbformat.write(nb, path)
     return None
 

@@ -487,7 +487,12 @@ class Explorer:
         return self._widget
 
     def _repr_mimebundle_(self, **kwargs):
-        return self.widget._repr_mimebundle_(**kwargs)
+        bundle = self.widget._repr_mimebundle_(**kwargs)
+        # What a saved notebook shows (it keeps no widget state), instead of a VBox repr.
+        bundle["text/plain"] = (
+            f"{type(self).__name__}: live sliders; run this cell in JupyterLab to use them"
+        )
+        return bundle
 
     def png(self, dpi=None) -> bytes:
         """The figure as PNG bytes (works without a frontend, e.g. under Agg or nbconvert).

@@ -430,7 +430,9 @@ def test_save_executed_keeps_outputs_and_no_widget_state_or_timestamps(tmp_path)
     saved = nbformat.read(path, as_version=4)
     assert "widgets" not in saved.metadata
     assert all("execution" not in c.metadata for c in saved.cells)
-    assert report.WIDGET_VIEW in saved.cells[0].outputs[0].data
+    # The view would need the state (and its model id is random): only its text/plain stays.
+    assert report.WIDGET_VIEW not in saved.cells[0].outputs[0].data
+    assert "IntSlider" in saved.cells[0].outputs[0].data["text/plain"]
     assert saved.cells[1].outputs[0].text == "Summary: saved\n"
     assert [c.execution_count for c in saved.cells] == [1, 2]
 

@@ -802,6 +802,10 @@ def test_a_core_error_on_the_way_is_a_verdict(force, monkeypatch):
 def test_the_explorer_displays_as_its_widget(force):
     bundle = force._repr_mimebundle_()
     assert bundle["application/vnd.jupyter.widget-view+json"]["model_id"] == force.widget.model_id
+    # What a saved notebook (no widget state) shows in place of the sliders.
+    assert bundle["text/plain"] == (
+        "ForceLoopExplorer: live sliders; run this cell in JupyterLab to use them"
+    )
 
 
 def random_moves(ex, rng, count):
