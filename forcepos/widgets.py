@@ -26,7 +26,7 @@ from .analysis import (
     root_locus,
     stability,
 )
-from .design import PositionController, design_position_controller
+from .design import PositionController, _check_plant, design_position_controller
 from .model import Plant
 from .simulation import SimulationResult, simulate
 
@@ -290,9 +290,7 @@ class Explorer:
     _state_type = _State
 
     def __init__(self, plant: Plant):
-        if not isinstance(plant, Plant):
-            raise ValueError(f"plant must be a forcepos.Plant; got {type(plant).__name__}")
-        self.plant = plant
+        self.plant = _check_plant(plant)
         self.controls: dict = {}
         self.readout = widgets.HTML()
         self.readout.add_class("fp-readout")
