@@ -13,6 +13,9 @@ __all__ = [
     "check_nonnegative",
     "check_choice",
     "check_array_finite",
+    "check_integer",
+    "check_plant",
+    "check_controller",
 ]
 
 
@@ -69,3 +72,31 @@ def check_array_finite(name: str, values, shape=None) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must contain only finite numbers; got {arr.tolist()!r}")
     return arr
+
+
+def check_integer(name: str, value, *, minimum: int = 0) -> int:
+    """Return ``value`` as an int if it is an integer (not a bool) >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
+    return int(value)
+
+
+def check_plant(plant):
+    """Return ``plant`` if it is a :class:`forcepos.Plant`, else raise ``ValueError``."""
+    from .model import Plant  # imported here: model imports this module
+
+    if not isinstance(plant, Plant):
+        raise ValueError(f"plant must be a forcepos.Plant; got {type(plant).__name__}")
+    return plant
+
+
+def check_controller(ctl):
+    """Return ``ctl`` if it is a :class:`forcepos.PositionController`, else raise ``ValueError``."""
+    from .design import PositionController  # imported here: design imports this module
+
+    if not isinstance(ctl, PositionController):
+        raise ValueError(
+            "ctl must be a PositionController (from forcepos.design_position_controller); "
+            f"got {type(ctl).__name__}"
+        )
+    return ctl

@@ -11,7 +11,7 @@ import numpy as np
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
-from ._checks import check_choice, check_nonnegative, check_positive, check_real
+from ._checks import check_choice, check_controller, check_nonnegative, check_positive, check_real
 from ._poly import horner, padd, pmul, psub
 from .design import PositionController, closed_loop_polynomial
 
@@ -52,13 +52,7 @@ _ONE = np.array([1.0])
 
 
 # ----------------------------------------------------------------------------- checks
-def _check_ctl(ctl) -> PositionController:
-    if not isinstance(ctl, PositionController):
-        raise ValueError(
-            "ctl must be a PositionController (from forcepos.design_position_controller); "
-            f"got {type(ctl).__name__}"
-        )
-    return ctl
+_check_ctl = check_controller
 
 
 def _check_T(T, integrator="forward"):

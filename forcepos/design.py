@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from ._checks import check_array_finite
+from ._checks import check_array_finite, check_plant
 from ._poly import pmul
 from .model import Plant
 
@@ -75,12 +75,6 @@ def _feedback_terms(plant: Plant, k_E: float):
     return base, cols
 
 
-def _check_plant(plant) -> Plant:
-    if not isinstance(plant, Plant):
-        raise ValueError(f"plant must be a forcepos.Plant; got {type(plant).__name__}")
-    return plant
-
-
 def _closed_loop_matrix(plant: Plant, gains: np.ndarray, k_E: float = 0.0) -> np.ndarray:
     """``A_z(k_E) - B_z k^T`` (shape (5, 5)), the matrix the placement is verified on."""
     return plant.A_z(k_E) - plant.B_z @ gains[None, :]
@@ -101,7 +95,7 @@ def closed_loop_polynomial(plant: Plant, gains, k_E: float = 0.0) -> np.ndarray:
     k_E : float
         Barrier stiffness (N/m); 0 for unconstrained motion.
     """
-    _check_plant(plant)
+    check_plant(plant)
     gains = check_array_finite("gains", gains, shape=(5,))
     base, cols = _feedback_terms(plant, k_E)
     poly = base + gains @ cols
@@ -156,7 +150,7 @@ class PositionController:
 
         ``poles`` are then the eigenvalues of ``A_uz - B_z k^T`` the gains actually produce.
         """
-        _check_plant(plant)
+        check_plant(plant)
         gains = check_array_finite("gains", gains, shape=(5,))
         poles = np.roots(closed_loop_polynomial(plant, gains, 0.0))
         poles = poles[np.lexsort((poles.imag, poles.real))]
@@ -257,7 +251,7 @@ def design_position_controller(plant: Plant, poles) -> PositionController:
     >>> [round(k, 1) for k in ctl.gains]   # report, section 5, pole set #1
     [-356.1, 765.0, 1827.1, -1002.5, 3024.0]
     """
-    _check_plant(plant)
+    check_plant(plant)
     poles = _validate_poles(poles)
     if plant.k_s == 0.0:
         raise ValueError(

@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib.ticker import LogLocator
 
 from . import paper, plots
-from ._checks import check_array_finite, check_positive, check_real
+from ._checks import check_array_finite, check_plant, check_positive, check_real
 from .analysis import (
     ForceGainBound,
     Verdict,
@@ -26,7 +26,7 @@ from .analysis import (
     root_locus,
     stability,
 )
-from .design import PositionController, _check_plant, design_position_controller
+from .design import PositionController, design_position_controller
 from .model import Plant
 from .simulation import SimulationResult, simulate
 
@@ -290,7 +290,7 @@ class Explorer:
     _state_type = _State
 
     def __init__(self, plant: Plant):
-        self.plant = _check_plant(plant)
+        self.plant = check_plant(plant)
         self.controls: dict = {}
         self.readout = widgets.HTML()
         self.readout.add_class("fp-readout")
