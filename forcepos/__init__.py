@@ -24,8 +24,9 @@ from .analysis import (
     steady_state,
 )
 from .design import PositionController, closed_loop_polynomial, design_position_controller
+from .loop import HybridLoop, Loop
 from .model import Plant
-from .simulation import ContactEvent, HybridLoop, SimulationResult, build_loop, simulate
+from .simulation import ContactEvent, SimulationResult, build_loop, simulate
 
 __all__ = [
     "Plant",
@@ -54,6 +55,7 @@ __all__ = [
     "simulate",
     "SimulationResult",
     "ContactEvent",
+    "Loop",
     "HybridLoop",
     "build_loop",
     "Table",

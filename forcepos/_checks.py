@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from numbers import Real
 
@@ -83,20 +84,25 @@ def check_integer(name: str, value, *, minimum: int = 0) -> int:
 
 def check_plant(plant):
     """Return ``plant`` if it is a :class:`forcepos.Plant`, else raise ``ValueError``."""
-    from .model import Plant  # imported here: model imports this module
-
-    if not isinstance(plant, Plant):
+    if not isinstance(plant, _classes()[0]):
         raise ValueError(f"plant must be a forcepos.Plant; got {type(plant).__name__}")
     return plant
 
 
 def check_controller(ctl):
     """Return ``ctl`` if it is a :class:`forcepos.PositionController`, else raise ``ValueError``."""
-    from .design import PositionController  # imported here: design imports this module
-
-    if not isinstance(ctl, PositionController):
+    if not isinstance(ctl, _classes()[1]):
         raise ValueError(
-            "ctl must be a PositionController (from forcepos.design_position_controller); "
-            f"got {type(ctl).__name__}"
+            f"ctl must be a PositionController; got {type(ctl).__name__} (make one with "
+            "forcepos.design_position_controller)"
         )
     return ctl
+
+
+@functools.cache
+def _classes():
+    """``(Plant, PositionController)``, imported on first use: their modules import this one."""
+    from .design import PositionController
+    from .model import Plant
+
+    return Plant, PositionController

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["pmul", "padd", "psub", "pad_to", "horner"]
+__all__ = ["pmul", "padd", "psub", "pad_to", "strip", "horner"]
 
 pmul = np.convolve
 
@@ -29,6 +29,16 @@ def psub(a, b) -> np.ndarray:
     """``a - b`` (coefficient arrays of any lengths)."""
     n = max(len(a), len(b))
     return pad_to(a, n) - pad_to(b, n)
+
+
+def strip(poly) -> np.ndarray:
+    """``poly`` without leading zero coefficients (the zero polynomial keeps one coefficient)."""
+    poly = np.asarray(poly)
+    n = len(poly)
+    i = 0
+    while i < n - 1 and poly[i] == 0:
+        i += 1
+    return poly[i:] if n else poly
 
 
 def horner(coeffs, x):

@@ -2,22 +2,30 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import functools
+from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
-from ._checks import check_array_finite, check_plant
-from ._poly import pmul
+from ._assign import match_roots
+from ._checks import check_array_finite, check_nonnegative, check_plant
+from ._poly import pad_to
+from .loop import Loop, position_side, unit_sides
 from .model import Plant
+from .parts import Part, plant_part, position_part
 
 __all__ = [
+    "N_GAINS",
     "PositionController",
     "design_position_controller",
     "closed_loop_polynomial",
     "PLACEMENT_RTOL",
     "MAX_VERIFIABLE_RTOL",
 ]
+
+#: Number of gains (and of closed-loop poles) of the position controller of eq. (9): one per
+#: plant state (``x_r, v_r, x_e, v_e``) plus the integral state.
+N_GAINS = 5
 
 #: Floor of the placement check's tolerances (relative to ``max(1, |p|)``). The check is on the
 #: state matrix ``A_cl = A_uz - B_z k^T``, independent of the polynomial algebra of the design:
@@ -44,12 +52,14 @@ _REAL_RTOL = 1e-12
 _CONJ_RTOL = 1e-9
 
 
+@functools.lru_cache(maxsize=64)
 def _feedback_terms(plant: Plant, k_E: float):
-    """Polynomials of ``m_r m_e det(sI - (A_z(k_E) - B_z k^T))`` as ``base + sum_i k_i cols[i]``.
+    """Polynomials of ``m_r m_e det(sI - A_cl)`` as ``base + sum_i k_i cols[i]`` (free motion: k_E = 0).
 
-    From the transfer functions of the plant (``X_r/U = a_e/det``, ``X_e/U = n/det``) and the
-    control law (9), ``u = -(k1 + k2 s) x_r - (k3 + k4 s + k5/s) x_e + k5 x_i/s``; multiplying the
-    characteristic equation by ``s`` gives ``s det + s(k1 + k2 s) a_e + (k3 s + k4 s^2 + k5) n``.
+    From the loop's own reduction of the position side (:func:`forcepos.loop.position_side`),
+    evaluated for each unit gain vector: the control law (9) is linear in the gains, so the
+    characteristic polynomial ``s det + s(k1 + k2 s) a_e + (k3 s + k4 s^2 + k5) n`` is affine
+    in them. Cached per plant and ``k_E`` (the columns do not depend on the gains).
 
     Returns
     -------
@@ -58,26 +68,13 @@ def _feedback_terms(plant: Plant, k_E: float):
     cols : ndarray, shape (5, 6)
         ``cols[i]`` multiplies ``k_{i+1}``, zero-padded to degree 5.
     """
-    pp = plant.polynomials(k_E)
-    s = np.array([1.0, 0.0])
-    s2 = np.array([1.0, 0.0, 0.0])
-    terms = [
-        pmul(s, pp.a_e),  # k1: x_r
-        pmul(s2, pp.a_e),  # k2: dx_r/dt
-        pmul(s, pp.n),  # k3: x_e
-        pmul(s2, pp.n),  # k4: dx_e/dt
-        pp.n,  # k5: integral of x_e
-    ]
-    cols = np.zeros((5, 6))
-    for i, term in enumerate(terms):
-        cols[i, 6 - len(term) :] = term
-    base = pmul(s, pp.det)
+    plant_p = plant_part(plant, k_E, contact=True)
+    sides = unit_sides(plant, k_E, plant_p, position_part, N_GAINS)
+    base = sides[0].base
+    cols = np.array([pad_to(-side.feedback, len(base)) for side in sides])
+    for arr in (base, cols):
+        arr.setflags(write=False)
     return base, cols
-
-
-def _closed_loop_matrix(plant: Plant, gains: np.ndarray, k_E: float = 0.0) -> np.ndarray:
-    """``A_z(k_E) - B_z k^T`` (shape (5, 5)), the matrix the placement is verified on."""
-    return plant.A_z(k_E) - plant.B_z @ gains[None, :]
 
 
 def closed_loop_polynomial(plant: Plant, gains, k_E: float = 0.0) -> np.ndarray:
@@ -85,7 +82,8 @@ def closed_loop_polynomial(plant: Plant, gains, k_E: float = 0.0) -> np.ndarray:
 
     Its roots are the poles of ``Gp(s)`` for ``k_E = 0`` (eq. 10) and of ``Go(s)``, ``G_E(s)``
     for ``k_E > 0`` (eqs. 14, 15). The constant term is exactly ``k5 k_s / (m_r m_e)``, so that
-    ``Go(0) = 1`` holds exactly in floating point.
+    ``Go(0) = 1`` holds exactly in floating point. It is the loop's position-side polynomial
+    (:func:`forcepos.loop.position_side`).
 
     Parameters
     ----------
@@ -96,10 +94,11 @@ def closed_loop_polynomial(plant: Plant, gains, k_E: float = 0.0) -> np.ndarray:
         Barrier stiffness (N/m); 0 for unconstrained motion.
     """
     check_plant(plant)
-    gains = check_array_finite("gains", gains, shape=(5,))
-    base, cols = _feedback_terms(plant, k_E)
-    poly = base + gains @ cols
-    return poly / (plant.m_r * plant.m_e)
+    gains = check_array_finite("gains", gains, shape=(N_GAINS,))
+    k_E = check_nonnegative("k_E", k_E, "N/m")
+    plant_p = plant_part(plant, k_E, contact=True)
+    side = position_side(plant, k_E, plant_p, [position_part(gains)])
+    return pad_to(side.P, N_GAINS + 1) / side.lead
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,11 +132,26 @@ class PositionController:
     @property
     def k5(self) -> float:
         """Integral gain ``k5`` (N/(m s)), which also scales the command ``x_i`` (eq. 9)."""
-        return float(self.gains[4])
+        return float(self.gains[-1])
+
+    @functools.cached_property
+    def part(self) -> Part:
+        """The controller as a part of the loop (:func:`forcepos.parts.position_part`)."""
+        return position_part(self.gains)
 
     def A_cl(self, k_E: float = 0.0) -> np.ndarray:
-        """Closed-loop matrix ``A_z(k_E) - B_z k^T`` (shape (5, 5)); ``k_E = 0`` gives ``A_uz - B_z k^T``."""
-        return _closed_loop_matrix(self.plant, self.gains, k_E)
+        """Closed-loop matrix ``A_z(k_E) - B_z k^T`` of eqs. (11), (14), shape (5, 5).
+
+        In the report's state ``[x_r, v_r, x_e, v_e, z5]`` with ``z5 = integral of x_e dt``;
+        ``k_E = 0`` gives ``A_uz - B_z k^T`` (eq. 10). It is the loop's matrix
+        (:meth:`forcepos.loop.Loop.closed_loop_matrix`, whose integral state is
+        ``q = integral of (x_i - x_e) dt``, i.e. ``-z5`` with the command ``x_i = 0``) with the
+        sign of the last state flipped.
+        """
+        A = Loop(self, k_E=k_E).closed_loop_matrix(contact=True)
+        flip = np.ones(len(A))
+        flip[-1] = -1.0
+        return flip[:, None] * A * flip[None, :]
 
     def __repr__(self) -> str:
         poles = ", ".join(_format_complex(p) for p in np.atleast_1d(self.poles))
@@ -151,7 +165,7 @@ class PositionController:
         ``poles`` are then the eigenvalues of ``A_uz - B_z k^T`` the gains actually produce.
         """
         check_plant(plant)
-        gains = check_array_finite("gains", gains, shape=(5,))
+        gains = check_array_finite("gains", gains, shape=(N_GAINS,))
         poles = np.roots(closed_loop_polynomial(plant, gains, 0.0))
         poles = poles[np.lexsort((poles.imag, poles.real))]
         if np.all(poles.imag == 0):
@@ -171,11 +185,13 @@ def _validate_poles(poles) -> np.ndarray:
     try:
         arr = np.asarray(poles, dtype=complex)
     except (TypeError, ValueError):
-        raise ValueError(f"poles must be 5 real or complex numbers; got {poles!r}") from None
-    arr = np.atleast_1d(arr)
-    if arr.ndim != 1 or arr.size != 5:
         raise ValueError(
-            "poles must hold exactly 5 poles (one per state of the integral-augmented system, "
+            f"poles must be {N_GAINS} real or complex numbers; got {poles!r}"
+        ) from None
+    arr = np.atleast_1d(arr)
+    if arr.ndim != 1 or arr.size != N_GAINS:
+        raise ValueError(
+            f"poles must hold exactly {N_GAINS} poles (one per state of the integral-augmented system, "
             f"eq. 7); got {arr.size} ({np.asarray(poles).tolist()!r})"
         )
     if not np.all(np.isfinite(arr)):
@@ -271,12 +287,11 @@ def design_position_controller(plant: Plant, poles) -> PositionController:
 
     if not np.all(np.isfinite(gains)):
         raise ValueError(f"poles: the gain equations have no finite solution for {poles.tolist()}")
-    placement_error = _verify_placement(plant, poles, gains, np.linalg.cond(Ms))
     if np.all(poles.imag == 0):
         poles = poles.real
-    return PositionController(
-        plant=plant, poles=poles, gains=gains, placement_error=placement_error
-    )
+    ctl = PositionController(plant=plant, poles=poles, gains=gains)
+    error = _verify_placement(ctl.A_cl(), np.asarray(poles, complex), np.linalg.cond(Ms))
+    return replace(ctl, placement_error=error)
 
 
 def _clusters(poles: np.ndarray, reach: np.ndarray) -> np.ndarray:
@@ -289,26 +304,29 @@ def _clusters(poles: np.ndarray, reach: np.ndarray) -> np.ndarray:
     return label
 
 
-def _verify_placement(plant: Plant, poles: np.ndarray, gains: np.ndarray, cond: float) -> float:
-    """Check ``A_uz - B_z k^T`` against the requested poles; return the largest eigenvalue error.
+@functools.lru_cache(maxsize=8)
+def _probe_directions(shape):
+    """The random perturbation directions of the condition estimate (fixed seed) and their norms."""
+    E = np.random.default_rng(0).standard_normal((_PROBES, *shape))
+    E.setflags(write=False)
+    return E, np.linalg.norm(E, axis=(1, 2), keepdims=True)
 
-    See :data:`PLACEMENT_RTOL` for the tolerance.
+
+def _verify_placement(A_cl: np.ndarray, poles: np.ndarray, cond: float) -> float:
+    """Check the free-motion closed-loop matrix against the requested poles; return the largest
+    eigenvalue error (relative). See :data:`PLACEMENT_RTOL` for the tolerance.
     """
-    A_cl = _closed_loop_matrix(plant, gains)
     eig = np.linalg.eigvals(A_cl)
-    rows, cols = linear_sum_assignment(np.abs(poles[:, None] - eig[None, :]))
-    requested, eig = poles[rows], eig[cols]
+    best, _ = match_roots(poles, eig)
+    requested, eig = poles, eig[best]
     scale = np.maximum(1.0, np.abs(requested))
     deviation = np.abs(requested - eig) / scale
     # Statistical condition estimate: perturb at the rounding level, see how far things move.
     level = 16 * np.finfo(float).eps * np.linalg.norm(A_cl)
-    E = np.random.default_rng(0).standard_normal((_PROBES, *A_cl.shape))
-    E *= level / np.linalg.norm(E, axis=(1, 2), keepdims=True)
-    moved_all = np.linalg.eigvals(A_cl[None] + E)
-    probes = np.empty((_PROBES, len(eig)), dtype=complex)
-    for k, moved in enumerate(moved_all):
-        r, c = linear_sum_assignment(np.abs(eig[:, None] - moved[None, :]))
-        probes[k, r] = moved[c]
+    E, norms = _probe_directions(A_cl.shape)
+    moved_all = np.linalg.eigvals(A_cl[None] + E * (level / norms))
+    best, _ = match_roots(np.broadcast_to(eig, moved_all.shape), moved_all)
+    probes = np.take_along_axis(moved_all, best, axis=1)
     spread = np.max(np.abs(probes - eig[None, :]), axis=0)
     tolerance = np.maximum(PLACEMENT_RTOL, _SAFETY * spread / scale)
     # Close poles form clusters whose mean is well conditioned even where the members are not.

@@ -412,7 +412,7 @@ def test_steady_state_off_the_barrier_is_honest():
         (lambda c: max_force_gain(c, 1e5, T=float("nan")), "T must be a finite real number"),
         (
             lambda c: max_force_gain(c, 1e5, T=0.01, integrator="trapezoid"),
-            "integrator must be one of 'forward', 'continuous'; got 'trapezoid'",
+            "integrator must be one of 'forward', 'analog'; got 'trapezoid'",
         ),
         (lambda c: max_force_gain("ctl", 1e5), "ctl must be a PositionController"),
         (lambda c: Go(c, -1.0), "k_E must be >= 0"),
@@ -454,10 +454,8 @@ def test_bad_input_is_refused(controllers, call, match):
 def test_the_bound_takes_the_g_term_from_the_loop_matrix(controllers):
     # The exact bound writes M(g) = M0 + g (M1 - M0) with M0, M1 the builder's own matrices at
     # g = 0 and g = 1; for the forward sum that is the matrix at every g, to rounding.
-    from forcepos.analysis import _sampled_loop_matrices
-
     ctl, k_E, T = controllers[1], 1e5, 0.01
-    M0, M1 = _sampled_loop_matrices(ctl, k_E, [0.0, 1.0], T, "forward")
+    M0, M1 = forcepos.Loop(ctl, k_E=k_E, T=T).sample_matrices_in_g()
     np.testing.assert_array_equal(M0, sampled_loop_matrix(ctl, k_E, 0.0, T))
     for k_f in (0.002, 0.02):
         M = sampled_loop_matrix(ctl, k_E, k_f, T)

@@ -369,7 +369,7 @@ def test_starting_on_the_surface_and_leaving_matches_the_reference():
         ({"k_E": float("nan")}, "k_E must be a finite real number"),
         ({"x0": [0, 0, 0]}, "x0 must have shape \\(4,\\); got shape \\(3,\\)"),
         ({"x0": [0, 0, float("nan"), 0]}, "x0 must contain only finite numbers"),
-        ({"integrator": "euler"}, "integrator must be one of 'forward', 'continuous'; got 'euler'"),
+        ({"integrator": "euler"}, "integrator must be one of 'forward', 'analog'; got 'euler'"),
         ({"T": None, "output_step": 0.0}, "output_step must be > 0 s"),
         ({"output_step": 0.001}, "output_step applies to the continuous-time controller"),
         ({"T": None, "integrator": "continuous"}, "applies to a sampled controller only"),
@@ -385,7 +385,7 @@ def test_bad_input_is_refused(change, match):
 @pytest.mark.parametrize(
     "change, match",
     [
-        ({"integrator": "euler"}, "integrator must be one of 'forward', 'continuous'; got 'euler'"),
+        ({"integrator": "euler"}, "integrator must be one of 'forward', 'analog'; got 'euler'"),
         ({"T": 0.0}, "T must be > 0 s; got 0.0"),
         ({"x_E": float("nan")}, "x_E must be a finite real number"),
         ({"k_f": -1.0}, "k_f must be >= 0 m/N; got -1.0"),

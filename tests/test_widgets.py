@@ -601,17 +601,21 @@ def test_loading_a_scenario_enables_T_again(sim):
 
 
 def test_a_cached_run_keeps_its_verdict(sim, monkeypatch):
-    from forcepos import simulation
+    from forcepos.simulation import result
 
     ex = sim
     calls = []
-    real = simulation.stability
+    real_loop, real = result.loop_verdict, forcepos.stability
+
+    def counting_loop(loop):
+        calls.append((loop.k_E, loop.k_f))
+        return real_loop(loop)
 
     def counting(*args, **kwargs):
         calls.append(args[1:3])
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(simulation, "stability", counting)
+    monkeypatch.setattr(result, "loop_verdict", counting_loop)
     monkeypatch.setattr(widgets, "stability", counting)
     ex.controls["k_f"].value = 0.002  # a new run: one verdict, the run's
     assert calls == [(1e5, 0.002)]

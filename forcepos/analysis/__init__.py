@@ -1,0 +1,53 @@
+"""Constrained motion and the force loop: transfer functions, poles, exact stability bounds, root loci, steady states (eqs. 10-24).
+
+Every function here derives its numbers from the one loop model, :class:`forcepos.loop.Loop`:
+
+- :mod:`~forcepos.analysis.transfer`: ``Gp``, ``Go``, ``G_E``, ``Gl``; the poles of the position
+  and force loops, continuous and sampled;
+- :mod:`~forcepos.analysis.bounds`: the exact bounds in ``k_f k_E`` (the tables' "max k_f k_E"),
+  continuous and sampled;
+- :mod:`~forcepos.analysis.verdict`: stability verdicts for readouts;
+- :mod:`~forcepos.analysis.locus`: root loci (Figs. 6, 7);
+- :mod:`~forcepos.analysis.steady`: the steady states of eqs. (19)-(24);
+- :mod:`~forcepos.analysis.response`: the step response of ``Gp``.
+"""
+
+from ..loop import INTEGRATORS
+from .bounds import SCAN_RTOL, ForceGainBound, force_gain_bound, max_force_gain
+from .locus import RootLocus, root_locus
+from .response import gp_step_response
+from .steady import SteadyState, steady_state
+from .transfer import (
+    G_E,
+    Gl,
+    Go,
+    Gp,
+    force_loop_poles,
+    force_loop_polynomials,
+    open_loop_poles,
+    sampled_loop_matrix,
+)
+from .verdict import Verdict, stability
+
+__all__ = [
+    "Gp",
+    "Go",
+    "G_E",
+    "Gl",
+    "open_loop_poles",
+    "force_loop_polynomials",
+    "force_loop_poles",
+    "sampled_loop_matrix",
+    "ForceGainBound",
+    "force_gain_bound",
+    "max_force_gain",
+    "Verdict",
+    "stability",
+    "RootLocus",
+    "root_locus",
+    "SteadyState",
+    "steady_state",
+    "gp_step_response",
+    "INTEGRATORS",
+    "SCAN_RTOL",
+]

@@ -1,0 +1,28 @@
+"""The loop an analysis function means: its arguments checked once and turned into a :class:`~forcepos.loop.Loop`."""
+
+from __future__ import annotations
+
+from .._checks import check_controller, check_nonnegative
+from ..loop import Loop, check_period
+
+__all__ = ["analysis_loop", "check_gains"]
+
+
+def check_gains(k_E, k_f):
+    """``(k_E, k_f)`` as floats: barrier stiffness (N/m) and force gain (m/N), both >= 0."""
+    k_E = check_nonnegative("k_E", k_E, "N/m")
+    k_f = check_nonnegative("k_f", k_f, "m/N")
+    return k_E, k_f
+
+
+def analysis_loop(ctl, k_E, k_f=0.0, *, T=None, integrator="forward") -> Loop:
+    """The loop of ``ctl`` in contact with a barrier of stiffness ``k_E``, force gain ``k_f``.
+
+    Set points are irrelevant to poles and bounds (they enter only the constant inputs), so the
+    loop's are zero. The arguments are checked in the order of the public functions' signatures,
+    so that every function refuses bad input with the same words.
+    """
+    check_controller(ctl)
+    k_E, k_f = check_gains(k_E, k_f)
+    T, integrator = check_period(T, integrator)
+    return Loop(ctl, k_E=k_E, k_f=k_f, T=T, integrator=integrator)

@@ -1,0 +1,71 @@
+"""Steady states of the stable loop, eqs. (19)-(24): the report's closed form."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .._checks import check_real
+from .loops import check_gains
+
+__all__ = ["SteadyState", "steady_state"]
+
+
+@dataclass(frozen=True)
+class SteadyState:
+    """Equilibrium of the combined position/force loop (eqs. 19-24), when the loop is stable.
+
+    Attributes
+    ----------
+    y : float
+        End-effector position (m), eq. (19) in contact, ``x_d + k_f f_d`` off the barrier.
+    f_e : float
+        Contact force (N), eqs. (20)/(24).
+    in_contact : bool
+        Whether the equilibrium lies on the barrier. The contact is unilateral: when
+        ``x_d + k_f f_d < x_E`` the end effector rests off the barrier with ``f_e = 0`` and
+        eq. (19) does not apply.
+    e_y : float
+        Position error ``y - x_E`` (m), eq. (23).
+    e_f : float
+        Force error ``f_d - f_e`` (N), eq. (21).
+    """
+
+    y: float
+    f_e: float
+    in_contact: bool
+    e_y: float
+    e_f: float
+
+
+def steady_state(*, x_d: float, f_d: float, x_E: float, k_E: float, k_f: float) -> SteadyState:
+    """Steady state of the stable loop with ``H = k_f`` from the integral action (``Go(0) = 1``, ``G_E(0) = 0``).
+
+    ``y = (x_d + k_f f_d + k_E k_f x_E)/(1 + k_E k_f)`` (19); pure force control (``x_d = x_E``):
+    ``f_e = k_E k_f f_d/(1 + k_E k_f)`` (20), ``e_f = f_d/(1 + k_E k_f)`` (21); a position error
+    ``x_d = x_E + delta`` with ``f_d = 0``: ``e_y = delta/(1 + k_E k_f)`` (23),
+    ``f_e = k_E delta/(1 + k_E k_f)`` (24).
+
+    Parameters
+    ----------
+    x_d : float
+        Desired position (m).
+    f_d : float
+        Desired contact force (N).
+    x_E : float
+        Barrier location (m).
+    k_E : float
+        Barrier stiffness (N/m), >= 0.
+    k_f : float
+        Force-feedback gain (m/N), >= 0.
+    """
+    x_d = check_real("x_d", x_d)
+    f_d = check_real("f_d", f_d)
+    x_E = check_real("x_E", x_E)
+    k_E, k_f = check_gains(k_E, k_f)
+    free = x_d + k_f * f_d  # x_i with f_e = 0: where the loop rests off the barrier
+    if free < x_E or k_E == 0.0:
+        return SteadyState(y=free, f_e=0.0, in_contact=False, e_y=free - x_E, e_f=f_d)
+    g = k_E * k_f
+    y = (x_d + k_f * f_d + g * x_E) / (1.0 + g)  # eq. (19)
+    f_e = k_E * (y - x_E)  # eqs. (20), (24)
+    return SteadyState(y=y, f_e=f_e, in_contact=True, e_y=y - x_E, e_f=f_d - f_e)

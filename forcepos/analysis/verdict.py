@@ -1,0 +1,85 @@
+"""Stability verdicts of the force loop at one setting, for readouts: stable or not, and by how much."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .loops import analysis_loop
+from .transfer import loop_poles
+
+__all__ = ["Verdict", "stability", "loop_verdict"]
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Stability verdict of the force loop at one setting, for readouts.
+
+    Attributes
+    ----------
+    stable : bool
+    growth_rate : float
+        Largest real part of the poles (1/s); for the sampled loop ``ln(rho)/T`` with ``rho``
+        the spectral radius, its s-plane equivalent.
+    spectral_radius : float or None
+        Largest ``|z|`` of the sampled loop (``None`` in continuous time).
+    poles : ndarray
+        s-plane (continuous) or z-plane (sampled) poles.
+    """
+
+    stable: bool
+    growth_rate: float
+    spectral_radius: float | None
+    poles: np.ndarray = field(repr=False)
+
+    @property
+    def message(self) -> str:
+        """E.g. ``"stable: largest real part -0.0207 1/s"`` or ``"unstable: ... +0.3 1/s"``."""
+        word = "stable" if self.stable else "unstable"
+        if self.spectral_radius is None:
+            return f"{word}: largest real part {self.growth_rate:+.3g} 1/s"
+        return (
+            f"{word}: spectral radius {self.spectral_radius:.6f} "
+            f"(growth rate {self.growth_rate:+.3g} 1/s)"
+        )
+
+    def __str__(self) -> str:
+        return self.message
+
+
+def loop_verdict(loop) -> Verdict:
+    """The verdict of a :class:`~forcepos.loop.Loop` in permanent contact, at its own ``k_f``."""
+    poles = loop_poles(loop)
+    if loop.T is None:
+        rate = float(np.max(poles.real))
+        return Verdict(stable=rate < 0, growth_rate=rate, spectral_radius=None, poles=poles)
+    rho = float(np.max(np.abs(poles)))
+    rate = math.log(rho) / loop.T if rho > 0 else -math.inf
+    return Verdict(stable=rho < 1.0, growth_rate=rate, spectral_radius=rho, poles=poles)
+
+
+def stability(
+    ctl,
+    k_E: float,
+    k_f: float,
+    *,
+    T: float | None = None,
+    integrator: str = "forward",
+) -> Verdict:
+    """Stability verdict of the force loop in contact for one ``(k_E, k_f)``; never raises for a reachable unstable design.
+
+    Parameters
+    ----------
+    ctl : PositionController
+    k_E : float
+        Barrier stiffness (N/m), >= 0.
+    k_f : float
+        Force-feedback gain (m/N), >= 0.
+    T : float or None
+        Sampling period (s), ``None`` for the continuous-time controller.
+    integrator : {"forward", "analog"}
+        Only with ``T``: how the controller integrates ``x_i - x_e``.
+    """
+    return loop_verdict(analysis_loop(ctl, k_E, k_f, T=T, integrator=integrator))

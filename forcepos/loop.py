@@ -1,0 +1,889 @@
+"""The one closed loop: parts in; flow and jump maps, closed-loop and sample-to-sample matrices and exact polynomials out.
+
+Every matrix, polynomial, bound and simulation of a closed loop in forcepos is derived here, from
+one :class:`Loop`: the plant with its two contact modes and the parts around it
+(:mod:`forcepos.parts`), wired by signal names, and how the controller is implemented::
+
+    plant --x_r, v_r, x_e, v_e, f_e, f_s--> force error e_f = f_d - f_m --> force controller H
+      ^                                                                          | x_i
+      |                                                                          v
+      +--u-- [actuator parts] <--u-- position controller (eq. 9, state q) <-------+
+
+The views derived from it:
+
+- :meth:`Loop.hybrid`: the loop as the simulation steps it (:class:`HybridLoop`), a flow matrix
+  per contact mode and a jump at each sample instant, over the named states ``z``;
+- :meth:`Loop.closed_loop_matrix` (continuous time) and :meth:`Loop.sample_matrix` (sampled)
+  in a contact mode, without the constant inputs; :meth:`Loop.sample_matrices_in_g`, the
+  sample-to-sample matrix as an affine function of ``g = k_f k_E`` (the exact sampled bound);
+- :meth:`Loop.polynomials`: the exact transfer polynomials of the continuous-time loop in contact
+  (``Go``, ``G_E``, the force-loop polynomial ``P(s) + g N(s)``), from the plant's physical
+  polynomials (no matrix inversion, so structural zeros stay exact).
+
+Adding a part
+-------------
+A new part (a filter, an actuator, an observer) is a :class:`forcepos.parts.Part` with named
+states, inputs and outputs. :meth:`Loop.with_part` inserts it on a signal: it reads the signal
+and every part that read the signal reads the part's output instead. Nothing else changes:
+the hybrid maps, the matrices, the polynomials and so the bounds, verdicts, loci and simulations
+all follow. A part of the controller (``physical=False``) runs at the samples when the
+controller is sampled; hardware (``physical=True``, e.g. an actuator lag) always evolves in
+continuous time, behind the hold.
+
+Implementation of the controller
+--------------------------------
+``T=None``: the continuous-time controller of the report's analysis. ``T > 0``: sampled every
+``T`` seconds; at each sample the controller reads the plant (SPEC, sampled-data semantics) and
+its outputs are held until the next sample. ``integrator="forward"`` (default) runs the
+controller's states as forward-rectangle sums (``q[k+1] = q[k] + T (x_i[k] - x_e[k])``);
+``integrator="analog"`` (also spelled ``"continuous"``) lets them evolve in continuous time, as
+an analog integrator inside the sampled loop, only the output being sampled and held.
+``delay=d`` applies the command computed at ``t_k`` over ``[t_{k+d}, t_{k+d+1})``.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.linalg import expm
+
+from ._checks import (
+    check_controller,
+    check_integer,
+    check_nonnegative,
+    check_positive,
+    check_real,
+)
+from ._poly import pad_to, padd, pmul, psub, strip
+from .parts import (
+    ONE,
+    Part,
+    force_controller_part,
+    force_error_part,
+    plant_part,
+)
+
+__all__ = [
+    "INTEGRATORS",
+    "INTEGRATOR_ALIASES",
+    "SENSORS",
+    "Loop",
+    "HybridLoop",
+    "LoopPolynomials",
+    "PositionSide",
+    "interconnect",
+    "transfer_polynomials",
+    "loop_polynomials",
+    "position_side",
+    "unit_sides",
+    "combine_sides",
+    "flow_map",
+    "check_integrator",
+    "check_period",
+]
+
+#: How a sampled controller runs its states (see the module docstring): ``"forward"``, the
+#: forward-rectangle sum of the samples (SPEC's default), or ``"analog"``, integrated in
+#: continuous time inside the sampled loop, only the output being sampled and held.
+INTEGRATORS = ("forward", "analog")
+
+#: Other accepted spellings: ``"continuous"`` is the name the first versions used for ``"analog"``.
+INTEGRATOR_ALIASES = {"continuous": "analog"}
+
+#: What the force sensor measures: ``"tip"``, the contact force ``f_e = k_E (x_e - x_E)`` at the
+#: barrier (the report's assumption).
+SENSORS = ("tip",)
+
+_PLANT_INPUT = "u"  # the signal the plant reads (the actuator force, N)
+_COMMAND = "x_i"  # the command into the position controller (m)
+_FORCE_PART = "force controller"  # the part whose feedthrough on the force error is k_f
+
+
+def check_integrator(integrator) -> str:
+    """``integrator`` as its canonical name in :data:`INTEGRATORS` (aliases accepted)."""
+    if isinstance(integrator, str) and integrator in INTEGRATOR_ALIASES:
+        return INTEGRATOR_ALIASES[integrator]
+    if isinstance(integrator, str) and integrator in INTEGRATORS:
+        return integrator
+    allowed = ", ".join(repr(c) for c in INTEGRATORS)
+    aliases = ", ".join(f"{a!r} for {c!r}" for a, c in INTEGRATOR_ALIASES.items())
+    raise ValueError(
+        f"integrator must be one of {allowed}; got {integrator!r} (also accepted: {aliases})"
+    )
+
+
+def check_period(T, integrator="forward"):
+    """``T`` as a float or None and ``integrator`` canonical; refuses an integrator choice other
+    than the default without a sampling period (it only says how a *sampled* controller runs)."""
+    integrator = check_integrator(integrator)
+    if T is None:
+        if integrator != "forward":
+            raise ValueError(
+                f"integrator = {integrator!r} applies to a sampled controller only; give a "
+                "sampling period T or leave integrator at its default"
+            )
+        return None, integrator
+    return check_positive("T", T, "s"), integrator
+
+
+# ----------------------------------------------------------------------------- assembly
+def interconnect(parts, columns, *, reads=None):
+    """Rows of every state derivative and every signal of ``parts``, over ``columns``.
+
+    ``columns`` names the variables the rows are written in: the parts' states and the signals
+    taken as given (external inputs, e.g. :data:`~forcepos.parts.ONE`). Signals are resolved in
+    dependency order: a part's outputs need its states and the inputs it feeds through (nonzero
+    columns of ``D``); an algebraic loop, or an input nothing defines, is refused. ``reads``
+    optionally maps a part (by identity) to ``{input: signal}``: what it reads instead (the
+    hardware reads the held command, not the one being computed).
+
+    Returns
+    -------
+    state_rows : dict
+        ``name -> row`` with ``d(state)/dt = row @ columns``, for the parts' states.
+    signal_rows : dict
+        ``name -> row`` with ``signal = row @ columns``, for every signal defined or given.
+    """
+    width = len(columns)
+    index = {name: i for i, name in enumerate(columns)}
+    states = {s for p in parts for s in p.states}
+    eye = np.eye(width)
+    signals = {name: eye[i] for name, i in index.items() if name not in states}
+    zero = np.zeros(width)
+
+    def inputs(p):
+        sub = reads.get(id(p)) if reads else None
+        return [sub.get(s, s) for s in p.inputs] if sub else p.inputs
+
+    def own(p, M):  # M @ (unit rows of p's states): M placed in the states' columns
+        out = np.zeros((M.shape[0], width))
+        out[:, [index[s] for s in p.states]] = M
+        return out
+
+    pending = list(parts)
+    while pending:
+        ready = [
+            p for p in pending if all(s in signals for s in (inputs(p) if reads else p.feedthrough))
+        ]
+        if not ready:
+            names = ", ".join(p.name for p in pending)
+            raise ValueError(f"the loop has an algebraic loop or an unconnected input: {names}")
+        for p in ready:
+            if p.feedthrough:
+                out = p.D @ np.array([signals.get(s, zero) for s in inputs(p)])
+                if p.states:
+                    out += own(p, p.C)
+            else:
+                out = own(p, p.C)
+            for name, row in zip(p.outputs, out):
+                if name in signals:
+                    raise ValueError(f"signal {name!r} is defined twice (again by {p.name})")
+                signals[name] = row
+            pending.remove(p)
+    state_rows = {}
+    for p in parts:
+        if not p.states:
+            continue
+        names = inputs(p)
+        missing = [s for s in names if s not in signals]
+        if missing:
+            raise ValueError(f"{p.name} reads {missing}, which no part defines")
+        rows = p.B @ np.array([signals[s] for s in names]).reshape(-1, width)
+        rows += own(p, p.A)
+        state_rows.update(zip(p.states, rows))
+    return state_rows, signals
+
+
+def transfer_polynomials(A, B, C, D):
+    """Transfer polynomials of a small state space, by the Faddeev-LeVerrier recursion.
+
+    ``det(sI - A) = s^n + c_1 s^(n-1) + ... + c_n`` and ``adj(sI - A) = sum_k B_k s^(n-1-k)``
+    with ``B_0 = I``, ``c_k = -tr(A B_(k-1))/k``, ``B_k = A B_(k-1) + c_k I``. The numerator of
+    ``y_i/w_j`` is ``C_i adj(sI - A) B_j + D_ij det(sI - A)``. Everything is sums of products of
+    the entries, so structure (an integrator's exact zero, a gain that does not appear) is kept
+    exactly; meant for the loop's small controller parts, not for large or stiff matrices.
+
+    Returns
+    -------
+    den : ndarray, shape (n+1,)
+        Monic ``det(sI - A)``, highest power first.
+    num : ndarray, shape (p, m, n+1)
+        ``num[i, j]``: numerator of output ``i`` over input ``j``, highest power first.
+    """
+    A, B, C, D = (np.asarray(M, dtype=float) for M in (A, B, C, D))
+    n = len(A)
+    den = np.ones(n + 1)
+    Bk = np.eye(n)
+    terms = []  # C B_k B, k = 0 .. n-1
+    for k in range(1, n + 1):
+        terms.append(C @ Bk @ B)
+        ABk = A @ Bk
+        den[k] = -np.trace(ABk) / k
+        Bk = ABk + den[k] * np.eye(n)
+    p, m = D.shape
+    num = np.zeros((p, m, n + 1))
+    for k, term in enumerate(terms):
+        num[:, :, k + 1] = term
+    num += D[:, :, None] * den[None, None, :]
+    return den, num
+
+
+# ----------------------------------------------------------------------------- views
+@dataclass(frozen=True)
+class HybridLoop:
+    """The closed loop as a piecewise-affine hybrid system; ``z`` holds states and a constant 1.
+
+    Between samples ``dz/dt = flow[s] z`` in contact mode ``s`` (0: free, 1: in contact, i.e.
+    ``x_e >= x_E``); at each sample instant the controller acts as ``z <- jump[s] z`` with ``s``
+    the mode it measures. Positions in ``z`` are measured from the barrier (``offsets`` gives
+    what to add back), so the switching function is the component ``x_e`` itself and the
+    barrier force carries no large constant. The last component of ``z`` is the constant 1,
+    which carries the set points. Built by :meth:`Loop.hybrid`.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Component names of ``z``: the plant's ``x_r, v_r, x_e, v_e`` first, ``one`` last.
+    flow : tuple of ndarray
+        ``(G_free, G_contact)``, each ``(d, d)``.
+    jump : tuple of ndarray
+        ``(J_free, J_contact)``, each ``(d, d)``; identity matrices for a continuous controller.
+    origin : float
+        ``x_E`` (m): positions in ``z`` are ``x - origin``.
+    period : float
+        Sampling period ``T`` (s), or the output step of a continuous controller.
+    offsets : ndarray, shape (d,)
+        What to add to each component of ``z`` for its absolute value (``x_E`` for positions).
+    signals : dict
+        ``name -> (row_free, row_contact)``: each signal of the loop (``u``, ``f_e``, ``x_i``,
+        ...) as ``row @ z`` in a mode; for a sampled controller its own signals as computed at a
+        sample instant from the state before the jump.
+    """
+
+    names: tuple
+    flow: tuple
+    jump: tuple
+    origin: float
+    period: float
+    offsets: np.ndarray = field(default=None, repr=False)
+    signals: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def sampled(self) -> bool:
+        """Whether a controller acts at the sample instants: False when every ``jump`` is the
+        identity, as for the continuous-time controller (``T=None``)."""
+        return any(not np.array_equal(J, np.eye(len(J))) for J in self.jump)
+
+    def index(self, name: str) -> int:
+        """Position of component ``name`` in ``z``."""
+        return self.names.index(name)
+
+
+@dataclass(frozen=True)
+class LoopPolynomials:
+    """Exact polynomials of the continuous-time loop in contact, monic denominators, highest power first.
+
+    Attributes
+    ----------
+    P_position : ndarray
+        Characteristic polynomial of the position loop with the force loop open (``g = 0``), the
+        denominator of ``Go`` (eqs. 13-15).
+    go_num : ndarray
+        Numerator of ``Go = Y/X_i`` (eq. 14).
+    ge_num : ndarray
+        Numerator of ``X_e/F`` for a force ``F`` on the end effector; ``G_E = k_E X_e/F``.
+    P, N : ndarray
+        The force loop's characteristic polynomial ``P(s) + g N(s)``, ``g = k_f k_E``.
+    """
+
+    P_position: np.ndarray
+    go_num: np.ndarray
+    ge_num: np.ndarray
+    P: np.ndarray
+    N: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Loop:
+    """One closed loop of the study: a position controller, a barrier, the force loop and an implementation.
+
+    Parameters
+    ----------
+    controller : PositionController
+        The position controller (eq. 9) with the plant it was designed for.
+    k_E : float
+        Barrier stiffness (N/m), >= 0.
+    k_f : float
+        Force-feedback gain of ``H = k_f`` (m/N), >= 0.
+    x_E, x_d, f_d : float
+        Barrier location (m), desired position (m), desired contact force (N).
+    T : float or None
+        Sampling period (s) or ``None`` for the continuous-time controller.
+    integrator : {"forward", "analog"}
+        How a sampled controller runs its states (``"continuous"`` is accepted for ``"analog"``).
+    delay : int
+        Whole samples between reading the plant and applying the command (0: SPEC's semantics).
+    output_step : float
+        With ``T=None``: the spacing of the simulation's reported instants (s).
+    extra : tuple of (Part, str)
+        Parts inserted on signals (:meth:`with_part`), in order.
+
+    Notes
+    -----
+    Frozen; the derived views are computed once per loop. :meth:`with_gain` gives the same loop
+    at another ``k_f``.
+    """
+
+    controller: object
+    k_E: float
+    k_f: float = 0.0
+    x_E: float = 0.0
+    x_d: float = 0.0
+    f_d: float = 0.0
+    T: float | None = None
+    integrator: str = "forward"
+    delay: int = 0
+    output_step: float = 1e-3
+    extra: tuple = ()
+
+    def __post_init__(self):
+        check_controller(self.controller)
+        set_ = functools.partial(object.__setattr__, self)
+        set_("k_E", check_nonnegative("k_E", self.k_E, "N/m"))
+        set_("k_f", check_nonnegative("k_f", self.k_f, "m/N"))
+        for name in ("x_E", "x_d", "f_d"):
+            set_(name, check_real(name, getattr(self, name)))
+        T, integrator = check_period(self.T, self.integrator)
+        set_("T", T)
+        set_("integrator", integrator)
+        set_("delay", check_integer("delay", self.delay))
+        if self.delay and T is None:
+            raise ValueError(
+                f"delay = {self.delay} samples applies to a sampled controller only; give T"
+            )
+        if T is None:
+            set_("output_step", check_positive("output_step", self.output_step, "s"))
+        for item in self.extra:
+            if not (isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], Part)):
+                raise ValueError(f"extra must hold (Part, signal) pairs; got {item!r}")
+
+    # -- construction --------------------------------------------------------------------------
+    @property
+    def plant(self):
+        """The plant the position controller was designed for."""
+        return self.controller.plant
+
+    def with_gain(self, k_f: float) -> Loop:
+        """The same loop with force gain ``k_f`` (m/N)."""
+        return replace(self, k_f=k_f)
+
+    def with_part(self, part: Part, on: str) -> Loop:
+        """The loop with ``part`` inserted on signal ``on``.
+
+        ``part`` reads ``on`` (its first input) and defines a new signal (its first output);
+        every part that read ``on`` reads that output instead. E.g. an actuator lag on ``"u"``
+        (``first_order_lag(tau, "u", "u_applied", physical=True)``), a filter on the measured force
+        ``"f_e"``.
+        """
+        if not isinstance(part, Part):
+            raise ValueError(f"part must be a forcepos.parts.Part; got {type(part).__name__}")
+        if not isinstance(on, str) or on not in self.signal_names():
+            raise ValueError(
+                f"on must name a signal of the loop ({self.signal_names()}); got {on!r}"
+            )
+        if part.inputs[:1] != (on,):
+            raise ValueError(f"part {part.name!r} must read {on!r} as its first input")
+        return replace(self, extra=(*self.extra, (part, on)))
+
+    def signal_names(self) -> tuple:
+        """Every signal the loop defines (and the constant ``one``)."""
+        names = [ONE]
+        for part in self.parts(contact=True):
+            names += [s for s in part.outputs if s not in names]
+        return tuple(names)
+
+    def parts(self, *, contact: bool) -> tuple:
+        """The loop's parts in one contact mode, the plant first, wired by signal names."""
+        return self._parts[bool(contact)]
+
+    @functools.cached_property
+    def _parts(self) -> dict:
+        others = [
+            self.controller.part,
+            force_error_part(self.f_d, measured="f_e"),
+            force_controller_part(self.k_f, self.x_d),
+        ]
+        plants = {
+            c: plant_part(self.plant, self.k_E, contact=c, x_E=self.x_E, u=_PLANT_INPUT)
+            for c in (False, True)
+        }
+        for part, on in self.extra:
+            others = [_reading(p, on, part.outputs[0]) for p in others]
+            plants = {c: _reading(p, on, part.outputs[0]) for c, p in plants.items()}
+            others.append(part)
+        return {c: (plants[c], *others) for c in (False, True)}
+
+    # -- the hybrid view -----------------------------------------------------------------------
+    @functools.cached_property
+    def _layout(self):
+        """``(names, held, offsets, computer)``: the components of ``z`` in order (hardware
+        states, controller states, held values, ``one``), the signals the hardware reads from
+        the controller (held between samples) and which parts are the controller's."""
+        parts = self.parts(contact=True)
+        physical = [p for p in parts if p.physical]
+        computer = [p for p in parts if not p.physical]
+        from_computer = {s for p in computer for s in p.outputs}
+        held = []
+        if self.T is not None:
+            for p in physical:
+                held += [s for s in p.inputs if s in from_computer and s not in held]
+        names = [s for p in physical + computer for s in p.states]
+        offsets = [o for p in physical + computer for o in p.offsets]
+        names += held + [_delayed(h, i) for h in held for i in range(1, self.delay + 1)] + [ONE]
+        offsets += [0.0] * (len(names) - len(offsets))
+        if len(set(names)) != len(names):
+            raise ValueError(f"the loop's states must have distinct names; got {names}")
+        computer_index = tuple(i for i, p in enumerate(parts) if not p.physical)
+        return tuple(names), tuple(held), np.array(offsets), computer_index
+
+    def _mode(self, contact: bool):
+        """``(G, J, signal_rows)`` of one contact mode over ``z``, computed once per loop."""
+        cache = self.__dict__.setdefault("_modes", {})
+        if contact not in cache:
+            cache[contact] = self._build_mode(bool(contact))
+        return cache[contact]
+
+    def _build_mode(self, contact: bool):
+        names, held, _, computer_index = self._layout
+        d = len(names)
+        index = {n: i for i, n in enumerate(names)}
+        eye = np.eye(d)
+        hold = {h: f"held {h}" for h in held}  # the column of z the hardware reads
+        columns = [hold.get(n, n) for n in names]
+        parts = self.parts(contact=contact)
+        reads = {id(p): hold for p in parts if p.physical} if hold else None
+        state_rows, signal_rows = interconnect(parts, columns, reads=reads)
+        stepped = set()  # controller states run as forward-rectangle sums
+        if self.T is not None and self.integrator == "forward":
+            stepped = {s for i in computer_index for s in parts[i].states}
+        G = np.zeros((d, d))
+        J = eye.copy()
+        for name, row in state_rows.items():
+            if name in stepped:  # x[k+1] = x[k] + T dx/dt[k]
+                J[index[name]] += self.T * row
+            else:
+                G[index[name]] = row
+        for h in held:  # h <- h_delayed1 <- ... <- the value computed now
+            chain = [h] + [_delayed(h, i) for i in range(1, self.delay + 1)]
+            for now, later in zip(chain, chain[1:]):
+                J[index[now]] = eye[index[later]]
+            J[index[chain[-1]]] = signal_rows[h]
+        return G, J, signal_rows
+
+    @functools.cached_property
+    def _hybrid(self) -> HybridLoop:
+        names, _, offsets, _ = self._layout
+        modes = [self._mode(c) for c in (False, True)]
+        both = set(modes[0][2]) & set(modes[1][2])
+        return HybridLoop(
+            names=names,
+            flow=tuple(m[0] for m in modes),
+            jump=tuple(m[1] for m in modes),
+            origin=float(self.x_E),
+            period=float(self.T if self.T is not None else self.output_step),
+            offsets=offsets,
+            signals={k: (modes[0][2][k], modes[1][2][k]) for k in modes[1][2] if k in both},
+        )
+
+    def hybrid(self) -> HybridLoop:
+        """The loop as the simulation steps it: flow and jump matrices per contact mode."""
+        return self._hybrid
+
+    # -- matrices for the analysis -------------------------------------------------------------
+    @functools.cached_property
+    def _kept(self) -> np.ndarray:
+        """Indices of ``z`` kept in the analysis: all but the constant and the held values that
+        no jump reads (with no delay the held command is overwritten at every sample)."""
+        names, held, _, _ = self._layout
+        J = self._mode(True)[1]
+        return np.array(
+            [i for i, n in enumerate(names) if n != ONE and not (n in held and not J[:, i].any())]
+        )
+
+    def state_names(self) -> tuple:
+        """Names of the states of :meth:`closed_loop_matrix` and :meth:`sample_matrix`, in order."""
+        names = self._layout[0]
+        return tuple(names[i] for i in self._kept)
+
+    def closed_loop_matrix(self, *, contact: bool = True) -> np.ndarray:
+        """State matrix of the continuous-time loop in a contact mode (constant inputs left out).
+
+        Only for ``T=None``; with ``contact=False`` (or ``k_E = 0``) the free-motion loop, whose
+        eigenvalues are the designed poles.
+        """
+        if self.T is not None:
+            raise ValueError("closed_loop_matrix is the continuous-time loop's: use T=None")
+        keep = self._kept
+        return self._mode(contact)[0][np.ix_(keep, keep)]
+
+    def sample_matrix(self, *, contact: bool = True) -> np.ndarray:
+        """Sample-to-sample matrix of the sampled loop in one contact mode, before the jump.
+
+        ``z[k+1] = expm(G T) J z[k]``, the constant inputs left out; its eigenvalues are the
+        z-plane poles of the sampled loop.
+        """
+        if self.T is None:
+            raise ValueError("sample_matrix is the sampled loop's: give a sampling period T")
+        G, J, _ = self._mode(contact)
+        return _after_jump(G, J, self.T, self._kept)
+
+    @functools.cached_property
+    def _in_g(self):
+        """Contact flow and jump at ``g = 0`` and their change per unit ``g = k_f k_E``, the
+        exponential when the flow does not depend on ``g`` (forward-rectangle controller)."""
+        if self.T is None:
+            raise ValueError("the sample-to-sample matrix is the sampled loop's: give T")
+        if self.k_E == 0.0:
+            raise ValueError("k_E = 0: no barrier, g = k_f k_E is 0 whatever k_f")
+        G0, J0, _ = self.with_gain(0.0)._mode(True)
+        G1, J1, _ = self.with_gain(1.0 / self.k_E)._mode(True)
+        dG, dJ = G1 - G0, J1 - J0
+        E = _homogeneous_flow(G0, self.T) if not np.any(dG) else None
+        return G0, dG, J0, dJ, E
+
+    def sample_matrix_at(self, g: float) -> np.ndarray:
+        """The contact sample-to-sample matrix at ``g = k_f k_E`` (any ``g``, this loop otherwise).
+
+        ``k_f`` enters the loop once, so the flow and the jump are affine in ``g``:
+        ``M(g) = expm((G0 + g dG) T) (J0 + g dJ)``. With the forward-rectangle controller the
+        flow does not depend on ``g`` and ``M(g) = M0 + g (M1 - M0)`` exactly; with an analog
+        integrator ``g`` enters the exponential.
+        """
+        G0, dG, J0, dJ, E = self._in_g
+        return _after_jump(G0 + g * dG, J0 + g * dJ, self.T, self._kept, E)
+
+    def sample_matrices_in_g(self):
+        """``(M0, M1)`` with the contact sample-to-sample matrix ``M(g) = M0 + g (M1 - M0)``.
+
+        ``g = k_f k_E``. Exact for the forward-rectangle controller, where ``k_f`` enters only the
+        jump, once (``M1 - M0`` then has rank one); an analog integrator puts ``g`` into the
+        exponential, where ``M`` is not affine in ``g`` (ValueError).
+        """
+        if self.T is None or self._in_g[4] is None:
+            raise ValueError("M(g) is affine in g only for the forward-rectangle sampled loop")
+        return self.sample_matrix_at(0.0), self.sample_matrix_at(1.0)
+
+    # -- exact polynomials ---------------------------------------------------------------------
+    @functools.cached_property
+    def _polynomials(self) -> LoopPolynomials:
+        return loop_polynomials(self)
+
+    def polynomials(self) -> LoopPolynomials:
+        """The exact polynomials of the continuous-time loop in contact (see :class:`LoopPolynomials`)."""
+        return self._polynomials
+
+
+def _homogeneous_flow(G: np.ndarray, T: float) -> np.ndarray:
+    """:func:`flow_map` of ``G`` without its last state, the constant 1."""
+    return flow_map(G[:-1, :-1], T)
+
+
+def _after_jump(G, J, T, keep, E=None) -> np.ndarray:
+    """The sample map ``expm(G T) J`` on the kept states (the constant 1 left out).
+
+    Formed as ``E + E (J - I)``: a jump changes few rows, so each entry is the flow's plus one
+    product (``Phi - Gamma k`` for the report's loop), rounded as a product and a sum.
+    """
+    if E is None:
+        E = _homogeneous_flow(G, T)
+    Jh = J[:-1, :-1]
+    M = E + E @ (Jh - np.eye(len(Jh)))
+    return M[np.ix_(keep, keep)]
+
+
+def _delayed(signal: str, i: int) -> str:
+    """Name of the value of ``signal`` computed ``i`` samples before it is applied."""
+    return f"{signal}_delayed{i}"
+
+
+def _reading(part: Part, old: str, new: str) -> Part:
+    """``part`` reading ``new`` wherever it read ``old``."""
+    return part.renamed(**{old: new}) if old in part.inputs else part
+
+
+def flow_map(G: np.ndarray, T: float) -> np.ndarray:
+    """``expm(G T)``: the exact flow of ``dz/dt = G z`` over ``T`` seconds.
+
+    Computed on the active block only: the states that move (nonzero rows of ``G``) and the
+    constant ones they read (held inputs), in their order; the other states keep their values.
+    For the report's sampled loop this is the zero-order hold of the plant,
+    ``expm([[A, B], [0, 0]] T)``, exactly as :meth:`forcepos.Plant.zoh` forms it.
+    """
+    G = np.asarray(G, dtype=float)
+    E = np.eye(len(G))
+    moving = np.flatnonzero(np.any(G != 0.0, axis=1))
+    if moving.size:
+        active = np.union1d(moving, np.flatnonzero(np.any(G[moving] != 0.0, axis=0)))
+        E[np.ix_(active, active)] = expm(G[np.ix_(active, active)] * T)
+    return E
+
+
+# ----------------------------------------------------------------------------- polynomials
+def loop_polynomials(loop: Loop) -> LoopPolynomials:
+    """The exact polynomials of ``loop`` in contact, continuous time (see :class:`LoopPolynomials`).
+
+    The loop is cut at the plant's input and at the command ``x_i``. The plant is taken in its
+    physical two-mass form (eqs. 1-6): ``a_r X_r - n X_e = U``, ``-n X_r + a_e X_e = F``
+    (:meth:`forcepos.Plant.polynomials`); each measured signal is ``l_r(s) X_r + l_e(s) X_e``,
+    read off the plant part's output rows (a velocity is ``s`` times its position). The parts
+    between the measurements and the plant's input (the position controller with ``x_i`` as an
+    input, an observer, filters; then the hardware, e.g. an actuator) and the parts from the
+    measurements to ``x_i`` (the force controller ``H``) are each reduced to transfer
+    polynomials (:func:`transfer_polynomials`); Cramer's rule on the resulting 2x2 polynomial
+    system gives every transfer function. Nothing is inverted numerically.
+    """
+    plant_p, *others = loop.parts(contact=True)
+    upstream = _ancestors(others, _COMMAND, stop=set(plant_p.outputs))
+    force = [p for p in others if any(p is q for q in upstream)]
+    position = [p for p in others if not any(p is q for q in upstream)]
+    side = position_side(loop.plant, loop.k_E, plant_p, position)
+    pp, ell = side.plant, side.ell
+    # H: measurements -> x_i, affine in k_f (k_f enters the force controller's feedthrough only)
+    fmeas = tuple(s for s in plant_p.outputs if any(s in p.inputs for p in force))
+    den_H, num_H0, num_H1 = _force_controller(tuple(force), fmeas)
+    unit = _per_unit_k_E(loop.plant, loop.k_E, plant_p)
+    h0_r, h0_e = _combine(num_H0, [ell[s] for s in fmeas])
+    h1_r, h1_e = _combine(num_H1, [unit[s] for s in fmeas])
+    # x_i = sum_j H_j y_j closes the loop: P_cl = P_pos den_H - N_a num_xi (h_r a_e + h_e n)
+    P = psub(pmul(side.P, den_H), pmul(side.xi_path, padd(pmul(h0_r, pp.a_e), pmul(h0_e, pp.n))))
+    N = -pmul(side.xi_path, padd(pmul(h1_r, pp.a_e), pmul(h1_e, pp.n)))
+    m = side.lead
+    return LoopPolynomials(
+        P_position=strip(side.P) / m,
+        go_num=strip(pmul(side.xi_path, pp.n)) / m,
+        ge_num=strip(side.robot_row) / m,
+        P=strip(P) / (m * den_H[0]),
+        N=strip(N) / (m * den_H[0]),
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class PositionSide:
+    """The position loop (force loop open) reduced to polynomials; see :func:`position_side`.
+
+    ``P = base - feedback`` is its characteristic polynomial times ``lead``; ``xi_path`` the
+    numerator of ``U/X_i`` (through the controller and the hardware); ``robot_base -
+    robot_feedback`` the first row's ``X_r`` coefficient (``X_e/F`` is it over ``P``); ``ell``
+    the measured signals as ``(l_r, l_e)``; ``plant`` the plant's polynomials. ``feedback``,
+    ``xi_path`` and ``robot_feedback`` are linear in the controller's numerators, the rest is the
+    plant's and the hardware's.
+    """
+
+    base: np.ndarray
+    feedback: np.ndarray
+    xi_path: np.ndarray
+    robot_base: np.ndarray
+    robot_feedback: np.ndarray
+    lead: float
+    ell: dict
+    plant: object
+
+    @property
+    def P(self) -> np.ndarray:
+        """The characteristic polynomial times ``lead``."""
+        return psub(self.base, self.feedback)
+
+    @property
+    def robot_row(self) -> np.ndarray:
+        """The first row's ``X_r`` coefficient: ``X_e/F = robot_row / P``."""
+        return psub(self.robot_base, self.robot_feedback)
+
+
+def position_side(plant, k_E: float, plant_p: Part, parts) -> PositionSide:
+    """The position side of the loop: ``parts`` (controller and hardware) closed around the plant.
+
+    ``parts`` compute the plant's input from its measured signals and the command ``x_i``. With
+    the controller's ``U_cmd = sum_j R_j Y_j + R_xi X_i`` (``R = num_R / den_R``) and hardware
+    ``U = (N_a/D_a) U_cmd``, the first row of the plant times ``D_a den_R`` reads
+    ``(D_a den_R a_r - N_a c_r) X_r + (-D_a den_R n - N_a c_e) X_e = N_a num_xi X_i`` with
+    ``c_r = sum_j num_R,j l_r,j`` (likewise ``c_e``), so that the characteristic polynomial is
+    ``D_a den_R (a_r a_e - n^2) - N_a (c_r a_e + c_e n)`` (times ``m_r m_e``).
+
+    A controller that is one part linear in its parameters (``Part.family``, e.g. the state
+    feedback of eq. 9 in its gains) makes every numerator linear in them: the sides of the unit
+    parameter vectors are computed once per plant and barrier and combined. The design
+    (:func:`forcepos.design_position_controller`) matches coefficients on those same sides.
+    """
+    controller = [p for p in parts if not p.physical]
+    hardware = tuple(p for p in parts if p.physical)
+    if len(controller) == 1 and controller[0].family is not None:
+        family, params = controller[0].family, np.asarray(controller[0].params)
+        units = unit_sides(plant, k_E, plant_p, family, len(params), hardware)
+        return combine_sides(units, params)
+    return _position_side(plant, k_E, plant_p, controller, hardware)
+
+
+@functools.lru_cache(maxsize=128)
+def unit_sides(plant, k_E: float, plant_p: Part, family, n: int, hardware: tuple = ()) -> tuple:
+    """:func:`position_side` of ``family(e_i)`` for each unit parameter vector ``e_i`` (cached)."""
+    eye = np.eye(n)
+    return tuple(_position_side(plant, k_E, plant_p, [family(e)], hardware) for e in eye)
+
+
+@functools.lru_cache(maxsize=128)
+def _stacked(units: tuple) -> dict:
+    """The linear parts of the unit sides as matrices, one row per parameter (zero-padded)."""
+    out = {}
+    for name in ("feedback", "xi_path", "robot_feedback"):
+        polys = [getattr(u, name) for u in units]
+        width = max(len(q) for q in polys)
+        out[name] = np.array([pad_to(q, width) for q in polys])
+    return out
+
+
+def combine_sides(units, params) -> PositionSide:
+    """The side of ``family(params)`` from the sides of the unit parameter vectors."""
+    stacked = _stacked(tuple(units))
+    first = units[0]
+    return PositionSide(
+        base=first.base,
+        feedback=strip(params @ stacked["feedback"]),
+        xi_path=strip(params @ stacked["xi_path"]),
+        robot_base=first.robot_base,
+        robot_feedback=strip(params @ stacked["robot_feedback"]),
+        lead=first.lead,
+        ell=first.ell,
+        plant=first.plant,
+    )
+
+
+def _position_side(plant, k_E, plant_p, controller, hardware) -> PositionSide:
+    """:func:`position_side` by the reduction of the parts to transfer polynomials."""
+    pp = plant.polynomials(k_E)
+    ell = _output_polynomials(plant_p)
+    plant_input = plant_p.inputs[0]
+    cmd = plant_input
+    if hardware:
+        (cmd,) = {p.inputs[0] for p in hardware} - {s for p in hardware for s in p.outputs}
+    N_a, D_a = _siso(list(hardware), cmd, plant_input)
+    meas = [s for s in plant_p.outputs if any(s in p.inputs for p in controller)]
+    den_R, num_R = _miso(controller, [*meas, _COMMAND], cmd)
+    c_r, c_e = _combine(num_R[:-1], [ell[s] for s in meas])
+    return PositionSide(
+        base=pmul(D_a, pmul(den_R, pp.det)),
+        feedback=pmul(N_a, padd(pmul(c_r, pp.a_e), pmul(c_e, pp.n))),
+        xi_path=pmul(N_a, num_R[-1]),
+        robot_base=pmul(D_a, pmul(den_R, pp.a_r)),
+        robot_feedback=pmul(N_a, c_r),
+        lead=plant.m_r * plant.m_e * float(D_a[0] * den_R[0]),
+        ell=ell,
+        plant=pp,
+    )
+
+
+@functools.lru_cache(maxsize=256)
+def _output_polynomials(plant_p: Part) -> dict:
+    """Each plant output as ``(l_r, l_e)``: ``y = l_r(s) X_r + l_e(s) X_e`` (positions and
+    velocities of the two masses), from the output rows over ``x_r, v_r, x_e, v_e``."""
+    return {
+        name: (strip(np.array([row[1], row[0]])), strip(np.array([row[3], row[2]])))
+        for name, row in zip(plant_p.outputs, plant_p.C)
+    }
+
+
+@functools.lru_cache(maxsize=256)
+def _per_unit_k_E(plant, k_E: float, plant_p: Part) -> dict:
+    """The measured signals' polynomials per unit ``k_E`` (the force loop's gain is ``k_f k_E``).
+
+    Outputs proportional to the barrier stiffness (the tip force ``f_e``: zero at ``k_E = 0``)
+    are read off the plant at unit stiffness, exactly; any other is divided by ``k_E``.
+    """
+    at = {k: _output_polynomials(plant_part(plant, k, contact=True)) for k in (0.0, 1.0)}
+    ell = _output_polynomials(plant_p)
+    out = {}
+    for name, pair in ell.items():
+        if all(not np.any(p) for p in at[0.0][name]):
+            out[name] = at[1.0][name]
+        elif k_E > 0:
+            out[name] = tuple(p / k_E for p in pair)
+        else:
+            out[name] = tuple(np.full(1, np.nan) for _ in pair)
+    return out
+
+
+def _combine(nums, ells):
+    """``(sum_j num_j l_r,j, sum_j num_j l_e,j)``."""
+    c_r, c_e = np.zeros(1), np.zeros(1)
+    for num, (l_r, l_e) in zip(nums, ells):
+        c_r = padd(c_r, pmul(num, l_r))
+        c_e = padd(c_e, pmul(num, l_e))
+    return c_r, c_e
+
+
+def _ancestors(parts, signal, stop) -> list:
+    """The parts ``signal`` depends on (through their inputs), not looking past ``stop``."""
+    defined = {s: p for p in parts for s in p.outputs}
+    seen, todo = [], [signal]
+    while todo:
+        s = todo.pop()
+        p = defined.get(s)
+        if p is None or s in stop or any(p is q for q in seen):
+            continue
+        seen.append(p)
+        todo += [w for w in p.inputs if w != ONE]
+    return seen
+
+
+@functools.lru_cache(maxsize=256)
+def _force_controller(force: tuple, measured: tuple):
+    """``(den_H, num_H0, num_H1)``: the force controller from the measured signals to ``x_i``,
+    numerators ``num_H0 + k_f num_H1`` (``k_f`` enters the force controller's feedthrough only)."""
+    den_H, num_H0 = _miso(_with_force_gain(force, 0.0), list(measured), _COMMAND)
+    _, num_H1 = _miso(_with_force_gain(force, None), list(measured), _COMMAND)
+    return den_H, num_H0, num_H1
+
+
+def _with_force_gain(parts, k_f):
+    """The force parts with the force controller's gain set to ``k_f``; ``None`` gives its
+    derivative in ``k_f`` (the feedthrough on the force error 1, the rest of ``C``, ``D`` 0)."""
+    out = []
+    for p in parts:
+        if p.name == _FORCE_PART:
+            j = len(p.inputs) - 1  # the force error (the constant, x_d, comes first)
+            D = np.zeros_like(p.D) if k_f is None else p.D.copy()
+            D[0, j] = 1.0 if k_f is None else k_f
+            p = replace(p, C=np.zeros_like(p.C) if k_f is None else p.C, D=D)
+        out.append(p)
+    return out
+
+
+def _miso(parts, inputs, output):
+    """Transfer polynomials of ``parts`` from the signals ``inputs`` to ``output``.
+
+    Returns ``den`` and a list of numerators, one per input (constant inputs left out).
+    """
+    states = [s for p in parts for s in p.states]
+    columns = [*states, *inputs, ONE]
+    state_rows, rows = interconnect(parts, columns) if parts else ({}, None)
+    n, m = len(states), len(inputs)
+    if rows is None or output not in rows:
+        if output in inputs:
+            den = np.ones(1)
+            return den, [np.ones(1) if s == output else np.zeros(1) for s in inputs]
+        raise ValueError(f"no part defines {output!r}")
+    A = np.array([state_rows[s][:n] for s in states]).reshape(n, n)
+    B = np.array([state_rows[s][n : n + m] for s in states]).reshape(n, m)
+    C = rows[output][:n].reshape(1, n)
+    D = rows[output][n : n + m].reshape(1, m)
+    den, num = transfer_polynomials(A, B, C, D)
+    return den, [strip(num[0, j]) for j in range(m)]
+
+
+def _siso(parts, signal, output):
+    """``(num, den)`` of ``parts`` from ``signal`` to ``output``; ``(1, 1)`` with no parts."""
+    if not parts:
+        return np.ones(1), np.ones(1)
+    den, (num,) = _miso(parts, [signal], output)
+    return num, den

@@ -1,0 +1,186 @@
+"""The result of a simulation: the run at its samples, its contact events and the exact state between samples."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..analysis import SteadyState, Verdict, steady_state
+from ..analysis.verdict import loop_verdict
+from ..loop import HybridLoop, Loop
+from .stepper import TAYLOR_ORDER
+
+__all__ = ["ContactEvent", "SimulationResult"]
+
+
+@dataclass(frozen=True)
+class ContactEvent:
+    """A crossing of ``x_e = x_E``: ``kind`` is ``"make"`` (into contact) or ``"break"``."""
+
+    time: float
+    kind: str
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Result of :func:`simulate`.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n+1,)
+        Sample instants ``k T`` (s); for ``T=None`` the output instants.
+    x : ndarray, shape (n+1, 4)
+        Plant state ``[x_r, v_r, x_e, v_e]`` at the samples (m, m/s).
+    x_e : ndarray, shape (n+1,)
+        End-effector position at the samples (m).
+    f_e : ndarray, shape (n+1,)
+        Contact force ``k_E max(0, x_e - x_E)`` at the samples (N).
+    u : ndarray, shape (n+1,)
+        Actuator force (N): ``u[k]`` is computed at ``t[k]`` and held on ``[t[k], t[k+1])``;
+        ``u[n]`` is what the controller outputs at the last instant.
+    q : ndarray, shape (n+1,)
+        The controller's integral of ``x_i - x_e`` at the samples (m s), the value ``u[k]`` uses.
+    states : ndarray, shape (n+1, d)
+        Every state of the loop at the samples, before the controller acts (positions absolute);
+        :attr:`state_names` names the columns (the plant's, the controller's, held values).
+    contact_times : ndarray
+        Every crossing of ``x_e = x_E`` (s), in order.
+    contact_kinds : tuple of str
+        ``"make"`` or ``"break"`` for each crossing.
+    diverged : bool
+        Whether the run was stopped because the state left :data:`DIVERGENCE_LIMIT`.
+    message : str
+        What happened, e.g. ``"completed: 5 s, 52 contact events"`` or when and why it stopped.
+    k_E, k_f, x_E, x_d, f_d, T, integrator
+        The setting simulated.
+    controller : PositionController
+    loop : Loop
+        The loop simulated (:class:`forcepos.loop.Loop`), from which the verdict comes.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    x_e: np.ndarray
+    f_e: np.ndarray
+    u: np.ndarray
+    q: np.ndarray
+    states: np.ndarray
+    contact_times: np.ndarray
+    contact_kinds: tuple
+    diverged: bool
+    message: str
+    k_E: float
+    k_f: float
+    x_E: float
+    x_d: float
+    f_d: float
+    T: float | None
+    integrator: str
+    controller: object = field(repr=False)
+    loop: Loop = field(repr=False)
+    _hybrid: HybridLoop = field(repr=False)
+    _modes: tuple = field(repr=False)
+    _seg_t: np.ndarray = field(repr=False)
+    _seg_z: np.ndarray = field(repr=False)
+    _seg_mode: np.ndarray = field(repr=False)
+
+    @property
+    def contacts(self) -> list[ContactEvent]:
+        """The crossings as :class:`ContactEvent` objects."""
+        return [ContactEvent(float(t), k) for t, k in zip(self.contact_times, self.contact_kinds)]
+
+    @property
+    def state_names(self) -> tuple:
+        """Names of the columns of :attr:`states` (the loop's states, without the constant)."""
+        return self._hybrid.names[:-1]
+
+    @property
+    def t_end(self) -> float:
+        """Last instant simulated (s); earlier than requested if the run diverged."""
+        return float(self.t[-1])
+
+    def _z_at(self, t, component: int | None = None) -> np.ndarray:
+        """Exact states at times ``t`` (all components, or just ``component`` of ``z``)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if t.ndim != 1:
+            raise ValueError(f"t must be a number or a 1-D array of times (s); got shape {t.shape}")
+        if not np.all(np.isfinite(t)) or np.any((t < 0) | (t > self.t_end * (1 + 1e-12))):
+            raise ValueError(
+                f"t must lie within the simulated span [0, {self.t_end:g}] s; got values from "
+                f"{np.min(t):g} to {np.max(t):g}"
+            )
+        seg = np.clip(np.searchsorted(self._seg_t, t, side="right") - 1, 0, len(self._seg_t) - 1)
+        tau = np.maximum(t - self._seg_t[seg], 0.0)
+        width = self._seg_z.shape[1] if component is None else 1
+        out = np.empty((len(t), width))
+        for s, mode in enumerate(self._modes):
+            sel = np.flatnonzero(self._seg_mode[seg] == s)
+            if not len(sel):
+                continue
+            i = np.minimum((tau[sel] / mode.dt).astype(int), len(mode.grid) - 1)
+            delta = tau[sel] - i * mode.dt
+            z_grid = np.matmul(mode.grid[i], self._seg_z[seg[sel], :, None])[:, :, 0]
+            # Taylor from the grid point, by Horner's rule in delta
+            if component is None:
+                terms = (z_grid @ mode.powers_flat.T).reshape(len(sel), TAYLOR_ORDER + 1, -1)
+            else:
+                terms = (z_grid @ mode.powers[:, component, :].T)[:, :, None]  # (n, K+1, 1)
+            acc = terms[:, -1, :]
+            for k in range(TAYLOR_ORDER - 1, -1, -1):
+                acc = acc * delta[:, None] + terms[:, k, :]
+            out[sel] = acc
+        offsets = self._hybrid.offsets
+        return out + (offsets if component is None else offsets[component])
+
+    def state_at(self, t) -> np.ndarray:
+        """Exact plant state ``[x_r, v_r, x_e, v_e]`` at any times within the run, shape (len(t), 4).
+
+        Between samples the state comes from the exact piecewise solution (matrix exponentials and
+        the certified local polynomials), so bouncing inside a sample is resolved.
+        """
+        return self._z_at(t)[:, : self.x.shape[1]]
+
+    def x_e_at(self, t) -> np.ndarray:
+        """End-effector position (m) at any times within the run."""
+        return self._z_at(t, component=self._hybrid.index("x_e"))[:, 0]
+
+    def f_e_at(self, t) -> np.ndarray:
+        """Contact force ``k_E max(0, x_e - x_E)`` (N) at any times within the run."""
+        return self.k_E * np.maximum(self.x_e_at(t) - self.x_E, 0.0)
+
+    def dense(self, points_per_sample: int = 20):
+        """A fine time grid with every contact instant included, for plots.
+
+        Returns
+        -------
+        t : ndarray
+            Times (s): ``points_per_sample`` per sample plus the contact instants.
+        x_e : ndarray
+            End-effector position (m).
+        f_e : ndarray
+            Contact force (N).
+        """
+        if (
+            isinstance(points_per_sample, bool)
+            or not isinstance(points_per_sample, (int, np.integer))
+            or points_per_sample < 1
+        ):
+            raise ValueError(
+                f"points_per_sample must be an integer >= 1; got {points_per_sample!r}"
+            )
+        n = len(self.t) - 1
+        grid = np.linspace(0.0, self.t_end, n * points_per_sample + 1)
+        t = np.union1d(grid, self.contact_times)
+        x_e = self.x_e_at(t)
+        return t, x_e, self.k_E * np.maximum(x_e - self.x_E, 0.0)
+
+    @property
+    def expected(self) -> SteadyState:
+        """The steady state of eqs. (19)-(24) for this run's set points."""
+        return steady_state(x_d=self.x_d, f_d=self.f_d, x_E=self.x_E, k_E=self.k_E, k_f=self.k_f)
+
+    @property
+    def verdict(self) -> Verdict:
+        """Linear stability of the loop in permanent contact, as this run's controller samples it."""
+        return loop_verdict(self.loop)

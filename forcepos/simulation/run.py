@@ -1,0 +1,223 @@
+"""``simulate``: the combined position/force loop with unilateral contact and a sampled controller (section 5), exactly."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from .._checks import check_array_finite, check_positive
+from ..analysis.verdict import loop_verdict
+from ..loop import HybridLoop, Loop
+from .result import SimulationResult
+from .stepper import Stepper
+
+__all__ = ["build_loop", "simulate", "MAX_SAMPLES", "DIVERGENCE_LIMIT"]
+
+#: Largest number of samples (or output steps) a run may have: the result keeps a few dozen
+#: floats per sample, so 2e7 samples take a few GB.
+MAX_SAMPLES = 20_000_000
+
+#: A run stops, flagged as diverged, when ``|x_r - x_E|`` or ``|x_e - x_E|`` exceeds this many
+#: times the problem's own scale: the largest of 1 mm, the set-point offset ``|x_d - x_E| +
+#: k_f |f_d|`` and the initial distances ``|x_r(0) - x_E|``, ``|x_e(0) - x_E|``.
+DIVERGENCE_LIMIT = 1e6
+
+
+def build_loop(
+    ctl,
+    *,
+    k_E: float,
+    k_f: float,
+    x_E: float,
+    x_d: float,
+    f_d: float,
+    T: float | None,
+    integrator: str = "forward",
+    output_step: float = 1e-3,
+) -> HybridLoop:
+    """The closed loop of Fig. 4 with ``H = k_f`` as a :class:`~forcepos.loop.HybridLoop` (SPEC's semantics).
+
+    ``"forward"`` (default), at each sample ``t_k``::
+
+        f_e[k] = k_E (x_e - x_E) if x_e >= x_E else 0
+        x_i[k] = x_d + k_f (f_d - f_e[k])
+        u[k]   = k5 q[k] - k1 x_r - k2 v_r - k3 x_e - k4 v_e          (eq. 9)
+        q[k+1] = q[k] + T (x_i[k] - x_e)
+
+    and ``u[k]`` is held while the plant (eqs. 1-6) switches modes in continuous time.
+    ``"analog"`` (or ``"continuous"``): ``q' = x_i - x_e`` integrated in continuous time with
+    ``x_i`` formed from the continuous ``f_e``; ``u[k] = k5 q(t_k) - k x(t_k)`` held. ``T=None``:
+    the continuous-time controller of the report's analysis, ``u = k5 q - k x`` at all times,
+    reported every ``output_step`` seconds. It is :meth:`forcepos.loop.Loop.hybrid`.
+    """
+    setting = {"k_E": k_E, "k_f": k_f, "x_E": x_E, "x_d": x_d, "f_d": f_d, "T": T}
+    return Loop(ctl, **setting, integrator=integrator, output_step=output_step).hybrid()
+
+
+def simulate(
+    ctl,
+    *,
+    k_E: float,
+    k_f: float,
+    x_E: float,
+    x_d: float,
+    f_d: float,
+    T: float | None = 0.01,
+    t_end: float,
+    integrator: str = "forward",
+    x0=None,
+    output_step: float | None = None,
+) -> SimulationResult:
+    """Simulate the combined position/force loop with unilateral contact, exactly.
+
+    The plant is piecewise linear, so it is stepped exactly: matrix exponentials of the
+    augmented ``[state; held input; 1]`` system per contact mode; inside each sample the
+    switching function ``x_e - x_E`` is certified on short sub-steps (a chord bound on its
+    curvature, or its Taylor polynomial with a remainder bound) and every crossing is located on
+    the local polynomial to rounding level. Several make/break events per sample, resting contact
+    with zero force and grazing touches are handled; no fixed-step integration is used. While no
+    event can occur, blocks of samples advance at once by powers of the sample map.
+
+    Parameters
+    ----------
+    ctl : PositionController
+    k_E : float
+        Barrier stiffness (N/m), >= 0.
+    k_f : float
+        Force-feedback gain ``H = k_f`` (m/N), >= 0.
+    x_E : float
+        Barrier location (m).
+    x_d : float
+        Desired position (m).
+    f_d : float
+        Desired contact force (N).
+    T : float or None
+        Sampling period (s), default the report's 10 ms; ``None`` for the continuous-time
+        controller of the report's analysis.
+    t_end : float
+        Duration (s), > 0; a whole number of periods (or of ``output_step`` with ``T=None``).
+    integrator : {"forward", "analog"}
+        How the sampled controller integrates ``x_i - x_e`` (see :func:`build_loop`);
+        ``"continuous"`` is accepted for ``"analog"``.
+    x0 : array_like, shape (4,), optional
+        Initial plant state ``[x_r, v_r, x_e, v_e]`` (m, m/s); default at rest at the origin.
+    output_step : float, optional
+        With ``T=None`` only: spacing of the reported instants (s), default 1 ms.
+
+    Returns
+    -------
+    SimulationResult
+
+    Examples
+    --------
+    >>> from forcepos import paper, simulate
+    >>> run = simulate(paper.FIG14.controller(), **paper.FIG14)
+    >>> round(float(run.f_e[-1]), 2)   # eq. (20): k_E k_f f_d / (1 + k_E k_f) = 99.95 N
+    99.95
+    """
+    if T is not None and output_step is not None:
+        raise ValueError(
+            f"output_step applies to the continuous-time controller (T=None) only; with a "
+            f"sampling period the run is reported at its samples; got T = {T!r} s and "
+            f"output_step = {output_step!r} s"
+        )
+    step = 1e-3 if output_step is None else output_step
+    setting = {"k_E": k_E, "k_f": k_f, "x_E": x_E, "x_d": x_d, "f_d": f_d, "T": T}
+    loop = Loop(ctl, **setting, integrator=integrator, output_step=step)
+    hybrid = loop.hybrid()
+    x_E, step = hybrid.origin, hybrid.period
+    t_end = check_positive("t_end", t_end, "s")
+    n_float = t_end / step
+    if n_float > MAX_SAMPLES:
+        raise ValueError(
+            f"t_end = {t_end:g} s with a step of {step:g} s needs {n_float:.3g} samples; at most "
+            f"{MAX_SAMPLES:.3g} fit in memory (a few GB)"
+        )
+    n = int(round(n_float))
+    if n < 1 or abs(n * step - t_end) > 1e-9 * t_end:
+        raise ValueError(
+            f"t_end must be a whole number of steps of {step:g} s; got t_end = {t_end!r} s "
+            f"({n_float:.6g} steps)"
+        )
+    plant_states = loop.parts(contact=True)[0].states
+    x0 = (
+        np.zeros(len(plant_states))
+        if x0 is None
+        else check_array_finite("x0", x0, shape=(len(plant_states),))
+    )
+    d = len(hybrid.names)
+    z = np.zeros(d)
+    z[: len(x0)] = x0 - hybrid.offsets[: len(x0)]  # barrier-relative positions
+    z[-1] = 1.0
+    i_xr, i_h = hybrid.index("x_r"), hybrid.index("x_e")
+    # the problem's length scale (m): set-point offset and initial distances from the barrier
+    k_f, f_d = loop.k_f, loop.f_d
+    scale = max(1e-3, abs(loop.x_d - x_E) + k_f * abs(f_d), abs(z[i_xr]), abs(z[i_h]))
+    stepper = Stepper(hybrid, scale)
+    limit = DIVERGENCE_LIMIT * scale
+    # In contact if x_e >= x_E (SPEC); on the surface the stepper decides by where the motion
+    # goes next.
+    out = stepper.run(z, 1 if z[i_h] >= 0 else 0, n, limit)
+    pre, post, diverged = out["pre"], out["post"], out["diverged"]
+    t = np.arange(len(pre)) * step
+    events = out["events"]
+    # Dense-output segments: every sample start and every event, in time order.
+    seg_t = np.concatenate([t, [e[0] for e in events]])
+    seg_z = np.concatenate([post, np.array([e[2] for e in events]).reshape(-1, d)])
+    seg_mode = np.concatenate([out["sample_mode"], np.array([e[3] for e in events], np.int8)])
+    order = np.argsort(seg_t, kind="stable")
+    seg_t, seg_z, seg_mode = seg_t[order], seg_z[order], seg_mode[order]
+    # an event at a sample instant (deciding the mode on the surface) supersedes the sample start
+    keep = np.append(np.diff(seg_t) > 0, True)
+    seg_t, seg_z, seg_mode = seg_t[keep], seg_z[keep], seg_mode[keep]
+    if diverged:
+        message = (
+            f"diverged: stopped at t = {t[-1]:.6g} s, where x_r or x_e would leave the simulated "
+            f"region ({limit:.3g} m from the barrier) within the next sample; "
+            + _why(loop, out["mode"])
+        )
+    else:
+        message = f"completed: {t[-1]:g} s, {len(events)} contact events"
+    states = pre[:, :-1] + hybrid.offsets[:-1]
+    if hybrid.sampled:  # the command held over each sample, as computed at its start
+        u = post[:, hybrid.index("u")]
+    else:  # the continuous-time controller's output, in the mode of each instant
+        rows = np.stack(hybrid.signals["u"])  # (2, d)
+        u = np.einsum("kd,kd->k", pre, rows[out["sample_mode"].astype(int)])
+    return SimulationResult(
+        t=t,
+        x=states[:, : len(x0)],
+        x_e=states[:, i_h],
+        f_e=loop.k_E * np.maximum(pre[:, i_h], 0.0),
+        u=u,
+        q=pre[:, hybrid.index("q")],
+        states=states,
+        contact_times=np.array([e[0] for e in events]),
+        contact_kinds=tuple(e[1] for e in events),
+        diverged=diverged,
+        message=message,
+        k_E=loop.k_E,
+        k_f=k_f,
+        x_E=x_E,
+        x_d=loop.x_d,
+        f_d=f_d,
+        T=loop.T,
+        integrator=loop.integrator,
+        controller=ctl,
+        loop=loop,
+        _hybrid=hybrid,
+        _modes=stepper.modes,
+        _seg_t=seg_t,
+        _seg_z=seg_z,
+        _seg_mode=seg_mode,
+    )
+
+
+def _why(loop: Loop, mode: int) -> str:
+    """The linear verdict of the loop the run was in when it stopped (free motion or contact)."""
+    if mode == 0:
+        v = loop_verdict(replace(loop, k_E=0.0, k_f=0.0))
+        return f"it was in free motion, where the position loop is {v.message}"
+    v = loop_verdict(loop)
+    return f"it was in contact, where the loop is {v.message}"
