@@ -1,0 +1,165 @@
+"""Drawing for the position design: the step response of Gp(s) and the plant's mode frequencies against k_E."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.lines import Line2D
+
+__all__ = [
+    "StepArtists",
+    "plot_step_response",
+    "update_step_response",
+    "ModeArtists",
+    "plot_mode_frequencies",
+    "update_mode_marker",
+]
+
+_MODE_LABELS = ("slow (robot) mode", "fast (end-effector) mode")
+
+
+@dataclass(eq=False)
+class StepArtists:
+    """Artists of a step response: the response and its final value (both Line2D)."""
+
+    ax: Axes
+    line: Line2D
+    final: Line2D
+
+
+def plot_step_response(
+    ax: Axes,
+    t,
+    y,
+    *,
+    final: float = 1.0,
+    label: str = "Gp(s), eq. (10)",
+    ylabel: str = "x_e per unit step of x_i (m/m)",
+    title: str | None = None,
+    legend: bool = True,
+) -> StepArtists:
+    """Draw a precomputed step response, e.g. of ``Gp(s)`` (eq. 10), with its final value.
+
+    Parameters
+    ----------
+    ax : Axes
+    t : array_like
+        Times (s).
+    y : array_like
+        Response (``ylabel``'s unit), same length as ``t``.
+    final : float
+        Final value drawn as a dashed line (``Gp(0) = 1``).
+    label, ylabel, title : str
+    legend : bool
+    """
+    (line,) = ax.plot(t, y, color="C0", lw=1.5, label=label)
+    fin = ax.axhline(final, color="0.4", lw=0.9, ls="--", label=f"final value {final:g}")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title)
+    if legend:
+        ax.legend(loc="lower right", fontsize="small")
+    return StepArtists(ax, line, fin)
+
+
+def update_step_response(art: StepArtists, t, y, final: float | None = None) -> StepArtists:
+    """New data for a step-response plot; rescales the axes.
+
+    Parameters
+    ----------
+    art : StepArtists
+    t, y : array_like
+        Times (s) and response.
+    final : float, optional
+        New final value; ``None`` keeps it.
+    """
+    art.line.set_data(t, y)
+    if final is not None:
+        art.final.set_ydata([final, final])
+    art.ax.relim()
+    art.ax.autoscale_view()
+    t = np.asarray(t)
+    if t.size:
+        art.ax.set_xlim(float(t[0]), float(t[-1]))
+    return art
+
+
+# ----------------------------------------------------------------------------- plant modes
+@dataclass(eq=False)
+class ModeArtists:
+    """Artists of the plant's mode frequencies against ``k_E``.
+
+    ``lines[i]`` holds ``(k_E, omega[i])``; ``current`` is the vertical line at the current
+    ``k_E`` and ``points`` the frequencies there.
+    """
+
+    ax: Axes
+    lines: tuple
+    current: Line2D
+    points: Line2D
+
+
+def plot_mode_frequencies(
+    ax: Axes,
+    k_E,
+    omega,
+    *,
+    current=None,
+    title: str | None = None,
+) -> ModeArtists:
+    """Draw the natural frequencies of the plant's two modes against the barrier stiffness.
+
+    Parameters
+    ----------
+    ax : Axes
+    k_E : array_like, shape (n,)
+        Barrier stiffnesses (N/m), > 0 (log axis).
+    omega : array_like, shape (m, n)
+        Natural frequency of each mode at each ``k_E`` (rad/s).
+    current : (float, array_like of shape (m,)), optional
+        A ``k_E`` (N/m) and the mode frequencies there (rad/s), marked.
+    title : str, optional
+    """
+    omega = np.atleast_2d(np.asarray(omega, dtype=float))
+    lines = []
+    for i, row in enumerate(omega):
+        label = _MODE_LABELS[i] if i < len(_MODE_LABELS) else f"mode {i + 1}"
+        (line,) = ax.plot(k_E, row, color=f"C{i}", lw=1.5, label=label)
+        lines.append(line)
+    vline = ax.axvline(float(np.ravel(k_E)[0]), color="C3", lw=1.0, ls=":", label="_nolegend_")
+    vline.set_visible(False)
+    (points,) = ax.plot([], [], "o", color="C3", ms=5)
+    ax.set_xscale("log")
+    ax.set_xlabel("k_E (N/m)")
+    ax.set_ylabel("natural frequency (rad/s)")
+    if title:
+        ax.set_title(title)
+    ax.legend(loc="upper left", fontsize="small")
+    art = ModeArtists(ax, tuple(lines), vline, points)
+    if current is not None:
+        update_mode_marker(art, *current)
+    return art
+
+
+def update_mode_marker(art: ModeArtists, k_E: float, omega=None) -> ModeArtists:
+    """Move the current-``k_E`` marker and, if given, the mode frequencies there.
+
+    Parameters
+    ----------
+    art : ModeArtists
+    k_E : float
+        Barrier stiffness (N/m).
+    omega : array_like, optional
+        Natural frequencies at ``k_E`` (rad/s); ``None`` hides the points.
+    """
+    art.current.set_xdata([k_E, k_E])
+    art.current.set_visible(True)
+    if omega is None:
+        art.points.set_data(np.empty(0), np.empty(0))
+    else:
+        omega = np.ravel(np.asarray(omega, dtype=float))
+        art.points.set_data(np.full(len(omega), k_E), omega)
+    return art
