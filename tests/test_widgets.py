@@ -289,13 +289,13 @@ def test_force_loop_locus_follows_a_gain_beyond_its_range(force):
 def test_moving_k_f_does_not_recompute_the_locus(force, monkeypatch):
     ex = force
     calls = []
-    real = widgets.root_locus
+    real = widgets.force_loop.root_locus
 
     def counting(*args, **kwargs):
         calls.append(args[1])
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(widgets, "root_locus", counting)
+    monkeypatch.setattr(widgets.force_loop, "root_locus", counting)
     for v in (0.001, 0.005, 0.01, 0.019):
         ex.controls["k_f"].value = v
     ex.controls["T"].value = 0.02
@@ -310,7 +310,7 @@ def test_a_gain_beyond_the_default_range_computes_one_locus_and_one_bound(force,
     ex = force
     ex.controls["k_f"].value = 0.03
     loci, bounds = [], []
-    real_rl, real_bound = widgets.root_locus, widgets.force_gain_bound
+    real_rl, real_bound = widgets.force_loop.root_locus, widgets.base.force_gain_bound
 
     def counting_rl(*args, **kwargs):
         loci.append((args[1], kwargs.get("g_max"), kwargs.get("bound")))
@@ -320,8 +320,8 @@ def test_a_gain_beyond_the_default_range_computes_one_locus_and_one_bound(force,
         bounds.append((args[1], kwargs.get("T")))
         return real_bound(*args, **kwargs)
 
-    monkeypatch.setattr(widgets, "root_locus", counting_rl)
-    monkeypatch.setattr(widgets, "force_gain_bound", counting_bound)
+    monkeypatch.setattr(widgets.force_loop, "root_locus", counting_rl)
+    monkeypatch.setattr(widgets.base, "force_gain_bound", counting_bound)
     ex.controls["k_E"].value = 1e4  # k_f k_E = 300, beyond the default 1.05 * 185.769
     assert bounds == [(1e4, None), (1e4, 0.01)]
     assert [(k_E, g_max) for k_E, g_max, _ in loci] == [(1e4, 512.0)]
@@ -612,7 +612,7 @@ def test_a_cached_run_keeps_its_verdict(sim, monkeypatch):
         return real(*args, **kwargs)
 
     monkeypatch.setattr(simulation, "stability", counting)
-    monkeypatch.setattr(widgets, "stability", counting)
+    monkeypatch.setattr(widgets.base, "stability", counting)
     ex.controls["k_f"].value = 0.002  # a new run: one verdict, the run's
     assert calls == [(1e5, 0.002)]
     expected = real(paper.controller(1), 1e5, 0.002, T=0.01)
@@ -787,7 +787,7 @@ def test_a_core_error_on_the_way_is_a_verdict(force, monkeypatch):
     def singular(*args, **kwargs):
         raise np.linalg.LinAlgError("Singular matrix")
 
-    monkeypatch.setattr(widgets, "stability", singular)
+    monkeypatch.setattr(widgets.base, "stability", singular)
     ex.controls["k_f"].value = 0.01
     assert ex.last_error is None  # an expected kind of failure, shown, not an internal error
     assert span(ex, "fp-verdict") == "cannot compute this setting: Singular matrix"

@@ -1,0 +1,532 @@
+"""The explorers' skeleton: :class:`Explorer` (controls, readout, one figure, cached updates), its state and cache."""
+
+from __future__ import annotations
+
+import base64
+import io
+import math
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import ipywidgets as widgets
+import numpy as np
+
+from .. import paper, plots
+from .._checks import check_array_finite, check_plant
+from ..analysis import ForceGainBound, Verdict, force_gain_bound, stability
+from ..design import PositionController, design_position_controller
+from ..model import Plant
+from .controls import (
+    K_E_RANGE,
+    K_F_RANGE,
+    POLE_RANGE,
+    T_RANGE,
+    check_range,
+    dropdown,
+    log_slider,
+    readout_html,
+)
+
+__all__ = ["Explorer", "State", "Memo"]
+
+_PRESETS = [("set #1", 1), ("set #2", 2), ("custom", "custom")]
+#: What a pole_set that is neither a preset's number nor five poles in the sliders' range gets.
+_BAD_POLE_SET = (
+    "pole_set must be 1, 2 or a sequence of 5 real poles p_i with {lo:g} <= -p_i <= {hi:g} 1/s "
+    "(the sliders' range); got {value!r}"
+)
+
+
+# ----------------------------------------------------------------------------- small machinery
+class Memo:
+    """A small least-recently-used cache: ``get(key, compute)``.
+
+    Parameters
+    ----------
+    size : int
+        Most entries kept; the least recently used is dropped beyond it.
+    """
+
+    def __init__(self, size: int = 64):
+        self._data: OrderedDict = OrderedDict()
+        self.size = size
+
+    def get(self, key, compute):
+        """The value cached under ``key``, else ``compute()`` cached under it.
+
+        Parameters
+        ----------
+        key : hashable
+            What the value depends on (e.g. the poles and ``k_E``).
+        compute : callable
+            Called without arguments on a miss.
+        """
+        if key in self._data:
+            self._data.move_to_end(key)
+            return self._data[key]
+        value = compute()
+        self._data[key] = value
+        if len(self._data) > self.size:
+            self._data.popitem(last=False)
+        return value
+
+
+def _check_pole_set(pole_set):
+    """``(preset, magnitudes)`` for 1, 2 or five real negative poles."""
+    if isinstance(pole_set, (int, np.integer)) and not isinstance(pole_set, bool):
+        if pole_set not in paper.POLE_SETS:
+            raise ValueError(
+                f"pole_set must be 1, 2 or a sequence of 5 negative real poles (1/s); got {pole_set!r}"
+            )
+        return int(pole_set), tuple(-p for p in paper.POLE_SETS[pole_set])
+    lo, hi = POLE_RANGE
+    try:
+        poles = check_array_finite("pole_set", pole_set, shape=(5,))
+    except (TypeError, ValueError):
+        raise ValueError(_BAD_POLE_SET.format(lo=lo, hi=hi, value=pole_set)) from None
+    if not np.all((-poles >= lo) & (-poles <= hi)):
+        raise ValueError(_BAD_POLE_SET.format(lo=lo, hi=hi, value=pole_set))
+    mags = tuple(float(-p) for p in poles)
+    return _match_preset(mags), mags
+
+
+def _match_preset(mags) -> int | str:
+    for key, preset in paper.POLE_SETS.items():
+        if np.allclose(mags, [-p for p in preset], rtol=1e-9, atol=0):
+            return key
+    return "custom"
+
+
+def _fit(text: str, width: int) -> str:
+    """``text`` cut to ``width`` characters (the figure's line; the readout has it whole)."""
+    return text if len(text) <= width else text[: width - 1] + "\u2026"
+
+
+# ----------------------------------------------------------------------------- the base class
+@dataclass
+class State:
+    """What every explorer's update holds: the settings, the design, the bounds and the verdict.
+
+    Each explorer extends it with what it shows (a locus, a step response, a run).
+
+    Attributes
+    ----------
+    poles : tuple of float
+        The poles of ``Gp(s)`` (1/s).
+    k_E : float
+        Barrier stiffness (N/m).
+    k_f : float
+        Force-feedback gain (m/N).
+    T : float or None
+        Sampling period (s); ``None`` for the continuous-time controller.
+    error : str or None
+        Why there is no design for these poles (then the rest is ``None``).
+    ctl : PositionController or None
+    bound, bound_sampled : ForceGainBound or None
+        The continuous bound of ``k_f k_E`` and, with ``T``, the sampled loop's.
+    verdict : Verdict or None
+        :func:`forcepos.stability` of the loop in contact.
+    """
+
+    poles: tuple
+    k_E: float
+    k_f: float
+    T: float | None
+    error: str | None = None
+    ctl: PositionController | None = None
+    bound: ForceGainBound | None = None
+    bound_sampled: ForceGainBound | None = None
+    verdict: Verdict | None = None
+
+    @property
+    def g(self) -> float:
+        """``k_f k_E`` (dimensionless)."""
+        return self.k_f * self.k_E
+
+
+class Explorer:
+    """What every explorer has: controls, a readout, one persistent figure, and :meth:`update`.
+
+    Not used directly: :class:`ForceLoopExplorer`, :class:`PositionDesignExplorer` and
+    :class:`SimulationExplorer` build on it. Each control's observer calls :meth:`update`, which
+    recomputes only what the changed value affects (designs, loci, bounds and runs are cached by
+    the values they depend on), moves the existing artists (``set_data``) and asks the canvas
+    for a redraw (``draw_idle``); no figure is created after construction.
+
+    Attributes
+    ----------
+    widget : ipywidgets.VBox
+        Controls, readout and figure, to display (the explorer itself displays as it too).
+    controls : dict of str -> ipywidgets control
+        By name; each control's ``description`` is its name. The pole sliders ``p1`` .. ``p5``
+        hold magnitudes ``|p_i|`` (1/s) of the real poles ``p_i = -|p_i|``; ``pole_set`` is
+        ``1``, ``2`` or ``"custom"``; ``k_E`` (N/m), ``k_f`` (m/N) and ``T`` (s) are log
+        sliders; ``continuous`` selects the continuous-time controller (``T = None``).
+    readout : ipywidgets.HTML
+        CSS class ``fp-readout``; spans ``fp-g``, ``fp-g-max``, ``fp-g-max-sampled`` and
+        ``fp-verdict`` as :func:`readout_html` describes, plus explorer-specific lines.
+    figure : matplotlib.figure.Figure
+        The one figure, an ipympl canvas under ``%matplotlib widget``.
+    axes : tuple of Axes
+    artists : dict or dataclass
+        The artists of :mod:`forcepos.plots` the explorer updates.
+    state
+        The values of the last update (controller, bounds, verdict, locus or run, ...).
+    auto_draw : bool
+        Whether a control change redraws the canvas (``False`` to time the callback alone).
+    last_update_ms : float
+        Duration of the last :meth:`update` without the canvas draw (ms).
+    last_error : Exception or None
+        The last unexpected exception a control change raised (shown in the readout, not raised).
+    """
+
+    #: The class of :attr:`state` (a ``State`` with the explorer's own fields).
+    _state_type = State
+
+    def __init__(self, plant: Plant):
+        self.plant = check_plant(plant)
+        self.controls: dict = {}
+        self.readout = widgets.HTML()
+        self.readout.add_class("fp-readout")
+        self.figure = None
+        #: Whether a control change redraws the canvas (``False`` for timing the callback alone).
+        self.auto_draw = True
+        #: Time of the last :meth:`update` without the canvas draw (ms).
+        self.last_update_ms = math.nan
+        #: The last exception a control change caused outside the expected verdicts, if any.
+        self.last_error = None
+        self._batch = 0
+        self._widget = None
+        self._image = None
+        self._designs = Memo(256)
+        self._bound_memo = Memo(128)
+
+    # -- controls ----------------------------------------------------------------------------
+    def _add_pole_controls(self, pole_set):
+        """The ``pole_set`` preset and the sliders ``p1`` .. ``p5``; ``pole_set`` is checked."""
+        preset, mags = _check_pole_set(pole_set)
+        self.controls["pole_set"] = dropdown(
+            "pole_set", _PRESETS, preset, "the report's pole sets of Gp(s) (section 5), or custom"
+        )
+        for i, m in enumerate(mags):
+            name = f"p{i + 1}"
+            self.controls[name] = log_slider(
+                name,
+                m,
+                POLE_RANGE,
+                f"|{name}| (1/s): pole {name} = -|{name}| of Gp(s), eq. (10)",
+                anchors=[-paper.POLE_SETS[k][i] for k in paper.POLE_SETS],
+                step=0.005,
+            )
+
+    def _add_gain_controls(self, k_E, k_f, T):
+        """The sliders ``k_E``, ``k_f``, ``T`` and the ``continuous`` box; the values are checked."""
+        k_E = check_range("k_E", k_E, *K_E_RANGE, "N/m")
+        k_f = check_range("k_f", k_f, *K_F_RANGE, "m/N")
+        if T is not None:
+            T = check_range("T", T, *T_RANGE, "s")
+        self.controls["k_E"] = log_slider(
+            "k_E",
+            k_E,
+            K_E_RANGE,
+            "barrier stiffness k_E (N/m)",
+            anchors=paper.K_E_VALUES,
+            fmt=",.0f",
+        )
+        self.controls["k_f"] = log_slider(
+            "k_f", k_f, K_F_RANGE, "force-feedback gain k_f (m/N)", anchors=paper.K_F_VALUES
+        )
+        self.controls["T"] = log_slider(
+            "T",
+            paper.T if T is None else T,
+            T_RANGE,
+            "sampling period T (s)",
+            anchors=[paper.T, 1e-3],
+            fmt=".3g",
+            step=0.005,
+        )
+        self.controls["continuous"] = widgets.Checkbox(
+            value=T is None,
+            description="continuous",
+            tooltip="continuous-time controller (T = None), as in the report's analysis",
+            indent=False,
+        )
+
+    def _on_change(self, change):
+        if self._batch:
+            return
+        try:
+            self._batch += 1
+            try:
+                self._control_changed(change["owner"].description, change["new"])
+            finally:
+                self._batch -= 1
+            self.update(draw=self.auto_draw)
+        except Exception as err:  # a slider callback must leave the explorer usable
+            self.last_error = err
+            self._show_internal_error(err)
+
+    def _control_changed(self, name, value):
+        """Preset logic before an update: a preset chosen loads its values."""
+        self._set_values(self._preset_values(name, value))
+
+    def _preset_values(self, name, value) -> dict:
+        """The control values that choosing ``value`` for control ``name`` loads (maybe none)."""
+        if name == "pole_set" and value != "custom":
+            return {f"p{i + 1}": -p for i, p in enumerate(paper.POLE_SETS[value])}
+        return {}
+
+    def _set_values(self, values: dict):
+        """Set several controls without an update per control (the caller updates once)."""
+        self._batch += 1
+        try:
+            for name, value in values.items():
+                self.controls[name].value = value
+        finally:
+            self._batch -= 1
+
+    def _sync_controls(self):
+        """Make the controls agree: ``T`` disabled with the continuous controller, the presets."""
+        self.controls["T"].disabled = bool(self.controls["continuous"].value)
+        self._sync_presets()
+
+    def _sync_presets(self):
+        """Show ``pole_set`` as the preset the pole sliders match, or ``custom``."""
+        if "pole_set" in self.controls:
+            mags = [self.controls[f"p{i}"].value for i in range(1, 6)]
+            self._set_values({"pole_set": _match_preset(mags)})
+
+    def poles(self) -> tuple:
+        """The poles of the sliders (1/s): ``p_i = -|p_i|``."""
+        return tuple(-float(self.controls[f"p{i}"].value) for i in range(1, 6))
+
+    def T(self):
+        """The sampling period (s), ``None`` when the continuous controller is selected."""
+        if self.controls["continuous"].value:
+            return None
+        return float(self.controls["T"].value)
+
+    def _design(self, poles):
+        """``(controller, None)`` or ``(None, message)`` for these poles; cached."""
+
+        def compute():
+            try:
+                return design_position_controller(self.plant, poles), None
+            except ValueError as err:
+                return None, f"no design: {err}"
+
+        return self._designs.get(poles, compute)
+
+    def _bounds(self, poles, ctl, k_E, T):
+        """The continuous and (with ``T``) sampled bounds of ``k_f k_E``; cached."""
+        bound = self._bound_memo.get((poles, k_E), lambda: force_gain_bound(ctl, k_E))
+        sampled = None
+        if T is not None:
+            sampled = self._bound_memo.get((poles, k_E, T), lambda: force_gain_bound(ctl, k_E, T=T))
+        return bound, sampled
+
+    def _settings(self, cls=State, poles=None, **extra):
+        """A ``cls`` holding the controls' values (``poles`` instead of the sliders' if given)."""
+        c = self.controls
+        poles = self.poles() if poles is None else poles
+        return cls(poles, float(c["k_E"].value), float(c["k_f"].value), self.T(), **extra)
+
+    def _base_state(self, poles=None, *, with_verdict=True, **extra):
+        """The explorer's state for the controls' values with the design, bounds and verdict.
+
+        Without a design, ``error`` says why and the rest stays ``None``; ``with_verdict=False``
+        leaves the verdict to the caller.
+        """
+        st = self._settings(self._state_type, poles, **extra)
+        st.ctl, st.error = self._design(st.poles)
+        if st.error is None:
+            st.bound, st.bound_sampled = self._bounds(st.poles, st.ctl, st.k_E, st.T)
+            if with_verdict:
+                st.verdict = stability(st.ctl, st.k_E, st.k_f, T=st.T)
+        return st
+
+    def _first_states(self):
+        """The state of the initial settings, and the one to build the artists from.
+
+        The second is the first unless it has no design, then it is pole set #1's.
+        """
+        state = self._compute()
+        return state, state if state.error is None else self._compute(tuple(paper.POLE_SETS[1]))
+
+    # -- display -----------------------------------------------------------------------------
+    def _controls_box(self):
+        c = self.controls
+        first = [c[n] for n in ("scenario", "pole_set") if n in c]
+        poles = [c[f"p{i}"] for i in range(1, 6)]
+        rest = [c[n] for n in ("k_E", "k_f", "T", "continuous", "f_d", "delta") if n in c]
+        return widgets.HBox(
+            [widgets.VBox([widgets.HBox(first), *poles]), widgets.VBox(rest)],
+            layout={"flex_flow": "row wrap"},
+        )
+
+    @property
+    def widget(self):
+        """The container to display: controls, readout and the figure (an ipympl canvas if available)."""
+        if self._widget is None:
+            canvas = self.figure.canvas
+            if isinstance(canvas, widgets.DOMWidget):
+                view = canvas
+                self._embed_static_image()
+            else:  # no ipympl: a static image refreshed on every update
+                self._image = widgets.Image(value=self.png(), format="png")
+                view = self._image
+            self._widget = widgets.VBox([self._controls_box(), self.readout, view])
+        return self._widget
+
+    def _repr_mimebundle_(self, **kwargs):
+        bundle = self.widget._repr_mimebundle_(**kwargs)
+        # What a saved notebook shows (it keeps no widget state), instead of a VBox repr.
+        bundle["text/plain"] = (
+            f"{type(self).__name__}: live sliders; run this cell in JupyterLab to use them"
+        )
+        return bundle
+
+    def png(self, dpi=None) -> bytes:
+        """The figure as PNG bytes (works without a frontend, e.g. under Agg or nbconvert).
+
+        Parameters
+        ----------
+        dpi : float, optional
+            Resolution (dots per inch); default the figure's.
+        """
+        buf = io.BytesIO()
+        self.figure.savefig(buf, format="png", dpi=dpi or "figure")
+        return buf.getvalue()
+
+    def draw(self):
+        """Redraw: ``draw_idle`` on an ipympl canvas, else refresh the static image if shown."""
+        if self._image is not None:
+            self._image.value = self.png()
+            return
+        self.figure.canvas.draw_idle()
+        if self._widget is not None:
+            self._embed_static_image()
+
+    def _embed_static_image(self):
+        """Without a frontend (nbconvert), keep the ipympl canvas's saved image current.
+
+        ipympl keeps a PNG of the figure in the canvas's ``_data_url`` trait only while no
+        frontend has connected (``syncing_data_url``); it is what a notebook saved with its widget
+        state shows. ipympl fills it when the canvas is displayed on its own, not when it sits in a
+        container, so the explorer does it.
+        """
+        canvas = self.figure.canvas
+        if getattr(canvas, "syncing_data_url", False) and hasattr(canvas, "_data_url"):
+            png = base64.b64encode(self.png()).decode("ascii")
+            canvas._data_url = f"data:image/png;base64,{png}"
+
+    def close(self):
+        """Release the figure (pyplot keeps ipympl figures until closed)."""
+        import matplotlib.pyplot as plt
+
+        plt.close(self.figure)
+
+    def update(self, draw: bool = True):
+        """Recompute from the current control values, update the artists and the readout.
+
+        This is what the controls' observers call. An ill-conditioned design or a loop that is
+        unstable in contact is shown as a verdict, not raised.
+
+        Parameters
+        ----------
+        draw : bool
+            Also redraw the canvas (:meth:`draw`).
+        """
+        t0 = time.perf_counter()
+        self._sync_controls()  # before the render: the figure names the preset the values match
+        try:
+            self._refresh()
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
+            # The core's way of saying a setting cannot be analysed: a verdict, not a traceback.
+            self._show_failure(f"cannot compute this setting: {err}")
+        self.last_update_ms = (time.perf_counter() - t0) * 1e3
+        if draw:
+            self.draw()
+
+    def _compute(self, poles=None) -> State:
+        raise NotImplementedError
+
+    def _refresh(self):
+        self.state = self._compute()
+        self._render(self.state)
+
+    def _finish(self, state):
+        """End of construction: first render, layout computed once and frozen, observers on."""
+        for ax in self.axes:  # fewer tick labels: text is most of a draw
+            for name in ("x", "y"):
+                if getattr(ax, f"get_{name}scale")() == "linear":
+                    ax.locator_params(axis=name, nbins=5)
+        self.state = state
+        self._sync_controls()
+        self._render(state)
+        self.relayout()
+        # ipympl lets the user resize the canvas: lay out again for the new size.
+        self.figure.canvas.mpl_connect("resize_event", lambda event: self.relayout())
+        for c in self.controls.values():  # the sliders update while dragged (continuous_update)
+            c.observe(self._on_change, names="value")
+
+    def relayout(self):
+        """Lay the figure out again (constrained layout, once) and freeze it.
+
+        Constrained layout costs about as much as the rest of a draw (it measures every text
+        twice); the explorers run it once and keep the axes where it put them, with a verdict
+        of a fixed two lines. It runs again when the canvas is resized (ipympl); call it after
+        changing the figure's size by hand.
+        """
+        from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+        engine = ConstrainedLayoutEngine()
+        self.figure.set_layout_engine(engine)
+        engine.execute(self.figure)
+        self.figure.set_layout_engine("none")
+
+    def _say(self, head: str, verdict: str, ok):
+        """The figure's verdict: exactly two lines, each cut to the figure's width."""
+        width = int(self.figure.get_figwidth() * 72 / (0.6 * self._verdict.get_fontsize()))
+        plots.update_verdict(self._verdict, f"{_fit(head, width)}\n{_fit(verdict, width)}", ok=ok)
+
+    def _stale_artists(self):
+        """The artists that depend on the design (faded while there is none)."""
+        return self.artists
+
+    def _current_g(self) -> float:
+        return self._settings().g
+
+    def _readout(self, st: State, rows):
+        """The readout of a state with a design: ``g``, the bounds, the verdict and ``rows``."""
+        sampled = st.bound_sampled
+        self.readout.value = readout_html(
+            st.g,
+            st.bound.g_max,
+            None if sampled is None else sampled.g_max,
+            st.verdict.message,
+            ok=st.verdict.stable,
+            rows=rows,
+        )
+
+    @staticmethod
+    def _bound_rows(st: State):
+        rows = [("bound, continuous", st.bound.describe(), "fp-bound")]
+        if st.bound_sampled is not None:
+            rows.append(
+                (f"bound, T = {st.T * 1e3:.4g} ms", st.bound_sampled.describe(), "fp-bound-sampled")
+            )
+        return rows
+
+    def _show_failure(self, message: str, head: str = "no result for this setting"):
+        """Fade the design-dependent artists and show ``message`` as the verdict."""
+        plots.set_stale(self._stale_artists(), True)
+        self._say(head, message, ok=False)
+        self.readout.value = readout_html(self._current_g(), None, None, message, ok=False)
+
+    def _show_internal_error(self, err):
+        message = f"internal error ({type(err).__name__}): {err}"
+        self.readout.value = readout_html(self._current_g(), None, None, message, ok=False)
+        if getattr(self, "_verdict", None) is not None:
+            self._say("the explorer could not update", message, ok=False)

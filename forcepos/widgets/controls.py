@@ -1,0 +1,253 @@
+"""The explorers' controls: slider ranges, slider and dropdown factories on log grids, range checks, readout text."""
+
+from __future__ import annotations
+
+import html
+import math
+
+import ipywidgets as widgets
+
+from .. import plots
+from .._checks import check_real
+
+__all__ = [
+    "POLE_RANGE",
+    "K_E_RANGE",
+    "K_F_RANGE",
+    "T_RANGE",
+    "F_D_RANGE",
+    "DELTA_RANGE",
+    "check_range",
+    "log_slider",
+    "linear_slider",
+    "dropdown",
+    "readout_html",
+    "pole_text",
+    "sampling_text",
+]
+
+#: Range of the pole sliders: magnitudes ``|p_i|`` (1/s) of the real poles ``p_i = -|p_i|``.
+POLE_RANGE = (1e-2, 1e4)
+#: Range of the barrier stiffness slider ``k_E`` (N/m).
+K_E_RANGE = (1e2, 1e6)
+#: Range of the force-feedback gain slider ``k_f`` (m/N).
+K_F_RANGE = (1e-5, 1.0)
+#: Range of the sampling-period slider ``T`` (s).
+T_RANGE = (1e-3, 5e-2)
+#: Range of the desired-force slider ``f_d`` (N).
+F_D_RANGE = (0.0, 500.0)
+#: Range of the position-error slider ``delta = x_d - x_E`` (m).
+DELTA_RANGE = (-5e-3, 1e-2)
+
+_SLIDER_LAYOUT = {"width": "340px"}
+_STYLE = {"description_width": "4.5em"}
+
+
+# ----------------------------------------------------------------------------- controls
+def check_range(name: str, value, lo: float, hi: float, unit: str) -> float:
+    """Return ``value`` as a float if it lies in ``[lo, hi]``, else raise ``ValueError``.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, for the message.
+    value : float
+        Must be a finite real number.
+    lo, hi : float
+        The range (a slider's), in ``unit``.
+    unit : str
+        Unit of ``value``, for the message (e.g. ``"N/m"``).
+
+    Returns
+    -------
+    float
+    """
+    value = check_real(name, value)
+    if not lo <= value <= hi:
+        raise ValueError(f"{name} must lie in [{lo:g}, {hi:g}] {unit}; got {value!r}")
+    return value
+
+
+def _log_grid(rng, step, anchors):
+    """``(min, max, step)`` exponents of a log slider whose grid holds every value in ``anchors``.
+
+    The browser's slider puts its handle on the grid ``min + k step`` (in the exponent) and, with
+    ``continuous_update``, sends that grid value back to the kernel as soon as it is shown: a
+    value off the grid would silently become another (the report's pole 9 1/s would turn into
+    8.913 1/s). The step is adjusted (to within a few per cent) so that the anchors, e.g. the
+    same slider's values in pole sets #1 and #2, are all grid points, and the range is widened
+    to whole steps around ``rng``.
+    """
+    logs = sorted({math.log10(a) for a in anchors})
+    origin = logs[0]
+    if len(logs) > 1:
+        span = logs[-1] - logs[0]
+        step = span / max(1, round(span / step))
+    lo = origin - math.ceil((origin - math.log10(rng[0])) / step - 1e-9) * step
+    hi = origin + math.ceil((math.log10(rng[1]) - origin) / step - 1e-9) * step
+    return lo, hi, step
+
+
+def log_slider(name, value, rng, tooltip, *, anchors, fmt=".4g", step=0.01):
+    """A base-10 log slider over at least ``rng`` whose grid holds every value in ``anchors``.
+
+    Parameters
+    ----------
+    name : str
+        Its ``description`` (the explorers find controls by it).
+    value : float
+        Initial value (> 0).
+    rng : (float, float)
+        Range to cover (> 0); widened to whole grid steps.
+    tooltip : str
+    anchors : sequence of float
+        Values (> 0) that must be grid points, e.g. the report's values of this slider.
+    fmt : str
+        ``readout_format``.
+    step : float
+        Approximate step in the exponent; adjusted so that the anchors lie on the grid.
+
+    Returns
+    -------
+    ipywidgets.FloatLogSlider
+        With ``continuous_update`` (it updates while dragged).
+    """
+    lo, hi, step = _log_grid(rng, step, anchors)
+    return widgets.FloatLogSlider(
+        value=value,
+        base=10,
+        min=lo,
+        max=hi,
+        step=step,
+        description=name,
+        readout_format=fmt,
+        tooltip=tooltip,
+        continuous_update=True,
+        style=_STYLE,
+        layout=_SLIDER_LAYOUT,
+    )
+
+
+def linear_slider(name, value, rng, unit, tooltip, *, step, fmt):
+    """A linear slider over ``rng``; ``value`` is checked to lie in it.
+
+    Parameters
+    ----------
+    name : str
+        Its ``description`` (the explorers find controls by it).
+    value : float
+        Initial value, in ``rng`` (else ``ValueError``, see :func:`check_range`).
+    rng : (float, float)
+        Range, in ``unit``.
+    unit : str
+        Unit of ``value``, for the error message.
+    tooltip : str
+    step : float
+        Step (``unit``).
+    fmt : str
+        ``readout_format``.
+
+    Returns
+    -------
+    ipywidgets.FloatSlider
+    """
+    return widgets.FloatSlider(
+        value=check_range(name, value, *rng, unit),
+        min=rng[0],
+        max=rng[1],
+        step=step,
+        description=name,
+        readout_format=fmt,
+        tooltip=tooltip,
+        style=_STYLE,
+        layout=_SLIDER_LAYOUT,
+    )
+
+
+def dropdown(name, options, value, tooltip):
+    """A dropdown in the explorers' style.
+
+    Parameters
+    ----------
+    name : str
+        Its ``description`` (the explorers find controls by it).
+    options : sequence of (str, object)
+        Label and value of each choice.
+    value : object
+        Initial value, one of the options' values.
+    tooltip : str
+
+    Returns
+    -------
+    ipywidgets.Dropdown
+    """
+    return widgets.Dropdown(
+        options=options,
+        value=value,
+        description=name,
+        tooltip=tooltip,
+        style=_STYLE,
+        layout={"width": "200px"},
+    )
+
+
+# ----------------------------------------------------------------------------- readout text
+def readout_html(g: float, g_max, g_max_sampled, verdict: str, *, ok=None, rows=()) -> str:
+    """The readout of every explorer, as HTML with the browser tests' span classes.
+
+    ``<span class="fp-g">`` holds ``f"{g:.6g}"`` (the current ``k_f k_E``),
+    ``<span class="fp-g-max">`` the continuous bound ``f"{g_max:.6g}"``,
+    ``<span class="fp-g-max-sampled">`` the sampled bound (or ``n/a``) and
+    ``<span class="fp-verdict">`` the verdict text (``forcepos.stability(...).message``, or why
+    there is none). Each span holds text only; ``rows`` adds ``(label, text, css_class)`` lines.
+
+    Parameters
+    ----------
+    g : float
+        ``k_f k_E`` (dimensionless).
+    g_max, g_max_sampled : float or None
+        Bounds; ``None`` shows ``n/a``.
+    verdict : str
+    ok : bool or None
+        Colour of the verdict line (green stable, red unstable/failed).
+    rows : sequence of (str, str, str)
+    """
+
+    def num(x):
+        return "n/a" if x is None else f"{x:.6g}"
+
+    color = plots.VERDICT_COLORS[ok]
+    lines = [
+        f'<b>k_f k_E</b> = <span class="fp-g">{num(g)}</span> &nbsp; '
+        f'<b>max k_f k_E</b>: continuous <span class="fp-g-max">{num(g_max)}</span>, '
+        f'sampled <span class="fp-g-max-sampled">{num(g_max_sampled)}</span>',
+        f'<b style="color:{color}"><span class="fp-verdict">{html.escape(verdict)}</span></b>',
+    ]
+    for label, text, css in rows:
+        lines.append(f'{html.escape(label)}: <span class="{css}">{html.escape(text)}</span>')
+    return '<div style="line-height:1.45">' + "<br>".join(lines) + "</div>"
+
+
+def pole_text(p) -> str:
+    """A pole as the readouts show it: ``"-4.5"`` or ``"-0.5 ± j226"`` (4 significant digits).
+
+    Parameters
+    ----------
+    p : complex
+        The pole (1/s); the sign of its imaginary part is not shown.
+    """
+    p = complex(p)
+    if p.imag == 0:
+        return f"{p.real:.4g}"
+    return f"{p.real:.4g} ± j{abs(p.imag):.4g}"
+
+
+def sampling_text(T) -> str:
+    """The controller a setting uses: ``"continuous controller"`` or ``"sampled, T = 10 ms"``.
+
+    Parameters
+    ----------
+    T : float or None
+        Sampling period (s); ``None`` for the continuous-time controller.
+    """
+    return "continuous controller" if T is None else f"sampled, T = {T * 1e3:.4g} ms"

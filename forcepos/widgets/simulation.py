@@ -1,0 +1,221 @@
+"""The simulation explorer: time responses of the combined loop with unilateral contact (Figs. 8-15)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import paper, plots
+from .._checks import check_integer
+from ..model import Plant
+from ..simulation import SimulationResult, simulate
+from .base import Explorer, Memo, State
+from .controls import DELTA_RANGE, F_D_RANGE, dropdown, linear_slider, sampling_text
+
+__all__ = ["SimulationExplorer"]
+
+
+@dataclass(kw_only=True)
+class _SimState(State):
+    f_d: float
+    delta: float
+    run: SimulationResult | None = None
+    dense: tuple | None = field(default=None, repr=False)
+
+
+def _scenario_of(scenario) -> paper.Scenario:
+    if isinstance(scenario, paper.Scenario):
+        return scenario
+    if isinstance(scenario, (int, np.integer)) and not isinstance(scenario, bool):
+        if int(scenario) in paper.SCENARIOS:
+            return paper.SCENARIOS[int(scenario)]
+    raise ValueError(
+        "scenario must be a forcepos.paper.Scenario or a figure number in "
+        f"{sorted(paper.SCENARIOS)}; got {scenario!r}"
+    )
+
+
+class SimulationExplorer(Explorer):
+    """Time responses of the combined position/force loop with unilateral contact (Figs. 8-15).
+
+    ``u`` (held between samples), ``x_e`` and ``f_e`` from the exact simulation, between samples
+    included, with the barrier and the steady state of eqs. (19)-(24); the verdict of the loop in
+    permanent contact and the bounds are in the readout and the figure. ``x_d = x_E + delta``;
+    ``x_E``, the start state and the duration come from the scenario (the duration is rounded to
+    a whole number of sampling periods).
+
+    Parameters
+    ----------
+    scenario : forcepos.paper.Scenario or int
+        E.g. ``paper.FIG8`` or ``8``; the ``scenario`` control loads the others.
+    plant : Plant
+    max_points : int
+        Most points of the dense output drawn (between 1 and 20 per sample).
+    figsize : (float, float)
+        Inches.
+
+    Notes
+    -----
+    See :class:`Explorer` for the attributes. ``controls``: ``scenario`` (a figure number or
+    ``"custom"``; choosing one loads its settings), ``pole_set``, ``p1`` .. ``p5``, ``k_E``,
+    ``k_f``, ``T``, ``continuous``, ``f_d`` (N) and ``delta`` (m). ``state`` holds ``ctl``,
+    ``run`` (the :class:`~forcepos.SimulationResult`), ``dense``, ``bound``, ``bound_sampled``
+    and ``verdict`` (of the loop in permanent contact).
+    """
+
+    _state_type = _SimState
+
+    def __init__(
+        self,
+        scenario=paper.FIG8,
+        *,
+        plant: Plant = paper.PLANT,
+        max_points: int = 5000,
+        figsize=(9.6, 7.0),
+    ):
+        super().__init__(plant)
+        sc = _scenario_of(scenario)
+        self.max_points = check_integer("max_points", max_points, minimum=100)
+        self.base = sc
+        key = next((k for k, v in paper.SCENARIOS.items() if v == sc), "custom")
+        self.controls["scenario"] = dropdown(
+            "scenario",
+            [(v.figure, k) for k, v in paper.SCENARIOS.items()] + [("custom", "custom")],
+            key,
+            "load the settings of a section-5 figure",
+        )
+        self._add_pole_controls(sc.pole_set)
+        self._add_gain_controls(sc.k_E, sc.k_f, sc.T)
+        self.controls["f_d"] = linear_slider(
+            "f_d", sc.f_d, F_D_RANGE, "N", "desired contact force f_d (N)", step=0.5, fmt=".4g"
+        )
+        self.controls["delta"] = linear_slider(
+            "delta",
+            sc.x_d - sc.x_E,
+            DELTA_RANGE,
+            "m",
+            "position error delta = x_d - x_E (m)",
+            step=1e-5,
+            fmt=".5f",
+        )
+        self._runs = Memo(16)
+
+        self.figure, axes = plots.new_figure(3, 1, figsize=figsize, sharex=True)
+        self.axes = tuple(axes)
+        state, seed = self._first_states()
+        self.artists = plots.plot_time_response(self.axes, seed.run, dense=seed.dense)
+        self._verdict = plots.add_verdict(self.figure, "\n")
+        self._finish(state)
+
+    def _control_changed(self, name, value):
+        if name == "scenario" and value != "custom":
+            self.base = paper.SCENARIOS[value]  # x_E, the start state and the duration
+        super()._control_changed(name, value)
+
+    def _preset_values(self, name, value) -> dict:
+        if name != "scenario" or value == "custom":
+            return super()._preset_values(name, value)
+        sc = paper.SCENARIOS[value]
+        values = super()._preset_values("pole_set", sc.pole_set)
+        values.update(
+            pole_set=sc.pole_set,
+            k_E=sc.k_E,
+            k_f=sc.k_f,
+            continuous=sc.T is None,
+            f_d=sc.f_d,
+            delta=sc.x_d - sc.x_E,
+        )
+        if sc.T is not None:
+            values["T"] = sc.T
+        return values
+
+    def _sync_presets(self):
+        super()._sync_presets()
+        c = self.controls
+        key = "custom"
+        for k, sc in paper.SCENARIOS.items():
+            same = (
+                c["pole_set"].value == sc.pole_set
+                and math.isclose(c["k_E"].value, sc.k_E, rel_tol=1e-9)
+                and math.isclose(c["k_f"].value, sc.k_f, rel_tol=1e-9)
+                and self.T() == sc.T
+                and math.isclose(c["f_d"].value, sc.f_d, rel_tol=1e-9, abs_tol=1e-12)
+                and math.isclose(c["delta"].value, sc.x_d - sc.x_E, rel_tol=1e-9, abs_tol=1e-12)
+                and sc.x_E == self.base.x_E
+                and sc.x0 == self.base.x0
+                and sc.t_end == self.base.t_end
+            )
+            if same:
+                key = k
+                break
+        self._set_values({"scenario": key})
+
+    def t_end(self) -> float:
+        """Duration of the runs (s): the scenario's, rounded to a whole number of periods."""
+        T = self.T()
+        step = 1e-3 if T is None else T
+        return max(1, round(self.base.t_end / step)) * step
+
+    def _compute(self, poles=None) -> _SimState:
+        c = self.controls
+        st = self._base_state(
+            poles, with_verdict=False, f_d=float(c["f_d"].value), delta=float(c["delta"].value)
+        )
+        if st.error:
+            return st
+        poles, k_E, k_f, T, f_d, delta = st.poles, st.k_E, st.k_f, st.T, st.f_d, st.delta
+        base = self.base
+        t_end = self.t_end()
+        key = (poles, k_E, k_f, T, f_d, delta, base.x_E, base.x0, t_end)
+
+        def run():
+            r = simulate(
+                st.ctl,
+                k_E=k_E,
+                k_f=k_f,
+                x_E=base.x_E,
+                x_d=base.x_E + delta,
+                f_d=f_d,
+                T=T,
+                t_end=t_end,
+                x0=base.x0,
+            )
+            n = len(r.t) - 1
+            # The run's verdict is stability() of its loop in permanent contact: kept with it.
+            return r, r.dense(max(1, min(20, self.max_points // n))), r.verdict
+
+        st.run, st.dense, st.verdict = self._runs.get(key, run)
+        return st
+
+    def _render(self, st: _SimState):
+        a = self.artists
+        c = self.controls
+        label = next((lab for lab, v in c["scenario"].options if v == c["scenario"].value), "")
+        head = (
+            f"{label}: k_E = {st.k_E:,.0f} N/m, k_f = {st.k_f:.4g} m/N, f_d = {st.f_d:g} N, "
+            f"delta = {st.delta * 1e3:.4g} mm, {sampling_text(st.T)}"
+        )
+        if st.error:
+            self._show_failure(st.error, head)
+            return
+        plots.set_stale(self._stale_artists(), False)
+        plots.update_time_response(a, st.run, dense=st.dense)
+        ok = st.verdict.stable and not st.run.diverged
+        self._say(head, f"in permanent contact: {st.verdict.message}; run: {st.run.message}", ok=ok)
+        ss = st.run.expected
+        where = "on the barrier" if ss.in_contact else "off the barrier"
+        self._readout(
+            st,
+            [
+                ("run", st.run.message, "fp-run"),
+                (
+                    "steady state, eqs. (19)-(24)",
+                    f"x_e = {ss.y * 1e3:.6g} mm ({where}), f_e = {ss.f_e:.6g} N, "
+                    f"e_y = {ss.e_y * 1e3:.4g} mm, e_f = {ss.e_f:.4g} N",
+                    "fp-steady-state",
+                ),
+                *self._bound_rows(st),
+            ],
+        )
