@@ -2,79 +2,12 @@
 
 # figure: new_figure, verdict text, stale artists; planes: root loci (Figs. 6, 7) and pole maps;
 # time_response: simulation runs (Figs. 8-15); design: the step of Gp(s) and the plant's modes.
+# Every public name of these modules is re-exported here.
 
-from .design import (
-    ModeArtists,
-    StepArtists,
-    plot_mode_frequencies,
-    plot_step_response,
-    update_mode_marker,
-    update_step_response,
-)
-from .figure import (
-    STALE_ALPHA,
-    VERDICT_COLORS,
-    add_verdict,
-    new_figure,
-    set_stale,
-    update_verdict,
-)
-from .planes import (
-    PoleMapArtists,
-    RootLocusArtists,
-    plot_pole_map,
-    plot_root_locus,
-    plot_root_locus_grid,
-    plot_root_locus_zoom,
-    root_locus_limits,
-    root_locus_zoom_extent,
-    update_pole_map,
-    update_root_locus,
-    update_root_locus_marker,
-)
-from .time_response import (
-    ComparedArtists,
-    NearBarrierArtists,
-    TimeResponseArtists,
-    plot_compared_responses,
-    plot_near_barrier,
-    plot_run,
-    plot_time_response,
-    update_near_barrier,
-    update_time_response,
-)
+from . import design, figure, planes, time_response
+from .design import *  # noqa: F403
+from .figure import *  # noqa: F403
+from .planes import *  # noqa: F403
+from .time_response import *  # noqa: F403
 
-__all__ = [
-    "new_figure",
-    "RootLocusArtists",
-    "plot_root_locus",
-    "plot_root_locus_zoom",
-    "plot_root_locus_grid",
-    "update_root_locus",
-    "update_root_locus_marker",
-    "root_locus_limits",
-    "root_locus_zoom_extent",
-    "TimeResponseArtists",
-    "plot_time_response",
-    "update_time_response",
-    "NearBarrierArtists",
-    "plot_near_barrier",
-    "update_near_barrier",
-    "ComparedArtists",
-    "plot_compared_responses",
-    "plot_run",
-    "StepArtists",
-    "plot_step_response",
-    "update_step_response",
-    "ModeArtists",
-    "plot_mode_frequencies",
-    "update_mode_marker",
-    "PoleMapArtists",
-    "plot_pole_map",
-    "update_pole_map",
-    "add_verdict",
-    "update_verdict",
-    "set_stale",
-    "VERDICT_COLORS",
-    "STALE_ALPHA",
-]
+__all__ = [*figure.__all__, *planes.__all__, *time_response.__all__, *design.__all__]

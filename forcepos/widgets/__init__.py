@@ -1,32 +1,20 @@
 """Live explorers for the notebooks: ipywidgets controls wired to the forcepos core and to forcepos.plots."""
 
-# controls: ranges, slider factories, readout text; base: Explorer, its state and cache;
-# force_loop, position_design, simulation: one explorer each.
+# controls: slider ranges and factories, range checks, readout text; base: Explorer, its state
+# and cache; force_loop, position_design, simulation: one explorer each.
+# Every public name of these modules is re-exported here.
 
-from .base import Explorer
-from .controls import (
-    DELTA_RANGE,
-    F_D_RANGE,
-    K_E_RANGE,
-    K_F_RANGE,
-    POLE_RANGE,
-    T_RANGE,
-    readout_html,
-)
-from .force_loop import ForceLoopExplorer
-from .position_design import PositionDesignExplorer
-from .simulation import SimulationExplorer
+from . import base, controls, force_loop, position_design, simulation
+from .base import *  # noqa: F403
+from .controls import *  # noqa: F403
+from .force_loop import *  # noqa: F403
+from .position_design import *  # noqa: F403
+from .simulation import *  # noqa: F403
 
 __all__ = [
-    "Explorer",
-    "PositionDesignExplorer",
-    "ForceLoopExplorer",
-    "SimulationExplorer",
-    "readout_html",
-    "POLE_RANGE",
-    "K_E_RANGE",
-    "K_F_RANGE",
-    "T_RANGE",
-    "F_D_RANGE",
-    "DELTA_RANGE",
+    *base.__all__,
+    *force_loop.__all__,
+    *position_design.__all__,
+    *simulation.__all__,
+    *controls.__all__,
 ]
