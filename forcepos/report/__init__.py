@@ -1,0 +1,82 @@
+"""Offline HTML report: ``python -m forcepos report [--out reports/] [--with-code] [--notebooks DIR]``.
+
+Executes every notebook ``DIR/[0-9]*.ipynb`` (sorted by name) top to bottom in a fresh kernel of
+the running Python (the ``python3`` kernel of this environment, whatever kernelspecs are
+installed elsewhere), then writes one self-contained HTML page per notebook and an ``index.html``
+that links them, each with a one-line summary.
+
+The pages load nothing from the network and need no JavaScript:
+
+- figures are embedded as ``data:`` URIs (PNG);
+- nbconvert's CDN scripts (require.js, MathJax, Mermaid, the Jupyter widgets HTML manager) are
+  left out of the template;
+- LaTeX math in Markdown is converted to MathML by latex2mathml, which browsers render natively
+  (no MathJax from a CDN), ``\tag{}`` as an equation number; the TeX stays in a ``data-tex``
+  attribute, and whatever latex2mathml cannot convert is shown as TeX source in a code font;
+- a live widget (an ipywidgets explorer, an ipympl figure) appears as a static snapshot of its
+  state at the end of the run: the figure as a PNG drawn by the kernel from the figure itself,
+  the readouts' HTML, each slider's name and value, and a note that the sliders need JupyterLab.
+
+Every page is checked before it is written: a ``<script src>``, ``<link href>``, ``<img src>``
+(or other embedded resource), CSS ``@import`` or ``url(...)`` that is not a ``data:`` URI or an
+in-page reference makes that notebook fail.
+
+Summary convention
+------------------
+The index shows one line per notebook, taken from the notebook itself, first match wins:
+
+1. the first line of executed output (stdout, or a ``text/plain`` / ``text/markdown`` result)
+   that starts with ``Summary:``, e.g. ``print(f"Summary: Figs. 8-12 reproduced; ...")``.
+   Printed by the notebook, it can state what the run actually computed;
+2. else the first Markdown paragraph that starts with ``Summary:`` (emphasis allowed:
+   ``**Summary:** both tables reproduced ...``), joined into one line;
+3. else the first paragraph of the first Markdown cell tagged ``summary``;
+4. else "no summary".
+
+Cell tags honoured: ``remove-cell`` (left out), ``remove-input`` (code hidden even with
+``--with-code``), ``remove-output`` (outputs left out), ``raises-exception`` (an error there is
+expected and does not fail the notebook), ``skip-execution`` (not run).
+
+The command line is :func:`add_arguments` + :func:`run`; :func:`build_report` does the work.
+
+Modules, one job each: :mod:`.notebooks` (finding the notebooks, nbformat names),
+:mod:`.execute` (the kernel runner), :mod:`.summary` (the summary convention),
+:mod:`.widgets_static` (widget snapshots), :mod:`.mathml` (TeX to MathML), :mod:`.html` (the
+pages and the index; page template and CSS in ``templates/``), :mod:`.offline` (the offline
+check), :mod:`.build` (the driver and its progress loop), :mod:`.cli` (the command line).
+"""
+
+from .build import NotebookResult, build_report, each_with_progress
+from .cli import add_arguments, main, parse_seconds, run
+from .execute import ReportError, execute_notebook, save_executed
+from .html import export_html
+from .mathml import tex_to_html
+from .notebooks import NOTEBOOK_GLOB, WIDGET_STATE, WIDGET_VIEW, find_notebooks
+from .offline import remote_resources
+from .summary import NO_SUMMARY, SUMMARY_PREFIX, SUMMARY_TAG, find_summary
+from .widgets_static import WIDGET_NOTE_CLASS
+
+__all__ = [
+    "NotebookResult",
+    "ReportError",
+    "add_arguments",
+    "run",
+    "main",
+    "build_report",
+    "each_with_progress",
+    "find_notebooks",
+    "execute_notebook",
+    "export_html",
+    "find_summary",
+    "remote_resources",
+    "save_executed",
+    "parse_seconds",
+    "tex_to_html",
+    "NOTEBOOK_GLOB",
+    "SUMMARY_PREFIX",
+    "SUMMARY_TAG",
+    "NO_SUMMARY",
+    "WIDGET_VIEW",
+    "WIDGET_STATE",
+    "WIDGET_NOTE_CLASS",
+]

@@ -1,0 +1,188 @@
+"""The report's driver: every notebook executed, exported and checked, then the index."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from .execute import ReportError, execute_notebook
+from .html import export_html, index_html
+from .notebooks import NOTEBOOK_GLOB, find_notebooks
+from .offline import remote_resources
+from .summary import NO_SUMMARY, find_summary
+
+__all__ = ["NotebookResult", "build_report", "each_with_progress"]
+
+
+@dataclass
+class NotebookResult:
+    """One notebook of the report.
+
+    Attributes
+    ----------
+    name : str
+        The notebook's file name.
+    source : Path
+        The notebook file.
+    page : Path or None
+        Its page, or ``None`` when none could be written.
+    summary : str
+        Its one-line summary (:func:`forcepos.report.find_summary`).
+    seconds : float
+        Wall time of its execution and export.
+    error : ReportError or None
+        Why it failed, or ``None``.
+    """
+
+    name: str
+    source: Path
+    page: Path | None
+    summary: str
+    seconds: float
+    error: ReportError | None = None
+
+    @property
+    def ok(self) -> bool:
+        """Whether the notebook ran to the end and its page was written."""
+        return self.error is None
+
+
+def _print(*args, **kwargs):
+    print(*args, **kwargs, flush=True)
+
+
+def each_with_progress(
+    paths: list[Path],
+    work: Callable[[Path], tuple],
+    *,
+    done: str = "ok",
+    progress: Callable[..., None] | None = _print,
+) -> list[tuple]:
+    """``work(path)`` for each of ``paths``, each with a progress line.
+
+    Parameters
+    ----------
+    paths : list of Path
+        The notebooks.
+    work : callable
+        ``work(path)`` returns ``(value, ReportError or None)``.
+    done : str
+        The word for success in the progress line ``[i/n] name ... ok (3.1 s)``; ``FAILED``
+        and an indented ``error:`` line on failure.
+    progress : callable or None
+        Called like ``print`` (``end=""`` then the outcome); ``None`` for silence.
+
+    Returns
+    -------
+    list of tuple
+        ``(value, error, seconds)`` per path, in order.
+    """
+    say = progress or (lambda *a, **k: None)
+    outcomes = []
+    for i, path in enumerate(paths, 1):
+        say(f"[{i}/{len(paths)}] {path.name} ... ", end="")
+        t0 = time.perf_counter()
+        value, error = work(path)
+        seconds = time.perf_counter() - t0
+        say(f"{done if error is None else 'FAILED'} ({seconds:.1f} s)")
+        if error is not None:
+            say(f"  error: {error.describe()}")
+        outcomes.append((value, error, seconds))
+    return outcomes
+
+
+def build_report(
+    notebooks: Path | str | Iterable[Path | str] = "notebooks",
+    out: Path | str = "reports",
+    *,
+    with_code: bool = False,
+    timeout: float | None = 600,
+    progress: Callable[..., None] | None = _print,
+) -> list[NotebookResult]:
+    """Execute the notebooks and write ``out/<name>.html`` for each and ``out/index.html``.
+
+    Parameters
+    ----------
+    notebooks : directory or iterable of notebook paths
+        A directory is searched for ``[0-9]*.ipynb`` (sorted by name).
+    out : directory
+        Created if missing; existing pages of the same names are replaced.
+    with_code : bool
+        Show the code cells (hidden by default).
+    timeout : float or None
+        Per-cell time limit in seconds.
+    progress : callable or None
+        Called like ``print`` with ``[i/n] name ... ok (3.1 s)`` lines (``end=""`` then the
+        outcome); ``None`` for silence.
+
+    Returns
+    -------
+    list of NotebookResult
+        One per notebook; a failed notebook still gets a page (its outputs up to the failing
+        cell, the cell's code and error shown) and is marked in the index.
+
+    Raises
+    ------
+    FileNotFoundError
+        When there is no notebook to run.
+    """
+    if isinstance(notebooks, str | Path):
+        directory = Path(notebooks)
+        if not directory.is_dir():
+            raise FileNotFoundError(f"notebooks directory {str(directory)!r} does not exist")
+        paths = find_notebooks(directory)
+        if not paths:
+            raise FileNotFoundError(
+                f"no notebooks matching {NOTEBOOK_GLOB!r} in {str(directory)!r}"
+            )
+    else:
+        paths = [Path(p) for p in notebooks]
+        if not paths:
+            raise FileNotFoundError("no notebooks given")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    def build_page(path: Path):
+        nb, snapshots, error = execute_notebook(path, timeout=timeout)
+        summary = find_summary(nb) or NO_SUMMARY
+        page = out / (path.stem + ".html")
+        try:
+            text = export_html(
+                nb,
+                name=path.name,
+                snapshots=snapshots,
+                with_code=with_code,
+                summary=summary,
+                error=error,
+                notebook_hint=_hint(path),
+                path=path.parent,
+            )
+            remote = remote_resources(text)
+            if remote:
+                raise ValueError(
+                    "the page would load resources that are not embedded: " + ", ".join(remote[:5])
+                )
+            page.write_text(text, encoding="utf-8")
+        except Exception as exc:
+            if error is None:
+                error = ReportError(path.name, f"export failed: {type(exc).__name__}: {exc}")
+            page = None
+        return (page, summary), error
+
+    outcomes = each_with_progress(paths, build_page, progress=progress)
+    results = [
+        NotebookResult(path.name, path, page, summary, seconds, error)
+        for path, ((page, summary), error, seconds) in zip(paths, outcomes)
+    ]
+    (out / "index.html").write_text(index_html(results, with_code), encoding="utf-8")
+    return results
+
+
+def _hint(path: Path) -> str:
+    try:
+        shown = path.resolve().relative_to(Path.cwd().resolve())
+    except ValueError:
+        shown = path
+    return f"jupyter lab {shown}"

@@ -1,0 +1,166 @@
+"""The ``report`` command line: its options (:func:`add_arguments`) and :func:`run`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from .build import build_report
+
+__all__ = ["parse_seconds", "add_arguments", "run", "main"]
+
+
+def parse_seconds(text: str, *, zero_means_none: bool = False) -> float | None:
+    """An argparse ``type``: a finite number of seconds > 0.
+
+    Parameters
+    ----------
+    text : str
+        The command-line value.
+    zero_means_none : bool
+        0 or less (or ``inf``) means no limit: ``None``.
+
+    Returns
+    -------
+    float or None
+        The seconds.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        When ``text`` is not a number or out of range.
+    """
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if zero_means_none and (value <= 0 or value == float("inf")):
+        return None
+    if not 0 < value < float("inf"):  # NaN too
+        none = " (or 0 for no limit)" if zero_means_none else ""
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0{none}, got {text!r}")
+    return value
+
+
+def _timeout(text: str) -> float | None:
+    return parse_seconds(text, zero_means_none=True)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add the ``report`` options to ``parser`` (the ``report`` subcommand's parser).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        Its description and epilog are set unless it has its own.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        ``parser``.
+    """
+    if parser.description is None:
+        parser.description = (
+            "Execute every notebook [0-9]*.ipynb of the --notebooks directory (sorted by name) "
+            "top to bottom in a fresh Python kernel of this environment and write an offline "
+            "HTML report into the --out directory: one self-contained page per notebook "
+            "(figures embedded as data: URIs, no scripts, styles or fonts from the network, "
+            "math as MathML, live widgets as a static snapshot of their final state "
+            "with a note that the sliders need JupyterLab) and index.html linking them with a "
+            "one-line summary each. A notebook's summary is the first output line starting "
+            "with 'Summary:', else the first Markdown paragraph starting with 'Summary:', else "
+            "the first paragraph of a Markdown cell tagged 'summary'. Cell tags: remove-cell, "
+            "remove-input, remove-output (left out of the page), raises-exception (an error "
+            "there is expected), skip-execution (not run). Exit status: 0 if every notebook "
+            "ran, 1 if one failed (the notebook, the cell and the error are printed, the other "
+            "notebooks still run and the failed one still gets a page), 2 on a usage error "
+            "such as no notebooks found."
+        )
+    if parser.epilog is None:
+        parser.epilog = (
+            "Examples: python -m forcepos report; "
+            "python -m forcepos report --with-code --out /tmp/report"
+        )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("reports"),
+        metavar="DIR",
+        help="directory for index.html and the pages, created if missing (default: reports/)",
+    )
+    parser.add_argument(
+        "--with-code",
+        action="store_true",
+        help="show the code cells in the pages (default: hidden, outputs and Markdown only)",
+    )
+    parser.add_argument(
+        "--notebooks",
+        type=Path,
+        default=Path("notebooks"),
+        metavar="DIR",
+        help="directory holding the notebooks [0-9]*.ipynb (default: notebooks/)",
+    )
+    parser.add_argument(
+        "--timeout",
+        type=_timeout,
+        default=600.0,
+        metavar="SECONDS",
+        help="time limit per cell; 0 for none (default: 600)",
+    )
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    """Build the report described by parsed ``args``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed by a parser set up by :func:`add_arguments`.
+
+    Returns
+    -------
+    int
+        The exit status: 0 if every notebook ran, 1 if one failed, 2 on a usage error.
+    """
+    t0 = time.perf_counter()
+    try:
+        results = build_report(
+            args.notebooks, args.out, with_code=args.with_code, timeout=args.timeout
+        )
+    except FileNotFoundError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    failed = [r for r in results if not r.ok]
+    total = time.perf_counter() - t0
+    index = Path(args.out) / "index.html"
+    if failed:
+        for r in failed:
+            print(f"error: {r.error.describe()}", file=sys.stderr)
+        print(
+            f"{len(failed)} of {len(results)} notebooks failed ({total:.1f} s); report: {index}",
+            file=sys.stderr,
+        )
+        return 1
+    print(f"{len(results)} notebooks ok ({total:.1f} s); report: {index}")
+    return 0
+
+
+def main(argv=None) -> int:
+    """``python -m forcepos.report`` (the same as ``python -m forcepos report``).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status, as :func:`run`.
+    """
+    parser = argparse.ArgumentParser(prog="python -m forcepos report")
+    add_arguments(parser)
+    return run(parser.parse_args(argv))

@@ -1,0 +1,207 @@
+"""The report's HTML: one self-contained page per executed notebook, and the index page."""
+
+from __future__ import annotations
+
+import copy
+import datetime as _dt
+import html
+import sys
+from functools import cache
+from importlib.resources import files
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from .. import __version__
+from .execute import ReportError
+from .mathml import tex_renderer_class
+from .widgets_static import staticize_widgets
+
+if TYPE_CHECKING:  # build imports this module
+    from .build import NotebookResult
+
+__all__ = ["export_html", "index_html"]
+
+
+@cache
+def _template(name: str) -> str:
+    """The text of ``templates/<name>``, installed with the package."""
+    return (files(__package__) / "templates" / name).read_text(encoding="utf-8")
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+
+
+def _exporter(with_code: bool):
+    from jinja2 import pass_context
+    from nbconvert import HTMLExporter
+    from nbconvert.filters.markdown_mistune import MarkdownWithMath
+    from nbconvert.preprocessors import TagRemovePreprocessor
+
+    renderer_class = tex_renderer_class()
+
+    class OfflineHTMLExporter(HTMLExporter):
+        def markdown2html(self, context, source):
+            cell = context.get("cell", {})
+            path = context.get("resources", {}).get("metadata", {}).get("path", "")
+            renderer = renderer_class(
+                escape=False,
+                attachments=cell.get("attachments", {}),
+                embed_images=self.embed_images,
+                path=path,
+                anchor_link_text=self.anchor_link_text,
+                exclude_anchor_links=self.exclude_anchor_links,
+                **self.lexer_options,
+            )
+            return MarkdownWithMath(renderer=renderer).render(source)
+
+    # markdown2html is a Jinja context filter in nbconvert: keep that marking on the override
+    OfflineHTMLExporter.markdown2html = pass_context(OfflineHTMLExporter.markdown2html)
+
+    exporter = OfflineHTMLExporter(template_name="lab", embed_images=True)
+    exporter.raw_template = _template("page.html.j2")
+    exporter.exclude_input_prompt = not with_code
+    exporter.exclude_output_prompt = not with_code
+    tags = TagRemovePreprocessor(
+        remove_cell_tags={"remove-cell"},
+        remove_input_tags={"remove-input"},
+        remove_all_outputs_tags={"remove-output"},
+    )
+    exporter.register_preprocessor(tags, enabled=True)
+    return exporter
+
+
+def _header(title: str, summary: str, error: ReportError | None, with_code: bool) -> str:
+    now = _now()
+    code = (
+        "code shown"
+        if with_code
+        else "code hidden (run <code>python -m forcepos report --with-code</code> to show it)"
+    )
+    failed = ""
+    if error is not None:
+        failed = f'<p class="fp-failed">FAILED: {html.escape(error.describe())}</p>'
+    return (
+        '<header class="fp-header">'
+        '<p class="fp-meta"><a href="index.html">&larr; all notebooks</a></p>'
+        f"<h1>{html.escape(title)}</h1>"
+        f'<p class="fp-summary">{html.escape(summary)}</p>{failed}'
+        f'<p class="fp-meta">Executed {now} with forcepos {html.escape(__version__)}, '
+        f"Python {sys.version.split()[0]}; {code}. This page loads nothing from the network; "
+        "math is MathML, rendered by the browser.</p>"
+        "</header>"
+    )
+
+
+def export_html(
+    nb,
+    *,
+    name: str,
+    snapshots: dict[str, str] | None = None,
+    with_code: bool = False,
+    summary: str = "",
+    error: ReportError | None = None,
+    notebook_hint: str | None = None,
+    path: Path | str = ".",
+) -> str:
+    """One self-contained HTML page for the executed notebook ``nb`` (which is left unchanged).
+
+    Without ``with_code`` the code cells' source is left out, each cell marked as
+    TagRemovePreprocessor marks a ``remove-input`` cell; the cell at ``error.cell_index`` keeps
+    its source (even if tagged ``remove-input``), so a failed notebook's page shows the code that
+    failed above its traceback.
+
+    Parameters
+    ----------
+    nb : nbformat.NotebookNode
+        The executed notebook, with its widget state if it has widgets.
+    name : str
+        The notebook's file name; the page's title is its stem.
+    snapshots : dict of str to str, optional
+        The PNG (base64) of each ipympl canvas by widget model id, drawn at the end of the run.
+    with_code : bool
+        Show the code cells' source and prompts.
+    summary : str
+        The one-line summary shown in the page's header.
+    error : ReportError or None
+        Why the notebook failed, shown in the header; its cell keeps its code.
+    notebook_hint : str or None
+        How to open the notebook live, shown above each widget snapshot (default
+        ``jupyter lab <name>``).
+    path : path
+        The notebook's directory, where Markdown images by relative path are looked up.
+
+    Returns
+    -------
+    str
+        The page: HTML with every figure embedded, no scripts, math as MathML.
+    """
+    nb = copy.deepcopy(nb)
+    failed_at = error.cell_index if error is not None else None
+    for index, cell in enumerate(nb.cells):
+        if cell.cell_type != "code":
+            continue
+        if index == failed_at:
+            tags = cell.metadata.get("tags", [])
+            if "remove-input" in tags:
+                cell.metadata["tags"] = [t for t in tags if t != "remove-input"]
+        elif not with_code:
+            cell.metadata["transient"] = {"remove_source": True}
+    staticize_widgets(nb, snapshots or {}, notebook_hint or f"jupyter lab {name}")
+    exporter = _exporter(with_code)
+    title = name.removesuffix(".ipynb")
+    resources = {
+        "metadata": {"name": title, "path": str(path)},
+        "forcepos": {
+            "css": _template("page.css"),
+            "header": _header(name, summary, error, with_code),
+        },
+    }
+    body, _ = exporter.from_notebook_node(nb, resources=resources)
+    return body
+
+
+def index_html(results: list[NotebookResult], with_code: bool) -> str:
+    """The index page: one row per notebook with its link, summary, status and time.
+
+    Parameters
+    ----------
+    results : list of NotebookResult
+        The notebooks, in order; a notebook without a page is named without a link.
+    with_code : bool
+        Whether the pages show the code (said in the page's header line).
+
+    Returns
+    -------
+    str
+        The page, self-contained like the notebooks' pages.
+    """
+    now = _now()
+    rows = []
+    for r in results:
+        link = (
+            f'<a href="{html.escape(r.page.name)}">{html.escape(r.name)}</a>'
+            if r.page
+            else html.escape(r.name)
+        )
+        status = "ok" if r.ok else "FAILED"
+        summary = html.escape(r.summary)
+        if r.error is not None:
+            summary += f'<br><span class="fp-failed">{html.escape(r.error.describe())}</span>'
+        rows.append(
+            f'<tr class="fp-notebook"><td>{link}</td><td class="fp-summary">{summary}</td>'
+            f'<td class="fp-status-{status.lower()}">{status}</td><td class="fp-time">{r.seconds:.1f} s</td></tr>'
+        )
+    code = "with code" if with_code else "code hidden"
+    return (
+        '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
+        '<meta name="viewport" content="width=device-width, initial-scale=1.0">\n'
+        f"<title>forcepos report</title>\n<style>\n{_template('index.css')}</style>\n</head>\n<body>\n"
+        "<h1>forcepos: combined position/force control of a one-dimensional manipulator</h1>\n"
+        '<p class="fp-meta">Offline report: every notebook executed top to bottom in a fresh '
+        f"kernel, {now}, forcepos {html.escape(__version__)}, Python {sys.version.split()[0]}, "
+        f"{code}. The pages load nothing from the network; the live explorers appear as static "
+        "snapshots (their sliders need JupyterLab).</p>\n"
+        "<table>\n<thead><tr><th>notebook</th><th>summary</th><th>status</th><th>time</th></tr>"
+        "</thead>\n<tbody>\n" + "\n".join(rows) + "\n</tbody>\n</table>\n</body>\n</html>\n"
+    )
