@@ -462,3 +462,25 @@ def test_timeout_option(capsys):
         with pytest.raises(SystemExit):
             parser.parse_args(["--timeout", bad])
         assert message in capsys.readouterr().err
+
+
+def test_a_timeout_need_not_be_an_integer(tmp_path, capsys):
+    """nbclient's timeout is an integer trait: 1.5 s is rounded up, and still applies."""
+    from forcepos import cli
+
+    d = tmp_path / "nbs"
+    d.mkdir()
+    _write(d, "01_quick.ipynb", _notebook(new_code_cell("print('Summary: quick')")))
+    _write(d, "02_slow.ipynb", _notebook(new_code_cell("import time\ntime.sleep(30)")))
+    out = tmp_path / "out"
+    status = cli.main(["report", "--notebooks", str(d), "--out", str(out), "--timeout", "1.5"])
+    captured = capsys.readouterr()
+    assert status == 1, captured.err
+    assert "TraitError" not in captured.out + captured.err
+    assert re.search(r"01_quick\.ipynb \.\.\. ok", captured.out)
+    assert "error: 02_slow.ipynb: cell 0" in captured.err and "timed out" in captured.err
+
+
+def test_help_says_the_timeout_is_rounded_up(capsys):
+    report.add_arguments(argparse.ArgumentParser()).print_help()
+    assert "rounded up" in capsys.readouterr().out

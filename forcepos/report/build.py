@@ -112,7 +112,7 @@ def build_report(
     with_code : bool
         Show the code cells (hidden by default).
     timeout : float or None
-        Per-cell time limit in seconds.
+        Per-cell time limit in seconds, rounded up to whole seconds; ``None`` for none.
     progress : callable or None
         Called like ``print`` with ``[i/n] name ... ok (3.1 s)`` lines (``end=""`` then the
         outcome); ``None`` for silence.

@@ -107,7 +107,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         type=_timeout,
         default=600.0,
         metavar="SECONDS",
-        help="time limit per cell; 0 for none (default: 600)",
+        help="time limit per cell, a number > 0, rounded up to whole seconds; 0 for none "
+        "(default: 600)",
     )
     return parser
 

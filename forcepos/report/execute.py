@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import json
+import math
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -112,7 +113,7 @@ async def _execute(nb, cwd: Path, timeout: float | None, kernel_log, widgets: bo
     client = NotebookClient(
         nb,
         km=_kernel_manager(),
-        timeout=timeout,
+        timeout=None if timeout is None else math.ceil(timeout),  # an Integer trait
         allow_errors=False,
         store_widget_state=widgets,
         record_timing=widgets,
@@ -157,7 +158,8 @@ def execute_notebook(path: Path | str, *, timeout: float | None = 600, widgets: 
     path : path
         The notebook file.
     timeout : float or None
-        Per-cell time limit in seconds; ``None`` for none.
+        Per-cell time limit in seconds, rounded up to whole seconds (nbclient counts in whole
+        seconds); ``None`` for none.
     widgets : bool
         Record the widget state (``nb.metadata.widgets``), the cells' execution timestamps and
         the canvas snapshots. ``False`` for saving the notebook, where they would be thrown away.
@@ -211,7 +213,7 @@ def save_executed(path: Path | str, *, timeout: float | None = 600) -> ReportErr
     path : path
         The notebook file, overwritten.
     timeout : float or None
-        Per-cell time limit in seconds; ``None`` for none.
+        Per-cell time limit in seconds, rounded up to whole seconds; ``None`` for none.
 
     Returns
     -------
