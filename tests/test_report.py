@@ -2,6 +2,9 @@
 
 import argparse
 import base64
+import contextlib
+import html
+import io
 import re
 import shutil
 from html.parser import HTMLParser
@@ -12,7 +15,7 @@ import pytest
 from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
 
 import forcepos
-from forcepos import paper, report
+from forcepos import cli, paper, report
 
 FIXTURE = Path(__file__).parent / "data" / "explorer_fixture.ipynb"
 FIXTURE_SUMMARY = (
@@ -484,3 +487,118 @@ def test_a_timeout_need_not_be_an_integer(tmp_path, capsys):
 def test_help_says_the_timeout_is_rounded_up(capsys):
     report.add_arguments(argparse.ArgumentParser()).print_help()
     assert "rounded up" in capsys.readouterr().out
+
+
+# ----------------------------------------------------------------------------- bad input
+#: Files named like study notebooks that are not notebooks: (name, content, the reason given).
+BROKEN = [
+    ("02_truncated.ipynb", '{"cells": [{"cell_type": "code", "sour', "not JSON, or JSON cut short"),
+    ("03_empty.ipynb", "", "the file is empty"),
+    ("04_list.ipynb", "[1, 2, 3]", "JSON, but not a notebook: a list"),
+    ("05_object.ipynb", '{"cells": []}', "JSON, but not a notebook: an object without"),
+    ("06_binary.ipynb", b"\x89PNG\r\n\x1a\n\x00\xff", "not UTF-8 text"),
+    (
+        "07_version.ipynb",
+        '{"nbformat": 99, "nbformat_minor": 0}',
+        "Unsupported nbformat version 99",
+    ),
+    (
+        "08_invalid.ipynb",
+        '{"nbformat": 4, "nbformat_minor": 5, "metadata": {}, "cells": [{"cell_type": "code"}]}',
+        "not a valid notebook",
+    ),
+]
+
+
+STALE = "STALE INDEX FROM AN EARLIER RUN"
+
+
+@pytest.fixture(scope="module")
+def broken_run(tmp_path_factory):
+    """``python -m forcepos report`` on a directory where good and broken notebooks alternate,
+    into a directory holding an earlier run's index and a page of a now broken notebook."""
+    d = tmp_path_factory.mktemp("broken")
+    out = d / "out"
+    out.mkdir()
+    (out / "index.html").write_text(STALE)
+    (out / "02_truncated.html").write_text(STALE)
+    for name, content, _ in BROKEN:
+        path = d / "nbs" / name
+        path.parent.mkdir(exist_ok=True)
+        path.write_bytes(content if isinstance(content, bytes) else content.encode())
+    # While it runs, each good notebook reads the index as it stands then.
+    probe = (
+        f"index = open({str(out / 'index.html')!r}).read()\n"
+        "print('Summary: during the run the index said',"
+        " 'incomplete' if 'This report is incomplete' in index else 'something else')"
+    )
+    for name in ("01_good.ipynb", "09_good.ipynb"):
+        _write(d / "nbs", name, _notebook(new_code_cell(probe)))
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        status = cli.main(["report", "--notebooks", str(d / "nbs"), "--out", str(out)])
+    return status, out, stdout.getvalue(), stderr.getvalue()
+
+
+def _index_rows(out: Path) -> dict[str, tuple[str, str]]:
+    """The index's rows by notebook name: (the name's cell, the other cells)."""
+    index = (out / "index.html").read_text()
+    rows = re.findall(r'<tr class="fp-notebook"><td>(.*?)</td>(.*?)</tr>', index, re.S)
+    return {re.sub(r"<[^>]+>", "", name): (name, rest) for name, rest in rows}
+
+
+def test_broken_notebooks_do_not_stop_the_others(broken_run):
+    status, out, stdout, stderr = broken_run
+    assert status == 1
+    assert "Traceback" not in stdout + stderr
+    assert f"{len(BROKEN)} of {len(BROKEN) + 2} notebooks failed" in stderr
+    rows = _index_rows(out)
+    assert list(rows) == sorted(rows) and len(rows) == len(BROKEN) + 2
+    for name in ("01_good", "09_good"):
+        link, rest = rows[f"{name}.ipynb"]
+        assert f'href="{name}.html"' in link and "fp-status-ok" in rest
+        assert "during the run the index said incomplete" in rest
+        assert (out / f"{name}.html").is_file()
+    index = (out / "index.html").read_text()
+    assert STALE not in index and "This report is incomplete" not in index
+
+
+@pytest.mark.parametrize("name, content, reason", BROKEN, ids=[b[0] for b in BROKEN])
+def test_a_broken_notebook_is_named_in_the_index_with_its_reason(broken_run, name, content, reason):
+    status, out, stdout, stderr = broken_run
+    link, rest = _index_rows(out)[name]
+    assert "href" not in link, "a broken notebook has no page to link"
+    assert "fp-status-failed" in rest and reason in html.unescape(rest)
+    assert re.search(rf"\] {re.escape(name)} \.\.\. FAILED", stdout)
+    line = next(x for x in stderr.splitlines() if x.startswith(f"error: {name}: "))
+    assert reason in line
+    # no page of an earlier run left looking like this run's
+    assert not (out / name.replace(".ipynb", ".html")).exists()
+
+
+def test_read_notebook_names_the_file_and_the_reason(tmp_path):
+    for name, content, reason in BROKEN:
+        path = tmp_path / name
+        path.write_bytes(content if isinstance(content, bytes) else content.encode())
+        with pytest.raises(report.NotebookReadError) as exc:
+            report.read_notebook(path)
+        assert reason in exc.value.reason and str(path) in str(exc.value)
+        assert report.save_executed(path).message == f"not run: {exc.value.reason}"
+    with pytest.raises(report.NotebookReadError, match="No such file"):
+        report.read_notebook(tmp_path / "missing.ipynb")
+
+
+@pytest.mark.skipif(not Path("/proc/self").exists(), reason="no /proc")
+def test_an_unwritable_default_out_is_refused_before_any_notebook_runs(tmp_path, capsys):
+    """What argparse cannot check (a default, or the Python API) fails before the first kernel."""
+    marker = tmp_path / "a-notebook-ran"
+    _write(tmp_path, "01_marks.ipynb", _notebook(new_code_cell(f"open({str(marker)!r}, 'w')")))
+    with pytest.raises(OSError, match="cannot write the report into '/proc/forcepos-report'"):
+        report.build_report(tmp_path, "/proc/forcepos-report", progress=None)
+    args = argparse.Namespace(
+        notebooks=tmp_path, out=Path("/proc/forcepos-report"), with_code=False, timeout=60
+    )
+    assert report.run(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: cannot write the report into")
+    assert not marker.exists(), "a notebook ran"

@@ -21,6 +21,16 @@ Every page is checked before it is written: a ``<script src>``, ``<link href>``,
 (or other embedded resource), CSS ``@import`` or ``url(...)`` that is not a ``data:`` URI or an
 in-page reference makes that notebook fail.
 
+Failures
+--------
+One notebook failing never stops the others. A notebook whose cell fails gets a page (its
+outputs up to that cell, the cell's code and error); a file that is not a readable notebook
+(empty, not JSON or cut short, JSON that is not a notebook, a notebook that does not validate)
+is not run, gets no page, and is named in the index with the reason. ``index.html`` is rewritten
+before the first notebook runs, saying the report is incomplete, and again at the end, so an
+index of an earlier run is never left looking current. An ``--out`` that cannot be created or
+written is refused before any notebook runs.
+
 Summary convention
 ------------------
 The index shows one line per notebook, taken from the notebook itself, first match wins:
@@ -51,7 +61,15 @@ from .cli import add_arguments, main, parse_seconds, run
 from .execute import ReportError, execute_notebook, save_executed
 from .html import export_html
 from .mathml import tex_to_html
-from .notebooks import NOTEBOOK_GLOB, WIDGET_STATE, WIDGET_VIEW, find_notebooks
+from .notebooks import (
+    NOTEBOOK_GLOB,
+    WIDGET_STATE,
+    WIDGET_VIEW,
+    NotebookReadError,
+    find_notebooks,
+    read_notebook,
+    require_notebooks,
+)
 from .offline import remote_resources
 from .summary import NO_SUMMARY, SUMMARY_PREFIX, SUMMARY_TAG, find_summary
 from .widgets_static import WIDGET_NOTE_CLASS
@@ -59,12 +77,15 @@ from .widgets_static import WIDGET_NOTE_CLASS
 __all__ = [
     "NotebookResult",
     "ReportError",
+    "NotebookReadError",
     "add_arguments",
     "run",
     "main",
     "build_report",
     "each_with_progress",
     "find_notebooks",
+    "require_notebooks",
+    "read_notebook",
     "execute_notebook",
     "export_html",
     "find_summary",

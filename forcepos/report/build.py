@@ -7,9 +7,9 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from .execute import ReportError, execute_notebook
+from .execute import ReportError, execute_notebook, not_run
 from .html import export_html, index_html
-from .notebooks import NOTEBOOK_GLOB, find_notebooks
+from .notebooks import NotebookReadError, require_notebooks
 from .offline import remote_resources
 from .summary import NO_SUMMARY, find_summary
 
@@ -29,7 +29,7 @@ class NotebookResult:
     page : Path or None
         Its page, or ``None`` when none could be written.
     summary : str
-        Its one-line summary (:func:`forcepos.report.find_summary`).
+        Its one-line summary (:func:`forcepos.report.find_summary`); empty if it was not run.
     seconds : float
         Wall time of its execution and export.
     error : ReportError or None
@@ -108,7 +108,9 @@ def build_report(
     notebooks : directory or iterable of notebook paths
         A directory is searched for ``[0-9]*.ipynb`` (sorted by name).
     out : directory
-        Created if missing; existing pages of the same names are replaced.
+        Created if missing. Its ``index.html`` is rewritten before the first notebook runs,
+        saying the report is incomplete, and again at the end. Existing pages of the same
+        names are replaced; that of a notebook which gets no page this time is removed.
     with_code : bool
         Show the code cells (hidden by default).
     timeout : float or None
@@ -121,33 +123,37 @@ def build_report(
     -------
     list of NotebookResult
         One per notebook; a failed notebook still gets a page (its outputs up to the failing
-        cell, the cell's code and error shown) and is marked in the index.
+        cell, the cell's code and error shown) and is marked in the index. A file that is not a
+        readable notebook is not run, gets no page, and is marked in the index with the reason
+        (:class:`NotebookReadError`); the notebooks after it still run.
 
     Raises
     ------
     FileNotFoundError
-        When there is no notebook to run.
+        When there is no notebook to run (nothing is written).
+    OSError
+        When ``out`` cannot be created or written, before any notebook runs (or, if it stops
+        being writable during the run, when the index is written at the end).
     """
     if isinstance(notebooks, str | Path):
-        directory = Path(notebooks)
-        if not directory.is_dir():
-            raise FileNotFoundError(f"notebooks directory {str(directory)!r} does not exist")
-        paths = find_notebooks(directory)
-        if not paths:
-            raise FileNotFoundError(
-                f"no notebooks matching {NOTEBOOK_GLOB!r} in {str(directory)!r}"
-            )
+        paths = require_notebooks(notebooks)
     else:
         paths = [Path(p) for p in notebooks]
         if not paths:
             raise FileNotFoundError("no notebooks given")
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    # Before any notebook runs: out is writable, and no index of an earlier run is left
+    # looking current if this one stops half-way.
+    _write_index(out, index_html([], with_code, pending=[p.name for p in paths]), mkdir=True)
 
     def build_page(path: Path):
-        nb, snapshots, error = execute_notebook(path, timeout=timeout)
-        summary = find_summary(nb) or NO_SUMMARY
         page = out / (path.stem + ".html")
+        try:
+            nb, snapshots, error = execute_notebook(path, timeout=timeout)
+        except NotebookReadError as exc:
+            _remove_stale(page)
+            return (None, ""), not_run(exc)
+        summary = find_summary(nb) or NO_SUMMARY
         try:
             text = export_html(
                 nb,
@@ -168,6 +174,7 @@ def build_report(
         except Exception as exc:
             if error is None:
                 error = ReportError(path.name, f"export failed: {type(exc).__name__}: {exc}")
+            _remove_stale(page)
             page = None
         return (page, summary), error
 
@@ -176,8 +183,25 @@ def build_report(
         NotebookResult(path.name, path, page, summary, seconds, error)
         for path, ((page, summary), error, seconds) in zip(paths, outcomes)
     ]
-    (out / "index.html").write_text(index_html(results, with_code), encoding="utf-8")
+    _write_index(out, index_html(results, with_code))
     return results
+
+
+def _write_index(out: Path, text: str, *, mkdir: bool = False) -> None:
+    try:
+        if mkdir:
+            out.mkdir(parents=True, exist_ok=True)
+        (out / "index.html").write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise OSError(f"cannot write the report into {str(out)!r}: {exc.strerror or exc}") from exc
+
+
+def _remove_stale(page: Path) -> None:
+    """Remove an earlier run's page of a notebook that gets none this time."""
+    try:
+        page.unlink(missing_ok=True)
+    except OSError:  # a directory of that name, say: the index does not link it either way
+        pass
 
 
 def _hint(path: Path) -> str:

@@ -73,10 +73,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
             "with 'Summary:', else the first Markdown paragraph starting with 'Summary:', else "
             "the first paragraph of a Markdown cell tagged 'summary'. Cell tags: remove-cell, "
             "remove-input, remove-output (left out of the page), raises-exception (an error "
-            "there is expected), skip-execution (not run). Exit status: 0 if every notebook "
-            "ran, 1 if one failed (the notebook, the cell and the error are printed, the other "
-            "notebooks still run and the failed one still gets a page), 2 on a usage error "
-            "such as no notebooks found."
+            "there is expected), skip-execution (not run). index.html is rewritten before "
+            "the first notebook runs (saying the report is incomplete) and again at the end. "
+            "Exit status: 0 if every notebook ran, 1 if one failed (the notebook, the cell and "
+            "the error are printed, the other notebooks still run; a notebook that failed in a "
+            "cell still gets a page, a file that is not a readable notebook is named in the "
+            "index with the reason), 2 on a usage error such as no notebooks found or an --out "
+            "that cannot be written (both before any notebook runs)."
         )
     if parser.epilog is None:
         parser.epilog = (
@@ -131,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
         results = build_report(
             args.notebooks, args.out, with_code=args.with_code, timeout=args.timeout
         )
-    except FileNotFoundError as exc:
+    except OSError as exc:  # no notebooks, or out cannot be written
         print(f"error: {exc}", file=sys.stderr)
         return 2
     failed = [r for r in results if not r.ok]

@@ -9,9 +9,9 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from .notebooks import WIDGET_VIEW
+from .notebooks import WIDGET_VIEW, NotebookReadError, read_notebook
 
-__all__ = ["ReportError", "execute_notebook", "save_executed"]
+__all__ = ["ReportError", "not_run", "execute_notebook", "save_executed"]
 
 
 @dataclass
@@ -41,6 +41,22 @@ class ReportError:
         if self.cell_index is not None:
             where += f": cell {self.cell_index} (0-based, first line {self.cell_first_line!r})"
         return f"{where}: {self.message}"
+
+
+def not_run(exc: NotebookReadError) -> ReportError:
+    """The error of a notebook that was not run because its file is not a readable notebook.
+
+    Parameters
+    ----------
+    exc : NotebookReadError
+        What :func:`forcepos.report.read_notebook` raised.
+
+    Returns
+    -------
+    ReportError
+        Named by the file's name, with the message ``not run: <reason>``.
+    """
+    return ReportError(exc.path.name, f"not run: {exc.reason}")
 
 
 # Run in the kernel after the last cell: every ipympl canvas drawn to PNG from its figure as it
@@ -173,13 +189,17 @@ def execute_notebook(path: Path | str, *, timeout: float | None = 600, widgets: 
         ``widgets=False``.
     error : ReportError or None
         Why the run failed, or ``None``.
+
+    Raises
+    ------
+    NotebookReadError
+        When ``path`` is not a readable notebook (nothing is run).
     """
-    import nbformat
     from jupyter_core.utils import run_sync  # nbclient's: also from inside a running event loop
     from nbclient.exceptions import DeadKernelError
 
     path = Path(path)
-    nb = nbformat.read(path, as_version=4)
+    nb = read_notebook(path)
     with tempfile.TemporaryFile(mode="w+", encoding="utf-8", errors="replace") as log:
         try:
             snapshots, index, failure = run_sync(_execute)(
@@ -218,12 +238,16 @@ def save_executed(path: Path | str, *, timeout: float | None = 600) -> ReportErr
     Returns
     -------
     ReportError or None
-        The error if a cell failed (the notebook is then left unchanged), else ``None``.
+        The error if the file is not a readable notebook or a cell failed (the file is then
+        left unchanged), else ``None``.
     """
     import nbformat
 
     path = Path(path)
-    nb, _, error = execute_notebook(path, timeout=timeout, widgets=False)
+    try:
+        nb, _, error = execute_notebook(path, timeout=timeout, widgets=False)
+    except NotebookReadError as exc:
+        return not_run(exc)
     if error is not None:
         return error
     nb.metadata.pop("widgets", None)  # recorded by an earlier run, perhaps

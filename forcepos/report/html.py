@@ -6,6 +6,7 @@ import copy
 import datetime as _dt
 import html
 import sys
+from collections.abc import Sequence
 from functools import cache
 from importlib.resources import files
 from pathlib import Path
@@ -161,15 +162,27 @@ def export_html(
     return body
 
 
-def index_html(results: list[NotebookResult], with_code: bool) -> str:
+def _index_row(link: str, summary: str, status: str, time: str) -> str:
+    return (
+        f'<tr class="fp-notebook"><td>{link}</td><td class="fp-summary">{summary}</td>'
+        f'<td class="fp-status-{status.lower()}">{status}</td><td class="fp-time">{time}</td></tr>'
+    )
+
+
+def index_html(
+    results: list[NotebookResult], with_code: bool, *, pending: Sequence[str] = ()
+) -> str:
     """The index page: one row per notebook with its link, summary, status and time.
 
     Parameters
     ----------
     results : list of NotebookResult
-        The notebooks, in order; a notebook without a page is named without a link.
+        The notebooks done, in order; a notebook without a page is named without a link.
     with_code : bool
         Whether the pages show the code (said in the page's header line).
+    pending : sequence of str
+        The names of the notebooks not done yet. If there are any, the page says that the
+        report is incomplete, and lists them as pending.
 
     Returns
     -------
@@ -184,15 +197,20 @@ def index_html(results: list[NotebookResult], with_code: bool) -> str:
             if r.page
             else html.escape(r.name)
         )
-        status = "ok" if r.ok else "FAILED"
         summary = html.escape(r.summary)
         if r.error is not None:
-            summary += f'<br><span class="fp-failed">{html.escape(r.error.describe())}</span>'
-        rows.append(
-            f'<tr class="fp-notebook"><td>{link}</td><td class="fp-summary">{summary}</td>'
-            f'<td class="fp-status-{status.lower()}">{status}</td><td class="fp-time">{r.seconds:.1f} s</td></tr>'
-        )
+            failed = f'<span class="fp-failed">{html.escape(r.error.describe())}</span>'
+            summary = f"{summary}<br>{failed}" if summary else failed
+        rows.append(_index_row(link, summary, "ok" if r.ok else "FAILED", f"{r.seconds:.1f} s"))
+    rows += [_index_row(html.escape(name), "not run yet", "PENDING", "") for name in pending]
     code = "with code" if with_code else "code hidden"
+    incomplete = ""
+    if pending:
+        incomplete = (
+            f'<p class="fp-failed">This report is incomplete: {len(pending)} of its '
+            f"{len(results) + len(pending)} notebooks have not run yet (the run that started "
+            f"{now} is still going, or it was interrupted).</p>\n"
+        )
     return (
         '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
         '<meta name="viewport" content="width=device-width, initial-scale=1.0">\n'
@@ -202,6 +220,7 @@ def index_html(results: list[NotebookResult], with_code: bool) -> str:
         f"kernel, {now}, forcepos {html.escape(__version__)}, Python {sys.version.split()[0]}, "
         f"{code}. The pages load nothing from the network; the live explorers appear as static "
         "snapshots (their sliders need JupyterLab).</p>\n"
-        "<table>\n<thead><tr><th>notebook</th><th>summary</th><th>status</th><th>time</th></tr>"
+        + incomplete
+        + "<table>\n<thead><tr><th>notebook</th><th>summary</th><th>status</th><th>time</th></tr>"
         "</thead>\n<tbody>\n" + "\n".join(rows) + "\n</tbody>\n</table>\n</body>\n</html>\n"
     )
