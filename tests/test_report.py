@@ -5,6 +5,7 @@ import base64
 import contextlib
 import html
 import io
+import os
 import re
 import shutil
 from html.parser import HTMLParser
@@ -602,3 +603,68 @@ def test_an_unwritable_default_out_is_refused_before_any_notebook_runs(tmp_path,
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("error: cannot write the report into")
     assert not marker.exists(), "a notebook ran"
+
+
+def _read_only_directory(tmp_path: Path) -> Path:
+    d = tmp_path / "read-only"
+    d.mkdir()
+    d.chmod(0o500)
+    return d
+
+
+#: Refused report options: (argv after "report", what the error says). ``{tmp}`` is a temporary
+#: directory holding a file ``a-file`` and a read-only directory ``read-only``.
+BAD_OPTIONS = [
+    (["--out", ""], "--out: expected a directory, got ''"),
+    (["--out", "{tmp}/a-file"], "is not a directory"),
+    (["--out", "{tmp}/a-file/sub"], "is not a directory"),
+    (["--out", "/dev/null"], "'/dev/null' is not a directory"),
+    pytest.param(
+        ["--out", "/proc/forcepos-report"],
+        "cannot create '/proc/forcepos-report'",
+        marks=pytest.mark.skipif(not Path("/proc/self").exists(), reason="no /proc"),
+    ),
+    pytest.param(
+        ["--out", "/sys/forcepos-report"],
+        "cannot create '/sys/forcepos-report'",
+        marks=pytest.mark.skipif(not Path("/sys/kernel").exists(), reason="no /sys"),
+    ),
+    pytest.param(
+        ["--out", "{tmp}/read-only/report"],
+        "cannot create",
+        marks=pytest.mark.skipif(
+            hasattr(os, "geteuid") and os.geteuid() == 0, reason="root may write anywhere"
+        ),
+    ),
+    (["--notebooks", ""], "--notebooks: expected a directory, got ''"),
+    (["--notebooks", "{tmp}/a-file"], "is not a directory"),
+    (["--timeout", "nan"], "must be a finite number > 0 (or 0 for no limit)"),
+    (["--timeout", "10s"], "expected a number of seconds, got '10s'"),
+]
+
+
+@pytest.mark.parametrize("argv, message", BAD_OPTIONS)
+def test_bad_options_are_refused_before_any_notebook_runs(
+    tmp_path, monkeypatch, capsys, argv, message
+):
+    marker = tmp_path / "a-notebook-ran"
+    nbs = tmp_path / "nbs"
+    nbs.mkdir()
+    _write(nbs, "01_marks.ipynb", _notebook(new_code_cell(f"open({str(marker)!r}, 'w')")))
+    (tmp_path / "a-file").write_text("")
+    _read_only_directory(tmp_path)
+    monkeypatch.chdir(tmp_path)  # what "" would have meant
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    defaults = {"--notebooks": str(nbs), "--out": str(tmp_path / "out")}
+    for option, value in defaults.items():
+        if option not in argv:
+            argv += [option, value]
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["report", *argv])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    errors = [line for line in err.splitlines() if "error:" in line]
+    assert len(errors) == 1 and message in errors[0], err
+    assert "Traceback" not in err
+    assert not marker.exists(), "a notebook ran"
+    assert not (tmp_path / "out").exists() and not list(tmp_path.glob("*.html"))

@@ -28,8 +28,9 @@ outputs up to that cell, the cell's code and error); a file that is not a readab
 (empty, not JSON or cut short, JSON that is not a notebook, a notebook that does not validate)
 is not run, gets no page, and is named in the index with the reason. ``index.html`` is rewritten
 before the first notebook runs, saying the report is incomplete, and again at the end, so an
-index of an earlier run is never left looking current. An ``--out`` that cannot be created or
-written is refused before any notebook runs.
+index of an earlier run is never left looking current. On the command line, options that cannot
+work (an ``--out`` that is a file or cannot be created or written, ``""``, a ``--timeout`` that is
+not a number) are refused before any notebook runs.
 
 Summary convention
 ------------------
@@ -57,7 +58,14 @@ check), :mod:`.build` (the driver and its progress loop), :mod:`.cli` (the comma
 """
 
 from .build import NotebookResult, build_report, each_with_progress
-from .cli import add_arguments, main, parse_seconds, run
+from .cli import (
+    add_arguments,
+    main,
+    notebook_directory,
+    output_directory,
+    parse_seconds,
+    run,
+)
 from .execute import ReportError, execute_notebook, save_executed
 from .html import export_html
 from .mathml import tex_to_html
@@ -92,6 +100,8 @@ __all__ = [
     "remote_resources",
     "save_executed",
     "parse_seconds",
+    "output_directory",
+    "notebook_directory",
     "tex_to_html",
     "NOTEBOOK_GLOB",
     "SUMMARY_PREFIX",

@@ -3,13 +3,22 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 from .build import build_report
 
-__all__ = ["parse_seconds", "add_arguments", "run", "main"]
+__all__ = [
+    "parse_seconds",
+    "output_directory",
+    "notebook_directory",
+    "add_arguments",
+    "run",
+    "main",
+]
 
 
 def parse_seconds(text: str, *, zero_means_none: bool = False) -> float | None:
@@ -48,6 +57,82 @@ def _timeout(text: str) -> float | None:
     return parse_seconds(text, zero_means_none=True)
 
 
+def _nearest_existing(path: Path) -> Path:
+    """``path`` or its nearest ancestor that exists (``.`` or the root at the latest)."""
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return path
+
+
+def output_directory(text: str) -> Path:
+    """An argparse ``type``: a directory the report can be written into, created if missing.
+
+    Nothing is created here; the directory is probed with a temporary file (or, if it does not
+    exist yet, a temporary directory in its nearest existing ancestor), removed at once.
+
+    Parameters
+    ----------
+    text : str
+        The command-line value.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        For ``""``, a path that is or lies below something other than a directory (a file,
+        ``/dev/null``), or one where nothing can be written or created (``/proc/x``).
+    """
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"expected a directory, got {text!r}")
+    path = existing = Path(text)
+    try:
+        existing = _nearest_existing(path)
+        if not existing.is_dir():
+            what = repr(text) if existing == path else f"{text!r}: {str(existing)!r}"
+            raise argparse.ArgumentTypeError(f"{what} is not a directory")
+        if existing == path:
+            with tempfile.TemporaryFile(dir=path):
+                pass
+        else:
+            os.rmdir(tempfile.mkdtemp(dir=existing))
+    except OSError as exc:
+        where = (
+            f"write into {text!r}"
+            if existing == path
+            else f"create {text!r}: {str(existing)!r} takes no new directory"
+        )
+        raise argparse.ArgumentTypeError(f"cannot {where} ({exc.strerror or exc})") from None
+    return path
+
+
+def notebook_directory(text: str) -> Path:
+    """An argparse ``type``: the notebooks' directory; one that is missing is left to :func:`run`.
+
+    Parameters
+    ----------
+    text : str
+        The command-line value.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        For ``""`` (which would mean the current directory) or an existing non-directory.
+    """
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"expected a directory, got {text!r}")
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is not a directory")
+    return path
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add the ``report`` options to ``parser`` (the ``report`` subcommand's parser).
 
@@ -79,7 +164,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
             "the error are printed, the other notebooks still run; a notebook that failed in a "
             "cell still gets a page, a file that is not a readable notebook is named in the "
             "index with the reason), 2 on a usage error such as no notebooks found or an --out "
-            "that cannot be written (both before any notebook runs)."
+            "that cannot be written (refused before any notebook runs)."
         )
     if parser.epilog is None:
         parser.epilog = (
@@ -88,7 +173,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         )
     parser.add_argument(
         "--out",
-        type=Path,
+        type=output_directory,
         default=Path("reports"),
         metavar="DIR",
         help="directory for index.html and the pages, created if missing (default: reports/)",
@@ -100,7 +185,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--notebooks",
-        type=Path,
+        type=notebook_directory,
         default=Path("notebooks"),
         metavar="DIR",
         help="directory holding the notebooks [0-9]*.ipynb (default: notebooks/)",
