@@ -201,7 +201,11 @@ def _execute(paths) -> int:
     """``python -m forcepos execute``: save executed notebooks; nonzero if one fails."""
     from pathlib import Path
 
-    paths = [Path(p) for p in paths] or _report.find_notebooks(Path("notebooks"))
+    try:
+        paths = paths or _report.require_notebooks(Path("notebooks"))
+    except FileNotFoundError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     outcomes = _report.each_with_progress(
         paths, lambda path: (None, _report.save_executed(path)), done="saved"
     )
@@ -258,10 +262,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="execute notebooks in place and save their outputs (what nbval compares)",
         description="Run each notebook top to bottom in a fresh kernel and save it with its "
         "outputs, without widget state or execution timestamps. Re-run this whenever the core "
-        "changes what the notebooks show; python -m pytest then checks the saved outputs.",
+        "changes what the notebooks show; python -m pytest then checks the saved outputs. "
+        "A path that is not a readable notebook is refused before any notebook runs (exit "
+        "status 2); a notebook that fails is left unchanged and the others still run (exit "
+        "status 1).",
     )
     execute.add_argument(
         "notebooks",
+        type=_report.notebook_file,
         nargs="*",
         metavar="NOTEBOOK",
         help="notebooks to execute (default: notebooks/[0-9]*.ipynb)",

@@ -79,3 +79,64 @@ def test_execute_saves_notebooks_and_names_the_failing_one(tmp_path):
     saved = nbformat.read(tmp_path / "01_ok.ipynb", as_version=4)
     assert saved.cells[0].outputs[0].text == "fine\n"
     assert not nbformat.read(tmp_path / "02_bad.ipynb", as_version=4).cells[0].outputs
+
+
+#: ``python -m forcepos execute PATH`` on what is not a notebook: (path, content or None for
+#: no file, "dir" for a directory, what the error says).
+NOT_NOTEBOOKS = [
+    ("missing.ipynb", None, "no such file"),
+    ("a-directory.ipynb", "dir", "is a directory, not a notebook"),
+    ("empty.ipynb", "", "the file is empty"),
+    ("truncated.ipynb", '{"cells": [', "not JSON, or JSON cut short"),
+    ("list.ipynb", "[]", "JSON, but not a notebook"),
+]
+
+
+@pytest.mark.parametrize("name, content, message", NOT_NOTEBOOKS, ids=[n[0] for n in NOT_NOTEBOOKS])
+def test_execute_refuses_what_is_not_a_notebook(tmp_path, capsys, name, content, message):
+    path = tmp_path / name
+    if content == "dir":
+        path.mkdir()
+    elif content is not None:
+        path.write_text(content)
+    import nbformat
+    from nbformat.v4 import new_code_cell, new_notebook
+
+    good = tmp_path / "01_good.ipynb"
+    nbformat.write(new_notebook(cells=[new_code_cell("print('ran')")]), good)
+    before = good.read_text()
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["execute", str(good), str(path)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    errors = [line for line in err.splitlines() if "error:" in line]
+    assert len(errors) == 1 and str(path) in errors[0] and message in errors[0], err
+    assert good.read_text() == before, "a notebook ran before the bad path was refused"
+
+
+def test_execute_on_a_bad_path_prints_no_traceback(tmp_path):
+    out = run("execute", str(tmp_path / "missing.ipynb"))
+    assert out.returncode == 2
+    assert "Traceback" not in out.stderr
+    assert (
+        out.stderr.strip()
+        .splitlines()[-1]
+        .endswith(f"no such file: {str(tmp_path / 'missing.ipynb')!r}")
+    )
+
+
+def test_execute_by_default_names_a_broken_notebook_and_runs_no_kernel(
+    tmp_path, monkeypatch, capsys
+):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["execute"]) == 2
+    assert "notebooks directory 'notebooks' does not exist" in capsys.readouterr().err
+    (tmp_path / "notebooks").mkdir()
+    assert cli.main(["execute"]) == 2
+    assert "no notebooks matching '[0-9]*.ipynb' in 'notebooks'" in capsys.readouterr().err
+    (tmp_path / "notebooks" / "01_broken.ipynb").write_text('{"cells": [')
+    assert cli.main(["execute"]) == 1
+    captured = capsys.readouterr()
+    assert "[1/1] 01_broken.ipynb ... FAILED" in captured.out
+    assert "error: 01_broken.ipynb: not run: not JSON, or JSON cut short" in captured.err
+    assert (tmp_path / "notebooks" / "01_broken.ipynb").read_text() == '{"cells": ['

@@ -10,11 +10,13 @@ import time
 from pathlib import Path
 
 from .build import build_report
+from .notebooks import NotebookReadError, read_notebook
 
 __all__ = [
     "parse_seconds",
     "output_directory",
     "notebook_directory",
+    "notebook_file",
     "add_arguments",
     "run",
     "main",
@@ -130,6 +132,36 @@ def notebook_directory(text: str) -> Path:
     path = Path(text)
     if path.exists() and not path.is_dir():
         raise argparse.ArgumentTypeError(f"{text!r} is not a directory")
+    return path
+
+
+def notebook_file(text: str) -> Path:
+    """An argparse ``type``: an existing file that reads as a notebook.
+
+    Parameters
+    ----------
+    text : str
+        The command-line value.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        When there is no such file, it is a directory, or it is not a readable notebook
+        (:func:`forcepos.report.read_notebook`); the message names the path.
+    """
+    path = Path(text)
+    if not text.strip() or not path.exists():
+        raise argparse.ArgumentTypeError(f"no such file: {text!r}")
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a directory, not a notebook")
+    try:
+        read_notebook(path)
+    except NotebookReadError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
     return path
 
 
