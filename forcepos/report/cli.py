@@ -59,6 +59,13 @@ def _timeout(text: str) -> float | None:
     return parse_seconds(text, zero_means_none=True)
 
 
+def _directory(text: str) -> Path:
+    """``text`` as a path, unless it is blank (a blank path would mean the current directory)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"expected a directory, got {text!r}")
+    return Path(text)
+
+
 def _nearest_existing(path: Path) -> Path:
     """``path`` or its nearest ancestor that exists (``.`` or the root at the latest)."""
     while not path.exists() and path != path.parent:
@@ -87,9 +94,7 @@ def output_directory(text: str) -> Path:
         For ``""``, a path that is or lies below something other than a directory (a file,
         ``/dev/null``), or one where nothing can be written or created (``/proc/x``).
     """
-    if not text.strip():
-        raise argparse.ArgumentTypeError(f"expected a directory, got {text!r}")
-    path = existing = Path(text)
+    path = existing = _directory(text)
     try:
         existing = _nearest_existing(path)
         if not existing.is_dir():
@@ -127,9 +132,7 @@ def notebook_directory(text: str) -> Path:
     argparse.ArgumentTypeError
         For ``""`` (which would mean the current directory) or an existing non-directory.
     """
-    if not text.strip():
-        raise argparse.ArgumentTypeError(f"expected a directory, got {text!r}")
-    path = Path(text)
+    path = _directory(text)
     if path.exists() and not path.is_dir():
         raise argparse.ArgumentTypeError(f"{text!r} is not a directory")
     return path
