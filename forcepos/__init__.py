@@ -1,6 +1,6 @@
 """forcepos: combined position/force control of a one-dimensional manipulator."""
 
-from . import tables
+from . import parts, tables
 from ._table import Table
 from .analysis import (
     G_E,
@@ -16,6 +16,10 @@ from .analysis import (
     force_loop_poles,
     force_loop_polynomials,
     gp_step_response,
+    loop_gain_bound,
+    loop_poles,
+    loop_root_locus,
+    loop_verdict,
     max_force_gain,
     open_loop_poles,
     root_locus,
@@ -26,7 +30,7 @@ from .analysis import (
 from .design import PositionController, closed_loop_polynomial, design_position_controller
 from .loop import HybridLoop, Loop
 from .model import Plant
-from .simulation import ContactEvent, SimulationResult, build_loop, simulate
+from .simulation import ContactEvent, SimulationResult, build_loop, simulate, simulate_loop
 
 __all__ = [
     "Plant",
@@ -57,6 +61,12 @@ __all__ = [
     "ContactEvent",
     "Loop",
     "HybridLoop",
+    "loop_poles",
+    "loop_verdict",
+    "loop_gain_bound",
+    "loop_root_locus",
+    "simulate_loop",
+    "parts",
     "build_loop",
     "Table",
     "tables",

@@ -319,6 +319,9 @@ class Loop:
         Force-feedback gain of ``H = k_f`` (m/N), >= 0.
     x_E, x_d, f_d : float
         Barrier location (m), desired position (m), desired contact force (N).
+    k_i : float
+        Integral force gain of ``H = k_f + k_i/s`` (m/(N s)); 0, the report's ``H = k_f``,
+        adds no state.
     T : float or None
         Sampling period (s) or ``None`` for the continuous-time controller.
     integrator : {"forward", "analog"}
@@ -342,6 +345,7 @@ class Loop:
     x_E: float = 0.0
     x_d: float = 0.0
     f_d: float = 0.0
+    k_i: float = 0.0
     T: float | None = None
     integrator: str = "forward"
     delay: int = 0
@@ -353,7 +357,7 @@ class Loop:
         set_ = functools.partial(object.__setattr__, self)
         set_("k_E", check_nonnegative("k_E", self.k_E, "N/m"))
         set_("k_f", check_nonnegative("k_f", self.k_f, "m/N"))
-        for name in ("x_E", "x_d", "f_d"):
+        for name in ("x_E", "x_d", "f_d", "k_i"):
             set_(name, check_real(name, getattr(self, name)))
         T, integrator = check_period(self.T, self.integrator)
         set_("T", T)
@@ -413,7 +417,7 @@ class Loop:
         others = [
             self.controller.part,
             force_error_part(self.f_d, measured="f_e"),
-            force_controller_part(self.k_f, self.x_d),
+            force_controller_part(self.k_f, self.x_d, k_i=self.k_i),
         ]
         plants = {
             c: plant_part(self.plant, self.k_E, contact=c, x_E=self.x_E, u=_PLANT_INPUT)
@@ -511,6 +515,12 @@ class Loop:
         return np.array(
             [i for i, n in enumerate(names) if n != ONE and not (n in held and not J[:, i].any())]
         )
+
+    @property
+    def held_signals(self) -> tuple:
+        """The controller's outputs the hardware reads, held between samples (``("u",)`` for the
+        report's loop; empty for a continuous-time controller)."""
+        return self._layout[1]
 
     def state_names(self) -> tuple:
         """Names of the states of :meth:`closed_loop_matrix` and :meth:`sample_matrix`, in order."""

@@ -1,6 +1,8 @@
 """Constrained motion and the force loop: transfer functions, poles, exact stability bounds, root loci, steady states (eqs. 10-24).
 
-Every function here derives its numbers from the one loop model, :class:`forcepos.loop.Loop`:
+Every function here derives its numbers from the one loop model, :class:`forcepos.loop.Loop`;
+the ``loop_*`` functions take a loop itself (any parts), the others build the report's loop from
+a controller and the barrier:
 
 - :mod:`~forcepos.analysis.transfer`: ``Gp``, ``Go``, ``G_E``, ``Gl``; the poles of the position
   and force loops, continuous and sampled;
@@ -13,8 +15,8 @@ Every function here derives its numbers from the one loop model, :class:`forcepo
 """
 
 from ..loop import INTEGRATORS
-from .bounds import SCAN_RTOL, ForceGainBound, force_gain_bound, max_force_gain
-from .locus import RootLocus, root_locus
+from .bounds import SCAN_RTOL, ForceGainBound, force_gain_bound, loop_gain_bound, max_force_gain
+from .locus import RootLocus, loop_root_locus, root_locus
 from .response import gp_step_response
 from .steady import SteadyState, steady_state
 from .transfer import (
@@ -24,10 +26,11 @@ from .transfer import (
     Gp,
     force_loop_poles,
     force_loop_polynomials,
+    loop_poles,
     open_loop_poles,
     sampled_loop_matrix,
 )
-from .verdict import Verdict, stability
+from .verdict import Verdict, loop_verdict, stability
 
 __all__ = [
     "Gp",
@@ -50,4 +53,8 @@ __all__ = [
     "gp_step_response",
     "INTEGRATORS",
     "SCAN_RTOL",
+    "loop_poles",
+    "loop_gain_bound",
+    "loop_verdict",
+    "loop_root_locus",
 ]

@@ -8,13 +8,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._assign import match_roots
-from .._checks import check_controller, check_positive
+from .._checks import check_controller, check_integer, check_positive
 from .._poly import pmul, psub, strip
 from .bounds import ForceGainBound, loop_gain_bound
 from .loops import analysis_loop
 from .roots import polished
 
-__all__ = ["RootLocus", "root_locus", "batched_roots"]
+__all__ = ["RootLocus", "root_locus", "loop_root_locus", "batched_roots"]
 
 
 @dataclass(frozen=True)
@@ -100,13 +100,29 @@ def root_locus(
     """
     check_controller(ctl)
     k_E = check_positive("k_E", k_E, "N/m (at k_E = 0 there is no force loop, hence no locus)")
-    if (
-        isinstance(max_points, bool)
-        or not isinstance(max_points, (int, np.integer))
-        or max_points < 2
-    ):
-        raise ValueError(f"max_points must be an integer >= 2; got {max_points!r}")
-    loop = analysis_loop(ctl, k_E)
+    return loop_root_locus(
+        analysis_loop(ctl, k_E), g_max, rel_step=rel_step, max_points=max_points, bound=bound
+    )
+
+
+def loop_root_locus(
+    loop,
+    g_max: float | None = None,
+    *,
+    rel_step: float = 0.03,
+    max_points: int = 3000,
+    bound: ForceGainBound | None = None,
+) -> RootLocus:
+    """:func:`root_locus` of a :class:`~forcepos.loop.Loop` (continuous time, its ``k_f`` ignored).
+
+    Any number of roots: consecutive gains' roots are matched by an assignment
+    (:func:`forcepos._assign.match_roots`), so a loop with more parts costs about what the
+    report's five-root loop does.
+    """
+    k_E = check_positive("k_E", loop.k_E, "N/m (at k_E = 0 there is no force loop, hence no locus)")
+    max_points = check_integer("max_points", max_points, minimum=2)
+    if loop.T is not None:
+        raise ValueError("the root locus is the continuous-time loop's: T must be None")
     if bound is None:
         bound = loop_gain_bound(loop)
     elif not isinstance(bound, ForceGainBound) or bound.T is not None or bound.k_E != k_E:

@@ -7,7 +7,7 @@
 
 from ..loop import HybridLoop
 from .result import ContactEvent, SimulationResult
-from .run import DIVERGENCE_LIMIT, MAX_SAMPLES, build_loop, simulate
+from .run import DIVERGENCE_LIMIT, MAX_SAMPLES, build_loop, simulate, simulate_loop
 
 __all__ = [
     "HybridLoop",
@@ -15,6 +15,7 @@ __all__ = [
     "SimulationResult",
     "ContactEvent",
     "simulate",
+    "simulate_loop",
     "MAX_SAMPLES",
     "DIVERGENCE_LIMIT",
 ]

@@ -37,8 +37,9 @@ class SimulationResult:
     f_e : ndarray, shape (n+1,)
         Contact force ``k_E max(0, x_e - x_E)`` at the samples (N).
     u : ndarray, shape (n+1,)
-        Actuator force (N): ``u[k]`` is computed at ``t[k]`` and held on ``[t[k], t[k+1])``;
-        ``u[n]`` is what the controller outputs at the last instant.
+        Actuator force command (N): ``u[k]`` is held on ``[t[k], t[k+1])`` (computed at ``t[k]``,
+        or ``d`` samples earlier with a delay of ``d``); ``u[n]`` is what the controller outputs
+        at the last instant. With ``T=None`` the controller's output at the instants.
     q : ndarray, shape (n+1,)
         The controller's integral of ``x_i - x_e`` at the samples (m s), the value ``u[k]`` uses.
     states : ndarray, shape (n+1, d)

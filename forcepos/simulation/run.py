@@ -6,13 +6,13 @@ from dataclasses import replace
 
 import numpy as np
 
-from .._checks import check_array_finite, check_positive
+from .._checks import check_array_finite, check_positive, check_real
 from ..analysis.verdict import loop_verdict
 from ..loop import HybridLoop, Loop
 from .result import SimulationResult
 from .stepper import Stepper
 
-__all__ = ["build_loop", "simulate", "MAX_SAMPLES", "DIVERGENCE_LIMIT"]
+__all__ = ["build_loop", "simulate", "simulate_loop", "MAX_SAMPLES", "DIVERGENCE_LIMIT"]
 
 #: Largest number of samples (or output steps) a run may have: the result keeps a few dozen
 #: floats per sample, so 2e7 samples take a few GB.
@@ -125,6 +125,30 @@ def simulate(
     step = 1e-3 if output_step is None else output_step
     setting = {"k_E": k_E, "k_f": k_f, "x_E": x_E, "x_d": x_d, "f_d": f_d, "T": T}
     loop = Loop(ctl, **setting, integrator=integrator, output_step=step)
+    return simulate_loop(loop, t_end=t_end, x0=x0)
+
+
+def simulate_loop(loop: Loop, *, t_end: float, x0=None, initial=None) -> SimulationResult:
+    """Simulate any :class:`~forcepos.loop.Loop` exactly (see :func:`simulate` for the method).
+
+    Parameters
+    ----------
+    loop : Loop
+        The loop: controller, barrier, force loop, parts, implementation and set points.
+    t_end : float
+        Duration (s), > 0; a whole number of periods (or of the output step with ``T=None``).
+    x0 : array_like, shape (4,), optional
+        Initial plant state ``[x_r, v_r, x_e, v_e]`` (m, m/s); default at rest at the origin.
+    initial : mapping, optional
+        Initial values of other states of the loop by name (e.g. ``{"q": 0.01}``, an actuator's
+        state); the rest start at 0.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    if not isinstance(loop, Loop):
+        raise ValueError(f"loop must be a forcepos.Loop; got {type(loop).__name__}")
     hybrid = loop.hybrid()
     x_E, step = hybrid.origin, hybrid.period
     t_end = check_positive("t_end", t_end, "s")
@@ -149,6 +173,13 @@ def simulate(
     d = len(hybrid.names)
     z = np.zeros(d)
     z[: len(x0)] = x0 - hybrid.offsets[: len(x0)]  # barrier-relative positions
+    for name, value in dict(initial or {}).items():
+        if name not in hybrid.names[len(x0) : -1]:
+            others = ", ".join(hybrid.names[len(x0) : -1])
+            raise ValueError(
+                f"initial: {name!r} is not a state of the loop besides the plant's ({others})"
+            )
+        z[hybrid.index(name)] = check_real(f"initial[{name!r}]", value)
     z[-1] = 1.0
     i_xr, i_h = hybrid.index("x_r"), hybrid.index("x_e")
     # the problem's length scale (m): set-point offset and initial distances from the barrier
@@ -180,8 +211,9 @@ def simulate(
     else:
         message = f"completed: {t[-1]:g} s, {len(events)} contact events"
     states = pre[:, :-1] + hybrid.offsets[:-1]
-    if hybrid.sampled:  # the command held over each sample, as computed at its start
-        u = post[:, hybrid.index("u")]
+    if loop.held_signals:  # the command the hardware holds over each sample
+        held = "u" if "u" in loop.held_signals else loop.held_signals[0]
+        u = post[:, hybrid.index(held)]
     else:  # the continuous-time controller's output, in the mode of each instant
         rows = np.stack(hybrid.signals["u"])  # (2, d)
         u = np.einsum("kd,kd->k", pre, rows[out["sample_mode"].astype(int)])
@@ -204,7 +236,7 @@ def simulate(
         f_d=f_d,
         T=loop.T,
         integrator=loop.integrator,
-        controller=ctl,
+        controller=loop.controller,
         loop=loop,
         _hybrid=hybrid,
         _modes=stepper.modes,

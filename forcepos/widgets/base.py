@@ -15,7 +15,7 @@ import numpy as np
 from .. import paper, plots
 from .._checks import check_array_finite, check_plant
 from ..analysis import ForceGainBound, Verdict, force_gain_bound, stability
-from ..design import PositionController, design_position_controller
+from ..design import N_GAINS, PositionController, design_position_controller
 from ..model import Plant
 from .controls import (
     K_E_RANGE,
@@ -31,9 +31,9 @@ from .controls import (
 __all__ = ["Explorer", "State", "Memo"]
 
 _PRESETS = [("set #1", 1), ("set #2", 2), ("custom", "custom")]
-#: What a pole_set that is neither a preset's number nor five poles in the sliders' range gets.
+#: What a pole_set that is neither a preset's number nor N_GAINS poles in the sliders' range gets.
 _BAD_POLE_SET = (
-    "pole_set must be 1, 2 or a sequence of 5 real poles p_i with {lo:g} <= -p_i <= {hi:g} 1/s "
+    "pole_set must be 1, 2 or a sequence of {n} real poles p_i with {lo:g} <= -p_i <= {hi:g} 1/s "
     "(the sliders' range); got {value!r}"
 )
 
@@ -77,16 +77,17 @@ def _check_pole_set(pole_set):
     if isinstance(pole_set, (int, np.integer)) and not isinstance(pole_set, bool):
         if pole_set not in paper.POLE_SETS:
             raise ValueError(
-                f"pole_set must be 1, 2 or a sequence of 5 negative real poles (1/s); got {pole_set!r}"
+                f"pole_set must be 1, 2 or a sequence of {N_GAINS} negative real poles (1/s); got "
+                f"{pole_set!r}"
             )
         return int(pole_set), tuple(-p for p in paper.POLE_SETS[pole_set])
     lo, hi = POLE_RANGE
     try:
-        poles = check_array_finite("pole_set", pole_set, shape=(5,))
+        poles = check_array_finite("pole_set", pole_set, shape=(N_GAINS,))
     except (TypeError, ValueError):
-        raise ValueError(_BAD_POLE_SET.format(lo=lo, hi=hi, value=pole_set)) from None
+        raise ValueError(_BAD_POLE_SET.format(n=N_GAINS, lo=lo, hi=hi, value=pole_set)) from None
     if not np.all((-poles >= lo) & (-poles <= hi)):
-        raise ValueError(_BAD_POLE_SET.format(lo=lo, hi=hi, value=pole_set))
+        raise ValueError(_BAD_POLE_SET.format(n=N_GAINS, lo=lo, hi=hi, value=pole_set))
     mags = tuple(float(-p) for p in poles)
     return _match_preset(mags), mags
 
@@ -294,12 +295,12 @@ class Explorer:
     def _sync_presets(self):
         """Show ``pole_set`` as the preset the pole sliders match, or ``custom``."""
         if "pole_set" in self.controls:
-            mags = [self.controls[f"p{i}"].value for i in range(1, 6)]
+            mags = [self.controls[f"p{i}"].value for i in range(1, N_GAINS + 1)]
             self._set_values({"pole_set": _match_preset(mags)})
 
     def poles(self) -> tuple:
         """The poles of the sliders (1/s): ``p_i = -|p_i|``."""
-        return tuple(-float(self.controls[f"p{i}"].value) for i in range(1, 6))
+        return tuple(-float(self.controls[f"p{i}"].value) for i in range(1, N_GAINS + 1))
 
     def T(self):
         """The sampling period (s), ``None`` when the continuous controller is selected."""
@@ -358,7 +359,7 @@ class Explorer:
     def _controls_box(self):
         c = self.controls
         first = [c[n] for n in ("scenario", "pole_set") if n in c]
-        poles = [c[f"p{i}"] for i in range(1, 6)]
+        poles = [c[f"p{i}"] for i in range(1, N_GAINS + 1)]
         rest = [c[n] for n in ("k_E", "k_f", "T", "continuous", "f_d", "delta") if n in c]
         return widgets.HBox(
             [widgets.VBox([widgets.HBox(first), *poles]), widgets.VBox(rest)],
