@@ -21,6 +21,7 @@ __all__ = [
     "closed_loop_polynomial",
     "PLACEMENT_RTOL",
     "MAX_VERIFIABLE_RTOL",
+    "MAX_MEMBER_RTOL",
 ]
 
 #: Number of gains (and of closed-loop poles) of the position controller of eq. (9): one per
@@ -41,6 +42,11 @@ PLACEMENT_RTOL = 1e-8
 #: A design in which rounding alone could move a simple pole, or the mean of a cluster, by more
 #: than this (relative) cannot be verified and is refused as ill-conditioned.
 MAX_VERIFIABLE_RTOL = 1e-3
+
+#: A design in which one of a cluster of close poles lands further than this (relative) from
+#: where it was asked for is refused too, even though the cluster's mean is right: the
+#: poles would be placed only to within some tens of per cent (a five-fold pole of a stiff sensor).
+MAX_MEMBER_RTOL = 0.1
 
 _CLUSTER_RTOL = 0.1  # poles within 10 % of each other (in a chain) form a cluster
 _PROBES = 4  # random perturbations of the statistical condition estimate
@@ -290,7 +296,7 @@ def design_position_controller(plant: Plant, poles) -> PositionController:
     if np.all(poles.imag == 0):
         poles = poles.real
     ctl = PositionController(plant=plant, poles=poles, gains=gains)
-    error = _verify_placement(ctl.A_cl(), np.asarray(poles, complex), np.linalg.cond(Ms))
+    error = _verify_placement(ctl.A_cl(), np.asarray(poles, complex), lambda: np.linalg.cond(Ms))
     return replace(ctl, placement_error=error)
 
 
@@ -299,6 +305,8 @@ def _clusters(poles: np.ndarray, reach: np.ndarray) -> np.ndarray:
     n = len(poles)
     close = np.abs(poles[:, None] - poles[None, :]) <= reach
     label = np.arange(n)
+    if np.count_nonzero(close) == n:  # only the diagonal: no two poles close
+        return label
     for _ in range(n):  # propagate the smallest label along chains
         label = np.min(np.where(close, label[None, :], n), axis=1)
     return label
@@ -312,9 +320,10 @@ def _probe_directions(shape):
     return E, np.linalg.norm(E, axis=(1, 2), keepdims=True)
 
 
-def _verify_placement(A_cl: np.ndarray, poles: np.ndarray, cond: float) -> float:
+def _verify_placement(A_cl: np.ndarray, poles: np.ndarray, cond) -> float:
     """Check the free-motion closed-loop matrix against the requested poles; return the largest
-    eigenvalue error (relative). See :data:`PLACEMENT_RTOL` for the tolerance.
+    eigenvalue error (relative). See :data:`PLACEMENT_RTOL` for the tolerance. ``cond()`` gives the
+    condition number of the gain equations, for the message of a failed placement.
     """
     eig = np.linalg.eigvals(A_cl)
     best, _ = match_roots(poles, eig)
@@ -331,10 +340,15 @@ def _verify_placement(A_cl: np.ndarray, poles: np.ndarray, cond: float) -> float
     tolerance = np.maximum(PLACEMENT_RTOL, _SAFETY * spread / scale)
     # Close poles form clusters whose mean is well conditioned even where the members are not.
     label = _clusters(requested, _CLUSTER_RTOL * np.maximum(scale[:, None], scale[None, :]))
-    groups = [np.flatnonzero(label == k) for k in np.unique(label)]
-    mean_req = np.array([requested[g].mean() for g in groups])
-    mean_eig = np.array([eig[g].mean() for g in groups])
-    mean_probe = np.stack([probes[:, g].mean(axis=1) for g in groups], axis=1)
+    if len(np.unique(label)) == len(label):  # no close poles: each is its own cluster
+        mean_req, mean_eig, mean_probe = requested, eig, probes
+    else:  # the members of each cluster summed in order, over their number (numpy's mean)
+        order = np.argsort(label, kind="stable")
+        starts = np.flatnonzero(np.r_[True, np.diff(label[order]) != 0])
+        counts = np.diff(np.r_[starts, len(label)])
+        mean_req = np.add.reduceat(requested[order], starts) / counts
+        mean_eig = np.add.reduceat(eig[order], starts) / counts
+        mean_probe = np.add.reduceat(probes[:, order], starts, axis=1) / counts
     mean_scale = np.maximum(1.0, np.abs(mean_req))
     mean_deviation = np.abs(mean_req - mean_eig) / mean_scale
     mean_spread = np.max(np.abs(mean_probe - mean_eig[None, :]), axis=0)
@@ -348,6 +362,15 @@ def _verify_placement(A_cl: np.ndarray, poles: np.ndarray, cond: float) -> float
             f"more than the {MAX_VERIFIABLE_RTOL:g} that can be verified; choose poles of less "
             "extreme magnitude or spread"
         )
+    if np.max(deviation) > MAX_MEMBER_RTOL:
+        bad = int(np.argmax(deviation))
+        raise ValueError(
+            "poles: the placement is too ill-conditioned to verify: the closed-loop eigenvalue "
+            f"{_format_complex(eig[bad])} lands {deviation[bad]:.3g} (relative) from the requested "
+            f"{_format_complex(requested[bad])}, more than the {MAX_MEMBER_RTOL:g} a member of a "
+            "cluster of close poles may (rounding moves such poles like a root of its "
+            "perturbation); choose poles of less extreme magnitude or spread"
+        )
     worst = int(np.argmax(deviation / tolerance))
     worst_mean = int(np.argmax(mean_deviation / mean_tolerance))
     if (
@@ -358,6 +381,6 @@ def _verify_placement(A_cl: np.ndarray, poles: np.ndarray, cond: float) -> float
             f"poles: the placement failed: the closed-loop eigenvalue {_format_complex(eig[worst])} "
             f"deviates from the requested pole {_format_complex(requested[worst])} by "
             f"{deviation[worst]:.3g} (relative; tolerance {tolerance[worst]:.3g}), gain equations "
-            f"of condition number {cond:.3g}; choose poles of less extreme magnitude or spread"
+            f"of condition number {cond():.3g}; choose poles of less extreme magnitude or spread"
         )
     return float(np.max(deviation))

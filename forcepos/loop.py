@@ -139,6 +139,9 @@ def interconnect(parts, columns, *, reads=None):
     optionally maps a part (by identity) to ``{input: signal}``: what it reads instead (the
     hardware reads the held command, not the one being computed).
 
+    The order and the index arrays depend only on the wiring, so they are worked out once per
+    wiring (:func:`_wiring`); each call is then a few products per part.
+
     Returns
     -------
     state_rows : dict
@@ -146,54 +149,88 @@ def interconnect(parts, columns, *, reads=None):
     signal_rows : dict
         ``name -> row`` with ``signal = row @ columns``, for every signal defined or given.
     """
+    reads = reads or {}
+    key = (
+        tuple((p.states, p.inputs, p.outputs, p.feedthrough) for p in parts),
+        tuple(columns),
+        tuple(tuple(sorted(reads[id(p)].items())) if id(p) in reads else () for p in parts),
+    )
+    try:
+        signal_names, given, steps, state_names = _wiring(key)
+    except ValueError as err:
+        names = ", ".join(f"{i}: {p.name}" for i, p in enumerate(parts))
+        raise ValueError(f"{err} (the parts: {names})") from None
     width = len(columns)
+    S = np.zeros((len(signal_names), width))
+    S[given] = 1.0
+    for i, ins, outs, block in steps:  # outputs, in dependency order
+        p = parts[i]
+        if p.feedthrough:
+            S[outs] = p.D @ S[ins]
+        if block is not None:
+            S[block[0]] += p.C
+    R = np.zeros((len(state_names), width))
+    for i, ins, _, block in steps:  # state derivatives, every signal known
+        if block is not None:
+            p = parts[i]
+            rows = block[2]
+            R[rows] = p.B @ S[ins]
+            R[block[1]] += p.A
+    return dict(zip(state_names, R)), dict(zip(signal_names, S))
+
+
+@functools.lru_cache(maxsize=512)
+def _wiring(key):
+    """The resolution order and index arrays of :func:`interconnect` for one wiring."""
+    structure, columns, reads = key
     index = {name: i for i, name in enumerate(columns)}
-    states = {s for p in parts for s in p.states}
-    eye = np.eye(width)
-    signals = {name: eye[i] for name, i in index.items() if name not in states}
-    zero = np.zeros(width)
-
-    def inputs(p):
-        sub = reads.get(id(p)) if reads else None
-        return [sub.get(s, s) for s in p.inputs] if sub else p.inputs
-
-    def own(p, M):  # M @ (unit rows of p's states): M placed in the states' columns
-        out = np.zeros((M.shape[0], width))
-        out[:, [index[s] for s in p.states]] = M
-        return out
-
-    pending = list(parts)
+    states = {s for states_, *_ in structure for s in states_}
+    given = [name for name in columns if name not in states]
+    signal = {name: k for k, name in enumerate(given)}
+    inputs = [
+        [dict(sub).get(s, s) for s in ins] if sub else list(ins)
+        for (_, ins, _, _), sub in zip(structure, reads)
+    ]
+    through = [
+        [dict(sub).get(s, s) for s in th] if sub else list(th)
+        for (_, _, _, th), sub in zip(structure, reads)
+    ]
+    pending, order = list(range(len(structure))), []
     while pending:
-        ready = [
-            p for p in pending if all(s in signals for s in (inputs(p) if reads else p.feedthrough))
-        ]
+        ready = [i for i in pending if all(s in signal for s in through[i])]
         if not ready:
-            names = ", ".join(p.name for p in pending)
-            raise ValueError(f"the loop has an algebraic loop or an unconnected input: {names}")
-        for p in ready:
-            if p.feedthrough:
-                out = p.D @ np.array([signals.get(s, zero) for s in inputs(p)])
-                if p.states:
-                    out += own(p, p.C)
-            else:
-                out = own(p, p.C)
-            for name, row in zip(p.outputs, out):
-                if name in signals:
-                    raise ValueError(f"signal {name!r} is defined twice (again by {p.name})")
-                signals[name] = row
-            pending.remove(p)
-    state_rows = {}
-    for p in parts:
-        if not p.states:
-            continue
-        names = inputs(p)
-        missing = [s for s in names if s not in signals]
+            raise ValueError(
+                "the loop has an algebraic loop or an unconnected input: parts "
+                + ", ".join(str(i) for i in pending)
+            )
+        for i in ready:
+            for name in structure[i][2]:
+                if name in signal:
+                    raise ValueError(f"signal {name!r} is defined twice")
+                signal[name] = len(signal)
+            order.append(i)
+            pending.remove(i)
+    for i, ins in enumerate(inputs):
+        missing = [s for s in ins if s not in signal]
         if missing:
-            raise ValueError(f"{p.name} reads {missing}, which no part defines")
-        rows = p.B @ np.array([signals[s] for s in names]).reshape(-1, width)
-        rows += own(p, p.A)
-        state_rows.update(zip(p.states, rows))
-    return state_rows, signals
+            raise ValueError(f"a part reads {missing}, which no part defines")
+    steps, state_names = [], []
+    for i in order:
+        st, _, outs, _ = structure[i]
+        ins = np.array([signal[s] for s in inputs[i]], dtype=int)
+        outs = np.array([signal[o] for o in outs], dtype=int)
+        block = None
+        if st:  # where C and A go: (output rows x state columns), (state rows x columns), rows
+            cols = np.array([index[s] for s in st], dtype=int)
+            rows = np.arange(len(state_names), len(state_names) + len(st))
+            block = (np.ix_(outs, cols), np.ix_(rows, cols), rows)
+            state_names += list(st)
+        steps.append((i, ins, outs, block))
+    names = [None] * len(signal)
+    for name, k in signal.items():
+        names[k] = name
+    ones = (np.arange(len(given)), np.array([index[g] for g in given], dtype=int))
+    return tuple(names), ones, tuple(steps), tuple(state_names)
 
 
 def transfer_polynomials(A, B, C, D):

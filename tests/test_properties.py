@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linear_sum_assignment
 
@@ -46,7 +46,14 @@ def design_or_refusal(plant, poles):
         return None
 
 
-SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# derandomized: CI runs the same examples every time (a failure is reproducible, not a flake);
+# cases a random run once found are kept below as explicit examples
+SETTINGS = settings(
+    max_examples=150,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)
 
 
 def clusters(poles, rtol=0.1):
@@ -65,6 +72,9 @@ def clusters(poles, rtol=0.1):
 
 @SETTINGS
 @given(plants, pole_sets())
+# a five-fold pole of a light end effector on a stiff sensor: the cluster's mean was right but a
+# member landed 11 % off; now refused as too ill-conditioned to verify
+@example(Plant(m_r=1.0, m_e=math.exp(-2.0), c_r=0.0, c_s=0.0, k_s=math.exp(10.0)), [-1.0] * 5)
 def test_placed_poles_match(plant, poles):
     ctl = design_or_refusal(plant, poles)
     if ctl is None:
