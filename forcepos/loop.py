@@ -210,7 +210,7 @@ def _wiring(key):
                 signal[name] = len(signal)
             order.append(i)
             pending.remove(i)
-    for i, ins in enumerate(inputs):
+    for ins in inputs:
         missing = [s for s in ins if s not in signal]
         if missing:
             raise ValueError(f"a part reads {missing}, which no part defines")
