@@ -2,6 +2,8 @@
 
 Prints medians over repeated runs and ratios against a baseline measured in the same run:
 python-control's `place` on the same augmented system (which cannot place repeated poles).
+The root loci of a 5- and a 9-state loop show that matching branches by an assignment costs
+about as much for nine roots as for five (per gain of the grid).
 
 Run: python benchmarks/bench_core.py
 """
@@ -10,7 +12,7 @@ import control
 from _timing import median_time
 
 import forcepos
-from forcepos import paper
+from forcepos import paper, parts
 
 
 def main():
@@ -18,6 +20,16 @@ def main():
     poles = paper.POLE_SETS[1]
     ctl = forcepos.design_position_controller(plant, poles)
     Az, Bz = plant.A_z(0.0), plant.B_z
+    five = forcepos.Loop(ctl, k_E=1e4)
+    # integral force action, a force filter, an actuator lag and a driver lag: nine states
+    nine = (
+        forcepos.Loop(ctl, k_E=1e4, k_i=0.02)
+        .with_part(parts.first_order_lag(1e-3, "f_e", "f_m", name="filter"), on="f_e")
+        .with_part(parts.first_order_lag(2e-3, "u", "u_a", name="lag", physical=True), on="u")
+        .with_part(
+            parts.first_order_lag(1e-3, "u_a", "u_b", name="driver", physical=True), on="u_a"
+        )
+    )
     rows = [
         ("baseline: control.place (Tits-Yang)", lambda: control.place(Az, Bz, poles)),
         ("design_position_controller", lambda: forcepos.design_position_controller(plant, poles)),
@@ -29,14 +41,19 @@ def main():
         ("max_force_gain (T = 10 ms, exact)", lambda: forcepos.max_force_gain(ctl, 1e5, T=0.01)),
         ("force_loop_poles", lambda: forcepos.force_loop_poles(ctl, 1e5, 0.02)),
         ("root_locus (k_E = 1e5)", lambda: forcepos.root_locus(ctl, 1e5)),
+        ("root_locus of a 5-state loop (k_E = 1e4)", lambda: forcepos.loop_root_locus(five)),
+        ("root_locus of a 9-state loop (k_E = 1e4)", lambda: forcepos.loop_root_locus(nine)),
     ]
     base = None
     print(f"{'operation':45s} {'median':>12s} {'vs baseline':>12s}")
     for name, fn in rows:
         number = 20 if "root_locus" in name else 200
+        if "state loop" in name:
+            n_roots = (5 if "5-state" in name else 9, len(fn().gains))
         t = median_time(fn, number=number)
         base = base or t
-        print(f"{name:45s} {t * 1e3:9.3f} ms {t / base:11.2f}x")
+        extra = f"   ({n_roots[0]} roots, {n_roots[1]} gains)" if "state loop" in name else ""
+        print(f"{name:45s} {t * 1e3:9.3f} ms {t / base:11.2f}x{extra}")
     t = median_time(
         lambda: forcepos.max_force_gain(forcepos.design_position_controller(plant, poles), 1e5),
         number=200,

@@ -44,7 +44,7 @@ an analog integrator inside the sampled loop, only the output being sampled and 
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 from scipy.linalg import expm
@@ -417,8 +417,20 @@ class Loop:
         return self.controller.plant
 
     def with_gain(self, k_f: float) -> Loop:
-        """The same loop with force gain ``k_f`` (m/N)."""
-        return replace(self, k_f=k_f)
+        """The same loop with force gain ``k_f`` (m/N).
+
+        The wiring does not depend on ``k_f``: the new loop shares what was worked out from it.
+        """
+        k_f = check_nonnegative("k_f", k_f, "m/N")
+        if k_f == self.k_f:
+            return self
+        new = object.__new__(Loop)
+        new.__dict__.update({f.name: getattr(self, f.name) for f in fields(self)})
+        object.__setattr__(new, "k_f", k_f)
+        for shared in ("_layout", "_kept"):
+            if shared in self.__dict__:
+                new.__dict__[shared] = self.__dict__[shared]
+        return new
 
     def with_part(self, part: Part, on: str) -> Loop:
         """The loop with ``part`` inserted on signal ``on``.
