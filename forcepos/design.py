@@ -320,6 +320,13 @@ def _probe_directions(shape):
     return E, np.linalg.norm(E, axis=(1, 2), keepdims=True)
 
 
+def _refuse_ill_conditioned(why: str):
+    raise ValueError(
+        f"poles: the placement is too ill-conditioned to verify: {why}; choose poles of less "
+        "extreme magnitude or spread"
+    )
+
+
 def _verify_placement(A_cl: np.ndarray, poles: np.ndarray, cond) -> float:
     """Check the free-motion closed-loop matrix against the requested poles; return the largest
     eigenvalue error (relative). See :data:`PLACEMENT_RTOL` for the tolerance. ``cond()`` gives the
@@ -355,21 +362,19 @@ def _verify_placement(A_cl: np.ndarray, poles: np.ndarray, cond) -> float:
     mean_tolerance = np.maximum(PLACEMENT_RTOL, _SAFETY * mean_spread / mean_scale)
     if np.max(mean_tolerance) > MAX_VERIFIABLE_RTOL:
         bad = int(np.argmax(mean_tolerance))
-        raise ValueError(
-            "poles: the placement is too ill-conditioned to verify: rounding alone (perturbations "
-            f"of {16 * np.finfo(float).eps:.1e} relative) moves the closed-loop poles near "
-            f"{_format_complex(mean_req[bad])} by up to {mean_tolerance[bad]:.3g} (relative), "
-            f"more than the {MAX_VERIFIABLE_RTOL:g} that can be verified; choose poles of less "
-            "extreme magnitude or spread"
+        _refuse_ill_conditioned(
+            f"rounding alone (perturbations of {16 * np.finfo(float).eps:.1e} relative) moves the "
+            f"closed-loop poles near {_format_complex(mean_req[bad])} by up to "
+            f"{mean_tolerance[bad]:.3g} (relative), more than the {MAX_VERIFIABLE_RTOL:g} that can "
+            "be verified"
         )
     if np.max(deviation) > MAX_MEMBER_RTOL:
         bad = int(np.argmax(deviation))
-        raise ValueError(
-            "poles: the placement is too ill-conditioned to verify: the closed-loop eigenvalue "
-            f"{_format_complex(eig[bad])} lands {deviation[bad]:.3g} (relative) from the requested "
-            f"{_format_complex(requested[bad])}, more than the {MAX_MEMBER_RTOL:g} a member of a "
-            "cluster of close poles may (rounding moves such poles like a root of its "
-            "perturbation); choose poles of less extreme magnitude or spread"
+        _refuse_ill_conditioned(
+            f"the closed-loop eigenvalue {_format_complex(eig[bad])} lands {deviation[bad]:.3g} "
+            f"(relative) from the requested {_format_complex(requested[bad])}, more than the "
+            f"{MAX_MEMBER_RTOL:g} a member of a cluster of close poles may (rounding moves such "
+            "poles like a root of its perturbation)"
         )
     worst = int(np.argmax(deviation / tolerance))
     worst_mean = int(np.argmax(mean_deviation / mean_tolerance))
