@@ -60,12 +60,15 @@ from ._poly import pad_to, padd, pmul, psub, strip
 from .parts import (
     ONE,
     Part,
+    first_order_lag,
     force_controller_part,
     force_error_part,
     plant_part,
 )
 
 __all__ = [
+    "LOOP_OPTIONS",
+    "check_loop_options",
     "INTEGRATORS",
     "INTEGRATOR_ALIASES",
     "SENSORS",
@@ -92,6 +95,11 @@ INTEGRATORS = ("forward", "analog")
 #: Other accepted spellings: ``"continuous"`` is the name the first versions used for ``"analog"``.
 INTEGRATOR_ALIASES = {"continuous": "analog"}
 
+#: The loop's options beyond the report's loop, accepted by every analysis function and by
+#: :func:`forcepos.simulate` as keywords (``**options``) and passed to :class:`Loop`: a new part
+#: of the loop is added to :class:`Loop` and named here, once.
+LOOP_OPTIONS = ("k_i", "actuator_lag", "delay")
+
 #: What the force sensor measures: ``"tip"``, the contact force ``f_e = k_E (x_e - x_E)`` at the
 #: barrier (the report's assumption).
 SENSORS = ("tip",)
@@ -99,6 +107,15 @@ SENSORS = ("tip",)
 _PLANT_INPUT = "u"  # the signal the plant reads (the actuator force, N)
 _COMMAND = "x_i"  # the command into the position controller (m)
 _FORCE_PART = "force controller"  # the part whose feedthrough on the force error is k_f
+
+
+def check_loop_options(options: dict) -> dict:
+    """``options`` if every key is one of :data:`LOOP_OPTIONS`, else a ValueError naming it."""
+    unknown = [k for k in options if k not in LOOP_OPTIONS]
+    if unknown:
+        allowed = ", ".join(LOOP_OPTIONS)
+        raise ValueError(f"unknown loop option {unknown[0]!r}; the options are {allowed}")
+    return options
 
 
 def check_integrator(integrator) -> str:
@@ -359,6 +376,9 @@ class Loop:
     k_i : float
         Integral force gain of ``H = k_f + k_i/s`` (m/(N s)); 0, the report's ``H = k_f``,
         adds no state.
+    actuator_lag : float
+        Time constant ``tau`` (s) of a first-order lag between the commanded and the applied
+        actuator force (hardware: it evolves in continuous time behind the hold); 0, none.
     T : float or None
         Sampling period (s) or ``None`` for the continuous-time controller.
     integrator : {"forward", "analog"}
@@ -383,6 +403,7 @@ class Loop:
     x_d: float = 0.0
     f_d: float = 0.0
     k_i: float = 0.0
+    actuator_lag: float = 0.0
     T: float | None = None
     integrator: str = "forward"
     delay: int = 0
@@ -400,6 +421,7 @@ class Loop:
         set_("T", T)
         set_("integrator", integrator)
         set_("delay", check_integer("delay", self.delay))
+        set_("actuator_lag", check_nonnegative("actuator_lag", self.actuator_lag, "s"))
         if self.delay and T is None:
             raise ValueError(
                 f"delay = {self.delay} samples applies to a sampled controller only; give T"
@@ -472,6 +494,12 @@ class Loop:
             c: plant_part(self.plant, self.k_E, contact=c, x_E=self.x_E, u=_PLANT_INPUT)
             for c in (False, True)
         }
+        if self.actuator_lag > 0:  # u is what the controller commands, u_a what is applied
+            actuator = first_order_lag(
+                self.actuator_lag, _PLANT_INPUT, "u_a", name="actuator", physical=True
+            )
+            plants = {c: _reading(p, _PLANT_INPUT, "u_a") for c, p in plants.items()}
+            others.append(actuator)
         for part, on in self.extra:
             others = [_reading(p, on, part.outputs[0]) for p in others]
             plants = {c: _reading(p, on, part.outputs[0]) for c, p in plants.items()}

@@ -307,3 +307,27 @@ def test_bad_parts_are_refused(ctl):
         parts.first_order_lag(0.0, "u", "u_a")
     with pytest.raises(ValueError, match="initial: 'w' is not a state of the loop"):
         forcepos.simulate_loop(Loop(ctl, k_E=1e5, T=T), t_end=T, initial={"w": 1.0})
+
+
+def test_the_public_functions_take_the_loops_options(ctl):
+    # one list of options (LOOP_OPTIONS), accepted by every analysis function and by simulate
+    with_lag = Loop(ctl, k_E=1e5, k_f=0.02, T=T, actuator_lag=5e-3)
+    by_part = Loop(ctl, k_E=1e5, k_f=0.02, T=T).with_part(lag(5e-3), on="u")
+    np.testing.assert_array_equal(with_lag.sample_matrix(), by_part.sample_matrix())
+    assert (
+        forcepos.max_force_gain(ctl, 1e5, T=T, actuator_lag=5e-3) == loop_gain_bound(by_part).g_max
+    )
+    np.testing.assert_array_equal(
+        forcepos.force_loop_poles(ctl, 1e5, 0.02, T=T, delay=1),
+        loop_poles(Loop(ctl, k_E=1e5, k_f=0.02, T=T, delay=1)),
+    )
+    assert (
+        forcepos.stability(ctl, 1e5, 0.02, k_i=0.01).message
+        == loop_verdict(Loop(ctl, k_E=1e5, k_f=0.02, k_i=0.01)).message
+    )
+    run = forcepos.simulate(ctl, **paper.FIG9, actuator_lag=5e-3)
+    assert run.state_names[:5] == ("x_r", "v_r", "x_e", "v_e", "u_a")
+    with pytest.raises(ValueError, match="unknown loop option 'sensors'; the options are"):
+        forcepos.max_force_gain(ctl, 1e5, sensors="wrist")
+    with pytest.raises(ValueError, match="actuator_lag must be >= 0 s"):
+        forcepos.simulate(ctl, **paper.FIG9, actuator_lag=-1.0)

@@ -220,6 +220,7 @@ def force_gain_bound(
     *,
     T: float | None = None,
     integrator: str = "forward",
+    **options,
 ) -> ForceGainBound:
     """Stability bound of the force loop ``H(s) = k_f`` in ``g = k_f k_E``, with its crossing frequency.
 
@@ -246,12 +247,16 @@ def force_gain_bound(
     integrator : {"forward", "analog"}
         Only with ``T``: how the controller integrates ``x_i - x_e`` (``"continuous"`` is
         accepted for ``"analog"``).
+    **options
+        The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`: ``k_i`` (integral force
+        gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples); see
+        :class:`forcepos.Loop`.
 
     Returns
     -------
     ForceGainBound
     """
-    return loop_gain_bound(analysis_loop(ctl, k_E, T=T, integrator=integrator))
+    return loop_gain_bound(analysis_loop(ctl, k_E, T=T, integrator=integrator, **options))
 
 
 def loop_gain_bound(loop) -> ForceGainBound:
@@ -341,11 +346,13 @@ def max_force_gain(
     *,
     T: float | None = None,
     integrator: str = "forward",
+    **options,
 ) -> float:
     """The report's "max k_f k_E": largest ``k_f k_E`` for which the force loop is stable.
 
     See :func:`force_gain_bound` for the method and the crossing frequency. Returns ``0.0`` when
     the loop is unstable already at ``k_f = 0`` (``Go`` unstable in contact), ``inf`` when it is
-    stable for every ``k_f``.
+    stable for every ``k_f``. ``options``: the loop's further parts, as for
+    :func:`force_gain_bound`.
     """
-    return force_gain_bound(ctl, k_E, T=T, integrator=integrator).g_max
+    return force_gain_bound(ctl, k_E, T=T, integrator=integrator, **options).g_max

@@ -66,6 +66,7 @@ def root_locus(
     rel_step: float = 0.03,
     max_points: int = 3000,
     bound: ForceGainBound | None = None,
+    **options,
 ) -> RootLocus:
     """Root locus of ``P(s) + g N(s)`` for ``0 <= g <= g_max`` with smooth branches.
 
@@ -93,6 +94,10 @@ def root_locus(
     bound : ForceGainBound, optional
         The continuous-time bound of this ``ctl`` and ``k_E`` if already computed (it is not
         computed again).
+    **options
+        The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`: ``k_i`` (integral force
+        gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples); see
+        :class:`forcepos.Loop`.
 
     Returns
     -------
@@ -101,7 +106,11 @@ def root_locus(
     check_controller(ctl)
     k_E = check_positive("k_E", k_E, "N/m (at k_E = 0 there is no force loop, hence no locus)")
     return loop_root_locus(
-        analysis_loop(ctl, k_E), g_max, rel_step=rel_step, max_points=max_points, bound=bound
+        analysis_loop(ctl, k_E, **options),
+        g_max,
+        rel_step=rel_step,
+        max_points=max_points,
+        bound=bound,
     )
 
 

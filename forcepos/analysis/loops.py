@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from .._checks import check_controller, check_nonnegative
-from ..loop import Loop, check_period
+from ..loop import Loop, check_loop_options, check_period
 
 __all__ = ["analysis_loop", "check_gains"]
 
@@ -15,14 +15,17 @@ def check_gains(k_E, k_f):
     return k_E, k_f
 
 
-def analysis_loop(ctl, k_E, k_f=0.0, *, T=None, integrator="forward") -> Loop:
+def analysis_loop(ctl, k_E, k_f=0.0, *, T=None, integrator="forward", **options) -> Loop:
     """The loop of ``ctl`` in contact with a barrier of stiffness ``k_E``, force gain ``k_f``.
 
-    Set points are irrelevant to poles and bounds (they enter only the constant inputs), so the
-    loop's are zero. The arguments are checked in the order of the public functions' signatures,
-    so that every function refuses bad input with the same words.
+    ``options`` are the loop's further parts (:data:`forcepos.loop.LOOP_OPTIONS`: ``k_i``,
+    ``actuator_lag``, ``delay``, ...). Set points are irrelevant to poles and bounds (they enter
+    only the constant inputs), so the loop's are zero. The arguments are checked in the order of
+    the public functions' signatures, so that every function refuses bad input with the same
+    words.
     """
     check_controller(ctl)
     k_E, k_f = check_gains(k_E, k_f)
     T, integrator = check_period(T, integrator)
-    return Loop(ctl, k_E=k_E, k_f=k_f, T=T, integrator=integrator)
+    check_loop_options(options)
+    return Loop(ctl, k_E=k_E, k_f=k_f, T=T, integrator=integrator, **options)

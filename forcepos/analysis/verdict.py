@@ -67,6 +67,7 @@ def stability(
     *,
     T: float | None = None,
     integrator: str = "forward",
+    **options,
 ) -> Verdict:
     """Stability verdict of the force loop in contact for one ``(k_E, k_f)``; never raises for a reachable unstable design.
 
@@ -81,5 +82,9 @@ def stability(
         Sampling period (s), ``None`` for the continuous-time controller.
     integrator : {"forward", "analog"}
         Only with ``T``: how the controller integrates ``x_i - x_e``.
+    **options
+        The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`: ``k_i`` (integral force
+        gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples); see
+        :class:`forcepos.Loop`.
     """
-    return loop_verdict(analysis_loop(ctl, k_E, k_f, T=T, integrator=integrator))
+    return loop_verdict(analysis_loop(ctl, k_E, k_f, T=T, integrator=integrator, **options))

@@ -8,7 +8,7 @@ import numpy as np
 
 from .._checks import check_array_finite, check_positive, check_real
 from ..analysis.verdict import loop_verdict
-from ..loop import HybridLoop, Loop
+from ..loop import HybridLoop, Loop, check_loop_options
 from .result import SimulationResult
 from .stepper import Stepper
 
@@ -35,6 +35,7 @@ def build_loop(
     T: float | None,
     integrator: str = "forward",
     output_step: float = 1e-3,
+    **options,
 ) -> HybridLoop:
     """The closed loop of Fig. 4 with ``H = k_f`` as a :class:`~forcepos.loop.HybridLoop` (SPEC's semantics).
 
@@ -49,10 +50,12 @@ def build_loop(
     ``"analog"`` (or ``"continuous"``): ``q' = x_i - x_e`` integrated in continuous time with
     ``x_i`` formed from the continuous ``f_e``; ``u[k] = k5 q(t_k) - k x(t_k)`` held. ``T=None``:
     the continuous-time controller of the report's analysis, ``u = k5 q - k x`` at all times,
-    reported every ``output_step`` seconds. It is :meth:`forcepos.loop.Loop.hybrid`.
+    reported every ``output_step`` seconds. It is :meth:`forcepos.loop.Loop.hybrid`;
+    ``options`` are the loop's further parts (:data:`forcepos.loop.LOOP_OPTIONS`).
     """
     setting = {"k_E": k_E, "k_f": k_f, "x_E": x_E, "x_d": x_d, "f_d": f_d, "T": T}
-    return Loop(ctl, **setting, integrator=integrator, output_step=output_step).hybrid()
+    check_loop_options(options)
+    return Loop(ctl, **setting, integrator=integrator, output_step=output_step, **options).hybrid()
 
 
 def simulate(
@@ -68,6 +71,7 @@ def simulate(
     integrator: str = "forward",
     x0=None,
     output_step: float | None = None,
+    **options,
 ) -> SimulationResult:
     """Simulate the combined position/force loop with unilateral contact, exactly.
 
@@ -104,6 +108,10 @@ def simulate(
         Initial plant state ``[x_r, v_r, x_e, v_e]`` (m, m/s); default at rest at the origin.
     output_step : float, optional
         With ``T=None`` only: spacing of the reported instants (s), default 1 ms.
+    **options
+        The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`: ``k_i`` (integral force
+        gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples); see
+        :class:`forcepos.Loop`.
 
     Returns
     -------
@@ -124,7 +132,8 @@ def simulate(
         )
     step = 1e-3 if output_step is None else output_step
     setting = {"k_E": k_E, "k_f": k_f, "x_E": x_E, "x_d": x_d, "f_d": f_d, "T": T}
-    loop = Loop(ctl, **setting, integrator=integrator, output_step=step)
+    check_loop_options(options)
+    loop = Loop(ctl, **setting, integrator=integrator, output_step=step, **options)
     return simulate_loop(loop, t_end=t_end, x0=x0)
 
 
