@@ -50,10 +50,10 @@ def _summarize(hows) -> str:
 def _pole_rows(printed_poles, computed):
     """Printed and computed pole lists as text, matched pole by pole, and how they were printed.
 
-    The matching is the one of the paper comparisons (:func:`paper._pole_comparisons`): one
+    The matching is the one of the paper comparisons (:func:`paper.pole_comparisons`): one
     comparison per real pole, two (real, imaginary part) per pair, in the printed order.
     """
-    comparisons = iter(paper._pole_comparisons("", printed_poles, computed))
+    comparisons = iter(paper.pole_comparisons("", printed_poles, computed))
     paper_txt, comp_txt, hows = [], [], []
     for pp in printed_poles:
         paper_txt.append(str(pp))

@@ -52,6 +52,9 @@ __all__ = [
     "scenario_stability",
     "comparison_table",
     "root_loci",
+    "bound",
+    "stable_sampled",
+    "pole_comparisons",
 ]
 
 #: The plant of section 5: m_r = 20 kg, m_e = 2 kg, c_r = 500 N s/m, c_s = 5 N s/m, k_s = 3000 N/m.
@@ -220,7 +223,7 @@ def _design(poles: tuple) -> PositionController:
     return design_position_controller(PLANT, poles)
 
 
-def _bound(
+def bound(
     pole_set: int, k_E: float, T: float | None = None, integrator: str = "forward"
 ) -> ForceGainBound:
     """:func:`force_gain_bound` of a pole set's controller, computed once per set of arguments.
@@ -378,7 +381,7 @@ def _compare(quantity, printed: Printed, computed: float) -> Comparison:
     return Comparison(quantity, printed, float(computed), printed.how(computed))
 
 
-def _pole_comparisons(label, printed_poles, computed):
+def pole_comparisons(label, printed_poles, computed):
     """Match each printed pole to the nearest computed one (upper half-plane for pairs)."""
     rows = []
     remaining = list(computed[computed.imag >= 0])
@@ -410,12 +413,12 @@ def compare_tables(pole_set: int) -> list[Comparison]:
     rows = []
     for k_E in K_E_VALUES:
         label = f"pole set #{pole_set}, k_E = {k_E:,.0f} N/m: Go"
-        rows += _pole_comparisons(label, GO_POLES[pole_set, k_E], open_loop_poles(ctl, k_E))
+        rows += pole_comparisons(label, GO_POLES[pole_set, k_E], open_loop_poles(ctl, k_E))
         rows.append(
             _compare(
                 f"pole set #{pole_set}, k_E = {k_E:,.0f} N/m: max k_f k_E (-)",
                 MAX_G[pole_set, k_E],
-                _bound(pole_set, k_E).g_max,
+                bound(pole_set, k_E).g_max,
             )
         )
     return rows
@@ -426,7 +429,7 @@ def compare_force_loop_poles() -> list[Comparison]:
     rows = []
     for (pole_set, k_E, k_f), printed in FORCE_LOOP_POLES.items():
         label = f"pole set #{pole_set}, k_E = {k_E:,.0f} N/m, k_f = {k_f:g} m/N: force loop"
-        rows += _pole_comparisons(label, printed, force_loop_poles(controller(pole_set), k_E, k_f))
+        rows += pole_comparisons(label, printed, force_loop_poles(controller(pole_set), k_E, k_f))
     return rows
 
 
@@ -506,17 +509,17 @@ def scenario_stability() -> tuple[ScenarioStability, ...]:
         ScenarioStability(
             scenario=sc,
             g=sc.g,
-            g_max=_bound(sc.pole_set, sc.k_E).g_max,
-            g_max_sampled=_bound(sc.pole_set, sc.k_E, sc.T).g_max,
-            g_max_analog=_bound(sc.pole_set, sc.k_E, sc.T, "continuous").g_max,
+            g_max=bound(sc.pole_set, sc.k_E).g_max,
+            g_max_sampled=bound(sc.pole_set, sc.k_E, sc.T).g_max,
+            g_max_analog=bound(sc.pole_set, sc.k_E, sc.T, "continuous").g_max,
         )
         for sc in SCENARIOS.values()
     )
 
 
-def _stable_sampled(sc: Scenario) -> bool:
+def stable_sampled(sc: Scenario) -> bool:
     """:attr:`ScenarioStability.stable_sampled` of ``sc`` without the analog-integrator scan."""
-    return sc.g < _bound(sc.pole_set, sc.k_E, sc.T).g_max
+    return sc.g < bound(sc.pole_set, sc.k_E, sc.T).g_max
 
 
 def comparison_table(rows: list[Comparison], title: str = "") -> Table:

@@ -66,7 +66,7 @@ def bounds() -> Table:
             [f"#{s}", f"{k_E:,.0f}", f"{b.g_max:.4f}", f"{b.omega:.3f}", b.method]
             for s in paper.POLE_SETS
             for k_E in paper.K_E_VALUES
-            for b in [paper._bound(s, k_E)]
+            for b in [paper.bound(s, k_E)]
         ],
     )
 
@@ -80,9 +80,9 @@ def sampled_bounds(T: float = paper.T) -> Table:
     rows = []
     for s in paper.POLE_SETS:
         for k_E in paper.K_E_VALUES:
-            g = paper._bound(s, k_E).g_max
-            gs = paper._bound(s, k_E, T).g_max
-            ga = paper._bound(s, k_E, T, "continuous").g_max
+            g = paper.bound(s, k_E).g_max
+            gs = paper.bound(s, k_E, T).g_max
+            ga = paper.bound(s, k_E, T, "continuous").g_max
             rows.append(
                 [f"#{s}", f"{k_E:,.0f}", f"{g:.2f}", f"{gs:.2f}", f"{gs / g - 1:+.1%}", f"{ga:.2f}"]
             )
@@ -137,7 +137,7 @@ def runs(results: Mapping[str, SimulationResult]) -> Table:
                 f"{run.k_f * run.k_E:g}",
                 str(len(run.contact_times)),
                 f"{run.contact_times[-1]:.4f}" if len(run.contact_times) else "-",
-                "stable" if paper._stable_sampled(sc) else "unstable",
+                "stable" if paper.stable_sampled(sc) else "unstable",
             ]
         )
     return Table(
@@ -177,7 +177,7 @@ def steady_states(figures: Iterable[Scenario], t_end: float = 40.0) -> Table:
         ss = steady_state(x_d=sc.x_d, f_d=sc.f_d, x_E=sc.x_E, k_E=sc.k_E, k_f=sc.k_f)
         run = simulate(sc.controller(), **{**sc, "t_end": t_end})
         late = run.f_e[run.t > t_end - 10.0]
-        settled = paper._stable_sampled(sc)
+        settled = paper.stable_sampled(sc)
         p = printed.get(sc.figure)
         rows.append(
             [

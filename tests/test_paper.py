@@ -129,8 +129,8 @@ def test_scenario_bounds_are_computed_once_and_shared(monkeypatch):
     assert paper.scenario_stability() == first and len(calls) == 12
     with pytest.raises(dataclasses.FrozenInstanceError):
         first[0].g_max = 0.0
-    b = paper._bound(1, 1e5, 0.01, "continuous")
-    assert isinstance(b.intervals, tuple) and b is paper._bound(1, 1e5, 0.01, "continuous")
+    b = paper.bound(1, 1e5, 0.01, "continuous")
+    assert isinstance(b.intervals, tuple) and b is paper.bound(1, 1e5, 0.01, "continuous")
     with pytest.raises(dataclasses.FrozenInstanceError):
         b.g_max = 0.0
     # the controller is designed once per pole set; its arrays are read-only
@@ -141,13 +141,13 @@ def test_scenario_bounds_are_computed_once_and_shared(monkeypatch):
     with pytest.raises(dataclasses.FrozenInstanceError):
         ctl.gains = None
     with pytest.raises(ValueError, match="pole_set must be 1 or 2; got 3"):
-        paper._bound(3, 1e5)
+        paper.bound(3, 1e5)
     paper._bound_of.cache_clear()  # the counting wrapper's entries are correct, but leave none
 
 
-def test_stable_sampled_needs_no_analog_scan():
+def teststable_sampled_needs_no_analog_scan():
     paper._bound_of.cache_clear()
-    flags = {sc.figure: paper._stable_sampled(sc) for sc in paper.SCENARIOS.values()}
+    flags = {sc.figure: paper.stable_sampled(sc) for sc in paper.SCENARIOS.values()}
     assert paper._bound_of.cache_info().currsize == 4  # the 10 ms bounds of the four pairs
     assert flags == {r.scenario.figure: r.stable_sampled for r in paper.scenario_stability()}
     assert paper._bound_of.cache_info().currsize == 12  # and now the others
