@@ -1,0 +1,154 @@
+"""Chunked work on any ``concurrent.futures`` executor: in order, retried once, with a progress bar."""
+
+from __future__ import annotations
+
+import concurrent.futures
+import math
+import os
+from dataclasses import dataclass
+
+from ._checks import check_integer
+
+__all__ = ["ChunkFailure", "map_chunks", "chunk_ranges", "resolve_executor"]
+
+
+class ChunkFailure(RuntimeError):
+    """Some chunks failed twice (once, then on their retry); the finished ones are kept.
+
+    Attributes
+    ----------
+    failed : dict
+        ``chunk index -> exception`` of the last attempt.
+    results : list
+        One entry per chunk, in order; ``None`` where the chunk failed.
+    """
+
+    def __init__(self, failed: dict, results: list):
+        self.failed = failed
+        self.results = results
+        first = next(iter(failed.items()))
+        super().__init__(
+            f"{len(failed)} of {len(results)} chunks failed after a retry (chunks "
+            f"{sorted(failed)}); the first: chunk {first[0]}: {type(first[1]).__name__}: "
+            f"{first[1]}. The {len(results) - len(failed)} finished chunks are in .results"
+        )
+
+
+@dataclass(frozen=True)
+class _Local:
+    """The executor of ``executor=None``: runs each chunk here, when its result is asked for."""
+
+    def submit(self, fn, *args):
+        return _Deferred(fn, args)
+
+
+@dataclass(frozen=True, eq=False)
+class _Deferred:
+    fn: object
+    args: tuple
+
+    def result(self):
+        return self.fn(*self.args)
+
+
+def resolve_executor(executor):
+    """``(executor, owned)``: ``None`` runs here; ``"processes"`` a process pool of this machine's
+    cores (owned: shut down after use); any ``concurrent.futures.Executor`` (a
+    ``ProcessPoolExecutor``, a Dask cluster's ``distributed.Client(...).get_executor()``) as is."""
+    if executor is None:
+        return _Local(), False
+    if isinstance(executor, str):
+        if executor != "processes":
+            raise ValueError(
+                "executor must be None, 'processes' or a concurrent.futures.Executor; got "
+                f"{executor!r}"
+            )
+        return concurrent.futures.ProcessPoolExecutor(max_workers=os.cpu_count() or 1), True
+    if not callable(getattr(executor, "submit", None)):
+        raise ValueError(
+            "executor must be None, 'processes' or a concurrent.futures.Executor (something "
+            f"with submit); got {type(executor).__name__}"
+        )
+    return executor, False
+
+
+def chunk_ranges(n: int, chunk_size: int, block: int = 1) -> list:
+    """``[(start, stop), ...]`` covering ``range(n)`` in chunks of ``chunk_size`` items.
+
+    ``chunk_size`` is rounded up to a multiple of ``block``, so that chunks are made of whole
+    blocks: work done per block then never depends on how the items were chunked.
+    """
+    n = check_integer("n", n, minimum=0)
+    chunk_size = check_integer("chunk_size", chunk_size, minimum=1)
+    block = check_integer("block", block, minimum=1)
+    size = math.ceil(chunk_size / block) * block
+    return [(start, min(start + size, n)) for start in range(0, n, size)]
+
+
+def map_chunks(fn, chunks, *, executor=None, progress=True, desc="", sizes=None, retries=1):
+    """``[fn(*chunk) for chunk in chunks]``, on ``executor``, in order.
+
+    A chunk that raises is submitted again (``retries`` times); one that still fails is reported
+    by index in a :class:`ChunkFailure` raised after the others finished, which keeps their
+    results. Nothing is dropped silently.
+
+    Parameters
+    ----------
+    fn : callable
+        Module-level (picklable) for a process pool or a cluster.
+    chunks : sequence of tuple
+        The arguments of each call.
+    executor : None, "processes" or concurrent.futures.Executor
+        See :func:`resolve_executor`.
+    progress : bool
+        A progress bar (tqdm: a widget in JupyterLab, text in a terminal) counting ``sizes``.
+    desc : str
+        The bar's label.
+    sizes : sequence of int, optional
+        Items per chunk, for the bar (default 1 each).
+    retries : int
+        Further attempts of a failed chunk, >= 0.
+
+    Returns
+    -------
+    list
+        One result per chunk, in the order of ``chunks``.
+    """
+    from tqdm.auto import tqdm
+
+    chunks = list(chunks)
+    retries = check_integer("retries", retries, minimum=0)
+    sizes = [1] * len(chunks) if sizes is None else list(sizes)
+    pool, owned = resolve_executor(executor)
+    results: list = [None] * len(chunks)
+    failed: dict = {}
+    bar = tqdm(total=sum(sizes), desc=desc or None, disable=not progress, leave=False)
+    try:
+        attempts = dict.fromkeys(range(len(chunks)), 0)
+        pending = {pool.submit(fn, *chunk): i for i, chunk in enumerate(chunks)}
+        while pending:
+            if owned or not isinstance(pool, _Local):
+                done, _ = concurrent.futures.wait(
+                    pending, return_when=concurrent.futures.FIRST_COMPLETED
+                )
+            else:  # here: one chunk after the other, in order
+                done = [next(iter(pending))]
+            for future in done:
+                i = pending.pop(future)
+                try:
+                    results[i] = future.result()
+                except Exception as err:  # noqa: BLE001 - retried, then reported by index
+                    if attempts[i] < retries:
+                        attempts[i] += 1
+                        pending[pool.submit(fn, *chunks[i])] = i
+                    else:
+                        failed[i] = err
+                    continue
+                bar.update(sizes[i])
+    finally:
+        bar.close()
+        if owned:
+            pool.shutdown()
+    if failed:
+        raise ChunkFailure(dict(sorted(failed.items())), results)
+    return results
