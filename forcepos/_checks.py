@@ -20,16 +20,49 @@ __all__ = [
 ]
 
 
+def _real_scalar(value):
+    """``value`` as a Python or numpy real number (a 0-d array unwrapped), or ``None``."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(
+        value, (Real, np.floating, np.integer)
+    ):
+        return None
+    return value
+
+
+def _to_float(name: str, value) -> float:
+    """``float(value)``, an OverflowError (``10**400``) turned into a ValueError naming ``name``."""
+    try:
+        return float(value)
+    except OverflowError:
+        raise ValueError(
+            f"{name} must be a finite real number; got {_short(value)}, outside the range of "
+            "floating-point numbers (magnitude below 1.8e308)"
+        ) from None
+
+
+def _short(value) -> str:
+    """``repr(value)``, cut to 60 characters (a 400-digit integer, a long list)."""
+    text = repr(value)
+    return text if len(text) <= 60 else f"{text[:40]}...{text[-12:]} ({len(text)} characters)"
+
+
 def check_real(name: str, value, *, allow_none: bool = False):
-    """Return ``value`` as a finite float, or raise ``ValueError`` naming ``name``."""
+    """Return ``value`` as a finite float, or raise ``ValueError`` naming ``name``.
+
+    The one rule for scalars: Python and numpy real numbers are accepted, and 0-d arrays of
+    them; bools, complex numbers, strings and other objects are not.
+    """
     if value is None and allow_none:
         return None
-    if isinstance(value, bool) or not isinstance(value, (Real, np.floating, np.integer)):
-        raise ValueError(f"{name} must be a finite real number; got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite real number; got {value!r}")
-    return value
+    real = _real_scalar(value)
+    if real is None:
+        raise ValueError(f"{name} must be a finite real number; got {_short(value)}")
+    out = _to_float(name, real)
+    if not math.isfinite(out):
+        raise ValueError(f"{name} must be a finite real number; got {_short(value)}")
+    return out
 
 
 def check_positive(name: str, value, unit: str = "") -> float:
@@ -56,27 +89,57 @@ def check_choice(name: str, value, choices):
     return value
 
 
-def check_array_finite(name: str, values, shape=None) -> np.ndarray:
-    """Return ``values`` as a float array of the given shape with finite entries."""
-    if isinstance(values, bool) or any(
-        isinstance(v, (bool, np.bool_)) for v in np.ravel(np.asarray(values, dtype=object))
-    ):
-        raise ValueError(f"{name} must be an array of finite real numbers; got {values!r}")
-    try:
-        arr = np.asarray(values, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{name} must be an array of finite real numbers; got {values!r}"
-        ) from None
+def _is_number(value, complex_ok: bool) -> bool:
+    """Whether ``value`` is a real number (or, with ``complex_ok``, a complex one); no bools."""
+    if _real_scalar(value) is not None:
+        return True
+    return complex_ok and isinstance(value, (complex, np.complexfloating))
+
+
+def check_array_finite(name: str, values, shape=None, *, complex_ok: bool = False) -> np.ndarray:
+    """Return ``values`` as a float array of the given shape with finite entries.
+
+    The one rule for arrays: real numeric arrays (or nested sequences of real numbers) only; no
+    strings, no bools and no complex numbers, unless ``complex_ok`` (documented where used: the
+    poles of a design), which gives a complex array when an entry is complex. ``shape``
+    (optional) is the required shape.
+    """
+    what = "real or complex numbers" if complex_ok else "real numbers"
+    if isinstance(values, np.ndarray) and values.dtype.kind in ("iufc" if complex_ok else "iuf"):
+        arr = values
+    else:
+        try:
+            flat = np.asarray(values, dtype=object).ravel()
+        except (TypeError, ValueError):  # ragged nesting
+            raise ValueError(
+                f"{name} must be an array of finite {what}; got {_short(values)}"
+            ) from None
+        bad = [v for v in flat if not _is_number(v, complex_ok)]
+        if bad:
+            raise ValueError(
+                f"{name} must be an array of finite {what}; got {_short(values)} (holding "
+                f"{_short(bad[0])})"
+            )
+        is_complex = any(_real_scalar(v) is None for v in flat)
+        try:
+            arr = np.asarray(values, dtype=complex if is_complex else float)
+        except OverflowError:
+            raise ValueError(
+                f"{name} must be an array of finite {what}; got {_short(values)}, outside the "
+                "range of floating-point numbers"
+            ) from None
+    arr = np.asarray(arr, dtype=complex if arr.dtype.kind == "c" else float)
     if shape is not None and arr.shape != tuple(shape):
         raise ValueError(f"{name} must have shape {tuple(shape)}; got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must contain only finite numbers; got {arr.tolist()!r}")
+        raise ValueError(f"{name} must contain only finite numbers; got {_short(arr.tolist())}")
     return arr
 
 
 def check_integer(name: str, value, *, minimum: int = 0) -> int:
-    """Return ``value`` as an int if it is an integer (not a bool) >= ``minimum``."""
+    """Return ``value`` as an int if it is an integer (not a bool; a 0-d array of one) >= ``minimum``."""
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iu":
+        value = value[()]
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
         raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
     return int(value)
