@@ -54,6 +54,8 @@ def check_real(name: str, value, *, allow_none: bool = False):
     The one rule for scalars: Python and numpy real numbers are accepted, and 0-d arrays of
     them; bools, complex numbers, strings and other objects are not.
     """
+    if type(value) is float and math.isfinite(value):  # the common case, first
+        return value
     if value is None and allow_none:
         return None
     real = _real_scalar(value)

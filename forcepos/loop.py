@@ -662,6 +662,19 @@ class Loop:
             raise ValueError("M(g) is affine in g only for the forward-rectangle sampled loop")
         return self.sample_matrix_at(0.0), self.sample_matrix_at(1.0)
 
+    def sample_matrix_slope(self) -> np.ndarray:
+        """``dM/dg`` of the forward-rectangle loop, formed directly as ``expm(G T) dJ`` (rank one).
+
+        Not as the difference ``M1 - M0`` of :meth:`sample_matrices_in_g`, which keeps only the
+        digits ``M0`` leaves it: ``M0 + g dM`` then stays accurate for large ``g`` (``g`` of 1e8
+        at ``k_E = 1e10`` N/m), as :meth:`sample_matrix_at` is.
+        """
+        if self.T is None or self._in_g[4] is None:
+            raise ValueError("M(g) is affine in g only for the forward-rectangle sampled loop")
+        _, _, _, dJ, E = self._in_g
+        keep = self._kept
+        return (E @ dJ[:-1, :-1])[np.ix_(keep, keep)]
+
     # -- exact polynomials ---------------------------------------------------------------------
     @functools.cached_property
     def _polynomials(self) -> LoopPolynomials:

@@ -6,9 +6,11 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.linalg.lapack import dgeev
 from scipy.optimize import brentq
 
 from .._poly import horner, padd, pmul, strip
+from ..envelope import BOUND_RTOL
 from .loops import analysis_loop
 from .roots import jw_poly
 from .verdict import loop_verdict
@@ -21,12 +23,80 @@ __all__ = [
     "axis_crossings",
     "unit_circle_crossings",
     "SCAN_RTOL",
+    "BoundPrecisionError",
+    "spectral_radius",
 ]
 
 #: Relative tolerance on ``k_f k_E`` of the one bound that has no closed form (sampled loop with
 #: an analog integrator): a scan on a logarithmic grid brackets the crossing, Brent's method
 #: refines it to this tolerance.
 SCAN_RTOL = 1e-10
+
+
+class BoundPrecisionError(ValueError):
+    """A bound that could not be certified: the loop's own eigenvalues do not change stability
+    within :data:`~forcepos.envelope.BOUND_RTOL` of it, so rounding has taken the digits it needs.
+
+    Inside the validity envelope (:mod:`forcepos.envelope`) this does not happen; it is raised
+    rather than a bound that may be wrong.
+    """
+
+
+def _eigenvalues(M: np.ndarray) -> np.ndarray:
+    """Eigenvalues of a small real matrix (LAPACK ``dgeev``, balanced, as ``numpy.linalg.eigvals``)."""
+    wr, wi, _, _, info = dgeev(M, compute_vl=0, compute_vr=0)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"the eigenvalue iteration did not converge (info {info})")
+    return wr + 1j * wi
+
+
+def spectral_radius(M: np.ndarray) -> float:
+    """Largest ``|z|`` over the eigenvalues of ``M``: the sampled loop is stable iff it is < 1."""
+    return float(np.max(np.abs(_eigenvalues(M))))
+
+
+def _eigentriple(M: np.ndarray, near: complex):
+    """``(lam, u, v)``: the eigenvalue of ``M`` nearest ``near`` with its left and right
+    eigenvectors (``u^H M = lam u^H``, ``M v = lam v``), from one ``dgeev``."""
+    wr, wi, vl, vr, info = dgeev(M, compute_vl=1, compute_vr=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"the eigenvalue iteration did not converge (info {info})")
+    lam = wr + 1j * wi
+    j = int(np.argmin(np.abs(lam - near)))
+    if wi[j] == 0.0:
+        return complex(lam[j]), vl[:, j].astype(complex), vr[:, j].astype(complex)
+    k = j if wi[j] > 0 else j - 1  # LAPACK stores a pair as (re, im) columns at k, k + 1
+    sign = 1.0 if wi[j] > 0 else -1.0
+    u = vl[:, k] + sign * 1j * vl[:, k + 1]
+    v = vr[:, k] + sign * 1j * vr[:, k + 1]
+    return complex(lam[j]), u, v
+
+
+def _polish_on_eigenvalue(matrix_at, dM, g: float, near: complex, steps: int = 8):
+    """Newton's method on ``log|lam(g)| = 0`` for the eigenvalue of ``M(g) = matrix_at(g)``
+    nearest ``near``, with ``dM = dM/dg``: ``d lam/dg = u^H dM v / (u^H v)`` (left and right
+    eigenvectors), so ``d log|lam|/dg = Re(lam'/lam)``. Returns the polished ``g``, or the
+    starting one when Newton does not converge (the certification then judges it).
+
+    This puts the bound where the matrix's own eigenvalue crosses the unit circle, to rounding
+    level: the candidates of the Tustin polynomial are good to its coefficients' accuracy only
+    (about 1e-6 relative at ``k_E = 1e10`` N/m, none at all at ``k_E = 1e16``).
+    """
+    g0, lam_prev = g, near
+    for _ in range(steps):
+        lam, u, v = _eigentriple(matrix_at(g), lam_prev)
+        denom = np.vdot(u, v)
+        slope = (np.vdot(u, dM @ v) / denom / lam).real if denom != 0 else 0.0
+        f = math.log(abs(lam))
+        if not (math.isfinite(slope) and slope != 0.0):
+            return g0
+        step = f / slope
+        g, lam_prev = g - step, lam
+        if not math.isfinite(g) or g <= 0.0:
+            return g0
+        if abs(step) <= 1e-9 * abs(g):  # quadratic convergence: g is now good to rounding
+            break
+    return g
 
 
 def axis_crossings(P: np.ndarray, N: np.ndarray):
@@ -294,22 +364,91 @@ def loop_gain_bound(loop) -> ForceGainBound:
             lambda w: w,
         )
 
-    def rho(g):
-        return float(np.max(np.abs(np.linalg.eigvals(loop.sample_matrix_at(g)))))
-
     if loop.integrator == "forward":
-        # M(g) = M0 + g (M1 - M0): affine in g with a rank-one term (g enters the jump once)
-        M0, M1 = loop.sample_matrices_in_g()
-        return _bound_from_crossings(
-            unit_circle_crossings(M0, M1, T),
+        # M(g) = M0 + g dM: affine in g with a rank-one term (g enters the jump once)
+        M0, dM = loop.sample_matrix_at(0.0), loop.sample_matrix_slope()
+
+        def matrix_at(g):
+            return M0 + g * dM
+
+        def rho(g):
+            return spectral_radius(matrix_at(g))
+
+        crossings = unit_circle_crossings(M0, M0 + dM, T)
+        bound = _bound_from_crossings(
+            crossings,
             lambda g: rho(g) - 1.0,
             k_E,
             T,
             integrator,
-            "exact: unit-circle crossings of det(zI - M0 + g T e5 c^T) (Tustin map)",
+            "exact: unit-circle crossings of det(zI - M0 + g T e5 c^T) (Tustin map), each "
+            "polished by Newton's method on the eigenvalue of M(g) that crosses",
             lambda theta: theta / T,
         )
-    return _scan_bound(rho, loop)
+        bound = _polished(bound, crossings, matrix_at, dM, rho)
+        return _certified(bound, lambda g: rho(g) - 1.0, "spectral radius of M(g)")
+
+    def rho(g):
+        return spectral_radius(loop.sample_matrix_at(g))
+
+    bound = _scan_bound(rho, loop)
+    return _certified(bound, lambda g: rho(g) - 1.0, "spectral radius of M(g)")
+
+
+def _polished(bound: ForceGainBound, crossings, matrix_at, dM, rho) -> ForceGainBound:
+    """``bound`` with every finite end of its stable intervals polished on the eigenvalue of
+    ``M(g)`` that crosses the unit circle there (:func:`_polish_on_eigenvalue`).
+
+    The forward-rectangle loop cannot stay stable as ``g -> inf`` (``M(g)`` is affine in ``g``
+    with a rank-one term, so one eigenvalue grows like ``g``): an unbounded last interval means
+    the polynomial missed its crossing, which is then bracketed on the spectral radius itself.
+    """
+    wanted = {end for interval in bound.intervals for end in interval}
+    ends = {
+        g: _polish_on_eigenvalue(matrix_at, dM, g, complex(math.cos(theta), math.sin(theta)))
+        for g, theta in crossings
+        if g in wanted and g > 0 and math.isfinite(g)
+    }
+    intervals = [(ends.get(lo, lo), ends.get(hi, hi)) for lo, hi in bound.intervals]
+    if intervals and math.isinf(intervals[-1][1]) and np.any(dM):
+        lo = intervals[-1][0]
+        a = b = max(2.0 * lo, 1.0)
+        while rho(b) < 1.0 and b < 1e300:
+            a, b = b, 10.0 * b
+        if rho(b) >= 1.0:
+            hi = float(brentq(lambda x: rho(x) - 1.0, a, b, xtol=1e-14 * b, rtol=1e-15))
+            z = _eigenvalues(matrix_at(hi))
+            intervals[-1] = (lo, _polish_on_eigenvalue(matrix_at, dM, hi, z[np.argmax(np.abs(z))]))
+    intervals = tuple(intervals)
+    g_max, omega = bound.g_max, bound.omega
+    if bound.stable_at_zero and intervals and intervals[0][0] == 0.0:
+        g_max = intervals[0][1]
+        if math.isfinite(g_max):
+            z = _eigenvalues(matrix_at(g_max))
+            omega = float(abs(np.angle(z[np.argmax(np.abs(z))])) / bound.T)
+    return replace(bound, g_max=float(g_max), omega=float(omega), intervals=intervals)
+
+
+def _certified(bound: ForceGainBound, margin_fn, what: str) -> ForceGainBound:
+    """``bound`` if the loop changes stability at each finite end of its stable intervals within
+    :data:`~forcepos.envelope.BOUND_RTOL` (``margin_fn(g) < 0``: stable), else
+    :class:`BoundPrecisionError`."""
+    r = BOUND_RTOL
+    for lo, hi in bound.intervals:
+        for end, inside, outside in ((lo, 1.0 + r, 1.0 - r), (hi, 1.0 - r, 1.0 + r)):
+            if not (end > 0.0 and math.isfinite(end)):
+                continue
+            m_in, m_out = margin_fn(end * inside), margin_fn(end * outside)
+            if m_in < 0.0 <= m_out:
+                continue
+            where = "continuous" if bound.T is None else f"sampled, T = {bound.T:g} s"
+            raise BoundPrecisionError(
+                f"the stability bound k_f k_E = {end:.9g} ({where}, k_E = {bound.k_E:g} N/m) "
+                f"cannot be certified: the {what} does not change from stable to unstable "
+                f"within {r:g} (relative) of it (margin {m_in:+.3g} inside, {m_out:+.3g} "
+                "outside): rounding has taken the digits the bound needs (see forcepos.envelope)"
+            )
+    return bound
 
 
 def _scan_bound(rho, loop):
