@@ -25,6 +25,7 @@ __all__ = [
     "SCAN_RTOL",
     "BoundPrecisionError",
     "spectral_radius",
+    "CERTIFY_RTOLS",
 ]
 
 #: Relative tolerance on ``k_f k_E`` of the one bound that has no closed form (sampled loop with
@@ -48,6 +49,20 @@ def _eigenvalues(M: np.ndarray) -> np.ndarray:
     if info != 0:
         raise np.linalg.LinAlgError(f"the eigenvalue iteration did not converge (info {info})")
     return wr + 1j * wi
+
+
+def _poly_roots(poly: np.ndarray) -> np.ndarray:
+    """``numpy.roots(poly)`` (the balanced companion matrix's eigenvalues), without its overhead."""
+    poly = strip(np.asarray(poly, dtype=float))
+    nonzero = np.flatnonzero(poly)
+    zeros = len(poly) - 1 - nonzero[-1] if nonzero.size else 0
+    poly = poly[: len(poly) - zeros]
+    n = len(poly) - 1
+    if n < 1:
+        return np.zeros(zeros, dtype=complex)
+    C = np.eye(n, k=-1)
+    C[0] = -poly[1:] / poly[0]
+    return np.concatenate([_eigenvalues(C), np.zeros(zeros, dtype=complex)])
 
 
 def spectral_radius(M: np.ndarray) -> float:
@@ -211,6 +226,13 @@ class ForceGainBound:
         The sampled controller's integrator (see :data:`INTEGRATORS`).
     method : str
         How the bound was found (exact crossing, or scan with :data:`SCAN_RTOL`).
+    rtol : float
+        The relative accuracy the bound is certified to: the loop is stable at
+        ``g_max (1 - rtol)`` and unstable at ``g_max (1 + rtol)`` by its own eigenvalues (the
+        same for the other ends of ``intervals``). :data:`~forcepos.envelope.BOUND_RTOL` unless
+        rounding leaves fewer digits (then one of :data:`CERTIFY_RTOLS`, and :meth:`describe`
+        says so); a bound that cannot be certified to the largest is refused
+        (:class:`BoundPrecisionError`).
     """
 
     g_max: float
@@ -221,6 +243,7 @@ class ForceGainBound:
     T: float | None = None
     integrator: str | None = None
     method: str = ""
+    rtol: float = BOUND_RTOL
 
     @property
     def k_f_max(self) -> float:
@@ -258,6 +281,10 @@ def _intervals(cands, margin_fn):
                 intervals.append((lo, hi))
     return tuple(intervals)
 
+
+#: The relative distances from a bound at which its certification looks for the change of
+#: stability, finest first (see :attr:`ForceGainBound.rtol`).
+CERTIFY_RTOLS = (BOUND_RTOL, 1e-4, 1e-3)
 
 #: Margin (relative, on the largest real part or on 1 - spectral radius) below which a candidate
 #: crossing is judged a real one rather than rounding noise.
@@ -351,10 +378,10 @@ def loop_gain_bound(loop) -> ForceGainBound:
         P, N = poly.P, poly.N
 
         def margin(g):
-            r = np.roots(padd(P, g * N))
+            r = _poly_roots(padd(P, g * N))
             return float(np.max(r.real)) / max(1.0, float(np.max(np.abs(r))))
 
-        return _bound_from_crossings(
+        bound = _bound_from_crossings(
             axis_crossings(P, N),
             margin,
             k_E,
@@ -363,6 +390,7 @@ def loop_gain_bound(loop) -> ForceGainBound:
             "exact: imaginary-axis crossings of P(s) + g N(s)",
             lambda w: w,
         )
+        return _certified(bound, margin, "largest real part of the roots of P(s) + g N(s)")
 
     if loop.integrator == "forward":
         # M(g) = M0 + g dM: affine in g with a rank-one term (g enters the jump once)
@@ -412,10 +440,10 @@ def _polished(bound: ForceGainBound, crossings, matrix_at, dM, rho) -> ForceGain
     intervals = [(ends.get(lo, lo), ends.get(hi, hi)) for lo, hi in bound.intervals]
     if intervals and math.isinf(intervals[-1][1]) and np.any(dM):
         lo = intervals[-1][0]
-        a = b = max(2.0 * lo, 1.0)
-        while rho(b) < 1.0 and b < 1e300:
+        a, b = lo, max(2.0 * lo, 1.0)
+        while rho(b) <= 1.0 and b < 1e300:
             a, b = b, 10.0 * b
-        if rho(b) >= 1.0:
+        if rho(b) > 1.0:
             hi = float(brentq(lambda x: rho(x) - 1.0, a, b, xtol=1e-14 * b, rtol=1e-15))
             z = _eigenvalues(matrix_at(hi))
             intervals[-1] = (lo, _polish_on_eigenvalue(matrix_at, dM, hi, z[np.argmax(np.abs(z))]))
@@ -430,25 +458,38 @@ def _polished(bound: ForceGainBound, crossings, matrix_at, dM, rho) -> ForceGain
 
 
 def _certified(bound: ForceGainBound, margin_fn, what: str) -> ForceGainBound:
-    """``bound`` if the loop changes stability at each finite end of its stable intervals within
-    :data:`~forcepos.envelope.BOUND_RTOL` (``margin_fn(g) < 0``: stable), else
-    :class:`BoundPrecisionError`."""
-    r = BOUND_RTOL
-    for lo, hi in bound.intervals:
-        for end, inside, outside in ((lo, 1.0 + r, 1.0 - r), (hi, 1.0 - r, 1.0 + r)):
-            if not (end > 0.0 and math.isfinite(end)):
-                continue
-            m_in, m_out = margin_fn(end * inside), margin_fn(end * outside)
-            if m_in < 0.0 <= m_out:
-                continue
-            where = "continuous" if bound.T is None else f"sampled, T = {bound.T:g} s"
-            raise BoundPrecisionError(
-                f"the stability bound k_f k_E = {end:.9g} ({where}, k_E = {bound.k_E:g} N/m) "
-                f"cannot be certified: the {what} does not change from stable to unstable "
-                f"within {r:g} (relative) of it (margin {m_in:+.3g} inside, {m_out:+.3g} "
-                "outside): rounding has taken the digits the bound needs (see forcepos.envelope)"
-            )
-    return bound
+    """``bound`` with its certified accuracy: the smallest of :data:`CERTIFY_RTOLS` within
+    which the loop changes stability at each finite end of its stable intervals
+    (``margin_fn(g) < 0``: stable), or :class:`BoundPrecisionError` if none does."""
+    if bound.stable_at_zero and not (bound.intervals and bound.intervals[0][0] == 0.0):
+        raise BoundPrecisionError(
+            f"the stability of the loop at k_f = 0 (k_E = {bound.k_E:g} N/m) cannot be decided: "
+            f"its {what} is within rounding of the stability limit there (margin "
+            f"{margin_fn(0.0):+.3g}), a marginally stable position loop (see forcepos.envelope)"
+        )
+    ends = [
+        (end, side)
+        for interval in bound.intervals
+        for end, side in zip(interval, (1.0, -1.0))  # +1: stable above the end, -1: below
+        if end > 0.0 and math.isfinite(end)
+    ]
+    for r in CERTIFY_RTOLS:
+        failed = None
+        for end, side in ends:
+            m_in, m_out = margin_fn(end * (1.0 + side * r)), margin_fn(end * (1.0 - side * r))
+            if not m_in < 0.0 < m_out:
+                failed = (end, m_in, m_out)
+                break
+        if failed is None:
+            return replace(bound, rtol=r)
+    end, m_in, m_out = failed
+    where = "continuous" if bound.T is None else f"sampled, T = {bound.T:g} s"
+    raise BoundPrecisionError(
+        f"the stability bound k_f k_E = {end:.9g} ({where}, k_E = {bound.k_E:g} N/m) cannot be "
+        f"certified: the {what} does not change from stable to unstable within {r:g} "
+        f"(relative) of it (margin {m_in:+.3g} inside, {m_out:+.3g} outside): rounding has "
+        "taken the digits the bound needs (see forcepos.envelope)"
+    )
 
 
 def _scan_bound(rho, loop):
