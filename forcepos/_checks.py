@@ -98,28 +98,29 @@ def _is_number(value, complex_ok: bool) -> bool:
     return complex_ok and isinstance(value, (complex, np.complexfloating))
 
 
-def check_array_finite(name: str, values, shape=None, *, complex_ok: bool = False) -> np.ndarray:
+def check_array_finite(
+    name: str, values, shape=None, *, complex_ok: bool = False, what: str | None = None
+) -> np.ndarray:
     """Return ``values`` as a float array of the given shape with finite entries.
 
     The one rule for arrays: real numeric arrays (or nested sequences of real numbers) only; no
     strings, no bools and no complex numbers, unless ``complex_ok`` (documented where used: the
     poles of a design), which gives a complex array when an entry is complex. ``shape``
-    (optional) is the required shape.
+    (optional) is the required shape; ``what`` (optional) says what the entries are, for the
+    message (default ``"finite real numbers"``).
     """
-    what = "real or complex numbers" if complex_ok else "real numbers"
+    what = what or ("finite real or complex numbers" if complex_ok else "finite real numbers")
     if isinstance(values, np.ndarray) and values.dtype.kind in ("iufc" if complex_ok else "iuf"):
         arr = values
     else:
         try:
             flat = np.asarray(values, dtype=object).ravel()
         except (TypeError, ValueError):  # ragged nesting
-            raise ValueError(
-                f"{name} must be an array of finite {what}; got {_short(values)}"
-            ) from None
+            raise ValueError(f"{name} must be an array of {what}; got {_short(values)}") from None
         bad = [v for v in flat if not _is_number(v, complex_ok)]
         if bad:
             raise ValueError(
-                f"{name} must be an array of finite {what}; got {_short(values)} (holding "
+                f"{name} must be an array of {what}; got {_short(values)} (holding "
                 f"{_short(bad[0])})"
             )
         is_complex = any(_real_scalar(v) is None for v in flat)
@@ -127,7 +128,7 @@ def check_array_finite(name: str, values, shape=None, *, complex_ok: bool = Fals
             arr = np.asarray(values, dtype=complex if is_complex else float)
         except OverflowError:
             raise ValueError(
-                f"{name} must be an array of finite {what}; got {_short(values)}, outside the "
+                f"{name} must be an array of {what}; got {_short(values)}, outside the "
                 "range of floating-point numbers"
             ) from None
     arr = np.asarray(arr, dtype=complex if arr.dtype.kind == "c" else float)

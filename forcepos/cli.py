@@ -11,6 +11,7 @@ from . import paper
 from . import report as _report
 from ._table import Table
 from .analysis import INTEGRATORS, force_gain_bound, force_loop_poles, open_loop_poles
+from .envelope import ENVELOPE, check_envelope
 
 __all__ = ["main", "format_tables", "format_scenarios", "build_parser"]
 
@@ -21,6 +22,15 @@ _HOW = {
     "rounded twice": "rounded twice",
     "neither": "NOT REPRODUCED",
 }
+
+
+def _sampling_period(text: str) -> float:
+    """An argparse ``type``: a sampling period in seconds inside the validity envelope."""
+    value = _report.parse_seconds(text)
+    try:
+        return check_envelope("T", value)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def _fmt(x: float, printed: paper.Printed, extra: int = 2) -> str:
@@ -111,7 +121,7 @@ def format_tables(pole_sets=(1, 2), T=None, integrator="forward") -> str:
             sampled = []
             if T is not None:
                 sb = force_gain_bound(ctl, k_E, T=T, integrator=integrator)
-                sampled = [f"{sb.g_max:.2f}"]
+                sampled = [f"{sb.g_max:.2f}" if sb.stable_at_zero else "0 (Go unstable)"]
             table.append([f"{k_E:,.0f}", "paper", p_txt, printed_g.text, *([""] * len(sampled))])
             table.append(["", "computed", c_txt, _fmt(bound.g_max, printed_g), *sampled])
             table.append(
@@ -240,10 +250,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     tables.add_argument(
         "--T",
-        type=_report.parse_seconds,
+        type=_sampling_period,
         default=None,
         metavar="SECONDS",
-        help="add the bound of the loop sampled at this period, e.g. 0.01",
+        help="add the bound of the loop sampled at this period, e.g. 0.01 (within the validity "
+        f"envelope, {ENVELOPE['T'].text()})",
     )
     tables.add_argument(
         "--integrator",
@@ -291,12 +302,16 @@ def main(argv=None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
-    if args.command == "tables":
-        print(format_tables(tuple(args.sets or (1, 2)), T=args.T, integrator=args.integrator))
-        return 0
-    if args.command == "scenarios":
-        print(format_scenarios())
-        return 0
+    try:
+        if args.command == "tables":
+            print(format_tables(tuple(args.sets or (1, 2)), T=args.T, integrator=args.integrator))
+            return 0
+        if args.command == "scenarios":
+            print(format_scenarios())
+            return 0
+    except ValueError as err:  # e.g. a bound refused as not certifiable: one line, no traceback
+        print(f"error: {err}", file=sys.stderr)
+        return 1
     if args.command == "report":
         return _report.run(args)
     if args.command == "execute":

@@ -10,6 +10,7 @@ import numpy as np
 from ._assign import match_roots
 from ._checks import check_array_finite, check_nonnegative, check_plant
 from ._poly import pad_to
+from .envelope import ENVELOPE
 from .loop import Loop, position_side, unit_sides
 from .model import Plant
 from .parts import Part, plant_part, position_part
@@ -188,26 +189,27 @@ def _format_complex(p) -> str:
 
 def _validate_poles(poles) -> np.ndarray:
     """Return the requested poles as a 1-D array with exact conjugate pairs, or raise ValueError."""
-    try:
-        arr = np.asarray(poles, dtype=complex)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"poles must be {N_GAINS} real or complex numbers; got {poles!r}"
-        ) from None
-    arr = np.atleast_1d(arr)
+    what = f"{N_GAINS} real or complex numbers"
+    arr = check_array_finite("poles", poles, complex_ok=True, what=what)
+    arr = np.atleast_1d(arr).astype(complex)
     if arr.ndim != 1 or arr.size != N_GAINS:
         raise ValueError(
             f"poles must hold exactly {N_GAINS} poles (one per state of the integral-augmented system, "
             f"eq. 7); got {arr.size} ({np.asarray(poles).tolist()!r})"
         )
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"poles must be finite numbers; got {arr.tolist()!r}")
     for p in arr:
         if p.real >= 0.0:
             where = "on the imaginary axis" if p.real == 0.0 else "in the right half-plane"
             raise ValueError(
                 f"poles must lie in the open left half-plane (real part < 0); got {_format_complex(p)} "
                 f"{where}"
+            )
+    pole_range = ENVELOPE["pole"]
+    for p in arr:
+        if not pole_range.contains(abs(p)):
+            raise ValueError(
+                f"poles: |{_format_complex(p)}| 1/s is outside the validity envelope (pole "
+                f"magnitudes {pole_range.text()}): {pole_range.why} (see forcepos.envelope)"
             )
     # Rounding noise in the imaginary part of a real pole is dropped.
     arr = np.where(np.abs(arr.imag) <= _REAL_RTOL * np.abs(arr), arr.real + 0j, arr)

@@ -51,6 +51,8 @@ class Range:
     zero : bool
         Whether exactly 0 is accepted besides ``[lo, hi]`` (``k_s = 0``: no sensor spring;
         ``actuator_lag = 0``: no lag).
+    open : bool
+        Whether ``lo`` itself is excluded (``t_end > 0``).
     """
 
     quantity: str
@@ -59,20 +61,24 @@ class Range:
     unit: str
     why: str
     zero: bool = False
+    open: bool = False
 
     def contains(self, value: float) -> bool:
         """Whether ``value`` (a float) is accepted."""
-        return (self.lo <= value <= self.hi) or (self.zero and value == 0.0)
+        if self.zero and value == 0.0:
+            return True
+        return (self.lo < value if self.open else self.lo <= value) and value <= self.hi
 
     def text(self) -> str:
         """The range as text, e.g. ``"1e-05 .. 1 s"`` or ``"0 or 1e-06 .. 100 s"``."""
         unit = f" {self.unit}" if self.unit else ""
         zero = "0 or " if self.zero else ""
-        return f"{zero}{self.lo:g} .. {self.hi:g}{unit}"
+        lo = f"> {self.lo:g}" if self.open else f"{self.lo:g}"
+        return f"{zero}{lo} .. {self.hi:g}{unit}"
 
 
-def _r(quantity, lo, hi, unit, why, zero=False):
-    return Range(quantity, float(lo), float(hi), unit, why, zero)
+def _r(quantity, lo, hi, unit, why, zero=False, open=False):
+    return Range(quantity, float(lo), float(hi), unit, why, zero, open)
 
 
 #: The envelope, by quantity. Positions (``x_E``, ``x_d``, the initial positions) share
@@ -113,13 +119,15 @@ ENVELOPE = {
             "matrix so close to the identity that its eigenvalues lose the digits of the "
             "loop's dynamics",
         ),
-        _r("t_end", 0.0, 1e6, "s", "runs up to about 11.6 days of simulated time"),
+        _r("t_end", 0.0, 1e6, "s", "runs up to about 11.6 days of simulated time", open=True),
         _r(
             "position",
-            -1e3,
-            1e3,
+            -1e4,
+            1e4,
             "m",
-            "positions within 1 km of the origin keep about 1e-13 m of absolute resolution",
+            "positions within 10 km of the origin keep 2e-12 m of absolute resolution (the "
+            "spacing of floating-point numbers there); a barrier further away would move the "
+            "end effector by the rounding of its position",
         ),
         _r("velocity", -1e6, 1e6, "m/s", "initial velocities up to 1e6 m/s in magnitude"),
         _r("f_d", -1e9, 1e9, "N", "desired forces up to 1e9 N in magnitude"),
@@ -167,8 +175,13 @@ def check_envelope(quantity: str, value, *, name: str | None = None) -> float:
     rng = ENVELOPE[quantity]
     name = name or quantity
     value = check_real(name, value)
+    unit = f" {rng.unit}" if rng.unit else ""
+    positive = (rng.lo > 0.0 or rng.open) and not rng.zero  # 0 itself refused
+    if rng.lo >= 0.0 and (value < 0.0 or (value == 0.0 and positive)):
+        # the sign first, in the words every check uses ("must be > 0 s")
+        sign = ">" if positive else ">="
+        raise ValueError(f"{name} must be {sign} 0{unit}; got {value!r}")
     if not rng.contains(value):
-        unit = f" {rng.unit}" if rng.unit else ""
         raise ValueError(
             f"{name} = {value:g}{unit} is outside the validity envelope ({name}: "
             f"{rng.text()}): {rng.why} (see forcepos.envelope)"

@@ -54,9 +54,9 @@ from ._checks import (
     check_integer,
     check_nonnegative,
     check_positive,
-    check_real,
 )
 from ._poly import pad_to, padd, pmul, psub, strip
+from .envelope import check_envelope
 from .parts import (
     ONE,
     Part,
@@ -142,7 +142,7 @@ def check_period(T, integrator="forward"):
                 "sampling period T or leave integrator at its default"
             )
         return None, integrator
-    return check_positive("T", T, "s"), integrator
+    return check_envelope("T", T), integrator
 
 
 # ----------------------------------------------------------------------------- assembly
@@ -371,6 +371,7 @@ class Loop:
         Barrier stiffness (N/m), >= 0.
     k_f : float
         Force-feedback gain of ``H = k_f`` (m/N), >= 0.
+
     x_E, x_d, f_d : float
         Barrier location (m), desired position (m), desired contact force (N).
     k_i : float
@@ -392,6 +393,10 @@ class Loop:
 
     Notes
     -----
+    Every number must lie in the validity envelope (:data:`forcepos.envelope.ENVELOPE`, e.g.
+    ``k_E`` 0 to 1e10 N/m, ``T`` 1e-5 to 1 s, positions within 10 km); outside it a
+    ``ValueError`` names the value, the range and why.
+
     Frozen; the derived views are computed once per loop. :meth:`with_gain` gives the same loop
     at another ``k_f``.
     """
@@ -413,15 +418,16 @@ class Loop:
     def __post_init__(self):
         check_controller(self.controller)
         set_ = functools.partial(object.__setattr__, self)
-        set_("k_E", check_nonnegative("k_E", self.k_E, "N/m"))
-        set_("k_f", check_nonnegative("k_f", self.k_f, "m/N"))
-        for name in ("x_E", "x_d", "f_d", "k_i"):
-            set_(name, check_real(name, getattr(self, name)))
+        # every number inside the validity envelope (forcepos.envelope), or a ValueError saying why
+        for name in ("k_E", "k_f", "f_d", "k_i", "actuator_lag"):
+            set_(name, check_envelope(name, getattr(self, name)))
+        for name in ("x_E", "x_d"):
+            set_(name, check_envelope("position", getattr(self, name), name=name))
         T, integrator = check_period(self.T, self.integrator)
         set_("T", T)
         set_("integrator", integrator)
         set_("delay", check_integer("delay", self.delay))
-        set_("actuator_lag", check_nonnegative("actuator_lag", self.actuator_lag, "s"))
+        check_envelope("delay", self.delay)
         if self.delay and T is None:
             raise ValueError(
                 f"delay = {self.delay} samples applies to a sampled controller only; give T"

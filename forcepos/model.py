@@ -8,8 +8,8 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg import expm
 
-from ._checks import check_nonnegative, check_positive
 from ._poly import pmul, psub
+from .envelope import check_envelope
 
 __all__ = ["Plant", "PlantPolynomials", "Mode"]
 
@@ -65,6 +65,10 @@ class Plant:
     k_s : float
         Force-sensor stiffness (N/m), >= 0 (a controller can only be designed for ``k_s > 0``).
 
+    Each parameter must lie in the validity envelope (:data:`forcepos.envelope.ENVELOPE`:
+    masses 1e-3 to 1e4 kg, dampers 0 to 1e6 N s/m, ``k_s`` 0 or 1e-3 to 1e9 N/m); outside it
+    a ``ValueError`` names the value, the range and why.
+
     Notes
     -----
     State ``x = [x_r, dx_r/dt, x_e, dx_e/dt]`` (m, m/s, m, m/s); input ``u`` (N); output
@@ -79,10 +83,8 @@ class Plant:
     k_s: float = 3000.0
 
     def __post_init__(self):
-        for name, unit in (("m_r", "kg"), ("m_e", "kg")):
-            object.__setattr__(self, name, check_positive(name, getattr(self, name), unit))
-        for name, unit in (("c_r", "N s/m"), ("c_s", "N s/m"), ("k_s", "N/m")):
-            object.__setattr__(self, name, check_nonnegative(name, getattr(self, name), unit))
+        for name in ("m_r", "m_e", "c_r", "c_s", "k_s"):  # the validity envelope's ranges
+            object.__setattr__(self, name, check_envelope(name, getattr(self, name)))
 
     # ----------------------------------------------------------------- state space, eqs. (1)-(6)
     def A(self, k_E: float = 0.0) -> np.ndarray:
@@ -90,7 +92,7 @@ class Plant:
 
         ``A(0)`` is ``A_u`` (unconstrained motion, eq. 3); ``A(k_E)`` is ``A_c`` (eq. 5).
         """
-        k_E = check_nonnegative("k_E", k_E, "N/m")
+        k_E = check_envelope("k_E", k_E)
         m_r, m_e, c_r, c_s, k_s = self.m_r, self.m_e, self.c_r, self.c_s, self.k_s
         return np.array(
             [
@@ -167,7 +169,7 @@ class Plant:
         PlantPolynomials
             ``a_r``, ``a_e``, ``n`` and ``det``, highest power first.
         """
-        k_E = check_nonnegative("k_E", k_E, "N/m")
+        k_E = check_envelope("k_E", k_E)
         a_r = np.array([self.m_r, self.c_r + self.c_s, self.k_s])
         a_e = np.array([self.m_e, self.c_s, self.k_s + k_E])
         n = np.array([self.c_s, self.k_s])
@@ -197,7 +199,7 @@ class Plant:
         Gamma : ndarray, shape (4, 1)
         Gamma_D : ndarray, shape (4, 1)
         """
-        T = check_positive("T", T, "s")
+        T = check_envelope("T", T)
         M = np.zeros((6, 6))
         M[:4, :4] = self.A(k_E)
         M[:4, 4:5] = self.B

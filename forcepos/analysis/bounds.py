@@ -251,8 +251,19 @@ class ForceGainBound:
         return self.g_max / self.k_E if self.k_E > 0 else math.inf
 
     def describe(self) -> str:
-        """One line for a readout, e.g. ``max k_f k_E = 2041.34 (crossing at 12.06 rad/s)``."""
+        """One line for a readout, e.g. ``max k_f k_E = 2041.34 (crossing at 12.06 rad/s)``.
+
+        Without a barrier (``k_E = 0``) there is no force loop: the line says whether the
+        position loop is stable in free motion. A bound certified to less than
+        :data:`~forcepos.envelope.BOUND_RTOL` says to what (:attr:`rtol`).
+        """
         where = "continuous" if self.T is None else f"sampled, T = {self.T * 1e3:.3g} ms"
+        if self.k_E == 0.0:
+            state = "stable" if self.stable_at_zero else "unstable"
+            return (
+                f"no force loop (k_E = 0 N/m, {where}): the position loop is {state} in free "
+                "motion, whatever k_f"
+            )
         if not self.stable_at_zero:
             extra = ""
             if self.intervals:
@@ -261,7 +272,11 @@ class ForceGainBound:
             return f"max k_f k_E = 0 ({where}): Go is unstable in contact already at k_f = 0{extra}"
         if math.isinf(self.g_max):
             return f"max k_f k_E = inf ({where}): stable for every k_f >= 0"
-        return f"max k_f k_E = {self.g_max:.6g} ({where}; crossing at {self.omega:.4g} rad/s)"
+        certified = f"; certified to {self.rtol:g} relative" if self.rtol > BOUND_RTOL else ""
+        return (
+            f"max k_f k_E = {self.g_max:.6g} ({where}; crossing at {self.omega:.4g} rad/s"
+            f"{certified})"
+        )
 
 
 def _intervals(cands, margin_fn):

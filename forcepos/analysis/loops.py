@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
-from .._checks import check_controller, check_nonnegative
+from .._checks import check_controller
+from ..envelope import check_envelope
 from ..loop import Loop, check_loop_options, check_period
 
 __all__ = ["analysis_loop", "check_gains"]
 
 
 def check_gains(k_E, k_f):
-    """``(k_E, k_f)`` as floats: barrier stiffness (N/m) and force gain (m/N), both >= 0."""
-    k_E = check_nonnegative("k_E", k_E, "N/m")
-    k_f = check_nonnegative("k_f", k_f, "m/N")
+    """``(k_E, k_f)`` as floats: barrier stiffness (N/m) and force gain (m/N), both >= 0 and
+    inside the validity envelope (:data:`forcepos.envelope.ENVELOPE`)."""
+    k_E = check_envelope("k_E", k_E)
+    k_f = check_envelope("k_f", k_f)
     return k_E, k_f
 
 

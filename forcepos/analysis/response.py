@@ -4,10 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._checks import check_controller, check_integer, check_positive
+from .._checks import check_controller, check_integer
+from ..envelope import check_envelope
 from ..loop import Loop, flow_map
 
-__all__ = ["gp_step_response"]
+__all__ = ["gp_step_response", "MAX_RESPONSE_POINTS"]
+
+#: Largest ``n`` :func:`gp_step_response` accepts: its two float arrays then take 160 MB, and
+#: stepping them takes about 10 s (one 7x7 matrix-vector product per instant).
+MAX_RESPONSE_POINTS = 10_000_000
 
 
 def gp_step_response(ctl, t_end: float | None = None, n: int = 501):
@@ -24,7 +29,7 @@ def gp_step_response(ctl, t_end: float | None = None, n: int = 501):
         Duration (s); default ``10 / min|Re p_i|`` (settled to 0.03 % for the report's pole
         sets; repeated poles settle more slowly: 3 % for five poles at -5 1/s).
     n : int
-        Number of instants, >= 2.
+        Number of instants, 2 to :data:`MAX_RESPONSE_POINTS`.
 
     Returns
     -------
@@ -35,9 +40,14 @@ def gp_step_response(ctl, t_end: float | None = None, n: int = 501):
     """
     check_controller(ctl)
     n = check_integer("n", n, minimum=2)
+    if n > MAX_RESPONSE_POINTS:
+        raise ValueError(
+            f"n must be at most {MAX_RESPONSE_POINTS:,} instants (two float arrays of 160 MB, "
+            f"about 10 s to step); got {n:,}"
+        )
     if t_end is None:
         t_end = 10.0 / float(np.min(np.abs(np.real(ctl.poles))))
-    t_end = check_positive("t_end", t_end, "s")
+    t_end = check_envelope("t_end", t_end)
     loop = Loop(ctl, k_E=0.0, x_d=1.0).hybrid()
     t = np.linspace(0.0, t_end, n)
     E = flow_map(loop.flow[0], t[1] - t[0])

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .._checks import check_real
+from ..envelope import check_envelope
 from .loops import check_gains
 
 __all__ = ["SteadyState", "steady_state"]
@@ -57,15 +57,23 @@ def steady_state(*, x_d: float, f_d: float, x_E: float, k_E: float, k_f: float) 
         Barrier stiffness (N/m), >= 0.
     k_f : float
         Force-feedback gain (m/N), >= 0.
+
+    Each argument must lie in the validity envelope (:data:`forcepos.envelope.ENVELOPE`);
+    inside it the results are exact to rounding.
     """
-    x_d = check_real("x_d", x_d)
-    f_d = check_real("f_d", f_d)
-    x_E = check_real("x_E", x_E)
+    x_d = check_envelope("position", x_d, name="x_d")
+    f_d = check_envelope("f_d", f_d)
+    x_E = check_envelope("position", x_E, name="x_E")
     k_E, k_f = check_gains(k_E, k_f)
-    free = x_d + k_f * f_d  # x_i with f_e = 0: where the loop rests off the barrier
-    if free < x_E or k_E == 0.0:
-        return SteadyState(y=free, f_e=0.0, in_contact=False, e_y=free - x_E, e_f=f_d)
+    # The set-point offset first: x_i - x_E with f_e = 0 (where the loop would rest off the
+    # barrier). Every quantity below is this offset or f_d over (1 + g), with no difference of
+    # nearly equal numbers: f_e keeps its digits at any k_E (forming y first and then
+    # k_E (y - x_E) lost them all at k_E >= 1e16 N/m).
+    offset = (x_d - x_E) + k_f * f_d
+    if offset < 0.0 or k_E == 0.0:
+        return SteadyState(y=x_E + offset, f_e=0.0, in_contact=False, e_y=offset, e_f=f_d)
     g = k_E * k_f
-    y = (x_d + k_f * f_d + g * x_E) / (1.0 + g)  # eq. (19)
-    f_e = k_E * (y - x_E)  # eqs. (20), (24)
-    return SteadyState(y=y, f_e=f_e, in_contact=True, e_y=y - x_E, e_f=f_d - f_e)
+    e_y = offset / (1.0 + g)  # eqs. (19), (23): y - x_E
+    f_e = k_E * e_y  # eqs. (20), (24)
+    e_f = (f_d - k_E * (x_d - x_E)) / (1.0 + g)  # eq. (21): f_d - f_e, formed without f_d - f_e
+    return SteadyState(y=x_E + e_y, f_e=f_e, in_contact=True, e_y=e_y, e_f=e_f)

@@ -5,8 +5,9 @@ from __future__ import annotations
 import control
 import numpy as np
 
-from .._checks import check_controller, check_nonnegative, check_positive
+from .._checks import check_controller
 from .._poly import padd, strip
+from ..envelope import check_envelope
 from .loops import analysis_loop
 from .roots import roots
 
@@ -25,7 +26,7 @@ __all__ = [
 
 def _position_loop(ctl, k_E, options):
     check_controller(ctl)
-    k_E = check_nonnegative("k_E", k_E, "N/m")
+    k_E = check_envelope("k_E", k_E)
     return analysis_loop(ctl, k_E, **options).polynomials(), k_E
 
 
@@ -131,9 +132,9 @@ def sampled_loop_matrix(
         the sampled force loop.
     """
     check_controller(ctl)
-    k_E = check_nonnegative("k_E", k_E, "N/m")
-    k_f = check_nonnegative("k_f", k_f, "m/N")
-    T = check_positive("T", T, "s")
+    k_E = check_envelope("k_E", k_E)
+    k_f = check_envelope("k_f", k_f)
+    T = check_envelope("T", T)
     return analysis_loop(ctl, k_E, k_f, T=T, integrator=integrator, **options).sample_matrix()
 
 

@@ -10,7 +10,24 @@ import numpy as np
 from .loops import analysis_loop
 from .transfer import loop_poles
 
-__all__ = ["Verdict", "stability", "loop_verdict"]
+__all__ = ["Verdict", "stability", "loop_verdict", "rate_text", "radius_text"]
+
+
+def rate_text(rate: float) -> str:
+    """A growth rate (1/s) for a message: ``"+0.449 1/s"``, ``"-3e-07 1/s"``, ``"0 1/s, marginal"``."""
+    if rate == 0.0:
+        return "0 1/s, marginal"
+    return f"{rate:+.3g} 1/s"
+
+
+def radius_text(rho: float) -> str:
+    """A spectral radius for a message: ``"1.004502"``; within 1e-6 of 1 as ``"1 + 2.3e-08"``
+    (six decimals would print 1.000000); above 1e4 to six digits (never 150 of them)."""
+    if rho != 1.0 and abs(rho - 1.0) < 1e-6:
+        return f"1 {'+' if rho > 1.0 else '-'} {abs(rho - 1.0):.2g}"
+    if rho >= 1e4:
+        return f"{rho:.6g}"
+    return f"{rho:.6f}"
 
 
 @dataclass(frozen=True)
@@ -36,14 +53,14 @@ class Verdict:
 
     @property
     def message(self) -> str:
-        """E.g. ``"stable: largest real part -0.0207 1/s"`` or ``"unstable: ... +0.3 1/s"``."""
+        """E.g. ``"stable: largest real part -0.0207 1/s"`` or ``"unstable: spectral radius
+        1.004502 (growth rate +0.449 1/s)"``; a spectral radius within 1e-6 of 1 as ``1 - 3e-09``,
+        a large one to 6 digits (``1.23457e+150``), a rate of exactly 0 as ``0 1/s, marginal``."""
         word = "stable" if self.stable else "unstable"
+        rate = rate_text(self.growth_rate)
         if self.spectral_radius is None:
-            return f"{word}: largest real part {self.growth_rate:+.3g} 1/s"
-        return (
-            f"{word}: spectral radius {self.spectral_radius:.6f} "
-            f"(growth rate {self.growth_rate:+.3g} 1/s)"
-        )
+            return f"{word}: largest real part {rate}"
+        return f"{word}: spectral radius {radius_text(self.spectral_radius)} (growth rate {rate})"
 
     def __str__(self) -> str:
         return self.message
