@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.linalg.lapack import dgeev
+from scipy.linalg.lapack import dgebal, dgeev
 from scipy.optimize import brentq
 
 from .._poly import horner, padd, pmul, strip
@@ -405,7 +405,12 @@ def loop_gain_bound(loop) -> ForceGainBound:
             "exact: imaginary-axis crossings of P(s) + g N(s)",
             lambda w: w,
         )
-        return _certified(bound, margin, "largest real part of the roots of P(s) + g N(s)")
+        return _certified(
+            bound,
+            margin,
+            _continuous_noise(P, N),
+            "largest real part of the roots of P(s) + g N(s)",
+        )
 
     if loop.integrator == "forward":
         # M(g) = M0 + g dM: affine in g with a rank-one term (g enters the jump once)
@@ -429,13 +434,22 @@ def loop_gain_bound(loop) -> ForceGainBound:
             lambda theta: theta / T,
         )
         bound = _polished(bound, crossings, matrix_at, dM, rho)
-        return _certified(bound, lambda g: rho(g) - 1.0, "spectral radius of M(g)")
+        noise = _sampled_noise(matrix_at, _flow_size(loop))
+        return _certified(bound, lambda g: rho(g) - 1.0, noise, "spectral radius of M(g)")
 
     def rho(g):
         return spectral_radius(loop.sample_matrix_at(g))
 
     bound = _scan_bound(rho, loop)
-    return _certified(bound, lambda g: rho(g) - 1.0, "spectral radius of M(g)")
+    noise = _sampled_noise(loop.sample_matrix_at, _flow_size(loop))
+    return _certified(bound, lambda g: rho(g) - 1.0, noise, "spectral radius of M(g)")
+
+
+def _flow_size(loop) -> float:
+    """``max |lambda| T`` over the eigenvalues of the loop's contact flow: how far the matrix
+    exponential of one sample reaches (its rounding error grows with it)."""
+    G = loop.hybrid().flow[1]
+    return float(np.max(np.abs(_eigenvalues(G[:-1, :-1])), initial=0.0)) * loop.T
 
 
 def _polished(bound: ForceGainBound, crossings, matrix_at, dM, rho) -> ForceGainBound:
@@ -455,10 +469,10 @@ def _polished(bound: ForceGainBound, crossings, matrix_at, dM, rho) -> ForceGain
     intervals = [(ends.get(lo, lo), ends.get(hi, hi)) for lo, hi in bound.intervals]
     if intervals and math.isinf(intervals[-1][1]) and np.any(dM):
         lo = intervals[-1][0]
-        a, b = lo, max(2.0 * lo, 1.0)
+        a = b = 2.0 * lo + 1.0  # where _intervals found the loop stable
         while rho(b) <= 1.0 and b < 1e300:
             a, b = b, 10.0 * b
-        if rho(b) > 1.0:
+        if rho(b) > 1.0 and rho(a) < 1.0:
             hi = float(brentq(lambda x: rho(x) - 1.0, a, b, xtol=1e-14 * b, rtol=1e-15))
             z = _eigenvalues(matrix_at(hi))
             intervals[-1] = (lo, _polish_on_eigenvalue(matrix_at, dM, hi, z[np.argmax(np.abs(z))]))
@@ -472,10 +486,16 @@ def _polished(bound: ForceGainBound, crossings, matrix_at, dM, rho) -> ForceGain
     return replace(bound, g_max=float(g_max), omega=float(omega), intervals=intervals)
 
 
-def _certified(bound: ForceGainBound, margin_fn, what: str) -> ForceGainBound:
+def _certified(bound: ForceGainBound, margin_fn, noise_fn, what: str) -> ForceGainBound:
     """``bound`` with its certified accuracy: the smallest of :data:`CERTIFY_RTOLS` within
-    which the loop changes stability at each finite end of its stable intervals
-    (``margin_fn(g) < 0``: stable), or :class:`BoundPrecisionError` if none does."""
+    which the loop's margin (``margin_fn(g) < 0``: stable) changes sign at each finite end of
+    its stable intervals by more than its rounding error there (``noise_fn(g)``), or
+    :class:`BoundPrecisionError` if none does.
+
+    The margin is computed from the same matrices as the verdicts (:func:`stability`), so the
+    bound agrees with them; the noise floor makes sure that agreement is not an accident of
+    rounding (a slow loop sampled fast, whose eigenvalues sit within 1e-12 of the unit circle).
+    """
     if bound.stable_at_zero and not (bound.intervals and bound.intervals[0][0] == 0.0):
         raise BoundPrecisionError(
             f"the stability of the loop at k_f = 0 (k_E = {bound.k_E:g} N/m) cannot be decided: "
@@ -483,28 +503,73 @@ def _certified(bound: ForceGainBound, margin_fn, what: str) -> ForceGainBound:
             f"{margin_fn(0.0):+.3g}), a marginally stable position loop (see forcepos.envelope)"
         )
     ends = [
-        (end, side)
+        (end, side, noise_fn(end))
         for interval in bound.intervals
         for end, side in zip(interval, (1.0, -1.0))  # +1: stable above the end, -1: below
         if end > 0.0 and math.isfinite(end)
     ]
     for r in CERTIFY_RTOLS:
         failed = None
-        for end, side in ends:
+        for end, side, noise in ends:
             m_in, m_out = margin_fn(end * (1.0 + side * r)), margin_fn(end * (1.0 - side * r))
-            if not m_in < 0.0 < m_out:
-                failed = (end, m_in, m_out)
+            if not m_in < -noise < noise < m_out:
+                failed = (end, m_in, m_out, noise)
                 break
         if failed is None:
             return replace(bound, rtol=r)
-    end, m_in, m_out = failed
+    end, m_in, m_out, noise = failed
     where = "continuous" if bound.T is None else f"sampled, T = {bound.T:g} s"
     raise BoundPrecisionError(
         f"the stability bound k_f k_E = {end:.9g} ({where}, k_E = {bound.k_E:g} N/m) cannot be "
-        f"certified: the {what} does not change from stable to unstable within {r:g} "
-        f"(relative) of it (margin {m_in:+.3g} inside, {m_out:+.3g} outside): rounding has "
-        "taken the digits the bound needs (see forcepos.envelope)"
+        f"certified: within {r:g} (relative) of it the {what} changes by less than its "
+        f"rounding error (margin {m_in:+.3g} inside, {m_out:+.3g} outside, rounding "
+        f"{noise:.2g}): the loop is too slow or too stiff for its sampling period in floating "
+        "point (see forcepos.envelope)"
     )
+
+
+#: Safety factor on the first-order rounding estimates of the certification's noise floor.
+_NOISE_SAFETY = 16.0
+_EPS = float(np.finfo(float).eps)
+
+
+def _sampled_noise(matrix_at, flow_norm: float):
+    """Rounding error of ``spectral_radius(matrix_at(g)) - 1`` at the eigenvalue on the circle.
+
+    The eigenvalue solver moves the eigenvalue by about ``eps ||M_b|| kappa`` (``M_b`` the
+    balanced matrix the solver works on, ``kappa`` the eigenvalue's condition number from its
+    left and right eigenvectors); the entries of ``M`` carry the matrix exponential's error,
+    which grows with the fast modes' ``|lambda| T`` (``flow_norm``). The factor
+    ``sqrt(flow_norm)`` on the first is calibrated against an extended-precision exponential
+    (``tests/reference.py``): with it, no bound certified over 3000 random draws from the
+    envelope disagreed with the spectral radius of the extended-precision matrix; without it,
+    two did.
+    """
+
+    def noise(g):
+        Mb = dgebal(matrix_at(g), permute=0, scale=1)[0]
+        z = _eigenvalues(Mb)
+        lam, u, v = _eigentriple(Mb, z[np.argmin(np.abs(np.abs(z) - 1.0))])
+        kappa = np.linalg.norm(u) * np.linalg.norm(v) / max(abs(np.vdot(u, v)), 1e-300)
+        return _NOISE_SAFETY * _EPS * kappa * np.linalg.norm(Mb) * math.sqrt(max(1.0, flow_norm))
+
+    return noise
+
+
+def _continuous_noise(P, N):
+    """Rounding error of the continuous margin (largest real part over the largest root) at
+    the root with the largest real part: ``eps sum|c_i||s|^i / |Q'(s)|`` for ``Q = P + g N``."""
+
+    def noise(g):
+        Q = padd(P, g * N)
+        r = _poly_roots(Q)
+        s = r[np.argmax(r.real)]
+        dQ = abs(horner(list(map(float, np.polyder(Q))), s))
+        size = horner([abs(float(c)) for c in Q], abs(s))
+        err = _EPS * size / dQ if dQ > 0 else math.inf
+        return _NOISE_SAFETY * err / max(1.0, float(np.max(np.abs(r))))
+
+    return noise
 
 
 def _scan_bound(rho, loop):
