@@ -108,7 +108,14 @@ ENVELOPE = {
             "from no barrier to steel; stiffer barriers ring so fast that the sampled loop's "
             "matrices lose the digits the exact bounds need",
         ),
-        _r("k_f", 0.0, 1e3, "m/N", "force-feedback gains up to 1e3 m/N"),
+        _r(
+            "k_f",
+            0.0,
+            1e12,
+            "m/N",
+            "force-feedback gains up to 1e12 m/N (the loop depends on g = k_f k_E, whose "
+            "exact bound is found at any size; this only keeps k_f k_E finite)",
+        ),
         _r("k_i", -1e6, 1e6, "m/(N s)", "integral force gains up to 1e6 m/(N s) in magnitude"),
         _r(
             "T",
