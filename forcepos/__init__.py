@@ -1,10 +1,11 @@
 """forcepos: combined position/force control of a one-dimensional manipulator."""
 
-from . import parts, tables
+from . import envelope, parts, tables
 from ._table import Table
 from .analysis import (
     G_E,
     INTEGRATORS,
+    BoundPrecisionError,
     ForceGainBound,
     Gl,
     Go,
@@ -46,6 +47,7 @@ __all__ = [
     "force_loop_poles",
     "sampled_loop_matrix",
     "ForceGainBound",
+    "BoundPrecisionError",
     "force_gain_bound",
     "max_force_gain",
     "Verdict",
@@ -67,6 +69,7 @@ __all__ = [
     "loop_root_locus",
     "simulate_loop",
     "parts",
+    "envelope",
     "build_loop",
     "Table",
     "tables",

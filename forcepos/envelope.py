@@ -157,9 +157,22 @@ ENVELOPE = {
     )
 }
 
-#: Corners inside the ranges that cannot be both exact and bounded in time, refused by the
-#: checks that meet them: ``name -> what is refused and why``.
-CORNERS: dict = {}
+#: Corners inside the ranges that cannot be both exact and bounded in time, refused at run time
+#: by the checks that meet them: ``name -> what is refused and why`` (README, "Validity
+#: envelope", gives the measured rates).
+CORNERS = {
+    "slow loop, fast sampling": (
+        "a sampled bound whose loop has its slowest pole times T below about 1e-5: the sample "
+        "matrix's eigenvalues sit within 1e-12 of the unit circle, below the rounding of the "
+        "spectral radius; refused by the bound's certification "
+        "(forcepos.analysis.bounds.BoundPrecisionError) when rounding cannot decide it"
+    ),
+    "barrier much stiffer than the sensor": (
+        "k_E / k_s above about 1e5: the position loop in contact keeps a pole within rounding "
+        "of the stability limit, so its stability at k_f = 0 cannot be decided; refused the "
+        "same way"
+    ),
+}
 
 
 def check_envelope(quantity: str, value, *, name: str | None = None) -> float:

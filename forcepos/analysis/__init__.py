@@ -15,7 +15,14 @@ a controller and the barrier:
 """
 
 from ..loop import INTEGRATORS
-from .bounds import SCAN_RTOL, ForceGainBound, force_gain_bound, loop_gain_bound, max_force_gain
+from .bounds import (
+    SCAN_RTOL,
+    BoundPrecisionError,
+    ForceGainBound,
+    force_gain_bound,
+    loop_gain_bound,
+    max_force_gain,
+)
 from .locus import RootLocus, loop_root_locus, root_locus
 from .response import gp_step_response
 from .steady import SteadyState, steady_state
@@ -42,6 +49,7 @@ __all__ = [
     "force_loop_poles",
     "sampled_loop_matrix",
     "ForceGainBound",
+    "BoundPrecisionError",
     "force_gain_bound",
     "max_force_gain",
     "Verdict",

@@ -367,6 +367,15 @@ def force_gain_bound(
     Returns
     -------
     ForceGainBound
+        Certified to :attr:`ForceGainBound.rtol` against the loop's own eigenvalues (those of
+        :func:`stability`).
+
+    Raises
+    ------
+    ValueError
+        For an argument outside the validity envelope (:mod:`forcepos.envelope`);
+        :class:`BoundPrecisionError` (a ValueError) for a bound rounding cannot certify, at
+        the envelope's corners (:data:`forcepos.envelope.CORNERS`).
     """
     return loop_gain_bound(analysis_loop(ctl, k_E, T=T, integrator=integrator, **options))
 

@@ -103,5 +103,8 @@ def stability(
         The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`: ``k_i`` (integral force
         gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples); see
         :class:`forcepos.Loop`.
+
+    Every number must lie in the validity envelope (:mod:`forcepos.envelope`), else a
+    ValueError names it, its range and why.
     """
     return loop_verdict(analysis_loop(ctl, k_E, k_f, T=T, integrator=integrator, **options))
