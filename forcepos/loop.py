@@ -621,6 +621,11 @@ class Loop:
         keep = self._kept
         return self._mode(contact)[0][np.ix_(keep, keep)]
 
+    def flow_matrix(self, *, contact: bool = True) -> np.ndarray:
+        """The flow ``G`` of :meth:`hybrid` in one contact mode (``dz/dt = G z`` between samples,
+        over all of ``z``), without building the other mode."""
+        return self._mode(contact)[0]
+
     def sample_matrix(self, *, contact: bool = True) -> np.ndarray:
         """Sample-to-sample matrix of the sampled loop in one contact mode, before the jump.
 

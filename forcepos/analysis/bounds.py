@@ -70,14 +70,16 @@ def spectral_radius(M: np.ndarray) -> float:
     return float(np.max(np.abs(_eigenvalues(M))))
 
 
-def _eigentriple(M: np.ndarray, near: complex):
-    """``(lam, u, v)``: the eigenvalue of ``M`` nearest ``near`` with its left and right
-    eigenvectors (``u^H M = lam u^H``, ``M v = lam v``), from one ``dgeev``."""
+def _eigentriple(M: np.ndarray, near: complex | None):
+    """``(lam, u, v)``: the eigenvalue of ``M`` nearest ``near`` (``None``: nearest the unit
+    circle) with its left and right eigenvectors (``u^H M = lam u^H``, ``M v = lam v``), from
+    one ``dgeev``."""
     wr, wi, vl, vr, info = dgeev(M, compute_vl=1, compute_vr=1)
     if info != 0:
         raise np.linalg.LinAlgError(f"the eigenvalue iteration did not converge (info {info})")
     lam = wr + 1j * wi
-    j = int(np.argmin(np.abs(lam - near)))
+    distance = np.abs(np.abs(lam) - 1.0) if near is None else np.abs(lam - near)
+    j = int(np.argmin(distance))
     if wi[j] == 0.0:
         return complex(lam[j]), vl[:, j].astype(complex), vr[:, j].astype(complex)
     k = j if wi[j] > 0 else j - 1  # LAPACK stores a pair as (re, im) columns at k, k + 1
@@ -129,7 +131,7 @@ def axis_crossings(P: np.ndarray, N: np.ndarray):
     out = []
     if im.size > 1:
         dP, dN = np.polyder(P), np.polyder(N)
-        for w in np.roots(im):
+        for w in _poly_roots(im):
             if abs(w.imag) <= 1e-6 * max(1.0, abs(w)) and w.real > 0:
                 crossing = _newton_crossing(P, N, dP, dN, w.real)
                 if crossing is not None:
@@ -187,12 +189,13 @@ def unit_circle_crossings(M0: np.ndarray, M1: np.ndarray, T: float):
 
     def q(M):
         W = np.linalg.solve(eye + M, M - eye) * (2.0 / T)
-        return np.linalg.det(eye + M) * np.poly(W).real
+        d = np.linalg.det(eye + M)
+        return d, d * np.poly(_eigenvalues(W)).real
 
-    Q0 = q(M0)
-    dQ = q(M1) - Q0
+    d0, Q0 = q(M0)
+    d1, Q1 = q(M1)
+    dQ = Q1 - Q0
     crossings = [(g, 2.0 * math.atan(nu * T / 2.0)) for g, nu in axis_crossings(Q0, dQ)]
-    d0, d1 = np.linalg.det(eye + M0), np.linalg.det(eye + M1)
     if d1 != d0:
         crossings.append((float(-d0 / (d1 - d0)), math.pi))
     return crossings
@@ -457,7 +460,7 @@ def loop_gain_bound(loop) -> ForceGainBound:
 def _flow_size(loop) -> float:
     """``max |lambda| T`` over the eigenvalues of the loop's contact flow: how far the matrix
     exponential of one sample reaches (its rounding error grows with it)."""
-    G = loop.hybrid().flow[1]
+    G = loop.flow_matrix(contact=True)
     return float(np.max(np.abs(_eigenvalues(G[:-1, :-1])), initial=0.0)) * loop.T
 
 
@@ -550,15 +553,14 @@ def _sampled_noise(matrix_at, flow_norm: float):
     left and right eigenvectors); the entries of ``M`` carry the matrix exponential's error,
     which grows with the fast modes' ``|lambda| T`` (``flow_norm``). The factor
     ``sqrt(flow_norm)`` on the first is calibrated against an extended-precision exponential
-    (``tests/reference.py``): with it, no bound certified over 3000 random draws from the
-    envelope disagreed with the spectral radius of the extended-precision matrix; without it,
-    two did.
+    (``tests/reference.py``): with it, 1 of 1032 bounds certified over 9000 random draws from
+    the envelope disagreed with the extended-precision matrix's spectral radius at 1e-6 (at
+    that matrix's own rounding), none at 1e-5; without it, 2 of 350 did.
     """
 
     def noise(g):
         Mb = dgebal(matrix_at(g), permute=0, scale=1)[0]
-        z = _eigenvalues(Mb)
-        lam, u, v = _eigentriple(Mb, z[np.argmin(np.abs(np.abs(z) - 1.0))])
+        lam, u, v = _eigentriple(Mb, None)
         kappa = np.linalg.norm(u) * np.linalg.norm(v) / max(abs(np.vdot(u, v)), 1e-300)
         return _NOISE_SAFETY * _EPS * kappa * np.linalg.norm(Mb) * math.sqrt(max(1.0, flow_norm))
 
