@@ -194,6 +194,9 @@ def _expm_ld(M):
     return E * scale[:, None] / scale[None, :]
 
 
+expm_extended = _expm_ld  # the public name, for tests that need an independent exponential
+
+
 def reference_extended(ctl, *, k_E, k_f, x_E, x_d, f_d, T, t_end, x0=None):
     """The exact piecewise solution in extended precision (forward integrator only).
 

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
-from reference import LD, _expm_ld
+from reference import LD, expm_extended
 
 import forcepos
 from forcepos import Plant, cli, design_position_controller, envelope, paper
@@ -45,7 +45,7 @@ def sample_matrix(ctl, k_E, g, T, extended=False):
     Z = np.zeros((5, 5))
     Z[:4, :4], Z[:4, 4] = p.A(k_E), p.B[:, 0]
     if extended:
-        E = _expm_ld(Z.astype(LD) * LD(T))
+        E = expm_extended(Z.astype(LD) * LD(T))
     else:
         from scipy.linalg import expm
 

@@ -555,7 +555,7 @@ def _sampled_noise(matrix_at, flow_norm: float):
     ``sqrt(flow_norm)`` on the first is calibrated against an extended-precision exponential
     (``tests/reference.py``): with it, 1 of 1032 bounds certified over 9000 random draws from
     the envelope disagreed with the extended-precision matrix's spectral radius at 1e-6 (at
-    that matrix's own rounding), none at 1e-5; without it, 2 of 350 did.
+    that matrix's own rounding), none at 1e-5; without it, 2 of 330 did.
     """
 
     def noise(g):
