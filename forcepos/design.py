@@ -265,8 +265,9 @@ def design_position_controller(plant: Plant, poles) -> PositionController:
     ------
     ValueError
         For a pole count other than 5, non-finite poles, poles with real part >= 0, complex poles
-        without a conjugate, a plant with ``k_s = 0``, or a placement that rounding makes
-        impossible to verify (the message gives the deviation and the tolerance).
+        without a conjugate, pole magnitudes outside the validity envelope (1e-3 to 1e5 1/s,
+        :data:`forcepos.envelope.ENVELOPE`), a plant with ``k_s = 0``, or a placement that
+        rounding makes impossible to verify (the message gives the deviation and the tolerance).
 
     Examples
     --------
