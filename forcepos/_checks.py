@@ -112,6 +112,14 @@ def check_array_finite(
     what = what or ("finite real or complex numbers" if complex_ok else "finite real numbers")
     if isinstance(values, np.ndarray) and values.dtype.kind in ("iufc" if complex_ok else "iuf"):
         arr = values
+    elif isinstance(values, (list, tuple)) and all(type(v) in (float, int) for v in values):
+        try:  # the common case, a flat sequence of Python numbers, without the object array
+            arr = np.array(values, dtype=float)
+        except OverflowError:
+            raise ValueError(
+                f"{name} must be an array of {what}; got {_short(values)}, outside the range "
+                "of floating-point numbers"
+            ) from None
     else:
         try:
             flat = np.asarray(values, dtype=object).ravel()

@@ -205,12 +205,13 @@ def _validate_poles(poles) -> np.ndarray:
                 f"{where}"
             )
     pole_range = ENVELOPE["pole"]
-    for p in arr:
-        if not pole_range.contains(abs(p)):
-            raise ValueError(
-                f"poles: |{_format_complex(p)}| 1/s is outside the validity envelope (pole "
-                f"magnitudes {pole_range.text()}): {pole_range.why} (see forcepos.envelope)"
-            )
+    magnitudes = np.abs(arr)
+    outside = (magnitudes < pole_range.lo) | (magnitudes > pole_range.hi)
+    if np.any(outside):
+        raise ValueError(
+            f"poles: |{_format_complex(arr[outside][0])}| 1/s is outside the validity envelope (pole "
+            f"magnitudes {pole_range.text()}): {pole_range.why} (see forcepos.envelope)"
+        )
     # Rounding noise in the imaginary part of a real pole is dropped.
     arr = np.where(np.abs(arr.imag) <= _REAL_RTOL * np.abs(arr), arr.real + 0j, arr)
     upper = sorted((p for p in arr if p.imag > 0), key=lambda p: (p.real, p.imag))

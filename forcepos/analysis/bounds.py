@@ -404,8 +404,12 @@ def loop_gain_bound(loop) -> ForceGainBound:
         poly = loop.polynomials()
         P, N = poly.P, poly.N
 
+        last = {}  # the roots of the last margin, which the noise floor reuses
+
         def margin(g):
-            r = _poly_roots(padd(P, g * N))
+            Q = padd(P, g * N)
+            r = _poly_roots(Q)
+            last.update(g=g, Q=Q, r=r)
             return float(np.max(r.real)) / max(1.0, float(np.max(np.abs(r))))
 
         bound = _bound_from_crossings(
@@ -420,7 +424,7 @@ def loop_gain_bound(loop) -> ForceGainBound:
         return _certified(
             bound,
             margin,
-            _continuous_noise(P, N),
+            _continuous_noise(P, N, last),
             "largest real part of the roots of P(s) + g N(s)",
         )
 
@@ -515,15 +519,16 @@ def _certified(bound: ForceGainBound, margin_fn, noise_fn, what: str) -> ForceGa
             f"{margin_fn(0.0):+.3g}), a marginally stable position loop (see forcepos.envelope)"
         )
     ends = [
-        (end, side, noise_fn(end))
+        (end, side)
         for interval in bound.intervals
         for end, side in zip(interval, (1.0, -1.0))  # +1: stable above the end, -1: below
         if end > 0.0 and math.isfinite(end)
     ]
     for r in CERTIFY_RTOLS:
         failed = None
-        for end, side, noise in ends:
+        for end, side in ends:
             m_in, m_out = margin_fn(end * (1.0 + side * r)), margin_fn(end * (1.0 - side * r))
+            noise = noise_fn(end * (1.0 - side * r))  # where margin_fn was evaluated last
             if not m_in < -noise < noise < m_out:
                 failed = (end, m_in, m_out, noise)
                 break
@@ -567,13 +572,17 @@ def _sampled_noise(matrix_at, flow_norm: float):
     return noise
 
 
-def _continuous_noise(P, N):
+def _continuous_noise(P, N, last=None):
     """Rounding error of the continuous margin (largest real part over the largest root) at
-    the root with the largest real part: ``eps sum|c_i||s|^i / |Q'(s)|`` for ``Q = P + g N``."""
+    the root with the largest real part: ``eps sum|c_i||s|^i / |Q'(s)|`` for ``Q = P + g N``.
+    ``last`` may hold the roots the margin computed at the same ``g`` (``g``, ``Q``, ``r``)."""
 
     def noise(g):
-        Q = padd(P, g * N)
-        r = _poly_roots(Q)
+        if last and last.get("g") == g:
+            Q, r = last["Q"], last["r"]
+        else:
+            Q = padd(P, g * N)
+            r = _poly_roots(Q)
         s = r[np.argmax(r.real)]
         dQ = abs(horner(list(map(float, np.polyder(Q))), s))
         size = horner([abs(float(c)) for c in Q], abs(s))
