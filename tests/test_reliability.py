@@ -12,6 +12,7 @@ the "(50 steps)" message, ``state_at`` taking strings) belong to the simulation 
 reason, so that they pass once it lands.
 """
 
+import dataclasses
 import math
 import re
 from fractions import Fraction
@@ -338,7 +339,7 @@ def test_a_large_spectral_radius_is_printed_short(ctl):
 def test_a_bound_certified_to_less_says_so(ctl):
     b = forcepos.force_gain_bound(ctl, 1e5, T=0.01)
     assert "certified" not in b.describe()
-    coarse = bounds.replace(b, rtol=1e-4)
+    coarse = dataclasses.replace(b, rtol=1e-4)
     assert coarse.describe().endswith("; certified to 0.0001 relative)")
 
 
@@ -410,11 +411,9 @@ def test_report_refuses_bad_options_before_any_notebook_runs(tmp_path, capsys, a
 
 
 def test_a_non_integer_timeout_is_accepted():
-    from forcepos.report import cli as report_cli
-
-    parser = cli.build_parser()
-    args = parser.parse_args(["report", "--timeout", "1.5"])
-    assert args.timeout == 1.5 and report_cli is not None
+    # it failed every notebook with a TraitError; running one is tests/test_report.py's
+    args = cli.build_parser().parse_args(["report", "--timeout", "1.5"])
+    assert args.timeout == 1.5
 
 
 @pytest.mark.parametrize(
