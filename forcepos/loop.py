@@ -371,7 +371,6 @@ class Loop:
         Barrier stiffness (N/m), >= 0.
     k_f : float
         Force-feedback gain of ``H = k_f`` (m/N), >= 0.
-
     x_E, x_d, f_d : float
         Barrier location (m), desired position (m), desired contact force (N).
     k_i : float
@@ -419,10 +418,9 @@ class Loop:
         check_controller(self.controller)
         set_ = functools.partial(object.__setattr__, self)
         # every number inside the validity envelope (forcepos.envelope), or a ValueError saying why
-        for name in ("k_E", "k_f", "f_d", "k_i", "actuator_lag"):
-            set_(name, check_envelope(name, getattr(self, name)))
-        for name in ("x_E", "x_d"):
-            set_(name, check_envelope("position", getattr(self, name), name=name))
+        for name in ("k_E", "k_f", "x_E", "x_d", "f_d", "k_i", "actuator_lag"):
+            quantity = "position" if name in ("x_E", "x_d") else name
+            set_(name, check_envelope(quantity, getattr(self, name), name=name))
         T, integrator = check_period(self.T, self.integrator)
         set_("T", T)
         set_("integrator", integrator)
