@@ -10,6 +10,7 @@ import numpy as np
 from ._assign import match_roots
 from ._checks import check_array_finite, check_nonnegative, check_plant
 from ._poly import pad_to
+from .envelope import ENVELOPE
 from .loop import Loop, position_side, unit_sides
 from .model import Plant
 from .parts import Part, plant_part, position_part
@@ -188,20 +189,14 @@ def _format_complex(p) -> str:
 
 def _validate_poles(poles) -> np.ndarray:
     """Return the requested poles as a 1-D array with exact conjugate pairs, or raise ValueError."""
-    try:
-        arr = np.asarray(poles, dtype=complex)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"poles must be {N_GAINS} real or complex numbers; got {poles!r}"
-        ) from None
-    arr = np.atleast_1d(arr)
+    what = f"{N_GAINS} real or complex numbers"
+    arr = check_array_finite("poles", poles, complex_ok=True, what=what)
+    arr = np.atleast_1d(arr).astype(complex)
     if arr.ndim != 1 or arr.size != N_GAINS:
         raise ValueError(
             f"poles must hold exactly {N_GAINS} poles (one per state of the integral-augmented system, "
             f"eq. 7); got {arr.size} ({np.asarray(poles).tolist()!r})"
         )
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"poles must be finite numbers; got {arr.tolist()!r}")
     for p in arr:
         if p.real >= 0.0:
             where = "on the imaginary axis" if p.real == 0.0 else "in the right half-plane"
@@ -209,6 +204,14 @@ def _validate_poles(poles) -> np.ndarray:
                 f"poles must lie in the open left half-plane (real part < 0); got {_format_complex(p)} "
                 f"{where}"
             )
+    pole_range = ENVELOPE["pole"]
+    magnitudes = np.abs(arr)
+    outside = (magnitudes < pole_range.lo) | (magnitudes > pole_range.hi)
+    if np.any(outside):
+        raise ValueError(
+            f"poles: |{_format_complex(arr[outside][0])}| 1/s is outside the validity envelope (pole "
+            f"magnitudes {pole_range.text()}): {pole_range.why} (see forcepos.envelope)"
+        )
     # Rounding noise in the imaginary part of a real pole is dropped.
     arr = np.where(np.abs(arr.imag) <= _REAL_RTOL * np.abs(arr), arr.real + 0j, arr)
     upper = sorted((p for p in arr if p.imag > 0), key=lambda p: (p.real, p.imag))
@@ -263,8 +266,9 @@ def design_position_controller(plant: Plant, poles) -> PositionController:
     ------
     ValueError
         For a pole count other than 5, non-finite poles, poles with real part >= 0, complex poles
-        without a conjugate, a plant with ``k_s = 0``, or a placement that rounding makes
-        impossible to verify (the message gives the deviation and the tolerance).
+        without a conjugate, pole magnitudes outside the validity envelope (1e-3 to 1e5 1/s,
+        :data:`forcepos.envelope.ENVELOPE`), a plant with ``k_s = 0``, or a placement that
+        rounding makes impossible to verify (the message gives the deviation and the tolerance).
 
     Examples
     --------

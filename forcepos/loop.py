@@ -54,9 +54,9 @@ from ._checks import (
     check_integer,
     check_nonnegative,
     check_positive,
-    check_real,
 )
 from ._poly import pad_to, padd, pmul, psub, strip
+from .envelope import check_envelope
 from .parts import (
     ONE,
     Part,
@@ -142,7 +142,7 @@ def check_period(T, integrator="forward"):
                 "sampling period T or leave integrator at its default"
             )
         return None, integrator
-    return check_positive("T", T, "s"), integrator
+    return check_envelope("T", T), integrator
 
 
 # ----------------------------------------------------------------------------- assembly
@@ -392,6 +392,10 @@ class Loop:
 
     Notes
     -----
+    Every number must lie in the validity envelope (:data:`forcepos.envelope.ENVELOPE`, e.g.
+    ``k_E`` 0 to 1e10 N/m, ``T`` 1e-5 to 1 s, positions within 10 km); outside it a
+    ``ValueError`` names the value, the range and why.
+
     Frozen; the derived views are computed once per loop. :meth:`with_gain` gives the same loop
     at another ``k_f``.
     """
@@ -413,15 +417,15 @@ class Loop:
     def __post_init__(self):
         check_controller(self.controller)
         set_ = functools.partial(object.__setattr__, self)
-        set_("k_E", check_nonnegative("k_E", self.k_E, "N/m"))
-        set_("k_f", check_nonnegative("k_f", self.k_f, "m/N"))
-        for name in ("x_E", "x_d", "f_d", "k_i"):
-            set_(name, check_real(name, getattr(self, name)))
+        # every number inside the validity envelope (forcepos.envelope), or a ValueError saying why
+        for name in ("k_E", "k_f", "x_E", "x_d", "f_d", "k_i", "actuator_lag"):
+            quantity = "position" if name in ("x_E", "x_d") else name
+            set_(name, check_envelope(quantity, getattr(self, name), name=name))
         T, integrator = check_period(self.T, self.integrator)
         set_("T", T)
         set_("integrator", integrator)
         set_("delay", check_integer("delay", self.delay))
-        set_("actuator_lag", check_nonnegative("actuator_lag", self.actuator_lag, "s"))
+        check_envelope("delay", self.delay)
         if self.delay and T is None:
             raise ValueError(
                 f"delay = {self.delay} samples applies to a sampled controller only; give T"
@@ -615,6 +619,11 @@ class Loop:
         keep = self._kept
         return self._mode(contact)[0][np.ix_(keep, keep)]
 
+    def flow_matrix(self, *, contact: bool = True) -> np.ndarray:
+        """The flow ``G`` of :meth:`hybrid` in one contact mode (``dz/dt = G z`` between samples,
+        over all of ``z``), without building the other mode."""
+        return self._mode(contact)[0]
+
     def sample_matrix(self, *, contact: bool = True) -> np.ndarray:
         """Sample-to-sample matrix of the sampled loop in one contact mode, before the jump.
 
@@ -661,6 +670,19 @@ class Loop:
         if self.T is None or self._in_g[4] is None:
             raise ValueError("M(g) is affine in g only for the forward-rectangle sampled loop")
         return self.sample_matrix_at(0.0), self.sample_matrix_at(1.0)
+
+    def sample_matrix_slope(self) -> np.ndarray:
+        """``dM/dg`` of the forward-rectangle loop, formed directly as ``expm(G T) dJ`` (rank one).
+
+        Not as the difference ``M1 - M0`` of :meth:`sample_matrices_in_g`, which keeps only the
+        digits ``M0`` leaves it: ``M0 + g dM`` then stays accurate for large ``g`` (``g`` of 1e8
+        at ``k_E = 1e10`` N/m), as :meth:`sample_matrix_at` is.
+        """
+        if self.T is None or self._in_g[4] is None:
+            raise ValueError("M(g) is affine in g only for the forward-rectangle sampled loop")
+        _, _, _, dJ, E = self._in_g
+        keep = self._kept
+        return (E @ dJ[:-1, :-1])[np.ix_(keep, keep)]
 
     # -- exact polynomials ---------------------------------------------------------------------
     @functools.cached_property

@@ -6,9 +6,11 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.linalg.lapack import dgebal, dgeev
 from scipy.optimize import brentq
 
 from .._poly import horner, padd, pmul, strip
+from ..envelope import BOUND_RTOL
 from .loops import analysis_loop
 from .roots import jw_poly
 from .verdict import loop_verdict
@@ -21,12 +23,97 @@ __all__ = [
     "axis_crossings",
     "unit_circle_crossings",
     "SCAN_RTOL",
+    "BoundPrecisionError",
+    "spectral_radius",
+    "CERTIFY_RTOLS",
 ]
 
 #: Relative tolerance on ``k_f k_E`` of the one bound that has no closed form (sampled loop with
 #: an analog integrator): a scan on a logarithmic grid brackets the crossing, Brent's method
 #: refines it to this tolerance.
 SCAN_RTOL = 1e-10
+
+
+class BoundPrecisionError(ValueError):
+    """A bound that could not be certified: the loop's own eigenvalues do not change stability
+    within :data:`~forcepos.envelope.BOUND_RTOL` of it, so rounding has taken the digits it needs.
+
+    Inside the validity envelope (:mod:`forcepos.envelope`) this does not happen; it is raised
+    rather than a bound that may be wrong.
+    """
+
+
+def _eigenvalues(M: np.ndarray) -> np.ndarray:
+    """Eigenvalues of a small real matrix (LAPACK ``dgeev``, balanced, as ``numpy.linalg.eigvals``)."""
+    wr, wi, _, _, info = dgeev(M, compute_vl=0, compute_vr=0)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"the eigenvalue iteration did not converge (info {info})")
+    return wr + 1j * wi
+
+
+def _poly_roots(poly: np.ndarray) -> np.ndarray:
+    """``numpy.roots(poly)`` (the balanced companion matrix's eigenvalues), without its overhead."""
+    poly = strip(np.asarray(poly, dtype=float))
+    nonzero = np.flatnonzero(poly)
+    zeros = len(poly) - 1 - nonzero[-1] if nonzero.size else 0
+    poly = poly[: len(poly) - zeros]
+    n = len(poly) - 1
+    if n < 1:
+        return np.zeros(zeros, dtype=complex)
+    C = np.eye(n, k=-1)
+    C[0] = -poly[1:] / poly[0]
+    return np.concatenate([_eigenvalues(C), np.zeros(zeros, dtype=complex)])
+
+
+def spectral_radius(M: np.ndarray) -> float:
+    """Largest ``|z|`` over the eigenvalues of ``M``: the sampled loop is stable iff it is < 1."""
+    return float(np.max(np.abs(_eigenvalues(M))))
+
+
+def _eigentriple(M: np.ndarray, near: complex | None):
+    """``(lam, u, v)``: the eigenvalue of ``M`` nearest ``near`` (``None``: nearest the unit
+    circle) with its left and right eigenvectors (``u^H M = lam u^H``, ``M v = lam v``), from
+    one ``dgeev``."""
+    wr, wi, vl, vr, info = dgeev(M, compute_vl=1, compute_vr=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"the eigenvalue iteration did not converge (info {info})")
+    lam = wr + 1j * wi
+    distance = np.abs(np.abs(lam) - 1.0) if near is None else np.abs(lam - near)
+    j = int(np.argmin(distance))
+    if wi[j] == 0.0:
+        return complex(lam[j]), vl[:, j].astype(complex), vr[:, j].astype(complex)
+    k = j if wi[j] > 0 else j - 1  # LAPACK stores a pair as (re, im) columns at k, k + 1
+    sign = 1.0 if wi[j] > 0 else -1.0
+    u = vl[:, k] + sign * 1j * vl[:, k + 1]
+    v = vr[:, k] + sign * 1j * vr[:, k + 1]
+    return complex(lam[j]), u, v
+
+
+def _polish_on_eigenvalue(matrix_at, dM, g: float, near: complex, steps: int = 8):
+    """Newton's method on ``log|lam(g)| = 0`` for the eigenvalue of ``M(g) = matrix_at(g)``
+    nearest ``near``, with ``dM = dM/dg``: ``d lam/dg = u^H dM v / (u^H v)`` (left and right
+    eigenvectors), so ``d log|lam|/dg = Re(lam'/lam)``. Returns the polished ``g``, or the
+    starting one when Newton does not converge (the certification then judges it).
+
+    This puts the bound where the matrix's own eigenvalue crosses the unit circle, to rounding
+    level: the candidates of the Tustin polynomial are good to its coefficients' accuracy only
+    (about 1e-6 relative at ``k_E = 1e10`` N/m, none at all at ``k_E = 1e16``).
+    """
+    g0, lam_prev = g, near
+    for _ in range(steps):
+        lam, u, v = _eigentriple(matrix_at(g), lam_prev)
+        denom = np.vdot(u, v)
+        slope = (np.vdot(u, dM @ v) / denom / lam).real if denom != 0 else 0.0
+        f = math.log(abs(lam))
+        if not (math.isfinite(slope) and slope != 0.0):
+            return g0
+        step = f / slope
+        g, lam_prev = g - step, lam
+        if not math.isfinite(g) or g <= 0.0:
+            return g0
+        if abs(step) <= 1e-9 * abs(g):  # quadratic convergence: g is now good to rounding
+            break
+    return g
 
 
 def axis_crossings(P: np.ndarray, N: np.ndarray):
@@ -44,7 +131,7 @@ def axis_crossings(P: np.ndarray, N: np.ndarray):
     out = []
     if im.size > 1:
         dP, dN = np.polyder(P), np.polyder(N)
-        for w in np.roots(im):
+        for w in _poly_roots(im):
             if abs(w.imag) <= 1e-6 * max(1.0, abs(w)) and w.real > 0:
                 crossing = _newton_crossing(P, N, dP, dN, w.real)
                 if crossing is not None:
@@ -102,12 +189,13 @@ def unit_circle_crossings(M0: np.ndarray, M1: np.ndarray, T: float):
 
     def q(M):
         W = np.linalg.solve(eye + M, M - eye) * (2.0 / T)
-        return np.linalg.det(eye + M) * np.poly(W).real
+        d = np.linalg.det(eye + M)
+        return d, d * np.poly(_eigenvalues(W)).real
 
-    Q0 = q(M0)
-    dQ = q(M1) - Q0
+    d0, Q0 = q(M0)
+    d1, Q1 = q(M1)
+    dQ = Q1 - Q0
     crossings = [(g, 2.0 * math.atan(nu * T / 2.0)) for g, nu in axis_crossings(Q0, dQ)]
-    d0, d1 = np.linalg.det(eye + M0), np.linalg.det(eye + M1)
     if d1 != d0:
         crossings.append((float(-d0 / (d1 - d0)), math.pi))
     return crossings
@@ -141,6 +229,13 @@ class ForceGainBound:
         The sampled controller's integrator (see :data:`INTEGRATORS`).
     method : str
         How the bound was found (exact crossing, or scan with :data:`SCAN_RTOL`).
+    rtol : float
+        The relative accuracy the bound is certified to: the loop is stable at
+        ``g_max (1 - rtol)`` and unstable at ``g_max (1 + rtol)`` by its own eigenvalues (the
+        same for the other ends of ``intervals``). :data:`~forcepos.envelope.BOUND_RTOL` unless
+        rounding leaves fewer digits (then one of :data:`CERTIFY_RTOLS`, and :meth:`describe`
+        says so); a bound that cannot be certified to the largest is refused
+        (:class:`BoundPrecisionError`).
     """
 
     g_max: float
@@ -151,6 +246,7 @@ class ForceGainBound:
     T: float | None = None
     integrator: str | None = None
     method: str = ""
+    rtol: float = BOUND_RTOL
 
     @property
     def k_f_max(self) -> float:
@@ -158,8 +254,19 @@ class ForceGainBound:
         return self.g_max / self.k_E if self.k_E > 0 else math.inf
 
     def describe(self) -> str:
-        """One line for a readout, e.g. ``max k_f k_E = 2041.34 (crossing at 12.06 rad/s)``."""
+        """One line for a readout, e.g. ``max k_f k_E = 2041.34 (crossing at 12.06 rad/s)``.
+
+        Without a barrier (``k_E = 0``) there is no force loop: the line says whether the
+        position loop is stable in free motion. A bound certified to less than
+        :data:`~forcepos.envelope.BOUND_RTOL` says to what (:attr:`rtol`).
+        """
         where = "continuous" if self.T is None else f"sampled, T = {self.T * 1e3:.3g} ms"
+        if self.k_E == 0.0:
+            state = "stable" if self.stable_at_zero else "unstable"
+            return (
+                f"no force loop (k_E = 0 N/m, {where}): the position loop is {state} in free "
+                "motion, whatever k_f"
+            )
         if not self.stable_at_zero:
             extra = ""
             if self.intervals:
@@ -168,7 +275,11 @@ class ForceGainBound:
             return f"max k_f k_E = 0 ({where}): Go is unstable in contact already at k_f = 0{extra}"
         if math.isinf(self.g_max):
             return f"max k_f k_E = inf ({where}): stable for every k_f >= 0"
-        return f"max k_f k_E = {self.g_max:.6g} ({where}; crossing at {self.omega:.4g} rad/s)"
+        certified = f"; certified to {self.rtol:g} relative" if self.rtol > BOUND_RTOL else ""
+        return (
+            f"max k_f k_E = {self.g_max:.6g} ({where}; crossing at {self.omega:.4g} rad/s"
+            f"{certified})"
+        )
 
 
 def _intervals(cands, margin_fn):
@@ -188,6 +299,10 @@ def _intervals(cands, margin_fn):
                 intervals.append((lo, hi))
     return tuple(intervals)
 
+
+#: The relative distances from a bound at which its certification looks for the change of
+#: stability, finest first (see :attr:`ForceGainBound.rtol`).
+CERTIFY_RTOLS = (BOUND_RTOL, 1e-4, 1e-3)
 
 #: Margin (relative, on the largest real part or on 1 - spectral radius) below which a candidate
 #: crossing is judged a real one rather than rounding noise.
@@ -255,6 +370,15 @@ def force_gain_bound(
     Returns
     -------
     ForceGainBound
+        Certified to :attr:`ForceGainBound.rtol` against the loop's own eigenvalues (those of
+        :func:`stability`).
+
+    Raises
+    ------
+    ValueError
+        For an argument outside the validity envelope (:mod:`forcepos.envelope`);
+        :class:`BoundPrecisionError` (a ValueError) for a bound rounding cannot certify, at
+        the envelope's corners (:data:`forcepos.envelope.CORNERS`).
     """
     return loop_gain_bound(analysis_loop(ctl, k_E, T=T, integrator=integrator, **options))
 
@@ -280,11 +404,15 @@ def loop_gain_bound(loop) -> ForceGainBound:
         poly = loop.polynomials()
         P, N = poly.P, poly.N
 
+        last = {}  # the roots of the last margin, which the noise floor reuses
+
         def margin(g):
-            r = np.roots(padd(P, g * N))
+            Q = padd(P, g * N)
+            r = _poly_roots(Q)
+            last.update(g=g, Q=Q, r=r)
             return float(np.max(r.real)) / max(1.0, float(np.max(np.abs(r))))
 
-        return _bound_from_crossings(
+        bound = _bound_from_crossings(
             axis_crossings(P, N),
             margin,
             k_E,
@@ -293,23 +421,175 @@ def loop_gain_bound(loop) -> ForceGainBound:
             "exact: imaginary-axis crossings of P(s) + g N(s)",
             lambda w: w,
         )
-
-    def rho(g):
-        return float(np.max(np.abs(np.linalg.eigvals(loop.sample_matrix_at(g)))))
+        return _certified(
+            bound,
+            margin,
+            _continuous_noise(P, N, last),
+            "largest real part of the roots of P(s) + g N(s)",
+        )
 
     if loop.integrator == "forward":
-        # M(g) = M0 + g (M1 - M0): affine in g with a rank-one term (g enters the jump once)
-        M0, M1 = loop.sample_matrices_in_g()
-        return _bound_from_crossings(
-            unit_circle_crossings(M0, M1, T),
+        # M(g) = M0 + g dM: affine in g with a rank-one term (g enters the jump once)
+        M0, dM = loop.sample_matrix_at(0.0), loop.sample_matrix_slope()
+
+        def matrix_at(g):
+            return M0 + g * dM
+
+        def rho(g):
+            return spectral_radius(matrix_at(g))
+
+        crossings = unit_circle_crossings(M0, M0 + dM, T)
+        bound = _bound_from_crossings(
+            crossings,
             lambda g: rho(g) - 1.0,
             k_E,
             T,
             integrator,
-            "exact: unit-circle crossings of det(zI - M0 + g T e5 c^T) (Tustin map)",
+            "exact: unit-circle crossings of det(zI - M0 + g T e5 c^T) (Tustin map), each "
+            "polished by Newton's method on the eigenvalue of M(g) that crosses",
             lambda theta: theta / T,
         )
-    return _scan_bound(rho, loop)
+        bound = _polished(bound, crossings, matrix_at, dM, rho)
+        noise = _sampled_noise(matrix_at, _flow_size(loop))
+        return _certified(bound, lambda g: rho(g) - 1.0, noise, "spectral radius of M(g)")
+
+    def rho(g):
+        return spectral_radius(loop.sample_matrix_at(g))
+
+    bound = _scan_bound(rho, loop)
+    noise = _sampled_noise(loop.sample_matrix_at, _flow_size(loop))
+    return _certified(bound, lambda g: rho(g) - 1.0, noise, "spectral radius of M(g)")
+
+
+def _flow_size(loop) -> float:
+    """``max |lambda| T`` over the eigenvalues of the loop's contact flow: how far the matrix
+    exponential of one sample reaches (its rounding error grows with it)."""
+    G = loop.flow_matrix(contact=True)
+    return float(np.max(np.abs(_eigenvalues(G[:-1, :-1])), initial=0.0)) * loop.T
+
+
+def _polished(bound: ForceGainBound, crossings, matrix_at, dM, rho) -> ForceGainBound:
+    """``bound`` with every finite end of its stable intervals polished on the eigenvalue of
+    ``M(g)`` that crosses the unit circle there (:func:`_polish_on_eigenvalue`).
+
+    The forward-rectangle loop cannot stay stable as ``g -> inf`` (``M(g)`` is affine in ``g``
+    with a rank-one term, so one eigenvalue grows like ``g``): an unbounded last interval means
+    the polynomial missed its crossing, which is then bracketed on the spectral radius itself.
+    """
+    wanted = {end for interval in bound.intervals for end in interval}
+    ends = {
+        g: _polish_on_eigenvalue(matrix_at, dM, g, complex(math.cos(theta), math.sin(theta)))
+        for g, theta in crossings
+        if g in wanted and g > 0 and math.isfinite(g)
+    }
+    intervals = [(ends.get(lo, lo), ends.get(hi, hi)) for lo, hi in bound.intervals]
+    if intervals and math.isinf(intervals[-1][1]) and np.any(dM):
+        lo = intervals[-1][0]
+        a = b = 2.0 * lo + 1.0  # where _intervals found the loop stable
+        while rho(b) <= 1.0 and b < 1e300:
+            a, b = b, 10.0 * b
+        if rho(b) > 1.0 and rho(a) < 1.0:
+            hi = float(brentq(lambda x: rho(x) - 1.0, a, b, xtol=1e-14 * b, rtol=1e-15))
+            z = _eigenvalues(matrix_at(hi))
+            intervals[-1] = (lo, _polish_on_eigenvalue(matrix_at, dM, hi, z[np.argmax(np.abs(z))]))
+    intervals = tuple(intervals)
+    g_max, omega = bound.g_max, bound.omega
+    if bound.stable_at_zero and intervals and intervals[0][0] == 0.0:
+        g_max = intervals[0][1]
+        if math.isfinite(g_max):
+            z = _eigenvalues(matrix_at(g_max))
+            omega = float(abs(np.angle(z[np.argmax(np.abs(z))])) / bound.T)
+    return replace(bound, g_max=float(g_max), omega=float(omega), intervals=intervals)
+
+
+def _certified(bound: ForceGainBound, margin_fn, noise_fn, what: str) -> ForceGainBound:
+    """``bound`` with its certified accuracy: the smallest of :data:`CERTIFY_RTOLS` within
+    which the loop's margin (``margin_fn(g) < 0``: stable) changes sign at each finite end of
+    its stable intervals by more than its rounding error there (``noise_fn(g)``), or
+    :class:`BoundPrecisionError` if none does.
+
+    The margin is computed from the same matrices as the verdicts (:func:`stability`), so the
+    bound agrees with them; the noise floor makes sure that agreement is not an accident of
+    rounding (a slow loop sampled fast, whose eigenvalues sit within 1e-12 of the unit circle).
+    """
+    if bound.stable_at_zero and not (bound.intervals and bound.intervals[0][0] == 0.0):
+        raise BoundPrecisionError(
+            f"the stability of the loop at k_f = 0 (k_E = {bound.k_E:g} N/m) cannot be decided: "
+            f"its {what} is within rounding of the stability limit there (margin "
+            f"{margin_fn(0.0):+.3g}), a marginally stable position loop (see forcepos.envelope)"
+        )
+    ends = [
+        (end, side)
+        for interval in bound.intervals
+        for end, side in zip(interval, (1.0, -1.0))  # +1: stable above the end, -1: below
+        if end > 0.0 and math.isfinite(end)
+    ]
+    for r in CERTIFY_RTOLS:
+        failed = None
+        for end, side in ends:
+            m_in, m_out = margin_fn(end * (1.0 + side * r)), margin_fn(end * (1.0 - side * r))
+            noise = noise_fn(end * (1.0 - side * r))  # where margin_fn was evaluated last
+            if not m_in < -noise < noise < m_out:
+                failed = (end, m_in, m_out, noise)
+                break
+        if failed is None:
+            return replace(bound, rtol=r)
+    end, m_in, m_out, noise = failed
+    where = "continuous" if bound.T is None else f"sampled, T = {bound.T:g} s"
+    raise BoundPrecisionError(
+        f"the stability bound k_f k_E = {end:.9g} ({where}, k_E = {bound.k_E:g} N/m) cannot be "
+        f"certified: within {r:g} (relative) of it the {what} changes by less than its "
+        f"rounding error (margin {m_in:+.3g} inside, {m_out:+.3g} outside, rounding "
+        f"{noise:.2g}): the loop is too slow or too stiff for its sampling period in floating "
+        "point (see forcepos.envelope)"
+    )
+
+
+#: Safety factor on the first-order rounding estimates of the certification's noise floor.
+_NOISE_SAFETY = 16.0
+_EPS = float(np.finfo(float).eps)
+
+
+def _sampled_noise(matrix_at, flow_norm: float):
+    """Rounding error of ``spectral_radius(matrix_at(g)) - 1`` at the eigenvalue on the circle.
+
+    The eigenvalue solver moves the eigenvalue by about ``eps ||M_b|| kappa`` (``M_b`` the
+    balanced matrix the solver works on, ``kappa`` the eigenvalue's condition number from its
+    left and right eigenvectors); the entries of ``M`` carry the matrix exponential's error,
+    which grows with the fast modes' ``|lambda| T`` (``flow_norm``). The factor
+    ``sqrt(flow_norm)`` on the first is calibrated against an extended-precision exponential
+    (``tests/reference.py``): with it, 1 of 1032 bounds certified over 9000 random draws from
+    the envelope disagreed with the extended-precision matrix's spectral radius at 1e-6 (at
+    that matrix's own rounding), none at 1e-5; without it, 2 of 330 did.
+    """
+
+    def noise(g):
+        Mb = dgebal(matrix_at(g), permute=0, scale=1)[0]
+        lam, u, v = _eigentriple(Mb, None)
+        kappa = np.linalg.norm(u) * np.linalg.norm(v) / max(abs(np.vdot(u, v)), 1e-300)
+        return _NOISE_SAFETY * _EPS * kappa * np.linalg.norm(Mb) * math.sqrt(max(1.0, flow_norm))
+
+    return noise
+
+
+def _continuous_noise(P, N, last=None):
+    """Rounding error of the continuous margin (largest real part over the largest root) at
+    the root with the largest real part: ``eps sum|c_i||s|^i / |Q'(s)|`` for ``Q = P + g N``.
+    ``last`` may hold the roots the margin computed at the same ``g`` (``g``, ``Q``, ``r``)."""
+
+    def noise(g):
+        if last and last.get("g") == g:
+            Q, r = last["Q"], last["r"]
+        else:
+            Q = padd(P, g * N)
+            r = _poly_roots(Q)
+        s = r[np.argmax(r.real)]
+        dQ = abs(horner(list(map(float, np.polyder(Q))), s))
+        size = horner([abs(float(c)) for c in Q], abs(s))
+        err = _EPS * size / dQ if dQ > 0 else math.inf
+        return _NOISE_SAFETY * err / max(1.0, float(np.max(np.abs(r))))
+
+    return noise
 
 
 def _scan_bound(rho, loop):
