@@ -291,10 +291,12 @@ class HybridLoop:
 
     Between samples ``dz/dt = flow[s] z`` in contact mode ``s`` (0: free, 1: in contact, i.e.
     ``x_e >= x_E``); at each sample instant the controller acts as ``z <- jump[s] z`` with ``s``
-    the mode it measures. Positions in ``z`` are measured from the barrier (``offsets`` gives
-    what to add back), so the switching function is the component ``x_e`` itself and the
-    barrier force carries no large constant. The last component of ``z`` is the constant 1,
-    which carries the set points. Built by :meth:`Loop.hybrid`.
+    the mode it measures. Positions in ``z`` are measured from ``origin`` (``offsets`` gives
+    what to add back): the barrier, so that the switching function is the component ``x_e``
+    itself and the barrier force carries no large constant, unless the barrier is out of reach
+    (:meth:`Loop.position_origin`); the switching function is ``x_e - barrier`` in ``z``. The
+    last component of ``z`` is the constant 1, which carries the set points. Built by
+    :meth:`Loop.hybrid`.
 
     Attributes
     ----------
@@ -305,7 +307,7 @@ class HybridLoop:
     jump : tuple of ndarray
         ``(J_free, J_contact)``, each ``(d, d)``; identity matrices for a continuous controller.
     origin : float
-        ``x_E`` (m): positions in ``z`` are ``x - origin``.
+        Positions in ``z`` are ``x - origin`` (m); ``x_E`` unless the barrier is out of reach.
     period : float
         Sampling period ``T`` (s), or the output step of a continuous controller.
     offsets : ndarray, shape (d,)
@@ -314,6 +316,8 @@ class HybridLoop:
         ``name -> (row_free, row_contact)``: each signal of the loop (``u``, ``f_e``, ``x_i``,
         ...) as ``row @ z`` in a mode; for a sampled controller its own signals as computed at a
         sample instant from the state before the jump.
+    barrier : float
+        The barrier's position in ``z``, ``x_E - origin`` (m): 0 when ``origin = x_E``.
     """
 
     names: tuple
@@ -323,6 +327,7 @@ class HybridLoop:
     period: float
     offsets: np.ndarray = field(default=None, repr=False)
     signals: dict = field(default_factory=dict, repr=False)
+    barrier: float = 0.0
 
     @property
     def sampled(self) -> bool:
@@ -490,8 +495,11 @@ class Loop:
             force_error_part(self.f_d, measured="f_e"),
             force_controller_part(self.k_f, self.x_d, k_i=self.k_i),
         ]
+        origin = self.position_origin()
         plants = {
-            c: plant_part(self.plant, self.k_E, contact=c, x_E=self.x_E, u=_PLANT_INPUT)
+            c: plant_part(
+                self.plant, self.k_E, contact=c, x_E=self.x_E, u=_PLANT_INPUT, origin=origin
+            )
             for c in (False, True)
         }
         if self.actuator_lag > 0:  # u is what the controller commands, u_a what is applied
@@ -507,6 +515,15 @@ class Loop:
         return {c: (plants[c], *others) for c in (False, True)}
 
     # -- the hybrid view -----------------------------------------------------------------------
+    def position_origin(self) -> float:
+        """Where the hybrid view measures positions from (m): the barrier ``x_E``, unless it is
+        farther from the set point ``x_d`` than ``x_d`` is from 0; then ``x_d``.
+
+        A barrier out of reach (``x_E = 1e12``) would otherwise cost the positions near the
+        set point every digit: they are kept to rounding level of their own size instead.
+        """
+        return self.x_E if abs(self.x_E - self.x_d) <= abs(self.x_d) else self.x_d
+
     @functools.cached_property
     def _layout(self):
         """``(names, held, offsets, computer)``: the components of ``z`` in order (hardware
@@ -572,10 +589,11 @@ class Loop:
             names=names,
             flow=tuple(m[0] for m in modes),
             jump=tuple(m[1] for m in modes),
-            origin=float(self.x_E),
+            origin=float(self.position_origin()),
             period=float(self.T if self.T is not None else self.output_step),
             offsets=offsets,
             signals={k: (modes[0][2][k], modes[1][2][k]) for k in modes[1][2] if k in both},
+            barrier=float(self.x_E - self.position_origin()),
         )
 
     def hybrid(self) -> HybridLoop:

@@ -51,7 +51,8 @@ class Part:
         sampled implementation runs at the sample instants (see :class:`forcepos.loop.Loop`).
     offsets : tuple of float
         Per state, what to add to the state to get its absolute value (positions are stored
-        relative to the barrier, ``x_E``, so that a far barrier costs no digits); zeros by default.
+        relative to the loop's origin, the barrier ``x_E`` unless it is out of reach, so that
+        large coordinates cost no digits); zeros by default.
     family, params : callable, tuple
         Optional: the part is ``family(params)``, with ``C`` and ``D`` linear in ``params`` and
         ``A``, ``B`` independent of them (the state feedback of eq. 9 in its gains). The exact
@@ -117,15 +118,19 @@ class Part:
 
 
 # ----------------------------------------------------------------------------- standard parts
-def plant_part(plant, k_E: float, *, contact: bool, x_E: float = 0.0, u: str = "u") -> Part:
-    """The plant of eqs. (1)-(6) in one contact mode, positions relative to the barrier (cached).
+def plant_part(
+    plant, k_E: float, *, contact: bool, x_E: float = 0.0, u: str = "u", origin: float | None = None
+) -> Part:
+    """The plant of eqs. (1)-(6) in one contact mode, positions relative to ``origin`` (cached).
 
-    States ``x_r, v_r, x_e, v_e`` hold ``x - x_E`` for the positions, so the barrier term
-    ``D k_E x_E`` of eq. (5) cancels exactly against ``A``'s position columns:
-    ``d(x - x_E)/dt = A(sigma k_E) (x - x_E) + B u`` with ``sigma = 1`` in contact. Outputs: the
-    absolute states ``x_r, v_r, x_e, v_e``; the contact force at the tip
-    ``f_e = sigma k_E (x_e - x_E)`` (N); the force in the sensor
-    ``f_s = k_s (x_r - x_e) + c_s (v_r - v_e)`` (N), what a wrist sensor measures.
+    States ``x_r, v_r, x_e, v_e`` hold ``x - origin`` for the positions (default
+    ``origin = x_E``), so the barrier term ``D k_E x_E`` of eq. (5) cancels against ``A``'s
+    position columns but for ``k_E (x_E - origin)``:
+    ``d(x - o)/dt = A(sigma k_E) (x - o) + B u + sigma D k_E (x_E - o)`` with ``sigma = 1`` in
+    contact (exactly ``B u`` for ``o = x_E``). Outputs: the absolute states
+    ``x_r, v_r, x_e, v_e``; the contact force at the tip ``f_e = sigma k_E (x_e - x_E)`` (N); the
+    force in the sensor ``f_s = k_s (x_r - x_e) + c_s (v_r - v_e)`` (N), what a wrist sensor
+    measures.
 
     Parameters
     ----------
@@ -138,15 +143,18 @@ def plant_part(plant, k_E: float, *, contact: bool, x_E: float = 0.0, u: str = "
         Barrier location (m).
     u : str
         Name of the input signal (the actuator force, N).
+    origin : float, optional
+        Where the position states are measured from (m); default ``x_E``.
     """
     check_plant(plant)
     k_E = check_real("k_E", k_E)
     x_E = check_real("x_E", x_E)
-    return _plant_part(plant, k_E if contact else 0.0, x_E, str(u))
+    origin = x_E if origin is None else check_real("origin", origin)
+    return _plant_part(plant, k_E if contact else 0.0, x_E, str(u), origin)
 
 
 @functools.lru_cache(maxsize=256)
-def _plant_part(plant, k: float, x_E: float, u: str) -> Part:
+def _plant_part(plant, k: float, x_E: float, u: str, origin: float) -> Part:
     A = plant.A(k)
     B = plant.B
     eye = np.eye(4)
@@ -158,18 +166,22 @@ def _plant_part(plant, k: float, x_E: float, u: str) -> Part:
         ]
     )
     D = np.zeros((6, 2))
-    D[[0, 2], 1] = x_E  # absolute positions: x - x_E, plus x_E times the constant 1
+    D[[0, 2], 1] = origin  # absolute positions: x - origin, plus origin times the constant 1
+    B = np.hstack([B, np.zeros((4, 1))])
+    if origin != x_E:  # the barrier's force beyond what A's position columns carry
+        B[3, 1] = k * (x_E - origin) / plant.m_e
+        D[4, 1] = -k * (x_E - origin)  # f_e = k (x_e - origin) - k (x_E - origin)
     return Part(
         name="plant",
         states=("x_r", "v_r", "x_e", "v_e"),
         inputs=(u, ONE),
         outputs=("x_r", "v_r", "x_e", "v_e", "f_e", "f_s"),
         A=A,
-        B=np.hstack([B, np.zeros((4, 1))]),
+        B=B,
         C=C,
         D=D,
         physical=True,
-        offsets=(x_E, 0.0, x_E, 0.0),
+        offsets=(origin, 0.0, origin, 0.0),
     )
 
 

@@ -359,8 +359,10 @@ def test_starting_on_the_surface_and_leaving_matches_the_reference():
         ({"T": -0.01}, "T must be > 0 s"),
         ({"t_end": 0.0}, "t_end must be > 0 s"),
         ({"t_end": -1.0}, "t_end must be > 0 s"),
-        ({"t_end": 1e9}, "needs 1e\\+11 samples; at most 2e\\+07 fit in memory"),
+        ({"t_end": 1e9}, "needs 1e\\+11 samples; at most 4e\\+06 fit in memory \\(2 GiB"),
         ({"t_end": 0.015}, "t_end must be a whole number of steps of 0.01 s"),
+        ({"t_end": 0.505}, "got t_end = 0.505 s \\(50.5 steps\\)"),
+        ({"t_end": 0.50000001}, "got t_end = 5.0000001e-01 s|\\(50.000001 steps\\)"),
         ({"k_f": -0.02}, "k_f must be >= 0 m/N; got -0.02"),
         ({"k_E": -1.0}, "k_E must be >= 0 N/m"),
         ({"x_d": float("nan")}, "x_d must be a finite real number"),
@@ -412,7 +414,7 @@ def test_bad_controller_and_times_for_dense_output():
         run.state_at([[0.01, 0.02]])
     with pytest.raises(ValueError, match="points_per_sample must be an integer >= 1; got 2.5"):
         run.dense(2.5)
-    assert MAX_SAMPLES == 20_000_000
+    assert MAX_SAMPLES == 4_000_000  # 2 GiB for the report's loop (issue 10)
     assert isinstance(run, forcepos.SimulationResult)
 
 

@@ -9,9 +9,19 @@ import numpy as np
 from ..analysis import SteadyState, Verdict, steady_state
 from ..analysis.verdict import loop_verdict
 from ..loop import HybridLoop, Loop
-from .stepper import TAYLOR_ORDER
+from .stepper import TAYLOR_ORDER, ModeTables
 
-__all__ = ["ContactEvent", "SimulationResult"]
+__all__ = ["ContactEvent", "SimulationResult", "DENSE_BYTES_PER_POINT", "DENSE_BUDGET"]
+
+#: Peak bytes per point of :meth:`SimulationResult.dense` (its times, positions, forces and
+#: their merge with the contact instants; the states are computed in blocks).
+DENSE_BYTES_PER_POINT = 64
+
+#: The most memory :meth:`SimulationResult.dense` may take (bytes): 512 MiB, so that a run at
+#: its largest (:data:`forcepos.simulation.run.MEMORY_BUDGET`) and its dense output fit in 2.5 GiB.
+DENSE_BUDGET = 512 * 1024**2
+
+_BLOCK = 1 << 15  # states between samples are computed this many at a time
 
 
 @dataclass(frozen=True)
@@ -52,7 +62,9 @@ class SimulationResult:
     diverged : bool
         Whether the run was stopped because the state left :data:`DIVERGENCE_LIMIT`.
     message : str
-        What happened, e.g. ``"completed: 5 s, 52 contact events"`` or when and why it stopped.
+        What happened, e.g. ``"completed: 5 s, 52 contact events"``, or when and why it stopped
+        (``"diverged: ..."``; ``"stopped at ..."`` when the run reached the most contact events
+        a run keeps in memory, :func:`forcepos.simulation.run.max_events`).
     k_E, k_f, x_E, x_d, f_d, T, integrator
         The setting simulated.
     controller : PositionController
@@ -81,7 +93,7 @@ class SimulationResult:
     controller: object = field(repr=False)
     loop: Loop = field(repr=False)
     _hybrid: HybridLoop = field(repr=False)
-    _modes: tuple = field(repr=False)
+    _tables: ModeTables = field(repr=False)
     _seg_t: np.ndarray = field(repr=False)
     _seg_z: np.ndarray = field(repr=False)
     _seg_mode: np.ndarray = field(repr=False)
@@ -111,28 +123,44 @@ class SimulationResult:
                 f"t must lie within the simulated span [0, {self.t_end:g}] s; got values from "
                 f"{np.min(t):g} to {np.max(t):g}"
             )
-        seg = np.clip(np.searchsorted(self._seg_t, t, side="right") - 1, 0, len(self._seg_t) - 1)
-        tau = np.maximum(t - self._seg_t[seg], 0.0)
         width = self._seg_z.shape[1] if component is None else 1
         out = np.empty((len(t), width))
-        for s, mode in enumerate(self._modes):
+        for a in range(0, len(t), _BLOCK):
+            out[a : a + _BLOCK] = self._z_block(t[a : a + _BLOCK], component)
+        offsets = self._hybrid.offsets
+        return out + (offsets if component is None else offsets[component])
+
+    def _z_block(self, t, component):
+        """:meth:`_z_at` for one block of times (relative positions)."""
+        seg = np.clip(np.searchsorted(self._seg_t, t, side="right") - 1, 0, len(self._seg_t) - 1)
+        tau = np.maximum(t - self._seg_t[seg], 0.0)
+        tables = self._tables
+        width = self._seg_z.shape[1] if component is None else 1
+        out = np.empty((len(t), width))
+        for s in range(len(tables.nsub)):
             sel = np.flatnonzero(self._seg_mode[seg] == s)
             if not len(sel):
                 continue
-            i = np.minimum((tau[sel] / mode.dt).astype(int), len(mode.grid) - 1)
-            delta = tau[sel] - i * mode.dt
-            z_grid = np.matmul(mode.grid[i], self._seg_z[seg[sel], :, None])[:, :, 0]
+            dt = float(tables.dts[s])
+            i = np.minimum((tau[sel] / dt).astype(np.int64), int(tables.nsub[s]))
+            delta = tau[sel] - i * dt
+            # the state at the last grid point before t, from the binary table of e^{G 2^b dt}
+            z_grid = self._seg_z[seg[sel]]
+            for b, level in enumerate(tables.E[s]):
+                bit = np.flatnonzero((i >> b) & 1)
+                if len(bit):
+                    z_grid[bit] = z_grid[bit] @ level.T
             # Taylor from the grid point, by Horner's rule in delta
+            powers = tables.powers[s]
             if component is None:
-                terms = (z_grid @ mode.powers_flat.T).reshape(len(sel), TAYLOR_ORDER + 1, -1)
+                terms = np.einsum("kij,nj->nki", powers, z_grid)  # (n, K+1, d)
             else:
-                terms = (z_grid @ mode.powers[:, component, :].T)[:, :, None]  # (n, K+1, 1)
+                terms = (z_grid @ powers[:, component, :].T)[:, :, None]  # (n, K+1, 1)
             acc = terms[:, -1, :]
             for k in range(TAYLOR_ORDER - 1, -1, -1):
                 acc = acc * delta[:, None] + terms[:, k, :]
             out[sel] = acc
-        offsets = self._hybrid.offsets
-        return out + (offsets if component is None else offsets[component])
+        return out
 
     def state_at(self, t) -> np.ndarray:
         """Exact plant state ``[x_r, v_r, x_e, v_e]`` at any times within the run, shape (len(t), 4).
@@ -153,6 +181,9 @@ class SimulationResult:
     def dense(self, points_per_sample: int = 20):
         """A fine time grid with every contact instant included, for plots.
 
+        Refused (ValueError) when the points would take more than :data:`DENSE_BUDGET`
+        (:data:`DENSE_BYTES_PER_POINT` each).
+
         Returns
         -------
         t : ndarray
@@ -171,6 +202,14 @@ class SimulationResult:
                 f"points_per_sample must be an integer >= 1; got {points_per_sample!r}"
             )
         n = len(self.t) - 1
+        points = n * points_per_sample + 1 + len(self.contact_times)
+        if points * DENSE_BYTES_PER_POINT > DENSE_BUDGET:
+            most = max(1, (DENSE_BUDGET // DENSE_BYTES_PER_POINT - len(self.contact_times)) // n)
+            raise ValueError(
+                f"points_per_sample = {points_per_sample} asks for {points:.3g} points over the "
+                f"{n} samples of this run, more than fit in {DENSE_BUDGET / 2**20:g} MiB; at "
+                f"most {most} per sample here (or x_e_at / f_e_at at chosen times)"
+            )
         grid = np.linspace(0.0, self.t_end, n * points_per_sample + 1)
         t = np.union1d(grid, self.contact_times)
         x_e = self.x_e_at(t)

@@ -12,11 +12,53 @@ from ..loop import HybridLoop, Loop, check_loop_options
 from .result import SimulationResult
 from .stepper import Stepper
 
-__all__ = ["build_loop", "simulate", "simulate_loop", "MAX_SAMPLES", "DIVERGENCE_LIMIT"]
+__all__ = [
+    "build_loop",
+    "simulate",
+    "simulate_loop",
+    "MAX_SAMPLES",
+    "MEMORY_BUDGET",
+    "DIVERGENCE_LIMIT",
+    "bytes_per_sample",
+    "max_samples",
+    "max_events",
+    "check_duration",
+    "initial_state",
+    "assemble",
+]
 
-#: Largest number of samples (or output steps) a run may have: the result keeps a few dozen
-#: floats per sample, so 2e7 samples take a few GB.
-MAX_SAMPLES = 20_000_000
+#: Memory a run may use at its peak (bytes), whatever the stiffness: the stepper's tables take
+#: a few MB (:class:`~forcepos.simulation.stepper.ModeTables`), the rest is proportional to the
+#: samples and contact events returned.
+MEMORY_BUDGET = 2 * 1024**3
+
+
+def bytes_per_sample(d: int) -> int:
+    """Peak bytes a run takes per sample (or per contact event) of a ``d``-component loop.
+
+    The stepper's states before and after each jump, the dense output's segments while they are
+    sorted, the result's states and signals: at most ``6 d + 8`` floats (measured by the memory
+    test, tests/test_simulation.py).
+    """
+    return 8 * (6 * int(d) + 8)
+
+
+def max_samples(d: int) -> int:
+    """Most samples a run of a ``d``-component loop may have: three quarters of
+    :data:`MEMORY_BUDGET`, the rest is for its contact events (:func:`max_events`)."""
+    return min(MAX_SAMPLES, int(0.75 * MEMORY_BUDGET) // bytes_per_sample(d))
+
+
+def max_events(d: int) -> int:
+    """Most contact events a run of a ``d``-component loop keeps: a quarter of
+    :data:`MEMORY_BUDGET`. A run that reaches it stops there (``message`` says so)."""
+    return int(0.25 * MEMORY_BUDGET) // bytes_per_sample(d)
+
+
+#: Largest number of samples (or output steps) a run may have: what fits in
+#: :data:`MEMORY_BUDGET` for the report's loop (7 components: x_r, v_r, x_e, v_e, q, u, 1);
+#: loops with more states get proportionally fewer (:func:`max_samples`).
+MAX_SAMPLES = 4_000_000
 
 #: A run stops, flagged as diverged, when ``|x_r - x_E|`` or ``|x_e - x_E|`` exceeds this many
 #: times the problem's own scale: the largest of 1 mm, the set-point offset ``|x_d - x_E| +
@@ -159,29 +201,61 @@ def simulate_loop(loop: Loop, *, t_end: float, x0=None, initial=None) -> Simulat
     if not isinstance(loop, Loop):
         raise ValueError(f"loop must be a forcepos.Loop; got {type(loop).__name__}")
     hybrid = loop.hybrid()
-    x_E, step = hybrid.origin, hybrid.period
+    n = check_duration(t_end, hybrid.period, len(hybrid.names))
+    z, s, scale = initial_state(loop, x0, initial)
+    stepper = Stepper(hybrid, scale)
+    limit = DIVERGENCE_LIMIT * scale
+    out = stepper.run(z, s, n, limit, max_events(len(z)))
+    return assemble(loop, stepper, out, limit)
+
+
+def check_duration(t_end, step: float, d: int) -> int:
+    """The number of samples (steps of ``step`` s) in ``t_end`` for a ``d``-component loop, or a
+    ValueError: not a whole number of steps, or more than fit in memory (:func:`max_samples`)."""
     t_end = check_positive("t_end", t_end, "s")
     n_float = t_end / step
-    if n_float > MAX_SAMPLES:
+    cap = max_samples(d)
+    if n_float > cap:
         raise ValueError(
             f"t_end = {t_end:g} s with a step of {step:g} s needs {n_float:.3g} samples; at most "
-            f"{MAX_SAMPLES:.3g} fit in memory (a few GB)"
+            f"{cap:.3g} fit in memory ({MEMORY_BUDGET / 2**30:g} GiB for a loop of {d} "
+            "components)"
         )
     n = int(round(n_float))
     if n < 1 or abs(n * step - t_end) > 1e-9 * t_end:
         raise ValueError(
             f"t_end must be a whole number of steps of {step:g} s; got t_end = {t_end!r} s "
-            f"({n_float:.6g} steps)"
+            f"({_fraction(n_float)} steps)"
         )
+    return n
+
+
+def _fraction(x: float) -> str:
+    """``x`` with the digits that show it is not a whole number (``50.5``, ``50.000001``)."""
+    for digits in range(6, 18):
+        text = f"{x:.{digits}g}"
+        if float(text) != round(x):
+            return text
+    return repr(x)  # pragma: no cover - a whole number is accepted before
+
+
+def initial_state(loop: Loop, x0=None, initial=None) -> tuple:
+    """``(z, mode, scale)``: the loop's state ``z`` at t = 0 (positions from the loop's origin,
+    the constant 1 last), its contact mode and the problem's length scale (m).
+
+    ``x0`` is the plant's ``[x_r, v_r, x_e, v_e]`` (default at rest at the origin), ``initial``
+    other states by name. The scale is the largest of 1 mm, the set-point offset
+    ``|x_d - x_E| + k_f |f_d|`` and the initial distances from the barrier.
+    """
+    hybrid = loop.hybrid()
     plant_states = loop.parts(contact=True)[0].states
     x0 = (
         np.zeros(len(plant_states))
         if x0 is None
         else check_array_finite("x0", x0, shape=(len(plant_states),))
     )
-    d = len(hybrid.names)
-    z = np.zeros(d)
-    z[: len(x0)] = x0 - hybrid.offsets[: len(x0)]  # barrier-relative positions
+    z = np.zeros(len(hybrid.names))
+    z[: len(x0)] = x0 - hybrid.offsets[: len(x0)]  # positions from the loop's origin
     for name, value in dict(initial or {}).items():
         if name not in hybrid.names[len(x0) : -1]:
             others = ", ".join(hybrid.names[len(x0) : -1])
@@ -190,65 +264,80 @@ def simulate_loop(loop: Loop, *, t_end: float, x0=None, initial=None) -> Simulat
             )
         z[hybrid.index(name)] = check_real(f"initial[{name!r}]", value)
     z[-1] = 1.0
-    i_xr, i_h = hybrid.index("x_r"), hybrid.index("x_e")
-    # the problem's length scale (m): set-point offset and initial distances from the barrier
-    k_f, f_d = loop.k_f, loop.f_d
-    scale = max(1e-3, abs(loop.x_d - x_E) + k_f * abs(f_d), abs(z[i_xr]), abs(z[i_h]))
-    stepper = Stepper(hybrid, scale)
-    limit = DIVERGENCE_LIMIT * scale
+    x_E = loop.x_E
+    distances = [abs(x0[plant_states.index(p)] - x_E) for p in ("x_r", "x_e")]
+    scale = max(1e-3, abs(loop.x_d - x_E) + loop.k_f * abs(loop.f_d), *distances)
     # In contact if x_e >= x_E (SPEC); on the surface the stepper decides by where the motion
     # goes next.
-    out = stepper.run(z, 1 if z[i_h] >= 0 else 0, n, limit)
+    mode = 1 if z[hybrid.index("x_e")] >= hybrid.barrier else 0
+    return z, mode, scale
+
+
+def assemble(loop: Loop, stepper: Stepper, out: dict, limit: float) -> SimulationResult:
+    """The :class:`SimulationResult` of a stepper's run (``out``, from :meth:`Stepper.run`)."""
+    hybrid = loop.hybrid()
+    step, x_E = hybrid.period, loop.x_E
+    d = len(hybrid.names)
     pre, post, diverged = out["pre"], out["post"], out["diverged"]
     t = np.arange(len(pre)) * step
-    events = out["events"]
+    ev_t, ev_mode = out["event_t"], out["event_mode"]
     # Dense-output segments: every sample start and every event, in time order.
-    seg_t = np.concatenate([t, [e[0] for e in events]])
-    seg_z = np.concatenate([post, np.array([e[2] for e in events]).reshape(-1, d)])
-    seg_mode = np.concatenate([out["sample_mode"], np.array([e[3] for e in events], np.int8)])
+    seg_t = np.concatenate([t, ev_t])
+    seg_z = np.concatenate([post, out["event_z"].reshape(-1, d)])
+    seg_mode = np.concatenate([out["sample_mode"], ev_mode])
     order = np.argsort(seg_t, kind="stable")
     seg_t, seg_z, seg_mode = seg_t[order], seg_z[order], seg_mode[order]
     # an event at a sample instant (deciding the mode on the surface) supersedes the sample start
     keep = np.append(np.diff(seg_t) > 0, True)
     seg_t, seg_z, seg_mode = seg_t[keep], seg_z[keep], seg_mode[keep]
+    del order, keep
+    n_events = len(ev_t)
     if diverged:
         message = (
             f"diverged: stopped at t = {t[-1]:.6g} s, where x_r or x_e would leave the simulated "
             f"region ({limit:.3g} m from the barrier) within the next sample; "
             + _why(loop, out["mode"])
         )
+    elif out["capped"]:
+        message = (
+            f"stopped at t = {t[-1]:.6g} s after {n_events} contact events, the most a run keeps "
+            f"in memory ({MEMORY_BUDGET / 2**30:g} GiB for all its samples and events)"
+        )
     else:
-        message = f"completed: {t[-1]:g} s, {len(events)} contact events"
+        message = f"completed: {t[-1]:g} s, {n_events} contact events"
     states = pre[:, :-1] + hybrid.offsets[:-1]
     if loop.held_signals:  # the command the hardware holds over each sample
         held = "u" if "u" in loop.held_signals else loop.held_signals[0]
-        u = post[:, hybrid.index(held)]
+        u = post[:, hybrid.index(held)].copy()
     else:  # the continuous-time controller's output, in the mode of each instant
         rows = np.stack(hybrid.signals["u"])  # (2, d)
         u = np.einsum("kd,kd->k", pre, rows[out["sample_mode"].astype(int)])
+    i_h = hybrid.index("x_e")
+    f_e = loop.k_E * np.maximum(pre[:, i_h] - hybrid.barrier, 0.0)
+    del pre, post, out
     return SimulationResult(
         t=t,
-        x=states[:, : len(x0)],
+        x=states[:, :4],
         x_e=states[:, i_h],
-        f_e=loop.k_E * np.maximum(pre[:, i_h], 0.0),
+        f_e=f_e,
         u=u,
-        q=pre[:, hybrid.index("q")],
+        q=states[:, hybrid.index("q")],
         states=states,
-        contact_times=np.array([e[0] for e in events]),
-        contact_kinds=tuple(e[1] for e in events),
+        contact_times=ev_t.copy(),
+        contact_kinds=tuple("make" if m else "break" for m in ev_mode.tolist()),
         diverged=diverged,
         message=message,
         k_E=loop.k_E,
-        k_f=k_f,
+        k_f=loop.k_f,
         x_E=x_E,
         x_d=loop.x_d,
-        f_d=f_d,
+        f_d=loop.f_d,
         T=loop.T,
         integrator=loop.integrator,
         controller=loop.controller,
         loop=loop,
         _hybrid=hybrid,
-        _modes=stepper.modes,
+        _tables=stepper.tables,
         _seg_t=seg_t,
         _seg_z=seg_z,
         _seg_mode=seg_mode,

@@ -1,0 +1,729 @@
+"""The exact stepper's inner loop: plain numeric functions, compiled by numba when it is installed.
+
+Everything here works on numpy arrays and scalars only, so that one source serves two ways:
+numba compiles it (:func:`compiled`, cached on disk, built in a background thread on first use)
+and the same functions run as plain Python while the compiled version is not ready, or where
+numba is missing (``FORCEPOS_JIT=0`` forces that). The method, the tables and their bounds are
+described in :mod:`forcepos.simulation.stepper`, which builds the tables and calls :func:`run`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+import types
+
+import numpy as np
+
+__all__ = [
+    "TAYLOR_ORDER",
+    "COMPLETED",
+    "DIVERGED",
+    "EVENT_CAP",
+    "CELL_CAP",
+    "MAX_EVENTS_PER_CELL",
+    "run",
+    "compiled",
+    "jit_status",
+]
+
+TAYLOR_ORDER = 12  # degree of the local polynomial of the switching function on a sub-step
+MAX_EVENTS_PER_CELL = 10_000
+COMPLETED, DIVERGED, EVENT_CAP, CELL_CAP = 0, 1, 2, 3  # what ended a run
+_K = TAYLOR_ORDER
+_EPS = 2.220446049250313e-16
+_FACT0 = 1.0 / math.factorial(_K + 1)
+_FACT1 = 1.0 / math.factorial(_K)
+
+
+# ----------------------------------------------------------------------------- small algebra
+def _dot(a, b):
+    acc = 0.0
+    for j in range(a.shape[0]):
+        acc += a[j] * b[j]
+    return acc
+
+
+def _matvec(M, z, out):
+    d = z.shape[0]
+    for i in range(M.shape[0]):
+        acc = 0.0
+        for j in range(d):
+            acc += M[i, j] * z[j]
+        out[i] = acc
+
+
+def _advance(P, E, z, m, out, tmp):
+    """``out = e^{G m dt} z``: one product with ``P[m] = e^{G m dt}`` for the first grid
+    points, else from the binary table ``E[b] = e^{G 2^b dt}`` (at most ``len(E)`` products,
+    whatever ``m``)."""
+    if m < P.shape[0]:
+        _matvec(P[m], z, out)
+        return
+    for j in range(z.shape[0]):
+        out[j] = z[j]
+    b = 0
+    while m > 0:
+        if m & 1:
+            _matvec(E[b], out, tmp)
+            for j in range(out.shape[0]):
+                out[j] = tmp[j]
+        m >>= 1
+        b += 1
+
+
+def _abs_max(z):
+    big = 0.0
+    for j in range(z.shape[0]):
+        v = abs(z[j])
+        if not v <= big:  # nan propagates
+            big = v
+    return big
+
+
+def _horner(p, u):
+    """``p(u)``, ``p`` highest power first."""
+    acc = 0.0
+    for i in range(p.shape[0]):
+        acc = acc * u + p[i]
+    return acc
+
+
+def _horner_d(p, u):
+    """``p(u)`` and ``p'(u)`` together."""
+    f, df = 0.0, 0.0
+    for i in range(p.shape[0]):
+        df = df * u + f
+        f = f * u + p[i]
+    return f, df
+
+
+def _taylor_state(powers, z, delta, out, tmp):
+    """``out = e^{G delta} z = sum_k delta^k (G^k/k!) z`` for ``delta`` within one sub-step."""
+    for j in range(out.shape[0]):
+        out[j] = 0.0
+    w = 1.0
+    for k in range(powers.shape[0]):
+        _matvec(powers[k], z, tmp)
+        for j in range(out.shape[0]):
+            out[j] += w * tmp[j]
+        w *= delta
+
+
+def _coefficients(rows, z, width, out):
+    """Taylor coefficients of ``h`` in ``u`` = fraction of ``width``: ``(rows[k] . z) width^k``."""
+    w = 1.0
+    for k in range(rows.shape[0]):
+        out[k] = _dot(rows[k], z) * w
+        w *= width
+
+
+def _reversed(a):
+    """The coefficients highest power first (a copy)."""
+    n = a.shape[0]
+    p = np.empty(n)
+    for i in range(n):
+        p[i] = a[n - 1 - i]
+    return p
+
+
+def _remainder(g_norm, c_norm, width, znorm):
+    """The remainder factor ``c_norm |z / scale|_inf e^x x^(K+1)``, ``x = g_norm width``."""
+    x = g_norm * width
+    return c_norm * znorm * math.exp(x) * x ** (_K + 1)
+
+
+# ----------------------------------------------------------------------------- certified tests
+def _roots(p):
+    """The complex roots of ``p`` (highest power first): eigenvalues of its companion matrix, as
+    numpy.roots (leading zeros dropped, trailing zeros roots at 0), in complex arithmetic."""
+    n = p.shape[0]
+    a = 0
+    while a < n and p[a] == 0.0:
+        a += 1
+    b = n
+    while b > a and p[b - 1] == 0.0:
+        b -= 1
+    out = np.zeros(max(0, n - a - 1), dtype=np.complex128)
+    m = b - a - 1  # degree once the zeros at 0 are taken out
+    if m >= 1:
+        A = np.zeros((m, m), dtype=np.complex128)
+        for j in range(m):
+            A[0, j] = -p[a + 1 + j] / p[a]
+        for j in range(1, m):
+            A[j, j - 1] = 1.0
+        out[:m] = np.linalg.eigvals(A)
+    return out
+
+
+def _classify(a, h_right, r, tol):
+    """The Taylor test on one sub-step: ``(clear, single, remainder)``.
+
+    ``a`` holds the K+1 Taylor coefficients of ``h`` in u = fraction of the sub-step, lowest
+    power first; ``r`` the remainder factor. ``clear``: no crossing; ``single``: exactly one.
+    """
+    n = a.shape[0]
+    variation = 0.0  # bounds |h(u) - h(0)| on [0, 1]
+    for k in range(1, n):
+        variation += abs(a[k])
+    variation += r * _FACT0
+    rest = 0.0  # bounds |h'(u) - a_1|
+    for k in range(2, n):
+        rest += k * abs(a[k])
+    rest += r * _FACT1
+    a0 = abs(a[0])
+    monotone = abs(a[1]) > rest
+    away = a0 > tol and abs(h_right) > tol
+    product = a[0] * h_right
+    clear = a0 > variation + tol or (monotone and away and product > 0)
+    single = monotone and away and product < 0
+    return clear, single, r * _FACT0
+
+
+def _leading_sign(rows, z, dt, tol):
+    """Sign of h just after a point where h = 0, from its first significant Taylor term."""
+    n = rows.shape[0]
+    terms = np.empty(n)
+    big = 0.0
+    w = 1.0
+    for k in range(1, n):
+        w *= dt
+        terms[k] = _dot(rows[k], z)
+        size = abs(terms[k]) * w
+        if size > big:
+            big = size
+    if big <= tol:
+        return 0.0  # at rest on the surface
+    w = 1.0
+    for k in range(1, n):
+        w *= dt
+        if abs(terms[k]) * w > 1e-8 * big:
+            return math.copysign(1.0, terms[k])
+    return 0.0  # pragma: no cover - the largest term passes
+
+
+def _single_root(p):
+    """The one root in (0, 1) of a monotone polynomial with a sign change: safeguarded Newton."""
+    lo, hi = 0.0, 1.0
+    flo = p[p.shape[0] - 1]  # p(0)
+    fhi = 0.0
+    for i in range(p.shape[0]):
+        fhi += p[i]  # p(1)
+    u = flo / (flo - fhi)  # secant start
+    for _ in range(100):
+        f, df = _horner_d(p, u)
+        if f == 0.0:
+            return u
+        if (f > 0) == (flo > 0):
+            lo = u
+        else:
+            hi = u
+        new = u - f / df if df != 0 else 0.5 * (lo + hi)
+        if not lo <= new <= hi:
+            new = 0.5 * (lo + hi)
+        if abs(new - u) <= 1e-15:  # quadratic convergence: this step's error is ~1e-30
+            return new
+        u = new
+    return u  # pragma: no cover
+
+
+def _brent(p, xa, xb, xtol, rtol):
+    """The root of ``p`` in ``[xa, xb]`` (a sign change), Brent's method as scipy's brentq."""
+    xpre, xcur = xa, xb
+    xblk, fblk, spre, scur = 0.0, 0.0, 0.0, 0.0
+    fpre, fcur = _horner(p, xpre), _horner(p, xcur)
+    if fpre == 0.0:
+        return xpre
+    if fcur == 0.0:
+        return xcur
+    for _ in range(100):
+        if fpre != 0.0 and fcur != 0.0 and (fpre < 0.0) != (fcur < 0.0):
+            xblk, fblk = xpre, fpre
+            spre = scur = xcur - xpre
+        if abs(fblk) < abs(fcur):
+            xpre, xcur, xblk = xcur, xblk, xcur
+            fpre, fcur, fblk = fcur, fblk, fcur
+        delta = (xtol + rtol * abs(xcur)) / 2
+        sbis = (xblk - xcur) / 2
+        if fcur == 0.0 or abs(sbis) < delta:
+            return xcur
+        if abs(spre) > delta and abs(fcur) < abs(fpre):
+            if xpre == xblk:  # interpolate
+                stry = -fcur * (xcur - xpre) / (fcur - fpre)
+            else:  # extrapolate
+                dpre = (fpre - fcur) / (xpre - xcur)
+                dblk = (fblk - fcur) / (xblk - xcur)
+                stry = -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre))
+            if 2 * abs(stry) < min(abs(spre), 3 * abs(sbis) - delta):  # good short step
+                spre, scur = scur, stry
+            else:
+                spre, scur = sbis, sbis
+        else:
+            spre, scur = sbis, sbis
+        xpre, fpre = xcur, fcur
+        if abs(scur) > delta:
+            xcur += scur
+        else:
+            xcur += delta if sbis > 0 else -delta
+        fcur = _horner(p, xcur)
+    return xcur  # pragma: no cover
+
+
+def _refine(p, lo, hi, sign_lo):
+    """The point in ``[lo, hi]`` where ``p`` leaves ``sign_lo``, by Brent's method."""
+    if _horner(p, lo) * sign_lo <= 0:  # lo is on the surface: step inwards to the right sign
+        step = (hi - lo) * 1e-12
+        while step < hi - lo and _horner(p, lo + step) * sign_lo <= 0:
+            step *= 4.0
+        if step >= hi - lo:
+            return lo  # leaves at once
+        lo += step
+    return _brent(p, lo, hi, 1e-16, 4 * _EPS)
+
+
+def _first_crossing(p, start_sign, remainder, h_tol):
+    """First crossing in (0, 1] of a sub-step polynomial ``p`` (highest power first), or -1.
+
+    ``start_sign`` is the sign of h just after u = 0; ``remainder`` bounds ``|h - p|`` (m). The
+    roots of ``p`` are isolated first, so that a crossing after a near-graze is not missed and a
+    graze is not taken for one. Values within the tolerance plus the remainder of zero count as
+    on the surface.
+    """
+    tol = h_tol + remainder
+    if _abs_max(p) <= tol:
+        return -1.0  # resting on the surface
+    roots = _roots(p)
+    real = np.empty(roots.shape[0] + 2)
+    m = 1
+    real[0] = 0.0
+    for r in roots:
+        if abs(r.imag) <= 1e-6 and 0.0 < r.real < 1.0:
+            real[m] = r.real
+            m += 1
+    real[m] = 1.0
+    edges = np.sort(real[: m + 1])
+    lo = 0.0
+    for j in range(m + 1):
+        if j < m:
+            if edges[j + 1] == edges[j]:
+                continue
+            c = 0.5 * (edges[j] + edges[j + 1])
+        else:
+            c = 1.0
+        val = _horner(p, c)
+        if abs(val) <= tol:
+            continue
+        if math.copysign(1.0, val) != start_sign:
+            return _refine(p, lo, c, start_sign)
+        lo = c
+    return -1.0
+
+
+def _surface_start(p, mode_sign, remainder, h_tol):
+    """On a sub-step that starts on the surface (h(0) = 0): its first crossing, or -1.
+
+    ``p(u) = u q(u)``; the crossings in (0, 1] are those of ``q``, which starts with the mode's
+    sign. ``q`` is cleared when its constant term dominates the rest and the remainder.
+    """
+    n = p.shape[0]
+    q0 = p[n - 2]
+    rest = 0.0
+    for i in range(n - 2):
+        rest += abs(p[i])
+    if q0 * mode_sign > 0 and abs(q0) > rest + remainder:
+        return -1.0
+    return _first_crossing(p, mode_sign, remainder, h_tol)
+
+
+def _cell_hit(rows_dt, rows, dt, scal, z, h_right, surface, mode_sign, h_tol, coeffs):
+    """The first crossing in one sub-step (``u`` in (0, 1]) from its left state ``z``, or -1."""
+    _coefficients(rows_dt, z, 1.0, coeffs)
+    znorm = _abs_max(z) * scal[0]  # >= |z / scale|_inf
+    r = scal[3] * znorm
+    clear, single, rem = _classify(coeffs, h_right, r, h_tol)
+    if clear and not surface:
+        return -1.0
+    p = _reversed(coeffs)
+    if surface:
+        return _surface_start(p, mode_sign, rem, h_tol)
+    if single:
+        return _single_root(p)
+    if abs(coeffs[0]) > h_tol:
+        return _first_crossing(p, math.copysign(1.0, coeffs[0]), rem, h_tol)
+    # the cell starts on the surface: a crossing exactly at a grid point?
+    sign = _leading_sign(rows, z, dt, h_tol)
+    if sign != 0 and sign != mode_sign:
+        return 0.0
+    return _surface_start(p, mode_sign, rem, h_tol)
+
+
+# ----------------------------------------------------------------------------- the run
+def _record(ev_t, ev_s, ev_z, n_ev, t, s, z):
+    """Append an event; returns the (possibly grown) arrays."""
+    if n_ev == ev_t.shape[0]:
+        cap = 2 * ev_t.shape[0]
+        new_t, new_s = np.empty(cap), np.empty(cap, dtype=np.int8)
+        new_z = np.empty((cap, ev_z.shape[1]))
+        new_t[:n_ev] = ev_t[:n_ev]
+        new_s[:n_ev] = ev_s[:n_ev]
+        new_z[:n_ev] = ev_z[:n_ev]
+        ev_t, ev_s, ev_z = new_t, new_s, new_z
+    ev_t[n_ev] = t
+    ev_s[n_ev] = s
+    for j in range(z.shape[0]):
+        ev_z[n_ev, j] = z[j]
+    return ev_t, ev_s, ev_z
+
+
+def run(
+    z0,
+    s0,
+    n,
+    limit,
+    barrier,
+    hvec,
+    i_h,
+    i_xr,
+    h_tol,
+    T,
+    nsub,
+    dts,
+    chunk,
+    J,
+    S,
+    E,
+    P,
+    hrow,
+    floor,
+    powers,
+    rows,
+    rows_dt,
+    scal,
+    PJ,
+    PS,
+    block,
+    max_events,
+    pre,
+    post,
+    smode,
+):
+    """Step ``n`` samples from the pre-jump state ``z0`` at t = 0 in mode ``s0``.
+
+    The tables are those of :class:`forcepos.simulation.stepper.ModeTables`, stacked over the
+    two modes. Fills ``pre``/``post`` (states before and after the jump at each sample) and
+    ``smode``; returns ``(n_done, status, mode, event times, event modes, event states)``.
+    """
+    d = z0.shape[0]
+    K1 = powers.shape[1]
+    z = np.empty(d)
+    zc = np.empty(d)
+    zl = np.empty(d)
+    za = np.empty(d)
+    tmp = np.empty(d)
+    coeffs = np.empty(K1)
+    cap = 64
+    ev_t, ev_s, ev_z = np.empty(cap), np.empty(cap, dtype=np.int8), np.empty((cap, d))
+    n_ev = 0
+    s = s0
+    for j in range(d):
+        pre[0, j] = z0[j]
+    _matvec(J[s], z0, z)
+    for j in range(d):
+        post[0, j] = z[j]
+    status = COMPLETED
+    blk_z = z.copy()  # the first state of the current block of event-free samples
+    blk_k, blk_s = 0, s
+    k = 0
+    while k < n:
+        # at the start of sample k: z after the jump, in mode s
+        smode[k] = s
+        if abs(_dot(hvec, z)) <= h_tol:  # on the surface: where does the motion go next?
+            sign = _leading_sign(rows[s], z, dts[s], h_tol)
+            want = s if sign == 0 else (1 if sign > 0 else 0)
+            if want != s:
+                s = want
+                if n_ev >= max_events:
+                    status = EVENT_CAP
+                    break
+                ev_t, ev_s, ev_z = _record(ev_t, ev_s, ev_z, n_ev, k * T, s, z)
+                n_ev += 1
+            smode[k] = s
+        from_block = False
+        c = 0  # z sits at grid point c of mode s's sub-steps in sample k
+        while True:
+            N, dt, C = nsub[s], dts[s], chunk[s]
+            mode_sign = 1.0 if s == 1 else -1.0
+            surface = abs(_dot(hvec, z)) <= h_tol
+            # scan the cells c .. N-1 for the first crossing: the chord test on whole cells
+            # (h at both ends beyond a bound on the curvature), the Taylor test where it fails
+            hit_cell, hit_u = -1, -1.0
+            base = c
+            for j in range(d):
+                zc[j] = z[j]
+            while base < N and hit_cell < 0:
+                m = min(C, N - base)
+                for j in range(d):
+                    za[j] = abs(zc[j])
+                h_prev = _dot(hrow[s, 0], zc)
+                for i in range(m):
+                    h_next = _dot(hrow[s, i + 1], zc)
+                    lo = min(h_prev * mode_sign, h_next * mode_sign)
+                    first = surface and base + i == c
+                    if first or not lo > _dot(floor[s, i], za):  # nan is unclear too
+                        _advance(P[s], E[s], zc, i, zl, tmp)  # the state at the cell's left end
+                        if not _abs_max(zl) < math.inf:
+                            hit_cell = -2
+                            break
+                        u = _cell_hit(
+                            rows_dt[s],
+                            rows[s],
+                            dt,
+                            scal[s],
+                            zl,
+                            h_next,
+                            first,
+                            mode_sign,
+                            h_tol,
+                            coeffs,
+                        )
+                        if u >= 0.0:
+                            hit_cell, hit_u = base + i, u
+                            break
+                    h_prev = h_next
+                base += m
+                if hit_cell == -1 and base < N:
+                    _advance(P[s], E[s], z, base - c, zc, tmp)  # next chunk, from z directly
+            if hit_cell == -2:
+                status = DIVERGED
+                break
+            if hit_cell < 0:  # no crossing: to the end of the sample
+                if c == 0 and s == blk_s and k + 1 - blk_k <= block[s]:
+                    from_block = True  # a whole sample of the block: from the sample map's powers
+                elif c == 0:
+                    _matvec(S[s], z, zl)  # the whole sample: e^{G T} exactly
+                else:
+                    _advance(P[s], E[s], z, N - c, zl, tmp)
+                for j in range(d):
+                    z[j] = zl[j]
+                break
+            # the crossing: the state on the local polynomial, exactly on the surface
+            tau = hit_cell * dt + hit_u * dt
+            _taylor_state(powers[s], zl, hit_u * dt, z, tmp)
+            if not abs(z[i_xr] - barrier) <= limit:  # x_r far out, inf or nan: diverged
+                status = DIVERGED
+                break
+            z[i_h] = barrier
+            s = 1 - s
+            if n_ev >= max_events:
+                status = EVENT_CAP
+                break
+            ev_t, ev_s, ev_z = _record(ev_t, ev_s, ev_z, n_ev, k * T + tau, s, z)
+            n_ev += 1
+            # From the event state on the surface, the rest of the new mode's cell, certified
+            # on its local polynomial (further crossings in it located and recorded).
+            reached = False
+            for _ in range(MAX_EVENTS_PER_CELL):
+                N, dt = nsub[s], dts[s]
+                c = min(int(math.ceil(tau / dt)), N)
+                left = c * dt - tau
+                if left <= 1e-12 * dt:
+                    reached = True
+                    break
+                _coefficients(rows[s], z, left, coeffs)
+                znorm = _abs_max(z) * scal[s, 0]
+                rem = _remainder(scal[s, 2], scal[s, 1], left, znorm) * _FACT0
+                u = _surface_start(_reversed(coeffs), 1.0 if s == 1 else -1.0, rem, h_tol)
+                if u < 0.0:
+                    _taylor_state(powers[s], z, left, zl, tmp)
+                    for j in range(d):
+                        z[j] = zl[j]
+                    reached = True
+                    break
+                _taylor_state(powers[s], z, u * left, zl, tmp)
+                for j in range(d):
+                    z[j] = zl[j]
+                z[i_h] = barrier
+                tau += u * left
+                s = 1 - s
+                if n_ev >= max_events:
+                    break
+                ev_t, ev_s, ev_z = _record(ev_t, ev_s, ev_z, n_ev, k * T + tau, s, z)
+                n_ev += 1
+            if not reached:
+                status = EVENT_CAP if n_ev >= max_events else CELL_CAP
+                break
+            if c == nsub[s]:  # the event's cell ends the sample
+                break
+        if status != COMPLETED:
+            break
+        # z: the state at the end of sample k, before the controller acts. Within a block of
+        # samples free of events (one mode) the states come from powers of the sample map
+        # applied to the block's first state, so that rounding does not build up sample by
+        # sample (an integrator's small increments would drift); a block restarts after an event.
+        if from_block:
+            _matvec(PS[s, k - blk_k], blk_z, z)
+        if not (abs(z[i_xr] - barrier) <= limit and abs(z[i_h] - barrier) <= limit):
+            status = DIVERGED  # also catches inf and nan
+            break
+        k += 1
+        for j in range(d):
+            pre[k, j] = z[j]
+        if from_block:
+            _matvec(PJ[s, k - blk_k], blk_z, z)
+        else:
+            _matvec(J[s], pre[k], z)
+        for j in range(d):
+            post[k, j] = z[j]
+        if not from_block or k - blk_k == block[s]:
+            blk_k, blk_s = k, s
+            for j in range(d):
+                blk_z[j] = z[j]
+    if status == COMPLETED:
+        smode[k] = s
+    return k, status, s, ev_t[:n_ev], ev_s[:n_ev], ev_z[:n_ev]
+
+
+# ----------------------------------------------------------------------------- compilation
+_FUNCTIONS = (
+    "_dot",
+    "_matvec",
+    "_advance",
+    "_abs_max",
+    "_horner",
+    "_horner_d",
+    "_taylor_state",
+    "_coefficients",
+    "_reversed",
+    "_remainder",
+    "_classify",
+    "_leading_sign",
+    "_single_root",
+    "_brent",
+    "_refine",
+    "_roots",
+    "_first_crossing",
+    "_surface_start",
+    "_cell_hit",
+    "_record",
+    "run",
+)
+_STATE = {"thread": None, "run": None, "error": None}
+_LOCK = threading.Lock()
+
+
+def _enabled() -> bool:
+    return os.environ.get("FORCEPOS_JIT", "1").strip().lower() not in ("0", "false", "no", "off")
+
+
+def _build():
+    """Compile (or load from numba's on-disk cache) the functions above, in a namespace of
+    their own so that the plain-Python ones stay as they are."""
+    try:
+        import numba
+
+        namespace = dict(globals())
+        for name in _FUNCTIONS:
+            f = globals()[name]
+            clone = types.FunctionType(f.__code__, namespace, name, f.__defaults__)
+            namespace[name] = numba.njit(cache=True, nogil=True)(clone)
+        entry = namespace["run"]
+        entry(*_tiny_problem())  # compiles for the argument types every call uses
+        _STATE["run"] = entry
+    except Exception as err:  # numba missing or unable to compile here: plain Python
+        _STATE["error"] = err
+
+
+def _tiny_problem():
+    """A two-sample run of a 3-state system (every argument of the types the stepper passes)."""
+    d, K1 = 3, _K + 1
+    eye = np.eye(d)
+    G = np.zeros((d, d))
+    G[0, 1] = 1.0
+    E = np.stack([eye, eye])[:, None].repeat(2, axis=1).copy()
+    powers = np.zeros((2, K1, d, d))
+    powers[:, 0] = eye
+    powers[:, 1] = G
+    rows = np.ascontiguousarray(powers[:, :, 0, :])
+    hrow = np.zeros((2, 3, d))
+    hrow[:, :, 0] = 1.0
+    return (
+        np.array([-1.0, 0.1, 1.0]),
+        0,
+        2,
+        1e9,
+        0.0,
+        np.array([1.0, 0.0, 0.0]),
+        0,
+        0,
+        1e-15,
+        0.01,
+        np.array([2, 2], dtype=np.int64),
+        np.array([0.005, 0.005]),
+        np.array([2, 2], dtype=np.int64),
+        np.stack([eye, eye]),
+        np.stack([eye, eye]),
+        E,
+        np.stack([eye[None], eye[None]]),
+        hrow,
+        np.zeros((2, 2, d)),
+        powers,
+        rows,
+        rows.copy(),
+        np.ones((2, 4)),
+        np.stack([np.stack([eye, eye]), np.stack([eye, eye])]),
+        np.stack([eye[None], eye[None]]),
+        np.array([1, 1], dtype=np.int64),
+        1000,
+        np.empty((3, d)),
+        np.empty((3, d)),
+        np.empty(3, dtype=np.int8),
+    )
+
+
+def _start():
+    with _LOCK:
+        if _STATE["thread"] is None:
+            thread = threading.Thread(target=_build, name="forcepos-jit", daemon=True)
+            _STATE["thread"] = thread
+            thread.start()
+    return _STATE["thread"]
+
+
+def compiled(wait: bool = True):
+    """The compiled :func:`run`, or None while it is not available.
+
+    The first call starts compiling in a background thread (or loading numba's on-disk cache,
+    a fraction of a second); with ``wait`` it blocks until that is done. None where numba is
+    missing, cannot compile, or ``FORCEPOS_JIT=0`` is set: the callers then use :func:`run`
+    as plain Python (the same code, about a hundred times slower).
+    """
+    if _STATE["run"] is not None or not _enabled():
+        return _STATE["run"] if _enabled() else None
+    thread = _start()
+    if wait:
+        thread.join()
+    return _STATE["run"]
+
+
+def jit_status() -> str:
+    """``"compiled"``, ``"compiling"``, ``"off"`` (FORCEPOS_JIT=0), ``"not started"`` or
+    ``"unavailable: <reason>"`` (numba missing or failing: plain Python is used)."""
+    if not _enabled():
+        return "off"
+    if _STATE["run"] is not None:
+        return "compiled"
+    if _STATE["error"] is not None:
+        return f"unavailable: {_STATE['error']}"
+    return "not started" if _STATE["thread"] is None else "compiling"
+
+
+def _join_before_fork():
+    """A fork while the compiler thread holds its locks would leave the child stuck: wait."""
+    thread = _STATE["thread"]
+    if thread is not None and thread.is_alive():
+        thread.join()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(before=_join_before_fork)
