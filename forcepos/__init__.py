@@ -30,7 +30,15 @@ from .analysis import (
 from .design import PositionController, closed_loop_polynomial, design_position_controller
 from .loop import HybridLoop, Loop
 from .model import Plant
-from .simulation import ContactEvent, SimulationResult, build_loop, simulate, simulate_loop
+from .simulation import (
+    BatchResult,
+    ContactEvent,
+    SimulationResult,
+    build_loop,
+    simulate,
+    simulate_batch,
+    simulate_loop,
+)
 
 __all__ = [
     "Plant",
@@ -57,6 +65,8 @@ __all__ = [
     "gp_step_response",
     "INTEGRATORS",
     "simulate",
+    "simulate_batch",
+    "BatchResult",
     "SimulationResult",
     "ContactEvent",
     "Loop",

@@ -2,12 +2,22 @@
 
 - :mod:`~forcepos.simulation.run`: :func:`simulate` and :func:`build_loop`;
 - :mod:`~forcepos.simulation.stepper`: the exact stepper of a :class:`~forcepos.loop.HybridLoop`;
-- :mod:`~forcepos.simulation.result`: :class:`SimulationResult` with the dense output.
+- :mod:`~forcepos.simulation.kernel`: the stepper's inner loop (compiled by numba);
+- :mod:`~forcepos.simulation.result`: :class:`SimulationResult` with the dense output;
+- :mod:`~forcepos.simulation.batch`: :func:`simulate_batch` and :class:`BatchResult`.
 """
 
 from ..loop import HybridLoop
+from .batch import SETTLE_WINDOW, BatchResult, simulate_batch
 from .result import ContactEvent, SimulationResult
-from .run import DIVERGENCE_LIMIT, MAX_SAMPLES, build_loop, simulate, simulate_loop
+from .run import (
+    DIVERGENCE_LIMIT,
+    MAX_SAMPLES,
+    MEMORY_BUDGET,
+    build_loop,
+    simulate,
+    simulate_loop,
+)
 
 __all__ = [
     "HybridLoop",
@@ -17,5 +27,9 @@ __all__ = [
     "simulate",
     "simulate_loop",
     "MAX_SAMPLES",
+    "MEMORY_BUDGET",
     "DIVERGENCE_LIMIT",
+    "simulate_batch",
+    "BatchResult",
+    "SETTLE_WINDOW",
 ]

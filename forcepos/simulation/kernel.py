@@ -135,26 +135,70 @@ def _remainder(g_norm, c_norm, width, znorm):
 
 
 # ----------------------------------------------------------------------------- certified tests
-def _roots(p):
-    """The complex roots of ``p`` (highest power first): eigenvalues of its companion matrix, as
-    numpy.roots (leading zeros dropped, trailing zeros roots at 0), in complex arithmetic."""
+def _unit_roots(p, out):
+    """The real roots in (0, 1) of ``p`` (highest power first) and of its derivative, sorted,
+    into ``out``; returns how many.
+
+    Exact isolation without eigenvalues: between consecutive roots of ``p'`` in (0, 1) (found
+    the same way, from the highest derivative down) ``p`` is monotone, so each sign change
+    there holds one root, located by Brent's method. No LAPACK call (on a busy machine a
+    threaded one costs milliseconds) and the same numbers compiled or not.
+    """
     n = p.shape[0]
     a = 0
-    while a < n and p[a] == 0.0:
+    while a < n - 1 and p[a] == 0.0:
         a += 1
-    b = n
-    while b > a and p[b - 1] == 0.0:
-        b -= 1
-    out = np.zeros(max(0, n - a - 1), dtype=np.complex128)
-    m = b - a - 1  # degree once the zeros at 0 are taken out
-    if m >= 1:
-        A = np.zeros((m, m), dtype=np.complex128)
-        for j in range(m):
-            A[0, j] = -p[a + 1 + j] / p[a]
-        for j in range(1, m):
-            A[j, j - 1] = 1.0
-        out[:m] = np.linalg.eigvals(A)
-    return out
+    deg = n - 1 - a
+    if deg < 1:
+        return 0
+    # derivatives D[k] (degree deg - k), stored highest power first, padded on the left
+    D = np.zeros((deg, deg + 1))
+    for i in range(deg + 1):
+        D[0, i] = p[a + i]
+    for k in range(1, deg):
+        m = deg - k + 1  # the degree of D[k - 1], whose coefficients are D[k-1, k-1 .. deg]
+        for i in range(m):
+            D[k, k + i] = D[k - 1, k - 1 + i] * (m - i)
+    pts = np.empty(deg + 2)
+    found = np.empty(deg + 2)
+    n_pts = 0  # roots of the derivative one level up, in (0, 1), sorted
+    for k in range(deg - 1, -1, -1):
+        q = D[k, k:]
+        pts_all = np.empty(n_pts + 2)
+        pts_all[0] = 0.0
+        for i in range(n_pts):
+            pts_all[i + 1] = pts[i]
+        pts_all[n_pts + 1] = 1.0
+        n_found = 0
+        f_lo = _horner(q, 0.0)
+        for i in range(n_pts + 1):
+            lo, hi = pts_all[i], pts_all[i + 1]
+            f_hi = _horner(q, hi)
+            if hi > lo and (f_lo < 0.0) != (f_hi < 0.0) and f_lo != 0.0 and f_hi != 0.0:
+                r = _brent(q, lo, hi, 1e-16, 4 * _EPS)
+                if 0.0 < r < 1.0:
+                    found[n_found] = r
+                    n_found += 1
+            elif f_hi == 0.0 and 0.0 < hi < 1.0:
+                found[n_found] = hi
+                n_found += 1
+            f_lo = f_hi
+        if k == 0:  # the roots of p and of p' together, sorted
+            m = 0
+            i, j = 0, 0
+            while i < n_found or j < n_pts:
+                if j >= n_pts or (i < n_found and found[i] <= pts[j]):
+                    out[m] = found[i]
+                    i += 1
+                else:
+                    out[m] = pts[j]
+                    j += 1
+                m += 1
+            return m
+        for i in range(n_found):
+            pts[i] = found[i]
+        n_pts = n_found
+    return 0  # pragma: no cover
 
 
 def _classify(a, h_right, r, tol):
@@ -286,23 +330,21 @@ def _first_crossing(p, start_sign, remainder, h_tol):
     """First crossing in (0, 1] of a sub-step polynomial ``p`` (highest power first), or -1.
 
     ``start_sign`` is the sign of h just after u = 0; ``remainder`` bounds ``|h - p|`` (m). The
-    roots of ``p`` are isolated first, so that a crossing after a near-graze is not missed and a
-    graze is not taken for one. Values within the tolerance plus the remainder of zero count as
+    roots of ``p`` and ``p'`` are isolated first (:func:`_unit_roots`), so that a crossing after
+    a near-graze is not missed and a graze is not taken for one. Values within the tolerance plus the remainder of zero count as
     on the surface.
     """
     tol = h_tol + remainder
     if _abs_max(p) <= tol:
         return -1.0  # resting on the surface
-    roots = _roots(p)
-    real = np.empty(roots.shape[0] + 2)
-    m = 1
-    real[0] = 0.0
-    for r in roots:
-        if abs(r.imag) <= 1e-6 and 0.0 < r.real < 1.0:
-            real[m] = r.real
-            m += 1
-    real[m] = 1.0
-    edges = np.sort(real[: m + 1])
+    inner = np.empty(2 * p.shape[0] + 2)
+    count = _unit_roots(p, inner)
+    edges = np.empty(count + 2)
+    edges[0] = 0.0
+    for i in range(count):
+        edges[i + 1] = inner[i]
+    edges[count + 1] = 1.0
+    m = count + 1
     lo = 0.0
     for j in range(m + 1):
         if j < m:
@@ -601,7 +643,7 @@ _FUNCTIONS = (
     "_single_root",
     "_brent",
     "_refine",
-    "_roots",
+    "_unit_roots",
     "_first_crossing",
     "_surface_start",
     "_cell_hit",

@@ -21,6 +21,7 @@ __all__ = [
     "binary_grid",
     "build_tables",
     "expm_stack",
+    "substeps",
     "matrix_powers",
     "switching_row",
 ]
@@ -132,18 +133,19 @@ def matrix_powers(M: np.ndarray, count: int) -> np.ndarray:
 
 
 def binary_grid(levels: np.ndarray, count: int) -> np.ndarray:
-    """``[e^{G i dt}, i = 0 .. count-1]`` from ``levels[b] = e^{G 2^b dt}``, by doubling.
+    """``[e^{G i dt}, i = 0 .. count-1]`` from ``levels[..., b, :, :] = e^{G 2^b dt}`` (a stack
+    of tables), by doubling; shape (count, ..., d, d).
 
     Each matrix is a product of at most ``log2(count)`` of the directly exponentiated levels
     (``out[2^b + j] = out[j] levels[b]``), so rounding does not build up along the grid.
     """
     d = levels.shape[-1]
-    out = np.empty((count, d, d))
+    out = np.empty((count, *levels.shape[:-3], d, d))  # levels: (..., nb, d, d)
     out[0] = np.eye(d)
     have, b = 1, 0
     while have < count:
         take = min(have, count - have)
-        out[have : have + take] = out[:take] @ levels[b]
+        out[have : have + take] = out[:take] @ levels[..., b, :, :]
         have += take
         b += 1
     return out
@@ -181,6 +183,10 @@ class ModeTables:
         for name, value in arrays.items():
             setattr(self, name, value)
 
+    def run(self, r: int) -> ModeTables:
+        """The tables of run ``r`` of tables built for several runs (views, no copies)."""
+        return ModeTables(**{name: value[r] for name, value in vars(self).items()})
+
     def arguments(self) -> tuple:
         """The tables in the order :func:`forcepos.simulation.kernel.run` takes them."""
         return (
@@ -203,8 +209,20 @@ class ModeTables:
         )
 
 
-def build_tables(flows, jumps, period: float, hvec: np.ndarray, i_h: int, h_tol: float):
-    """The :class:`ModeTables` of a hybrid loop's modes (``flows[s]``, ``jumps[s]``).
+def substeps(balanced: tuple, period: float) -> int:
+    """Sub-steps per sample of a mode whose :func:`balance` is ``balanced``: short enough that
+    ``||G_balanced|| dt <= 0.25``."""
+    return max(1, math.ceil(balanced[0] * period / _SUBSTEP_NORM))
+
+
+def build_tables(flows, jumps, period: float, hvec, i_h: int, h_tol, balanced=None):
+    """The :class:`ModeTables` of hybrid loops' modes, computed together for R runs.
+
+    ``flows`` and ``jumps`` have shape (R, m, d, d) (or (m, d, d) for one run), ``hvec`` (R, d)
+    and ``h_tol`` (R,) likewise; ``balanced[r][s]`` is :func:`balance` of ``flows[r, s]``
+    (computed when not given). Every run must have the same sub-steps per mode
+    (:func:`substeps`). The tables have the run first (none for one run). Each run's numbers
+    are the same whatever the others: the stacked operations act on each run alone.
 
     Sub-steps are short enough that ``||G_balanced|| dt <= 0.25`` in each mode, so that ``h``
     is its degree-12 Taylor polynomial to rounding level with a rigorous remainder bound; each
@@ -212,76 +230,84 @@ def build_tables(flows, jumps, period: float, hvec: np.ndarray, i_h: int, h_tol:
     mode's). ``h_tol`` (m) is the rounding tolerance of the switching function.
     """
     K = TAYLOR_ORDER
-    m, d = len(flows), len(flows[0])
-    Gs, Js = np.stack(flows), np.stack(jumps)
-    balanced = [balance(G) for G in Gs]
-    nsub = [max(1, math.ceil(b[0] * period / _SUBSTEP_NORM)) for b in balanced]
+    single = np.ndim(flows) == 3
+    Gs = np.asarray(flows, dtype=float).reshape((-1, *np.shape(flows)[-3:]))
+    Js = np.asarray(jumps, dtype=float).reshape(Gs.shape)
+    R, m, d = Gs.shape[0], Gs.shape[1], Gs.shape[-1]
+    hvecs = np.asarray(hvec, dtype=float).reshape(R, d)
+    h_tols = np.asarray(h_tol, dtype=float).reshape(R)
+    if balanced is None:
+        balanced = [[balance(G) for G in run] for run in Gs]
+    norms = np.array([[b[0] for b in run] for run in balanced])  # (R, m)
+    scales = np.array([[b[1] for b in run] for run in balanced])  # (R, m, d)
+    nsub = [substeps(balanced[0][s], period) for s in range(m)]
+    if any(substeps(b[s], period) != nsub[s] for b in balanced for s in range(m)):
+        raise ValueError("build_tables: the runs must have the same sub-steps per mode")
     dts = [period / n for n in nsub]
     nbs = [n.bit_length() for n in nsub]  # 2^(nb-1) <= nsub < 2^nb: any count <= nsub
     nb = max(nbs)
     # all the exponentials in one batched call: e^{G 2^b dt} for each level, and e^{G T}
-    args = [Gs[s] * (dts[s] * 2.0**b) for s in range(m) for b in range(nbs[s])]
-    scales = [balanced[s][1] for s in range(m) for _ in range(nbs[s])]
-    exps = expm_stack(
-        np.stack(args + [Gs[s] * period for s in range(m)]),
-        np.stack(scales + [balanced[s][1] for s in range(m)]),
-    )
-    E = np.broadcast_to(np.eye(d), (m, nb, d, d)).copy()
+    args = [Gs[:, s] * (dts[s] * 2.0**b) for s in range(m) for b in range(nbs[s])]
+    args += [Gs[:, s] * period for s in range(m)]
+    arg_scales = [scales[:, s] for s in range(m) for _ in range(nbs[s])]
+    arg_scales += [scales[:, s] for s in range(m)]
+    exps = expm_stack(np.stack(args, axis=1), np.stack(arg_scales, axis=1))  # (R, L, d, d)
+    E = np.broadcast_to(np.eye(d), (R, m, nb, d, d)).copy()
     at = 0
     for s in range(m):
-        E[s, : nbs[s]] = exps[at : at + nbs[s]]
+        E[:, s, : nbs[s]] = exps[:, at : at + nbs[s]]
         at += nbs[s]
-    S = exps[at:]
-    gk = np.empty((K + 3, m, d, d))  # G^k, k = 0 .. K+2
+    S = exps[:, at:]  # (R, m, d, d)
+    gk = np.empty((K + 3, R, m, d, d))  # G^k, k = 0 .. K+2
     gk[0] = np.eye(d)
     for k in range(1, K + 3):
         gk[k] = gk[k - 1] @ Gs
     inv_fact = np.array([1.0 / math.factorial(k) for k in range(K + 3)])
-    powers = (gk[: K + 1] * inv_fact[: K + 1, None, None, None]).transpose(1, 0, 2, 3)
-    rows = hvec @ powers  # (m, K+1, d): Taylor coefficients of h, hvec G^k / k!
+    powers = (gk[: K + 1] * inv_fact[: K + 1, None, None, None, None]).transpose(1, 2, 0, 3, 4)
+    rows = (hvecs[:, None, None, None, :] @ powers)[..., 0, :]  # (R, m, K+1, d): hvec G^k / k!
     chunk = [min(n, CHUNK) for n in nsub]
     C = max(chunk)
     grid_size = [min(n, GRID) + 1 for n in nsub]
-    P = np.broadcast_to(np.eye(d), (m, max(grid_size), d, d)).copy()
-    hrow = np.zeros((m, C + 1, d))
-    floor = np.zeros((m, C, d))
+    P = np.broadcast_to(np.eye(d), (R, m, max(grid_size), d, d)).copy()
+    hrow = np.zeros((R, m, C + 1, d))
+    floor = np.zeros((R, m, C, d))
     rows_dt = np.empty_like(rows)
-    scal = np.empty((m, 4))
+    scal = np.empty((R, m, 4))
     for s in range(m):
         dt = dts[s]
         dt_k = dt ** np.arange(K + 1)
-        rows_dt[s] = rows[s] * dt_k[:, None]
-        g_norm, scale = balanced[s]
-        inv_scale = 1.0 / scale
-        c_norm = float(scale[i_h])
+        rows_dt[:, s] = rows[:, s] * dt_k[:, None]
+        g_norm, inv_scale = norms[:, s], 1.0 / scales[:, s]
+        c_norm = scales[:, s, i_h]
         x = g_norm * dt
-        remainder_dt = c_norm * math.exp(x) * x ** (K + 1)  # per unit |z / scale|_inf
-        scal[s] = (float(np.max(inv_scale)), c_norm, g_norm, remainder_dt)
+        remainder_dt = c_norm * np.exp(x) * x ** (K + 1)  # per unit |z / scale|_inf
+        scal[:, s] = np.stack([inv_scale.max(axis=1), c_norm, g_norm, remainder_dt], axis=1)
         # Componentwise bound on |h''| over a sub-step from its left end z: curvature @ |z|,
         # with h''(dt u) = sum_k hvec G^(k+2) z (dt u)^k / k! (K+1 terms exactly, the rest
         # bounded); the 'one' component carries the tolerance.
-        w = (dt_k * inv_fact[: K + 1]) @ np.abs(hvec @ gk[2 : K + 3, s])
+        high = (hvecs[:, None, None, :] @ gk[2 : K + 3, :, s].transpose(1, 0, 2, 3))[..., 0, :]
+        w = ((dt_k * inv_fact[: K + 1])[None, None, :] @ np.abs(high))[:, 0, :]  # (R, d)
         tail = remainder_dt / math.factorial(K + 1)
-        curvature = w * (1 + 1e-12) + tail * g_norm**2 * inv_scale
+        curvature = w * (1 + 1e-12) + (tail * g_norm**2)[:, None] * inv_scale
         bend = curvature * dt**2 / 8.0  # chord test on a whole sub-step
-        bend[-1] += h_tol
-        grid = binary_grid(E[s], chunk[s] + 1)  # e^{G i dt}, i = 0 .. chunk
-        hrow[s, : chunk[s] + 1] = hvec @ grid
-        P[s, : grid_size[s]] = grid[: grid_size[s]]
+        bend[:, -1] += h_tols
+        grid = binary_grid(E[:, s], chunk[s] + 1)  # (chunk + 1, R, d, d): e^{G i dt}
+        hrow[:, s, : chunk[s] + 1] = (hvecs[None, :, None, :] @ grid)[..., 0, :].transpose(1, 0, 2)
+        P[:, s, : grid_size[s]] = grid[: grid_size[s]].transpose(1, 0, 2, 3)
         # |z_i| <= |e^{G i dt}| |z| componentwise: the floor of cell i from |z| at its chunk's start
-        floor[s, : chunk[s]] = np.abs(grid[:-1]).transpose(0, 2, 1) @ bend
+        fl = np.abs(grid[:-1]).transpose(0, 1, 3, 2) @ bend[None, :, :, None]
+        floor[:, s, : chunk[s]] = fl[..., 0].transpose(1, 0, 2)
     # Powers of the sample map (jump, then the sample's flow) for blocks of event-free samples:
     # post-jump states (J S)^j w and pre-jump states S (J S)^j w from a block's first state w.
-    PJ = matrix_powers(Js @ S, BLOCK + 1)  # (BLOCK + 1, m, d, d)
+    PJ = matrix_powers(Js @ S, BLOCK + 1)  # (BLOCK + 1, R, m, d, d)
     PS = S[None] @ PJ[:-1]
-    finite = np.isfinite(PJ).all(axis=(2, 3))  # (BLOCK + 1, m)
-    block = [
-        BLOCK if finite[:, s].all() else max(1, int(np.argmin(finite[:, s])) - 1) for s in range(m)
-    ]
-    return ModeTables(
-        nsub=np.array(nsub, dtype=np.int64),
-        dts=np.array(dts),
-        chunk=np.array(chunk, dtype=np.int64),
+    finite = np.isfinite(PJ).all(axis=(3, 4))  # (BLOCK + 1, R, m)
+    first_bad = np.argmin(finite, axis=0)
+    block = np.where(finite.all(axis=0), BLOCK, np.maximum(1, first_bad - 1)).astype(np.int64)
+    tables = ModeTables(
+        nsub=np.broadcast_to(np.array(nsub, dtype=np.int64), (R, m)).copy(),
+        dts=np.broadcast_to(np.array(dts), (R, m)).copy(),
+        chunk=np.broadcast_to(np.array(chunk, dtype=np.int64), (R, m)).copy(),
         J=np.ascontiguousarray(Js),
         S=np.ascontiguousarray(S),
         E=E,
@@ -292,10 +318,11 @@ def build_tables(flows, jumps, period: float, hvec: np.ndarray, i_h: int, h_tol:
         rows=np.ascontiguousarray(rows),
         rows_dt=rows_dt,
         scal=scal,
-        PJ=np.ascontiguousarray(PJ.transpose(1, 0, 2, 3)),
-        PS=np.ascontiguousarray(PS.transpose(1, 0, 2, 3)),
-        block=np.array(block, dtype=np.int64),
+        PJ=np.ascontiguousarray(PJ.transpose(1, 2, 0, 3, 4)),
+        PS=np.ascontiguousarray(PS.transpose(1, 2, 0, 3, 4)),
+        block=block,
     )
+    return tables.run(0) if single else tables
 
 
 class Stepper:
@@ -323,9 +350,20 @@ class Stepper:
     the chord test's floor are tabulated over at most :data:`CHUNK` sub-steps, any other state
     inside a sample comes from binary tables of exponentials. The loop over samples and
     sub-steps is :func:`forcepos.simulation.kernel.run`, compiled by numba when available.
+    ``tables``: this loop's :class:`ModeTables` when already built (:func:`build_tables` for
+    several runs at once); they are the same numbers either way.
     """
 
-    def __init__(self, loop, h_scale: float):
+    def __init__(self, loop, h_scale: float, tables: ModeTables | None = None):
+        self.configure(loop, h_scale)
+        if tables is None:
+            flows, jumps = np.stack(loop.flow)[None], np.stack(loop.jump)[None]
+            tables = build_tables(flows, jumps, loop.period, self.hvec, self.i_h, self.h_tol)
+            tables = tables.run(0)
+        self.tables = tables
+
+    def configure(self, loop, h_scale: float) -> None:
+        """Everything but the tables: the switching function, its tolerance, the indices."""
         if loop.names[-1] != "one":  # pragma: no cover - Loop.hybrid always ends with it
             raise ValueError(f"the loop's last state must be the constant 'one'; got {loop.names}")
         self.period = loop.period
@@ -335,9 +373,6 @@ class Stepper:
         self.hvec = switching_row(loop.names, self.barrier)
         # Positions within this of the barrier are on it: the rounding level of x_e - x_E.
         self.h_tol = 64 * _EPS * h_scale
-        self.tables = build_tables(
-            loop.flow, loop.jump, loop.period, self.hvec, self.i_h, self.h_tol
-        )
 
     @property
     def n_sub(self) -> tuple:

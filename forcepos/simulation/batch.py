@@ -1,0 +1,447 @@
+"""``simulate_batch``: many exact runs of the force loop at once, scenario parameters given as arrays, with per-run summaries."""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from .._checks import check_array_finite, check_controller, check_integer, check_real
+from ..analysis import steady_state
+from ..analysis.verdict import loop_verdict
+from ..loop import Loop, check_loop_options
+from . import kernel
+from .result import SimulationResult
+from .run import (
+    DIVERGENCE_LIMIT,
+    MEMORY_BUDGET,
+    assemble,
+    bytes_per_sample,
+    check_duration,
+    initial_state,
+    max_events,
+)
+from .stepper import BLOCK, CHUNK, GRID, Stepper, balance, build_tables, substeps
+
+__all__ = ["simulate_batch", "BatchResult", "SCENARIO_PARAMETERS", "SETTLE_WINDOW"]
+
+#: The parameters of :func:`simulate_batch` that may be arrays of shape (N,), one value per run,
+#: besides the loop's options (:data:`forcepos.loop.LOOP_OPTIONS`).
+SCENARIO_PARAMETERS = ("k_E", "k_f", "x_E", "x_d", "f_d")
+
+_SLICE_BYTES = 32 * 1024**2  # tables built at once for the runs of one slice
+
+#: The window (s) at the end of a run over which :attr:`BatchResult.settled` and
+#: :attr:`BatchResult.bouncing` are judged.
+SETTLE_WINDOW = 1.0
+
+
+def simulate_batch(
+    ctl,
+    *,
+    k_E,
+    k_f,
+    x_E,
+    x_d,
+    f_d,
+    T: float | None = 0.01,
+    t_end: float,
+    integrator: str = "forward",
+    x0=None,
+    workers: int | None = None,
+    **options,
+) -> BatchResult:
+    """Simulate N runs of the combined position/force loop exactly, one per set of parameters.
+
+    Each run is :func:`forcepos.simulate` with the i-th parameters, by the same code: the same
+    loop, tables and stepper, so ``batch[i]`` equals ``simulate(...)`` (to the last bit here;
+    the guarantee is 1e-12 m and 1e-12 s). The compiled kernel steps the runs on ``workers``
+    threads (it releases the GIL); a run's numbers do not depend on the batch it is in.
+
+    Parameters
+    ----------
+    ctl : PositionController
+    k_E, k_f, x_E, x_d, f_d : float or array_like, shape (N,)
+        Barrier stiffness (N/m), force gain (m/N), barrier location (m), desired position (m)
+        and desired force (N); scalars apply to every run, arrays give one value per run (all
+        arrays of the same length N >= 1).
+    T : float or None
+        Sampling period (s), the same for every run; ``None``: the continuous-time controller,
+        reported every 1 ms.
+    t_end : float
+        Duration (s), a whole number of periods, the same for every run.
+    integrator : {"forward", "analog"}
+    x0 : array_like, shape (4,) or (N, 4), optional
+        Initial plant state(s) ``[x_r, v_r, x_e, v_e]``; default at rest at the origin.
+    workers : int, optional
+        Threads stepping the runs (default: the machine's cores, at most 4).
+    **options
+        The loop's further parts (:data:`forcepos.loop.LOOP_OPTIONS`), scalars or arrays of
+        shape (N,); every run must have the same states (e.g. ``actuator_lag`` all zero or all
+        positive).
+
+    Returns
+    -------
+    BatchResult
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from forcepos import paper, simulate_batch
+    >>> sc = paper.FIG9
+    >>> batch = simulate_batch(sc.controller(), k_E=[3e4, 1e5, 3e5], k_f=0.02, x_E=0.2,
+    ...                        x_d=0.202, f_d=0.0, t_end=5.0)
+    >>> batch.contact_count.tolist(), bool(batch.diverged.any())
+    ([22, 23, 23], False)
+    """
+    check_controller(ctl)
+    check_loop_options(options)
+    values = {"k_E": k_E, "k_f": k_f, "x_E": x_E, "x_d": x_d, "f_d": f_d, **options}
+    columns, N = _broadcast(values)
+    if x0 is not None:
+        x0 = np.asarray(x0, dtype=float) if not _is_bool_array(x0) else x0
+        if np.ndim(x0) == 2:
+            x0 = check_array_finite("x0", x0, shape=(N, 4))
+        else:
+            x0 = check_array_finite("x0", x0, shape=(4,))
+    workers = (
+        min(4, os.cpu_count() or 1)
+        if workers is None
+        else check_integer("workers", workers, minimum=1)
+    )
+    step = 1e-3 if T is None else T
+
+    def loop_of(i):
+        setting = {name: col[i] for name, col in columns.items()}
+        if "delay" in setting:
+            setting["delay"] = int(setting["delay"])
+        return Loop(ctl, **setting, T=T, integrator=integrator, output_step=step)
+
+    loops = [loop_of(i) for i in range(N)]  # checks every run's values (ValueError naming them)
+    names = loops[0].hybrid().names
+    for i, loop in enumerate(loops):
+        if loop.hybrid().names != names:
+            raise ValueError(
+                f"every run must have the same states; run 0 has {names[:-1]}, run {i} has "
+                f"{loop.hybrid().names[:-1]}: simulate runs with different parts in separate "
+                "batches"
+            )
+    d = len(names)
+    n = check_duration(t_end, loops[0].hybrid().period, d)
+    need = N * (n + 1) * bytes_per_sample(d)
+    if need > MEMORY_BUDGET:
+        most = max(1, MEMORY_BUDGET // ((n + 1) * bytes_per_sample(d)))
+        raise ValueError(
+            f"{N} runs of {n} samples need about {need / 2**30:.3g} GiB, more than "
+            f"{MEMORY_BUDGET / 2**30:g} GiB; at most {most} runs of this length per batch "
+            "(split the parameters into chunks)"
+        )
+    kernel.compiled(wait=True)
+    cap = max_events(d)
+    starts = [
+        initial_state(loop, None if x0 is None else x0[i] if x0.ndim == 2 else x0)
+        for i, loop in enumerate(loops)
+    ]
+    period = loops[0].hybrid().period
+    # Runs with the same sub-steps per mode share one call that builds their tables, in slices
+    # small enough that the tables of a slice stay within a few tens of MB.
+    balanced = [[balance(G) for G in loop.hybrid().flow] for loop in loops]
+    groups: dict = {}
+    for i, b in enumerate(balanced):
+        groups.setdefault(tuple(substeps(bs, period) for bs in b), []).append(i)
+    slices = []
+    for key, members in groups.items():
+        per_run = 8 * d * (4 * min(max(key), CHUNK) + 2 * (BLOCK + GRID + 40) * d)
+        size = max(1, min(64, _SLICE_BYTES // per_run))
+        slices += [members[a : a + size] for a in range(0, len(members), size)]
+    outputs: list = [None] * N
+    scales = np.empty(N)
+
+    def run_slice(members):
+        hybrids = [loops[i].hybrid() for i in members]
+        steppers = [Stepper.__new__(Stepper) for _ in members]
+        hvecs, h_tols = [], []
+        for st, h, i in zip(steppers, hybrids, members):
+            st.configure(h, starts[i][2])
+            hvecs.append(st.hvec)
+            h_tols.append(st.h_tol)
+        tables = build_tables(
+            np.stack([np.stack(h.flow) for h in hybrids]),
+            np.stack([np.stack(h.jump) for h in hybrids]),
+            period,
+            np.stack(hvecs),
+            hybrids[0].index("x_e"),
+            np.array(h_tols),
+            [balanced[i] for i in members],
+        )
+        for r, (st, i) in enumerate(zip(steppers, members)):
+            st.tables = tables.run(r)
+            z, s, scale = starts[i]
+            outputs[i] = st.run(z, s, n, DIVERGENCE_LIMIT * scale, cap, compiled=True)
+            scales[i] = scale
+
+    if workers > 1 and len(slices) > 1:
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            list(pool.map(run_slice, slices))
+    else:
+        for members in slices:
+            run_slice(members)
+    return BatchResult(
+        loops=loops,
+        parameters={name: col.copy() for name, col in columns.items()},
+        outputs=outputs,
+        scales=scales,
+        n=n,
+        period=loops[0].hybrid().period,
+    )
+
+
+def _is_bool_array(value) -> bool:
+    return np.asarray(value).dtype == bool
+
+
+def _broadcast(values: dict) -> tuple[dict, int]:
+    """Each parameter as a float array of the common length N (scalars repeated), or a
+    ValueError naming the parameter: not a number, not finite, not 1-D, or another length."""
+    lengths = {}
+    arrays = {}
+    for name, value in values.items():
+        arr = np.asarray(value)
+        if arr.dtype == bool or arr.dtype.kind not in "iuf":
+            raise ValueError(
+                f"{name} must be a finite real number or a 1-D array of them; got {value!r}"
+            )
+        if arr.ndim > 1:
+            raise ValueError(
+                f"{name} must be a number or an array of shape (N,); got shape {arr.shape}"
+            )
+        arr = arr.astype(float)
+        bad = np.flatnonzero(~np.isfinite(np.atleast_1d(arr)))
+        if len(bad):
+            where = f"{name}[{bad[0]}]" if arr.ndim else name
+            raise ValueError(
+                f"{where} must be a finite real number; got {np.atleast_1d(arr)[bad[0]]!r}"
+            )
+        if arr.ndim == 1:
+            lengths[name] = len(arr)
+        arrays[name] = arr
+    if len(set(lengths.values())) > 1:
+        described = ", ".join(f"{k} has {v}" for k, v in lengths.items())
+        raise ValueError(f"the parameter arrays must have the same length; {described}")
+    N = next(iter(lengths.values())) if lengths else 1
+    if N == 0:
+        names = ", ".join(lengths)
+        raise ValueError(f"a batch needs at least one run; {names} are empty (N = 0)")
+    return {k: np.broadcast_to(v, (N,)).astype(float) for k, v in arrays.items()}, N
+
+
+class BatchResult:
+    """Result of :func:`simulate_batch`: N runs at the same sample instants, with per-run summaries.
+
+    Per-run arrays have the run first; a run that diverged (or stopped at the event cap) has NaN
+    after its last sample (:attr:`t_end` gives it). ``batch[i]`` is the i-th run as a
+    :class:`~forcepos.simulation.result.SimulationResult` (with its dense output).
+
+    Attributes
+    ----------
+    t : ndarray, shape (n+1,)
+        Sample instants (s), common to all runs.
+    parameters : dict of str -> ndarray, shape (N,)
+        Every run's ``k_E, k_f, x_E, x_d, f_d`` and loop options.
+    x_e, f_e, u : ndarray, shape (N, n+1)
+        End-effector position (m), contact force (N) and actuator command (N) at the samples
+        (as :class:`SimulationResult`).
+    states : ndarray, shape (N, n+1, d)
+        Every state of each loop at the samples; :attr:`state_names` names them.
+    contact_times : list of ndarray
+        Each run's contact events (s); :attr:`contact_kinds` their kinds (``"make"``/``"break"``).
+    diverged : ndarray of bool, shape (N,)
+    messages : list of str
+    """
+
+    def __init__(self, *, loops, parameters, outputs, scales, n, period):
+        self._loops = loops
+        self._outputs = outputs
+        self._scales = scales
+        self.parameters = parameters
+        self.n_samples = n
+        hybrid = loops[0].hybrid()
+        self.state_names = hybrid.names[:-1]
+        N, d = len(loops), len(hybrid.names)
+        self.t = np.arange(n + 1) * period
+        states = np.full((N, n + 1, d - 1), np.nan)
+        u = np.full((N, n + 1), np.nan)
+        f_e = np.full((N, n + 1), np.nan)
+        i_h = hybrid.index("x_e")
+        held = loops[0].held_signals
+        for i, (loop, out) in enumerate(zip(loops, outputs)):
+            h = loop.hybrid()
+            pre = out["pre"]
+            m = len(pre)
+            states[i, :m] = pre[:, :-1] + h.offsets[:-1]
+            f_e[i, :m] = loop.k_E * np.maximum(pre[:, i_h] - h.barrier, 0.0)
+            if held:
+                u[i, :m] = out["post"][:, h.index("u" if "u" in held else held[0])]
+            else:
+                rows = np.stack(h.signals["u"])
+                u[i, :m] = np.einsum("kd,kd->k", pre, rows[out["sample_mode"].astype(int)])
+        self.states = states
+        self.x_e = states[:, :, i_h]
+        self.f_e = f_e
+        self.u = u
+        self.contact_times = [out["event_t"] for out in outputs]
+        self.contact_kinds = [
+            tuple("make" if m else "break" for m in out["event_mode"].tolist()) for out in outputs
+        ]
+        self.diverged = np.array([out["diverged"] for out in outputs])
+        self.stopped = np.array([out["capped"] for out in outputs])
+        self.t_end = np.array([(len(out["pre"]) - 1) * period for out in outputs])
+
+    def __len__(self) -> int:
+        return len(self._loops)
+
+    def __getitem__(self, i) -> SimulationResult:
+        """Run ``i`` as a :class:`SimulationResult`, the same as :func:`forcepos.simulate` gives."""
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
+            raise TypeError(f"a batch is indexed by run number (an integer); got {i!r}")
+        i = int(i) + (len(self) if i < 0 else 0)
+        if not 0 <= i < len(self):
+            raise IndexError(f"run {i} of a batch of {len(self)} runs")
+        loop = self._loops[i]
+        stepper = Stepper(loop.hybrid(), float(self._scales[i]))
+        return assemble(loop, stepper, self._outputs[i], DIVERGENCE_LIMIT * float(self._scales[i]))
+
+    def __iter__(self):
+        return (self[i] for i in range(len(self)))
+
+    # -- per run ---------------------------------------------------------------------------
+    @property
+    def loops(self) -> list:
+        """The :class:`~forcepos.loop.Loop` of each run."""
+        return list(self._loops)
+
+    @property
+    def messages(self) -> list:
+        """Each run's message, as :attr:`SimulationResult.message`."""
+        return [self[i].message for i in range(len(self))]
+
+    @functools.cached_property
+    def verdicts(self) -> list:
+        """Each run's linear verdict in permanent contact, as :attr:`SimulationResult.verdict`."""
+        return [loop_verdict(loop) for loop in self._loops]
+
+    @property
+    def stable(self) -> np.ndarray:
+        """Whether each run's loop is stable in permanent contact (its verdict), shape (N,)."""
+        return np.array([v.stable for v in self.verdicts])
+
+    @property
+    def final_state(self) -> np.ndarray:
+        """Each run's states at its last sample (:attr:`t_end`), shape (N, d)."""
+        last = np.round(self.t_end / (self.t[1] - self.t[0])).astype(int)
+        return self.states[np.arange(len(self)), last]
+
+    @functools.cached_property
+    def expected_force(self) -> np.ndarray:
+        """The steady contact force of eqs. (19)-(24) for each run's set points (N)."""
+        p = self.parameters
+        return np.array(
+            [
+                steady_state(x_d=xd, f_d=fd, x_E=xE, k_E=kE, k_f=kf).f_e
+                for kE, kf, xE, xd, fd in zip(p["k_E"], p["k_f"], p["x_E"], p["x_d"], p["f_d"])
+            ]
+        )
+
+    @property
+    def final_force_error(self) -> np.ndarray:
+        """``f_e(t_end) - f_ss`` (N) per run, ``f_ss`` the steady force of eqs. (19)-(24);
+        NaN for a run that did not complete."""
+        last = self.f_e[:, -1] - self.expected_force
+        return np.where(self.completed, last, np.nan)
+
+    @property
+    def completed(self) -> np.ndarray:
+        """Whether each run reached ``t_end`` (did not diverge, was not stopped), shape (N,)."""
+        return ~(self.diverged | self.stopped)
+
+    @property
+    def peak_force(self) -> np.ndarray:
+        """The largest contact force at the samples (N) per run (impacts peak between samples:
+        ``batch[i].dense()`` resolves them)."""
+        return np.nanmax(self.f_e, axis=1)
+
+    @property
+    def contact_count(self) -> np.ndarray:
+        """Number of contacts made (``"make"`` events) per run, shape (N,)."""
+        return np.array([kinds.count("make") for kinds in self.contact_kinds])
+
+    @property
+    def event_count(self) -> np.ndarray:
+        """Number of contact events (makes and breaks) per run, shape (N,)."""
+        return np.array([len(t) for t in self.contact_times])
+
+    @property
+    def last_contact_time(self) -> np.ndarray:
+        """The instant of each run's last contact event (s), NaN for a run without any."""
+        return np.array([t[-1] if len(t) else math.nan for t in self.contact_times])
+
+    def bouncing_within(self, window: float = SETTLE_WINDOW) -> np.ndarray:
+        """Sustained bouncing: a contact made and broken again within the last ``window``
+        seconds of the run (at least one ``"make"`` and one ``"break"`` event in
+        ``(t_end - window, t_end]``), or a run that did not complete. Shape (N,)."""
+        window = check_real("window", window)
+        out = np.empty(len(self), dtype=bool)
+        for i, (times, kinds) in enumerate(zip(self.contact_times, self.contact_kinds)):
+            late = [k for t, k in zip(times.tolist(), kinds) if t > self.t_end[i] - window]
+            out[i] = ("make" in late and "break" in late) or not self.completed[i]
+        return out
+
+    def settled_within(self, window: float = SETTLE_WINDOW, force_tol=None) -> np.ndarray:
+        """Settled: the run completed, made no contact event in its last ``window`` seconds,
+        and the contact force stayed within ``force_tol`` (N) of the steady force of
+        eqs. (19)-(24) at every sample of that window. ``force_tol`` defaults to 1 % of the
+        steady force, at least 1e-3 N. Shape (N,)."""
+        window = check_real("window", window)
+        f_ss = self.expected_force
+        tol = np.maximum(0.01 * np.abs(f_ss), 1e-3) if force_tol is None else force_tol
+        late = self.t > self.t[-1] - window
+        err = np.abs(self.f_e[:, late] - f_ss[:, None]).max(axis=1)
+        quiet = np.array(
+            [not np.any(t > self.t[-1] - window) for t in self.contact_times], dtype=bool
+        )
+        return self.completed & quiet & (err <= tol)
+
+    @property
+    def bouncing(self) -> np.ndarray:
+        """:meth:`bouncing_within` the last :data:`SETTLE_WINDOW` second."""
+        return self.bouncing_within()
+
+    @property
+    def settled(self) -> np.ndarray:
+        """:meth:`settled_within` the last :data:`SETTLE_WINDOW` second."""
+        return self.settled_within()
+
+    def summary(self) -> dict:
+        """The per-run summaries with the parameters, as columns (dict of arrays, one row per
+        run): what a Monte Carlo tabulates."""
+        return {
+            **self.parameters,
+            "completed": self.completed,
+            "diverged": self.diverged,
+            "stable": self.stable,
+            "settled": self.settled,
+            "bouncing": self.bouncing,
+            "final_force_error": self.final_force_error,
+            "peak_force": self.peak_force,
+            "contact_count": self.contact_count,
+            "last_contact_time": self.last_contact_time,
+        }
+
+    def __repr__(self) -> str:
+        return (
+            f"BatchResult({len(self)} runs, {self.n_samples} samples each, "
+            f"{int(self.diverged.sum())} diverged, {int(self.event_count.sum())} contact events)"
+        )
