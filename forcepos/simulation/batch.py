@@ -222,9 +222,8 @@ def _broadcast(values: dict) -> tuple[dict, int]:
         bad = np.flatnonzero(~np.isfinite(np.atleast_1d(arr)))
         if len(bad):
             where = f"{name}[{bad[0]}]" if arr.ndim else name
-            raise ValueError(
-                f"{where} must be a finite real number; got {np.atleast_1d(arr)[bad[0]]!r}"
-            )
+            value = float(np.atleast_1d(arr)[bad[0]])
+            raise ValueError(f"{where} must be a finite real number; got {value!r}")
         if arr.ndim == 1:
             lengths[name] = len(arr)
         arrays[name] = arr
