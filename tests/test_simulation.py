@@ -11,6 +11,7 @@ from scipy.optimize import minimize_scalar
 import forcepos
 from forcepos import design_position_controller, max_force_gain, paper, simulate, steady_state
 from forcepos.simulation import DIVERGENCE_LIMIT, MAX_SAMPLES
+from forcepos.simulation.run import bytes_per_sample
 
 SIM_KEYS = ("k_E", "k_f", "x_E", "x_d", "f_d", "T", "t_end")
 
@@ -464,3 +465,83 @@ def test_the_simulated_loop_is_the_analysed_one(integrator):
     xq = [loop.index(n) for n in ("x_r", "v_r", "x_e", "v_e", "q")]
     np.testing.assert_allclose(S[np.ix_(xq, xq)], M, rtol=1e-12, atol=1e-12 * np.abs(M).max())
     assert np.all(S[np.ix_(xq, [loop.index("u"), loop.index("one")])] == 0)
+
+
+# ----------------------------------------------------------------------------- stiff contact, memory
+@pytest.mark.parametrize("k_E", [1e8, 1e9, 1e10])
+def test_stiff_barrier_matches_both_references_at_the_contact_instants(k_E):
+    # Fig. 8 with a steel-like barrier (k_f k_E = 2000 as in the report) through its first
+    # impacts (the loop is unstable as sampled, so the bouncing that follows amplifies rounding
+    # differences). Measured: 5.4e-14 to 5.8e-14 s against the extended-precision solution,
+    # 1.3e-11 to 7.1e-11 s against DOP853 at rtol 1e-12.
+    ctl = paper.controller(1)
+    kw = dict(k_E=k_E, k_f=2000 / k_E, x_E=0.2, x_d=0.202, f_d=0.0, T=0.01, t_end=1.4)
+    run = simulate(ctl, **kw)
+    t, xe, ev, kinds = reference_extended(ctl, **kw)
+    assert len(run.contact_times) == len(ev) == 4 and list(run.contact_kinds) == kinds
+    assert np.max(np.abs(run.contact_times - ev.astype(float))) <= 1e-12
+    assert np.max(np.abs(run.x_e - xe)) <= 1e-14
+    _, xe_ivp, ev_ivp, kinds_ivp = reference(ctl, rtol=1e-12, atol=1e-15, **kw)
+    assert kinds_ivp == kinds and np.max(np.abs(run.contact_times - ev_ivp)) <= 1e-9
+    assert np.max(np.abs(run.x_e - xe_ivp)) <= 1e-11
+
+
+def _peak_bytes(fn):
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        out = fn()
+        return out, tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def test_memory_is_bounded_whatever_the_stiffness():
+    # Issue 10: k_E = 1e9 peaked at 790 MB and k_E = 1e10 ended in MemoryError (per-sub-step
+    # tables growing with the stiffness). Now the tables take a few MB and the rest is
+    # proportional to the samples and events returned (measured: 3.4 MB for k_E = 1e10).
+    ctl = paper.controller(1)
+    peaks = {}
+    for k_E in (1e5, 1e10):
+        run, peaks[k_E] = _peak_bytes(
+            lambda k_E=k_E: simulate(ctl, **{**paper.FIG8, "k_E": k_E, "k_f": 2000 / k_E})
+        )
+        assert run.message.startswith("completed: 5 s")
+        d = len(run.state_names) + 1
+        outputs = bytes_per_sample(d) * (len(run.t) + len(run.contact_times))
+        assert peaks[k_E] <= outputs + 8 * 2**20, (k_E, peaks[k_E], outputs)
+    assert peaks[1e10] < 200 * 2**20
+    # a long run: the peak follows the model of bytes_per_sample (50,000 samples)
+    run, peak = _peak_bytes(lambda: simulate(ctl, **{**paper.FIG9, "t_end": 500.0}))
+    assert len(run.t) == 50_001
+    assert peak <= bytes_per_sample(7) * 50_001 + 4 * 2**20
+    # a slow controller (T = 1 s, 3072 sub-steps per sample in contact at k_E = 1e8)
+    run, peak = _peak_bytes(
+        lambda: simulate(ctl, k_E=1e8, k_f=0.0, x_E=0.05, x_d=0.06, f_d=0.0, T=1.0, t_end=10.0)
+    )
+    assert peak < 16 * 2**20
+
+
+def test_a_far_barrier_costs_no_digits():
+    # Issue 10: x_E = 1e12 (never touched) shifted x_e by 1.2 mm through loss of precision; the
+    # run must be the free motion (k_E = 0) to rounding.
+    ctl = paper.controller(1)
+    far = simulate(ctl, **{**paper.FIG8, "x_E": 1e12})
+    free = simulate(ctl, **{**paper.FIG8, "k_E": 0.0})
+    assert len(far.contact_times) == 0 and np.all(far.f_e == 0)
+    assert np.max(np.abs(far.x_e - free.x_e)) <= 1e-15
+    assert far.loop.position_origin() == 0.202 and free.loop.position_origin() == 0.2
+
+
+def test_the_python_fallback_is_the_compiled_kernel(monkeypatch):
+    # Before numba has compiled the kernel (or without numba) the same functions run as plain
+    # Python: the same numbers, to the last bit.
+    from forcepos.simulation import kernel
+
+    sc = paper.FIG9
+    compiled = simulate(sc.controller(), **{**sc, "t_end": 3.0})
+    monkeypatch.setattr(kernel, "compiled", lambda wait=True: None)
+    plain = simulate(sc.controller(), **{**sc, "t_end": 3.0})
+    np.testing.assert_array_equal(plain.states, compiled.states)
+    np.testing.assert_array_equal(plain.contact_times, compiled.contact_times)
