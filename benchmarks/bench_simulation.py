@@ -6,7 +6,9 @@ Fig. 8: 5 s, T = 10 ms, k_E = 1e5, about 50 contact events. Prints, from one run
 - the solve_ivp reference (DOP853 with event location and restarts, tests/reference.py) at
   several tolerances: its median time on Fig. 8, the ratio to ours (target >= 100x at equal or
   better accuracy), and its accuracy next to ours;
-- the cost per simulated second for t_end = 5, 10, 20, 40 s (linear in t_end).
+- the cost per simulated second for t_end = 5, 10, 20, 40 s (linear in t_end);
+- stiff barriers: Fig. 8 with k_E = 1e5 .. 1e10 (k_f k_E = 2000): time, contact events, time
+  per contact event and peak memory (tracemalloc) of each run (issue 10: peak < 200 MB at 1e10).
 
 Accuracy is measured on Fig. 9 (45 contact events, stable; Fig. 8's loop is unstable as sampled
 and amplifies rounding-level differences, so errors there say more about the loop than about the
@@ -30,16 +32,18 @@ from _timing import median_time  # noqa: E402
 from reference import reference, reference_extended  # noqa: E402
 
 from forcepos import paper, simulate  # noqa: E402
+from forcepos.simulation import kernel  # noqa: E402
 
 
 def main():
     warnings.simplefilter("ignore", UserWarning)  # scipy clips rtol below 2.2e-14
+    kernel.compiled(wait=True)  # numba's cached kernel (compiled on the first run)
     sc8, sc9 = paper.FIG8, paper.FIG9
     ctl8, ctl9 = sc8.controller(), sc9.controller()
     run8 = simulate(ctl8, **sc8)
     ours = median_time(lambda: simulate(ctl8, **sc8), 31)
     print(f"Fig. 8: {len(run8.contact_times)} contact events, {len(run8.t) - 1} samples")
-    print(f"  forcepos.simulate: median {ours * 1e3:.2f} ms (target <= 5 ms)")
+    print(f"  forcepos.simulate: median {ours * 1e3:.2f} ms (target <= 1.5 ms)")
     _, xe_true, ev_true, _ = reference_extended(ctl9, **sc9)
     ev_true = ev_true.astype(float)
 
@@ -85,5 +89,26 @@ def main():
         )
 
 
+def stiff():
+    import tracemalloc
+
+    kernel.compiled(wait=True)
+    ctl = paper.FIG8.controller()
+    print("  stiff barriers, Fig. 8 with k_f k_E = 2000 (5 s):")
+    for k_E in (1e5, 1e6, 1e7, 1e8, 1e9, 1e10):
+        kw = {**paper.FIG8, "k_E": k_E, "k_f": 2000 / k_E}
+        t = median_time(lambda kw=kw: simulate(ctl, **kw), 3)
+        tracemalloc.start()
+        run = simulate(ctl, **kw)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        n = len(run.contact_times)
+        print(
+            f"    k_E = {k_E:7.0e}: {t * 1e3:8.1f} ms, {n:5d} contact events, "
+            f"{t / n * 1e6:6.1f} us per event, peak {peak / 2**20:5.1f} MiB"
+        )
+
+
 if __name__ == "__main__":
+    stiff()
     main()
