@@ -413,6 +413,9 @@ def test_bad_controller_and_times_for_dense_output():
         run.state_at([0.5])
     with pytest.raises(ValueError, match="t must be a number or a 1-D array of times"):
         run.state_at([[0.01, 0.02]])
+    for bad in (["0.05"], [True], "0.05"):
+        with pytest.raises(ValueError, match="t must be a number or a 1-D array of times"):
+            run.state_at(bad)
     with pytest.raises(ValueError, match="points_per_sample must be an integer >= 1; got 2.5"):
         run.dense(2.5)
     assert MAX_SAMPLES == 4_000_000  # 2 GiB for the report's loop (issue 10)

@@ -24,7 +24,16 @@ from .run import (
     initial_state,
     max_events,
 )
-from .stepper import BLOCK, CHUNK, GRID, Stepper, balance, build_tables, substeps
+from .stepper import (
+    BLOCK,
+    CHUNK,
+    GRID,
+    Stepper,
+    balance,
+    build_tables,
+    run_output,
+    substeps,
+)
 
 __all__ = ["simulate_batch", "BatchResult", "SCENARIO_PARAMETERS", "SETTLE_WINDOW"]
 
@@ -120,17 +129,11 @@ def simulate_batch(
             setting["delay"] = int(setting["delay"])
         return Loop(ctl, **setting, T=T, integrator=integrator, output_step=step)
 
-    loops = [loop_of(i) for i in range(N)]  # checks every run's values (ValueError naming them)
-    names = loops[0].hybrid().names
-    for i, loop in enumerate(loops):
-        if loop.hybrid().names != names:
-            raise ValueError(
-                f"every run must have the same states; run 0 has {names[:-1]}, run {i} has "
-                f"{loop.hybrid().names[:-1]}: simulate runs with different parts in separate "
-                "batches"
-            )
+    first = loop_of(0)
+    names = first.hybrid().names
     d = len(names)
-    n = check_duration(t_end, loops[0].hybrid().period, d)
+    period = first.hybrid().period
+    n = check_duration(t_end, period, d)
     need = N * (n + 1) * bytes_per_sample(d)
     if need > MEMORY_BUDGET:
         most = max(1, MEMORY_BUDGET // ((n + 1) * bytes_per_sample(d)))
@@ -139,63 +142,116 @@ def simulate_batch(
             f"{MEMORY_BUDGET / 2**30:g} GiB; at most {most} runs of this length per batch "
             "(split the parameters into chunks)"
         )
-    kernel.compiled(wait=True)
+    many = kernel.compiled_many()
     cap = max_events(d)
-    starts = [
-        initial_state(loop, None if x0 is None else x0[i] if x0.ndim == 2 else x0)
-        for i, loop in enumerate(loops)
-    ]
-    period = loops[0].hybrid().period
-    # Runs with the same sub-steps per mode share one call that builds their tables, in slices
-    # small enough that the tables of a slice stay within a few tens of MB.
-    balanced = [[balance(G) for G in loop.hybrid().flow] for loop in loops]
-    groups: dict = {}
-    for i, b in enumerate(balanced):
-        groups.setdefault(tuple(substeps(bs, period) for bs in b), []).append(i)
-    slices = []
-    for key, members in groups.items():
-        per_run = 8 * d * (4 * min(max(key), CHUNK) + 2 * (BLOCK + GRID + 40) * d)
-        size = max(1, min(64, _SLICE_BYTES // per_run))
-        slices += [members[a : a + size] for a in range(0, len(members), size)]
+    loops: list = [None] * N
     outputs: list = [None] * N
     scales = np.empty(N)
 
-    def run_slice(members):
-        hybrids = [loops[i].hybrid() for i in members]
-        steppers = [Stepper.__new__(Stepper) for _ in members]
-        hvecs, h_tols = [], []
-        for st, h, i in zip(steppers, hybrids, members):
+    starts: dict = {}
+    balanced: dict = {}
+
+    def prepare(members):
+        """The chunk's loops (checking every run's values), initial states and balancing."""
+        for i in members:
+            loops[i] = first if i == 0 else loop_of(i)
+            if loops[i].hybrid().names != names:
+                raise ValueError(
+                    f"every run must have the same states; run 0 has {names[:-1]}, run {i} "
+                    f"has {loops[i].hybrid().names[:-1]}: simulate runs with different parts "
+                    "in separate batches"
+                )
+            starts[i] = initial_state(
+                loops[i], None if x0 is None else x0[i] if x0.ndim == 2 else x0
+            )
+            balanced[i] = [balance(G) for G in loops[i].hybrid().flow]
+
+    def run_group(group, starts, balanced):
+        hybrids = [loops[i].hybrid() for i in group]
+        steppers = [Stepper.__new__(Stepper) for _ in group]
+        for st, h, i in zip(steppers, hybrids, group):
             st.configure(h, starts[i][2])
-            hvecs.append(st.hvec)
-            h_tols.append(st.h_tol)
+        hvecs = np.stack([st.hvec for st in steppers])
+        h_tols = np.array([st.h_tol for st in steppers])
         tables = build_tables(
             np.stack([np.stack(h.flow) for h in hybrids]),
             np.stack([np.stack(h.jump) for h in hybrids]),
             period,
-            np.stack(hvecs),
+            hvecs,
             hybrids[0].index("x_e"),
-            np.array(h_tols),
-            [balanced[i] for i in members],
+            h_tols,
+            [balanced[i] for i in group],
         )
-        for r, (st, i) in enumerate(zip(steppers, members)):
-            st.tables = tables.run(r)
-            z, s, scale = starts[i]
-            outputs[i] = st.run(z, s, n, DIVERGENCE_LIMIT * scale, cap, compiled=True)
-            scales[i] = scale
+        R = len(group)
+        group_scales = np.array([starts[i][2] for i in group])
+        pre = np.empty((R, n + 1, d))
+        post = np.empty((R, n + 1, d))
+        smode = np.empty((R, n + 1), dtype=np.int8)
+        info = np.zeros((R, 4), dtype=np.int64)
+        args = (
+            np.stack([starts[i][0] for i in group]),
+            np.array([starts[i][1] for i in group], dtype=np.int64),
+            n,
+            DIVERGENCE_LIMIT * group_scales,
+            np.array([st.barrier for st in steppers]),
+            hvecs,
+            steppers[0].i_h,
+            steppers[0].i_xr,
+            h_tols,
+            float(period),
+            *tables.arguments(),
+            cap,
+            pre,
+            post,
+            smode,
+            info,
+        )
+        ev_t, ev_s, ev_z = (many or kernel.run_many)(*args)
+        at = 0
+        for r, i in enumerate(group):
+            n_done, status, mode, m = (int(v) for v in info[r])
+            events = (ev_t[at : at + m], ev_s[at : at + m], ev_z[at : at + m])
+            at += m
+            outputs[i] = run_output(pre[r], post[r], smode[r], n_done, status, mode, events, period)
+            scales[i] = group_scales[r]
 
-    if workers > 1 and len(slices) > 1:
+    # Runs with the same sub-steps per mode share one call that builds their tables and one call
+    # of the compiled kernel (a run's numbers do not depend on the others). The loops of the
+    # next chunk are assembled (Python, holding the GIL) while threads step the last ones (the
+    # compiled kernel releases it).
+    def slices_of(members):
+        groups: dict = {}
+        for i in members:
+            groups.setdefault(tuple(substeps(b, period) for b in balanced[i]), []).append(i)
+        for key, group in groups.items():
+            per_run = 8 * d * (4 * min(max(key), CHUNK) + 2 * (BLOCK + GRID + 40) * d)
+            size = max(1, _SLICE_BYTES // per_run)
+            yield from (group[a : a + size] for a in range(0, len(group), size))
+
+    chunk_size = 256 if workers == 1 else max(32, min(256, -(-N // (2 * workers))))
+    chunks = [range(a, min(N, a + chunk_size)) for a in range(0, N, chunk_size)]
+    if workers > 1 and N > 1:
         with ThreadPoolExecutor(max_workers=workers) as pool:
-            list(pool.map(run_slice, slices))
+            futures = []
+            for members in chunks:
+                prepare(members)
+                futures += [
+                    pool.submit(run_group, group, starts, balanced) for group in slices_of(members)
+                ]
+            for future in futures:
+                future.result()
     else:
-        for members in slices:
-            run_slice(members)
+        for members in chunks:
+            prepare(members)
+            for group in slices_of(members):
+                run_group(group, starts, balanced)
     return BatchResult(
         loops=loops,
         parameters={name: col.copy() for name, col in columns.items()},
         outputs=outputs,
         scales=scales,
         n=n,
-        period=loops[0].hybrid().period,
+        period=period,
     )
 
 

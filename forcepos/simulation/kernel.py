@@ -24,7 +24,9 @@ __all__ = [
     "CELL_CAP",
     "MAX_EVENTS_PER_CELL",
     "run",
+    "run_many",
     "compiled",
+    "compiled_many",
     "jit_status",
 ]
 
@@ -626,6 +628,97 @@ def run(
     return k, status, s, ev_t[:n_ev], ev_s[:n_ev], ev_z[:n_ev]
 
 
+def run_many(
+    z0,
+    s0,
+    n,
+    limit,
+    barrier,
+    hvec,
+    i_h,
+    i_xr,
+    h_tol,
+    T,
+    nsub,
+    dts,
+    chunk,
+    J,
+    S,
+    E,
+    P,
+    hrow,
+    floor,
+    powers,
+    rows,
+    rows_dt,
+    scal,
+    PJ,
+    PS,
+    block,
+    max_events,
+    pre,
+    post,
+    smode,
+    info,
+):
+    """:func:`run` for R runs in one call: every argument that differs between runs has the run
+    first (``z0`` (R, d), ``s0``, ``limit``, ``barrier``, ``h_tol`` (R,), the tables (R, ...),
+    ``pre``/``post`` (R, n+1, d), ``smode`` (R, n+1)). Fills ``info[r] = (samples done, status,
+    final mode, events)`` and returns every run's events one after the other (times, modes,
+    states)."""
+    R, d = z0.shape[0], z0.shape[1]
+    cap = 256
+    all_t, all_s, all_z = np.empty(cap), np.empty(cap, dtype=np.int8), np.empty((cap, d))
+    total = 0
+    for r in range(R):
+        k, status, mode, ev_t, ev_s, ev_z = run(
+            z0[r],
+            s0[r],
+            n,
+            limit[r],
+            barrier[r],
+            hvec[r],
+            i_h,
+            i_xr,
+            h_tol[r],
+            T,
+            nsub[r],
+            dts[r],
+            chunk[r],
+            J[r],
+            S[r],
+            E[r],
+            P[r],
+            hrow[r],
+            floor[r],
+            powers[r],
+            rows[r],
+            rows_dt[r],
+            scal[r],
+            PJ[r],
+            PS[r],
+            block[r],
+            max_events,
+            pre[r],
+            post[r],
+            smode[r],
+        )
+        m = ev_t.shape[0]
+        info[r, 0], info[r, 1], info[r, 2], info[r, 3] = k, status, mode, m
+        if total + m > all_t.shape[0]:
+            grow = max(2 * all_t.shape[0], total + m)
+            new_t, new_s, new_z = np.empty(grow), np.empty(grow, dtype=np.int8), np.empty((grow, d))
+            new_t[:total] = all_t[:total]
+            new_s[:total] = all_s[:total]
+            new_z[:total] = all_z[:total]
+            all_t, all_s, all_z = new_t, new_s, new_z
+        all_t[total : total + m] = ev_t
+        all_s[total : total + m] = ev_s
+        all_z[total : total + m] = ev_z
+        total += m
+    return all_t[:total], all_s[:total], all_z[:total]
+
+
 # ----------------------------------------------------------------------------- compilation
 _FUNCTIONS = (
     "_dot",
@@ -649,8 +742,9 @@ _FUNCTIONS = (
     "_cell_hit",
     "_record",
     "run",
+    "run_many",
 )
-_STATE = {"thread": None, "run": None, "error": None}
+_STATE = {"thread": None, "run": None, "many": None, "error": None}
 _LOCK = threading.Lock()
 
 
@@ -669,11 +763,18 @@ def _build():
             f = globals()[name]
             clone = types.FunctionType(f.__code__, namespace, name, f.__defaults__)
             namespace[name] = numba.njit(cache=True, nogil=True)(clone)
-        entry = namespace["run"]
-        entry(*_tiny_problem())  # compiles for the argument types every call uses
-        _STATE["run"] = entry
+        tiny = _tiny_problem()
+        namespace["run"](*tiny)  # compiles for the argument types every call uses
+        many = [np.asarray(a)[None] if i not in _SHARED else a for i, a in enumerate(tiny)]
+        namespace["run_many"](*many, np.zeros((1, 4), dtype=np.int64))
+        _STATE["many"] = namespace["run_many"]
+        _STATE["run"] = namespace["run"]
     except Exception as err:  # numba missing or unable to compile here: plain Python
         _STATE["error"] = err
+
+
+# the arguments of run() that run_many() shares between runs (the others get a run axis)
+_SHARED = (2, 6, 7, 9, 26)
 
 
 def _tiny_problem():
@@ -746,6 +847,11 @@ def compiled(wait: bool = True):
     if wait:
         thread.join()
     return _STATE["run"]
+
+
+def compiled_many():
+    """The compiled :func:`run_many` (waiting for it), or None where numba is not used."""
+    return _STATE["many"] if compiled(wait=True) is not None else None
 
 
 def jit_status() -> str:

@@ -115,7 +115,12 @@ class SimulationResult:
 
     def _z_at(self, t, component: int | None = None) -> np.ndarray:
         """Exact states at times ``t`` (all components, or just ``component`` of ``z``)."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
+        raw = np.asarray(t)
+        if raw.dtype == bool or raw.dtype.kind not in "iuf":
+            raise ValueError(
+                f"t must be a number or a 1-D array of times (s), real numbers; got {t!r}"
+            )
+        t = np.atleast_1d(raw.astype(float))
         if t.ndim != 1:
             raise ValueError(f"t must be a number or a 1-D array of times (s); got shape {t.shape}")
         if not np.all(np.isfinite(t)) or np.any((t < 0) | (t > self.t_end * (1 + 1e-12))):

@@ -23,6 +23,7 @@ __all__ = [
     "expm_stack",
     "substeps",
     "matrix_powers",
+    "run_output",
     "switching_row",
 ]
 
@@ -414,19 +415,26 @@ class Stepper:
             post,
             sample_mode,
         )
-        if status == kernel.CELL_CAP:
-            raise RuntimeError(
-                f"more than {kernel.MAX_EVENTS_PER_CELL} contact events in one sub-step"
-            )
-        keep = ev_t <= n_done * self.period * (1 + 1e-15)
-        return {
-            "pre": pre[: n_done + 1],
-            "post": post[: n_done + 1],
-            "sample_mode": sample_mode[: n_done + 1],
-            "event_t": ev_t[keep],
-            "event_mode": ev_s[keep],
-            "event_z": ev_z[keep],
-            "diverged": status == kernel.DIVERGED,
-            "capped": status == kernel.EVENT_CAP,
-            "mode": int(mode),
-        }
+        return run_output(
+            pre, post, sample_mode, n_done, status, mode, (ev_t, ev_s, ev_z), self.period
+        )
+
+
+def run_output(pre, post, sample_mode, n_done, status, mode, events, period) -> dict:
+    """The kernel's outputs of one run as a dict (the samples done, the events up to the
+    last of them, whether it diverged or reached the event cap), or a RuntimeError."""
+    if status == kernel.CELL_CAP:
+        raise RuntimeError(f"more than {kernel.MAX_EVENTS_PER_CELL} contact events in one sub-step")
+    ev_t, ev_s, ev_z = events
+    keep = ev_t <= n_done * period * (1 + 1e-15)
+    return {
+        "pre": pre[: n_done + 1],
+        "post": post[: n_done + 1],
+        "sample_mode": sample_mode[: n_done + 1],
+        "event_t": ev_t[keep],
+        "event_mode": ev_s[keep],
+        "event_z": ev_z[keep],
+        "diverged": status == kernel.DIVERGED,
+        "capped": status == kernel.EVENT_CAP,
+        "mode": int(mode),
+    }
