@@ -445,7 +445,6 @@ def run(
     rows_dt,
     scal,
     PJ,
-    PS,
     block,
     max_events,
     pre,
@@ -548,8 +547,9 @@ def run(
                     _matvec(S[s], z, zl)  # the whole sample: e^{G T} exactly
                 else:
                     _advance(P[s], E[s], z, N - c, zl, tmp)
-                for j in range(d):
-                    z[j] = zl[j]
+                if not from_block:
+                    for j in range(d):
+                        z[j] = zl[j]
                 break
             # the crossing: the state on the local polynomial, exactly on the surface
             tau = hit_cell * dt + hit_u * dt
@@ -602,11 +602,14 @@ def run(
         if status != COMPLETED:
             break
         # z: the state at the end of sample k, before the controller acts. Within a block of
-        # samples free of events (one mode) the states come from powers of the sample map
-        # applied to the block's first state, so that rounding does not build up sample by
-        # sample (an integrator's small increments would drift); a block restarts after an event.
-        if from_block:
-            _matvec(PS[s, k - blk_k], blk_z, z)
+        # samples free of events (one mode) the states after the jumps come from powers of the
+        # sample map applied to the block's first state, so that rounding does not build up
+        # sample by sample (an integrator's small increments would drift); a block restarts
+        # after an event.
+        if from_block:  # z is still the sample's first state, from the block
+            _matvec(S[s], z, zl)
+            for j in range(d):
+                z[j] = zl[j]
         if not (abs(z[i_xr] - barrier) <= limit and abs(z[i_h] - barrier) <= limit):
             status = DIVERGED  # also catches inf and nan
             break
@@ -653,7 +656,6 @@ def run_many(
     rows_dt,
     scal,
     PJ,
-    PS,
     block,
     max_events,
     pre,
@@ -696,7 +698,6 @@ def run_many(
             rows_dt[r],
             scal[r],
             PJ[r],
-            PS[r],
             block[r],
             max_events,
             pre[r],
@@ -774,7 +775,7 @@ def _build():
 
 
 # the arguments of run() that run_many() shares between runs (the others get a run axis)
-_SHARED = (2, 6, 7, 9, 26)
+_SHARED = (2, 6, 7, 9, 25)
 
 
 def _tiny_problem():
@@ -815,7 +816,6 @@ def _tiny_problem():
         rows.copy(),
         np.ones((2, 4)),
         np.stack([np.stack([eye, eye]), np.stack([eye, eye])]),
-        np.stack([eye[None], eye[None]]),
         np.array([1, 1], dtype=np.int64),
         1000,
         np.empty((3, d)),

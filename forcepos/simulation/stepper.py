@@ -41,7 +41,7 @@ GRID = 64
 
 #: Most samples stepped by powers of the sample map from one state (a block of samples free
 #: of events); the block then restarts from its last state.
-BLOCK = 64
+BLOCK = 32
 
 #: Below this many sub-steps in a run, a call made while the compiled kernel is still being
 #: built (or loaded from numba's cache) runs the same kernel as plain Python instead of waiting.
@@ -175,8 +175,8 @@ class ModeTables:
     ``floor[s, i] = |e^{G i dt}|^T bend`` (the chord test's floor, from ``|z|`` at the chunk's
     start); ``powers[s, k] = G^k/k!``; ``rows[s, k] = hvec G^k/k!`` (Taylor coefficients of h)
     and ``rows_dt`` the same times ``dt^k``; ``scal[s] = (max 1/scale, c_norm, ||G_b||,
-    remainder factor of a whole sub-step)``; ``PJ[s, j] = (J S)^j`` and ``PS[s, j] = S (J S)^j``
-    for blocks of up to ``block[s]`` event-free samples. Memory:
+    remainder factor of a whole sub-step)``; ``PJ[s, j] = (J S)^j`` for blocks of up to
+    ``block[s]`` event-free samples. Memory:
     ``O(CHUNK d + (BLOCK + log2(nsub)) d^2)`` per mode, a few MB at most.
     """
 
@@ -205,7 +205,6 @@ class ModeTables:
             self.rows_dt,
             self.scal,
             self.PJ,
-            self.PS,
             self.block,
         )
 
@@ -299,9 +298,8 @@ def build_tables(flows, jumps, period: float, hvec, i_h: int, h_tol, balanced=No
         fl = np.abs(grid[:-1]).transpose(0, 1, 3, 2) @ bend[None, :, :, None]
         floor[:, s, : chunk[s]] = fl[..., 0].transpose(1, 0, 2)
     # Powers of the sample map (jump, then the sample's flow) for blocks of event-free samples:
-    # post-jump states (J S)^j w and pre-jump states S (J S)^j w from a block's first state w.
+    # the post-jump states (J S)^j w from a block's first state w.
     PJ = matrix_powers(Js @ S, BLOCK + 1)  # (BLOCK + 1, R, m, d, d)
-    PS = S[None] @ PJ[:-1]
     finite = np.isfinite(PJ).all(axis=(3, 4))  # (BLOCK + 1, R, m)
     first_bad = np.argmin(finite, axis=0)
     block = np.where(finite.all(axis=0), BLOCK, np.maximum(1, first_bad - 1)).astype(np.int64)
@@ -320,7 +318,6 @@ def build_tables(flows, jumps, period: float, hvec, i_h: int, h_tol, balanced=No
         rows_dt=rows_dt,
         scal=scal,
         PJ=np.ascontiguousarray(PJ.transpose(1, 2, 0, 3, 4)),
-        PS=np.ascontiguousarray(PS.transpose(1, 2, 0, 3, 4)),
         block=block,
     )
     return tables.run(0) if single else tables
