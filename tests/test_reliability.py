@@ -6,10 +6,9 @@ says why), or the correct value from an independent computation written here (ei
 sample-to-sample matrix written from SPEC's equations, with its exponential in extended
 precision from tests/reference.py; exact rational arithmetic for the steady states).
 
-The simulation's own items of issue 10 (bounded memory for stiff contact, the MAX_SAMPLES cap,
-the "(50 steps)" message, ``state_at`` taking strings) belong to the simulation engine
-(forcepos/simulation/*, the "stepper" work); their rows are marked xfail(strict=False) with that
-reason, so that they pass once it lands.
+The simulation's own items of issue 10 (bounded memory for stiff contact, the stiff runs
+against the references, the far barrier) are tested in tests/test_simulation.py; the
+"(50 steps)" message and ``state_at`` taking strings are rows here.
 """
 
 import dataclasses
@@ -431,17 +430,14 @@ def test_execute_refuses_a_path_that_is_not_a_notebook(tmp_path, capsys, path, m
 
 
 # ----------------------------------------------------------------------------- the simulation's
-STEPPER = "the simulation engine's part of issue 10 (forcepos/simulation/*, the stepper work)"
 
 
-@pytest.mark.xfail(strict=False, reason=STEPPER)
 def test_state_at_refuses_strings():
     run = forcepos.simulate(paper.FIG9.controller(), **{**paper.FIG9, "t_end": 0.1})
     with pytest.raises(ValueError, match="t must be"):
         run.state_at(["0.05"])
 
 
-@pytest.mark.xfail(strict=False, reason=STEPPER)
 def test_t_end_message_does_not_round_the_step_count_to_a_whole_number():
     # t_end = 0.5000001 s at T = 10 ms is 50.00001 steps, printed as "(50 steps)"
     with pytest.raises(ValueError) as e:

@@ -527,10 +527,13 @@ def test_memory_is_bounded_whatever_the_stiffness():
 
 
 def test_a_far_barrier_costs_no_digits():
-    # Issue 10: x_E = 1e12 (never touched) shifted x_e by 1.2 mm through loss of precision; the
-    # run must be the free motion (k_E = 0) to rounding.
+    # Issue 10: x_E = 1e12 (never touched) shifted x_e by 1.2 mm through loss of precision (it
+    # is now outside the envelope's positions, refused); at the envelope's edge, 1e4 m, the run
+    # must be the free motion (k_E = 0) to rounding.
     ctl = paper.controller(1)
-    far = simulate(ctl, **{**paper.FIG8, "x_E": 1e12})
+    with pytest.raises(ValueError, match="outside the validity envelope"):
+        simulate(ctl, **{**paper.FIG8, "x_E": 1e12})
+    far = simulate(ctl, **{**paper.FIG8, "x_E": 1e4})
     free = simulate(ctl, **{**paper.FIG8, "k_E": 0.0})
     assert len(far.contact_times) == 0 and np.all(far.f_e == 0)
     assert np.max(np.abs(far.x_e - free.x_e)) <= 1e-15
