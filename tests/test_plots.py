@@ -497,10 +497,14 @@ def test_root_locus_grid_puts_each_zoom_under_its_locus(loci):
             f"{heading}, k_E = 100,000 N/m\nk_f k_E = 0 - {rl.gains[-1]:,.0f}"
         )
         assert zoom.ax.get_title() == "near the origin"
-        assert (full.ax.get_legend() is not None) == (j == 0)
+        assert full.ax.get_legend() is None  # one legend for the grid, below it
         assert full.ax.get_xlim() == pytest.approx(plots.root_locus_limits(rl, current)[0])
         extent = plots.root_locus_zoom_extent(rl)
         assert zoom.ax.get_ylim() == pytest.approx((-extent, extent))
         assert_points(full.current, current if current is not None else [])
+    (legend,) = fig.legends
+    labels = [t.get_text() for t in legend.get_texts()]
+    assert labels[:2] == ["critical branch (crosses at the bound)", "poles of Go (g = 0)"]
+    assert "stability bound" in labels and "closed loop at current g" in labels
     fig, artists = plots.plot_root_locus_grid([("one", loci[1], None)], figsize=(4.0, 8.0))
     assert len(fig.axes) == 2 and len(artists) == 1

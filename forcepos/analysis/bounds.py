@@ -20,6 +20,7 @@ __all__ = [
     "max_force_gain",
     "axis_crossings",
     "unit_circle_crossings",
+    "tustin_polynomial",
     "SCAN_RTOL",
 ]
 
@@ -99,18 +100,26 @@ def unit_circle_crossings(M0: np.ndarray, M1: np.ndarray, T: float):
     is where ``det(I + M(g)) = 0``.
     """
     eye = np.eye(len(M0))
-
-    def q(M):
-        W = np.linalg.solve(eye + M, M - eye) * (2.0 / T)
-        return np.linalg.det(eye + M) * np.poly(W).real
-
-    Q0 = q(M0)
-    dQ = q(M1) - Q0
+    Q0 = tustin_polynomial(M0, T)
+    dQ = tustin_polynomial(M1, T) - Q0
     crossings = [(g, 2.0 * math.atan(nu * T / 2.0)) for g, nu in axis_crossings(Q0, dQ)]
     d0, d1 = np.linalg.det(eye + M0), np.linalg.det(eye + M1)
     if d1 != d0:
         crossings.append((float(-d0 / (d1 - d0)), math.pi))
     return crossings
+
+
+def tustin_polynomial(M: np.ndarray, T: float) -> np.ndarray:
+    """``Q(w) = det(I + M) det(wI - W)``, ``W = (2/T)(I + M)^-1 (M - I)``: ``det(zI - M)`` in ``w``.
+
+    Under the Tustin map ``z = (1 + wT/2)/(1 - wT/2)``,
+    ``det(zI - M) = (T/2)^n Q(w) / (1 - wT/2)^n``: the unit circle of ``z`` is the imaginary axis
+    of ``w``. Built from the eigenvalues of ``W`` (see :func:`unit_circle_crossings`); highest
+    power first.
+    """
+    eye = np.eye(len(M))
+    W = np.linalg.solve(eye + M, M - eye) * (2.0 / T)
+    return np.linalg.det(eye + M) * np.poly(W).real
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Root loci of the force loop in ``g = k_f k_E`` (Figs. 6, 7): smooth branches, the exact crossing and breakaway points."""
+"""Root loci of the force loop in ``g = k_f k_E`` (Figs. 6, 7), s-plane and sampled z-plane: smooth branches, the exact crossing and breakaway points."""
 
 from __future__ import annotations
 
@@ -6,15 +6,53 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import eigvals
 
 from .._assign import match_roots
 from .._checks import check_controller, check_integer, check_positive
 from .._poly import pmul, psub, strip
 from .bounds import ForceGainBound, loop_gain_bound
 from .loops import analysis_loop
+from .margins import rank_one_factors
 from .roots import polished
 
-__all__ = ["RootLocus", "root_locus", "loop_root_locus", "batched_roots"]
+__all__ = [
+    "RootLocus",
+    "Asymptotes",
+    "root_locus",
+    "loop_root_locus",
+    "batched_roots",
+    "refine_branches",
+    "transmission_zeros",
+]
+
+
+@dataclass(frozen=True)
+class Asymptotes:
+    """Where the branches of a root locus go as ``g -> inf``: ``count`` of them, at ``angles``.
+
+    With ``n`` poles and ``m`` finite zeros, ``n - m`` branches leave along straight lines from
+    the ``centroid`` ``(sum p - sum z)/(n - m)`` at angles ``(2k + 1) 180/(n - m)`` degrees
+    (positive high-frequency gain). Three or more of them always reach the unstable region, so
+    every constant gain destabilizes the loop eventually.
+
+    Attributes
+    ----------
+    poles, zeros : int
+        ``n`` and ``m``.
+    count : int
+        ``n - m``.
+    centroid : float
+        Where the asymptotes meet (1/s in the s-plane; dimensionless in the z-plane).
+    angles : tuple of float
+        Their angles (degrees), in ``[0, 360)``.
+    """
+
+    poles: int
+    zeros: int
+    count: int
+    centroid: float
+    angles: tuple
 
 
 @dataclass(frozen=True)
@@ -30,12 +68,20 @@ class RootLocus:
     poles : ndarray, shape (5,)
         Open-loop poles (``g = 0``): the poles of ``Go``.
     zeros : ndarray
-        Finite zero of ``Go`` (``-k_s/c_s``), where one branch ends.
+        Finite zero of ``Go`` (``-k_s/c_s``), where one branch ends; z-plane: the finite zeros
+        of ``c^T (zI - M0)^-1 b`` (:func:`transmission_zeros`).
     bound : ForceGainBound
-        The continuous-time bound; its ``g_max`` is among ``gains`` when in range.
+        The bound of the same loop (continuous or sampled); its ``g_max`` is among ``gains``
+        when in range.
     breakaway : ndarray
-        Real-axis break-in/breakaway points inside the range (1/s).
+        Real-axis break-in/breakaway points inside the range (1/s; empty in the z-plane).
     k_E : float
+    T : float or None
+        ``None`` for the s-plane locus (1/s); the sampling period (s) for the z-plane locus of the
+        sampled loop (roots dimensionless, ``poles`` the eigenvalues of ``M(0)``).
+    leading_sign : float
+        Sign of the open loop's high-frequency gain (``+1`` for ``Go``), which sets the
+        asymptotes' angles.
     """
 
     gains: np.ndarray
@@ -45,6 +91,49 @@ class RootLocus:
     bound: ForceGainBound
     breakaway: np.ndarray
     k_E: float
+    T: float | None = None
+    leading_sign: float = 1.0
+
+    @property
+    def plane(self) -> str:
+        """``"s"`` for the continuous-time loop, ``"z"`` for the sampled one."""
+        return "s" if self.T is None else "z"
+
+    def crossing_points(self) -> np.ndarray:
+        """Where the critical roots cross the stability boundary at ``bound.g_max``.
+
+        ``+-j omega`` (s-plane) or ``exp(+-j omega T)`` (z-plane); one point for a real
+        crossing; empty when the bound is 0, infinite or beyond the locus's range.
+        """
+        b = self.bound
+        if not (0.0 < b.g_max <= self.gains[-1]) or not math.isfinite(b.omega):
+            return np.empty(0, complex)
+        s = np.array([1j * b.omega] if b.omega == 0.0 else [1j * b.omega, -1j * b.omega])
+        if self.T is None:
+            return s
+        z = np.exp(s * self.T)
+        return z[:1] if b.omega * self.T in (0.0, math.pi) else z
+
+    @property
+    def critical_branches(self) -> tuple:
+        """Indices of the branches that cross the stability boundary at ``bound.g_max``."""
+        points = self.crossing_points()
+        if not points.size:
+            return ()
+        k = int(np.argmin(np.abs(self.gains - self.bound.g_max)))
+        return tuple(sorted({int(np.argmin(np.abs(self.roots[k] - p))) for p in points}))
+
+    @property
+    def asymptotes(self) -> Asymptotes:
+        """The :class:`Asymptotes` of the locus (from its poles and finite zeros)."""
+        n, m = len(self.poles), len(self.zeros)
+        count = n - m
+        centroid = (
+            float((np.sum(self.poles) - np.sum(self.zeros)).real / count) if count else math.nan
+        )
+        odd = 1 if self.leading_sign > 0 else 0  # 1 + g K/s^r = 0: s^r = -g K
+        angles = tuple(float((2 * k + odd) * 180.0 / count) for k in range(count))
+        return Asymptotes(poles=n, zeros=m, count=count, centroid=centroid, angles=angles)
 
 
 def batched_roots(P, N, gains):
@@ -63,12 +152,14 @@ def root_locus(
     k_E: float,
     g_max: float | None = None,
     *,
+    T: float | None = None,
+    integrator: str = "forward",
     rel_step: float = 0.03,
     max_points: int = 3000,
     bound: ForceGainBound | None = None,
     **options,
 ) -> RootLocus:
-    """Root locus of ``P(s) + g N(s)`` for ``0 <= g <= g_max`` with smooth branches.
+    """Root locus of ``P(s) + g N(s)`` for ``0 <= g <= g_max`` with smooth branches (z-plane with ``T``).
 
     The gain grid is built here rather than by ``control.root_locus_map``: its automatic gains
     are refined against an *absolute* tolerance of 5 % of the plot extent, so with poles spanning
@@ -87,13 +178,18 @@ def root_locus(
     g_max : float, optional
         Upper end of ``k_f k_E``; default 1.05 times the stability bound (the report's figures
         run a little past it), or 1e4 when the bound is 0 or infinite.
+    T : float or None
+        ``None``: the continuous-time loop (s-plane, Figs. 6, 7). A sampling period (s): the
+        sampled loop's z-plane locus, the eigenvalues of the sample-to-sample matrix.
+    integrator : {"forward", "analog"}
+        Only with ``T``: how the controller integrates ``x_i - x_e``.
     rel_step : float
         Largest relative move of a root between consecutive gains.
     max_points : int
         Cap on the number of gains.
     bound : ForceGainBound, optional
-        The continuous-time bound of this ``ctl`` and ``k_E`` if already computed (it is not
-        computed again).
+        The bound of this ``ctl``, ``k_E`` and ``T`` if already computed (it is not computed
+        again).
     **options
         The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`: ``k_i`` (integral force
         gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples); see
@@ -106,7 +202,7 @@ def root_locus(
     check_controller(ctl)
     k_E = check_positive("k_E", k_E, "N/m (at k_E = 0 there is no force loop, hence no locus)")
     return loop_root_locus(
-        analysis_loop(ctl, k_E, **options),
+        analysis_loop(ctl, k_E, T=T, integrator=integrator, **options),
         g_max,
         rel_step=rel_step,
         max_points=max_points,
@@ -122,7 +218,13 @@ def loop_root_locus(
     max_points: int = 3000,
     bound: ForceGainBound | None = None,
 ) -> RootLocus:
-    """:func:`root_locus` of a :class:`~forcepos.loop.Loop` (continuous time, its ``k_f`` ignored).
+    """:func:`root_locus` of a :class:`~forcepos.loop.Loop` (its ``k_f`` ignored).
+
+    Continuous time (``loop.T is None``): the roots of ``P(s) + g N(s)``. Sampled: the
+    eigenvalues of the sample-to-sample matrix ``M(g)`` in the z-plane (``M0 + g (M1 - M0)``
+    for the forward-rectangle controller, :meth:`~forcepos.loop.Loop.sample_matrix_at` with an
+    analog integrator), the same refinement measured against ``|z - 1|`` (``z - 1 ~ sT`` near
+    ``z = 1``, where the slow poles sit).
 
     Any number of roots: consecutive gains' roots are matched by an assignment
     (:func:`forcepos._assign.match_roots`), so a loop with more parts costs about what the
@@ -130,19 +232,23 @@ def loop_root_locus(
     """
     k_E = check_positive("k_E", loop.k_E, "N/m (at k_E = 0 there is no force loop, hence no locus)")
     max_points = check_integer("max_points", max_points, minimum=2)
-    if loop.T is not None:
-        raise ValueError("the root locus is the continuous-time loop's: T must be None")
     if bound is None:
         bound = loop_gain_bound(loop)
-    elif not isinstance(bound, ForceGainBound) or bound.T is not None or bound.k_E != k_E:
+    elif not isinstance(bound, ForceGainBound) or bound.T != loop.T or bound.k_E != k_E:
         raise ValueError(
-            "bound must be the continuous-time ForceGainBound of this k_E (from "
-            f"force_gain_bound(ctl, k_E)); got {bound!r}"
+            "bound must be the ForceGainBound of this k_E and T (from "
+            f"force_gain_bound(ctl, k_E, T=T)); got {bound!r}"
         )
     if g_max is None:
         g_max = 1.05 * bound.g_max if 0 < bound.g_max < math.inf else 1e4
     g_max = check_positive("g_max", g_max)
     rel_step = check_positive("rel_step", rel_step)
+    if loop.T is None:
+        return _s_plane_locus(loop, g_max, rel_step, max_points, bound)
+    return _z_plane_locus(loop, g_max, rel_step, max_points, bound)
+
+
+def _s_plane_locus(loop, g_max, rel_step, max_points, bound) -> RootLocus:
     poly = loop.polynomials()
     P, N = poly.P, poly.N
 
@@ -156,27 +262,119 @@ def loop_root_locus(
             if 0 < g <= g_max:
                 brk.append(s.real)
                 brk_g.append(g)
-    special = [g for g in [bound.g_max, *brk_g] if 0 < g <= g_max]
-    gains = np.unique(
+    raw_poles = np.roots(P)  # the roots open_loop_poles gives, without solving P again
+    floor = 1e-9 * max(1.0, float(np.max(np.abs(raw_poles))))
+    gains, roots = refine_branches(
+        lambda g: batched_roots(P, N, g),
+        _gain_grid(g_max, [bound.g_max, *brk_g]),
+        lambda r: np.maximum(np.abs(r), floor),
+        rel_step=rel_step,
+        max_points=max_points,
+    )
+    return RootLocus(
+        gains=gains,
+        roots=roots,
+        poles=polished(P, raw_poles),  # open_loop_poles(ctl, k_E), without solving P again
+        zeros=np.roots(strip(N)),
+        bound=bound,
+        breakaway=np.array(brk),
+        k_E=loop.k_E,
+        leading_sign=float(np.sign(strip(N)[0] * P[0])),
+    )
+
+
+def _z_plane_locus(loop, g_max, rel_step, max_points, bound) -> RootLocus:
+    if loop.integrator == "forward":
+        M0, M1 = loop.sample_matrices_in_g()
+        dM = M1 - M0
+
+        def solve(g):
+            return np.linalg.eigvals(M0[None] + g[:, None, None] * dM[None])
+
+        b, c = rank_one_factors(M0, M1)
+        zeros = transmission_zeros(M0, b, c)
+        markov = [c @ np.linalg.matrix_power(M0, k) @ b for k in range(len(M0))]
+        sign = float(
+            np.sign(next((x for x in markov if abs(x) > 1e-14 * np.max(np.abs(markov))), 1.0))
+        )
+    else:  # g inside the exponential: one matrix per gain
+        M0 = loop.sample_matrix_at(0.0)
+
+        def solve(g):
+            return np.linalg.eigvals(np.array([loop.sample_matrix_at(x) for x in g]))
+
+        zeros, sign = np.empty(0, complex), 1.0
+    gains, roots = refine_branches(
+        solve,
+        _gain_grid(g_max, [bound.g_max]),
+        lambda z: np.maximum(np.abs(z - 1.0), 1e-9),
+        rel_step=rel_step,
+        max_points=max_points,
+    )
+    poles = np.linalg.eigvals(M0)
+    return RootLocus(
+        gains=gains,
+        roots=roots,
+        poles=poles[np.lexsort((poles.imag, poles.real))],
+        zeros=zeros,
+        bound=bound,
+        breakaway=np.empty(0),
+        k_E=loop.k_E,
+        T=loop.T,
+        leading_sign=sign,
+    )
+
+
+def transmission_zeros(A: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Finite zeros of ``c^T (zI - A)^-1 b``: the finite generalized eigenvalues of the pencil
+    ``([[A, b], [c^T, 0]], [[I, 0], [0, 0]])``, where the branches of ``A - g b c^T`` end."""
+    n = len(A)
+    lhs = np.block([[A, b[:, None]], [c[None, :], np.zeros((1, 1))]])
+    rhs = np.zeros((n + 1, n + 1))
+    rhs[:n, :n] = np.eye(n)
+    z = eigvals(lhs, rhs)
+    z = z[np.isfinite(z) & (np.abs(z) < 1e8)]
+    return z[np.lexsort((z.imag, z.real))]
+
+
+def _gain_grid(g_max, special):
+    """The starting gains: 0, a logarithmic and a linear grid to ``g_max``, ``special`` inserted."""
+    special = [g for g in special if 0 < g <= g_max]
+    return np.unique(
         np.concatenate(
             [[0.0], np.geomspace(g_max * 1e-7, g_max, 80), np.linspace(0, g_max, 41), special]
         )
     )
-    raw_poles = np.roots(P)  # the roots open_loop_poles gives, without solving P again
-    scale_floor = 1e-9 * max(1.0, float(np.max(np.abs(raw_poles))))
+
+
+def refine_branches(solve, gains, scale, *, rel_step: float, max_points: int):
+    """Roots of a one-parameter family on a gain grid fine enough to draw, matched into branches.
+
+    ``solve(g)`` returns the roots for an array of gains, shape ``(len(g), m)``; ``scale(r)`` the
+    size each root's move is measured against (``|s|`` in the s-plane, ``|z - 1|`` in the
+    z-plane). Steps where a root moves more than ``rel_step`` of its scale are halved (only the
+    new gains are solved) until none is, or ``max_points`` gains are reached. Consecutive rows
+    are matched by :func:`forcepos._assign.match_roots`.
+
+    Returns
+    -------
+    gains : ndarray, shape (n,)
+    roots : ndarray of complex, shape (n, m)
+        ``roots[:, j]`` is branch ``j``, continuous in the gain.
+    """
 
     def too_coarse(A, B):  # a step is too coarse if a root moved more than rel_step of itself
         _, moved = match_roots(A, B)
-        return np.any(moved > rel_step * np.maximum(np.abs(A), scale_floor), axis=1)
+        return np.any(moved > rel_step * scale(A), axis=1)
 
-    raw = batched_roots(P, N, gains)
+    raw = solve(gains)
     coarse = too_coarse(raw[:-1], raw[1:])
     for _ in range(40):  # halve the coarse steps; only new gains are solved
         idx = np.flatnonzero(coarse)[: max(0, max_points - len(gains))]
         if len(idx) == 0:
             break
         mids = 0.5 * (gains[idx] + gains[idx + 1])
-        new = batched_roots(P, N, mids)
+        new = solve(mids)
         left, right = too_coarse(raw[idx], new), too_coarse(new, raw[idx + 1])
         coarse[idx] = left
         coarse = np.insert(coarse, idx + 1, right)
@@ -187,17 +385,7 @@ def loop_root_locus(
     idx[0] = np.arange(raw.shape[1])
     for k in range(len(gains) - 1):
         idx[k + 1] = best[k][idx[k]]
-    roots = np.take_along_axis(raw, idx, axis=1)
-    zeros = np.roots(strip(N))
-    return RootLocus(
-        gains=gains,
-        roots=roots,
-        poles=polished(P, raw_poles),  # open_loop_poles(ctl, k_E), without solving P again
-        zeros=zeros,
-        bound=bound,
-        breakaway=np.array(brk),
-        k_E=k_E,
-    )
+    return gains, np.take_along_axis(raw, idx, axis=1)
 
 
 # ----------------------------------------------------------------------------- steady state

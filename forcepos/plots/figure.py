@@ -12,6 +12,8 @@ from matplotlib.text import Text
 
 __all__ = [
     "new_figure",
+    "legend_outside",
+    "figure_legend",
     "add_verdict",
     "update_verdict",
     "set_stale",
@@ -71,6 +73,51 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(8.0, 4.5), interactiv
         FigureCanvasAgg(fig)
     axes = fig.subplots(nrows, ncols, squeeze=True, **kwargs)
     return fig, axes
+
+
+def legend_outside(ax: Axes, *, fontsize="small", **kwargs):
+    """A legend to the right of ``ax``, outside the data (constrained layout makes room for it).
+
+    Parameters
+    ----------
+    ax : Axes
+    fontsize : str or float
+    **kwargs
+        Passed to ``Axes.legend`` (e.g. ``handles``).
+    """
+    return ax.legend(
+        loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=fontsize, **kwargs
+    )
+
+
+def figure_legend(fig: Figure, *axes: Axes, ncols: int | None = None, fontsize="small"):
+    """One legend below the figure's axes (outside the data) for the labelled artists of ``axes``.
+
+    Labels starting with ``_`` are left out, and a label is listed once. Constrained layout
+    makes room for it (``loc="outside lower center"``).
+
+    Parameters
+    ----------
+    fig : Figure
+    *axes : Axes
+        Where the labelled artists are, in order.
+    ncols : int, optional
+        Columns of the legend; default up to 4.
+    fontsize : str or float
+    """
+    handles, labels = [], []
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if not lab.startswith("_") and lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    return fig.legend(
+        handles,
+        labels,
+        loc="outside lower center",
+        ncols=ncols or min(4, max(1, len(labels))),
+        fontsize=fontsize,
+    )
 
 
 # ----------------------------------------------------------------------------- verdicts

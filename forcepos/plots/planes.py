@@ -1,8 +1,7 @@
-"""Drawing in the complex plane: root loci of the force loop (Figs. 6, 7) and s- or z-plane pole maps."""
+"""Drawing in the complex plane: root loci of the force loop (Figs. 6, 7; s- and z-plane) and s- or z-plane pole maps."""
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -13,7 +12,7 @@ from matplotlib.text import Text
 
 from .._checks import check_choice
 from ..analysis import RootLocus
-from .figure import new_figure
+from .figure import figure_legend, legend_outside, new_figure
 
 __all__ = [
     "RootLocusArtists",
@@ -65,7 +64,14 @@ class RootLocusArtists:
     zero_note : Text
         Names the zero when it lies outside the view (e.g. ``-600 1/s`` beside a ``-65`` locus).
     view : {"full", "zoom"}
-        The whole locus, or the view near the origin of :func:`root_locus_zoom_extent`.
+        The whole locus, or the view near the origin (s-plane) or near ``z = 1`` (z-plane) of
+        :func:`root_locus_zoom_extent`.
+    critical : Line2D or None
+        The branches that cross the stability boundary at the bound
+        (``rl.critical_branches``), traced over them (NaN-separated).
+    boundary : Line2D or None
+        The stability boundary: the imaginary axis or the unit circle.
+    plane : {"s", "z"}
     """
 
     ax: Axes
@@ -76,6 +82,9 @@ class RootLocusArtists:
     current: Line2D
     zero_note: Text
     view: str = "full"
+    critical: Line2D | None = None
+    boundary: Line2D | None = None
+    plane: str = "s"
 
 
 def _s_plane_limits(pts, x_margin: float, y_factor: float):
@@ -91,6 +100,18 @@ def _s_plane_limits(pts, x_margin: float, y_factor: float):
     if ymax <= 0.0:
         ymax = 0.5 * span
     return (x0 - x_margin * span, x1 + x_margin * span), (-y_factor * ymax, y_factor * ymax)
+
+
+def _z_plane_limits(pts, margin: float = 0.08):
+    """A square view holding the unit circle and the finite points (clipped to ``|z| <= 3``)."""
+    pts = pts[np.abs(pts) <= 3.0]
+    r = max(
+        1.0,
+        float(np.max(np.abs(pts.real), initial=0.0)),
+        float(np.max(np.abs(pts.imag), initial=0.0)),
+    )
+    r *= 1.0 + margin
+    return (-r, r), (-r, r)
 
 
 def root_locus_limits(rl: RootLocus, current=None):
@@ -113,15 +134,19 @@ def root_locus_limits(rl: RootLocus, current=None):
     pts = np.concatenate([np.ravel(rl.roots), np.ravel(rl.poles)])
     if current is not None:
         pts = np.concatenate([pts, np.ravel(current)])
-    return _s_plane_limits(pts[np.isfinite(pts)], 0.06, 1.08)
+    pts = pts[np.isfinite(pts)]
+    if rl.plane == "z":
+        return _z_plane_limits(pts)
+    return _s_plane_limits(pts, 0.06, 1.08)
 
 
 def root_locus_zoom_extent(rl: RootLocus, fraction: float = 0.2) -> float:
-    """Half-width (1/s) of a view near the origin that shows the slow branches whole.
+    """Half-width of a view near the origin (s-plane, 1/s) or near ``z = 1`` (z-plane) that shows the slow branches whole.
 
     The slow branches are those starting at a pole no larger than ``fraction`` times the largest
     one (at least the one from the smallest pole); the extent is 1.15 times the largest magnitude
-    they reach over the locus.
+    they reach over the locus. In the z-plane sizes are distances from ``z = 1`` (``z - 1 ~ sT``
+    for the slow poles).
 
     Parameters
     ----------
@@ -129,20 +154,24 @@ def root_locus_zoom_extent(rl: RootLocus, fraction: float = 0.2) -> float:
     fraction : float
         Largest start magnitude of a slow branch, relative to the largest pole of ``Go``.
     """
-    start = np.abs(rl.roots[0])
+    centre = 0.0 if rl.plane == "s" else 1.0
+    start = np.abs(rl.roots[0] - centre)
     slow = start <= fraction * float(np.max(start))
     if not np.any(slow):
         slow = start == np.min(start)
-    reach = float(np.max(np.abs(rl.roots[:, slow])))
+    reach = float(np.max(np.abs(rl.roots[:, slow] - centre)))
     return 1.15 * max(reach, 1e-9)
 
 
 def _zoom_limits(rl: RootLocus, extent: float):
-    """``[-extent, x1] x [-extent, extent]``, ``x1`` reaching right-half-plane roots in the view."""
-    pts = np.ravel(rl.roots)
+    """``[-extent, x1] x [-extent, extent]`` around the origin (``z = 1`` in the z-plane), ``x1``
+    reaching the roots in the view beyond the stability boundary."""
+    centre = 0.0 if rl.plane == "s" else 1.0
+    pts = np.ravel(rl.roots) - centre
     inside = pts[np.abs(pts) <= extent]
     right = float(np.max(inside.real, initial=0.0))
-    return (-extent, max(0.35 * extent, 1.1 * right)), (-extent, extent)
+    x1 = max(0.35 * extent, 1.1 * right)
+    return (centre - extent, centre + x1), (-extent, extent)
 
 
 def _apply_view(art: RootLocusArtists, rl: RootLocus, current=None):
@@ -153,21 +182,38 @@ def _apply_view(art: RootLocusArtists, rl: RootLocus, current=None):
     art.ax.set_xlim(*xlim)
     art.ax.set_ylim(*ylim)
     # Name the zero when it is out of view.
-    off = [z.real for z in np.ravel(rl.zeros) if not xlim[0] <= z.real <= xlim[1]]
+    off = [
+        z
+        for z in np.ravel(rl.zeros)
+        if not (xlim[0] <= z.real <= xlim[1] and ylim[0] <= z.imag <= ylim[1])
+    ]
     art.zero_note.set_visible(bool(off))
     if off:
-        art.zero_note.set_text(
-            "zero of Go at " + ", ".join(f"{x:.4g}" for x in off) + " 1/s (off view)"
-        )
+        if rl.plane == "s":
+            text = "zero of Go at " + ", ".join(f"{z.real:.4g}" for z in off) + " 1/s (off view)"
+        else:
+            text = "zeros off view: " + ", ".join(_complex_text(z) for z in off)
+        art.zero_note.set_text(text)
+
+
+def _complex_text(z) -> str:
+    z = complex(z)
+    return f"{z.real:.3g}" if z.imag == 0 else f"{z.real:.3g}{z.imag:+.3g}j"
 
 
 def _crossing_points(rl: RootLocus):
-    b = rl.bound
-    if not (0.0 < b.g_max < math.inf) or not math.isfinite(b.omega):
+    return _xy(rl.crossing_points())
+
+
+def _critical_xy(rl: RootLocus):
+    """The critical branches as one NaN-separated line."""
+    parts = []
+    for j in rl.critical_branches:
+        parts += [rl.roots[:, j], np.array([np.nan])]
+    if not parts:
         return _EMPTY, _EMPTY
-    if b.omega == 0.0:
-        return np.zeros(1), np.zeros(1)
-    return np.zeros(2), np.array([b.omega, -b.omega])
+    z = np.concatenate(parts)
+    return z.real, z.imag
 
 
 def plot_root_locus(
@@ -203,8 +249,26 @@ def plot_root_locus(
     RootLocusArtists
     """
     check_choice("view", view, ("full", "zoom"))
-    ax.axvline(0.0, color="0.55", lw=0.8, zorder=1)
+    if rl.plane == "z":
+        (boundary,) = ax.plot(
+            _UNIT_CIRCLE.real, _UNIT_CIRCLE.imag, color="0.55", lw=0.8, zorder=1, label="_nolegend_"
+        )
+        ax.axvline(0.0, color="0.85", lw=0.6, zorder=0)
+        if view == "full":
+            ax.set_aspect("equal", adjustable="box")
+    else:
+        boundary = ax.axvline(0.0, color="0.55", lw=0.8, zorder=1)
     ax.axhline(0.0, color="0.85", lw=0.6, zorder=0)
+    (critical,) = ax.plot(
+        *_critical_xy(rl),
+        "-",
+        lw=5.0,
+        color="#b00020",
+        alpha=0.25,
+        solid_capstyle="round",
+        label="critical branch (crosses at the bound)",
+        zorder=1.5,
+    )
     branches = []
     for j in range(rl.roots.shape[1]):
         (line,) = ax.plot(
@@ -217,8 +281,13 @@ def plot_root_locus(
             zorder=2,
         )
         branches.append(line)
-    (poles,) = ax.plot(*_xy(rl.poles), "x", color="k", ms=8, mew=1.6, label="poles of Go (g = 0)")
-    (zeros,) = ax.plot(*_xy(rl.zeros), "o", mfc="none", mec="k", ms=8, label="zero of Go")
+    pole_label, zero_label = (
+        ("poles of Go (g = 0)", "zero of Go")
+        if rl.plane == "s"
+        else ("poles at g = 0 (eig M0)", "zeros of L(z)")
+    )
+    (poles,) = ax.plot(*_xy(rl.poles), "x", color="k", ms=8, mew=1.6, label=pole_label)
+    (zeros,) = ax.plot(*_xy(rl.zeros), "o", mfc="none", mec="k", ms=8, label=zero_label)
     (crossing,) = ax.plot(
         *_crossing_points(rl),
         "D",
@@ -232,13 +301,16 @@ def plot_root_locus(
         *_xy(current), "s", color="C3", ms=6, label="closed loop at current g", zorder=4
     )
     note = ax.text(0.01, 0.02, "", transform=ax.transAxes, fontsize="small", color="0.3")
-    ax.set_xlabel(_S_LABELS[0])
-    ax.set_ylabel(_S_LABELS[1])
+    labels = _S_LABELS if rl.plane == "s" else _Z_LABELS
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
     if title:
         ax.set_title(title)
     if legend:
-        ax.legend(loc="upper left", fontsize="small")
-    art = RootLocusArtists(ax, tuple(branches), poles, zeros, crossing, cur, note, view)
+        legend_outside(ax)
+    art = RootLocusArtists(
+        ax, tuple(branches), poles, zeros, crossing, cur, note, view, critical, boundary, rl.plane
+    )
     _apply_view(art, rl, current)
     return art
 
@@ -249,25 +321,28 @@ def plot_root_locus_zoom(
     *,
     current=None,
     legend: bool = False,
-    title: str | None = "near the origin",
+    title: str | None = None,
 ) -> RootLocusArtists:
-    """The same root locus zoomed on the origin, where the slow branches of Figs. 6/7 live.
+    """The same root locus zoomed on the origin (s-plane) or on ``z = 1`` (z-plane), where the slow branches of Figs. 6/7 live.
 
     With poles from -0.003 1/s to +-j226 1/s the full view squeezes the slow branches (those
     that cross the imaginary axis and set the bound) into a few pixels; this view spans
-    ``[-extent, 0.35 extent] x [-extent, extent]`` (1/s), further right if right-half-plane
-    roots need it, see :func:`root_locus_zoom_extent`.
-    Parameters and return value as for :func:`plot_root_locus`.
+    ``[-extent, 0.35 extent] x [-extent, extent]`` (1/s; around ``z = 1`` in the z-plane),
+    further right if roots beyond the stability boundary need it, see
+    :func:`root_locus_zoom_extent`. ``title`` defaults to ``"near the origin"`` or
+    ``"near z = 1"``. Parameters and return value as for :func:`plot_root_locus`.
     """
+    if title is None:
+        title = "near the origin" if rl.plane == "s" else "near z = 1"
     return plot_root_locus(ax, rl, current=current, view="zoom", legend=legend, title=title)
 
 
 def plot_root_locus_grid(loci, *, figsize=(13.0, 8.0)):
     """Root loci side by side, each over its zoom on the origin (Figs. 6, 7 with their details).
 
-    Column ``j`` shows locus ``j`` whole (:func:`plot_root_locus`, the legend in the first
-    column only) above the same locus near the origin (:func:`plot_root_locus_zoom`). Each
-    column is titled ``"<heading>, k_E = <k_E> N/m"`` over the range ``k_f k_E = 0 - <g>``
+    Column ``j`` shows locus ``j`` whole (:func:`plot_root_locus`) above the same locus near
+    the origin (:func:`plot_root_locus_zoom`); one legend below the grid, outside the data.
+    Each column is titled ``"<heading>, k_E = <k_E> N/m"`` over the range ``k_f k_E = 0 - <g>``
     it covers. The figure is a static one (:func:`new_figure` with ``interactive=False``).
 
     Parameters
@@ -288,8 +363,9 @@ def plot_root_locus_grid(loci, *, figsize=(13.0, 8.0)):
     artists = []
     for j, (heading, rl, current) in enumerate(loci):
         title = f"{heading}, k_E = {rl.k_E:,.0f} N/m\nk_f k_E = 0 - {rl.gains[-1]:,.0f}"
-        full = plot_root_locus(axes[0, j], rl, current=current, legend=j == 0, title=title)
+        full = plot_root_locus(axes[0, j], rl, current=current, legend=False, title=title)
         artists.append((full, plot_root_locus_zoom(axes[1, j], rl, current=current)))
+    figure_legend(fig, axes[0, 0])
     return fig, artists
 
 
@@ -311,6 +387,8 @@ def update_root_locus(art: RootLocusArtists, rl: RootLocus, current=None) -> Roo
     art.poles.set_data(*_xy(rl.poles))
     art.zeros.set_data(*_xy(rl.zeros))
     art.crossing.set_data(*_crossing_points(rl))
+    if art.critical is not None:
+        art.critical.set_data(*_critical_xy(rl))
     if current is not None:
         art.current.set_data(*_xy(current))
     _apply_view(art, rl, current)
