@@ -262,3 +262,29 @@ class Plant:
         with np.errstate(divide="ignore", invalid="ignore"):
             slow = np.where(fast > 0, k_s * k / (m_r * m_e * fast), 0.0)
         return np.sqrt(np.stack([slow, fast]))
+
+    def mode_magnitudes(self, k_E) -> np.ndarray:
+        """The plant's three modes against the barrier stiffness, as the eigenvalues of ``A(k_E)`` give them.
+
+        For every ``k_E > 0`` the plant has two real (overdamped) modes and one oscillatory
+        mode (eqs. 1, 5): the robot's damping ``c_r`` overdamps the robot on the sensor spring,
+        whose undamped frequency :meth:`natural_frequencies` gives (12.07 rad/s at
+        ``k_E = 1e5``; the real modes there are -8.93 and -16.3 1/s). Returns ``|eigenvalue|``
+        of the slow and the fast real mode and ``omega_n`` of the oscillatory one
+        (:meth:`modes`); at ``k_E = 0`` the slow one is the rigid-body mode, 0.
+
+        Parameters
+        ----------
+        k_E : float or array_like
+            Barrier stiffness (N/m), >= 0.
+
+        Returns
+        -------
+        ndarray, shape (3,) or (3, n)
+            ``[slow real, fast real, oscillatory]`` (1/s).
+        """
+        k = np.asarray(k_E, dtype=float)
+        if not np.all(np.isfinite(k)) or np.any(k < 0):
+            raise ValueError(f"k_E must be finite and >= 0 N/m; got {k_E!r}")
+        out = np.array([[m.omega_n for m in self.modes(float(x))] for x in np.ravel(k)]).T
+        return out.reshape((3, *k.shape))

@@ -41,6 +41,7 @@ __all__ = [
     "FIG14",
     "FIG15",
     "SCENARIOS",
+    "REPORT_SAYS",
     "ROOT_LOCUS_FIGURES",
     "controller",
     "Comparison",
@@ -333,6 +334,24 @@ SCENARIOS = {
     13: FIG13,
     14: FIG14,
     15: FIG15,
+}
+
+#: What section 5 of the report says each figure shows (its words, shortened), to set against
+#: the exact runs.
+REPORT_SAYS = {
+    "Fig. 8": "pole set #1: a harder impact than Fig. 9 and a longer time to settle down after "
+    "the bouncing stops (dominant poles -0.021 +- j11.9)",
+    "Fig. 9": "pole set #2: a softer impact; the bouncing stops and the contact force never "
+    "returns to zero (dominant poles -5.13 +- j6.63)",
+    "Fig. 10": "k_f = 0.002: the low-frequency transient improved a bit; the contact force "
+    "10 times larger",
+    "Fig. 11": "a softer barrier (10,000 N/m) alleviates the impact and the bouncing",
+    "Fig. 12": "a softer barrier (1,000 N/m) alleviates the impact and the bouncing",
+    "Fig. 13": "a larger oscillation and a longer settling time than Fig. 14 (dominant poles "
+    "-0.021 +- j11.9 close to the imaginary axis)",
+    "Fig. 14": "settles with a force error of about 0.05 N",
+    "Fig. 15": "a force error of about 0.5 N, and a transient still inferior to Fig. 14 "
+    "(dominant poles -0.98 +- j3.71)",
 }
 
 #: Root-locus figures: (figure, pole set, k_E, printed range of k_f k_E).

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
 
 from . import paper
 from ._table import Table
-from .analysis import steady_state
+from .analysis import force_loop_margins, impact, steady_state
 from .model import Plant
 from .paper import Scenario
 from .simulation import SimulationResult, simulate
@@ -20,6 +21,11 @@ __all__ = [
     "runs",
     "steady_states",
     "controllers_compared",
+    "margins",
+    "impacts",
+    "bouncing",
+    "contact_losses",
+    "claims",
 ]
 
 
@@ -159,7 +165,8 @@ def steady_states(figures: Iterable[Scenario], t_end: float = 40.0) -> Table:
     """Eqs. (19)-(24) against runs continued to ``t_end`` (s), and the report's printed errors.
 
     Combined position/force figures (``f_d = 0``): ``e_y`` (eq. 23) and ``f_e`` (eq. 24); pure
-    force figures: ``e_f`` (eq. 21) beside what the report prints. A loop that is unstable as
+    force figures: ``e_y`` (eq. 19), ``f_e`` (eq. 20) and ``e_f`` (eq. 21) beside what the report
+    prints. A loop that is unstable as
     sampled does not settle: the range of its contact force over the last 10 s is shown instead,
     to one significant figure (Fig. 8's bouncing is chaotic: its peak force moves by a few per
     cent when the start moves by 1e-15 m, so further digits would report rounding).
@@ -172,6 +179,10 @@ def steady_states(figures: Iterable[Scenario], t_end: float = 40.0) -> Table:
             "pure force, k_f = 0.002: steady-state force error (N), f_d/(1 + k_f k_E)"
         ],
     }
+    figures = list(figures)
+    pure = [bool(sc.f_d) for sc in figures]
+    e_y_eq = "(19)" if all(pure) else "(23)" if not any(pure) else "(19)/(23)"
+    f_e_eq = "eq. (20)" if all(pure) else "eq. (24)" if not any(pure) else "eqs. (20)/(24)"
     rows = []
     for sc in figures:
         ss = steady_state(x_d=sc.x_d, f_d=sc.f_d, x_E=sc.x_E, k_E=sc.k_E, k_f=sc.k_f)
@@ -194,9 +205,9 @@ def steady_states(figures: Iterable[Scenario], t_end: float = 40.0) -> Table:
     return Table(
         [
             "figure",
-            "e_y eq. (23) (mm)",
+            f"e_y eq. {e_y_eq} (mm)",
             f"e_y at {t_end:g} s (mm)",
-            "f_e eqs. (20)/(24) (N)",
+            f"f_e {f_e_eq} (N)",
             f"f_e at {t_end:g} s (N)",
             "e_f eq. (21) (N)",
             f"e_f at {t_end:g} s (N)",
@@ -211,4 +222,218 @@ def controllers_compared(results: Mapping[str, SimulationResult]) -> Table:
     return Table(
         ["controller", "contact events", "verdict in permanent contact"],
         [[name, str(len(run.contact_times)), run.verdict.message] for name, run in results.items()],
+    )
+
+
+def _db(m) -> str:
+    return f"{m.gain_margin_db:+.2f}"
+
+
+def margins(figures: Iterable[Scenario] | None = None, T: float = paper.T) -> Table:
+    """Gain and phase margins of each figure's force loop in contact, continuous and sampled at ``T``.
+
+    The gain margin is exact (the bound over the figure's ``k_f k_E``, at the bound's crossing
+    frequency); the phase margin is at the gain crossover (``|L| = 1``), also exact
+    (:func:`forcepos.force_loop_margins`). The sampled loop is SPEC's forward-rectangle
+    controller.
+    """
+    figures = list(paper.SCENARIOS.values()) if figures is None else list(figures)
+    rows = []
+    for sc in figures:
+        ctl = sc.controller()
+        mc = force_loop_margins(ctl, sc.k_E, sc.k_f)
+        ms = force_loop_margins(ctl, sc.k_E, sc.k_f, T=T)
+        rows.append(
+            [
+                sc.figure,
+                f"{sc.g:g}",
+                _db(mc),
+                f"{mc.phase_margin:+.2f}",
+                f"{mc.gain_crossover:.3f}",
+                f"{mc.phase_crossover:.3f}",
+                _db(ms),
+                f"{ms.phase_margin:+.2f}",
+                f"{ms.gain_crossover:.3f}",
+                f"{ms.phase_crossover:.3f}",
+            ]
+        )
+    ms = f"{T * 1e3:g} ms"
+    return Table(
+        [
+            "figure",
+            "k_f k_E",
+            "GM cont. (dB)",
+            "PM cont. (deg)",
+            "w_gc cont. (rad/s)",
+            "w_pc cont. (rad/s)",
+            f"GM {ms} (dB)",
+            f"PM {ms} (deg)",
+            f"w_gc {ms} (rad/s)",
+            f"w_pc {ms} (rad/s)",
+        ],
+        rows,
+    )
+
+
+def impacts(results: Mapping[str, SimulationResult]) -> Table:
+    """The first impact of each run: velocity, contact duration, peak force against the elastic estimate.
+
+    Parameters
+    ----------
+    results : mapping of label -> SimulationResult
+        Runs that reach the barrier from free space (see
+        :func:`forcepos.analysis.impact.first_impact`).
+    """
+    rows = []
+    for label, run in results.items():
+        im = impact.first_impact(run)
+        if im is None:
+            rows.append([label, *["-"] * 9])
+            continue
+        rows.append(
+            [
+                label,
+                f"{im.time:.4f}",
+                f"{im.velocity * 1e3:.3f}",
+                f"{im.duration * 1e3:.2f}",
+                f"{im.half_period * 1e3:.2f}",
+                f"{im.samples:.2f}" if math.isfinite(im.samples) else "-",
+                f"{im.peak_force:.3f}",
+                f"{im.elastic_force:.3f}",
+                f"{im.steady_force:.4g}",
+                f"{im.restitution:.3f}",
+            ]
+        )
+    return Table(
+        [
+            "run",
+            "impact (s)",
+            "v at impact (mm/s)",
+            "first contact (ms)",
+            "half period, contact mode (ms)",
+            "samples in contact",
+            "peak f_e (N)",
+            "v sqrt(m_e k_E) (N)",
+            "steady f_e (N)",
+            "restitution",
+        ],
+        rows,
+    )
+
+
+def bouncing(results: Mapping[str, SimulationResult], window: float = 20.0) -> Table:
+    """Whether each run settles or keeps bouncing, its bounce period against the critical pair.
+
+    Parameters
+    ----------
+    results : mapping of label -> SimulationResult
+    window : float
+        The last part of each run (s) the rate and the period are measured over.
+    """
+    rows = []
+    for label, run in results.items():
+        b = impact.bouncing(run, window=window)
+        c = b.critical
+        rows.append(
+            [
+                label,
+                f"{b.horizon:g}",
+                str(b.events),
+                f"{b.last_break:.3f}" if math.isfinite(b.last_break) else "-",
+                "settled" if b.settled else "bouncing",
+                f"{b.rate:.2f}",
+                f"{b.period:.3f}" if math.isfinite(b.period) else "-",
+                f"{c.period:.3f}",
+                f"{c.growth_rate:+.3f}",
+            ]
+        )
+    return Table(
+        [
+            "run",
+            "horizon (s)",
+            "contact events",
+            "last break (s)",
+            "at the end",
+            f"events/s, last {window:g} s",
+            "bounce period (s)",
+            "critical pair period (s)",
+            "its growth rate (1/s)",
+        ],
+        rows,
+    )
+
+
+def contact_losses(results: Mapping[str, SimulationResult]) -> Table:
+    """Runs that start on the barrier: when contact is first lost and how far the force overshoots.
+
+    Parameters
+    ----------
+    results : mapping of label -> SimulationResult
+    """
+    rows = []
+    for label, run in results.items():
+        loss = impact.first_contact_loss(run)
+        rows.append(
+            [
+                label,
+                f"{loss.time:.4f}" if math.isfinite(loss.time) else "stays on",
+                f"{loss.peak_force:.2f}",
+                f"{loss.peak_time:.4f}",
+                f"{loss.overshoot:+.1%}",
+                f"{loss.min_force_after_peak:.2f}",
+            ]
+        )
+    return Table(
+        [
+            "run",
+            "first break (s)",
+            "peak f_e before (N)",
+            "at (s)",
+            "overshoot of f_d",
+            "least f_e after the peak (N)",
+        ],
+        rows,
+    )
+
+
+def _run_shows(run) -> str:
+    """What a long exact run shows, in one sentence from its numbers."""
+    b = impact.bouncing(run)
+    im = impact.first_impact(run)
+    end = f"at {b.horizon:g} s"
+    if run.x_e[0] >= run.x_E:  # starts on the barrier (pure force)
+        loss = impact.first_contact_loss(run)
+        if not math.isfinite(loss.time):
+            return (
+                f"stays on the barrier: f_e peaks at {loss.peak_force:.4g} N and is "
+                f"{run.f_e[-1]:.5g} N {end}"
+            )
+        return (
+            f"leaves the barrier at {loss.time:.2f} s after f_e overshoots to "
+            f"{loss.peak_force:.0f} N; still bouncing {end} ({b.events} events)"
+        )
+    first = (
+        f"impact at {im.velocity * 1e3:.2f} mm/s, peak {im.peak_force:.3g} N "
+        f"({im.peak_force / im.steady_force:.0f}x the steady {im.steady_force:.3g} N)"
+    )
+    if b.settled:
+        return f"{first}; the bouncing stops at {b.last_break:.2f} s ({b.events} events)"
+    return (
+        f"{first}; still bouncing {end}: {b.events} events, a cycle of {b.period:.2f} s "
+        f"(critical pair {b.critical.period:.2f} s, growing at {b.critical.growth_rate:+.2f} 1/s)"
+    )
+
+
+def claims(results: Mapping[str, SimulationResult]) -> Table:
+    """Per figure: what the report says it shows (:data:`forcepos.paper.REPORT_SAYS`) and what the exact run shows.
+
+    Parameters
+    ----------
+    results : mapping of figure (e.g. ``"Fig. 8"``) -> SimulationResult
+        Long runs (60 s, say): whether the bouncing stops needs them.
+    """
+    return Table(
+        ["figure", "the report says", "the exact run shows"],
+        [[f, paper.REPORT_SAYS[f], _run_shows(run)] for f, run in results.items()],
+        align=["left", "left", "left"],
     )

@@ -60,7 +60,7 @@ def test_plot_functions_create_no_figures_and_never_show(monkeypatch, loci, fig8
     monkeypatch.setattr(plt, "show", fail)
     monkeypatch.setattr(plt, "figure", fail)
     before = dict(matplotlib.rcParams)
-    fig, axes = plots.new_figure(2, 3)
+    fig, axes = plots.new_figure(2, 3, figsize=(18.0, 9.0))  # room for the legends outside
     plots.plot_root_locus(axes[0, 0], loci[1])
     plots.plot_root_locus_zoom(axes[0, 1], loci[1])
     plots.plot_pole_map(axes[0, 2], {"z": [0.5]}, plane="z")
@@ -298,7 +298,9 @@ def test_mode_frequency_artists():
     assert list(art.current.get_xdata()) == [1e5, 1e5] and art.current.get_visible()
     np.testing.assert_array_equal(art.points.get_ydata(), [12.05, 227.2])
     assert ax.get_xscale() == "log"
-    assert ax.get_xlabel() == "k_E (N/m)" and ax.get_ylabel() == "natural frequency (rad/s)"
+    assert ax.get_xlabel() == "k_E (N/m)" and ax.get_ylabel() == "|eigenvalue| (1/s)"
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == list(plots.MODE_LABELS[:2])
     plots.update_mode_marker(art, 1e3)
     assert list(art.current.get_xdata()) == [1e3, 1e3] and len(art.points.get_xdata()) == 0
 

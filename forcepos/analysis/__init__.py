@@ -9,14 +9,27 @@ a controller and the barrier:
 - :mod:`~forcepos.analysis.bounds`: the exact bounds in ``k_f k_E`` (the tables' "max k_f k_E"),
   continuous and sampled;
 - :mod:`~forcepos.analysis.verdict`: stability verdicts for readouts;
-- :mod:`~forcepos.analysis.locus`: root loci (Figs. 6, 7);
+- :mod:`~forcepos.analysis.locus`: root loci (Figs. 6, 7), s-plane and sampled z-plane;
+- :mod:`~forcepos.analysis.margins`: the open loop ``k_f k_E Go`` cut at ``k_f``, its frequency
+  response and gain and phase margins, continuous and sampled;
+- :mod:`~forcepos.analysis.impact`: impact and bouncing in a simulated run;
 - :mod:`~forcepos.analysis.steady`: the steady states of eqs. (19)-(24);
 - :mod:`~forcepos.analysis.response`: the step response of ``Gp``.
 """
 
 from ..loop import INTEGRATORS
 from .bounds import SCAN_RTOL, ForceGainBound, force_gain_bound, loop_gain_bound, max_force_gain
-from .locus import RootLocus, loop_root_locus, root_locus
+from .impact import Bouncing, CriticalPair, Impact, bouncing, critical_pair, first_impact
+from .locus import Asymptotes, RootLocus, loop_root_locus, root_locus
+from .margins import (
+    FrequencyResponse,
+    LoopMargins,
+    force_loop_frequency_response,
+    force_loop_margins,
+    loop_frequency_response,
+    loop_margins,
+    sampling_phase_lag,
+)
 from .response import gp_step_response
 from .steady import SteadyState, steady_state
 from .transfer import (
@@ -47,7 +60,21 @@ __all__ = [
     "Verdict",
     "stability",
     "RootLocus",
+    "Asymptotes",
     "root_locus",
+    "LoopMargins",
+    "FrequencyResponse",
+    "force_loop_margins",
+    "loop_margins",
+    "force_loop_frequency_response",
+    "loop_frequency_response",
+    "sampling_phase_lag",
+    "Impact",
+    "first_impact",
+    "Bouncing",
+    "bouncing",
+    "CriticalPair",
+    "critical_pair",
     "SteadyState",
     "steady_state",
     "gp_step_response",

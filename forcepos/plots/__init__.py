@@ -2,13 +2,15 @@
 
 # figure: new_figure, verdict text, stale artists; planes: root loci (Figs. 6, 7) and pole maps;
 # time_response: simulation runs (Figs. 8-15); design: the step of Gp(s) and the plant's modes;
-# frequency: Bode and Nyquist of the force loop with its margins, the phase the sampling costs.
+# frequency: Bode and Nyquist of the force loop with its margins, the phase the sampling costs;
+# impact: the first contact's force pulse, contact events per second over a long run.
 # Every public name of these modules is re-exported here.
 
-from . import design, figure, frequency, planes, time_response
+from . import design, figure, frequency, impact, planes, time_response
 from .design import *  # noqa: F403
 from .figure import *  # noqa: F403
 from .frequency import *  # noqa: F403
+from .impact import *  # noqa: F403
 from .planes import *  # noqa: F403
 from .time_response import *  # noqa: F403
 
@@ -18,4 +20,5 @@ __all__ = [
     *time_response.__all__,
     *design.__all__,
     *frequency.__all__,
+    *impact.__all__,
 ]

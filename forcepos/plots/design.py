@@ -1,4 +1,4 @@
-"""Drawing for the position design: the step response of Gp(s) and the plant's mode frequencies against k_E."""
+"""Drawing for the position design: the step response of Gp(s) and the plant's modes against k_E."""
 
 from __future__ import annotations
 
@@ -8,6 +8,8 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.lines import Line2D
 
+from .figure import legend_outside
+
 __all__ = [
     "StepArtists",
     "plot_step_response",
@@ -15,9 +17,15 @@ __all__ = [
     "ModeArtists",
     "plot_mode_frequencies",
     "update_mode_marker",
+    "MODE_LABELS",
 ]
 
-_MODE_LABELS = ("slow (robot) mode", "fast (end-effector) mode")
+#: The plant's modes as :meth:`forcepos.Plant.mode_magnitudes` orders them.
+MODE_LABELS = (
+    "slow real mode |s| (overdamped)",
+    "fast real mode |s| (overdamped)",
+    "oscillatory mode omega_n (end effector on sensor + barrier)",
+)
 
 
 @dataclass(eq=False)
@@ -39,8 +47,12 @@ def plot_step_response(
     ylabel: str = "x_e per unit step of x_i (m/m)",
     title: str | None = None,
     legend: bool = True,
+    color: str | None = None,
 ) -> StepArtists:
     """Draw a precomputed step response, e.g. of ``Gp(s)`` (eq. 10), with its final value.
+
+    Several responses on one axes get one colour each (``C0``, ``C1``, ... in the order drawn,
+    unless ``color`` is given) and share one final-value line when their final values agree.
 
     Parameters
     ----------
@@ -53,15 +65,26 @@ def plot_step_response(
         Final value drawn as a dashed line (``Gp(0) = 1``).
     label, ylabel, title : str
     legend : bool
+        A legend to the right of the axes, outside the data.
+    color : str, optional
+        The response's colour; default the next of ``C0, C1, ...`` on these axes.
     """
-    (line,) = ax.plot(t, y, color="C0", lw=1.5, label=label)
-    fin = ax.axhline(final, color="0.4", lw=0.9, ls="--", label=f"final value {final:g}")
+    drawn = [ln for ln in ax.lines if ln.get_gid() == "step response"]
+    (line,) = ax.plot(
+        t, y, color=color or f"C{len(drawn)}", lw=1.5, label=label, gid="step response"
+    )
+    gid = f"final value {final!r}"
+    fin = next((ln for ln in ax.lines if ln.get_gid() == gid), None)
+    if fin is None:
+        fin = ax.axhline(
+            final, color="0.4", lw=0.9, ls="--", label=f"final value {final:g}", gid=gid
+        )
     ax.set_xlabel("t (s)")
     ax.set_ylabel(ylabel)
     if title:
         ax.set_title(title)
     if legend:
-        ax.legend(loc="lower right", fontsize="small")
+        legend_outside(ax)
     return StepArtists(ax, line, fin)
 
 
@@ -109,8 +132,11 @@ def plot_mode_frequencies(
     *,
     current=None,
     title: str | None = None,
+    labels=MODE_LABELS,
+    ylabel: str = "|eigenvalue| (1/s)",
+    legend: bool = True,
 ) -> ModeArtists:
-    """Draw the natural frequencies of the plant's two modes against the barrier stiffness.
+    """Draw the plant's modes against the barrier stiffness, e.g. :meth:`forcepos.Plant.mode_magnitudes`.
 
     Parameters
     ----------
@@ -118,15 +144,22 @@ def plot_mode_frequencies(
     k_E : array_like, shape (n,)
         Barrier stiffnesses (N/m), > 0 (log axis).
     omega : array_like, shape (m, n)
-        Natural frequency of each mode at each ``k_E`` (rad/s).
+        Each mode's size at each ``k_E`` (1/s): ``|s|`` of a real mode, ``omega_n`` of an
+        oscillatory one.
     current : (float, array_like of shape (m,)), optional
-        A ``k_E`` (N/m) and the mode frequencies there (rad/s), marked.
+        A ``k_E`` (N/m) and the modes there (1/s), marked.
     title : str, optional
+    labels : sequence of str
+        One per row of ``omega`` (default :data:`MODE_LABELS`, the order of
+        ``Plant.mode_magnitudes``).
+    ylabel : str
+    legend : bool
+        A legend to the right of the axes, outside the data.
     """
     omega = np.atleast_2d(np.asarray(omega, dtype=float))
     lines = []
     for i, row in enumerate(omega):
-        label = _MODE_LABELS[i] if i < len(_MODE_LABELS) else f"mode {i + 1}"
+        label = labels[i] if i < len(labels) else f"mode {i + 1}"
         (line,) = ax.plot(k_E, row, color=f"C{i}", lw=1.5, label=label)
         lines.append(line)
     vline = ax.axvline(float(np.ravel(k_E)[0]), color="C3", lw=1.0, ls=":", label="_nolegend_")
@@ -134,10 +167,11 @@ def plot_mode_frequencies(
     (points,) = ax.plot([], [], "o", color="C3", ms=5)
     ax.set_xscale("log")
     ax.set_xlabel("k_E (N/m)")
-    ax.set_ylabel("natural frequency (rad/s)")
+    ax.set_ylabel(ylabel)
     if title:
         ax.set_title(title)
-    ax.legend(loc="upper left", fontsize="small")
+    if legend:
+        legend_outside(ax)
     art = ModeArtists(ax, tuple(lines), vline, points)
     if current is not None:
         update_mode_marker(art, *current)

@@ -11,7 +11,7 @@ from matplotlib.axes import Axes
 from matplotlib.lines import Line2D
 
 from ..analysis.margins import FrequencyResponse
-from .figure import legend_outside
+from .figure import figure_legend, legend_outside
 
 __all__ = [
     "BodeArtists",
@@ -83,7 +83,7 @@ def plot_bode(
         Legend label -> :func:`forcepos.analysis.margins.loop_frequency_response`.
     title : str, optional
     legend : bool
-        A legend to the right of the magnitude axes (outside the data).
+        One legend below the figure's axes (outside the data).
 
     Returns
     -------
@@ -127,7 +127,7 @@ def plot_bode(
                 lw=2.5,
                 solid_capstyle="butt",
                 label=f"{label}: gain margin {m.gain_margin_db:+.2f} dB at "
-                f"{m.phase_crossover:.4g} rad/s (the bound's crossing)",
+                f"{m.phase_crossover:.4g} rad/s (the bound)",
             )
             art.bound_frequency[label] = (
                 ax_m.axvline(m.phase_crossover, color=color, lw=0.8, ls=":"),
@@ -145,9 +145,15 @@ def plot_bode(
     ax_p.set_xlabel(_OMEGA)
     if title:
         ax_m.set_title(title)
+    omega = np.concatenate([fr.omega for fr in responses.values()])
+    mags = np.concatenate([fr.magnitude_db for fr in responses.values()])
+    ax_p.set_xlim(float(np.min(omega)), float(np.max(omega)))
+    ax_m.set_ylim(max(float(np.min(mags)), -80.0) - 5.0, float(np.max(mags)) + 5.0)
+    lowest = min(branches)
+    phases = np.concatenate([fr.phase_deg for fr in responses.values()])
+    ax_p.set_ylim(max(float(np.min(phases)), lowest - 135.0) - 5.0, 20.0)
     if legend:
-        handles = [*art.magnitude.values(), *art.gain_margin.values(), *art.phase_margin.values()]
-        legend_outside(ax_m, handles=handles)
+        figure_legend(ax_m.figure, ax_m, ax_p, ncols=2)
     return art
 
 

@@ -11,7 +11,7 @@ from matplotlib.lines import Line2D
 
 from .._checks import check_choice
 from ..simulation import SimulationResult
-from .figure import new_figure
+from .figure import legend_outside, new_figure
 
 __all__ = [
     "TimeResponseArtists",
@@ -23,6 +23,8 @@ __all__ = [
     "ComparedArtists",
     "plot_compared_responses",
     "plot_run",
+    "steady_state_labels",
+    "FLIGHT_CLIP",
 ]
 
 
@@ -41,14 +43,15 @@ class TimeResponseArtists:
     x_E : Line2D
         The barrier location (horizontal line).
     x_ss : Line2D
-        The steady state ``y`` of eq. (19) (horizontal line).
+        The steady state ``y`` of eq. (19) (horizontal line); labels from
+        :func:`steady_state_labels`.
     f_e : Line2D
         ``(t, f_e)`` from ``run.dense()`` (s, N).
     f_samples : Line2D
         ``(run.t, run.f_e)`` where ``run.f_e > 0``: the contact force the sampled controller
         measures (at the other samples it measures 0).
     f_ss : Line2D
-        The steady-state force of eqs. (20)/(24) (horizontal line).
+        The steady-state force, eq. (20) (pure force) or (24) (position error) (horizontal line).
     makes, breaks : Line2D
         Contact instants ``x_e = x_E`` (into and out of contact), on the barrier line.
     x_scale : float
@@ -73,6 +76,37 @@ class TimeResponseArtists:
 
 
 _X_UNITS = {"mm": 1e3, "m": 1.0}
+
+
+def steady_state_labels(run: SimulationResult) -> tuple:
+    """Which equations give the steady state a run is compared with: ``(y, f_e, e_y)`` labels.
+
+    The position always follows eq. (19). Pure force control (``x_d = x_E``, ``f_d`` given):
+    the force from eq. (20), ``e_y`` from eq. (19). The report's position-error case (``f_d =
+    0``, ``x_d = x_E + delta``): the force from eq. (24), ``e_y`` from eq. (23). Otherwise both
+    from eq. (19).
+
+    Parameters
+    ----------
+    run : SimulationResult
+    """
+    if run.f_d == 0.0:
+        return "steady state, eq. (19)", "steady state, eq. (24)", "steady state, eq. (23)"
+    if run.x_d == run.x_E:
+        return "steady state, eq. (19)", "steady state, eq. (20)", "steady state, eq. (19)"
+    return ("steady state, eq. (19)",) * 3
+
+
+def _relabel(line: Line2D, label: str):
+    """Give ``line`` a new label, in its axes' legend too."""
+    if line.get_label() == label:
+        return
+    ax = line.axes
+    handles = ax.get_legend_handles_labels()[0]  # the legend's entries, in its order
+    line.set_label(label)
+    legend = ax.get_legend()
+    if legend is not None and line in handles:
+        legend.get_texts()[handles.index(line)].set_text(label)
 
 
 def _contacts(run: SimulationResult):
@@ -123,12 +157,13 @@ def plot_time_response(
     (u,) = ax_u.plot([], [], color="C0", lw=1.0, label="u (held)")
     (x_e,) = ax_x.plot([], [], color="C0", lw=1.0, label="x_e (between samples)")
     x_E = ax_x.axhline(0.0, color="0.4", lw=0.9, ls="-", label="barrier x_E")
-    x_ss = ax_x.axhline(0.0, color="C2", lw=1.0, ls="--", label="steady state, eq. (19)")
+    y_label, f_label, _ = steady_state_labels(run)
+    x_ss = ax_x.axhline(0.0, color="C2", lw=1.0, ls="--", label=y_label)
     (makes,) = ax_x.plot([], [], "^", color="#b00020", ms=4, label="contact made")
     (breaks,) = ax_x.plot([], [], "v", color="C1", ms=4, label="contact broken")
     (f_e,) = ax_f.plot([], [], color="C0", lw=1.0, label="f_e (between samples)")
     (f_samples,) = ax_f.plot([], [], ".", color="C3", ms=2.5, label="f_e at the samples (> 0)")
-    f_ss = ax_f.axhline(0.0, color="C2", lw=1.0, ls="--", label="steady state, eqs. (20)/(24)")
+    f_ss = ax_f.axhline(0.0, color="C2", lw=1.0, ls="--", label=f_label)
     makes.set_visible(contacts)
     breaks.set_visible(contacts)
     f_samples.set_visible(samples)  # before the legend, which copies the visibility
@@ -137,7 +172,7 @@ def plot_time_response(
     ax_f.set_ylabel("f_e (N)")
     ax_f.set_xlabel("t (s)")
     for ax in axes:
-        ax.legend(loc="upper right", fontsize="x-small")
+        legend_outside(ax, fontsize="x-small")
     if title:
         ax_u.set_title(title)
     art = TimeResponseArtists(
@@ -172,6 +207,9 @@ def update_time_response(
     art.f_samples.set_data(run.t[touching], run.f_e[touching])
     art.f_samples.set_visible(art.samples and run.T is not None)
     art.f_ss.set_ydata([ss.f_e, ss.f_e])
+    y_label, f_label, _ = steady_state_labels(run)
+    _relabel(art.x_ss, y_label)
+    _relabel(art.f_ss, f_label)
     makes, breaks = _contacts(run)
     art.makes.set_data(makes, np.full(len(makes), run.x_E * s))
     art.breaks.set_data(breaks, np.full(len(breaks), run.x_E * s))
@@ -192,7 +230,8 @@ class NearBarrierArtists:
     gap : Line2D
         ``(t, (x_e - x_E) * 1e6)`` from ``run.dense()`` (s, µm): penetration above 0, flight below.
     e_y : Line2D
-        The steady-state position error of eq. (23), ``(y - x_E) * 1e6`` (µm).
+        The steady-state position error ``(y - x_E) * 1e6`` (µm), eq. (23) or (19)
+        (:func:`steady_state_labels`).
     makes, breaks : Line2D
         Contact instants on the zero line.
     """
@@ -204,16 +243,34 @@ class NearBarrierArtists:
     breaks: Line2D
 
 
-def _gap(run: SimulationResult, t, x_e):
-    """``x_e - x_E`` (µm) on the dense grid, and its largest magnitude from the first contact on.
+#: How many times the first contact's penetration a flight may reach before the near-barrier
+#: view clips it (the full view above shows it whole).
+FLIGHT_CLIP = 20.0
 
-    The largest magnitude is taken over the whole run when it never touches, so that the
-    approach from far away does not squeeze the bounces out of the view.
+
+def _gap(run: SimulationResult, t, x_e):
+    """``x_e - x_E`` (µm) on the dense grid, and the half-height of a view near the barrier.
+
+    The view holds the first contact (from the first make, or from the start when the run
+    starts on the barrier, to the next break) and the flights after it, up to
+    :data:`FLIGHT_CLIP` times that contact's penetration: the approach from far away and a
+    flight far off the barrier (Fig. 13's 35 cm) do not squeeze the motion at the barrier out
+    of the view. A run that never touches is shown whole.
     """
     gap = (x_e - run.x_E) * 1e6
-    makes, _ = _contacts(run)
-    after = gap[t >= makes[0]] if len(makes) else gap
-    return gap, float(np.max(np.abs(after)))
+    makes, breaks = _contacts(run)
+    if gap[0] >= 0.0:
+        start = 0.0
+    elif len(makes):
+        start = float(makes[0])
+    else:
+        return gap, float(np.max(np.abs(gap)))
+    later = breaks[breaks > start]
+    end = float(later[0]) if len(later) else float(t[-1])
+    first = gap[(t >= start) & (t <= end)]
+    penetration = float(np.max(first, initial=0.0))
+    flight = float(-np.min(gap[t >= start], initial=0.0))
+    return gap, max(penetration, min(flight, FLIGHT_CLIP * penetration))
 
 
 def _gap_half_height(*reaches: float) -> float:
@@ -224,8 +281,9 @@ def _gap_half_height(*reaches: float) -> float:
 def plot_near_barrier(ax: Axes, run: SimulationResult, *, dense=None) -> NearBarrierArtists:
     """Draw ``x_e - x_E`` in micrometres: the bounces and the penetration the full view hides.
 
-    The view's half-height is the range of the motion after the first contact (or over the
-    whole run when there is none), so that the approach does not squeeze it.
+    The view holds the first contact and the bounces after it (see :data:`FLIGHT_CLIP`: a
+    flight far off the barrier is clipped, the ``x_e`` plot shows it whole), so that neither
+    the approach nor a long flight squeezes the motion at the barrier.
 
     Parameters
     ----------
@@ -236,12 +294,12 @@ def plot_near_barrier(ax: Axes, run: SimulationResult, *, dense=None) -> NearBar
     """
     (gap,) = ax.plot([], [], color="C0", lw=1.0, label="x_e - x_E (between samples)")
     ax.axhline(0.0, color="0.4", lw=0.9, label="barrier")
-    e_y = ax.axhline(0.0, color="C2", lw=1.0, ls="--", label="steady state, eq. (23)")
+    e_y = ax.axhline(0.0, color="C2", lw=1.0, ls="--", label=steady_state_labels(run)[2])
     (makes,) = ax.plot([], [], "^", color="#b00020", ms=4, label="contact made")
     (breaks,) = ax.plot([], [], "v", color="C1", ms=4, label="contact broken")
     ax.set_ylabel("x_e - x_E (µm)")
     ax.set_xlabel("t (s)")
-    ax.legend(loc="upper right", fontsize="x-small")
+    legend_outside(ax, fontsize="x-small")
     art = NearBarrierArtists(ax, gap, e_y, makes, breaks)
     update_near_barrier(art, run, dense=dense)
     return art
@@ -262,6 +320,7 @@ def update_near_barrier(art: NearBarrierArtists, run: SimulationResult, *, dense
     art.gap.set_data(t, gap)
     e_y = run.expected.e_y * 1e6
     art.e_y.set_ydata([e_y, e_y])
+    _relabel(art.e_y, steady_state_labels(run)[2])
     makes, breaks = _contacts(run)
     art.makes.set_data(makes, np.zeros(len(makes)))
     art.breaks.set_data(breaks, np.zeros(len(breaks)))
@@ -342,7 +401,7 @@ def plot_compared_responses(
     ax_f.set_ylabel("f_e (N)")
     ax_g.set_ylabel("x_e - x_E (µm)")
     ax_g.set_xlabel("t (s)")
-    ax_f.legend(loc="upper right", fontsize="x-small")
+    legend_outside(ax_f, fontsize="x-small")
     for ax in axes:
         ax.set_xlim(0.0, max(r.t_end for r in runs.values()))
     if title:
