@@ -24,6 +24,7 @@ from forcepos.widgets import (  # noqa: E402
     PositionDesignExplorer,
     SimulationExplorer,
 )
+from forcepos.widgets.controls import control_key, control_label  # noqa: E402
 
 PLANT = paper.PLANT
 # Pole set #1 moved so that Go is unstable in contact at k_E = 1e5: max_force_gain is 0.
@@ -40,13 +41,14 @@ def span(ex, css):
     return html.unescape(found[0])
 
 
-def assert_readout(ex, ctl, k_E, k_f, T):
+def assert_readout(ex, ctl, k_E, k_f, T, integrator="forward"):
     """The four spans equal what the core computes for these values."""
     assert span(ex, "fp-g") == f"{k_f * k_E:.6g}"
     assert span(ex, "fp-g-max") == f"{forcepos.max_force_gain(ctl, k_E):.6g}"
-    sampled = "n/a" if T is None else f"{forcepos.max_force_gain(ctl, k_E, T=T):.6g}"
+    how = {} if T is None else {"integrator": integrator}
+    sampled = "n/a" if T is None else f"{forcepos.max_force_gain(ctl, k_E, T=T, **how):.6g}"
     assert span(ex, "fp-g-max-sampled") == sampled
-    assert span(ex, "fp-verdict") == forcepos.stability(ctl, k_E, k_f, T=T).message
+    assert span(ex, "fp-verdict") == forcepos.stability(ctl, k_E, k_f, T=T, **how).message
 
 
 def set_poles(ex, poles):
@@ -97,8 +99,12 @@ def test_readout_contract_at_the_reports_setting(cls):
     assert span(ex, "fp-verdict") == "unstable: spectral radius 1.004502 (growth rate +0.449 1/s)"
     assert_readout(ex, paper.controller(1), 1e5, 0.02, 0.01)
     assert "fp-readout" in ex.readout._dom_classes
-    for name, widget in ex.controls.items():
-        assert widget.description == name
+    for name, widget in ex.controls.items():  # each control shows its quantity and unit
+        assert widget.description == control_label(name)
+        assert control_key(widget.description) == name
+    labels = {name: ex.controls[name].description for name in ("p1", "k_E", "k_f", "T")}
+    assert labels == {"p1": "|p1| (1/s)", "k_E": "k_E (N/m)", "k_f": "k_f (m/N)", "T": "T (s)"}
+    assert ex.controls["integrator"].value == "forward"
     assert ex.last_error is None
 
 
@@ -125,7 +131,7 @@ def test_widget_container_and_static_rendering(cls):
 def test_sliders_update_while_dragged(cls):
     ex = cls()
     sliders = [c for c in ex.controls.values() if hasattr(c, "continuous_update")]
-    assert len(sliders) == (10 if cls is SimulationExplorer else 8)
+    assert len(sliders) == (11 if cls is SimulationExplorer else 8)
     assert all(c.continuous_update for c in sliders)
 
 
@@ -231,9 +237,20 @@ def test_force_loop_explorer_follows_every_control(force):
     assert_points(a["locus"].current, forcepos.force_loop_poles(ctl, 1e5, 0.015))
     assert_points(a["zoom"].current, forcepos.force_loop_poles(ctl, 1e5, 0.015))
     z = forcepos.force_loop_poles(ctl, 1e5, 0.015, T=0.01)
-    assert_points(a["z"].sets["sampled loop"], z)
-    cont = forcepos.force_loop_poles(ctl, 1e5, 0.015)
-    assert_points(a["z"].sets["e^(sT) of the continuous-loop poles"], np.exp(cont * 0.01))
+    assert_points(a["z"].current, z)
+    assert_points(a["z_zoom"].current, z)
+    # The z-plane locus over the s-plane locus's range, its crossing at the sampled bound.
+    rl_z = forcepos.root_locus(ctl, 1e5, g_max=locus.gains[-1], T=0.01)
+    for j, line in enumerate(a["z"].branches):
+        assert_points(line, rl_z.roots[:, j])
+        assert_points(a["z_zoom"].branches[j], rl_z.roots[:, j])
+    theta = 9.917 * 0.01  # the sampled bound's crossing, 9.917 rad/s
+    assert np.sort(xy(a["z"].crossing)[1]) == pytest.approx(
+        [-np.sin(theta), np.sin(theta)], abs=1e-5
+    )
+    assert a["z_zoom"].ax.get_title() == "near z = 1"
+    assert a["z_zoom"].ax.get_xlim()[0] < 1.0 < a["z_zoom"].ax.get_xlim()[1]
+    assert a["z_zoom"].ax.get_xlim()[1] - a["z_zoom"].ax.get_xlim()[0] < 0.5
     # k_f k_E = 1500: inside the continuous bound 2041.34, above the sampled 1386.12.
     assert span(ex, "fp-verdict").startswith("unstable: spectral radius")
     # k_E: a new locus, the tables' bound for k_E = 1e4 (185.769, printed 185).
@@ -249,15 +266,29 @@ def test_force_loop_explorer_follows_every_control(force):
     # T: the sampled bound and verdict.
     ex.controls["T"].value = 0.005
     assert_readout(ex, ctl, 1e4, 0.015, 0.005)
-    assert_points(a["z"].sets["sampled loop"], forcepos.force_loop_poles(ctl, 1e4, 0.015, T=0.005))
-    assert a["z"].ax.get_title() == "sampled loop, T = 5 ms"
+    assert_points(a["z"].current, forcepos.force_loop_poles(ctl, 1e4, 0.015, T=0.005))
+    assert a["z"].ax.get_title() == "z-plane locus, sampled at T = 5 ms"
+    rl_z = forcepos.root_locus(ctl, 1e4, g_max=ex.state.rl.gains[-1], T=0.005)
+    assert_points(a["z"].branches[0], rl_z.roots[:, 0])
+    # The analog integrator: its (scanned) bound and verdict; z-plane poles, no locus.
+    ex.controls["integrator"].value = "analog"
+    assert_readout(ex, ctl, 1e4, 0.015, 0.005, "analog")
+    assert_points(
+        a["z"].current, forcepos.force_loop_poles(ctl, 1e4, 0.015, T=0.005, integrator="analog")
+    )
+    assert not a["z"].branches[0].get_visible()
+    assert a["z"].ax.get_title() == "sampled, T = 5 ms, analog integral: poles only"
+    assert "analog integrator" in ex.readout.value
+    ex.controls["integrator"].value = "forward"
+    assert a["z"].branches[0].get_visible()
     # continuous: no sampled bound, continuous verdict, no z-plane poles.
     ex.controls["continuous"].value = True
     assert ex.controls["T"].disabled
     assert_readout(ex, ctl, 1e4, 0.015, None)
     assert span(ex, "fp-g-max-sampled") == "n/a"
     assert span(ex, "fp-verdict") == "stable: largest real part -0.222 1/s"
-    assert all(len(line.get_xdata()) == 0 for line in a["z"].sets.values())
+    assert len(a["z"].current.get_xdata()) == 0 and not a["z"].branches[0].get_visible()
+    assert ex.controls["integrator"].disabled
     ex.controls["continuous"].value = False
     assert not ex.controls["T"].disabled
     assert_readout(ex, ctl, 1e4, 0.015, 0.005)
@@ -298,12 +329,13 @@ def test_moving_k_f_does_not_recompute_the_locus(force, monkeypatch):
     monkeypatch.setattr(widgets.force_loop, "root_locus", counting)
     for v in (0.001, 0.005, 0.01, 0.019):
         ex.controls["k_f"].value = v
-    ex.controls["T"].value = 0.02
     assert calls == []
-    ex.controls["k_E"].value = 5e4
-    assert calls == [5e4]
+    ex.controls["T"].value = 0.02  # the sampled loop's z-plane locus only
+    assert calls == [1e5]
+    ex.controls["k_E"].value = 5e4  # both loci
+    assert calls == [1e5, 5e4, 5e4]
     ex.controls["k_E"].value = 1e5  # cached
-    assert calls == [5e4]
+    assert calls == [1e5, 5e4, 5e4]
 
 
 def test_a_gain_beyond_the_default_range_computes_one_locus_and_one_bound(force, monkeypatch):
@@ -324,8 +356,9 @@ def test_a_gain_beyond_the_default_range_computes_one_locus_and_one_bound(force,
     monkeypatch.setattr(widgets.base, "force_gain_bound", counting_bound)
     ex.controls["k_E"].value = 1e4  # k_f k_E = 300, beyond the default 1.05 * 185.769
     assert bounds == [(1e4, None), (1e4, 0.01)]
-    assert [(k_E, g_max) for k_E, g_max, _ in loci] == [(1e4, 512.0)]
+    assert [(k_E, g_max) for k_E, g_max, _ in loci] == [(1e4, 512.0), (1e4, 512.0)]
     assert loci[0][2] is ex.state.bound  # the bound is not computed again inside root_locus
+    assert loci[1][2] is ex.state.bound_sampled  # nor the sampled one for the z-plane locus
     assert ex.state.rl.gains[-1] == 512.0
     assert ex.state.rl.bound is ex.state.bound
 
@@ -415,7 +448,11 @@ def test_position_design_explorer_follows_every_control(design):
     ex.controls["k_E"].value = 1e3
     assert_points(a["poles"].sets["Go: poles in contact"], forcepos.open_loop_poles(ctl3, 1e3))
     assert list(a["modes"].current.get_xdata()) == [1e3, 1e3]
-    np.testing.assert_allclose(a["modes"].points.get_ydata(), PLANT.natural_frequencies(1e3))
+    np.testing.assert_allclose(a["modes"].points.get_ydata(), PLANT.mode_magnitudes(1e3))
+    # The verdict is the force loop's, introduced in notebook 3: shown, not coloured.
+    assert ex.figure._suptitle.get_color() == "black"
+    assert 'style="color:black"' in ex.readout.value
+    assert "preview of the force loop (notebook 3)" in ex.figure._suptitle.get_text()
     assert_readout(ex, ctl3, 1e3, 0.02, 0.01)
     # k_f, T and the continuous controller.
     ex.controls["k_f"].value = 0.01
@@ -467,7 +504,9 @@ def test_position_design_failure_keeps_the_modes_current(design):
 
 
 # ----------------------------------------------------------------------------- simulation
-def expected_run(ctl, *, k_E, k_f, T, f_d, delta, x_E, t_end=5.0, x0=None, pps=None):
+def expected_run(
+    ctl, *, k_E, k_f, T, f_d, delta, x_E, t_end=5.0, x0=None, pps=None, integrator="forward"
+):
     run = forcepos.simulate(
         ctl,
         k_E=k_E,
@@ -476,6 +515,7 @@ def expected_run(ctl, *, k_E, k_f, T, f_d, delta, x_E, t_end=5.0, x0=None, pps=N
         x_d=x_E + delta,
         f_d=f_d,
         T=T,
+        integrator=integrator,
         t_end=t_end,
         x0=x0,
         output_step=1e-3 if T is None else None,
@@ -493,6 +533,11 @@ def assert_run_drawn(ex, run, dense):
     np.testing.assert_array_equal(a.x_e.get_ydata(), dense[1] * 1e3)
     assert a.x_ss.get_ydata() == pytest.approx([run.expected.y * 1e3] * 2, rel=1e-15)
     assert a.f_ss.get_ydata() == pytest.approx([run.expected.f_e] * 2, rel=1e-15)
+    # The near-barrier panel: x_e - x_E in micrometres, from the same dense output.
+    near = ex.near_barrier
+    np.testing.assert_array_equal(near.gap.get_xdata(), dense[0])
+    np.testing.assert_allclose(near.gap.get_ydata(), (dense[1] - run.x_E) * 1e6, rtol=0, atol=1e-9)
+    assert near.ax.get_ylabel() == "x_e - x_E (µm)"
     assert span(ex, "fp-run") == run.message
 
 
@@ -526,7 +571,7 @@ def test_simulation_explorer_follows_every_control(sim):
     )
     # f_d and delta.
     ex.controls["f_d"].value = 50.0
-    ex.controls["delta"].value = 0.001
+    ex.controls["delta"].value = 1.0  # mm
     assert ex.controls["scenario"].value == "custom"
     run, dense = expected_run(ctl, k_E=1e4, k_f=0.02, T=0.01, f_d=50.0, delta=0.001, x_E=0.2)
     assert_run_drawn(ex, run, dense)
@@ -578,6 +623,51 @@ def test_simulation_explorer_loads_a_pure_force_scenario(sim):
     assert span(ex, "fp-verdict").startswith("stable:")
     assert run.f_e[-1] == pytest.approx(200000.0 / 2001.0, abs=1e-3)
     assert ex.artists.x_E.get_ydata() == pytest.approx([0.0, 0.0])
+
+
+def test_simulation_explorer_run_length_integrator_and_units(sim):
+    ex = sim
+    ctl = paper.controller(1)
+    assert ex.controls["delta"].description == "δ (mm)" and ex.controls["delta"].value == 2.0
+    assert ex.controls["t_end"].description == "run (s)" and ex.controls["t_end"].value == 5.0
+    # A 60 s run: Fig. 8's loop keeps bouncing to the end (the last break near 59.8 s).
+    ex.controls["t_end"].value = 60.0
+    assert ex.controls["scenario"].value == "custom" and ex.t_end() == pytest.approx(60.0)
+    run, dense = expected_run(
+        ctl, k_E=1e5, k_f=0.02, T=0.01, f_d=0.0, delta=0.002, x_E=0.2, t_end=60.0
+    )
+    assert_run_drawn(ex, run, dense)
+    assert ex.artists.u.axes.get_xlim() == pytest.approx((0.0, 60.0))
+    breaks = run.contact_times[np.array(run.contact_kinds) == "break"]
+    assert breaks[-1] == pytest.approx(59.79, abs=0.01)
+    assert "run of 60 s" in ex.figure._suptitle.get_text()
+    # The analog integrator in the 10 ms loop: its run, bound and verdict.
+    ex.controls["t_end"].value = 5.0
+    assert ex.controls["scenario"].value == 8
+    ex.controls["integrator"].value = "analog"
+    run, dense = expected_run(
+        ctl, k_E=1e5, k_f=0.02, T=0.01, f_d=0.0, delta=0.002, x_E=0.2, integrator="analog"
+    )
+    assert_run_drawn(ex, run, dense)
+    assert_readout(ex, ctl, 1e5, 0.02, 0.01, "analog")
+    assert "analog integral" in ex.figure._suptitle.get_text()
+    # Continuous: the integrator choice does not apply.
+    ex.controls["continuous"].value = True
+    assert ex.controls["integrator"].disabled and ex.state.integrator == "forward"
+    # Loading a scenario brings its run length back.
+    ex.controls["t_end"].value = 12.5
+    ex.controls["scenario"].value = 13
+    assert ex.controls["t_end"].value == 5.0 and ex.controls["delta"].value == 0.0
+
+
+def test_the_near_barrier_panel_of_fig13_is_not_the_mm_panel(sim):
+    # Fig. 13 flies 35 cm off the barrier: the µm panel holds the contact, not the flight.
+    ex = sim
+    ex.controls["scenario"].value = 13
+    low, high = ex.near_barrier.ax.get_ylim()
+    x_low = ex.artists.x_e.axes.get_ylim()[0]  # mm
+    assert x_low < -300.0  # the flight, whole, in mm
+    assert -60e3 < low < -2e3 and high == -low  # µm: the first contact's 2 mm, clipped flights
 
 
 def test_the_figure_names_the_scenario_the_controls_match(sim):
@@ -713,7 +803,7 @@ def test_simulation_explorer_rejects_bad_arguments(kwargs, message):
         ({"k_f": 2.0}, r"k_f must lie in \[1e-05, 1\] m/N; got 2.0"),
         ({"T": 0.5}, r"T must lie in \[0.001, 0.05\] s; got 0.5"),
         ({"f_d": 600.0}, r"f_d must lie in \[0, 500\] N; got 600.0"),
-        ({"x_d": 0.3}, r"delta must lie in \[-0.005, 0.01\] m; got 0.0999"),
+        ({"x_d": 0.3}, r"delta must lie in \[-5, 10\] mm; got 100.0"),
     ],
 )
 def test_simulation_explorer_rejects_a_scenario_beyond_the_sliders(change, message):
@@ -814,19 +904,21 @@ def test_the_explorer_displays_as_its_widget(force):
 
 def random_moves(ex, rng, count):
     """Move randomly chosen controls to random values within their ranges."""
-    names = [n for n in ex.controls if n not in ("scenario", "pole_set")]
+    # The analog integrator's sampled bound is a scan (tenths of a second): tested on its own.
+    names = [n for n in ex.controls if n not in ("scenario", "pole_set", "integrator")]
     ranges = {
         "k_E": widgets.K_E_RANGE,
         "k_f": widgets.K_F_RANGE,
         "T": widgets.T_RANGE,
         "f_d": widgets.F_D_RANGE,
-        "delta": widgets.DELTA_RANGE,
+        "delta": tuple(1e3 * d for d in widgets.DELTA_RANGE),  # the slider shows mm
+        "t_end": widgets.controls.T_END_RANGE,
     }
     for _ in range(count):
         name = str(rng.choice(names))
         if name == "continuous":
             value = bool(rng.random() < 0.5)
-        elif name in ("f_d", "delta"):
+        elif name in ("f_d", "delta", "t_end"):
             value = float(rng.uniform(*ranges[name]))
         else:
             lo, hi = ranges.get(name, (0.3, 60.0))  # poles: around the report's sets (1/s)
@@ -863,7 +955,7 @@ def test_random_settings_match_the_core_in_simulation():
             k_f=c["k_f"].value,
             T=ex.T(),
             f_d=c["f_d"].value,
-            delta=c["delta"].value,
+            delta=ex.delta(),
             x_E=0.2,
             t_end=ex.t_end(),
         )

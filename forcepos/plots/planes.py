@@ -263,8 +263,7 @@ def plot_root_locus(
         *_critical_xy(rl),
         "-",
         lw=5.0,
-        color="#b00020",
-        alpha=0.25,
+        color="#f2b8c0",  # light red, opaque: set_stale's alpha must not darken it
         solid_capstyle="round",
         label="critical branch (crosses at the bound)",
         zorder=1.5,
@@ -460,6 +459,7 @@ def plot_pole_map(
     plane : {"s", "z"}
     title : str, optional
     legend : bool
+        A legend to the right of the axes, outside the data.
 
     Returns
     -------
@@ -487,7 +487,7 @@ def plot_pole_map(
     if title:
         ax.set_title(title)
     if legend:
-        ax.legend(loc="upper left", fontsize="small")
+        legend_outside(ax)
     art = PoleMapArtists(ax, sets, boundary, plane)
     _pole_map_view(art)
     return art

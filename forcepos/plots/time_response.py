@@ -278,7 +278,9 @@ def _gap_half_height(*reaches: float) -> float:
     return 1.1 * max(1e-3, *reaches)
 
 
-def plot_near_barrier(ax: Axes, run: SimulationResult, *, dense=None) -> NearBarrierArtists:
+def plot_near_barrier(
+    ax: Axes, run: SimulationResult, *, dense=None, xlabel: bool = True
+) -> NearBarrierArtists:
     """Draw ``x_e - x_E`` in micrometres: the bounces and the penetration the full view hides.
 
     The view holds the first contact and the bounces after it (see :data:`FLIGHT_CLIP`: a
@@ -291,6 +293,8 @@ def plot_near_barrier(ax: Axes, run: SimulationResult, *, dense=None) -> NearBar
     run : SimulationResult
     dense : (t, x_e, f_e), optional
         Precomputed ``run.dense(...)``; default ``run.dense()``.
+    xlabel : bool
+        Label the time axis (not when another plot below shares it).
     """
     (gap,) = ax.plot([], [], color="C0", lw=1.0, label="x_e - x_E (between samples)")
     ax.axhline(0.0, color="0.4", lw=0.9, label="barrier")
@@ -298,7 +302,8 @@ def plot_near_barrier(ax: Axes, run: SimulationResult, *, dense=None) -> NearBar
     (makes,) = ax.plot([], [], "^", color="#b00020", ms=4, label="contact made")
     (breaks,) = ax.plot([], [], "v", color="C1", ms=4, label="contact broken")
     ax.set_ylabel("x_e - x_E (µm)")
-    ax.set_xlabel("t (s)")
+    if xlabel:
+        ax.set_xlabel("t (s)")
     legend_outside(ax, fontsize="x-small")
     art = NearBarrierArtists(ax, gap, e_y, makes, breaks)
     update_near_barrier(art, run, dense=dense)
@@ -355,7 +360,7 @@ def plot_run(run: SimulationResult, *, title: str | None = None, figsize=(8.5, 9
     fig, axes = new_figure(4, 1, sharex=True, figsize=figsize, interactive=False)
     dense = run.dense()
     response = plot_time_response(axes[[0, 1, 3]], run, dense=dense, title=title)
-    return fig, response, plot_near_barrier(axes[2], run, dense=dense)
+    return fig, response, plot_near_barrier(axes[2], run, dense=dense, xlabel=False)
 
 
 @dataclass(eq=False)

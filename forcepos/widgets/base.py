@@ -16,13 +16,16 @@ from .. import paper, plots
 from .._checks import check_array_finite, check_plant
 from ..analysis import ForceGainBound, Verdict, force_gain_bound, stability
 from ..design import N_GAINS, PositionController, design_position_controller
+from ..loop import check_integrator
 from ..model import Plant
 from .controls import (
+    INTEGRATOR_OPTIONS,
     K_E_RANGE,
     K_F_RANGE,
     POLE_RANGE,
     T_RANGE,
     check_range,
+    control_key,
     dropdown,
     log_slider,
     readout_html,
@@ -121,6 +124,9 @@ class State:
         Force-feedback gain (m/N).
     T : float or None
         Sampling period (s); ``None`` for the continuous-time controller.
+    integrator : str
+        How the sampled controller forms the integral of eq. (9): ``"forward"`` (SPEC's sum)
+        or ``"analog"`` (:data:`forcepos.loop.INTEGRATORS`).
     error : str or None
         Why there is no design for these poles (then the rest is ``None``).
     ctl : PositionController or None
@@ -134,6 +140,7 @@ class State:
     k_E: float
     k_f: float
     T: float | None
+    integrator: str = "forward"
     error: str | None = None
     ctl: PositionController | None = None
     bound: ForceGainBound | None = None
@@ -160,10 +167,13 @@ class Explorer:
     widget : ipywidgets.VBox
         Controls, readout and figure, to display (the explorer itself displays as it too).
     controls : dict of str -> ipywidgets control
-        By name; each control's ``description`` is its name. The pole sliders ``p1`` .. ``p5``
-        hold magnitudes ``|p_i|`` (1/s) of the real poles ``p_i = -|p_i|``; ``pole_set`` is
-        ``1``, ``2`` or ``"custom"``; ``k_E`` (N/m), ``k_f`` (m/N) and ``T`` (s) are log
-        sliders; ``continuous`` selects the continuous-time controller (``T = None``).
+        By key; each control's ``description`` is what it shows, with its unit
+        (:func:`forcepos.widgets.controls.control_label`: ``"|p1| (1/s)"``, ``"k_f (m/N)"``,
+        ...). The pole sliders ``p1`` .. ``p5`` hold magnitudes ``|p_i|`` (1/s) of the real
+        poles ``p_i = -|p_i|``; ``pole_set`` is ``1``, ``2`` or ``"custom"``; ``k_E`` (N/m),
+        ``k_f`` (m/N) and ``T`` (s) are log sliders; ``continuous`` selects the continuous-time
+        controller (``T = None``); ``integrator`` how the sampled one integrates
+        (``"forward"`` or ``"analog"``).
     readout : ipywidgets.HTML
         CSS class ``fp-readout``; spans ``fp-g``, ``fp-g-max``, ``fp-g-max-sampled`` and
         ``fp-verdict`` as :func:`readout_html` describes, plus explorer-specific lines.
@@ -221,8 +231,9 @@ class Explorer:
                 step=0.005,
             )
 
-    def _add_gain_controls(self, k_E, k_f, T):
-        """The sliders ``k_E``, ``k_f``, ``T`` and the ``continuous`` box; the values are checked."""
+    def _add_gain_controls(self, k_E, k_f, T, integrator="forward"):
+        """The sliders ``k_E``, ``k_f``, ``T``, the ``continuous`` box and the ``integrator``
+        choice; the values are checked."""
         k_E = check_range("k_E", k_E, *K_E_RANGE, "N/m")
         k_f = check_range("k_f", k_f, *K_F_RANGE, "m/N")
         if T is not None:
@@ -253,6 +264,13 @@ class Explorer:
             tooltip="continuous-time controller (T = None), as in the report's analysis",
             indent=False,
         )
+        self.controls["integrator"] = dropdown(
+            "integrator",
+            INTEGRATOR_OPTIONS,
+            check_integrator(integrator),
+            "how the sampled controller forms the integral of eq. (9): SPEC's forward sum "
+            "q += T (x_i - x_e), or an analog integrator behind the sampler",
+        )
 
     def _on_change(self, change):
         if self._batch:
@@ -260,13 +278,20 @@ class Explorer:
         try:
             self._batch += 1
             try:
-                self._control_changed(change["owner"].description, change["new"])
+                self._control_changed(self._key_of(change["owner"]), change["new"])
             finally:
                 self._batch -= 1
             self.update(draw=self.auto_draw)
         except Exception as err:  # a slider callback must leave the explorer usable
             self.last_error = err
             self._show_internal_error(err)
+
+    def _key_of(self, control) -> str:
+        """The key of ``control`` in :attr:`controls` (its label's key if it is not there)."""
+        for key, c in self.controls.items():
+            if c is control:
+                return key
+        return control_key(control.description)
 
     def _control_changed(self, name, value):
         """Preset logic before an update: a preset chosen loads its values."""
@@ -290,6 +315,8 @@ class Explorer:
     def _sync_controls(self):
         """Make the controls agree: ``T`` disabled with the continuous controller, the presets."""
         self.controls["T"].disabled = bool(self.controls["continuous"].value)
+        if "integrator" in self.controls:
+            self.controls["integrator"].disabled = bool(self.controls["continuous"].value)
         self._sync_presets()
 
     def _sync_presets(self):
@@ -308,6 +335,11 @@ class Explorer:
             return None
         return float(self.controls["T"].value)
 
+    def integrator(self) -> str:
+        """How the sampled controller integrates (``"forward"`` or ``"analog"``)."""
+        control = self.controls.get("integrator")
+        return "forward" if control is None else str(control.value)
+
     def _design(self, poles):
         """``(controller, None)`` or ``(None, message)`` for these poles; cached."""
 
@@ -319,19 +351,30 @@ class Explorer:
 
         return self._designs.get(poles, compute)
 
-    def _bounds(self, poles, ctl, k_E, T):
-        """The continuous and (with ``T``) sampled bounds of ``k_f k_E``; cached."""
+    def _bounds(self, poles, ctl, k_E, T, integrator="forward"):
+        """The continuous and (with ``T``) sampled bounds of ``k_f k_E``; cached.
+
+        With ``integrator="analog"`` the sampled bound is a scan (a few tenths of a second,
+        :func:`forcepos.force_gain_bound`), computed once per setting.
+        """
         bound = self._bound_memo.get((poles, k_E), lambda: force_gain_bound(ctl, k_E))
         sampled = None
         if T is not None:
-            sampled = self._bound_memo.get((poles, k_E, T), lambda: force_gain_bound(ctl, k_E, T=T))
+            sampled = self._bound_memo.get(
+                (poles, k_E, T, integrator),
+                lambda: force_gain_bound(ctl, k_E, T=T, integrator=integrator),
+            )
         return bound, sampled
 
     def _settings(self, cls=State, poles=None, **extra):
         """A ``cls`` holding the controls' values (``poles`` instead of the sliders' if given)."""
         c = self.controls
         poles = self.poles() if poles is None else poles
-        return cls(poles, float(c["k_E"].value), float(c["k_f"].value), self.T(), **extra)
+        T = self.T()
+        integrator = "forward" if T is None else self.integrator()
+        return cls(
+            poles, float(c["k_E"].value), float(c["k_f"].value), T, integrator=integrator, **extra
+        )
 
     def _base_state(self, poles=None, *, with_verdict=True, **extra):
         """The explorer's state for the controls' values with the design, bounds and verdict.
@@ -342,9 +385,9 @@ class Explorer:
         st = self._settings(self._state_type, poles, **extra)
         st.ctl, st.error = self._design(st.poles)
         if st.error is None:
-            st.bound, st.bound_sampled = self._bounds(st.poles, st.ctl, st.k_E, st.T)
+            st.bound, st.bound_sampled = self._bounds(st.poles, st.ctl, st.k_E, st.T, st.integrator)
             if with_verdict:
-                st.verdict = stability(st.ctl, st.k_E, st.k_f, T=st.T)
+                st.verdict = stability(st.ctl, st.k_E, st.k_f, T=st.T, integrator=st.integrator)
         return st
 
     def _first_states(self):
@@ -360,7 +403,11 @@ class Explorer:
         c = self.controls
         first = [c[n] for n in ("scenario", "pole_set") if n in c]
         poles = [c[f"p{i}"] for i in range(1, N_GAINS + 1)]
-        rest = [c[n] for n in ("k_E", "k_f", "T", "continuous", "f_d", "delta") if n in c]
+        rest = [
+            c[n]
+            for n in ("k_E", "k_f", "T", "continuous", "integrator", "f_d", "delta", "t_end")
+            if n in c
+        ]
         return widgets.HBox(
             [widgets.VBox([widgets.HBox(first), *poles]), widgets.VBox(rest)],
             layout={"flex_flow": "row wrap"},
@@ -499,15 +546,18 @@ class Explorer:
     def _current_g(self) -> float:
         return self._settings().g
 
-    def _readout(self, st: State, rows):
-        """The readout of a state with a design: ``g``, the bounds, the verdict and ``rows``."""
+    def _readout(self, st: State, rows, *, colour=True):
+        """The readout of a state with a design: ``g``, the bounds, the verdict and ``rows``.
+
+        ``colour=False`` shows the verdict in black (a preview, not this explorer's subject).
+        """
         sampled = st.bound_sampled
         self.readout.value = readout_html(
             st.g,
             st.bound.g_max,
             None if sampled is None else sampled.g_max,
             st.verdict.message,
-            ok=st.verdict.stable,
+            ok=st.verdict.stable if colour else None,
             rows=rows,
         )
 
@@ -515,8 +565,13 @@ class Explorer:
     def _bound_rows(st: State):
         rows = [("bound, continuous", st.bound.describe(), "fp-bound")]
         if st.bound_sampled is not None:
+            how = "" if st.integrator == "forward" else f", {st.integrator} integrator"
             rows.append(
-                (f"bound, T = {st.T * 1e3:.4g} ms", st.bound_sampled.describe(), "fp-bound-sampled")
+                (
+                    f"bound, T = {st.T * 1e3:.4g} ms{how}",
+                    st.bound_sampled.describe(),
+                    "fp-bound-sampled",
+                )
             )
         return rows
 

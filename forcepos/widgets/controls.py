@@ -17,6 +17,11 @@ __all__ = [
     "T_RANGE",
     "F_D_RANGE",
     "DELTA_RANGE",
+    "T_END_RANGE",
+    "INTEGRATOR_OPTIONS",
+    "LABELS",
+    "control_label",
+    "control_key",
     "check_range",
     "log_slider",
     "linear_slider",
@@ -36,11 +41,51 @@ K_F_RANGE = (1e-5, 1.0)
 T_RANGE = (1e-3, 5e-2)
 #: Range of the desired-force slider ``f_d`` (N).
 F_D_RANGE = (0.0, 500.0)
-#: Range of the position-error slider ``delta = x_d - x_E`` (m).
+#: Range of the position-error slider ``delta = x_d - x_E`` (m; the slider shows mm).
 DELTA_RANGE = (-5e-3, 1e-2)
+#: Range of the run-length slider ``t_end`` (s).
+T_END_RANGE = (1.0, 60.0)
+#: The choices of the ``integrator`` dropdown: how a sampled controller forms the integral of
+#: eq. (9) (:data:`forcepos.loop.INTEGRATORS`).
+INTEGRATOR_OPTIONS = (("forward sum", "forward"), ("analog", "analog"))
 
-_SLIDER_LAYOUT = {"width": "340px"}
-_STYLE = {"description_width": "4.5em"}
+#: What each control shows, as its label (``description``): the quantity and its unit. The
+#: explorers find a control by its key (``controls[key]``); :func:`control_key` goes back.
+LABELS = {
+    **{f"p{i}": f"|p{i}| (1/s)" for i in range(1, 10)},
+    "k_E": "k_E (N/m)",
+    "k_f": "k_f (m/N)",
+    "T": "T (s)",
+    "f_d": "f_d (N)",
+    "delta": "δ (mm)",
+    "t_end": "run (s)",
+    "integrator": "integral",
+}
+_KEYS = {label: key for key, label in LABELS.items()}
+
+_SLIDER_LAYOUT = {"width": "360px"}
+_STYLE = {"description_width": "6.5em"}
+
+
+def control_label(key: str) -> str:
+    """The label a control shows for ``key`` (``"k_f"`` -> ``"k_f (m/N)"``); ``key`` itself if
+    it has none in :data:`LABELS`.
+
+    Parameters
+    ----------
+    key : str
+    """
+    return LABELS.get(key, key)
+
+
+def control_key(label: str) -> str:
+    """The key of the control labelled ``label`` (the inverse of :func:`control_label`).
+
+    Parameters
+    ----------
+    label : str
+    """
+    return _KEYS.get(label, label)
 
 
 # ----------------------------------------------------------------------------- controls
@@ -94,7 +139,7 @@ def log_slider(name, value, rng, tooltip, *, anchors, fmt=".4g", step=0.01):
     Parameters
     ----------
     name : str
-        Its ``description`` (the explorers find controls by it).
+        Its key; the slider shows :func:`control_label` of it.
     value : float
         Initial value (> 0).
     rng : (float, float)
@@ -119,7 +164,7 @@ def log_slider(name, value, rng, tooltip, *, anchors, fmt=".4g", step=0.01):
         min=lo,
         max=hi,
         step=step,
-        description=name,
+        description=control_label(name),
         readout_format=fmt,
         tooltip=tooltip,
         continuous_update=True,
@@ -134,7 +179,7 @@ def linear_slider(name, value, rng, unit, tooltip, *, step, fmt):
     Parameters
     ----------
     name : str
-        Its ``description`` (the explorers find controls by it).
+        Its key; the slider shows :func:`control_label` of it.
     value : float
         Initial value, in ``rng`` (else ``ValueError``, see :func:`check_range`).
     rng : (float, float)
@@ -156,7 +201,7 @@ def linear_slider(name, value, rng, unit, tooltip, *, step, fmt):
         min=rng[0],
         max=rng[1],
         step=step,
-        description=name,
+        description=control_label(name),
         readout_format=fmt,
         tooltip=tooltip,
         style=_STYLE,
@@ -170,7 +215,7 @@ def dropdown(name, options, value, tooltip):
     Parameters
     ----------
     name : str
-        Its ``description`` (the explorers find controls by it).
+        Its key; the dropdown shows :func:`control_label` of it.
     options : sequence of (str, object)
         Label and value of each choice.
     value : object
@@ -184,10 +229,10 @@ def dropdown(name, options, value, tooltip):
     return widgets.Dropdown(
         options=options,
         value=value,
-        description=name,
+        description=control_label(name),
         tooltip=tooltip,
         style=_STYLE,
-        layout={"width": "200px"},
+        layout={"width": "220px"},
     )
 
 

@@ -1,4 +1,4 @@
-"""The force-loop explorer: root locus in k_f k_E (Figs. 6, 7), the sampled loop's z-plane poles, bounds and verdict."""
+"""The force-loop explorer: root loci in k_f k_E, s-plane (Figs. 6, 7) and z-plane of the sampled loop, bounds and verdict."""
 
 from __future__ import annotations
 
@@ -20,17 +20,21 @@ __all__ = ["ForceLoopExplorer"]
 @dataclass
 class _ForceLoopState(State):
     rl: object = None
+    rl_z: object = None
     poles_s: np.ndarray | None = field(default=None, repr=False)
 
 
 class ForceLoopExplorer(Explorer):
-    """Root locus of the force loop in ``k_f k_E`` (Figs. 6, 7) with the bounds and a live verdict.
+    """Root loci of the force loop in ``k_f k_E``, continuous (Figs. 6, 7) and sampled, with the bounds and a live verdict.
 
-    Three panels: the whole locus, the same locus near the origin (where the slow branches cross
-    the imaginary axis and set "max k_f k_E"), and the z-plane poles of the sampled loop with
-    the unit circle. The red squares are the closed-loop poles at the current ``k_f k_E``. The
-    locus is recomputed only when the design or ``k_E`` changes (or ``k_f k_E`` leaves its
-    range); moving ``k_f`` only moves the markers.
+    Four panels: the s-plane locus whole and near the origin (where the slow branches cross the
+    imaginary axis and set "max k_f k_E"), and the sampled loop's z-plane locus (the eigenvalues
+    of the sample-to-sample matrix against ``k_f k_E``) whole and near ``z = 1``, where the same
+    slow branches leave the unit circle earlier. The critical branches are traced in red; the
+    red squares are the closed-loop poles at the current ``k_f k_E``. The loci are recomputed
+    only when the design, ``k_E`` or ``T`` changes (or ``k_f k_E`` leaves their range); moving
+    ``k_f`` only moves the markers. With the analog integrator the z-plane shows the poles
+    only: ``k_f k_E`` then enters the matrix exponential and the locus would take a scan.
 
     Parameters
     ----------
@@ -42,6 +46,8 @@ class ForceLoopExplorer(Explorer):
         Force-feedback gain (m/N), in :data:`K_F_RANGE`.
     T : float or None
         Sampling period (s), in :data:`T_RANGE`; ``None`` for the continuous controller.
+    integrator : {"forward", "analog"}
+        How the sampled controller integrates (eq. 9).
     plant : Plant
     rel_step : float
         Smoothness of the locus (see :func:`forcepos.root_locus`).
@@ -51,9 +57,11 @@ class ForceLoopExplorer(Explorer):
     Notes
     -----
     See :class:`Explorer` for the attributes. ``controls``: ``pole_set``, ``p1`` .. ``p5``,
-    ``k_E``, ``k_f``, ``T``, ``continuous``. ``state`` holds ``ctl``, ``rl`` (the locus shown),
+    ``k_E``, ``k_f``, ``T``, ``continuous``, ``integrator``. ``state`` holds ``ctl``, ``rl``
+    (the s-plane locus shown), ``rl_z`` (the z-plane locus, ``None`` when there is none),
     ``bound`` (continuous, the tables' "max k_f k_E"), ``bound_sampled``, ``verdict`` and
-    ``poles_s`` (the continuous-loop poles at the current ``k_f k_E``).
+    ``poles_s`` (the continuous-loop poles at the current ``k_f k_E``). ``artists``:
+    ``"locus"``, ``"zoom"``, ``"z"``, ``"z_zoom"``.
     """
 
     _state_type = _ForceLoopState
@@ -65,33 +73,35 @@ class ForceLoopExplorer(Explorer):
         k_E: float = 1e5,
         k_f: float = 0.02,
         T: float | None = paper.T,
+        integrator: str = "forward",
         plant: Plant = paper.PLANT,
         rel_step: float = 0.03,
-        figsize=(9.6, 4.6),
+        figsize=(9.6, 7.6),
     ):
         super().__init__(plant)
         self._add_pole_controls(pole_set)
-        self._add_gain_controls(k_E, k_f, T)
+        self._add_gain_controls(k_E, k_f, T, integrator)
         self.rel_step = check_positive("rel_step", rel_step)
         self._loci = Memo(32)
 
         self.figure, axes = plots.new_figure(
-            1, 3, figsize=figsize, gridspec_kw={"width_ratios": [1.5, 1.0, 1.0]}
+            2, 2, figsize=figsize, gridspec_kw={"width_ratios": [1.3, 1.0]}
         )
-        self.axes = tuple(axes)
+        self.axes = tuple(axes.ravel())
         state, seed = self._first_states()
-        ax_rl, ax_zoom, ax_z = self.axes
+        ax_rl, ax_zoom, ax_z, ax_z_zoom = self.axes
+        rl_z = seed.rl_z if seed.rl_z is not None else self._z_locus(seed, paper.T, "forward")
+        z_now = seed.verdict.poles if seed.T is not None else None
         self.artists = {
-            "locus": plots.plot_root_locus(ax_rl, seed.rl, current=seed.poles_s),
+            "locus": plots.plot_root_locus(ax_rl, seed.rl, current=seed.poles_s, legend=False),
             "zoom": plots.plot_root_locus_zoom(ax_zoom, seed.rl, current=seed.poles_s),
-            "z": plots.plot_pole_map(
-                ax_z,
-                {"sampled loop": None, "e^(sT) of the continuous-loop poles": None},
-                plane="z",
-            ),
+            "z": plots.plot_root_locus(ax_z, rl_z, current=z_now, legend=False),
+            "z_zoom": plots.plot_root_locus_zoom(ax_z_zoom, rl_z, current=z_now),
         }
+        plots.figure_legend(self.figure, ax_rl, ax_z, ncols=4, fontsize="x-small")
         self._verdict = plots.add_verdict(self.figure, "\n")
         self._shown_rl = seed.rl
+        self._shown_rl_z = rl_z
         self._finish(state)
 
     def _locus(self, poles, ctl, k_E, g, bound):
@@ -109,6 +119,17 @@ class ForceLoopExplorer(Explorer):
             lambda: root_locus(ctl, k_E, g_max=hi, bound=bound, rel_step=self.rel_step),
         )
 
+    def _z_locus(self, st, T, integrator):
+        """The sampled loop's z-plane locus over the s-plane locus's range (forward sum only)."""
+        if integrator != "forward":
+            return None
+        hi = float(st.rl.gains[-1])
+        bound = st.bound_sampled if st.T == T and st.integrator == integrator else None
+        return self._loci.get(
+            (st.poles, st.k_E, hi, T),
+            lambda: root_locus(st.ctl, st.k_E, g_max=hi, T=T, bound=bound, rel_step=self.rel_step),
+        )
+
     def _compute(self, poles=None) -> _ForceLoopState:
         st = self._base_state(poles)
         if st.error:
@@ -118,6 +139,7 @@ class ForceLoopExplorer(Explorer):
             st.poles_s = st.verdict.poles
         else:
             st.poles_s = force_loop_poles(st.ctl, st.k_E, st.k_f)
+            st.rl_z = self._z_locus(st, st.T, st.integrator)
         return st
 
     def _render(self, st: _ForceLoopState):
@@ -137,20 +159,8 @@ class ForceLoopExplorer(Explorer):
         else:
             plots.update_root_locus_marker(a["locus"], st.poles_s)
             plots.update_root_locus_marker(a["zoom"], st.poles_s)
-        a["locus"].ax.set_title(f"root locus in k_f k_E, k_E = {st.k_E:,.0f} N/m")
-        if st.T is None:
-            plots.update_pole_map(a["z"], dict.fromkeys(a["z"].sets))
-            a["z"].ax.set_title("continuous: no sampling")
-        else:
-            zs = st.verdict.poles
-            plots.update_pole_map(
-                a["z"],
-                {
-                    "sampled loop": zs,
-                    "e^(sT) of the continuous-loop poles": np.exp(st.poles_s * st.T),
-                },
-            )
-            a["z"].ax.set_title(f"sampled loop, T = {st.T * 1e3:.4g} ms")
+        a["locus"].ax.set_title(f"s-plane locus in k_f k_E, k_E = {st.k_E:,.0f} N/m")
+        self._render_z(st)
         bounds = st.bound.describe()
         if st.bound_sampled is not None:
             bounds += " | " + st.bound_sampled.describe()
@@ -159,3 +169,24 @@ class ForceLoopExplorer(Explorer):
         self._readout(
             st, [*self._bound_rows(st), ("continuous-loop poles (1/s)", poles_text, "fp-poles")]
         )
+
+    def _render_z(self, st: _ForceLoopState):
+        """The z-plane panels: the sampled locus and poles, or why there are none."""
+        a = self.artists
+        z_now = None if st.T is None else st.verdict.poles
+        for key in ("z", "z_zoom"):
+            art = a[key]
+            if st.rl_z is not None and st.rl_z is not self._shown_rl_z:
+                plots.update_root_locus(art, st.rl_z, current=z_now)
+            else:
+                plots.update_root_locus_marker(art, z_now)
+            for line in (*art.branches, art.critical, art.crossing, art.poles, art.zeros):
+                line.set_visible(st.rl_z is not None)
+        if st.rl_z is not None:
+            self._shown_rl_z = st.rl_z
+        if st.T is None:
+            a["z"].ax.set_title("continuous controller: no sampling")
+        elif st.rl_z is None:
+            a["z"].ax.set_title(f"sampled, T = {st.T * 1e3:.4g} ms, analog integral: poles only")
+        else:
+            a["z"].ax.set_title(f"z-plane locus, sampled at T = {st.T * 1e3:.4g} ms")

@@ -30,8 +30,10 @@ class PositionDesignExplorer(Explorer):
 
     Three panels: the exact unit-step response of ``Gp(s)`` (eq. 10), the designed poles of
     ``Gp`` beside the poles of ``Go(s)`` in contact with a barrier ``k_E`` (eq. 14), and the
-    natural frequencies of the plant's two modes against ``k_E``. The readout gives the gains
-    ``k1 .. k5`` and, for ``k_E``, ``k_f`` and ``T``, the force-loop bounds and verdict.
+    plant's three modes against ``k_E`` (:meth:`forcepos.Plant.mode_magnitudes`). The readout
+    gives the gains ``k1 .. k5`` and, for ``k_E``, ``k_f`` and ``T``, a preview of the force
+    loop of notebook 3 (its bounds and verdict, in black: this explorer designs the position
+    loop, whose placement it verifies).
 
     Parameters
     ----------
@@ -50,7 +52,7 @@ class PositionDesignExplorer(Explorer):
     Notes
     -----
     See :class:`Explorer` for the attributes. ``controls``: ``pole_set``, ``p1`` .. ``p5``,
-    ``k_E``, ``k_f``, ``T``, ``continuous``. ``state`` holds ``ctl``, ``step`` (``t``, ``y``),
+    ``k_E``, ``k_f``, ``T``, ``continuous``, ``integrator``. ``state`` holds ``ctl``, ``step`` (``t``, ``y``),
     ``go_poles``, ``bound``, ``bound_sampled``, ``verdict`` and ``modes``.
     """
 
@@ -71,7 +73,8 @@ class PositionDesignExplorer(Explorer):
         self._add_gain_controls(k_E, k_f, T)
         self._steps = Memo(64)
         self._go = Memo(128)
-        mode_k_E = np.geomspace(*K_E_RANGE, 200)
+        self._modes = Memo(128)
+        mode_k_E = np.geomspace(*K_E_RANGE, 120)
 
         self.figure, axes = plots.new_figure(1, 3, figsize=figsize)
         self.axes = tuple(axes)
@@ -86,15 +89,18 @@ class PositionDesignExplorer(Explorer):
                 {"Gp: designed poles": seed.ctl.poles, "Go: poles in contact": seed.go_poles},
                 plane="s",
                 title="poles of Gp and Go(s), eq. (14)",
+                legend=False,
             ),
             "modes": plots.plot_mode_frequencies(
                 ax_modes,
                 mode_k_E,
-                plant.natural_frequencies(mode_k_E),
+                plant.mode_magnitudes(mode_k_E),
                 current=(seed.k_E, seed.modes),
-                title="plant modes (undamped)",
+                title="plant modes, |eigenvalue|",
+                legend=False,
             ),
         }
+        plots.figure_legend(self.figure, ax_poles, ax_modes, ncols=3, fontsize="x-small")
         # What the step and the pole map show: the step depends on the poles only.
         self._shown_step, self._shown_map = seed.poles, (seed.poles, seed.k_E)
         # Minor ticks at 2 and 5 only: a log axis's 32 minor ticks cost 10 ms of every draw.
@@ -107,7 +113,7 @@ class PositionDesignExplorer(Explorer):
 
     def _compute(self, poles=None) -> _DesignState:
         st = self._base_state(poles)
-        st.modes = self.plant.natural_frequencies(st.k_E)  # with or without a design
+        st.modes = self._modes.get(st.k_E, lambda: self.plant.mode_magnitudes(st.k_E))
         if st.error:
             return st
         st.step = self._steps.get(st.poles, lambda: gp_step_response(st.ctl))
@@ -136,10 +142,10 @@ class PositionDesignExplorer(Explorer):
             f"k{i + 1} = {k:.6g} {u}" for i, (k, u) in enumerate(zip(st.ctl.gains, _GAIN_UNITS))
         )
         in_contact = (
-            f"in contact, k_E = {st.k_E:,.0f} N/m, k_f = {st.k_f:.4g} m/N, {sampling_text(st.T)}: "
-            f"{st.verdict.message}"
+            f"preview of the force loop (notebook 3), k_E = {st.k_E:,.0f} N/m, "
+            f"k_f = {st.k_f:.4g} m/N, {sampling_text(st.T)}: {st.verdict.message}"
         )
-        self._say(f"{head}: {gains}", in_contact, ok=st.verdict.stable)
+        self._say(f"{head}: {gains}", in_contact, ok=None)
         go = ", ".join(pole_text(p) for p in st.go_poles if p.imag >= 0)
         self._readout(
             st,
@@ -149,4 +155,5 @@ class PositionDesignExplorer(Explorer):
                 (f"poles of Go at k_E = {st.k_E:,.0f} N/m (1/s)", go, "fp-go-poles"),
                 *self._bound_rows(st),
             ],
+            colour=False,
         )

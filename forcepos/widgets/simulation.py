@@ -12,7 +12,14 @@ from .._checks import check_integer
 from ..model import Plant
 from ..simulation import SimulationResult, simulate
 from .base import Explorer, Memo, State
-from .controls import DELTA_RANGE, F_D_RANGE, dropdown, linear_slider, sampling_text
+from .controls import (
+    DELTA_RANGE,
+    F_D_RANGE,
+    T_END_RANGE,
+    dropdown,
+    linear_slider,
+    sampling_text,
+)
 
 __all__ = ["SimulationExplorer"]
 
@@ -23,6 +30,12 @@ class _SimState(State):
     delta: float
     run: SimulationResult | None = None
     dense: tuple | None = field(default=None, repr=False)
+
+
+def _mm(x: float) -> float:
+    """``x`` (m) in millimetres, rounded to 1e-9 mm (the slider's grid is 0.01 mm; without the
+    rounding 0.202 - 0.2 m would show as 2.0000000000000018 mm)."""
+    return round(x * 1e3, 9)
 
 
 def _scenario_of(scenario) -> paper.Scenario:
@@ -40,11 +53,12 @@ def _scenario_of(scenario) -> paper.Scenario:
 class SimulationExplorer(Explorer):
     """Time responses of the combined position/force loop with unilateral contact (Figs. 8-15).
 
-    ``u`` (held between samples), ``x_e`` and ``f_e`` from the exact simulation, between samples
-    included, with the barrier and the steady state of eqs. (19)-(24); the verdict of the loop in
-    permanent contact and the bounds are in the readout and the figure. ``x_d = x_E + delta``;
-    ``x_E``, the start state and the duration come from the scenario (the duration is rounded to
-    a whole number of sampling periods).
+    ``u`` (held between samples), ``x_e`` (mm), ``x_e - x_E`` near the barrier (µm: the bounces
+    and the penetration) and ``f_e`` from the exact simulation, between samples included, with
+    the barrier and the steady state of eqs. (19)-(24); the verdict of the loop in permanent
+    contact and the bounds are in the readout and the figure. ``x_d = x_E + delta``; ``x_E``
+    and the start state come from the scenario, the run's length from the ``t_end`` slider
+    (rounded to a whole number of sampling periods; a 60 s run takes about 0.1 s).
 
     Parameters
     ----------
@@ -60,9 +74,10 @@ class SimulationExplorer(Explorer):
     -----
     See :class:`Explorer` for the attributes. ``controls``: ``scenario`` (a figure number or
     ``"custom"``; choosing one loads its settings), ``pole_set``, ``p1`` .. ``p5``, ``k_E``,
-    ``k_f``, ``T``, ``continuous``, ``f_d`` (N) and ``delta`` (m). ``state`` holds ``ctl``,
-    ``run`` (the :class:`~forcepos.SimulationResult`), ``dense``, ``bound``, ``bound_sampled``
-    and ``verdict`` (of the loop in permanent contact).
+    ``k_f``, ``T``, ``continuous``, ``integrator``, ``f_d`` (N), ``delta`` (shown in mm) and
+    ``t_end`` (s). ``state`` holds ``ctl``, ``run`` (the :class:`~forcepos.SimulationResult`),
+    ``dense``, ``bound``, ``bound_sampled`` and ``verdict`` (of the loop in permanent contact).
+    ``artists`` are the time response's, ``near_barrier`` the µm panel's.
     """
 
     _state_type = _SimState
@@ -73,7 +88,7 @@ class SimulationExplorer(Explorer):
         *,
         plant: Plant = paper.PLANT,
         max_points: int = 5000,
-        figsize=(9.6, 7.0),
+        figsize=(9.6, 8.4),
     ):
         super().__init__(plant)
         sc = _scenario_of(scenario)
@@ -93,21 +108,43 @@ class SimulationExplorer(Explorer):
         )
         self.controls["delta"] = linear_slider(
             "delta",
-            sc.x_d - sc.x_E,
-            DELTA_RANGE,
-            "m",
-            "position error delta = x_d - x_E (m)",
-            step=1e-5,
-            fmt=".5f",
+            _mm(sc.x_d - sc.x_E),
+            tuple(1e3 * d for d in DELTA_RANGE),
+            "mm",
+            "position error delta = x_d - x_E (mm)",
+            step=0.01,
+            fmt=".2f",
+        )
+        self.controls["t_end"] = linear_slider(
+            "t_end",
+            sc.t_end,
+            T_END_RANGE,
+            "s",
+            "length of the run (s); settling and bouncing need long runs (60 s)",
+            step=0.5,
+            fmt=".1f",
         )
         self._runs = Memo(16)
 
-        self.figure, axes = plots.new_figure(3, 1, figsize=figsize, sharex=True)
+        self.figure, axes = plots.new_figure(
+            4, 1, figsize=figsize, sharex=True, gridspec_kw={"height_ratios": [1.0, 1.0, 1.2, 1.0]}
+        )
         self.axes = tuple(axes)
         state, seed = self._first_states()
-        self.artists = plots.plot_time_response(self.axes, seed.run, dense=seed.dense)
+        ax_u, ax_x, ax_gap, ax_f = self.axes
+        self.artists = plots.plot_time_response((ax_u, ax_x, ax_f), seed.run, dense=seed.dense)
+        self.near_barrier = plots.plot_near_barrier(
+            ax_gap, seed.run, dense=seed.dense, xlabel=False
+        )
         self._verdict = plots.add_verdict(self.figure, "\n")
         self._finish(state)
+
+    def _stale_artists(self):
+        return [self.artists, self.near_barrier]
+
+    def delta(self) -> float:
+        """The position error ``delta = x_d - x_E`` (m) of the slider (which shows mm)."""
+        return float(self.controls["delta"].value) * 1e-3
 
     def _control_changed(self, name, value):
         if name == "scenario" and value != "custom":
@@ -125,7 +162,8 @@ class SimulationExplorer(Explorer):
             k_f=sc.k_f,
             continuous=sc.T is None,
             f_d=sc.f_d,
-            delta=sc.x_d - sc.x_E,
+            delta=_mm(sc.x_d - sc.x_E),
+            t_end=sc.t_end,
         )
         if sc.T is not None:
             values["T"] = sc.T
@@ -142,10 +180,10 @@ class SimulationExplorer(Explorer):
                 and math.isclose(c["k_f"].value, sc.k_f, rel_tol=1e-9)
                 and self.T() == sc.T
                 and math.isclose(c["f_d"].value, sc.f_d, rel_tol=1e-9, abs_tol=1e-12)
-                and math.isclose(c["delta"].value, sc.x_d - sc.x_E, rel_tol=1e-9, abs_tol=1e-12)
+                and math.isclose(self.delta(), sc.x_d - sc.x_E, rel_tol=1e-9, abs_tol=1e-12)
                 and sc.x_E == self.base.x_E
                 and sc.x0 == self.base.x0
-                and sc.t_end == self.base.t_end
+                and math.isclose(c["t_end"].value, sc.t_end, rel_tol=1e-12)
             )
             if same:
                 key = k
@@ -153,22 +191,23 @@ class SimulationExplorer(Explorer):
         self._set_values({"scenario": key})
 
     def t_end(self) -> float:
-        """Duration of the runs (s): the scenario's, rounded to a whole number of periods."""
+        """Duration of the runs (s): the ``t_end`` slider's, rounded to a whole number of periods."""
         T = self.T()
         step = 1e-3 if T is None else T
-        return max(1, round(self.base.t_end / step)) * step
+        return max(1, round(float(self.controls["t_end"].value) / step)) * step
 
     def _compute(self, poles=None) -> _SimState:
         c = self.controls
         st = self._base_state(
-            poles, with_verdict=False, f_d=float(c["f_d"].value), delta=float(c["delta"].value)
+            poles, with_verdict=False, f_d=float(c["f_d"].value), delta=self.delta()
         )
         if st.error:
             return st
         poles, k_E, k_f, T, f_d, delta = st.poles, st.k_E, st.k_f, st.T, st.f_d, st.delta
+        integrator = st.integrator
         base = self.base
         t_end = self.t_end()
-        key = (poles, k_E, k_f, T, f_d, delta, base.x_E, base.x0, t_end)
+        key = (poles, k_E, k_f, T, integrator, f_d, delta, base.x_E, base.x0, t_end)
 
         def run():
             r = simulate(
@@ -179,6 +218,7 @@ class SimulationExplorer(Explorer):
                 x_d=base.x_E + delta,
                 f_d=f_d,
                 T=T,
+                integrator=integrator,
                 t_end=t_end,
                 x0=base.x0,
             )
@@ -196,12 +236,15 @@ class SimulationExplorer(Explorer):
         head = (
             f"{label}: k_E = {st.k_E:,.0f} N/m, k_f = {st.k_f:.4g} m/N, f_d = {st.f_d:g} N, "
             f"delta = {st.delta * 1e3:.4g} mm, {sampling_text(st.T)}"
+            + ("" if st.integrator == "forward" else f", {st.integrator} integral")
+            + f"; run of {st.run.t_end if st.run is not None else self.t_end():g} s"
         )
         if st.error:
             self._show_failure(st.error, head)
             return
         plots.set_stale(self._stale_artists(), False)
         plots.update_time_response(a, st.run, dense=st.dense)
+        plots.update_near_barrier(self.near_barrier, st.run, dense=st.dense)
         ok = st.verdict.stable and not st.run.diverged
         self._say(head, f"in permanent contact: {st.verdict.message}; run: {st.run.message}", ok=ok)
         ss = st.run.expected
