@@ -218,10 +218,32 @@ def steady_states(figures: Iterable[Scenario], t_end: float = 40.0) -> Table:
 
 
 def controllers_compared(results: Mapping[str, SimulationResult]) -> Table:
-    """Runs of one set-up by different controllers: contact events and the linear verdict."""
+    """Runs of one set-up by different controllers: contact events, the last break of contact,
+    whether the run ends settled on the barrier (:func:`forcepos.analysis.impact.bouncing`), and
+    the linear verdict of the loop in permanent contact."""
+    rows = []
+    for name, run in results.items():
+        b = impact.bouncing(run)
+        rows.append(
+            [
+                name,
+                f"{run.t_end:g}",
+                str(b.events),
+                f"{b.last_break:.2f}" if math.isfinite(b.last_break) else "-",
+                "settled" if b.settled else "bouncing",
+                run.verdict.message,
+            ]
+        )
     return Table(
-        ["controller", "contact events", "verdict in permanent contact"],
-        [[name, str(len(run.contact_times)), run.verdict.message] for name, run in results.items()],
+        [
+            "controller",
+            "horizon (s)",
+            "contact events",
+            "last break (s)",
+            "at the end",
+            "verdict in permanent contact",
+        ],
+        rows,
     )
 
 

@@ -7,8 +7,10 @@ browser: Playwright drives the system's ``/usr/bin/chromium`` (``FORCEPOS_CHROMI
 The explorers follow the readout contract of ``forcepos.widgets``: an ``ipywidgets.HTML`` with
 CSS class ``fp-readout`` holding ``<span class="fp-g">`` (k_f k_E), ``fp-g-max`` (continuous
 bound), ``fp-g-max-sampled`` (bound at ``T``) and ``fp-verdict``
-(``forcepos.stability(...).message``); sliders are found by their ``description``; the figure is
-an ipympl canvas.
+(``forcepos.stability(...).message``); sliders are found by their ``description`` (the key, or
+the label with its unit that ``forcepos.widgets.controls.control_label`` gives it, e.g.
+``"k_f (m/N)"`` for ``k_f``), and the kernel's values are read back by key; the figure is an
+ipympl canvas.
 """
 
 from __future__ import annotations
@@ -296,6 +298,22 @@ class ExplorerSpec:
     pole: str = "p1"
     #: keys pressed on each slider; every press must change the figure
     presses: tuple[str, ...] = ("ArrowRight", "ArrowRight", "ArrowRight", "PageUp")
+    #: further sliders, each pressed once (ArrowRight), checked like the presses
+    extra: tuple[str, ...] = ()
+    #: dropdowns set, ``(key, option label)``, checked like the presses (not timed against the
+    #: latency target: the analog integrator's bound is a scan)
+    choices: tuple[tuple[str, str], ...] = ()
+
+    @classmethod
+    def of(cls, notebook: Path) -> ExplorerSpec:
+        """The spec of a notebook's explorer: its run-length and position-error sliders and the
+        integrator choice too, where the explorer has them (forcepos.widgets)."""
+        text = Path(notebook).read_text()
+        if "SimulationExplorer(" in text:
+            return cls(notebook, extra=("t_end", "delta"), choices=(("integrator", "analog"),))
+        if "ForceLoopExplorer(" in text:
+            return cls(notebook, choices=(("integrator", "analog"),))
+        return cls(notebook)
 
     @property
     def id(self) -> str:
@@ -303,10 +321,11 @@ class ExplorerSpec:
 
 
 def contract_expected(values: dict, spec: ExplorerSpec) -> dict:
-    """The readout spans for the explorer's widget values (``{description: value}``, from the
-    kernel), recomputed with forcepos: a ``str`` must match the span's text exactly, a ``float``
-    to the precision the span prints. Pole ``p<i>`` comes from slider ``p<i>`` when there is
-    one, ``k_E`` and ``T`` from sliders named so, else from ``START_*``.
+    """The readout spans for the explorer's widget values (``{key: value}``, from the kernel),
+    recomputed with forcepos: a ``str`` must match the span's text exactly, a ``float`` to the
+    precision the span prints. Pole ``p<i>`` comes from slider ``p<i>`` when there is one,
+    ``k_E``, ``T`` and ``integrator`` from controls keyed so, else from ``START_*`` (and the
+    forward sum).
 
     Pole sliders may hold the pole or its magnitude (``forcepos.widgets`` shows ``|p_i|``):
     the pole is ``-abs(value)``. A ``continuous`` checkbox that is ticked means ``T = None``
@@ -320,6 +339,7 @@ def contract_expected(values: dict, spec: ExplorerSpec) -> dict:
     k_E = float(values.get("k_E", START_K_E))
     k_f = float(values[spec.k_f])
     T = None if values.get("continuous") is True else values.get("T", START_T)
+    how = {} if T is None else {"integrator": values.get("integrator", "forward")}
     try:
         ctl = forcepos.design_position_controller(paper.PLANT, poles)
     except ValueError as err:
@@ -329,12 +349,13 @@ def contract_expected(values: dict, spec: ExplorerSpec) -> dict:
             "fp-g-max-sampled": "n/a",
             "fp-verdict": f"no design: {err}",
         }
-    sampled = "n/a" if T is None else f"{forcepos.max_force_gain(ctl, k_E, T=float(T)):.6g}"
+    T = None if T is None else float(T)
+    sampled = "n/a" if T is None else f"{forcepos.max_force_gain(ctl, k_E, T=T, **how):.6g}"
     return {
         "fp-g": k_f * k_E,
         "fp-g-max": f"{forcepos.max_force_gain(ctl, k_E):.6g}",
         "fp-g-max-sampled": sampled,
-        "fp-verdict": forcepos.stability(ctl, k_E, k_f, T=None if T is None else float(T)).message,
+        "fp-verdict": forcepos.stability(ctl, k_E, k_f, T=T, **how).message,
     }
 
 
@@ -426,6 +447,8 @@ class Press:
 class ExplorerRun:
     spec: ExplorerSpec
     presses: list[Press] = field(default_factory=list)
+    extras: list[Press] = field(default_factory=list)
+    choices: list[Press] = field(default_factory=list)
     drags: list[Press] = field(default_factory=list)
     console_errors: list[str] = field(default_factory=list)
     failed_requests: list[str] = field(default_factory=list)
@@ -436,6 +459,11 @@ class ExplorerRun:
     def median_readout_ms(self) -> float | None:
         ms = [p.readout_ms for p in self.presses if p.readout_ms is not None]
         return statistics.median(ms) if ms else None
+
+    @property
+    def checked(self) -> list[Press]:
+        """Every move checked: presses, extra sliders, choices and drags."""
+        return [*self.presses, *self.extras, *self.choices, *self.drags]
 
 
 class LabNotebook:
@@ -515,8 +543,8 @@ class LabNotebook:
         return self
 
     def kernel_values(self, cell_index: int) -> dict:
-        """``{description: value}`` of the widgets displayed by cell ``cell_index``, exactly, from
-        the kernel."""
+        """``{key: value}`` of the widgets displayed by cell ``cell_index``, exactly, from the
+        kernel (a description is turned into its control's key, see :func:`label_key`)."""
         model_ids = self.page.evaluate(
             f"""(i) => {{
                 const c = {_PANEL_JS}.content.widgets[i], ids = [];
@@ -540,7 +568,23 @@ class LabNotebook:
         result = content.get("user_expressions", {}).get("v", {})
         if content.get("status") != "ok" or result.get("status") != "ok":
             raise AssertionError(f"reading the widget values from the kernel failed: {content}")
-        return json.loads(ast.literal_eval(result["data"]["text/plain"]))
+        values = json.loads(ast.literal_eval(result["data"]["text/plain"]))
+        return {label_key(d): v for d, v in values.items()}
+
+
+def control_label(name: str) -> str:
+    """The label forcepos's explorers give the control keyed ``name`` (``name`` itself for one
+    they do not label, e.g. the stand-in explorer's)."""
+    from forcepos.widgets.controls import control_label as label
+
+    return label(name)
+
+
+def label_key(description: str) -> str:
+    """The key of the control that shows ``description`` (the inverse of :func:`control_label`)."""
+    from forcepos.widgets.controls import control_key
+
+    return control_key(description)
 
 
 # The page-side conditions and readings of quiesce and time_action (JavaScript, over window.__fp).
@@ -593,10 +637,20 @@ def watch(canvas=None, readout=None):
         readout.evaluate("(el) => window.__fp.watchReadout(el)")
 
 
+def _label(cell, name: str):
+    """The label of control ``name`` in ``cell``: ``name`` itself or :func:`control_label`."""
+    names = "|".join(re.escape(n) for n in {name, control_label(name)})
+    return cell.page.locator(".widget-label", has_text=re.compile(rf"^\s*(?:{names})\s*$"))
+
+
 def slider(cell, name: str):
-    """The slider labelled exactly ``name`` in ``cell`` (a locator)."""
-    label = cell.page.locator(".widget-label", has_text=re.compile(rf"^\s*{re.escape(name)}\s*$"))
-    return cell.locator(".widget-slider").filter(has=label).first
+    """The slider of control ``name`` in ``cell`` (a locator), found by its label."""
+    return cell.locator(".widget-slider").filter(has=_label(cell, name)).first
+
+
+def dropdown(cell, name: str):
+    """The ``<select>`` of dropdown ``name`` in ``cell`` (a locator), found by its label."""
+    return cell.locator(".widget-dropdown").filter(has=_label(cell, name)).locator("select").first
 
 
 def slider_handle(cell, name: str):
@@ -737,6 +791,16 @@ class Explorer:
         check the readout against the kernel's new values. Returns the timings."""
         return self._act(name, key, lambda: press_key(self.handle(name), key), timeout_ms)
 
+    def choose(self, name: str, option: str, timeout_ms: float = 30_000) -> Press:
+        """Choose ``option`` (its label) in dropdown ``name``, then check as for :meth:`press`
+        (timed from the choice)."""
+
+        def act():
+            self.page.evaluate("() => window.__fp.keys.push({t: performance.now(), key: 'choose'})")
+            dropdown(self.cell, name).select_option(label=option)
+
+        return self._act(name, f"choose {option!r}", act, timeout_ms, number=False)
+
     def drag(self, name: str, dx: float = 40.0, timeout_ms: float = 20_000) -> Press:
         """Drag the handle of slider ``name`` by ``dx`` pixels with the mouse, as a user would,
         then check as for :meth:`press` (timed from the mouse press)."""
@@ -753,7 +817,7 @@ class Explorer:
 
         return self._act(name, f"drag {dx:+g} px", act, timeout_ms)
 
-    def _act(self, name: str, key: str, act, timeout_ms: float) -> Press:
+    def _act(self, name: str, key: str, act, timeout_ms: float, number: bool = True) -> Press:
         self.quiesce()
         before = self.nb.kernel_values(self.cell_index)
         timing = time_action(
@@ -764,7 +828,7 @@ class Explorer:
             timeout_ms=timeout_ms,
         )
         after = self.nb.kernel_values(self.cell_index)
-        self.check_readout(after, name, before)
+        self.check_readout(after, name, before, number=number)
         return Press(
             slider=name,
             key=key,
@@ -775,14 +839,18 @@ class Explorer:
             draws=timing.draws,
         )
 
-    def check_readout(self, values: dict, name: str, before: dict, timeout_s: float = 10.0):
-        """The slider moved, its readout shows the kernel's value, and the readout spans equal
-        what forcepos computes for the kernel's values."""
+    def check_readout(
+        self, values: dict, name: str, before: dict, timeout_s: float = 10.0, number: bool = True
+    ):
+        """The control moved, a slider's readout shows the kernel's value, and the readout spans
+        equal what forcepos computes for the kernel's values."""
         assert values[name] != before[name], f"{name}: value did not change ({values[name]!r})"
-        shown, tol = parse_number(self.slider_text(name))
-        assert abs(shown - values[name]) <= tol * 1.01 + 1e-12 * abs(values[name]), (
-            f"{name}: the slider shows {self.slider_text(name)!r}, the kernel has {values[name]!r}"
-        )
+        if number:
+            shown, tol = parse_number(self.slider_text(name))
+            assert abs(shown - values[name]) <= tol * 1.01 + 1e-12 * abs(values[name]), (
+                f"{name}: the slider shows {self.slider_text(name)!r}, "
+                f"the kernel has {values[name]!r}"
+            )
         want = contract_expected(values, self.spec)
         deadline = time.monotonic() + timeout_s
         while True:
@@ -811,14 +879,19 @@ def drive_explorer(
     page, server: JupyterLabServer, spec: ExplorerSpec, screenshot=None, drag: bool = True
 ) -> ExplorerRun:
     """Open ``spec.notebook``, run all cells, press each key of ``spec.presses`` on the k_f slider,
-    then on the pole slider, then (``drag``) drag the k_f slider with the mouse, checking the
-    figure and the readout after every move."""
+    then on the pole slider, ArrowRight once on each of ``spec.extra``, set each dropdown of
+    ``spec.choices``, then (``drag``) drag the k_f slider with the mouse, checking the figure and
+    the readout after every move."""
     nb = LabNotebook(page, server, spec.notebook).open().run_all()
     explorer = Explorer(nb, spec).attach()
     run = ExplorerRun(spec)
     for name in (spec.k_f, spec.pole):
         for key in spec.presses:
             run.presses.append(explorer.press(name, key))
+    for name in spec.extra:
+        run.extras.append(explorer.press(name, "ArrowRight"))
+    for name, option in spec.choices:
+        run.choices.append(explorer.choose(name, option))
     if drag:
         run.drags.append(explorer.drag(spec.k_f))
     if screenshot is not None:

@@ -34,8 +34,9 @@ pytestmark = pytest.mark.skipif(chromium_missing() is not None, reason=str(chrom
 NOTEBOOKS = sorted((REPO / "notebooks").glob("[0-9]*.ipynb"))
 
 #: The live explorers to drive: every notebook that has one (02 position design, 03 force loop,
-#: 04 and 05 simulation; all start from pole set #1, k_E = 1e5 N/m, T = 10 ms).
-EXPLORERS = [ExplorerSpec(nb) for nb in NOTEBOOKS if "Explorer(" in nb.read_text()]
+#: 04 and 05 simulation; all start from pole set #1, k_E = 1e5 N/m, T = 10 ms), with the
+#: run-length and delta sliders and the integrator choice where the explorer has them.
+EXPLORERS = [ExplorerSpec.of(nb) for nb in NOTEBOOKS if "Explorer(" in nb.read_text()]
 
 #: Notebooks exported to HTML and loaded offline: the study's own.
 REPORT_NOTEBOOKS = NOTEBOOKS
@@ -92,7 +93,10 @@ def test_explorer_redraws_and_readout_matches_core(context, lab_server, spec, ca
             stacklevel=1,
         )
     assert len(run.presses) == 2 * len(spec.presses)
+    assert len(run.extras) == len(spec.extra) and len(run.choices) == len(spec.choices)
     assert len(run.drags) == 1  # the k_f slider dragged with the mouse, checked like the presses
+    for move in run.checked:  # every move redrew the figure
+        assert move.redraw_ms is not None, f"{spec.id}: {move.key} on {move.slider}: no redraw"
     assert not run.console_errors, f"console errors in JupyterLab: {run.console_errors}"
     assert not run.failed_requests, f"failed requests in JupyterLab: {run.failed_requests}"
 

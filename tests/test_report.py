@@ -668,3 +668,26 @@ def test_bad_options_are_refused_before_any_notebook_runs(
     assert "Traceback" not in err
     assert not marker.exists(), "a notebook ran"
     assert not (tmp_path / "out").exists() and not list(tmp_path.glob("*.html"))
+
+
+def test_the_index_lists_the_findings_page_first(tmp_path):
+    from forcepos.report.build import NotebookResult
+    from forcepos.report.html import index_html
+    from forcepos.report.notebooks import index_order
+
+    names = ["01_model.ipynb", "05_pure_force.ipynb", "09_findings.ipynb", "10_more.ipynb"]
+    assert index_order(names) == [2, 0, 1, 3]
+    results = [
+        NotebookResult(n, tmp_path / n, tmp_path / n.replace(".ipynb", ".html"), f"about {n}", 1.0)
+        for n in names
+    ]
+    page = index_html(results, False, pending=["11_pending.ipynb", "12_findings.ipynb"])
+    order = re.findall(r'<tr class="fp-notebook"><td>(?:<a href="[^"]+">)?([^<]+)<', page)
+    assert order == [
+        "09_findings.ipynb",
+        "01_model.ipynb",
+        "05_pure_force.ipynb",
+        "10_more.ipynb",
+        "12_findings.ipynb",
+        "11_pending.ipynb",
+    ]

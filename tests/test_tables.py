@@ -56,8 +56,10 @@ def test_controllers_compared():
     sc = paper.FIG10
     results = {"10 ms": forcepos.simulate(sc.controller(), **sc)}
     t = tables.controllers_compared(results)
-    assert t.rows[0][2] == results["10 ms"].verdict.message
-    assert t.rows[0][2].startswith("stable: spectral radius")
+    assert t.rows[0][5] == results["10 ms"].verdict.message
+    assert t.rows[0][5].startswith("stable: spectral radius")
+    # Fig. 10 stops bouncing within its 5 s: 27 events, the last break at 1.76 s.
+    assert t.rows[0][1:5] == ["5", "27", "1.76", "settled"]
 
 
 def test_root_loci_use_the_printed_ranges():

@@ -284,8 +284,10 @@ def plot_phase_lag(
         label="zero-order hold alone, -omega T/2",
     )
     marks = {}
+    styles = (":", "-.", "--")
     for i, (label, w) in enumerate((bounds or {}).items()):
-        marks[label] = ax.axvline(w, color=f"C{i + 1}", lw=0.9, ls=":", label=label)
+        ls = styles[i % len(styles)]
+        marks[label] = ax.axvline(w, color="0.3", lw=0.9, ls=ls, label=label)
     ax.set_xlabel(_OMEGA)
     ax.set_ylabel("phase lag of sampling (deg)")
     if title:

@@ -373,7 +373,12 @@ class ComparedArtists:
 
 
 def plot_compared_responses(
-    axes, runs: Mapping, *, dense: Mapping | None = None, title: str | None = None
+    axes,
+    runs: Mapping,
+    *,
+    dense: Mapping | None = None,
+    title: str | None = None,
+    xlabel: bool = True,
 ) -> ComparedArtists:
     """Contact force and ``x_e - x_E`` of several runs on shared axes, one colour per run.
 
@@ -389,6 +394,8 @@ def plot_compared_responses(
     dense : mapping of str -> (t, x_e, f_e), optional
         Precomputed ``run.dense(...)`` per label; a label it does not name gets ``run.dense()``.
     title : str, optional
+    xlabel : bool
+        Label the time axis (not when another plot below shares it).
     """
     ax_f, ax_g = axes
     dense = {} if dense is None else dense
@@ -405,7 +412,8 @@ def plot_compared_responses(
     ax_g.set_ylim(-lim, lim)
     ax_f.set_ylabel("f_e (N)")
     ax_g.set_ylabel("x_e - x_E (µm)")
-    ax_g.set_xlabel("t (s)")
+    if xlabel:
+        ax_g.set_xlabel("t (s)")
     legend_outside(ax_f, fontsize="x-small")
     for ax in axes:
         ax.set_xlim(0.0, max(r.t_end for r in runs.values()))

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 from .. import __version__
 from .execute import ReportError
 from .mathml import tex_renderer_class
+from .notebooks import index_order
 from .widgets_static import staticize_widgets
 
 if TYPE_CHECKING:  # build imports this module
@@ -177,7 +178,9 @@ def index_html(
     Parameters
     ----------
     results : list of NotebookResult
-        The notebooks done, in order; a notebook without a page is named without a link.
+        The notebooks done, in order (the findings page is listed first, see
+        :func:`forcepos.report.notebooks.index_order`); a notebook without a page is named
+        without a link.
     with_code : bool
         Whether the pages show the code (said in the page's header line).
     pending : sequence of str
@@ -191,6 +194,8 @@ def index_html(
     """
     now = _now()
     rows = []
+    results = [results[i] for i in index_order([r.name for r in results])]  # findings first
+    pending = [pending[i] for i in index_order(list(pending))]
     for r in results:
         link = (
             f'<a href="{html.escape(r.page.name)}">{html.escape(r.name)}</a>'

@@ -7,6 +7,8 @@ from pathlib import Path
 
 __all__ = [
     "NOTEBOOK_GLOB",
+    "FINDINGS_SUFFIX",
+    "index_order",
     "WIDGET_VIEW",
     "WIDGET_STATE",
     "NotebookReadError",
@@ -17,6 +19,9 @@ __all__ = [
 ]
 
 NOTEBOOK_GLOB = "[0-9]*.ipynb"
+#: A notebook whose file name ends so (``09_findings.ipynb``) is the study's findings page: it
+#: runs in its place in the series and the index lists it first.
+FINDINGS_SUFFIX = "_findings.ipynb"
 WIDGET_VIEW = "application/vnd.jupyter.widget-view+json"
 WIDGET_STATE = "application/vnd.jupyter.widget-state+json"
 
@@ -36,6 +41,23 @@ def find_notebooks(directory: Path | str) -> list[Path]:
     """
     directory = Path(directory)
     return sorted(p for p in directory.glob(NOTEBOOK_GLOB) if p.is_file())
+
+
+def index_order(names) -> list[int]:
+    """The order in which the index lists notebooks named ``names``: the findings page
+    (:data:`FINDINGS_SUFFIX`) first, the others as given.
+
+    Parameters
+    ----------
+    names : sequence of str
+        File names.
+
+    Returns
+    -------
+    list of int
+        Indices into ``names``.
+    """
+    return sorted(range(len(names)), key=lambda i: not str(names[i]).endswith(FINDINGS_SUFFIX))
 
 
 def require_notebooks(directory: Path | str) -> list[Path]:

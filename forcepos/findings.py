@@ -1,0 +1,326 @@
+"""The study's findings, by notebook, each with its numbers from the core and where it is shown; and the design advice they give."""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import paper
+from ._table import Table
+from .analysis import (
+    bouncing,
+    critical_pair,
+    first_impact,
+    force_gain_bound,
+    force_loop_margins,
+    force_loop_poles,
+    root_locus,
+    sampling_phase_lag,
+)
+from .analysis.impact import first_contact_loss
+from .design import PositionController
+from .loop import Loop
+from .simulation import simulate
+
+__all__ = ["Finding", "SECTIONS", "findings", "table", "advice", "HORIZON"]
+
+#: Length (s) of the runs the findings judge settling and bouncing on.
+HORIZON = 60.0
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One finding of the study.
+
+    Attributes
+    ----------
+    finding : str
+        What the study finds, in a sentence.
+    numbers : str
+        The numbers that back it, as the core computes them.
+    where : str
+        Where it is shown (notebook and section).
+    """
+
+    finding: str
+    numbers: str
+    where: str
+
+
+_AS_SCENARIO = object()  # T of the scenario itself
+
+
+def _long(sc, T=_AS_SCENARIO):
+    """``sc`` run for :data:`HORIZON` seconds (``T`` another sampling period, or None)."""
+    return _long_run(sc, sc.T if T is _AS_SCENARIO else T)
+
+
+@functools.lru_cache(maxsize=32)
+def _long_run(sc, T):
+    return simulate(sc.controller(), **{**sc, "t_end": HORIZON, "T": T})
+
+
+def _model() -> list[Finding]:
+    plant = paper.PLANT
+    slow, fast, ringing = plant.modes(1e5)
+    z = force_loop_poles(paper.controller(1), 1e5, 0.02, T=paper.T)
+    contact = z[np.argmax(np.abs(np.angle(z)))]
+    bound = force_gain_bound(paper.controller(1), 1e5, T=paper.T)
+    return [
+        Finding(
+            "In contact the robot on the sensor spring is overdamped: two real modes, no "
+            "12 rad/s robot mode",
+            f"undamped {plant.natural_frequencies(1e5)[0]:.2f} rad/s; real modes "
+            f"{slow.eigenvalue.real:.3g} and {fast.eigenvalue.real:.3g} 1/s at k_E = 100,000 N/m",
+            "01 · The modes",
+        ),
+        Finding(
+            "The contact mode is resolved by the 10 ms controller and is not what limits it: "
+            "the sampled loop goes unstable through the slow pair",
+            f"{ringing.omega_n:.1f} rad/s = {ringing.omega_n * paper.T / math.pi:.0%} of Nyquist; "
+            f"its sampled poles |z| = {abs(contact):.3f} at k_f k_E = 2000; the bound crosses at "
+            f"{bound.omega:.4g} rad/s",
+            "01 · The modes; 03 · the frequency view",
+        ),
+    ]
+
+
+def _position_design() -> list[Finding]:
+    rows = paper.compare_gains(1) + paper.compare_gains(2)
+    printed = [float(g.value) for g in paper.GAINS[1]]  # the printed gains, fed back as they are
+    moved = PositionController.from_gains(paper.PLANT, printed).poles
+    worst = moved[np.argmax(np.abs(np.sort(moved.real) - np.sort(paper.POLE_SETS[1])))]
+    return [
+        Finding(
+            "The gains of both pole sets reproduce; the printed, rounded gains of set #1 do not "
+            "quite place its poles",
+            f"{sum(r.reproduced for r in rows)} of {len(rows)} gains; the printed ones move a "
+            f"pole to {worst.real:.4g} 1/s",
+            "02 · Paper | computed | difference; The placement, verified",
+        ),
+    ]
+
+
+def _constrained_motion() -> list[Finding]:
+    ctl = paper.controller(1)
+    rows = paper.compare_all()
+    cont, samp = paper.bound(1, 1e5), paper.bound(1, 1e5, paper.T)
+    analog = paper.bound(1, 1e5, paper.T, "analog")
+    rl = root_locus(ctl, 1e5, 2100.0)
+    start = rl.roots[0, list(rl.critical_branches)].real
+    a = rl.asymptotes
+    mc = force_loop_margins(ctl, 1e5, 0.02)
+    ms = force_loop_margins(ctl, 1e5, 0.02, T=paper.T)
+    _, lag = sampling_phase_lag(Loop(ctl, k_E=1e5, k_f=0.02, T=paper.T), [samp.omega])
+    drops = [
+        paper.bound(s, k, paper.T).g_max / paper.bound(s, k).g_max - 1
+        for s in paper.POLE_SETS
+        for k in paper.K_E_VALUES
+    ]
+    return [
+        Finding(
+            "Every number the report prints reproduces",
+            f"{sum(r.reproduced for r in rows)} of {len(rows)}",
+            "03 · The tables of section 5",
+        ),
+        Finding(
+            "The bound is set by Go's two slowest poles, which meet on the real axis and bend "
+            "to the imaginary axis",
+            f"from {start[0]:.4g} and {start[1]:.4g} 1/s, breakaway {rl.breakaway[0]:.4g}, "
+            f"crossing +-j{cont.omega:.4g} at k_f k_E = {cont.g_max:.6g} (set #1, 100,000 N/m)",
+            "03 · Root loci, Figs. 6 and 7",
+        ),
+        Finding(
+            "Every constant k_f destabilizes eventually: 5 poles and 1 zero leave 4 asymptotes, "
+            "two into the right half-plane",
+            f"{a.count} asymptotes at {', '.join(f'{x:g}' for x in a.angles)} deg from "
+            f"{a.centroid:+.4g} 1/s",
+            "03 · Root loci, Figs. 6 and 7",
+        ),
+        Finding(
+            "H = k_f acts as integral force feedback: the command reaches u only through "
+            "k5 times the integral of x_i - x_e",
+            f"gain k5 k_f = {ctl.gains[4] * 0.02:.2f} N/(N s) at k_f = 0.02 m/N",
+            "03 · What the integral action does",
+        ),
+        Finding(
+            "The continuous loop of Figs. 8 and 13 has almost no margin; sampled at 10 ms it "
+            "has none",
+            f"continuous: PM {mc.phase_margin:.2f} deg, GM {mc.gain_margin_db:+.2f} dB; 10 ms: "
+            f"PM {ms.phase_margin:.2f} deg, GM {ms.gain_margin_db:+.2f} dB",
+            "03 · the frequency view (Bode, Nyquist, margins table)",
+        ),
+        Finding(
+            "The sampled bounds are lower because Go's phase stays near -180 deg across the "
+            "slow pair and the hold and the forward sum add a few degrees of lag there",
+            f"{cont.g_max:.6g} at {cont.omega:.4g} rad/s -> {samp.g_max:.6g} at "
+            f"{samp.omega:.4g} rad/s, a lag of {-lag[0]:.2f} deg there; every bound "
+            f"{-max(drops):.0%} to {-min(drops):.0%} lower; analog integrator {analog.g_max:.6g}",
+            "03 · Does the bound hold; the frequency view; the z-plane locus",
+        ),
+    ]
+
+
+def _combined() -> list[Finding]:
+    runs = {sc.figure: _long(sc) for sc in (paper.FIG8, paper.FIG9, paper.FIG10)}
+    im8 = first_impact(runs["Fig. 8"])
+    b = {f: bouncing(r) for f, r in runs.items()}
+    cont = bouncing(_long(paper.FIG8, T=None))
+    soft = {sc.figure: first_impact(_long(sc)) for sc in (paper.FIG11, paper.FIG12)}
+    soft_b = {
+        sc.figure: paper.bound(sc.pole_set, sc.k_E).g_max for sc in (paper.FIG11, paper.FIG12)
+    }
+    crit8 = critical_pair(runs["Fig. 8"].loop)
+    return [
+        Finding(
+            "Bouncing is the impact, not instability: the end effector hits the barrier and "
+            "rebounds elastically within half a period of the contact mode",
+            f"v = {im8.velocity * 1e3:.2f} mm/s; first contact {im8.duration * 1e3:.1f} ms against "
+            f"{im8.half_period * 1e3:.1f} ms ({im8.samples:.1f} samples); peak {im8.peak_force:.3g} "
+            f"N against v sqrt(m_e k_E) = {im8.elastic_force:.3g} N and a steady "
+            f"{im8.steady_force:.2g} N",
+            "04 · Impact and bouncing",
+        ),
+        Finding(
+            "The stable loops bounce too, and stop",
+            f"Fig. 9: {b['Fig. 9'].events} events, the last break at {b['Fig. 9'].last_break:.2f} s;"
+            f" Fig. 10: {b['Fig. 10'].events}, at {b['Fig. 10'].last_break:.2f} s",
+            "04 · Impact and bouncing",
+        ),
+        Finding(
+            "A loop unstable as sampled does not stop bouncing: a cycle of bursts a little "
+            "slower than its critical pair",
+            f"Fig. 8: {b['Fig. 8'].events} events in {HORIZON:g} s, cycle {b['Fig. 8'].period:.2f} s "
+            f"against {crit8.period:.2f} s",
+            "04 · Impact and bouncing",
+        ),
+        Finding(
+            "Over 60 s the continuous-time controller on Fig. 8 stops bouncing; both sampled "
+            "ones do not (the report's 5 s show no difference)",
+            f"continuous: last break at {cont.last_break:.1f} s; forward sum "
+            f"{b['Fig. 8'].last_break:.1f} s, still bouncing",
+            "04 · What the sampling changes",
+        ),
+        Finding(
+            "A softer barrier softens the impact but, at k_f = 0.02, not the bouncing: its "
+            "loops are above even the report's bounds",
+            f"peak {soft['Fig. 11'].peak_force:.3g} N at 10,000 N/m (bound "
+            f"{soft_b['Fig. 11']:.5g} < 200), {soft['Fig. 12'].peak_force:.3g} N at 1,000 N/m "
+            f"(bound {soft_b['Fig. 12']:.4g} < 20); both bounce for {HORIZON:g} s",
+            "04 · Impact and bouncing; The report says / the exact run shows",
+        ),
+    ]
+
+
+def _pure_force() -> list[Finding]:
+    sampled = first_contact_loss(_long(paper.FIG13))
+    cont = first_contact_loss(_long(paper.FIG13, T=None))
+    r14, r15 = _long(paper.FIG14), _long(paper.FIG15)
+    return [
+        Finding(
+            "Fig. 13 loses contact within the first cycle, after a large overshoot, not by a "
+            "growing oscillation; the stable continuous controller barely stays on",
+            f"break at {sampled.time:.2f} s after {sampled.peak_force:.0f} N for 100 N; "
+            f"continuous: {cont.peak_force:.0f} N, force down to {cont.min_force_after_peak:.2g} N",
+            "05 · Fig. 13",
+        ),
+        Finding(
+            "Figs. 14 and 15 settle at eqs. (20)-(21)",
+            f"{r14.f_e[-1]:.5g} N and {r15.f_e[-1]:.5g} N at {HORIZON:g} s (errors "
+            f"{100 - r14.f_e[-1]:.3f} N and {100 - r15.f_e[-1]:.3f} N)",
+            "05 · Steady state against eqs. (20)-(21)",
+        ),
+    ]
+
+
+#: The findings by notebook: ``key -> (title, function returning the findings)``. A notebook
+#: of the series adds its entry here; :func:`table` shows one, the findings page all.
+SECTIONS = {
+    "01": ("The plant (notebook 1)", _model),
+    "02": ("Position control in free motion (notebook 2)", _position_design),
+    "03": ("The force loop in contact (notebook 3)", _constrained_motion),
+    "04": ("Combined position/force control (notebook 4)", _combined),
+    "05": ("Pure force control (notebook 5)", _pure_force),
+}
+
+
+def findings(key: str) -> list[Finding]:
+    """The findings of notebook ``key`` (see :data:`SECTIONS`), computed now.
+
+    Parameters
+    ----------
+    key : str
+        E.g. ``"03"``.
+    """
+    if key not in SECTIONS:
+        raise ValueError(f"key must be one of {', '.join(SECTIONS)}; got {key!r}")
+    return SECTIONS[key][1]()
+
+
+def table(key: str) -> Table:
+    """The findings of notebook ``key`` as a table: finding, numbers, where shown.
+
+    Parameters
+    ----------
+    key : str
+        E.g. ``"03"``.
+    """
+    return Table(
+        ["finding", "numbers (computed now)", "shown in"],
+        [[f.finding, f.numbers, f.where] for f in findings(key)],
+        title=SECTIONS[key][0],
+        align=["left", "left", "left"],
+    )
+
+
+def advice() -> Table:
+    """What the findings mean for a design, each with the number behind it."""
+    ctl1, ctl2 = paper.controller(1), paper.controller(2)
+    cont, samp = paper.bound(1, 1e5), paper.bound(1, 1e5, paper.T)
+    analog = paper.bound(1, 1e5, paper.T, "analog")
+    m2 = force_loop_margins(ctl2, 1e5, 0.02, T=paper.T)
+    m1 = force_loop_margins(ctl1, 1e5, 0.002, T=paper.T)
+    im = first_impact(_long(paper.FIG8))
+    loss15 = first_contact_loss(_long(paper.FIG15))
+    rows = [
+        [
+            "Bound the force gain with the sampled loop as it runs, not the continuous one",
+            f"set #1 at 100,000 N/m, 10 ms: k_f k_E < {samp.g_max:.6g}, i.e. k_f < "
+            f"{samp.k_f_max:.4g} m/N (the report's {cont.g_max:.6g} is "
+            f"{cont.g_max / samp.g_max - 1:.0%} too high)",
+        ],
+        [
+            "Keep phase margin at the slow pair: design the position poles for the force loop "
+            "in contact, not for free motion alone",
+            f"at k_f k_E = 2000, 10 ms: set #2 keeps PM {m2.phase_margin:.1f} deg, GM "
+            f"{m2.gain_margin_db:+.1f} dB; set #1 needs k_f = 0.002 for PM "
+            f"{m1.phase_margin:.1f} deg",
+        ],
+        [
+            "If the loop must run near its bound, integrate in analog (or sample faster): the "
+            "forward sum costs the most lag",
+            f"set #1, 10 ms: {analog.g_max:.6g} with an analog integrator against {samp.g_max:.6g}",
+        ],
+        [
+            "Expect the impact whatever the loop: limit the approach speed, the end-effector "
+            "mass or the barrier stiffness, since f_peak ~ v sqrt(m_e k_E)",
+            f"{im.velocity * 1e3:.2f} mm/s gives {im.peak_force:.3g} N in "
+            f"{im.duration * 1e3:.1f} ms, {im.peak_force / im.steady_force:.0f}x the steady force",
+        ],
+        [
+            "Judge settling on long runs: 5 s do not show whether the bouncing stops",
+            f"Fig. 8's continuous controller stops at "
+            f"{bouncing(_long(paper.FIG8, T=None)).last_break:.1f} s",
+        ],
+        [
+            "In pure force control, a large force overshoot loses the contact: lower k_f or "
+            "use the better-damped design",
+            f"Fig. 15 (k_f = 0.002) peaks at {loss15.peak_force:.0f} N and stays on",
+        ],
+    ]
+    return Table(
+        ["advice", "because (computed now)"], rows, title="Design advice", align=["left", "left"]
+    )
