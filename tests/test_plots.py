@@ -510,3 +510,197 @@ def test_root_locus_grid_puts_each_zoom_under_its_locus(loci):
     assert "stability bound" in labels and "closed loop at current g" in labels
     fig, artists = plots.plot_root_locus_grid([("one", loci[1], None)], figsize=(4.0, 8.0))
     assert len(fig.axes) == 2 and len(artists) == 1
+
+
+# ----------------------------------------------------------------------------- frequency view
+@pytest.fixture(scope="module")
+def fig8_responses():
+    from forcepos.analysis import loop_frequency_response
+
+    ctl = paper.controller(1)
+    return {
+        "continuous": loop_frequency_response(forcepos.Loop(ctl, k_E=1e5, k_f=0.02)),
+        "10 ms": loop_frequency_response(forcepos.Loop(ctl, k_E=1e5, k_f=0.02, T=0.01)),
+    }
+
+
+def test_bode_artists_hold_the_response_and_the_margins(fig8_responses):
+    fig, axes = plots.new_figure(2, 1, sharex=True, figsize=(9, 7), interactive=False)
+    art = plots.plot_bode(axes, fig8_responses)
+    for label, fr in fig8_responses.items():
+        m = fr.margins
+        np.testing.assert_array_equal(art.magnitude[label].get_xdata(), fr.omega)
+        np.testing.assert_allclose(
+            art.magnitude[label].get_ydata(), 20 * np.log10(np.abs(fr.response))
+        )
+        np.testing.assert_array_equal(art.phase[label].get_ydata(), fr.phase_deg)
+        # the gain margin: from |L| at the phase crossover (the bound's frequency) up to 0 dB
+        x, y = xy(art.gain_margin[label])
+        assert list(x) == [m.phase_crossover] * 2
+        assert y == pytest.approx([-m.gain_margin_db, 0.0], abs=1e-9)
+        # the phase margin: from -180 deg to the phase at the gain crossover
+        x, y = xy(art.phase_margin[label])
+        assert list(x) == [m.gain_crossover] * 2
+        assert y[1] - y[0] == pytest.approx(m.phase_margin, abs=1e-9) and y[0] == -180.0
+        assert list(art.phase_crossover[label].get_ydata()) == [-180.0]
+        assert [v.get_xdata()[0] for v in art.bound_frequency[label]] == [m.phase_crossover] * 2
+    assert xy(art.phase_crossover["continuous"])[0] == pytest.approx([12.059], abs=1e-3)
+    assert xy(art.phase_crossover["10 ms"])[0] == pytest.approx([9.917], abs=1e-3)
+    (legend,) = fig.legends  # below the axes, outside the data
+    texts = [t.get_text() for t in legend.get_texts()]
+    assert "10 ms: gain margin -3.18 dB at 9.917 rad/s (the bound)" in texts
+    assert "continuous: phase margin 0.204 deg at 11.94 rad/s" in texts
+    assert axes[1].get_xlabel() == "omega (rad/s)" and axes[0].get_ylabel() == "|L| (dB)"
+    fig.canvas.draw()
+
+
+def test_nyquist_marks_the_crossovers(fig8_responses):
+    fig, ax = plots.new_figure(interactive=False)
+    art = plots.plot_nyquist(ax, fig8_responses, radius=0.5)
+    for label, fr in fig8_responses.items():
+        x, y = xy(art.curves[label])
+        np.testing.assert_array_equal(x + 1j * y, fr.response)
+        px, py = xy(art.phase_crossover[label])
+        assert px == pytest.approx([-1.0 / fr.margins.gain_margin]) and list(py) == [0.0]
+        gx, gy = xy(art.gain_crossover[label])
+        assert abs(complex(gx[0], gy[0])) == pytest.approx(1.0, abs=1e-6)
+    assert ax.get_xlim() == (-1.5, -0.5) and ax.get_ylim() == (-0.5, 0.5)
+
+
+def test_phase_lag_against_the_hold():
+    from forcepos.analysis import sampling_phase_lag
+
+    loop = forcepos.Loop(paper.controller(1), k_E=1e5, k_f=0.02, T=0.01)
+    w, lag = sampling_phase_lag(loop)
+    fig, ax = plots.new_figure(interactive=False)
+    art = plots.plot_phase_lag(ax, w, lag, 0.01, bounds={"sampled bound": 9.917})
+    np.testing.assert_array_equal(art.lag.get_ydata(), lag)
+    np.testing.assert_allclose(art.hold.get_ydata(), -np.degrees(w * 0.005))
+    assert list(art.bounds["sampled bound"].get_xdata()) == [9.917, 9.917]
+
+
+# ----------------------------------------------------------------------------- z-plane locus
+def test_z_plane_locus_artists():
+    ctl = paper.controller(1)
+    rl = forcepos.root_locus(ctl, 1e5, 2100.0, T=0.01)
+    now = forcepos.force_loop_poles(ctl, 1e5, 0.02, T=0.01)
+    fig, (ax, az) = plots.new_figure(1, 2, interactive=False)
+    full = plots.plot_root_locus(ax, rl, current=now, legend=False)
+    zoom = plots.plot_root_locus_zoom(az, rl, current=now)
+    for j, line in enumerate(full.branches):
+        assert_points(line, rl.roots[:, j])
+        assert_points(zoom.branches[j], rl.roots[:, j])
+    assert_points(full.current, now)
+    assert full.plane == "z" and ax.get_xlabel() == "Re z (-)"
+    bx, by = xy(full.boundary)
+    assert np.allclose(np.hypot(bx, by), 1.0)  # the unit circle
+    # The critical branches, traced, and the crossing at exp(+-j 9.917 T).
+    cx, cy = xy(full.critical)
+    crit = np.concatenate([np.append(rl.roots[:, j], np.nan) for j in rl.critical_branches])
+    np.testing.assert_array_equal(cx, crit.real)
+    assert np.sort(xy(full.crossing)[1]) == pytest.approx(np.sin([-0.09917, 0.09917]), abs=1e-5)
+    # The zoom near z = 1 holds the slow branches whole.
+    assert az.get_title() == "near z = 1"
+    extent = plots.root_locus_zoom_extent(rl)
+    assert az.get_ylim() == pytest.approx((-extent, extent))
+    assert az.get_xlim()[0] == pytest.approx(1.0 - extent)
+    slow = rl.roots[:, list(rl.critical_branches)]
+    assert np.all(np.abs(slow - 1.0) <= extent)
+    assert "zeros off view: -4.61" in full.zero_note.get_text()
+    fig.canvas.draw()
+
+
+def test_s_plane_critical_branch_is_traced(loci):
+    rl = loci[1]
+    fig, ax = plots.new_figure(interactive=False)
+    art = plots.plot_root_locus(ax, rl)
+    x, _ = xy(art.critical)
+    assert np.count_nonzero(np.isnan(x)) == 2 and len(x) == 2 * (len(rl.gains) + 1)
+    assert art.critical.get_label() == "critical branch (crosses at the bound)"
+    assert ax.get_legend() is not None  # to the right of the axes, outside the data
+    assert ax.get_legend().get_bbox_to_anchor().x0 >= ax.get_window_extent().x1 - 1
+
+
+# ----------------------------------------------------------------------------- impacts
+def test_impact_pulse_and_contact_rate_artists():
+    from forcepos.analysis import impact
+
+    sc = paper.FIG8
+    run = forcepos.simulate(sc.controller(), **sc)
+    im = impact.first_impact(run)
+    fig, (ax_i, ax_r) = plots.new_figure(1, 2, figsize=(12, 4), interactive=False)
+    art = plots.plot_impacts(ax_i, {"Fig. 8": run}, {"Fig. 8": im}, points=101)
+    x, y = xy(art.pulse["Fig. 8"])
+    t = np.linspace(im.time, im.time + im.duration, 101)
+    np.testing.assert_allclose(x, (t - im.time) * 1e3)
+    np.testing.assert_array_equal(y, run.f_e_at(t))
+    assert list(art.elastic["Fig. 8"].get_ydata()) == [im.elastic_force] * 2
+    assert list(art.half_period["Fig. 8"].get_xdata()) == [im.half_period * 1e3] * 2
+    sx, sy = xy(art.samples["Fig. 8"])
+    on = (run.t >= im.time) & (run.t <= im.time + im.duration)
+    np.testing.assert_array_equal(sy, run.f_e[on])
+    assert len(sx) == 2  # the controller sees the 14 ms contact at two samples
+    edges, rate = impact.contact_rate(run, 0.5)
+    art_r = plots.plot_contact_rate(ax_r, {"Fig. 8": (edges, rate)}, title="5 s")
+    rx, ry = xy(art_r.rate["Fig. 8"])
+    np.testing.assert_array_equal(rx, edges)
+    np.testing.assert_array_equal(ry[:-1], rate)
+    assert ax_r.get_xlim() == (0.0, 5.0)
+
+
+# ----------------------------------------------------------------------------- labels
+def test_steady_state_labels_name_the_equation():
+    runs = {
+        sc.figure: forcepos.simulate(sc.controller(), **{**sc, "t_end": 0.5})
+        for sc in (paper.FIG8, paper.FIG13)
+    }
+    assert plots.steady_state_labels(runs["Fig. 8"]) == (
+        "steady state, eq. (19)",
+        "steady state, eq. (24)",
+        "steady state, eq. (23)",
+    )
+    assert plots.steady_state_labels(runs["Fig. 13"])[1:] == (
+        "steady state, eq. (20)",
+        "steady state, eq. (19)",
+    )
+    fig, axes = plots.new_figure(3, 1, figsize=(9, 8), interactive=False)
+    art = plots.plot_time_response(axes, runs["Fig. 8"])
+    texts = [t.get_text() for t in axes[2].get_legend().get_texts()]
+    assert "steady state, eq. (24)" in texts
+    plots.update_time_response(art, runs["Fig. 13"])  # the legend follows
+    texts = [t.get_text() for t in axes[2].get_legend().get_texts()]
+    assert "steady state, eq. (20)" in texts and "steady state, eq. (24)" not in texts
+
+
+def test_near_barrier_view_of_fig13_holds_the_contact_not_the_flight():
+    sc = paper.FIG13
+    run = forcepos.simulate(sc.controller(), **sc)
+    fig, axes = plots.new_figure(2, 1, interactive=False)
+    art = plots.plot_near_barrier(axes[1], run)
+    t, x_e, _ = run.dense()
+    gap = (x_e - run.x_E) * 1e6
+    first_break = run.contact_times[0]
+    penetration = np.max(gap[t <= first_break])  # 2.1 mm before the first break
+    lo, hi = axes[1].get_ylim()
+    assert hi == pytest.approx(1.1 * plots.FLIGHT_CLIP * penetration, rel=1e-12) and lo == -hi
+    assert np.min(gap) < lo  # the 35 cm flight is clipped; the mm plot shows it
+    assert art.e_y.get_label() == "steady state, eq. (19)"
+
+
+def test_two_step_responses_two_colours_one_final_value():
+    fig, ax = plots.new_figure(interactive=False)
+    t = np.linspace(0, 1, 5)
+    a = plots.plot_step_response(ax, t, 1 - np.exp(-t), label="one")
+    b = plots.plot_step_response(ax, t, 1 - np.exp(-2 * t), label="two")
+    assert a.line.get_color() != b.line.get_color() and a.final is b.final
+    texts = [x.get_text() for x in ax.get_legend().get_texts()]
+    assert texts == ["one", "final value 1", "two"]
+
+
+def test_figure_legend_lists_each_label_once(loci):
+    fig, axes = plots.new_figure(1, 2, interactive=False)
+    plots.plot_root_locus(axes[0], loci[1], legend=False)
+    plots.plot_root_locus(axes[1], loci[2], legend=False)
+    legend = plots.figure_legend(fig, *axes)
+    texts = [t.get_text() for t in legend.get_texts()]
+    assert len(texts) == len(set(texts)) and "poles of Go (g = 0)" in texts

@@ -79,3 +79,72 @@ def test_runs_and_steady_states_need_no_analog_scan():
     assert row(tables.runs({"Fig. 9": run}), "Fig. 9")[7] == "stable"
     assert row(tables.steady_states([paper.FIG12], t_end=10.0), "Fig. 12")[2] == "(bouncing)"
     assert paper._bound_of.cache_info().currsize == 2
+
+
+def test_margins_table_holds_the_core_margins():
+    t = tables.margins([paper.FIG8, paper.FIG9])
+    m8 = forcepos.force_loop_margins(paper.controller(1), 1e5, 0.02)
+    s8 = forcepos.force_loop_margins(paper.controller(1), 1e5, 0.02, T=0.01)
+    assert row(t, "Fig. 8") == [
+        "Fig. 8",
+        "2000",
+        f"{m8.gain_margin_db:+.2f}",
+        f"{m8.phase_margin:+.2f}",
+        f"{m8.gain_crossover:.3f}",
+        f"{m8.phase_crossover:.3f}",
+        f"{s8.gain_margin_db:+.2f}",
+        f"{s8.phase_margin:+.2f}",
+        f"{s8.gain_crossover:.3f}",
+        f"{s8.phase_crossover:.3f}",
+    ]
+    # 0.2 deg of phase margin in continuous time; the bound's 12.059 and 9.917 rad/s.
+    assert row(t, "Fig. 8")[2:4] == ["+0.18", "+0.20"] and row(t, "Fig. 8")[9] == "9.917"
+    assert row(t, "Fig. 9")[6].startswith("+")  # set #2 keeps its margins sampled
+
+
+def test_impact_bouncing_and_claims_tables():
+    from forcepos.analysis import impact
+
+    runs = {
+        sc.figure: forcepos.simulate(sc.controller(), **{**sc, "t_end": 60.0})
+        for sc in (paper.FIG8, paper.FIG9)
+    }
+    im = impact.first_impact(runs["Fig. 8"])
+    r = row(tables.impacts(runs), "Fig. 8")
+    assert r[2] == f"{im.velocity * 1e3:.3f}" == "7.852"
+    assert r[3:5] == ["14.21", "13.84"] and r[6:8] == ["3.465", "3.511"]
+    b = tables.bouncing(runs)
+    assert row(b, "Fig. 9")[2:5] == ["45", "3.629", "settled"]
+    assert row(b, "Fig. 8")[4] == "bouncing" and row(b, "Fig. 8")[3] == "59.790"
+    c = tables.claims(runs)
+    assert row(c, "Fig. 8")[1] == paper.REPORT_SAYS["Fig. 8"]
+    assert "still bouncing at 60 s" in row(c, "Fig. 8")[2]
+    assert "the bouncing stops at 3.63 s (45 events)" in row(c, "Fig. 9")[2]
+
+
+def test_contact_losses_table():
+    sc = paper.FIG13
+    runs = {
+        "sampled": forcepos.simulate(sc.controller(), **sc),
+        "continuous": forcepos.simulate(sc.controller(), **{**sc, "T": None}),
+    }
+    t = tables.contact_losses(runs)
+    assert row(t, "sampled")[1:3] == ["0.4913", "211.82"]
+    assert row(t, "continuous")[1:3] == ["stays on", "197.89"]
+
+
+def test_findings_hold_the_core_numbers():
+    from forcepos import findings
+
+    assert list(findings.SECTIONS) == ["01", "02", "03", "04", "05"]
+    f3 = {f.finding: f for f in findings.findings("03")}
+    assert any("1386.12 at 9.917 rad/s" in f.numbers for f in f3.values())
+    assert any(f.numbers == "61 of 61" for f in f3.values())
+    t = findings.table("04")
+    assert t.title == "Combined position/force control (notebook 4)"
+    assert any("v = 7.85 mm/s" in r[1] and "3.47 N" in r[1] for r in t.rows)
+    assert any("last break at 31.6 s" in r[1] for r in t.rows)
+    advice = findings.advice()
+    assert "k_f < 0.01386 m/N" in advice.rows[0][1]
+    with pytest.raises(ValueError, match="key must be one of 01, 02, 03, 04, 05; got '06'"):
+        findings.findings("06")

@@ -22,6 +22,7 @@ __all__ = [
     "bouncing",
     "contact_rate",
     "contact_mode_half_period",
+    "dominant_period",
 ]
 
 #: Points per sample of the grid on which a force peak is bracketed before it is refined.
@@ -271,9 +272,8 @@ class Bouncing:
     rate : float
         Events per second over the last ``window`` seconds.
     period : float
-        The period of the bouncing (s): the lag of the largest autocorrelation of ``x_e`` over
-        the last ``window`` seconds beyond its first zero (resolution one output step, refined
-        by a parabola); ``nan`` for a run that settles.
+        The period of the bouncing (s): :func:`dominant_period` of ``x_e`` over the last
+        ``window`` seconds after the first contact event; ``nan`` for a run that settles.
     critical : CriticalPair
         The critical pair of the loop in permanent contact, as the run's controller samples it.
     """
@@ -287,8 +287,21 @@ class Bouncing:
     critical: CriticalPair
 
 
-def _period(t: np.ndarray, x: np.ndarray) -> float:
-    """The dominant period of a uniformly sampled signal from its autocorrelation (s)."""
+def dominant_period(t, x) -> float:
+    """The dominant period (s) of a uniformly sampled signal, from its autocorrelation.
+
+    The lag of the largest autocorrelation beyond its first zero (and below half the record),
+    refined by a parabola through its neighbours: good to a fraction of a sample step for a
+    record of several periods. ``nan`` for a constant signal or when no such lag exists.
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Uniform times (s).
+    x : array_like, shape (n,)
+        The signal.
+    """
+    t, x = np.asarray(t, dtype=float), np.asarray(x, dtype=float)
     x = x - np.mean(x)
     if not np.any(x):
         return math.nan
@@ -327,14 +340,14 @@ def bouncing(run, *, window: float = 20.0, quiet: float = 1.0) -> Bouncing:
     on = run.x_e[-1] >= run.x_E
     settled = bool(on and (not times.size or times[-1] <= run.t_end - quiet))
     start = max(0.0, run.t_end - window)
-    late = run.t >= start
     span = run.t_end - start
+    late = run.t >= max(start, times[0] if times.size else 0.0)  # the period: after the impact
     return Bouncing(
         events=int(times.size),
         last_break=float(breaks[-1]) if breaks.size else math.nan,
         settled=settled,
         horizon=run.t_end,
         rate=float(np.count_nonzero(times >= start) / span) if span > 0 else math.nan,
-        period=math.nan if settled else _period(run.t[late], run.x_e[late]),
+        period=math.nan if settled else dominant_period(run.t[late], run.x_e[late]),
         critical=critical_pair(run.loop),
     )
