@@ -13,6 +13,7 @@ surface does not find the crossing it starts from).
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from scipy.linalg import expm
 from scipy.linalg.lapack import dgebal
 
 
@@ -301,3 +302,38 @@ def reference_extended(ctl, *, k_E, k_f, x_E, x_d, f_d, T, t_end, x0=None):
         np.array([e[0] for e in events], dtype=LD),
         [e[1] for e in events],
     )
+
+
+def spec_A(plant, k_E):
+    """``A(k_E)`` of eqs. (1)-(6), written from SPEC (state ``[x_r, v_r, x_e, v_e]``)."""
+    m_r, m_e, c_r, c_s, k_s = plant.m_r, plant.m_e, plant.c_r, plant.c_s, plant.k_s
+    return np.array(
+        [
+            [0, 1, 0, 0],
+            [-k_s / m_r, -(c_r + c_s) / m_r, k_s / m_r, c_s / m_r],
+            [0, 0, 0, 1],
+            [k_s / m_e, c_s / m_e, -(k_s + k_E) / m_e, -c_s / m_e],
+        ]
+    )
+
+
+def spec_sample_matrix(ctl, k_E, g, T):
+    """SPEC's sample-to-sample matrix in permanent contact, state [x_r, v_r, x_e, v_e, q].
+
+    Written from SPEC's equations: A(k_E) of eqs. (1)-(6), the zero-order hold by expm of
+    [[A, B], [0, 0]], u = k5 q - k1 x_r - k2 v_r - k3 x_e - k4 v_e and the forward-rectangle
+    integral q[k+1] = q[k] + T (x_i - x_e) with x_i = -k_f k_E x_e (set points and x_E at 0).
+    """
+    A = spec_A(ctl.plant, k_E)
+    aug = np.zeros((5, 5))
+    aug[:4, :4] = A
+    aug[1, 4] = 1.0 / ctl.plant.m_r
+    E = expm(aug * T)
+    Phi, Gamma = E[:4, :4], E[:4, 4]
+    k = np.asarray(ctl.gains)
+    M = np.zeros((5, 5))
+    M[:4, :4] = Phi - np.outer(Gamma, k[:4])
+    M[:4, 4] = Gamma * k[4]
+    M[4, 2] = -T * (1.0 + g)
+    M[4, 4] = 1.0
+    return M

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from reference import spec_A
 from scipy.integrate import solve_ivp
 
 import forcepos
@@ -19,24 +20,12 @@ from forcepos.analysis import impact
 PLANT = paper.PLANT
 
 
-def spec_A(k_E):
-    m_r, m_e, c_r, c_s, k_s = PLANT.m_r, PLANT.m_e, PLANT.c_r, PLANT.c_s, PLANT.k_s
-    return np.array(
-        [
-            [0, 1, 0, 0],
-            [-k_s / m_r, -(c_r + c_s) / m_r, k_s / m_r, c_s / m_r],
-            [0, 0, 0, 1],
-            [k_s / m_e, c_s / m_e, -(k_s + k_E) / m_e, -c_s / m_e],
-        ]
-    )
-
-
 def first_contact_reference(sc):
     """Impact time and velocity, peak force (and when), break time and velocity of ``sc``'s
     first contact from free space, by solve_ivp on SPEC's sampled loop."""
     ctl = sc.controller()
     k, k5 = np.asarray(ctl.gains[:4]), ctl.gains[4]
-    A = (spec_A(0.0), spec_A(sc.k_E))
+    A = (spec_A(PLANT, 0.0), spec_A(PLANT, sc.k_E))
     B = np.array([0.0, 1.0 / PLANT.m_r, 0.0, 0.0])
     D = np.array([0.0, 0.0, 0.0, 1.0 / PLANT.m_e])
     T, x, q, mode = sc.T, np.zeros(4), 0.0, 0
@@ -102,7 +91,7 @@ def test_first_impact_against_solve_ivp(sc):
     assert im.rebound_velocity == pytest.approx(ref["rebound"], rel=1e-6)
     assert im.restitution == pytest.approx(-ref["rebound"] / ref["velocity"], rel=1e-6)
     # The contact mode of SPEC's A(k_E), and the elastic estimate v sqrt(m_e k_E).
-    omega_d = np.max(np.linalg.eigvals(spec_A(sc.k_E)).imag)
+    omega_d = np.max(np.linalg.eigvals(spec_A(PLANT, sc.k_E)).imag)
     assert im.half_period == pytest.approx(math.pi / omega_d, rel=1e-12)
     assert im.elastic_force == pytest.approx(ref["velocity"] * math.sqrt(2.0 * sc.k_E), rel=1e-7)
     assert im.samples == pytest.approx(im.duration / 0.01)

@@ -1,7 +1,7 @@
 """Tests of the root loci's critical branches and asymptotes (s-plane) and of the sampled loop's z-plane locus.
 
 Oracles: eigenvalues of SPEC's sample-to-sample matrix built in the test
-(:func:`test_margins.spec_sample_matrix`), and the poles and zero of ``Go`` from SPEC's closed-loop
+(:func:`reference.spec_sample_matrix`), and the poles and zero of ``Go`` from SPEC's closed-loop
 matrix for the asymptotes.
 """
 
@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import pytest
-from test_margins import spec_sample_matrix
+from reference import spec_sample_matrix
 
 import forcepos
 from forcepos import paper

@@ -2,8 +2,8 @@
 
 Oracles: python-control's ``stability_margins`` on the same transfer function (continuous:
 ``k_f k_E Go``; sampled: a z-domain transfer function built in the test from SPEC's sampled-data
-semantics, ``L(z) = det(zI - M(g)) / det(zI - M(0)) - 1``), and a direct evaluation of that
-z-domain transfer.
+semantics (:func:`reference.spec_sample_matrix`), ``L(z) = det(zI - M(g)) / det(zI - M(0)) - 1``),
+and a direct evaluation of that z-domain transfer.
 """
 
 import math
@@ -11,7 +11,7 @@ import math
 import control
 import numpy as np
 import pytest
-from scipy.linalg import expm
+from reference import spec_sample_matrix
 
 import forcepos
 from forcepos import paper
@@ -26,36 +26,6 @@ from forcepos.analysis.margins import (
 
 PLANT = paper.PLANT
 CASES = [(1, 1e5, 0.02), (2, 1e5, 0.02), (1, 1e5, 0.002), (1, 1e4, 0.02), (2, 1e3, 0.05)]
-
-
-def spec_sample_matrix(ctl, k_E, g, T):
-    """SPEC's sample-to-sample matrix in permanent contact, state [x_r, v_r, x_e, v_e, q].
-
-    Written from SPEC's equations: A(k_E) of eqs. (1)-(6), the zero-order hold by expm of
-    [[A, B], [0, 0]], u = k5 q - k1 x_r - k2 v_r - k3 x_e - k4 v_e and the forward-rectangle
-    integral q[k+1] = q[k] + T (x_i - x_e) with x_i = -k_f k_E x_e (set points and x_E at 0).
-    """
-    m_r, m_e, c_r, c_s, k_s = PLANT.m_r, PLANT.m_e, PLANT.c_r, PLANT.c_s, PLANT.k_s
-    A = np.array(
-        [
-            [0, 1, 0, 0],
-            [-k_s / m_r, -(c_r + c_s) / m_r, k_s / m_r, c_s / m_r],
-            [0, 0, 0, 1],
-            [k_s / m_e, c_s / m_e, -(k_s + k_E) / m_e, -c_s / m_e],
-        ]
-    )
-    aug = np.zeros((5, 5))
-    aug[:4, :4] = A
-    aug[1, 4] = 1.0 / m_r
-    E = expm(aug * T)
-    Phi, Gamma = E[:4, :4], E[:4, 4]
-    k = np.asarray(ctl.gains)
-    M = np.zeros((5, 5))
-    M[:4, :4] = Phi - np.outer(Gamma, k[:4])
-    M[:4, 4] = Gamma * k[4]
-    M[4, 2] = -T * (1.0 + g)
-    M[4, 4] = 1.0
-    return M
 
 
 def spec_open_loop(ctl, k_E, g, T, z):

@@ -506,7 +506,7 @@ def test_root_locus_grid_puts_each_zoom_under_its_locus(loci):
         assert_points(full.current, current if current is not None else [])
     (legend,) = fig.legends
     labels = [t.get_text() for t in legend.get_texts()]
-    assert labels[:2] == ["critical branch (crosses at the bound)", "poles of Go (g = 0)"]
+    assert labels[:2] == ["critical branch (crosses at the bound)", "open-loop poles (g = 0)"]
     assert "stability bound" in labels and "closed loop at current g" in labels
     fig, artists = plots.plot_root_locus_grid([("one", loci[1], None)], figsize=(4.0, 8.0))
     assert len(fig.axes) == 2 and len(artists) == 1
@@ -703,4 +703,4 @@ def test_figure_legend_lists_each_label_once(loci):
     plots.plot_root_locus(axes[1], loci[2], legend=False)
     legend = plots.figure_legend(fig, *axes)
     texts = [t.get_text() for t in legend.get_texts()]
-    assert len(texts) == len(set(texts)) and "poles of Go (g = 0)" in texts
+    assert len(texts) == len(set(texts)) and "open-loop poles (g = 0)" in texts

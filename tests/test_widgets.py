@@ -240,7 +240,7 @@ def test_force_loop_explorer_follows_every_control(force):
     assert_points(a["z"].current, z)
     assert_points(a["z_zoom"].current, z)
     # The z-plane locus over the s-plane locus's range, its crossing at the sampled bound.
-    rl_z = forcepos.root_locus(ctl, 1e5, g_max=locus.gains[-1], T=0.01)
+    rl_z = forcepos.root_locus(ctl, 1e5, g_max=locus.gains[-1], T=0.01, rel_step=0.05)
     for j, line in enumerate(a["z"].branches):
         assert_points(line, rl_z.roots[:, j])
         assert_points(a["z_zoom"].branches[j], rl_z.roots[:, j])
@@ -248,7 +248,8 @@ def test_force_loop_explorer_follows_every_control(force):
     assert np.sort(xy(a["z"].crossing)[1]) == pytest.approx(
         [-np.sin(theta), np.sin(theta)], abs=1e-5
     )
-    assert a["z_zoom"].ax.get_title() == "near z = 1"
+    assert a["z_zoom"].ax.get_title() == "z-plane near z = 1, T = 10 ms"
+    assert ex.z_inset is a["z"].ax and a["z"].ax.get_title() == ""  # the whole circle, inset
     assert a["z_zoom"].ax.get_xlim()[0] < 1.0 < a["z_zoom"].ax.get_xlim()[1]
     assert a["z_zoom"].ax.get_xlim()[1] - a["z_zoom"].ax.get_xlim()[0] < 0.5
     # k_f k_E = 1500: inside the continuous bound 2041.34, above the sampled 1386.12.
@@ -267,8 +268,8 @@ def test_force_loop_explorer_follows_every_control(force):
     ex.controls["T"].value = 0.005
     assert_readout(ex, ctl, 1e4, 0.015, 0.005)
     assert_points(a["z"].current, forcepos.force_loop_poles(ctl, 1e4, 0.015, T=0.005))
-    assert a["z"].ax.get_title() == "z-plane locus, sampled at T = 5 ms"
-    rl_z = forcepos.root_locus(ctl, 1e4, g_max=ex.state.rl.gains[-1], T=0.005)
+    assert a["z_zoom"].ax.get_title() == "z-plane near z = 1, T = 5 ms"
+    rl_z = forcepos.root_locus(ctl, 1e4, g_max=ex.state.rl.gains[-1], T=0.005, rel_step=0.05)
     assert_points(a["z"].branches[0], rl_z.roots[:, 0])
     # The analog integrator: its (scanned) bound and verdict; z-plane poles, no locus.
     ex.controls["integrator"].value = "analog"
@@ -277,7 +278,7 @@ def test_force_loop_explorer_follows_every_control(force):
         a["z"].current, forcepos.force_loop_poles(ctl, 1e4, 0.015, T=0.005, integrator="analog")
     )
     assert not a["z"].branches[0].get_visible()
-    assert a["z"].ax.get_title() == "sampled, T = 5 ms, analog integral: poles only"
+    assert a["z_zoom"].ax.get_title() == "z-plane, T = 5 ms, analog integral: poles only"
     assert "analog integrator" in ex.readout.value
     ex.controls["integrator"].value = "forward"
     assert a["z"].branches[0].get_visible()

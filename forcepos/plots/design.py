@@ -21,11 +21,7 @@ __all__ = [
 ]
 
 #: The plant's modes as :meth:`forcepos.Plant.mode_magnitudes` orders them.
-MODE_LABELS = (
-    "slow real mode |s| (overdamped)",
-    "fast real mode |s| (overdamped)",
-    "oscillatory mode omega_n (end effector on sensor + barrier)",
-)
+MODE_LABELS = ("slow real mode, |s|", "fast real mode, |s|", "oscillatory mode, omega_n")
 
 
 @dataclass(eq=False)

@@ -54,9 +54,10 @@ class RootLocusArtists:
     branches : tuple of Line2D
         Branch ``j`` holds ``(rl.roots[:, j].real, rl.roots[:, j].imag)`` (1/s).
     poles : Line2D
-        Open-loop poles (``g = 0``, the poles of ``Go``), drawn as ``x``.
+        Open-loop poles (``g = 0``: the poles of ``Go``, or the eigenvalues of ``M(0)`` in the
+        z-plane), drawn as ``x``.
     zeros : Line2D
-        The finite zero of ``Go``, drawn as ``o``.
+        The finite zero of ``Go`` (the zeros of ``L(z)`` in the z-plane), drawn as ``o``.
     crossing : Line2D
         Where the locus crosses the imaginary axis at the stability bound, ``(0, +-omega)``.
     current : Line2D
@@ -280,13 +281,12 @@ def plot_root_locus(
             zorder=2,
         )
         branches.append(line)
-    pole_label, zero_label = (
-        ("poles of Go (g = 0)", "zero of Go")
-        if rl.plane == "s"
-        else ("poles at g = 0 (eig M0)", "zeros of L(z)")
+    # The same labels in both planes (one legend serves an s- and a z-plane locus): the poles
+    # are Go's (s) or M(0)'s eigenvalues (z), the zeros Go's or L(z)'s.
+    (poles,) = ax.plot(
+        *_xy(rl.poles), "x", color="k", ms=8, mew=1.6, label="open-loop poles (g = 0)"
     )
-    (poles,) = ax.plot(*_xy(rl.poles), "x", color="k", ms=8, mew=1.6, label=pole_label)
-    (zeros,) = ax.plot(*_xy(rl.zeros), "o", mfc="none", mec="k", ms=8, label=zero_label)
+    (zeros,) = ax.plot(*_xy(rl.zeros), "o", mfc="none", mec="k", ms=8, label="open-loop zeros")
     (crossing,) = ax.plot(
         *_crossing_points(rl),
         "D",

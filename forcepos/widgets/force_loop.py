@@ -16,6 +16,13 @@ from .controls import pole_text, sampling_text
 
 __all__ = ["ForceLoopExplorer"]
 
+#: The largest relative step of the z-plane locus (see :attr:`ForceLoopExplorer.z_rel_step`).
+_Z_REL_STEP = 0.05
+
+#: Where the whole unit circle sits in the panel near z = 1 (axes fraction: x, y, width,
+#: height): upper left, inside the unit circle, where the slow branches do not go.
+_INSET = (0.02, 0.6, 0.36, 0.38)
+
 
 @dataclass
 class _ForceLoopState(State):
@@ -27,10 +34,10 @@ class _ForceLoopState(State):
 class ForceLoopExplorer(Explorer):
     """Root loci of the force loop in ``k_f k_E``, continuous (Figs. 6, 7) and sampled, with the bounds and a live verdict.
 
-    Four panels: the s-plane locus whole and near the origin (where the slow branches cross the
+    Three panels: the s-plane locus whole and near the origin (where the slow branches cross the
     imaginary axis and set "max k_f k_E"), and the sampled loop's z-plane locus (the eigenvalues
-    of the sample-to-sample matrix against ``k_f k_E``) whole and near ``z = 1``, where the same
-    slow branches leave the unit circle earlier. The critical branches are traced in red; the
+    of the sample-to-sample matrix against ``k_f k_E``) near ``z = 1``, where the same slow
+    branches leave the unit circle earlier, with the whole unit circle inset. The critical branches are traced in red; the
     red squares are the closed-loop poles at the current ``k_f k_E``. The loci are recomputed
     only when the design, ``k_E`` or ``T`` changes (or ``k_f k_E`` leaves their range); moving
     ``k_f`` only moves the markers. With the analog integrator the z-plane shows the poles
@@ -50,7 +57,8 @@ class ForceLoopExplorer(Explorer):
         How the sampled controller integrates (eq. 9).
     plant : Plant
     rel_step : float
-        Smoothness of the locus (see :func:`forcepos.root_locus`).
+        Smoothness of the s-plane locus (see :func:`forcepos.root_locus`); the z-plane locus
+        uses ``max(rel_step, 0.05)``.
     figsize : (float, float)
         Inches.
 
@@ -61,7 +69,8 @@ class ForceLoopExplorer(Explorer):
     (the s-plane locus shown), ``rl_z`` (the z-plane locus, ``None`` when there is none),
     ``bound`` (continuous, the tables' "max k_f k_E"), ``bound_sampled``, ``verdict`` and
     ``poles_s`` (the continuous-loop poles at the current ``k_f k_E``). ``artists``:
-    ``"locus"``, ``"zoom"``, ``"z"``, ``"z_zoom"``.
+    ``"locus"``, ``"zoom"``, ``"z_zoom"`` (the z-plane near ``z = 1``) and ``"z"`` (the whole
+    z-plane, on the inset axes ``z_inset``).
     """
 
     _state_type = _ForceLoopState
@@ -76,20 +85,24 @@ class ForceLoopExplorer(Explorer):
         integrator: str = "forward",
         plant: Plant = paper.PLANT,
         rel_step: float = 0.03,
-        figsize=(9.6, 7.6),
+        figsize=(9.6, 4.9),
     ):
         super().__init__(plant)
         self._add_pole_controls(pole_set)
         self._add_gain_controls(k_E, k_f, T, integrator)
         self.rel_step = check_positive("rel_step", rel_step)
+        #: The z-plane locus's step: coarser (it is drawn near z = 1 and small), half the cost.
+        self.z_rel_step = max(self.rel_step, _Z_REL_STEP)
         self._loci = Memo(32)
 
         self.figure, axes = plots.new_figure(
-            2, 2, figsize=figsize, gridspec_kw={"width_ratios": [1.3, 1.0]}
+            1, 3, figsize=figsize, gridspec_kw={"width_ratios": [1.25, 1.0, 1.1]}
         )
-        self.axes = tuple(axes.ravel())
+        self.axes = tuple(axes)
         state, seed = self._first_states()
-        ax_rl, ax_zoom, ax_z, ax_z_zoom = self.axes
+        ax_rl, ax_zoom, ax_z_zoom = self.axes
+        # The whole unit circle, inset where the view near z = 1 has no data (inside the circle).
+        ax_z = self.z_inset = ax_z_zoom.inset_axes(_INSET)
         rl_z = seed.rl_z if seed.rl_z is not None else self._z_locus(seed, paper.T, "forward")
         z_now = seed.verdict.poles if seed.T is not None else None
         self.artists = {
@@ -98,7 +111,9 @@ class ForceLoopExplorer(Explorer):
             "z": plots.plot_root_locus(ax_z, rl_z, current=z_now, legend=False),
             "z_zoom": plots.plot_root_locus_zoom(ax_z_zoom, rl_z, current=z_now),
         }
-        plots.figure_legend(self.figure, ax_rl, ax_z, ncols=4, fontsize="x-small")
+        ax_z.set(xlabel="", ylabel="", xticks=[], yticks=[])
+        self._hide_inset_note()
+        plots.figure_legend(self.figure, ax_rl, ax_z, ncols=5, fontsize="x-small")
         self._verdict = plots.add_verdict(self.figure, "\n")
         self._shown_rl = seed.rl
         self._shown_rl_z = rl_z
@@ -127,7 +142,9 @@ class ForceLoopExplorer(Explorer):
         bound = st.bound_sampled if st.T == T and st.integrator == integrator else None
         return self._loci.get(
             (st.poles, st.k_E, hi, T),
-            lambda: root_locus(st.ctl, st.k_E, g_max=hi, T=T, bound=bound, rel_step=self.rel_step),
+            lambda: root_locus(
+                st.ctl, st.k_E, g_max=hi, T=T, bound=bound, rel_step=self.z_rel_step
+            ),
         )
 
     def _compute(self, poles=None) -> _ForceLoopState:
@@ -184,9 +201,15 @@ class ForceLoopExplorer(Explorer):
                 line.set_visible(st.rl_z is not None)
         if st.rl_z is not None:
             self._shown_rl_z = st.rl_z
+        self._hide_inset_note()
+        title = a["z_zoom"].ax.set_title
         if st.T is None:
-            a["z"].ax.set_title("continuous controller: no sampling")
+            title("continuous controller: no sampling")
         elif st.rl_z is None:
-            a["z"].ax.set_title(f"sampled, T = {st.T * 1e3:.4g} ms, analog integral: poles only")
+            title(f"z-plane, T = {st.T * 1e3:.4g} ms, analog integral: poles only")
         else:
-            a["z"].ax.set_title(f"z-plane locus, sampled at T = {st.T * 1e3:.4g} ms")
+            title(f"z-plane near z = 1, T = {st.T * 1e3:.4g} ms")
+
+    def _hide_inset_note(self):
+        """The inset names no zeros (the panel does, and the inset has no room)."""
+        self.artists["z"].zero_note.set_visible(False)
