@@ -252,9 +252,7 @@ class Plant:
         ndarray, shape (2,) or (2, n)
             ``[slow, fast]`` natural frequencies (rad/s).
         """
-        k = np.asarray(k_E, dtype=float)
-        if not np.all(np.isfinite(k)) or np.any(k < 0):
-            raise ValueError(f"k_E must be finite and >= 0 N/m; got {k_E!r}")
+        k = _stiffnesses(k_E)
         m_r, m_e, k_s = self.m_r, self.m_e, self.k_s
         b = k_s * m_e + (k_s + k) * m_r
         disc = np.maximum(b * b - 4.0 * m_r * m_e * k_s * k, 0.0)
@@ -283,8 +281,14 @@ class Plant:
         ndarray, shape (3,) or (3, n)
             ``[slow real, fast real, oscillatory]`` (1/s).
         """
-        k = np.asarray(k_E, dtype=float)
-        if not np.all(np.isfinite(k)) or np.any(k < 0):
-            raise ValueError(f"k_E must be finite and >= 0 N/m; got {k_E!r}")
+        k = _stiffnesses(k_E)
         out = np.array([[m.omega_n for m in self.modes(float(x))] for x in np.ravel(k)]).T
         return out.reshape((3, *k.shape))
+
+
+def _stiffnesses(k_E) -> np.ndarray:
+    """``k_E`` (N/m, a number or an array) as a float array, each finite and >= 0."""
+    k = np.asarray(k_E, dtype=float)
+    if not np.all(np.isfinite(k)) or np.any(k < 0):
+        raise ValueError(f"k_E must be finite and >= 0 N/m; got {k_E!r}")
+    return k

@@ -138,3 +138,21 @@ def test_modes_free_and_in_contact():
     for m in contact:
         lam = m.eigenvalue
         assert abs(np.linalg.det(lam * np.eye(4) - p.A(1e5))) < 1e-6 * max(1.0, abs(lam)) ** 4
+
+
+def test_mode_magnitudes_are_the_eigenvalues_of_A():
+    from reference import spec_A
+
+    plant = Plant()
+    k_E = np.array([1e2, 1e3, 1e4, 1e5, 1e6])
+    got = plant.mode_magnitudes(k_E)
+    assert got.shape == (3, 5)
+    for i, k in enumerate(k_E):
+        eig = np.linalg.eigvals(spec_A(plant, k))
+        real = np.sort(np.abs(eig[np.abs(eig.imag) < 1e-9].real))
+        pair = np.abs(eig[eig.imag > 1e-9])
+        np.testing.assert_allclose(got[:, i], [*real, *pair], rtol=1e-12)
+    # k_E = 1e5: the overdamped robot pair -8.93 and -16.3 1/s, the contact mode 226.94 rad/s.
+    assert plant.mode_magnitudes(1e5) == pytest.approx([8.9337, 16.3002, 226.9436], abs=1e-4)
+    with pytest.raises(ValueError, match="k_E must be finite and >= 0 N/m"):
+        plant.mode_magnitudes([1e3, -1.0])
