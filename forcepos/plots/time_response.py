@@ -279,7 +279,7 @@ def _gap_half_height(*reaches: float) -> float:
 
 
 def plot_near_barrier(
-    ax: Axes, run: SimulationResult, *, dense=None, xlabel: bool = True
+    ax: Axes, run: SimulationResult, *, dense=None, xlabel: bool = True, legend: bool = True
 ) -> NearBarrierArtists:
     """Draw ``x_e - x_E`` in micrometres: the bounces and the penetration the full view hides.
 
@@ -295,6 +295,8 @@ def plot_near_barrier(
         Precomputed ``run.dense(...)``; default ``run.dense()``.
     xlabel : bool
         Label the time axis (not when another plot below shares it).
+    legend : bool
+        A legend to the right of the axes (not when the ``x_e`` plot beside it has one).
     """
     (gap,) = ax.plot([], [], color="C0", lw=1.0, label="x_e - x_E (between samples)")
     ax.axhline(0.0, color="0.4", lw=0.9, label="barrier")
@@ -304,7 +306,8 @@ def plot_near_barrier(
     ax.set_ylabel("x_e - x_E (µm)")
     if xlabel:
         ax.set_xlabel("t (s)")
-    legend_outside(ax, fontsize="x-small")
+    if legend:
+        legend_outside(ax, fontsize="x-small")
     art = NearBarrierArtists(ax, gap, e_y, makes, breaks)
     update_near_barrier(art, run, dense=dense)
     return art

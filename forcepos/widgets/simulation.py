@@ -133,8 +133,8 @@ class SimulationExplorer(Explorer):
         state, seed = self._first_states()
         ax_u, ax_x, ax_gap, ax_f = self.axes
         self.artists = plots.plot_time_response((ax_u, ax_x, ax_f), seed.run, dense=seed.dense)
-        self.near_barrier = plots.plot_near_barrier(
-            ax_gap, seed.run, dense=seed.dense, xlabel=False
+        self.near_barrier = plots.plot_near_barrier(  # its lines are styled as in the x_e legend
+            ax_gap, seed.run, dense=seed.dense, xlabel=False, legend=False
         )
         self._verdict = plots.add_verdict(self.figure, "\n")
         self._finish(state)
