@@ -93,7 +93,9 @@ def force_core():
 
     def at(ctl, k_E, k_f):
         rl = forcepos.root_locus(ctl, k_E)
-        forcepos.force_gain_bound(ctl, k_E, T=T)
+        bound = forcepos.force_gain_bound(ctl, k_E, T=T)
+        # the sampled loop's z-plane locus over the same range, at the explorer's 5 % step
+        forcepos.root_locus(ctl, k_E, rl.gains[-1], T=T, bound=bound, rel_step=0.05)
         forcepos.stability(ctl, k_E, k_f, T=T)
         forcepos.force_loop_poles(ctl, k_E, k_f)
         return rl
@@ -114,7 +116,7 @@ def design_core():
     def at(ctl, k_E, k_f, new_design):
         if new_design:
             forcepos.gp_step_response(ctl)
-        PLANT.natural_frequencies(k_E)
+        PLANT.mode_magnitudes(k_E)
         forcepos.open_loop_poles(ctl, k_E)
         forcepos.force_gain_bound(ctl, k_E)
         forcepos.force_gain_bound(ctl, k_E, T=T)
