@@ -640,7 +640,7 @@ def test_simulation_explorer_run_length_integrator_and_units(sim):
     assert_run_drawn(ex, run, dense)
     assert ex.artists.u.axes.get_xlim() == pytest.approx((0.0, 60.0))
     breaks = run.contact_times[np.array(run.contact_kinds) == "break"]
-    assert breaks[-1] == pytest.approx(59.79, abs=0.01)
+    assert 59.0 < breaks[-1] <= 60.0  # still bouncing at the end (unstable as sampled)
     assert "run of 60 s" in ex.figure._suptitle.get_text()
     # The analog integrator in the 10 ms loop: its run, bound and verdict.
     ex.controls["t_end"].value = 5.0
