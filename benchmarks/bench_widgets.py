@@ -32,13 +32,27 @@ T = paper.T
 PLANT = paper.PLANT
 
 
-def drags():
+def drags(start=None):
     """Slider values of a drag (FloatLogSlider steps: 0.01 in the exponent, 0.005 for poles)."""
     k = np.arange(1, STEPS + 1)
+    p1 = 5.0 if start is None else start
     return {
         "k_f": 0.02 * 10 ** (-0.01 * k),
-        "p1": 5.0 * 10 ** (0.005 * k),
+        "p1": p1 * 10 ** (0.005 * k),
         "k_E": 1e5 * 10 ** (-0.01 * k),
+    }
+
+
+def beyond_drags():
+    """The BeyondExplorer's own controls: k_i and obs_a (log), f_res and tau (linear; the drag's
+    passes scale them by less than 1.3, within the sliders' ranges)."""
+    k = np.arange(1, STEPS + 1)
+    return {
+        **drags(start=2.0),
+        "k_i": 0.01 * 10 ** (0.01 * k),
+        "f_res": 0.1 * k,
+        "obs_a": 50.0 * 10 ** (0.01 * k),
+        "tau": 1e-3 + 3e-4 * k,
     }
 
 
@@ -152,6 +166,58 @@ def simulation_core():
     }
 
 
+def beyond_core():
+    """What the BeyondExplorer computes for a move (its start: Fig. 14, k_i = 0.05, a switching
+    observer at a = 50 1/s): the bounds and verdict with the options, the sampled region and
+    the largest k_i on a change of the loop's structure, the run with its dense output."""
+    from forcepos import extensions
+    from forcepos.widgets import beyond_options
+
+    sc = paper.FIG14
+    base = {
+        "integral": True,
+        "k_i": 0.05,
+        "f_res": 0.0,
+        "sensor": "tip",
+        "observer": "switching",
+        "obs_a": 50.0,
+        "obs_k_E": 1.0,
+        "tau": 0.0,
+        "k_E": sc.k_E,
+    }
+
+    def at(ctl, k_E=sc.k_E, k_f=sc.k_f, bounds=True, regions=True, **values):
+        options = beyond_options({**base, "k_E": k_E, **values})
+        structure = {k: v for k, v in options.items() if k not in ("k_i", "f_res")}
+        if bounds:  # they depend on k_i too
+            for T in (None, sc.T):
+                forcepos.force_gain_bound(ctl, k_E, T=T, **options)
+        if regions:  # the region of the controller shown (sampled)
+            forcepos.integral_region(ctl, k_E, T=sc.T, points=64, **structure)
+        loop = forcepos.Loop(
+            ctl, k_E=k_E, k_f=k_f, x_E=sc.x_E, x_d=sc.x_d, f_d=sc.f_d, T=sc.T, **options
+        )
+        forcepos.loop_verdict(loop)
+        run = forcepos.simulate_loop(loop, t_end=sc.t_end, x0=sc.x0)
+        run.dense(4)
+        extensions.measured_force_at(run, sensor=options["sensor"])
+
+    ctl = sc.controller()
+    region = forcepos.integral_region(ctl, sc.k_E, T=sc.T, points=64)
+    return {
+        "k_f": lambda k_f: (
+            region.bound_at(k_f),
+            at(ctl, k_f=k_f, bounds=False, regions=False),
+        ),
+        "p1": lambda p1: at(forcepos.design_position_controller(PLANT, (-p1, -4, -20, -25, -30))),
+        "k_E": lambda k_E: at(ctl, k_E=k_E),
+        "k_i": lambda k_i: at(ctl, k_i=k_i, regions=False),
+        "f_res": lambda f_res: at(ctl, f_res=f_res, bounds=False, regions=False),
+        "obs_a": lambda a: at(ctl, obs_a=a),
+        "tau": lambda tau: at(ctl, tau=tau),
+    }
+
+
 def main():
     threads = {
         k: os.environ[k] for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS") if k in os.environ
@@ -162,16 +228,17 @@ def main():
     )
     print(f"{'explorer':24s} {'move':5s} {'callback':>10s} {'core alone':>11s} {'ratio':>6s}")
     cases = (
-        (widgets.ForceLoopExplorer, force_core),
-        (widgets.PositionDesignExplorer, design_core),
-        (widgets.SimulationExplorer, simulation_core),
+        (widgets.ForceLoopExplorer, force_core, drags()),
+        (widgets.PositionDesignExplorer, design_core, drags()),
+        (widgets.SimulationExplorer, simulation_core, drags()),
+        (widgets.BeyondExplorer, beyond_core, beyond_drags()),
     )
     summary = []
-    for cls, core in cases:
+    for cls, core, moves in cases:
         ex = cls()
         fns = core()
         worst = 0.0
-        for name, values in drags().items():
+        for name, values in moves.items():
             cb = time_drag(ex, name, values)
             base = time_core(fns[name], values)
             worst = max(worst, cb)

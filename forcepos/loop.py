@@ -5,9 +5,15 @@ one :class:`Loop`: the plant with its two contact modes and the parts around it
 (:mod:`forcepos.parts`), wired by signal names, and how the controller is implemented::
 
     plant --x_r, v_r, x_e, v_e, f_e, f_s--> force error e_f = f_d - f_m --> force controller H
-      ^                                                                          | x_i
-      |                                                                          v
+      ^         |                                                                | x_i
+      |         +--x_r, x_e--> [observer] --x_hat--+                             v
       +--u-- [actuator parts] <--u-- position controller (eq. 9, state q) <-------+
+
+The options beyond the report's loop (:data:`LOOP_OPTIONS`): integral force action ``k_i``
+(``H = k_f + k_i/s``, state ``w``), a residual force ``f_res`` (the force set point is
+``max(f_d, f_res)``), the force sensor ``sensor`` (``f_m`` is the tip's ``f_e`` or the wrist's
+``f_s``), an ``observer`` whose estimates the position controller reads instead of the plant's
+states, an ``actuator_lag`` and a ``delay``.
 
 The views derived from it:
 
@@ -50,6 +56,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from ._checks import (
+    check_choice,
     check_controller,
     check_integer,
     check_nonnegative,
@@ -57,12 +64,15 @@ from ._checks import (
 )
 from ._poly import pad_to, padd, pmul, psub, strip
 from .envelope import check_envelope
+from .observer import Observer
 from .parts import (
+    ESTIMATES,
     ONE,
     Part,
     first_order_lag,
     force_controller_part,
     force_error_part,
+    observer_part,
     plant_part,
 )
 
@@ -98,11 +108,16 @@ INTEGRATOR_ALIASES = {"continuous": "analog"}
 #: The loop's options beyond the report's loop, accepted by every analysis function and by
 #: :func:`forcepos.simulate` as keywords (``**options``) and passed to :class:`Loop`: a new part
 #: of the loop is added to :class:`Loop` and named here, once.
-LOOP_OPTIONS = ("k_i", "actuator_lag", "delay")
+LOOP_OPTIONS = ("k_i", "actuator_lag", "delay", "f_res", "sensor", "observer")
 
 #: What the force sensor measures: ``"tip"``, the contact force ``f_e = k_E (x_e - x_E)`` at the
-#: barrier (the report's assumption).
-SENSORS = ("tip",)
+#: barrier (the report's assumption); ``"wrist"``, the force in the compliant sensor between
+#: the robot and the end effector, ``f_s = k_s (x_r - x_e) + c_s (v_r - v_e)``, which is the
+#: contact force plus the end effector's inertia force: ``f_s = f_e + m_e d^2x_e/dt^2``.
+SENSORS = ("tip", "wrist")
+
+#: The plant output each sensor reads.
+_SENSOR_SIGNAL = {"tip": "f_e", "wrist": "f_s"}
 
 _PLANT_INPUT = "u"  # the signal the plant reads (the actuator force, N)
 _COMMAND = "x_i"  # the command into the position controller (m)
@@ -384,6 +399,19 @@ class Loop:
     actuator_lag : float
         Time constant ``tau`` (s) of a first-order lag between the commanded and the applied
         actuator force (hardware: it evolves in continuous time behind the hold); 0, none.
+    f_res : float
+        Residual force (N), >= 0: the force loop's set point is ``max(f_d, f_res)``
+        (:attr:`force_set_point`), so that in position control (``f_d = 0``) the loop still
+        asks for ``f_res`` and, with ``k_i > 0``, cannot rest off the barrier (section IV).
+    sensor : {"tip", "wrist"}
+        What the force loop measures (:data:`SENSORS`): the contact force at the tip ``f_e``
+        (the report's) or the wrist sensor's ``f_s = f_e + m_e d^2x_e/dt^2``.
+    observer : Observer or None
+        A state observer (:func:`forcepos.design_observer`): the position controller reads its
+        estimates instead of the plant's states. Sampled (``"forward"``) it runs as its
+        ``discretization`` says (the exact zero-order-hold observer by default), reading the
+        command applied over the coming sample; with ``integrator="analog"`` it is an analog
+        observer, evolving in continuous time and reading the held command.
     T : float or None
         Sampling period (s) or ``None`` for the continuous-time controller.
     integrator : {"forward", "analog"}
@@ -413,6 +441,9 @@ class Loop:
     f_d: float = 0.0
     k_i: float = 0.0
     actuator_lag: float = 0.0
+    f_res: float = 0.0
+    sensor: str = "tip"
+    observer: Observer | None = None
     T: float | None = None
     integrator: str = "forward"
     delay: int = 0
@@ -431,6 +462,14 @@ class Loop:
         set_("integrator", integrator)
         set_("delay", check_integer("delay", self.delay))
         check_envelope("delay", self.delay)
+        set_("f_res", check_nonnegative("f_res", self.f_res, "N"))
+        check_envelope("f_d", self.f_res, name="f_res")
+        check_choice("sensor", self.sensor, SENSORS)
+        if self.observer is not None and not isinstance(self.observer, Observer):
+            raise ValueError(
+                "observer must be None or a forcepos.Observer (forcepos.design_observer); got "
+                f"{type(self.observer).__name__}"
+            )
         if self.delay and T is None:
             raise ValueError(
                 f"delay = {self.delay} samples applies to a sampled controller only; give T"
@@ -446,6 +485,25 @@ class Loop:
     def plant(self):
         """The plant the position controller was designed for."""
         return self.controller.plant
+
+    @property
+    def force_set_point(self) -> float:
+        """The force the loop asks for (N): ``max(f_d, f_res)``."""
+        return max(self.f_d, self.f_res)
+
+    @property
+    def measured_force(self) -> str:
+        """The plant output the force loop reads: ``"f_e"`` (tip) or ``"f_s"`` (wrist)."""
+        return _SENSOR_SIGNAL[self.sensor]
+
+    def free_motion(self) -> Loop:
+        """The loop off the barrier, as a loop whose contact mode is free motion (``k_E = 0``).
+
+        The analyses of a loop in contact (poles, verdicts, bounds) then answer for free motion;
+        a switching observer is replaced by its free-motion model.
+        """
+        obs = None if self.observer is None else self.observer.in_mode(contact=False)
+        return replace(self, k_E=0.0, observer=obs)
 
     def with_gain(self, k_f: float) -> Loop:
         """The same loop with force gain ``k_f`` (m/N).
@@ -494,29 +552,47 @@ class Loop:
 
     @functools.cached_property
     def _parts(self) -> dict:
-        others = [
-            self.controller.part,
-            force_error_part(self.f_d, measured="f_e"),
-            force_controller_part(self.k_f, self.x_d, k_i=self.k_i),
-        ]
+        # per contact mode: the plant, and an observer whose model switches with the contact
         origin = self.position_origin()
-        plants = {
-            c: plant_part(
-                self.plant, self.k_E, contact=c, x_E=self.x_E, u=_PLANT_INPUT, origin=origin
-            )
+        modal = {
+            c: [
+                plant_part(
+                    self.plant, self.k_E, contact=c, x_E=self.x_E, u=_PLANT_INPUT, origin=origin
+                )
+            ]
             for c in (False, True)
         }
+        position = self.controller.part
+        if self.observer is not None:  # the position controller reads the estimates
+            position = position.renamed(**dict(zip(("x_r", "v_r", "x_e", "v_e"), ESTIMATES)))
+            analog = self.T is not None and self.integrator == "analog"
+            for c in (False, True):
+                modal[c].append(
+                    observer_part(
+                        self.observer,
+                        T=None if analog else self.T,
+                        x_E=self.x_E,
+                        u=_PLANT_INPUT,
+                        physical=analog,
+                        contact=c,
+                    )
+                )
+        others = [
+            position,
+            force_error_part(self.force_set_point, measured=self.measured_force),
+            force_controller_part(self.k_f, self.x_d, k_i=self.k_i),
+        ]
         if self.actuator_lag > 0:  # u is what the controller commands, u_a what is applied
             actuator = first_order_lag(
                 self.actuator_lag, _PLANT_INPUT, "u_a", name="actuator", physical=True
             )
-            plants = {c: _reading(p, _PLANT_INPUT, "u_a") for c, p in plants.items()}
+            modal = {c: [_reading(ps[0], _PLANT_INPUT, "u_a"), *ps[1:]] for c, ps in modal.items()}
             others.append(actuator)
         for part, on in self.extra:
             others = [_reading(p, on, part.outputs[0]) for p in others]
-            plants = {c: _reading(p, on, part.outputs[0]) for c, p in plants.items()}
+            modal = {c: [_reading(p, on, part.outputs[0]) for p in ps] for c, ps in modal.items()}
             others.append(part)
-        return {c: (plants[c], *others) for c in (False, True)}
+        return {c: (modal[c][0], others[0], *modal[c][1:], *others[1:]) for c in (False, True)}
 
     # -- the hybrid view -----------------------------------------------------------------------
     def position_origin(self) -> float:
@@ -524,8 +600,11 @@ class Loop:
         farther from the set point ``x_d`` than ``x_d`` is from 0; then ``x_d``.
 
         A barrier out of reach (``x_E = 1e12``) would otherwise cost the positions near the
-        set point every digit: they are kept to rounding level of their own size instead.
+        set point every digit: they are kept to rounding level of their own size instead. With
+        an observer, always ``x_E``: its model's barrier term cancels only there.
         """
+        if self.observer is not None:
+            return self.x_E
         return self.x_E if abs(self.x_E - self.x_d) <= abs(self.x_d) else self.x_d
 
     @functools.cached_property
@@ -565,7 +644,12 @@ class Loop:
         hold = {h: f"held {h}" for h in held}  # the column of z the hardware reads
         columns = [hold.get(n, n) for n in names]
         parts = self.parts(contact=contact)
-        reads = {id(p): hold for p in parts if p.physical} if hold else None
+        reads = {id(p): hold for p in parts if p.physical} if hold else {}
+        if self.delay:  # a controller part reading a held command (an observer reading u)
+            for p in parts:  # reads the one applied over the coming sample, computed d earlier
+                if not p.physical and any(h in p.inputs for h in held):
+                    reads[id(p)] = {h: _delayed(h, 1) for h in held if h in p.inputs}
+        reads = reads or None
         state_rows, signal_rows = interconnect(parts, columns, reads=reads)
         stepped = set()  # controller states run as forward-rectangle sums
         if self.T is not None and self.integrator == "forward":
@@ -770,7 +854,15 @@ def loop_polynomials(loop: Loop) -> LoopPolynomials:
     measurements to ``x_i`` (the force controller ``H``) are each reduced to transfer
     polynomials (:func:`transfer_polynomials`); Cramer's rule on the resulting 2x2 polynomial
     system gives every transfer function. Nothing is inverted numerically.
+
+    A sampled loop's observer is taken in its continuous-time form (the polynomials are the
+    continuous-time loop's). Without a barrier (``k_E = 0``) a measured force that does not
+    vanish with it (the wrist sensor's, ``f_s = m_e d^2x_e/dt^2`` in free motion) keeps the
+    force loop closed, and ``g = k_f k_E = 0`` does not parameterize it: ``P`` is then the
+    loop's own characteristic polynomial at its ``k_f`` and ``N`` is zero.
     """
+    if loop.T is not None and loop.observer is not None:
+        loop = replace(loop, T=None, integrator="forward", delay=0)
     plant_p, *others = loop.parts(contact=True)
     upstream = _ancestors(others, _COMMAND, stop=set(plant_p.outputs))
     force = [p for p in others if any(p is q for q in upstream)]
@@ -781,6 +873,10 @@ def loop_polynomials(loop: Loop) -> LoopPolynomials:
     fmeas = tuple(s for s in plant_p.outputs if any(s in p.inputs for p in force))
     den_H, num_H0, num_H1 = _force_controller(tuple(force), fmeas)
     unit = _per_unit_k_E(loop.plant, loop.k_E, plant_p)
+    closed_without_barrier = any(np.isnan(q).any() for s in fmeas for q in unit[s])
+    if closed_without_barrier:  # k_E = 0, the wrist: k_f's own term goes into P
+        num_H0 = [padd(a, loop.k_f * b) for a, b in zip(num_H0, num_H1)]
+        unit = {s: (np.zeros(1), np.zeros(1)) for s in fmeas}
     h0_r, h0_e = _combine(num_H0, [ell[s] for s in fmeas])
     h1_r, h1_e = _combine(num_H1, [unit[s] for s in fmeas])
     # x_i = sum_j H_j y_j closes the loop: P_cl = P_pos den_H - N_a num_xi (h_r a_e + h_e n)

@@ -18,10 +18,16 @@ __all__ = [
     "force_controller_part",
     "first_order_lag",
     "pass_through",
+    "observer_part",
+    "ESTIMATES",
 ]
 
 #: The constant signal 1: set points and the barrier location enter the loop as gains on it.
 ONE = "one"
+
+#: The signals an observer defines, the estimates of ``x_r, v_r, x_e, v_e`` (m, m/s): what the
+#: position controller reads instead of the plant's states when the loop has an observer.
+ESTIMATES = ("x_r_hat", "v_r_hat", "x_e_hat", "v_e_hat")
 
 
 @dataclass(frozen=True, eq=False)
@@ -306,4 +312,73 @@ def pass_through(
         B=np.zeros((0, 1)),
         C=np.zeros((1, 0)),
         D=[[gain]],
+    )
+
+
+def observer_part(
+    observer,
+    *,
+    T: float | None = None,
+    x_E: float = 0.0,
+    u: str = "u",
+    physical: bool = False,
+    contact: bool = True,
+) -> Part:
+    """A full-order observer (:class:`forcepos.observer.Observer`) as a part of the loop.
+
+    It reads the command ``u`` and the plant's ``x_r`` and ``x_e`` (the measured actuator
+    position and sensor deflection ``x_r - x_e`` are an invertible map of them) and defines the
+    estimates :data:`ESTIMATES`. Its states are the estimates relative to the barrier, as the
+    plant's are (so the model in contact needs no constant term):
+    ``d(x_hat - x_E)/dt = (A - L C)(x_hat - x_E) + B u + L S ([x_r, x_e] - x_E)``, ``S`` the map
+    from the positions to ``y``.
+
+    Parameters
+    ----------
+    observer : Observer
+    T : float or None
+        ``None``: the continuous-time observer (a continuous controller, or an analog observer
+        inside a sampled loop). A period (s): the form a sampled loop runs, one sample per step
+        as a forward-rectangle sum ``x[k+1] = x[k] + T (A_p x + B_p w)[k]``; for the observer's
+        ``"exact"`` discretization the part's ``A_p = (Phi - L_d C - I)/T``,
+        ``B_p = [Gamma, L_d S, ...]/T``, so that the step is the exact zero-order-hold observer;
+        for ``"forward"`` it is the continuous one.
+    x_E : float
+        Barrier location (m), which the observer knows.
+    u : str
+        The command it reads.
+    physical : bool
+        True for an analog observer inside a sampled loop: it evolves in continuous time and
+        reads the held command, as the hardware does.
+    contact : bool
+        The plant's contact mode (a switching observer's model follows it).
+    """
+    x_E = check_real("x_E", x_E)
+    if T is not None:
+        T = check_positive("T", T, "s")
+    return _observer_part(observer, T, x_E, str(u), bool(physical), bool(contact))
+
+
+@functools.lru_cache(maxsize=256)
+def _observer_part(observer, T, x_E, u, physical, contact) -> Part:
+    S = np.array([[1.0, 0.0], [1.0, -1.0]])  # y = S [x_r, x_e]: position, deflection
+    C = observer.C  # = S P, P picking the positions
+    L = observer.gain(T, contact)
+    if T is None or observer.discretization == "forward":
+        A, B = observer.A(contact) - L @ C, observer.B
+    else:
+        Phi, Gamma = observer.zoh(T, contact)
+        A, B, L = (Phi - L @ C - np.eye(4)) / T, Gamma / T, L / T
+    LS = L @ S
+    return Part(
+        name="observer",
+        states=ESTIMATES,
+        inputs=(u, "x_r", "x_e", ONE),
+        outputs=ESTIMATES,
+        A=A,
+        B=np.hstack([B, LS, -x_E * LS.sum(axis=1, keepdims=True)]),
+        C=np.eye(4),
+        D=np.hstack([np.zeros((4, 3)), x_E * np.array([[1.0], [0.0], [1.0], [0.0]])]),
+        physical=physical,
+        offsets=(x_E, 0.0, x_E, 0.0),
     )

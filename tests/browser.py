@@ -303,17 +303,22 @@ class ExplorerSpec:
     #: dropdowns set, ``(key, option label)``, checked like the presses (not timed against the
     #: latency target: the analog integrator's bound is a scan)
     choices: tuple[tuple[str, str], ...] = ()
+    #: the loop options the explorer's widget values mean (``{description: value}`` -> the
+    #: keywords of ``forcepos.max_force_gain`` and ``forcepos.stability``); none by default
+    options: object = None
 
     @classmethod
-    def of(cls, notebook: Path) -> ExplorerSpec:
+    def of(cls, notebook: Path, **overrides) -> ExplorerSpec:
         """The spec of a notebook's explorer: its run-length and position-error sliders and the
-        integrator choice too, where the explorer has them (forcepos.widgets)."""
+        integrator choice too, where the explorer has them (forcepos.widgets); ``overrides``
+        replace those fields (an explorer with controls of its own)."""
         text = Path(notebook).read_text()
+        fields = {}
         if "SimulationExplorer(" in text:
-            return cls(notebook, extra=("t_end", "delta"), choices=(("integrator", "analog"),))
-        if "ForceLoopExplorer(" in text:
-            return cls(notebook, choices=(("integrator", "analog"),))
-        return cls(notebook)
+            fields = dict(extra=("t_end", "delta"), choices=(("integrator", "analog"),))
+        elif "ForceLoopExplorer(" in text:
+            fields = dict(choices=(("integrator", "analog"),))
+        return cls(notebook, **{**fields, **overrides})
 
     @property
     def id(self) -> str:
@@ -350,10 +355,12 @@ def contract_expected(values: dict, spec: ExplorerSpec) -> dict:
             "fp-verdict": f"no design: {err}",
         }
     T = None if T is None else float(T)
+    opts = {} if spec.options is None else spec.options({**values, "k_E": k_E})
+    how = {**how, **opts}
     sampled = "n/a" if T is None else f"{forcepos.max_force_gain(ctl, k_E, T=T, **how):.6g}"
     return {
         "fp-g": k_f * k_E,
-        "fp-g-max": f"{forcepos.max_force_gain(ctl, k_E):.6g}",
+        "fp-g-max": f"{forcepos.max_force_gain(ctl, k_E, **opts):.6g}",
         "fp-g-max-sampled": sampled,
         "fp-verdict": forcepos.stability(ctl, k_E, k_f, T=T, **how).message,
     }
@@ -745,7 +752,7 @@ class Explorer:
     def attach(self, timeout_ms: float = 60_000):
         """Wait for the readout, the sliders and the figure; watch the canvas."""
         self.readout.locator(".fp-verdict").wait_for(timeout=timeout_ms)
-        for name in (self.spec.k_f, self.spec.pole):
+        for name in (self.spec.k_f, self.spec.pole, *self.spec.extra):
             try:
                 self.handle(name).wait_for(timeout=10_000)
             except Exception:

@@ -340,3 +340,28 @@ def spec_sample_matrix(ctl, k_E, g, T):
     M[4, 2] = -T * (1.0 + g)
     M[4, 4] = 1.0
     return M
+
+
+# ----------------------------------------------------------------------------- loops by hand
+def plant_rows_by_hand(ctl, k_E, T=None):
+    """The plant's rows of the report's loop, written from eqs. (1)-(9): ``(X, b)`` with
+    ``dx/dt = X x + b q`` (continuous, ``X = A(k_E) - B k_{1..4}``, ``b = B k5``) or, sampled
+    with the zero-order hold (SPEC), ``x[k+1] = X x[k] + b q[k]`` (``X = Phi - Gamma k_{1..4}``,
+    ``b = Gamma k5``, from scipy's expm of ``[[A, B], [0, 0]] T``). Shapes (4, 4) and (4,)."""
+    from scipy.linalg import expm
+
+    p = ctl.plant
+    K, k5 = ctl.gains[:-1], ctl.gains[-1]
+    A, B = p.A(k_E), p.B[:, 0]
+    if T is None:
+        return A - np.outer(B, K), B * k5
+    F = np.zeros((5, 5))
+    F[:4, :4], F[:4, 4] = A, B
+    E = expm(F * T)
+    return E[:4, :4] - np.outer(E[:4, 4], K), E[:4, 4] * k5
+
+
+def is_stable(M, sampled):
+    """Whether all eigenvalues of ``M`` are inside the unit circle (sampled) or the left half-plane."""
+    e = np.linalg.eigvals(M)
+    return bool(np.max(np.abs(e)) < 1.0) if sampled else bool(np.max(e.real) < 0.0)

@@ -33,10 +33,31 @@ pytestmark = pytest.mark.skipif(chromium_missing() is not None, reason=str(chrom
 
 NOTEBOOKS = sorted((REPO / "notebooks").glob("[0-9]*.ipynb"))
 
+
+def _beyond_options(values):
+    from forcepos.widgets import beyond_options
+
+    return beyond_options(values)
+
+
+#: Explorers with controls of their own: which sliders to press besides k_f and p1, and what
+#: their widget values mean for the readout (notebook 06: section IV's options).
+SPECS = {
+    "06_beyond_the_report": {
+        "extra": ("k_i", "f_res", "obs_a", "tau"),
+        "options": _beyond_options,
+    },
+}
+
 #: The live explorers to drive: every notebook that has one (02 position design, 03 force loop,
-#: 04 and 05 simulation; all start from pole set #1, k_E = 1e5 N/m, T = 10 ms), with the
+#: 04 and 05 simulation, 06 beyond the report); all but 06 start from pole set #1,
+#: k_E = 1e5 N/m, T = 10 ms (06 from Fig. 14, its pole values read from its sliders), with the
 #: run-length and delta sliders and the integrator choice where the explorer has them.
-EXPLORERS = [ExplorerSpec.of(nb) for nb in NOTEBOOKS if "Explorer(" in nb.read_text()]
+EXPLORERS = [
+    ExplorerSpec.of(nb, **SPECS.get(nb.stem, {}))
+    for nb in NOTEBOOKS
+    if "Explorer(" in nb.read_text()
+]
 
 #: Notebooks exported to HTML and loaded offline: the study's own.
 REPORT_NOTEBOOKS = NOTEBOOKS

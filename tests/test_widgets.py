@@ -852,7 +852,8 @@ import matplotlib
 matplotlib.use({backend!r})
 import ipywidgets, matplotlib.pyplot as plt
 from forcepos import widgets
-for cls in (widgets.ForceLoopExplorer, widgets.PositionDesignExplorer, widgets.SimulationExplorer):
+for cls in (widgets.ForceLoopExplorer, widgets.PositionDesignExplorer, widgets.SimulationExplorer,
+            widgets.BeyondExplorer):
     ex = cls()
     canvas = ex.figure.canvas
     assert isinstance(canvas, ipywidgets.DOMWidget), type(canvas)
@@ -1007,3 +1008,226 @@ def test_the_reports_values_are_slider_grid_points(cls):
     assert ex.controls["p1"].min <= math.log10(lo) and ex.controls["p1"].max >= math.log10(hi)
     assert 10 ** ex.controls["k_f"].min <= widgets.K_F_RANGE[0]
     assert 10 ** ex.controls["k_E"].max >= widgets.K_E_RANGE[1]
+
+
+# ----------------------------------------------------------------------------- beyond the report
+def beyond_expected(ex):
+    """What the BeyondExplorer must show, recomputed from the core for its control values."""
+    c = ex.controls
+    values = ex.values()
+    options = widgets.beyond_options(values)
+    ctl = forcepos.design_position_controller(PLANT, ex.poles())
+    k_E, k_f, T = c["k_E"].value, c["k_f"].value, ex.T()
+    sc = ex.base
+    loop = forcepos.Loop(
+        ctl,
+        k_E=k_E,
+        k_f=k_f,
+        x_E=sc.x_E,
+        x_d=sc.x_E + c["delta"].value * 1e-3,  # the slider shows mm
+        f_d=c["f_d"].value,
+        T=T,
+        **options,
+    )
+    step = T or 1e-3
+    run = forcepos.simulate_loop(loop, t_end=max(1, round(ex.duration / step)) * step, x0=sc.x0)
+    structure = {k: v for k, v in options.items() if k not in ("k_i", "f_res")}
+    return ctl, options, structure, loop, run
+
+
+def assert_beyond_readout(ex):
+    ctl, options, structure, loop, run = beyond_expected(ex)
+    c = ex.controls
+    k_E, k_f, T = c["k_E"].value, c["k_f"].value, ex.T()
+    assert span(ex, "fp-g") == f"{k_f * k_E:.6g}"
+    assert span(ex, "fp-g-max") == f"{forcepos.max_force_gain(ctl, k_E, **options):.6g}"
+    sampled = "n/a" if T is None else f"{forcepos.max_force_gain(ctl, k_E, T=T, **options):.6g}"
+    assert span(ex, "fp-g-max-sampled") == sampled
+    assert span(ex, "fp-verdict") == forcepos.stability(ctl, k_E, k_f, T=T, **options).message
+    k_i_max = forcepos.integral_gain_bound(ctl, k_E, k_f, T=T, **structure)
+    assert span(ex, "fp-k-i-max") == k_i_max.describe()
+    assert span(ex, "fp-run") == run.message
+    # the region drawn is the core's (of the controller shown), the marker at (k_f, k_i)
+    region = forcepos.integral_region(ctl, k_E, T=T, points=64, **structure)
+    edge = ex.artists["region"].edges["continuous" if T is None else "sampled"]
+    other = ex.artists["region"].edges["sampled" if T is None else "continuous"]
+    assert len(other.get_xdata()) == 0
+    x, y = region.outline()
+    np.testing.assert_array_equal(edge.get_xdata(), x)
+    np.testing.assert_array_equal(edge.get_ydata(), y)
+    cur = ex.artists["region"].current
+    assert list(cur.get_xdata()) == [k_f] and list(cur.get_ydata()) == [options["k_i"]]
+    # the run drawn is the core's
+    n = len(run.t) - 1
+    dense = run.dense(max(1, min(20, 2000 // n)))
+    art = ex.artists["run"]
+    np.testing.assert_array_equal(art.x_e.get_ydata(), dense[1] * 1e3)
+    np.testing.assert_array_equal(art.f_e.get_ydata(), dense[2])
+    return ctl, options, loop, run
+
+
+@pytest.fixture
+def beyond():
+    return quiet(widgets.BeyondExplorer())
+
+
+def test_beyond_explorer_starts_from_fig14_with_integral_action(beyond):
+    ex = beyond
+    ctl, options, loop, run = assert_beyond_readout(ex)
+    assert ex.base is paper.FIG14 and options["k_i"] == 0.05
+    assert options["observer"].switching and options["observer"].k_E == 1e5
+    assert_points(ex.artists["region"].points, [0.02, 0.002])
+    # integral action: the predicted rest has no force error, and the run ends there
+    rest = span(ex, "fp-rest")
+    assert rest.startswith("x_e = 1 mm on the barrier, f_m = 100 N")
+    assert run.f_e[-1] == pytest.approx(100.0, rel=1e-6)
+    rest_line = ex.artists["run"].x_rest.get_ydata()
+    assert rest_line == pytest.approx([forcepos.contact_equilibrium(loop).x_e * 1e3] * 2)
+    assert "max k_i = 0.161177 m/(N s) at k_f = 0.02 m/N" in span(ex, "fp-k-i-max")
+    assert "largest k_i = 0.4307 m/(N s)" in span(ex, "fp-region-sampled")
+    assert "switching with the measured contact" in span(ex, "fp-observer")
+
+
+@pytest.mark.parametrize(
+    "name, value",
+    [
+        ("k_i", 0.12),
+        ("k_i", 0.3),  # beyond the sampled edge at k_f = 0.02 (0.161): unstable, shown
+        ("integral", False),
+        ("f_res", 5.0),
+        ("sensor", "wrist"),
+        ("observer", "contact model"),
+        ("observer", "free-motion model"),
+        ("observer", "none"),
+        ("obs_a", 120.0),
+        ("obs_k_E", 0.5),
+        ("tau", 0.005),
+        ("k_f", 0.01),
+        ("k_E", 1e4),
+        ("p1", 3.0),
+        ("f_d", 50.0),
+        ("delta", 2.0),  # mm
+        ("continuous", True),
+        ("T", 0.02),
+    ],
+)
+def test_beyond_explorer_follows_every_control(beyond, name, value):
+    ex = beyond
+    ex.controls[name].value = value
+    assert ex.last_error is None
+    assert_beyond_readout(ex)
+    if name == "k_i" and value == 0.3:
+        assert span(ex, "fp-verdict").startswith("unstable")
+    if name == "sensor":
+        assert span(ex, "fp-free-bound") == (
+            forcepos.free_motion_force_bound(
+                paper.controller(2),
+                T=paper.T,
+                k_i=0.05,
+                observer=widgets.beyond_options(ex.values())["observer"],
+            ).describe()
+        )
+    ex.figure.canvas.draw()
+
+
+def test_beyond_explorer_shows_the_undesired_equilibrium():
+    # Fig. 9 with k_i = 0.1 and no observer: it bounces off and rests 2.1 mm from the barrier,
+    # where the readout's closed form puts it; f_res = 1 N brings it back (tested in
+    # test_equilibria against the runs)
+    ex = quiet(widgets.BeyondExplorer(paper.FIG9, k_i=0.1, observer="none", t_end=20.0))
+    ctl, options, loop, run = assert_beyond_readout(ex)
+    w = run.states[-1, run.state_names.index("w")]
+    rest = forcepos.free_equilibrium(loop, w=w)
+    assert rest.consistent and rest.x_e < paper.FIG9.x_E - 2e-3
+    assert span(ex, "fp-rest").startswith(f"x_e = {rest.x_e * 1e3:.6g} mm off the barrier")
+    ex.controls["f_res"].value = 1.0
+    assert span(ex, "fp-rest").startswith("none: no equilibrium off the barrier") or (
+        "on the barrier" in span(ex, "fp-rest")
+    )
+
+
+def test_beyond_explorer_caches_what_a_control_does_not_change(beyond, monkeypatch):
+    calls = []
+    real = widgets.beyond.integral_region
+    monkeypatch.setattr(
+        widgets.beyond, "integral_region", lambda *a, **k: (calls.append(1), real(*a, **k))[1]
+    )
+    for v in (1.0, 2.0, 3.0):
+        beyond.controls["f_res"].value = v
+    beyond.controls["k_i"].value = 0.1
+    beyond.controls["k_f"].value = 0.01
+    assert calls == []  # the region does not depend on k_i, f_res or k_f
+    beyond.controls["tau"].value = 0.002
+    assert len(calls) == 1  # the sampled loop's, once
+
+
+def test_beyond_options_are_the_controls_meaning():
+    values = {
+        "integral": True,
+        "k_i": 0.05,
+        "f_res": 2.0,
+        "sensor": "wrist",
+        "observer": "contact model",
+        "obs_a": 80.0,
+        "obs_k_E": 0.5,
+        "tau": 0.003,
+        "k_E": 1e4,
+    }
+    opts = widgets.beyond_options(values)
+    assert {k: opts[k] for k in ("k_i", "f_res", "sensor", "actuator_lag")} == {
+        "k_i": 0.05,
+        "f_res": 2.0,
+        "sensor": "wrist",
+        "actuator_lag": 0.003,
+    }
+    obs = opts["observer"]
+    np.testing.assert_array_equal(obs.poles, -80.0 * np.array([1.0, 1.2, 1.4, 1.6]))
+    assert obs.k_E == 5e3 and not obs.switching
+    assert widgets.beyond_options({**values, "integral": False})["k_i"] == 0.0
+    assert "observer" not in widgets.beyond_options({**values, "observer": "none"})
+    free = widgets.beyond_options({**values, "observer": "free-motion model"})["observer"]
+    assert free.k_E == 0.0
+
+
+def test_beyond_explorer_container_figure_and_layout(beyond):
+    ex = beyond
+    box = ex.widget
+    controls = [c for row in box.children[0].children for c in row.children]
+    flat = [w for c in controls for w in (c.children if isinstance(c, ipywidgets.HBox) else [c])]
+    assert set(ex.controls.values()) <= set(flat)
+    for name, widget in ex.controls.items():
+        assert widget.description == control_label(name)
+    fig = ex.figure
+    counts = [(len(ax.lines), len(ax.texts), len(ax.patches)) for ax in fig.axes]
+    for name, v in (("k_i", 0.02), ("observer", "none"), ("sensor", "wrist"), ("k_E", 2e4)):
+        ex.controls[name].value = v
+    assert ex.figure is fig and set(fig.axes) == set(ex.axes)
+    assert [(len(ax.lines), len(ax.texts), len(ax.patches)) for ax in fig.axes] == counts
+    assert verdict_clear_of_axes(fig)
+    # disabled while unused (observer "none" now)
+    assert ex.controls["obs_a"].disabled and ex.controls["obs_k_E"].disabled
+    ex.controls["integral"].value = False
+    assert ex.controls["k_i"].disabled
+    # the k_i slider's grid holds the values the notebook names
+    c = ex.controls["k_i"]
+    for v in (0.05, 0.1):
+        k = (math.log10(v) - c.min) / c.step
+        assert abs(k - round(k)) < 1e-9, (v, k)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"scenario": 9}, "scenario must be a forcepos.paper.Scenario"),
+        ({"k_i": 2.0}, r"k_i must lie in \[0.0001, 1\] m/\(N s\)"),
+        ({"sensor": "elbow"}, "sensor must be one of 'tip', 'wrist'"),
+        ({"observer": "kalman"}, "observer must be one of 'none', 'switching'"),
+        ({"observer_speed": 1.0}, r"observer_speed must lie in \[5, 2000\] 1/s"),
+        ({"actuator_lag": 0.5}, r"tau must lie in \[0, 0.02\] s"),
+        ({"f_res": -1.0}, r"f_res must lie in \[0, 20\] N"),
+        ({"t_end": 0.0}, r"t_end must lie in \[0.1, 60\] s"),
+    ],
+)
+def test_beyond_explorer_rejects_bad_arguments(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        widgets.BeyondExplorer(**kwargs)

@@ -14,7 +14,12 @@ a controller and the barrier:
   response and gain and phase margins, continuous and sampled;
 - :mod:`~forcepos.analysis.impact`: impact and bouncing in a simulated run;
 - :mod:`~forcepos.analysis.steady`: the steady states of eqs. (19)-(24);
-- :mod:`~forcepos.analysis.response`: the step response of ``Gp``.
+- :mod:`~forcepos.analysis.response`: the step response of ``Gp``;
+- :mod:`~forcepos.analysis.integral`: integral force control ``H = k_f + k_i/s``, the exact
+  ``(k_f, k_i)`` stability region and the largest stable ``k_i`` (section IV);
+- :mod:`~forcepos.analysis.equilibria`: rest states with integral action and a residual force,
+  the off-barrier equilibrium, the free-space drift (section IV);
+- :mod:`~forcepos.analysis.sensor`: the wrist sensor's free-motion bound in ``k_f``.
 """
 
 from ..loop import INTEGRATORS
@@ -26,7 +31,16 @@ from .bounds import (
     loop_gain_bound,
     max_force_gain,
 )
+from .equilibria import Equilibrium, FreeDrift, contact_equilibrium, free_drift, free_equilibrium
 from .impact import Bouncing, CriticalPair, Impact, bouncing, critical_pair, first_impact
+from .integral import (
+    IntegralBound,
+    IntegralRegion,
+    integral_gain_bound,
+    integral_region,
+    loop_integral_bound,
+    loop_integral_region,
+)
 from .locus import Asymptotes, RootLocus, loop_root_locus, root_locus
 from .margins import (
     FrequencyResponse,
@@ -38,6 +52,7 @@ from .margins import (
     sampling_phase_lag,
 )
 from .response import gp_step_response
+from .sensor import FreeMotionBound, free_motion_force_bound, loop_free_motion_bound
 from .steady import SteadyState, steady_state
 from .transfer import (
     G_E,
@@ -92,4 +107,18 @@ __all__ = [
     "loop_gain_bound",
     "loop_verdict",
     "loop_root_locus",
+    "IntegralBound",
+    "integral_gain_bound",
+    "loop_integral_bound",
+    "IntegralRegion",
+    "integral_region",
+    "loop_integral_region",
+    "Equilibrium",
+    "contact_equilibrium",
+    "free_equilibrium",
+    "FreeDrift",
+    "free_drift",
+    "FreeMotionBound",
+    "free_motion_force_bound",
+    "loop_free_motion_bound",
 ]

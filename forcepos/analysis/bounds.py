@@ -23,6 +23,9 @@ __all__ = [
     "axis_crossings",
     "unit_circle_crossings",
     "tustin_polynomial",
+    "stable_intervals",
+    "affine_crossings",
+    "first_stable_interval",
     "SCAN_RTOL",
     "BoundPrecisionError",
     "spectral_radius",
@@ -290,7 +293,7 @@ class ForceGainBound:
         )
 
 
-def _intervals(cands, margin_fn):
+def stable_intervals(cands, margin_fn):
     """Stable open intervals of ``g >= 0`` between sorted candidate crossings.
 
     ``margin_fn(g) < 0`` means stable. Neighbouring stable intervals are merged when the loop is
@@ -317,14 +320,62 @@ CERTIFY_RTOLS = (BOUND_RTOL, 1e-4, 1e-3)
 _CLEAR_MARGIN = 1e-9
 
 
+def affine_crossings(a, b, T: float | None = None):
+    """Where a loop affine in one gain ``p >= 0`` can change stability, and its stability margin.
+
+    Continuous (``T=None``): ``a``, ``b`` are polynomials and the characteristic polynomial is
+    ``a + p b`` (:func:`axis_crossings`). Sampled: ``a``, ``b`` are the sample matrices at
+    ``p = 0`` and ``p = 1``, ``M(p) = a + p (b - a)`` with a rank-one change
+    (:func:`unit_circle_crossings`). The bound in ``k_f k_E`` (:func:`loop_gain_bound`) polishes
+    and certifies on top of this; the other gains' bounds (``k_i``, the wrist sensor's ``k_f``
+    in free motion) use it as is.
+
+    Returns
+    -------
+    crossings : list of (float, float)
+        ``(p, angle)``: ``omega`` (rad/s) or ``theta`` (rad) of the crossing.
+    margin : callable
+        ``margin(p) < 0`` means stable: the largest real part relative to the largest root, or
+        the spectral radius minus 1.
+    to_omega : callable
+        The crossing frequency (rad/s) from its angle.
+    """
+    if T is None:
+
+        def margin(p):
+            r = _poly_roots(padd(a, p * b))
+            return float(np.max(r.real)) / max(1.0, float(np.max(np.abs(r))))
+
+        return axis_crossings(a, b), margin, lambda w: w
+    step = b - a
+
+    def margin(p):
+        return spectral_radius(a + p * step) - 1.0
+
+    return unit_circle_crossings(a, b, T), margin, lambda theta: theta / T
+
+
+def first_stable_interval(crossings, margin_fn, to_omega):
+    """``(sup, omega, intervals)``: the stable interval of the gain that starts at 0.
+
+    ``intervals`` are all stable open intervals (:func:`stable_intervals`); ``sup`` is the upper
+    end of the one starting at 0 (0 if none does, ``inf`` if unbounded) and ``omega`` the
+    frequency of the crossing there (``nan`` if none).
+    """
+    intervals = stable_intervals([p for p, _ in crossings], margin_fn)
+    sup, omega = 0.0, math.nan
+    if intervals and intervals[0][0] == 0.0:
+        sup = intervals[0][1]
+        if math.isfinite(sup):
+            omega = to_omega(min(crossings, key=lambda c: abs(c[0] - sup))[1])
+    return float(sup), float(omega), intervals
+
+
 def _bound_from_crossings(crossings, margin_fn, k_E, T, integrator, method, to_omega):
     stable0 = margin_fn(0.0) < 0
-    intervals = _intervals([g for g, _ in crossings], margin_fn)
-    g_max, omega = 0.0, math.nan
-    if stable0 and intervals and intervals[0][0] == 0.0:
-        g_max = intervals[0][1]
-        if math.isfinite(g_max):
-            omega = to_omega(min(crossings, key=lambda c: abs(c[0] - g_max))[1])
+    g_max, omega, intervals = first_stable_interval(crossings, margin_fn, to_omega)
+    if not stable0:
+        g_max, omega = 0.0, math.nan
     return ForceGainBound(
         g_max=float(g_max),
         omega=float(omega),
@@ -372,8 +423,8 @@ def force_gain_bound(
         accepted for ``"analog"``).
     **options
         The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`: ``k_i`` (integral force
-        gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples); see
-        :class:`forcepos.Loop`.
+        gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples), ``f_res`` (N),
+        ``sensor`` (``"tip"``, ``"wrist"``), ``observer``; see :class:`forcepos.Loop`.
 
     Returns
     -------
@@ -395,6 +446,13 @@ def loop_gain_bound(loop) -> ForceGainBound:
     """:func:`force_gain_bound` of a :class:`~forcepos.loop.Loop` (its own ``k_f`` is ignored)."""
     k_E, T = loop.k_E, loop.T
     integrator = None if T is None else loop.integrator
+    if k_E == 0.0 and loop.sensor == "wrist":
+        raise ValueError(
+            "k_E = 0 with sensor = 'wrist': the wrist sensor measures the end effector's inertia "
+            "force m_e d^2x_e/dt^2, so the force loop stays closed in free motion and "
+            "g = k_f k_E = 0 does not parameterize it; its bound in k_f is "
+            "forcepos.free_motion_force_bound"
+        )
     if k_E == 0.0:
         # No barrier, no contact force: the force loop is open whatever k_f (g = 0 always).
         v = loop_verdict(loop.with_gain(0.0))
@@ -493,7 +551,7 @@ def _polished(bound: ForceGainBound, crossings, matrix_at, dM, rho) -> ForceGain
     intervals = [(ends.get(lo, lo), ends.get(hi, hi)) for lo, hi in bound.intervals]
     if intervals and math.isinf(intervals[-1][1]) and np.any(dM):
         lo = intervals[-1][0]
-        a = b = 2.0 * lo + 1.0  # where _intervals found the loop stable
+        a = b = 2.0 * lo + 1.0  # where stable_intervals found the loop stable
         while rho(b) <= 1.0 and b < 1e300:
             a, b = b, 10.0 * b
         if rho(b) > 1.0 and rho(a) < 1.0:

@@ -192,8 +192,8 @@ def root_locus(
         again).
     **options
         The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`: ``k_i`` (integral force
-        gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples); see
-        :class:`forcepos.Loop`.
+        gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples), ``f_res`` (N),
+        ``sensor`` (``"tip"``, ``"wrist"``), ``observer``; see :class:`forcepos.Loop`.
 
     Returns
     -------

@@ -85,8 +85,8 @@ def open_loop_poles(ctl, k_E: float, **options) -> np.ndarray:
         Barrier stiffness (N/m), >= 0.
     **options
         The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`: ``k_i`` (integral force
-        gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples); see
-        :class:`forcepos.Loop`.
+        gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples), ``f_res`` (N),
+        ``sensor`` (``"tip"``, ``"wrist"``), ``observer``; see :class:`forcepos.Loop`.
 
     Returns
     -------
@@ -165,8 +165,8 @@ def force_loop_poles(
         accepted for ``"analog"``).
     **options
         The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`: ``k_i`` (integral force
-        gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples); see
-        :class:`forcepos.Loop`.
+        gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples), ``f_res`` (N),
+        ``sensor`` (``"tip"``, ``"wrist"``), ``observer``; see :class:`forcepos.Loop`.
 
     Returns
     -------

@@ -101,8 +101,8 @@ def stability(
         Only with ``T``: how the controller integrates ``x_i - x_e``.
     **options
         The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`: ``k_i`` (integral force
-        gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples); see
-        :class:`forcepos.Loop`.
+        gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples), ``f_res`` (N),
+        ``sensor`` (``"tip"``, ``"wrist"``), ``observer``; see :class:`forcepos.Loop`.
 
     Every number must lie in the validity envelope (:mod:`forcepos.envelope`), else a
     ValueError names it, its range and why.

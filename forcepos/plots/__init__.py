@@ -6,8 +6,10 @@
 # impact: the first contact's force pulse, contact events per second over a long run.
 # Every public name of these modules is re-exported here.
 
-from . import design, figure, frequency, impact, planes, time_response
+# extensions: section IV's (k_f, k_i) region, runs against their rest state, the wrist's forces.
+from . import design, extensions, figure, frequency, impact, planes, time_response
 from .design import *  # noqa: F403
+from .extensions import *  # noqa: F403
 from .figure import *  # noqa: F403
 from .frequency import *  # noqa: F403
 from .impact import *  # noqa: F403
@@ -21,4 +23,5 @@ __all__ = [
     *design.__all__,
     *frequency.__all__,
     *impact.__all__,
+    *extensions.__all__,
 ]

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from .._checks import check_array_finite, check_positive, check_real
 from ..analysis.verdict import loop_verdict
 from ..loop import HybridLoop, Loop, check_loop_options
+from ..parts import ESTIMATES
 from .result import SimulationResult
 from .stepper import Stepper
 
@@ -152,8 +151,8 @@ def simulate(
         With ``T=None`` only: spacing of the reported instants (s), default 1 ms.
     **options
         The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`: ``k_i`` (integral force
-        gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples); see
-        :class:`forcepos.Loop`.
+        gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples), ``f_res`` (N),
+        ``sensor`` (``"tip"``, ``"wrist"``), ``observer``; see :class:`forcepos.Loop`.
 
     Returns
     -------
@@ -192,7 +191,8 @@ def simulate_loop(loop: Loop, *, t_end: float, x0=None, initial=None) -> Simulat
         Initial plant state ``[x_r, v_r, x_e, v_e]`` (m, m/s); default at rest at the origin.
     initial : mapping, optional
         Initial values of other states of the loop by name (e.g. ``{"q": 0.01}``, an actuator's
-        state); the rest start at 0.
+        state; positions absolute); the rest start at 0, an observer's estimates at ``x0``
+        (the observer starts at the true state).
 
     Returns
     -------
@@ -256,17 +256,22 @@ def initial_state(loop: Loop, x0=None, initial=None) -> tuple:
     )
     z = np.zeros(len(hybrid.names))
     z[: len(x0)] = x0 - hybrid.offsets[: len(x0)]  # positions from the loop's origin
+    if loop.observer is not None:  # the estimates start at the true state
+        for name, value in zip(ESTIMATES, x0):
+            z[hybrid.index(name)] = value - hybrid.offsets[hybrid.index(name)]
     for name, value in dict(initial or {}).items():
         if name not in hybrid.names[len(x0) : -1]:
             others = ", ".join(hybrid.names[len(x0) : -1])
             raise ValueError(
                 f"initial: {name!r} is not a state of the loop besides the plant's ({others})"
             )
-        z[hybrid.index(name)] = check_real(f"initial[{name!r}]", value)
+        i = hybrid.index(name)
+        z[i] = check_real(f"initial[{name!r}]", value) - hybrid.offsets[i]
     z[-1] = 1.0
     x_E = loop.x_E
     distances = [abs(x0[plant_states.index(p)] - x_E) for p in ("x_r", "x_e")]
-    scale = max(1e-3, abs(loop.x_d - x_E) + loop.k_f * abs(loop.f_d), *distances)
+    # the force set point is max(f_d, f_res) (a residual force beyond f_d)
+    scale = max(1e-3, abs(loop.x_d - x_E) + loop.k_f * abs(loop.force_set_point), *distances)
     # In contact if x_e >= x_E (SPEC); on the surface the stepper decides by where the motion
     # goes next.
     mode = 1 if z[hybrid.index("x_e")] >= hybrid.barrier else 0
@@ -347,7 +352,7 @@ def assemble(loop: Loop, stepper: Stepper, out: dict, limit: float) -> Simulatio
 def _why(loop: Loop, mode: int) -> str:
     """The linear verdict of the loop the run was in when it stopped (free motion or contact)."""
     if mode == 0:
-        v = loop_verdict(replace(loop, k_E=0.0, k_f=0.0))
+        v = loop_verdict(loop.free_motion())  # k_f stays: a wrist sensor closes the loop
         return f"it was in free motion, where the position loop is {v.message}"
     v = loop_verdict(loop)
     return f"it was in contact, where the loop is {v.message}"

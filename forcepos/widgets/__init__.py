@@ -1,11 +1,12 @@
 """Live explorers for the notebooks: ipywidgets controls wired to the forcepos core and to forcepos.plots."""
 
 # controls: slider ranges and factories, range checks, readout text; base: Explorer, its state
-# and cache; force_loop, position_design, simulation: one explorer each.
+# and cache; force_loop, position_design, simulation, beyond: one explorer each.
 # Every public name of these modules is re-exported here.
 
-from . import base, controls, force_loop, position_design, simulation
+from . import base, beyond, controls, force_loop, position_design, simulation
 from .base import *  # noqa: F403
+from .beyond import *  # noqa: F403
 from .controls import *  # noqa: F403
 from .force_loop import *  # noqa: F403
 from .position_design import *  # noqa: F403
@@ -16,5 +17,6 @@ __all__ = [
     *force_loop.__all__,
     *position_design.__all__,
     *simulation.__all__,
+    *beyond.__all__,
     *controls.__all__,
 ]

@@ -19,6 +19,8 @@ from ..design import N_GAINS, PositionController, design_position_controller
 from ..loop import check_integrator
 from ..model import Plant
 from .controls import (
+    DELTA_RANGE,
+    F_D_RANGE,
     INTEGRATOR_OPTIONS,
     K_E_RANGE,
     K_F_RANGE,
@@ -27,6 +29,7 @@ from .controls import (
     check_range,
     control_key,
     dropdown,
+    linear_slider,
     log_slider,
     readout_html,
 )
@@ -271,6 +274,28 @@ class Explorer:
             "how the sampled controller forms the integral of eq. (9): SPEC's forward sum "
             "q += T (x_i - x_e), or an analog integrator behind the sampler",
         )
+
+    def _add_set_point_controls(self, f_d, delta):
+        """The sliders ``f_d`` (N) and ``delta = x_d - x_E`` (``delta`` in m, the slider shows mm).
+
+        Read the position error back in metres with :meth:`delta`.
+        """
+        self.controls["f_d"] = linear_slider(
+            "f_d", f_d, F_D_RANGE, "N", "desired contact force f_d (N)", step=0.5, fmt=".4g"
+        )
+        self.controls["delta"] = linear_slider(
+            "delta",
+            round(delta * 1e3, 9),
+            tuple(1e3 * d for d in DELTA_RANGE),
+            "mm",
+            "position error delta = x_d - x_E (mm)",
+            step=0.01,
+            fmt=".2f",
+        )
+
+    def delta(self) -> float:
+        """The position error ``delta = x_d - x_E`` (m) of the slider (which shows mm)."""
+        return float(self.controls["delta"].value) * 1e-3
 
     def _on_change(self, change):
         if self._batch:

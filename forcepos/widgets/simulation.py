@@ -12,14 +12,7 @@ from .._checks import check_integer
 from ..model import Plant
 from ..simulation import SimulationResult, simulate
 from .base import Explorer, Memo, State
-from .controls import (
-    DELTA_RANGE,
-    F_D_RANGE,
-    T_END_RANGE,
-    dropdown,
-    linear_slider,
-    sampling_text,
-)
+from .controls import T_END_RANGE, dropdown, linear_slider, sampling_text
 
 __all__ = ["SimulationExplorer"]
 
@@ -103,18 +96,7 @@ class SimulationExplorer(Explorer):
         )
         self._add_pole_controls(sc.pole_set)
         self._add_gain_controls(sc.k_E, sc.k_f, sc.T)
-        self.controls["f_d"] = linear_slider(
-            "f_d", sc.f_d, F_D_RANGE, "N", "desired contact force f_d (N)", step=0.5, fmt=".4g"
-        )
-        self.controls["delta"] = linear_slider(
-            "delta",
-            _mm(sc.x_d - sc.x_E),
-            tuple(1e3 * d for d in DELTA_RANGE),
-            "mm",
-            "position error delta = x_d - x_E (mm)",
-            step=0.01,
-            fmt=".2f",
-        )
+        self._add_set_point_controls(sc.f_d, sc.x_d - sc.x_E)
         self.controls["t_end"] = linear_slider(
             "t_end",
             sc.t_end,
@@ -141,10 +123,6 @@ class SimulationExplorer(Explorer):
 
     def _stale_artists(self):
         return [self.artists, self.near_barrier]
-
-    def delta(self) -> float:
-        """The position error ``delta = x_d - x_E`` (m) of the slider (which shows mm)."""
-        return float(self.controls["delta"].value) * 1e-3
 
     def _control_changed(self, name, value):
         if name == "scenario" and value != "custom":
