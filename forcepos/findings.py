@@ -24,6 +24,7 @@ from .analysis.impact import first_contact_loss
 from .design import PositionController
 from .loop import Loop
 from .simulation import simulate
+from .tables import count_text, instant_text, quantity_text, reproducible
 
 __all__ = ["Finding", "SECTIONS", "findings", "table", "advice", "HORIZON"]
 
@@ -174,6 +175,9 @@ def _combined() -> list[Finding]:
         sc.figure: paper.bound(sc.pole_set, sc.k_E).g_max for sc in (paper.FIG11, paper.FIG12)
     }
     crit8 = critical_pair(runs["Fig. 8"].loop)
+    # the chaotic runs' late events depend on rounding: quoted rounded (forcepos.tables)
+    exact = {f: reproducible(r) for f, r in runs.items()}
+    cont_exact = reproducible(_long(paper.FIG8, T=None))
     return [
         Finding(
             "Bouncing is the impact, not instability: the end effector hits the barrier and "
@@ -186,22 +190,26 @@ def _combined() -> list[Finding]:
         ),
         Finding(
             "The stable loops bounce too, and stop",
-            f"Fig. 9: {b['Fig. 9'].events} events, the last break at {b['Fig. 9'].last_break:.2f} s;"
-            f" Fig. 10: {b['Fig. 10'].events}, at {b['Fig. 10'].last_break:.2f} s",
+            f"Fig. 9: {count_text(b['Fig. 9'].events, exact['Fig. 9'])} events, the last break "
+            f"at {instant_text(b['Fig. 9'].last_break, exact['Fig. 9'], 2)} s; Fig. 10: "
+            f"{count_text(b['Fig. 10'].events, exact['Fig. 10'])}, at "
+            f"{instant_text(b['Fig. 10'].last_break, exact['Fig. 10'], 2)} s",
             "04 · Impact and bouncing",
         ),
         Finding(
             "A loop unstable as sampled does not stop bouncing: a cycle of bursts a little "
             "slower than its critical pair",
-            f"Fig. 8: {b['Fig. 8'].events} events in {HORIZON:g} s, cycle {b['Fig. 8'].period:.2f} s "
-            f"against {crit8.period:.2f} s",
+            f"Fig. 8: {count_text(b['Fig. 8'].events, exact['Fig. 8'])} events in {HORIZON:g} s, "
+            f"cycle {quantity_text(b['Fig. 8'].period, exact['Fig. 8'], 2)} s against "
+            f"{crit8.period:.2f} s",
             "04 · Impact and bouncing",
         ),
         Finding(
             "Over 60 s the continuous-time controller on Fig. 8 stops bouncing; both sampled "
             "ones do not (the report's 5 s show no difference)",
-            f"continuous: last break at {cont.last_break:.1f} s; forward sum "
-            f"{b['Fig. 8'].last_break:.1f} s, still bouncing",
+            f"continuous: last break at {instant_text(cont.last_break, cont_exact, 1)} s; "
+            f"forward sum {instant_text(b['Fig. 8'].last_break, exact['Fig. 8'], 1)} s, still "
+            "bouncing",
             "04 · What the sampling changes",
         ),
         Finding(
@@ -285,6 +293,8 @@ def advice() -> Table:
     m1 = force_loop_margins(ctl1, 1e5, 0.002, T=paper.T)
     im = first_impact(_long(paper.FIG8))
     loss15 = first_contact_loss(_long(paper.FIG15))
+    cont_run = _long(paper.FIG8, T=None)
+    cont_bouncing = bouncing(cont_run)
     rows = [
         [
             "Bound the force gain with the sampled loop as it runs, not the continuous one",
@@ -313,7 +323,7 @@ def advice() -> Table:
         [
             "Judge settling on long runs: 5 s do not show whether the bouncing stops",
             f"Fig. 8's continuous controller stops at "
-            f"{bouncing(_long(paper.FIG8, T=None)).last_break:.1f} s",
+            f"{instant_text(cont_bouncing.last_break, reproducible(cont_run), 1)} s",
         ],
         [
             "In pure force control, a large force overshoot loses the contact: lower k_f or "

@@ -10,7 +10,7 @@ from ._table import Table
 from .analysis import force_loop_margins, impact, steady_state
 from .model import Plant
 from .paper import Scenario
-from .simulation import SimulationResult, simulate
+from .simulation import SimulationResult, event_horizon, simulate
 
 __all__ = [
     "parameters",
@@ -26,7 +26,45 @@ __all__ = [
     "bouncing",
     "contact_losses",
     "claims",
+    "reproducible",
+    "count_text",
+    "instant_text",
+    "quantity_text",
 ]
+
+
+def reproducible(run: SimulationResult) -> bool:
+    """Whether a run's contact events are reproducible to their last digits: it has no
+    :func:`~forcepos.simulation.run.event_horizon` (``k_E (1 ± 1e-12)`` gives the same events).
+
+    The late events of a chaotic run (the sampled Fig. 8 over 60 s) depend on the last bit of
+    rounding, so they differ between two CPUs' arithmetic: the tables quote them rounded.
+    """
+    return not math.isfinite(event_horizon(run))
+
+
+def count_text(n: int, exact: bool) -> str:
+    """An event count: all digits, or ``"≈900"`` (one significant figure) if not ``exact``."""
+    if exact or n < 10:
+        return str(n)
+    unit = 10 ** math.floor(math.log10(n))
+    return f"≈{math.floor(n / unit + 0.5) * unit}"
+
+
+def instant_text(t: float, exact: bool, digits: int = 3) -> str:
+    """An instant (s): ``digits`` decimals, or to the second (``"≈32"``) if not ``exact``;
+    ``"-"`` for none (``nan``)."""
+    if not math.isfinite(t):
+        return "-"
+    return f"{t:.{digits}f}" if exact else f"≈{t:.0f}"
+
+
+def quantity_text(x: float, exact: bool, digits: int = 3) -> str:
+    """A rate or a period: ``digits`` decimals, or two significant figures (``"≈16"``) if not
+    ``exact``; ``"-"`` for none (``nan``)."""
+    if not math.isfinite(x):
+        return "-"
+    return f"{x:.{digits}f}" if exact else f"≈{x:.2g}"
 
 
 def parameters(plant: Plant = paper.PLANT) -> Table:
@@ -126,6 +164,9 @@ def scenarios() -> Table:
 def runs(results: Mapping[str, SimulationResult]) -> Table:
     """Runs of section-5 figures: set-up, contact events and whether the sampled loop is stable.
 
+    Counts, instants and periods of a run whose late events depend on rounding (not
+    :func:`reproducible`) are quoted rounded, with ``≈``.
+
     Parameters
     ----------
     results : mapping of figure (e.g. ``"Fig. 8"``) -> SimulationResult
@@ -134,6 +175,8 @@ def runs(results: Mapping[str, SimulationResult]) -> Table:
     rows = []
     for figure, run in results.items():
         sc = by_figure[figure]
+        exact = reproducible(run)
+        last = run.contact_times[-1] if len(run.contact_times) else math.nan
         rows.append(
             [
                 figure,
@@ -141,8 +184,8 @@ def runs(results: Mapping[str, SimulationResult]) -> Table:
                 f"{run.k_E:,.0f}",
                 f"{run.k_f:g}",
                 f"{run.k_f * run.k_E:g}",
-                str(len(run.contact_times)),
-                f"{run.contact_times[-1]:.4f}" if len(run.contact_times) else "-",
+                count_text(len(run.contact_times), exact),
+                instant_text(last, exact, 4),
                 "stable" if paper.stable_sampled(sc) else "unstable",
             ]
         )
@@ -220,16 +263,21 @@ def steady_states(figures: Iterable[Scenario], t_end: float = 40.0) -> Table:
 def controllers_compared(results: Mapping[str, SimulationResult]) -> Table:
     """Runs of one set-up by different controllers: contact events, the last break of contact,
     whether the run ends settled on the barrier (:func:`forcepos.analysis.impact.bouncing`), and
-    the linear verdict of the loop in permanent contact."""
+    the linear verdict of the loop in permanent contact.
+
+    Counts, instants and periods of a run whose late events depend on rounding (not
+    :func:`reproducible`) are quoted rounded, with ``≈``.
+    """
     rows = []
     for name, run in results.items():
         b = impact.bouncing(run)
+        exact = reproducible(run)
         rows.append(
             [
                 name,
                 f"{run.t_end:g}",
-                str(b.events),
-                f"{b.last_break:.2f}" if math.isfinite(b.last_break) else "-",
+                count_text(b.events, exact),
+                instant_text(b.last_break, exact, 2),
                 "settled" if b.settled else "bouncing",
                 run.verdict.message,
             ]
@@ -346,6 +394,9 @@ def impacts(results: Mapping[str, SimulationResult]) -> Table:
 def bouncing(results: Mapping[str, SimulationResult], window: float = 20.0) -> Table:
     """Whether each run settles or keeps bouncing, its bounce period against the critical pair.
 
+    Counts, instants and periods of a run whose late events depend on rounding (not
+    :func:`reproducible`) are quoted rounded, with ``≈``.
+
     Parameters
     ----------
     results : mapping of label -> SimulationResult
@@ -356,15 +407,16 @@ def bouncing(results: Mapping[str, SimulationResult], window: float = 20.0) -> T
     for label, run in results.items():
         b = impact.bouncing(run, window=window)
         c = b.critical
+        exact = reproducible(run)
         rows.append(
             [
                 label,
                 f"{b.horizon:g}",
-                str(b.events),
-                f"{b.last_break:.3f}" if math.isfinite(b.last_break) else "-",
+                count_text(b.events, exact),
+                instant_text(b.last_break, exact),
                 "settled" if b.settled else "bouncing",
-                f"{b.rate:.2f}",
-                f"{b.period:.3f}" if math.isfinite(b.period) else "-",
+                quantity_text(b.rate, exact, 2),
+                quantity_text(b.period, exact),
                 f"{c.period:.3f}",
                 f"{c.growth_rate:+.3f}",
             ]
@@ -423,6 +475,8 @@ def _run_shows(run) -> str:
     b = impact.bouncing(run)
     im = impact.first_impact(run)
     end = f"at {b.horizon:g} s"
+    exact = reproducible(run)
+    events = count_text(b.events, exact)
     if run.x_e[0] >= run.x_E:  # starts on the barrier (pure force)
         loss = impact.first_contact_loss(run)
         if not math.isfinite(loss.time):
@@ -432,16 +486,17 @@ def _run_shows(run) -> str:
             )
         return (
             f"leaves the barrier at {loss.time:.2f} s after f_e overshoots to "
-            f"{loss.peak_force:.0f} N; still bouncing {end} ({b.events} events)"
+            f"{loss.peak_force:.0f} N; still bouncing {end} ({events} events)"
         )
     first = (
         f"impact at {im.velocity * 1e3:.2f} mm/s, peak {im.peak_force:.3g} N "
         f"({im.peak_force / im.steady_force:.0f}x the steady {im.steady_force:.3g} N)"
     )
     if b.settled:
-        return f"{first}; the bouncing stops at {b.last_break:.2f} s ({b.events} events)"
+        stops = instant_text(b.last_break, exact, 2)
+        return f"{first}; the bouncing stops at {stops} s ({events} events)"
     return (
-        f"{first}; still bouncing {end}: {b.events} events, a cycle of {b.period:.2f} s "
+        f"{first}; still bouncing {end}: {events} events, a cycle of {b.period:.2f} s "
         f"(critical pair {b.critical.period:.2f} s, growing at {b.critical.growth_rate:+.2f} 1/s)"
     )
 

@@ -117,7 +117,10 @@ def test_impact_bouncing_and_claims_tables():
     assert row(b, "Fig. 9")[2:5] == ["45", "3.629", "settled"]
     # Fig. 8's loop is unstable as sampled: the bouncing goes on, its last contact within the
     # last second of 60 s; the exact instant there amplifies rounding (chaotic), so no digits
-    assert row(b, "Fig. 8")[4] == "bouncing" and 59.0 < float(row(b, "Fig. 8")[3]) <= 60.0
+    # (rounding-dependent: quoted "≈60" s and "≈900" events, see the next test)
+    assert row(b, "Fig. 8")[3:5] == ["≈60", "bouncing"]
+    assert row(b, "Fig. 8")[2] == tables.count_text(impact.bouncing(runs["Fig. 8"]).events, False)
+    assert not tables.reproducible(runs["Fig. 8"]) and tables.reproducible(runs["Fig. 9"])
     c = tables.claims(runs)
     assert row(c, "Fig. 8")[1] == paper.REPORT_SAYS["Fig. 8"]
     assert "still bouncing at 60 s" in row(c, "Fig. 8")[2]
@@ -148,8 +151,52 @@ def test_findings_hold_the_core_numbers():
     # the continuous-time loop at k_f k_E = 2000 (0.2 deg of phase margin) stops bouncing late;
     # the instant is the library's (it moves with rounding in so slow a decay), 25..40 s
     (cont,) = [r[1] for r in t.rows if "continuous: last break at" in r[1]]
-    assert 25.0 < float(cont.split("continuous: last break at ")[1].split(" s")[0]) < 40.0
+    stops = cont.split("continuous: last break at ")[1].split(" s")[0]
+    assert stops.startswith("≈") and 25.0 < float(stops[1:]) < 40.0  # rounded: it is chaotic
     advice = findings.advice()
     assert "k_f < 0.01386 m/N" in advice.rows[0][1]
     with pytest.raises(ValueError, match="key must be one of 01, 02, 03, 04, 05; got '06'"):
         findings.findings("06")
+
+
+def test_chaotic_runs_are_quoted_rounded_and_only_they():
+    # The sampled Fig. 8 over 60 s bounces chaotically: changing k_E by 1e-12 relative (far
+    # above the last-bit differences of two CPUs) changes its events after ~5 s, so its count
+    # and last contact are quoted rounded. Checked here with runs at k_E (1 +- 1e-12) made by
+    # the test itself: their event counts differ from the run's, and every count rounds alike.
+    sc = paper.FIG8
+    long = {**sc, "t_end": 60.0}
+    run = forcepos.simulate(sc.controller(), **long)
+    others = [
+        forcepos.simulate(sc.controller(), **{**long, "k_E": sc.k_E * (1 + s * 1e-12)})
+        for s in (1.0, -1.0)
+    ]
+    horizon = forcepos.event_horizon(run)
+    assert 3.0 < horizon < 10.0  # the report's 5 s are (just) reproducible
+    counts = {len(r.contact_times) for r in (run, *others)}
+    assert len(counts) > 1 and 800 < min(counts) and max(counts) < 1000
+    assert {tables.count_text(n, False) for n in counts} == {"≈900"}
+    early = {int((r.contact_times < 5.0).sum()) for r in (run, *others)}
+    assert early == {len(forcepos.simulate(sc.controller(), **sc).contact_times)} == {52}
+    # a run that settles (Fig. 9) and the periodic bouncing of the analog integrator have none
+    assert forcepos.event_horizon(forcepos.simulate(paper.FIG9.controller(), **paper.FIG9)) == (
+        float("inf")
+    )
+    analog = forcepos.simulate(sc.controller(), **long, integrator="analog")
+    assert forcepos.event_horizon(analog) == float("inf") and len(analog.contact_times) > 1000
+    # formatting
+    assert [tables.count_text(n, False) for n in (7, 45, 376, 973, 1206)] == [
+        "7",
+        "≈50",
+        "≈400",
+        "≈1000",
+        "≈1000",
+    ]
+    assert tables.count_text(973, True) == "973"
+    assert tables.instant_text(31.62, False) == tables.instant_text(32.15, False) == "≈32"
+    assert tables.instant_text(float("nan"), True) == "-"
+    assert tables.quantity_text(0.618, False) == tables.quantity_text(0.621, False) == "≈0.62"
+    with pytest.raises(ValueError, match="rel must lie in"):
+        forcepos.event_horizon(run, rel=0.1)
+    with pytest.raises(ValueError, match="run must be a forcepos.SimulationResult"):
+        forcepos.event_horizon("run")

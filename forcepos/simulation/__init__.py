@@ -1,6 +1,6 @@
 """Exact hybrid simulation of the force loop with unilateral contact and a sampled controller (section 5).
 
-- :mod:`~forcepos.simulation.run`: :func:`simulate` and :func:`build_loop`;
+- :mod:`~forcepos.simulation.run`: :func:`simulate`, :func:`build_loop` and :func:`event_horizon`;
 - :mod:`~forcepos.simulation.stepper`: the exact stepper of a :class:`~forcepos.loop.HybridLoop`;
 - :mod:`~forcepos.simulation.kernel`: the stepper's inner loop (compiled by numba);
 - :mod:`~forcepos.simulation.result`: :class:`SimulationResult` with the dense output;
@@ -15,6 +15,7 @@ from .run import (
     MAX_SAMPLES,
     MEMORY_BUDGET,
     build_loop,
+    event_horizon,
     simulate,
     simulate_loop,
 )
@@ -26,6 +27,7 @@ __all__ = [
     "ContactEvent",
     "simulate",
     "simulate_loop",
+    "event_horizon",
     "MAX_SAMPLES",
     "MEMORY_BUDGET",
     "DIVERGENCE_LIMIT",

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import math
+import weakref
+from dataclasses import replace
+
 import numpy as np
 
 from .._checks import check_array_finite, check_positive, check_real
@@ -15,6 +19,9 @@ __all__ = [
     "build_loop",
     "simulate",
     "simulate_loop",
+    "event_horizon",
+    "HORIZON_REL",
+    "HORIZON_TOL",
     "MAX_SAMPLES",
     "MEMORY_BUDGET",
     "DIVERGENCE_LIMIT",
@@ -176,6 +183,74 @@ def simulate(
     check_loop_options(options)
     loop = Loop(ctl, **setting, integrator=integrator, output_step=step, **options)
     return simulate_loop(loop, t_end=t_end, x0=x0)
+
+
+#: Relative change of k_E by which :func:`event_horizon` probes a run (1e-12: far below any
+#: knowledge of a barrier, far above the last-bit differences between two CPUs' arithmetic).
+HORIZON_REL = 1e-12
+
+#: Contact instants that differ by more than this (s) count as different events.
+HORIZON_TOL = 1e-6
+
+_horizons: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def event_horizon(run: SimulationResult, *, rel: float = HORIZON_REL) -> float:
+    """The instant (s) after which a run's contact events depend on the last digits of rounding.
+
+    The run is simulated again with ``k_E (1 + rel)`` and ``k_E (1 - rel)``, from the same state;
+    the horizon is the first contact instant at which either differs from the run's by more
+    than :data:`HORIZON_TOL` (or one has an event the other lacks). A run whose bouncing is
+    chaotic (the sampled, unstable Fig. 8 over 60 s) has a horizon of a few seconds: its later
+    event count and last contact differ between two machines' arithmetic, and are quoted
+    rounded (:mod:`forcepos.tables`). A run that settles or bounces periodically has none
+    (``inf``). Cached per run.
+
+    Parameters
+    ----------
+    run : SimulationResult
+    rel : float
+        The relative change of ``k_E``, in (0, 1e-6].
+
+    Returns
+    -------
+    float
+        The horizon (s), ``inf`` if the events agree over the whole run.
+    """
+    if not isinstance(run, SimulationResult):
+        raise ValueError(f"run must be a forcepos.SimulationResult; got {type(run).__name__}")
+    rel = check_positive("rel", rel)
+    if rel > 1e-6:
+        raise ValueError(f"rel must lie in (0, 1e-6]; got {rel!r}")
+    cache = _horizons.setdefault(run, {})
+    if rel not in cache:
+        plant = run.loop.parts(contact=True)[0].states
+        names = run.state_names
+        initial = {n: float(v) for n, v in zip(names[len(plant) :], run.states[0, len(plant) :])}
+        horizon = math.inf
+        for sign in (1.0, -1.0):
+            other = simulate_loop(
+                replace(run.loop, k_E=run.k_E * (1.0 + sign * rel)),
+                t_end=run.t_end,
+                x0=run.x[0],
+                initial=initial,
+            )
+            horizon = min(horizon, _first_difference(run, other))
+        cache[rel] = horizon
+    return cache[rel]
+
+
+def _first_difference(a: SimulationResult, b: SimulationResult) -> float:
+    """The first contact instant of ``a`` (s) that ``b`` does not share (``inf`` if none)."""
+    n = min(len(a.contact_times), len(b.contact_times))
+    apart = np.abs(a.contact_times[:n] - b.contact_times[:n]) > HORIZON_TOL
+    apart |= np.array(a.contact_kinds[:n]) != np.array(b.contact_kinds[:n])
+    if apart.any():
+        return float(a.contact_times[int(np.argmax(apart))])
+    if len(a.contact_times) != len(b.contact_times):
+        longer = a if len(a.contact_times) > n else b
+        return float(longer.contact_times[n])
+    return math.inf
 
 
 def simulate_loop(loop: Loop, *, t_end: float, x0=None, initial=None) -> SimulationResult:
