@@ -24,6 +24,7 @@ from .loop import Loop
 from .observer import design_observer
 from .parts import plant_part
 from .simulation import SimulationResult, simulate, simulate_loop
+from .tables import small_text
 
 __all__ = [
     "OBSERVER_SHAPE",
@@ -179,7 +180,7 @@ def integral_force_error(cases: Mapping | None = None, t_end: float = 40.0) -> T
                 "stable" if loop_verdict(scenario_loop(sc, k_i=k_i)).stable else "unstable",
                 f"{sc.f_d / (1 + sc.g):.6f}",
                 f"{sc.f_d - plain.f_e[-1]:.6f}",
-                f"{sc.f_d - with_ki.f_e[-1]:.1e}",
+                small_text(sc.f_d - with_ki.f_e[-1], 1e-9, ".1e"),  # zero to rounding
             ]
         )
     return Table(
@@ -541,7 +542,9 @@ def observer_mismatch(
             sep = np.r_[plain, obs.poles if Ts is None else np.exp(obs.poles * Ts)]
             moved = max(float(np.min(np.abs(sep - p))) for p in got)
             v = loop_verdict(loop)
-            cells += [f"{moved:.4g}", f"{v.growth_rate:+.4g}"]
+            # a matched model moves them by rounding only (1e-10 1/s, 1e-13 in z)
+            floor = 1e-8 if Ts is None else 1e-11
+            cells += [small_text(moved, floor, ".4g"), f"{v.growth_rate:+.4g}"]
         rows.append(cells)
     ms = f"{T * 1e3:g} ms"
     return Table(

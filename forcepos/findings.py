@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import paper
+from . import extensions, paper
 from ._table import Table
 from .analysis import (
     bouncing,
@@ -246,12 +246,38 @@ def _pure_force() -> list[Finding]:
 
 #: The findings by notebook: ``key -> (title, function returning the findings)``. A notebook
 #: of the series adds its entry here; :func:`table` shows one, the findings page all.
+def _beyond() -> list[Finding]:
+    lines = extensions.findings()
+    integral, (wrist1, lag1, wrist2, lag2) = lines[:2], lines[2:6]
+    return [
+        Finding(
+            "Integral force control (H = k_f + k_i/s) is stable only in a bounded (k_f, k_i) "
+            "region, smaller as sampled; at the report's k_f = 0.02 set #1, already unstable as "
+            "sampled at 10 ms, admits none",
+            "; ".join(integral),
+            "06 · Integral force control",
+        ),
+        Finding(
+            "A wrist sensor (the force in the compliant sensor) barely moves the contact bound "
+            "but closes the force loop in free motion, which then bounds k_f too",
+            f"{wrist1}; {wrist2}",
+            "06 · The force measured at the wrist",
+        ),
+        Finding(
+            "A first-order actuator lag of 5 ms costs a tenth of the bound or more",
+            f"{lag1}; {lag2}",
+            "06 · Actuator dynamics",
+        ),
+    ]
+
+
 SECTIONS = {
     "01": ("The plant (notebook 1)", _model),
     "02": ("Position control in free motion (notebook 2)", _position_design),
     "03": ("The force loop in contact (notebook 3)", _constrained_motion),
     "04": ("Combined position/force control (notebook 4)", _combined),
     "05": ("Pure force control (notebook 5)", _pure_force),
+    "06": ("Beyond the report: section IV's questions (notebook 6)", _beyond),
 }
 
 

@@ -19,6 +19,7 @@ from .design import PositionController, design_position_controller
 from .model import Plant
 
 __all__ = [
+    "COMPARED_DIGITS",
     "PLANT",
     "POLE_SETS",
     "K_E_VALUES",
@@ -396,8 +397,15 @@ class Comparison:
         return self.how != "neither"
 
 
+#: Significant digits a computed value is compared with: its rounding (a gain of 1065 computed as
+#: 1065 +- 2e-13, depending on the CPU) must not decide whether the print is "rounded" or
+#: "truncated", nor the sign of a zero difference.
+COMPARED_DIGITS = 12
+
+
 def _compare(quantity, printed: Printed, computed: float) -> Comparison:
-    return Comparison(quantity, printed, float(computed), printed.how(computed))
+    computed = float(f"{float(computed):.{COMPARED_DIGITS}g}")
+    return Comparison(quantity, printed, computed, printed.how(computed))
 
 
 def pole_comparisons(label, printed_poles, computed):

@@ -30,7 +30,18 @@ __all__ = [
     "count_text",
     "instant_text",
     "quantity_text",
+    "small_text",
 ]
+
+
+def small_text(x: float, floor: float, fmt: str = ".2g") -> str:
+    """``x`` formatted with ``fmt``, or ``"< floor"`` if ``|x| < floor``.
+
+    For residues that are rounding (a placement error of 2e-12, the poles of a matched observer
+    off the separated ones by 8e-10 1/s): their digits differ between two CPUs, the bound
+    does not.
+    """
+    return f"< {floor:.0e}" if abs(x) < floor else format(x, fmt)
 
 
 def reproducible(run: SimulationResult) -> bool:
@@ -38,30 +49,32 @@ def reproducible(run: SimulationResult) -> bool:
     :func:`~forcepos.simulation.run.event_horizon` (``k_E (1 ± 1e-12)`` gives the same events).
 
     The late events of a chaotic run (the sampled Fig. 8 over 60 s) depend on the last bit of
-    rounding, so they differ between two CPUs' arithmetic: the tables quote them rounded.
+    rounding, so they differ between two CPUs' arithmetic: the tables quote them with ``≈``
+    and fewer digits (and nbval, comparing saved notebooks on another machine, skips the
+    digits after a ``≈``: ``notebooks/nbval_sanitize.cfg``).
     """
     return not math.isfinite(event_horizon(run))
 
 
 def count_text(n: int, exact: bool) -> str:
-    """An event count: all digits, or ``"≈900"`` (one significant figure) if not ``exact``."""
-    if exact or n < 10:
-        return str(n)
-    unit = 10 ** math.floor(math.log10(n))
+    """An event count: all digits, or ``"≈900"`` (two significant figures) if not ``exact``."""
+    if exact or n < 100:
+        return str(n) if exact else f"≈{n}"
+    unit = 10 ** (math.floor(math.log10(n)) - 1)
     return f"≈{math.floor(n / unit + 0.5) * unit}"
 
 
 def instant_text(t: float, exact: bool, digits: int = 3) -> str:
-    """An instant (s): ``digits`` decimals, or to the second (``"≈32"``) if not ``exact``;
-    ``"-"`` for none (``nan``)."""
+    """An instant (s): ``digits`` decimals, or one decimal with ``≈`` (``"≈31.6"``) if not
+    ``exact``; ``"-"`` for none (``nan``)."""
     if not math.isfinite(t):
         return "-"
-    return f"{t:.{digits}f}" if exact else f"≈{t:.0f}"
+    return f"{t:.{digits}f}" if exact else f"≈{t:.1f}"
 
 
 def quantity_text(x: float, exact: bool, digits: int = 3) -> str:
-    """A rate or a period: ``digits`` decimals, or two significant figures (``"≈16"``) if not
-    ``exact``; ``"-"`` for none (``nan``)."""
+    """A rate or a period: ``digits`` decimals, or two significant figures with ``≈``
+    (``"≈16"``, ``"≈0.62"``) if not ``exact``; ``"-"`` for none (``nan``)."""
     if not math.isfinite(x):
         return "-"
     return f"{x:.{digits}f}" if exact else f"≈{x:.2g}"

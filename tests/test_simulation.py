@@ -551,3 +551,12 @@ def test_the_python_fallback_is_the_compiled_kernel(monkeypatch):
     plain = simulate(sc.controller(), **{**sc, "t_end": 3.0})
     np.testing.assert_array_equal(plain.states, compiled.states)
     np.testing.assert_array_equal(plain.contact_times, compiled.contact_times)
+
+
+def test_a_run_prints_in_one_line():
+    # not its arrays: a run typed in a notebook shows what it is
+    run = forcepos.simulate(paper.FIG8.controller(), **paper.FIG8)
+    assert repr(run) == (
+        "SimulationResult(completed: 5 s, 52 contact events; 501 samples; k_E=100000 N/m, "
+        "k_f=0.02 m/N, x_E=0.2 m, x_d=0.202 m, f_d=0 N, T=0.01 s, forward)"
+    )

@@ -117,8 +117,8 @@ def test_impact_bouncing_and_claims_tables():
     assert row(b, "Fig. 9")[2:5] == ["45", "3.629", "settled"]
     # Fig. 8's loop is unstable as sampled: the bouncing goes on, its last contact within the
     # last second of 60 s; the exact instant there amplifies rounding (chaotic), so no digits
-    # (rounding-dependent: quoted "≈60" s and "≈900" events, see the next test)
-    assert row(b, "Fig. 8")[3:5] == ["≈60", "bouncing"]
+    # (rounding-dependent: quoted "≈59.x" s and "≈900" events, see the next test)
+    assert row(b, "Fig. 8")[4] == "bouncing" and 59.0 < float(row(b, "Fig. 8")[3][1:]) <= 60.0
     assert row(b, "Fig. 8")[2] == tables.count_text(impact.bouncing(runs["Fig. 8"]).events, False)
     assert not tables.reproducible(runs["Fig. 8"]) and tables.reproducible(runs["Fig. 9"])
     c = tables.claims(runs)
@@ -141,7 +141,7 @@ def test_contact_losses_table():
 def test_findings_hold_the_core_numbers():
     from forcepos import findings
 
-    assert list(findings.SECTIONS) == ["01", "02", "03", "04", "05"]
+    assert list(findings.SECTIONS) == ["01", "02", "03", "04", "05", "06"]
     f3 = {f.finding: f for f in findings.findings("03")}
     assert any("1386.12 at 9.917 rad/s" in f.numbers for f in f3.values())
     assert any(f.numbers == "61 of 61" for f in f3.values())
@@ -155,8 +155,8 @@ def test_findings_hold_the_core_numbers():
     assert stops.startswith("≈") and 25.0 < float(stops[1:]) < 40.0  # rounded: it is chaotic
     advice = findings.advice()
     assert "k_f < 0.01386 m/N" in advice.rows[0][1]
-    with pytest.raises(ValueError, match="key must be one of 01, 02, 03, 04, 05; got '06'"):
-        findings.findings("06")
+    with pytest.raises(ValueError, match="key must be one of 01, 02, 03, 04, 05, 06; got '6'"):
+        findings.findings("6")
 
 
 def test_chaotic_runs_are_quoted_rounded_and_only_they():
@@ -175,7 +175,7 @@ def test_chaotic_runs_are_quoted_rounded_and_only_they():
     assert 3.0 < horizon < 10.0  # the report's 5 s are (just) reproducible
     counts = {len(r.contact_times) for r in (run, *others)}
     assert len(counts) > 1 and 800 < min(counts) and max(counts) < 1000
-    assert {tables.count_text(n, False) for n in counts} == {"≈900"}
+    assert all(tables.count_text(n, False) in ("≈890", "≈900", "≈910", "≈920") for n in counts)
     early = {int((r.contact_times < 5.0).sum()) for r in (run, *others)}
     assert early == {len(forcepos.simulate(sc.controller(), **sc).contact_times)} == {52}
     # a run that settles (Fig. 9) and the periodic bouncing of the analog integrator have none
@@ -186,17 +186,48 @@ def test_chaotic_runs_are_quoted_rounded_and_only_they():
     assert forcepos.event_horizon(analog) == float("inf") and len(analog.contact_times) > 1000
     # formatting
     assert [tables.count_text(n, False) for n in (7, 45, 376, 973, 1206)] == [
-        "7",
-        "≈50",
-        "≈400",
-        "≈1000",
-        "≈1000",
+        "≈7",
+        "≈45",
+        "≈380",
+        "≈970",
+        "≈1200",
     ]
     assert tables.count_text(973, True) == "973"
-    assert tables.instant_text(31.62, False) == tables.instant_text(32.15, False) == "≈32"
+    assert (
+        tables.instant_text(31.62, False) == "≈31.6" and tables.instant_text(3.6, True) == "3.600"
+    )
     assert tables.instant_text(float("nan"), True) == "-"
     assert tables.quantity_text(0.618, False) == tables.quantity_text(0.621, False) == "≈0.62"
     with pytest.raises(ValueError, match="rel must lie in"):
         forcepos.event_horizon(run, rel=0.1)
     with pytest.raises(ValueError, match="run must be a forcepos.SimulationResult"):
         forcepos.event_horizon("run")
+
+
+def test_findings_of_notebook_06():
+    from forcepos import findings
+    from forcepos.analysis import integral_region
+
+    t = findings.table("06")
+    assert t.title.endswith("(notebook 6)") and len(t.rows) == 3
+    # the largest stable k_i of set #1 at 100,000 N/m, continuous and at 10 ms (beyond's region)
+    top = [integral_region(paper.controller(1), 1e5, T=T).k_i_top for T in (None, paper.T)]
+    assert f"largest stable k_i = {top[0]:.4g} m/(N s)" in t.rows[0][1]
+    assert f"{top[1]:.4g} sampled at 10 ms" in t.rows[0][1]
+    assert 0.0107 < top[0] < 0.0108 and 0.0072 < top[1] < 0.0073
+    assert "(-12.2%)" in t.rows[2][1] and "(+0.29%)" in t.rows[1][1]
+
+
+def test_every_notebook_of_the_series_has_its_findings_on_the_findings_page():
+    import json
+    from pathlib import Path
+
+    from forcepos import findings
+
+    notebooks = Path(__file__).resolve().parents[1] / "notebooks"
+    series = sorted(p.name[:2] for p in notebooks.glob("0[0-8]_*.ipynb"))
+    assert series and list(findings.SECTIONS) == series
+    page = json.loads((notebooks / "09_findings.ipynb").read_text())
+    calls = ["".join(c["source"]).strip() for c in page["cells"] if c["cell_type"] == "code"]
+    for key in series:
+        assert f'findings.table("{key}")' in calls, key

@@ -108,6 +108,14 @@ class SimulationResult:
         """Names of the columns of :attr:`states` (the loop's states, without the constant)."""
         return self._hybrid.names[:-1]
 
+    def __repr__(self) -> str:
+        sampling = "continuous" if self.T is None else f"T={self.T:g} s, {self.integrator}"
+        return (
+            f"SimulationResult({self.message}; {len(self.t)} samples; k_E={self.k_E:g} N/m, "
+            f"k_f={self.k_f:g} m/N, x_E={self.x_E:g} m, x_d={self.x_d:g} m, f_d={self.f_d:g} N, "
+            f"{sampling})"
+        )
+
     @property
     def t_end(self) -> float:
         """Last instant simulated (s); earlier than requested if the run diverged."""
