@@ -425,6 +425,8 @@ def force_gain_bound(
         The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`: ``k_i`` (integral force
         gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples), ``f_res`` (N),
         ``sensor`` (``"tip"``, ``"wrist"``), ``observer``; see :class:`forcepos.Loop`.
+        ``delay=d`` (needs ``T``; refused with ``T=None``): the command computed from the
+        samples at ``t_k`` is applied over ``[t_(k+d), t_(k+d+1))``, one state per sample.
 
     Returns
     -------

@@ -87,6 +87,8 @@ def open_loop_poles(ctl, k_E: float, **options) -> np.ndarray:
         The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`: ``k_i`` (integral force
         gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples), ``f_res`` (N),
         ``sensor`` (``"tip"``, ``"wrist"``), ``observer``; see :class:`forcepos.Loop`.
+        ``delay=d`` (needs ``T``; refused with ``T=None``): the command computed from the
+        samples at ``t_k`` is applied over ``[t_(k+d), t_(k+d+1))``, one state per sample.
 
     Returns
     -------
@@ -167,6 +169,8 @@ def force_loop_poles(
         The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`: ``k_i`` (integral force
         gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples), ``f_res`` (N),
         ``sensor`` (``"tip"``, ``"wrist"``), ``observer``; see :class:`forcepos.Loop`.
+        ``delay=d`` (needs ``T``; refused with ``T=None``): the command computed from the
+        samples at ``t_k`` is applied over ``[t_(k+d), t_(k+d+1))``, one state per sample.
 
     Returns
     -------
