@@ -45,7 +45,12 @@ from .analysis import (
     stability,
     steady_state,
 )
-from .design import PositionController, closed_loop_polynomial, design_position_controller
+from .design import (
+    ControllerPeriodWarning,
+    PositionController,
+    closed_loop_polynomial,
+    design_position_controller,
+)
 from .loop import HybridLoop, Loop
 from .model import Plant
 from .observer import Observer, design_observer
@@ -63,6 +68,7 @@ __all__ = [
     "Plant",
     "PositionController",
     "design_position_controller",
+    "ControllerPeriodWarning",
     "closed_loop_polynomial",
     "Gp",
     "Go",

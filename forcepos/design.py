@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import functools
+import inspect
+import math
+import warnings
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -10,8 +13,8 @@ import numpy as np
 from ._assign import match_roots
 from ._checks import check_array_finite, check_nonnegative, check_plant
 from ._poly import pad_to
-from .envelope import ENVELOPE
-from .loop import Loop, position_side, unit_sides
+from .envelope import ENVELOPE, check_envelope
+from .loop import Loop, position_side, transfer_polynomials, unit_sides
 from .model import Plant
 from .parts import Part, plant_part, position_part
 
@@ -19,6 +22,9 @@ __all__ = [
     "N_GAINS",
     "PositionController",
     "design_position_controller",
+    "ControllerPeriodWarning",
+    "check_design_period",
+    "free_motion_sample_matrix",
     "closed_loop_polynomial",
     "PLACEMENT_RTOL",
     "MAX_VERIFIABLE_RTOL",
@@ -122,13 +128,23 @@ class PositionController:
         ``k = [k1, k2, k3, k4, k5]`` in the report's order (N/m, N s/m, N/m, N s/m, N/(m s)).
     placement_error : float
         Largest deviation of the eigenvalues of ``A_uz - B_z k^T`` from the requested poles,
-        relative to ``max(1, |p|)``.
+        relative to ``max(1, |p|)``; for a discrete-time design (``T`` given), of the
+        eigenvalues of ``(M - I)/T`` (``M`` the free-motion sample matrix) from
+        ``(exp(p T) - 1)/T``.
+    T : float or None
+        The sampling period (s) the gains were designed for: ``None`` for the report's
+        continuous-time design (eq. 10), ``T`` for the discrete-time design whose free-motion
+        sampled loop has its eigenvalues at ``exp(p T)``. The analysis functions and
+        :func:`forcepos.simulate` run the controller at whatever ``T`` they are given and warn
+        (:class:`ControllerPeriodWarning`) when a discrete-time design is run at another
+        period or in continuous time (:func:`check_design_period`).
     """
 
     plant: Plant
     poles: np.ndarray
     gains: np.ndarray
     placement_error: float = field(default=0.0)
+    T: float | None = None
 
     def __post_init__(self):
         for name in ("poles", "gains"):
@@ -163,7 +179,11 @@ class PositionController:
     def __repr__(self) -> str:
         poles = ", ".join(_format_complex(p) for p in np.atleast_1d(self.poles))
         gains = ", ".join(f"{g:.6g}" for g in self.gains)
-        return f"PositionController(poles=[{poles}] 1/s, gains=[{gains}], plant={self.plant!r})"
+        period = "" if self.T is None else f", T={self.T:g} s"
+        return (
+            f"PositionController(poles=[{poles}] 1/s, gains=[{gains}]{period}, "
+            f"plant={self.plant!r})"
+        )
 
     @classmethod
     def from_gains(cls, plant: Plant, gains) -> PositionController:
@@ -239,15 +259,119 @@ def _nearest(candidates, p):
     return min(candidates, key=lambda q: abs(q - p))
 
 
-def design_position_controller(plant: Plant, poles) -> PositionController:
+class ControllerPeriodWarning(UserWarning):
+    """A discrete-time design (:attr:`PositionController.T`) run at another sampling period, or
+    as a continuous-time controller: its free-motion poles are then not the ones it was placed
+    at. A warning, not an error: comparing a design across periods is a legitimate study
+    (filter it with ``warnings.simplefilter("ignore", ControllerPeriodWarning)``)."""
+
+
+def check_design_period(ctl, T) -> None:
+    """Warn (:class:`ControllerPeriodWarning`) when ``ctl`` was designed for a sampling period
+    other than ``T`` (s; ``None``: the continuous-time controller).
+
+    A continuous-time design (``ctl.T is None``, the report's) may be run at any ``T`` without a
+    warning: the report does exactly that (section 5, 10 ms). Called by the analysis functions
+    (:func:`forcepos.analysis.loops.analysis_loop`) and :func:`forcepos.simulate`.
+    """
+    designed = getattr(ctl, "T", None)
+    if designed is None or (T is not None and float(T) == designed):
+        return
+    where = "as a continuous-time controller (T=None)" if T is None else f"at T = {T!r} s"
+    warnings.warn(
+        ControllerPeriodWarning(
+            f"the position controller was designed for T = {designed!r} s (its free-motion "
+            f"sampled poles are exp(p T) there) but is run {where}: its poles are not the "
+            "designed ones"
+        ),
+        stacklevel=_caller_level(),
+    )
+
+
+def _caller_level() -> int:
+    """The ``stacklevel`` of the first frame outside forcepos (the user's call), for a warning
+    issued from a function forcepos calls at varying depths."""
+    # level 1 is the function calling warnings.warn, level 2 its caller, ...
+    level, frame = 2, inspect.currentframe().f_back.f_back
+    while frame is not None and frame.f_globals.get("__name__", "").startswith("forcepos"):
+        frame, level = frame.f_back, level + 1
+    return level
+
+
+def free_motion_sample_matrix(ctl, T: float) -> np.ndarray:
+    """The free-motion sample-to-sample matrix of ``ctl`` sampled every ``T`` s, state
+    ``[x_r, v_r, x_e, v_e, q]``: the loop's (:meth:`forcepos.Loop.sample_matrix`, ``k_E = 0``).
+
+    SPEC's sampled-data semantics: the zero-order hold of the plant,
+    ``x[k+1] = Phi x[k] + Gamma u[k]``, the forward-rectangle integral
+    ``q[k+1] = q[k] + T (x_i[k] - x_e[k])`` and the law (9) ``u[k] = k5 q[k] - k.x[k]``. Its
+    eigenvalues are the discrete-time design's ``exp(p_i T)``.
+    """
+    return Loop(ctl, k_E=0.0, T=T).sample_matrix(contact=False)
+
+
+def _solve_equilibrated(M: np.ndarray, rhs: np.ndarray):
+    """``solve(M, rhs)`` with rows and columns equilibrated (the coefficients of the gain
+    equations span many orders of magnitude); also the equilibrated matrix."""
+    row = 1.0 / np.max(np.abs(M), axis=1)
+    col = 1.0 / np.max(np.abs(M * row[:, None]), axis=0)
+    Ms = M * row[:, None] * col[None, :]
+    return np.linalg.solve(Ms, rhs * row) * col, Ms
+
+
+@functools.lru_cache(maxsize=64)
+def _sampled_terms(plant: Plant, T: float):
+    """``det(wI - (M(k) - I)/T) = base + sum_i k_i cols[i]``, ``M(k)`` the free-motion sample
+    matrix of the gains ``k`` (:func:`free_motion_sample_matrix`), monic, highest power first.
+
+    ``M(k)`` is affine in the gains with a rank-one change (the gains enter only the held
+    command): ``M(k) = M(0) + sum_i k_i b r_i^T``, read off the loop's matrices at the unit gain
+    vectors. In the delta form ``A_d = (M - I)/T`` (eigenvalues ``(z - 1)/T``, close to the
+    s-plane poles for small ``T``) ``det(wI - A_d0 - b r^T) = det(wI - A_d0) - r^T adj(wI - A_d0)
+    b``: the Faddeev-LeVerrier polynomials of :func:`forcepos.loop.transfer_polynomials`, exact
+    in structure (Ackermann's coefficient matching, as the continuous design).
+    """
+    zero = np.zeros(N_GAINS)
+    M0 = free_motion_sample_matrix(PositionController(plant, zero, zero), T)
+    changes = [
+        free_motion_sample_matrix(PositionController(plant, zero, e), T) - M0
+        for e in np.eye(N_GAINS)
+    ]
+    U, sv, Vt = np.linalg.svd(np.hstack(changes) / T)
+    if sv[1] > 1e-9 * sv[0]:  # the law (9) enters through the held command only
+        raise ValueError(
+            "the free-motion sample matrix is not affine in the gains with a rank-one change; "
+            "the discrete design needs the report's loop"
+        )
+    b, R = U[:, :1] * sv[0], Vt[0].reshape(N_GAINS, -1)  # changes[i] / T = b R[i]
+    A_d0 = (M0 - np.eye(len(M0))) / T
+    den, num = transfer_polynomials(A_d0, b, R, np.zeros((N_GAINS, 1)))
+    base, cols = den, -num[:, 0, :]
+    for arr in (base, cols):
+        arr.setflags(write=False)
+    return base, cols
+
+
+def design_position_controller(plant: Plant, poles, T: float | None = None) -> PositionController:
     """Place the five closed-loop poles of ``Gp(s)`` by state feedback with integral action.
 
-    Solves ``det(sI - (A_uz - B_z k^T)) = prod_i (s - p_i)`` for ``k`` (eqs. 7-10), "equating the
-    desired closed-loop polynomial to the characteristic polynomial" as the report does. Unlike
-    ``control.place`` this accepts repeated poles. The result is verified on the matrix: the
-    eigenvalues of ``A_uz - B_z k^T`` must match the requested poles to the tolerance stated
-    at :data:`PLACEMENT_RTOL` (at least 1e-8 relative; wider where rounding alone moves them
-    more, as it does repeated poles).
+    ``T=None`` (the report's design): solves ``det(sI - (A_uz - B_z k^T)) = prod_i (s - p_i)``
+    for ``k`` (eqs. 7-10), "equating the desired closed-loop polynomial to the characteristic
+    polynomial" as the report does. Unlike ``control.place`` this accepts repeated poles. The
+    result is verified on the matrix: the eigenvalues of ``A_uz - B_z k^T`` must match the
+    requested poles to the tolerance stated at :data:`PLACEMENT_RTOL` (at least 1e-8 relative;
+    wider where rounding alone moves them more, as it does repeated poles).
+
+    ``T`` given (discrete-time design): places the eigenvalues of the free-motion *sampled*
+    loop (:func:`free_motion_sample_matrix`: zero-order hold of the plant, forward-rectangle
+    integral, the law of eq. 9 at the samples) at ``z_i = exp(p_i T)``, by the same exact
+    coefficient matching on the loop's sample matrix in the delta form ``(M - I)/T`` (whose
+    eigenvalues ``(z_i - 1)/T`` tend to ``p_i`` as ``T -> 0``, so that the gains tend to the
+    continuous design's). Verified on ``(M - I)/T`` against ``(exp(p_i T) - 1)/T`` with the
+    tolerance of :data:`PLACEMENT_RTOL`: each ``z_i`` is placed to within
+    ``T max(1, |(z_i - 1)/T|) PLACEMENT_RTOL`` (1e-10 at 10 ms for the report's poles). The
+    controller records ``T`` (:attr:`PositionController.T`); run at another period it warns
+    (:class:`ControllerPeriodWarning`).
 
     Parameters
     ----------
@@ -255,12 +379,15 @@ def design_position_controller(plant: Plant, poles) -> PositionController:
         The manipulator; needs ``k_s > 0`` (otherwise the end effector is not controllable).
     poles : array_like, shape (5,)
         Desired poles (1/s): real, complex-conjugate pairs or repeated, all with real part < 0.
+    T : float or None
+        Sampling period (s) of a discrete-time design, inside the validity envelope (1e-5 to
+        1 s); ``None`` for the continuous-time design.
 
     Returns
     -------
     PositionController
-        With ``.plant``, ``.poles``, ``.gains`` (k1..k5 in the report's order) and
-        ``.placement_error``.
+        With ``.plant``, ``.poles`` (the requested s-plane poles), ``.gains`` (k1..k5 in the
+        report's order), ``.placement_error`` and ``.T``.
 
     Raises
     ------
@@ -268,7 +395,10 @@ def design_position_controller(plant: Plant, poles) -> PositionController:
         For a pole count other than 5, non-finite poles, poles with real part >= 0, complex poles
         without a conjugate, pole magnitudes outside the validity envelope (1e-3 to 1e5 1/s,
         :data:`forcepos.envelope.ENVELOPE`), a plant with ``k_s = 0``, or a placement that
-        rounding makes impossible to verify (the message gives the deviation and the tolerance).
+        rounding makes impossible to verify (the message gives the deviation and the tolerance);
+        with ``T``: ``T`` outside the envelope (``T <= 0`` included), a pole at or beyond the
+        Nyquist frequency (``|Im p| T >= pi``: ``exp(p T)`` aliases) or one whose ``exp(p T)``
+        rounds onto or outside the unit circle.
 
     Examples
     --------
@@ -279,29 +409,62 @@ def design_position_controller(plant: Plant, poles) -> PositionController:
     """
     check_plant(plant)
     poles = _validate_poles(poles)
+    if T is not None:
+        T = check_envelope("T", T)
     if plant.k_s == 0.0:
         raise ValueError(
             "plant.k_s must be > 0 to design a position controller: with k_s = 0 N/m the end "
             "effector is not coupled to the actuator and x_e cannot be controlled"
         )
-    base, cols = _feedback_terms(plant, 0.0)
-    desired = np.poly(poles).real * (plant.m_r * plant.m_e)
-    # Coefficients of s^4 ... s^0 (the s^5 coefficients agree: m_r m_e on both sides).
-    M = cols[:, 1:].T
-    rhs = desired[1:] - base[1:]
-    # Equilibrate rows and columns: coefficients span many orders of magnitude.
-    row = 1.0 / np.max(np.abs(M), axis=1)
-    col = 1.0 / np.max(np.abs(M * row[:, None]), axis=0)
-    Ms = M * row[:, None] * col[None, :]
-    gains = np.linalg.solve(Ms, rhs * row) * col
+    if T is None:
+        base, cols = _feedback_terms(plant, 0.0)
+        requested = poles
+        desired = np.poly(poles).real * (plant.m_r * plant.m_e)
+    else:
+        base, cols = _sampled_terms(plant, T)
+        requested = _delta_targets(poles, T)
+        desired = np.poly(requested).real
+    # Coefficients of s^4 ... s^0 (the s^5 coefficients agree on both sides).
+    gains, Ms = _solve_equilibrated(cols[:, 1:].T, desired[1:] - base[1:])
 
     if not np.all(np.isfinite(gains)):
         raise ValueError(f"poles: the gain equations have no finite solution for {poles.tolist()}")
     if np.all(poles.imag == 0):
         poles = poles.real
-    ctl = PositionController(plant=plant, poles=poles, gains=gains)
-    error = _verify_placement(ctl.A_cl(), np.asarray(poles, complex), lambda: np.linalg.cond(Ms))
+    ctl = PositionController(plant=plant, poles=poles, gains=gains, T=T)
+    rounding = 0.0
+    if T is None:
+        A_cl = ctl.A_cl()
+    else:  # the delta form of the sample matrix: M's rounding over T
+        M = free_motion_sample_matrix(ctl, T)
+        A_cl = (M - np.eye(N_GAINS)) / T
+        rounding = 16 * np.finfo(float).eps * np.linalg.norm(M) / T
+    error = _verify_placement(
+        A_cl, np.asarray(requested, complex), lambda: np.linalg.cond(Ms), rounding
+    )
     return replace(ctl, placement_error=error)
+
+
+def _delta_targets(poles: np.ndarray, T: float) -> np.ndarray:
+    """``(exp(p T) - 1)/T`` for the requested poles, after refusing those a sampled loop cannot
+    have: at or beyond the Nyquist frequency, or with ``exp(p T)`` not inside the unit circle."""
+    beyond = np.abs(poles.imag) * T >= math.pi
+    if np.any(beyond):
+        p = poles[beyond][0]
+        raise ValueError(
+            f"poles: {_format_complex(p)} 1/s is at or beyond the Nyquist frequency of T = {T:g} s "
+            f"(|Im p| T = {abs(p.imag) * T:.4g} >= pi): exp(p T) aliases onto a slower pole; "
+            "choose |Im p| < pi/T"
+        )
+    outside = np.exp(poles.real * T) >= 1.0  # |z| = exp(Re p T) rounds to 1
+    if np.any(outside):
+        p = poles[outside][0]
+        raise ValueError(
+            f"poles: exp(p T) for p = {_format_complex(p)} 1/s and T = {T:g} s is "
+            f"{_format_complex(np.exp(p * T))}, |z| = {abs(np.exp(p * T)):.17g}: not inside the "
+            "unit circle (Re p T too small to be resolved); choose a faster pole or a longer T"
+        )
+    return np.expm1(poles * T) / T  # exp(p T) - 1 without the cancellation near z = 1
 
 
 def _clusters(poles: np.ndarray, reach: np.ndarray) -> np.ndarray:
@@ -331,10 +494,12 @@ def _refuse_ill_conditioned(why: str):
     )
 
 
-def _verify_placement(A_cl: np.ndarray, poles: np.ndarray, cond) -> float:
+def _verify_placement(A_cl: np.ndarray, poles: np.ndarray, cond, rounding: float = 0.0) -> float:
     """Check the free-motion closed-loop matrix against the requested poles; return the largest
     eigenvalue error (relative). See :data:`PLACEMENT_RTOL` for the tolerance. ``cond()`` gives the
-    condition number of the gain equations, for the message of a failed placement.
+    condition number of the gain equations, for the message of a failed placement. ``rounding``:
+    the rounding level of ``A_cl``'s entries when it exceeds ``16 eps ||A_cl||`` (the delta form
+    ``(M - I)/T`` of a sample matrix carries ``M``'s rounding over ``T``).
     """
     eig = np.linalg.eigvals(A_cl)
     best, _ = match_roots(poles, eig)
@@ -342,7 +507,7 @@ def _verify_placement(A_cl: np.ndarray, poles: np.ndarray, cond) -> float:
     scale = np.maximum(1.0, np.abs(requested))
     deviation = np.abs(requested - eig) / scale
     # Statistical condition estimate: perturb at the rounding level, see how far things move.
-    level = 16 * np.finfo(float).eps * np.linalg.norm(A_cl)
+    level = max(16 * np.finfo(float).eps * np.linalg.norm(A_cl), rounding)
     E, norms = _probe_directions(A_cl.shape)
     moved_all = np.linalg.eigvals(A_cl[None] + E * (level / norms))
     best, _ = match_roots(np.broadcast_to(eig, moved_all.shape), moved_all)

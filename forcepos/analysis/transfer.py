@@ -27,7 +27,7 @@ __all__ = [
 def _position_loop(ctl, k_E, options):
     check_controller(ctl)
     k_E = check_envelope("k_E", k_E)
-    return analysis_loop(ctl, k_E, **options).polynomials(), k_E
+    return analysis_loop(ctl, k_E, period_check=False, **options).polynomials(), k_E
 
 
 def _tf(num, den) -> control.TransferFunction:

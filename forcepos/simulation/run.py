@@ -6,6 +6,7 @@ import numpy as np
 
 from .._checks import check_array_finite, check_positive, check_real
 from ..analysis.verdict import loop_verdict
+from ..design import check_design_period
 from ..loop import HybridLoop, Loop, check_loop_options
 from ..parts import ESTIMATES
 from .result import SimulationResult
@@ -177,6 +178,7 @@ def simulate(
     setting = {"k_E": k_E, "k_f": k_f, "x_E": x_E, "x_d": x_d, "f_d": f_d, "T": T}
     check_loop_options(options)
     loop = Loop(ctl, **setting, integrator=integrator, output_step=step, **options)
+    check_design_period(ctl, loop.T)
     return simulate_loop(loop, t_end=t_end, x0=x0)
 
 
