@@ -19,8 +19,10 @@ from .analysis import (
     RootLocus,
     SteadyState,
     Verdict,
+    analog_gain_bound,
     contact_equilibrium,
     force_gain_bound,
+    force_gain_bounds,
     force_loop_margins,
     force_loop_poles,
     force_loop_polynomials,
@@ -49,6 +51,7 @@ from .design import (
     ControllerPeriodWarning,
     PositionController,
     closed_loop_polynomial,
+    design_gains,
     design_position_controller,
 )
 from .loop import HybridLoop, Loop
@@ -82,6 +85,9 @@ __all__ = [
     "BoundPrecisionError",
     "force_gain_bound",
     "max_force_gain",
+    "force_gain_bounds",
+    "analog_gain_bound",
+    "design_gains",
     "Verdict",
     "stability",
     "RootLocus",

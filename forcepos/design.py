@@ -24,6 +24,9 @@ __all__ = [
     "design_position_controller",
     "ControllerPeriodWarning",
     "check_design_period",
+    "design_gains",
+    "check_pole_sets",
+    "poly_rows",
     "free_motion_sample_matrix",
     "closed_loop_polynomial",
     "PLACEMENT_RTOL",
@@ -316,7 +319,9 @@ def _solve_equilibrated(M: np.ndarray, rhs: np.ndarray):
     row = 1.0 / np.max(np.abs(M), axis=1)
     col = 1.0 / np.max(np.abs(M * row[:, None]), axis=0)
     Ms = M * row[:, None] * col[None, :]
-    return np.linalg.solve(Ms, rhs * row) * col, Ms
+    scale_rhs = row if rhs.ndim == 1 else row[:, None]
+    scale_x = col if rhs.ndim == 1 else col[:, None]
+    return np.linalg.solve(Ms, rhs * scale_rhs) * scale_x, Ms
 
 
 @functools.lru_cache(maxsize=64)
@@ -416,16 +421,9 @@ def design_position_controller(plant: Plant, poles, T: float | None = None) -> P
             "plant.k_s must be > 0 to design a position controller: with k_s = 0 N/m the end "
             "effector is not coupled to the actuator and x_e cannot be controlled"
         )
-    if T is None:
-        base, cols = _feedback_terms(plant, 0.0)
-        requested = poles
-        desired = np.poly(poles).real * (plant.m_r * plant.m_e)
-    else:
-        base, cols = _sampled_terms(plant, T)
-        requested = _delta_targets(poles, T)
-        desired = np.poly(requested).real
-    # Coefficients of s^4 ... s^0 (the s^5 coefficients agree on both sides).
-    gains, Ms = _solve_equilibrated(cols[:, 1:].T, desired[1:] - base[1:])
+    requested = poles if T is None else _delta_targets(poles, T)
+    gains, Ms = _gains_of(plant, requested[None, :], T)
+    gains = gains[0]
 
     if not np.all(np.isfinite(gains)):
         raise ValueError(f"poles: the gain equations have no finite solution for {poles.tolist()}")
@@ -443,6 +441,73 @@ def design_position_controller(plant: Plant, poles, T: float | None = None) -> P
         A_cl, np.asarray(requested, complex), lambda: np.linalg.cond(Ms), rounding
     )
     return replace(ctl, placement_error=error)
+
+
+def poly_rows(roots) -> np.ndarray:
+    """``numpy.poly`` of each row of ``roots`` (shape ``(N, n)``): the monic polynomials with
+    those roots, shape ``(N, n + 1)``, highest power first (complex if the roots are)."""
+    roots = np.asarray(roots)
+    out = np.zeros((roots.shape[0], roots.shape[1] + 1), dtype=roots.dtype)
+    out[:, 0] = 1.0
+    for j in range(roots.shape[1]):  # multiply by (s - r_j)
+        out[:, 1 : j + 2] = out[:, 1 : j + 2] - roots[:, j : j + 1] * out[:, : j + 1]
+    return out
+
+
+def _gains_of(plant: Plant, requested: np.ndarray, T):
+    """Gains ``(N, 5)`` placing each row of ``requested`` (continuous poles, or the delta-form
+    targets ``(exp(p T) - 1)/T`` with ``T``), and the equilibrated gain equations."""
+    if T is None:
+        base, cols = _feedback_terms(plant, 0.0)
+        desired = poly_rows(requested).real * (plant.m_r * plant.m_e)
+    else:
+        base, cols = _sampled_terms(plant, T)
+        desired = poly_rows(requested).real
+    # Coefficients of s^4 ... s^0 (the s^5 coefficients agree on both sides).
+    gains, Ms = _solve_equilibrated(cols[:, 1:].T, (desired[:, 1:] - base[1:]).T)
+    return gains.T, Ms
+
+
+def check_pole_sets(poles) -> np.ndarray:
+    """``poles`` as an array of shape ``(N, 5)``, one pole set per row, finite (real or complex),
+    else a ValueError giving the shape received."""
+    poles = check_array_finite("poles", poles, complex_ok=True, what="finite real or complex poles")
+    if poles.ndim != 2 or poles.shape[1] != N_GAINS:
+        raise ValueError(
+            f"poles must have shape (N, {N_GAINS}), one pole set per row; got {poles.shape}"
+        )
+    return poles
+
+
+def design_gains(plant: Plant, poles, T: float | None = None) -> np.ndarray:
+    """The gains of :func:`design_position_controller` for many pole sets at once, unverified.
+
+    The same coefficient matching (the gain equations depend on the plant and ``T`` only, so
+    they are equilibrated and factored once for all rows), without the checks of each design:
+    the poles' validity and the placement's verification are the caller's
+    (:func:`forcepos.analysis.batch.force_gain_bounds` checks both and falls back to
+    :func:`design_position_controller` where they fail).
+
+    Parameters
+    ----------
+    plant : Plant
+    poles : array_like, shape (N, 5)
+        One pole set per row (1/s), real or complex dtype (conjugate pairs).
+    T : float or None
+        As for :func:`design_position_controller`; with ``T`` each row must lie strictly inside
+        the Nyquist band (``|Im p| T < pi``).
+
+    Returns
+    -------
+    ndarray, shape (N, 5)
+        ``k1 .. k5`` of each row (N/m, N s/m, N/m, N s/m, N/(m s)).
+    """
+    check_plant(plant)
+    poles = check_pole_sets(poles).astype(complex)
+    if T is not None:
+        T = check_envelope("T", T)
+        poles = np.expm1(poles * T) / T
+    return _gains_of(plant, poles, T)[0]
 
 
 def _delta_targets(poles: np.ndarray, T: float) -> np.ndarray:

@@ -8,6 +8,8 @@ a controller and the barrier:
   and force loops, continuous and sampled;
 - :mod:`~forcepos.analysis.bounds`: the exact bounds in ``k_f k_E`` (the tables' "max k_f k_E"),
   continuous and sampled;
+- :mod:`~forcepos.analysis.batch`: the same exact bounds for many designs at once
+  (``force_gain_bounds`` over ``(N, 5)`` pole sets, vectorized);
 - :mod:`~forcepos.analysis.verdict`: stability verdicts for readouts;
 - :mod:`~forcepos.analysis.locus`: root loci (Figs. 6, 7), s-plane and sampled z-plane;
 - :mod:`~forcepos.analysis.margins`: the open loop ``k_f k_E Go`` cut at ``k_f``, its frequency
@@ -23,6 +25,7 @@ a controller and the barrier:
 """
 
 from ..loop import INTEGRATORS
+from .batch import UNSTABLE_AT_ZERO, analog_gain_bound, force_gain_bounds
 from .bounds import (
     SCAN_RTOL,
     BoundPrecisionError,
@@ -80,6 +83,9 @@ __all__ = [
     "BoundPrecisionError",
     "force_gain_bound",
     "max_force_gain",
+    "force_gain_bounds",
+    "analog_gain_bound",
+    "UNSTABLE_AT_ZERO",
     "Verdict",
     "stability",
     "RootLocus",

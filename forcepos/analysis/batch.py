@@ -1,0 +1,413 @@
+"""Exact bounds of many position designs at once: batched design, polynomials and eigenvalues over ``(N, 5)`` pole sets."""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from .._assign import match_roots
+from .._checks import check_integer, check_plant
+from ..design import (
+    N_GAINS,
+    PositionController,
+    check_pole_sets,
+    design_gains,
+    design_position_controller,
+    poly_rows,
+)
+from ..envelope import BOUND_RTOL, ENVELOPE, check_envelope
+from ..loop import Loop, check_period
+from .bounds import force_gain_bound
+
+__all__ = ["force_gain_bounds", "analog_gain_bound", "UNSTABLE_AT_ZERO"]
+
+#: The reason given for a design whose loop is unstable in contact already at ``k_f = 0``.
+UNSTABLE_AT_ZERO = "unstable in contact at k_f = 0 (Go is unstable): max k_f k_E = 0"
+
+# Poles closer than this (relative) are near-repeated: their placement is verified one by one.
+_NEAR_REPEATED = 1e-3
+# The batch's placement check (relative, as the design's): the batch forms the closed-loop
+# matrices as affine combinations, whose rounding close poles amplify; a design placed worse
+# than this is verified one by one (the design's own check is the statistical one of
+# forcepos.design.PLACEMENT_RTOL).
+_BATCH_PLACEMENT_RTOL = 1e-6
+# A margin (spectral radius - 1, or largest real part over the largest root) this close to 0
+# at g_max (1 -+ BOUND_RTOL) is left to the single-design certification.
+_CLEAR = 1e-11
+
+
+def force_gain_bounds(
+    plant,
+    poles,
+    k_E: float,
+    *,
+    T: float | None = None,
+    delay: int = 0,
+    integrator="forward",
+    reasons: bool = False,
+):
+    """The exact bound ``g_max = max k_f k_E`` of many position designs, vectorized.
+
+    Row ``i`` is ``force_gain_bound(design_position_controller(plant, poles[i]), k_E, T=T,
+    delay=delay, integrator=integrator).g_max`` (to rounding: ``tests/test_batch_bounds.py``
+    checks 1e-9 relative), computed for all rows at once from the loop's structure:
+
+    - the gains by the design's coefficient matching, one factorization for every row
+      (:func:`forcepos.design.design_gains`), verified on the free-motion closed-loop matrix
+      (the loop's, affine in the gains: :meth:`forcepos.Loop.closed_loop_matrix` at the unit
+      gain vectors) to 1e-6 relative (the rest one by one by the design's own check,
+      :data:`~forcepos.design.PLACEMENT_RTOL`);
+    - continuous time (``T=None``): the force loop's ``P(s) + g N(s)``, affine in the gains
+      (:meth:`forcepos.Loop.polynomials` at the unit gain vectors), its imaginary-axis crossings
+      (``Im P(jw) conj N(jw) = 0``, an odd polynomial in ``w``: roots in ``w^2``) refined by
+      Newton's method on ``P(jw) + g N(jw) = 0``, as :func:`~forcepos.analysis.force_gain_bound`;
+    - sampled, forward rectangle: ``M(g) = M0 + g dM`` with ``M0`` and ``dM`` affine in the
+      gains (:meth:`forcepos.Loop.sample_matrix_at`, :meth:`~forcepos.Loop.sample_matrix_slope`
+      at the unit gain vectors, any ``delay``); the unit-circle crossings by the Tustin
+      polynomials, each polished by Newton's method on the eigenvalue that crosses;
+    - each bound certified: stable at ``g_max (1 - BOUND_RTOL)``, unstable at
+      ``g_max (1 + BOUND_RTOL)`` by the loop's eigenvalues, clear of rounding.
+
+    Rows the batch cannot settle (invalid or near-repeated poles, a placement or a bound it
+    cannot verify, a loop stable for every ``g``, ``integrator="analog"``, which has no closed
+    form, or ``k_E = 0``) are computed one by one by the single-design functions; a
+    ``ValueError`` there becomes that row's reason and its bound 0.
+
+    Parameters
+    ----------
+    plant : Plant
+    poles : array_like, shape (N, 5)
+        One pole set per row (1/s): real, or complex dtype with conjugate pairs.
+    k_E : float
+        Barrier stiffness (N/m).
+    T : float or None
+        Sampling period (s); ``None`` for the continuous-time controller.
+    delay : int
+        Whole samples of computation delay (needs ``T``), as :class:`forcepos.Loop`.
+    integrator : {"forward", "analog"}
+        As :func:`~forcepos.analysis.force_gain_bound`.
+    reasons : bool
+        Also return why each row's bound is what it is.
+
+    Returns
+    -------
+    g_max : ndarray, shape (N,)
+        ``max k_f k_E`` (dimensionless), never NaN: 0.0 for a design that fails or whose loop is
+        unstable in contact at ``k_f = 0``; ``inf`` for a loop stable for every ``k_f``.
+    reason : ndarray of str, shape (N,)
+        Only with ``reasons=True``: ``""`` for a bound, :data:`UNSTABLE_AT_ZERO`, or the
+        message of the design's or the bound's ``ValueError``.
+    """
+    check_plant(plant)
+    poles = check_pole_sets(poles)
+    k_E = check_envelope("k_E", k_E)
+    T, integrator = check_period(T, integrator)
+    delay = check_integer("delay", delay)
+    check_envelope("delay", delay)
+    if delay and T is None:
+        raise ValueError(f"delay = {delay} samples applies to a sampled controller only; give T")
+    n = len(poles)
+    g_max = np.zeros(n)
+    why = np.full(n, "", dtype=object)
+    single = np.ones(n, dtype=bool)
+    if n and k_E > 0 and integrator == "forward":
+        gains, ok = _designs(plant, poles, k_E)
+        rows = np.flatnonzero(ok)
+        if rows.size:
+            bound, settled = (_continuous if T is None else _sampled)(
+                plant, gains[rows], k_E, T, delay
+            )
+            g_max[rows] = bound
+            why[rows[settled & (bound == 0.0)]] = UNSTABLE_AT_ZERO
+            single[rows[settled]] = False
+    for i in np.flatnonzero(single):
+        g_max[i], why[i] = _one(plant, poles[i], k_E, T, delay, integrator)
+    return (g_max, why.astype(str)) if reasons else g_max
+
+
+def analog_gain_bound(plant, poles, k_E: float, *, reasons: bool = False):
+    """:func:`force_gain_bounds` of the continuous-time controller (``T=None``): the tables'
+    "max k_f k_E" of many designs."""
+    return force_gain_bounds(plant, poles, k_E, reasons=reasons)
+
+
+def _one(plant, poles, k_E, T, delay, integrator):
+    """``(g_max, reason)`` of one row by the single-design functions."""
+    try:
+        ctl = design_position_controller(plant, poles)
+        b = force_gain_bound(ctl, k_E, T=T, integrator=integrator, delay=delay)
+    except ValueError as err:
+        return 0.0, str(err)
+    return b.g_max, ("" if b.stable_at_zero else UNSTABLE_AT_ZERO)
+
+
+# ----------------------------------------------------------------------------- the loop's terms
+def _unit_loops(plant, k_E, T=None, delay=0):
+    """The report's loop at the zero gains and at each unit gain vector (poles irrelevant)."""
+    zero = np.zeros(N_GAINS)
+    return [
+        Loop(PositionController(plant, zero, g), k_E=k_E, T=T, delay=delay)
+        for g in (zero, *np.eye(N_GAINS))
+    ]
+
+
+def _affine(views):
+    """``(value at 0, change per unit gain)`` of a view affine in the gains: ``views[0]`` at the
+    zero gains, ``views[1:]`` at the unit gain vectors (arrays of one shape)."""
+    base = np.asarray(views[0])
+    return base, np.array([np.asarray(v) - base for v in views[1:]])
+
+
+def _combine(terms, gains):
+    """The view at each row of ``gains`` from :func:`_affine`'s terms: ``base + gains @ per``."""
+    base, per = terms
+    return base + np.tensordot(gains, per, axes=1)
+
+
+def _padded(polys):
+    width = max(len(p) for p in polys)
+    return [np.concatenate([np.zeros(width - len(p)), p]) for p in polys]
+
+
+@functools.lru_cache(maxsize=32)
+def _free_terms(plant, k_E):
+    """The free-motion closed-loop matrix, affine in the gains (its eigenvalues: the design's)."""
+    return _affine([lp.closed_loop_matrix(contact=False) for lp in _unit_loops(plant, k_E)])
+
+
+@functools.lru_cache(maxsize=32)
+def _polynomial_terms(plant, k_E):
+    """``P`` and ``N`` of ``P(s) + g N(s)`` (:meth:`forcepos.Loop.polynomials`), affine in the
+    gains (``P`` through the position loop, ``N`` through the command path ``k5``)."""
+    polys = [lp.polynomials() for lp in _unit_loops(plant, k_E)]
+    P = _padded([p.P for p in polys])
+    N = _padded([p.N for p in polys])
+    width = max(len(P[0]), len(N[0]))
+    return (
+        _affine([np.concatenate([np.zeros(width - len(p)), p]) for p in P]),
+        _affine([np.concatenate([np.zeros(width - len(p)), p]) for p in N]),
+    )
+
+
+@functools.lru_cache(maxsize=32)
+def _sample_terms(plant, k_E, T, delay):
+    """``M0`` and ``dM`` of ``M(g) = M0 + g dM``, each affine in the gains."""
+    loops = _unit_loops(plant, k_E, T, delay)
+    return (
+        _affine([lp.sample_matrix_at(0.0) for lp in loops]),
+        _affine([lp.sample_matrix_slope() for lp in loops]),
+    )
+
+
+# ----------------------------------------------------------------------------- the designs
+def _designs(plant, poles, k_E):
+    """Gains of every row and which rows the batch verified (valid poles, placed to
+    ``_BATCH_PLACEMENT_RTOL``, not near-repeated); the others go one by one."""
+    p = poles.astype(complex)
+    mag = np.abs(p)
+    envelope = ENVELOPE["pole"]
+    coeffs = poly_rows(p)
+    real_coeffs = np.all(np.abs(coeffs.imag) <= 1e-9 * np.abs(coeffs).max(axis=1)[:, None], axis=1)
+    ok = (
+        np.all(p.real < 0.0, axis=1)
+        & np.all((mag >= envelope.lo) & (mag <= envelope.hi), axis=1)
+        & real_coeffs
+        & (plant.k_s > 0.0)
+    )
+    gap = np.where(np.eye(N_GAINS, dtype=bool), np.inf, np.abs(p[:, :, None] - p[:, None, :]))
+    scale = np.maximum(mag[:, :, None], mag[:, None, :])
+    ok &= np.all(gap > _NEAR_REPEATED * scale, axis=(1, 2))
+    gains = np.zeros((len(p), N_GAINS))
+    if not ok.any():
+        return gains, ok
+    gains[ok] = design_gains(plant, p[ok])
+    eig = np.linalg.eigvals(_combine(_free_terms(plant, k_E), gains[ok]))
+    best, _ = match_roots(p[ok], eig)
+    eig = np.take_along_axis(eig, best, axis=1)
+    deviation = np.max(np.abs(eig - p[ok]) / np.maximum(1.0, mag[ok]), axis=1)
+    ok[np.flatnonzero(ok)[~(deviation <= _BATCH_PLACEMENT_RTOL)]] = False
+    return gains, ok
+
+
+# ----------------------------------------------------------------------------- roots, crossings
+def _roots(polys: np.ndarray) -> np.ndarray:
+    """Roots of each row of ``polys`` (nonzero leading coefficient), by the companion matrices'
+    eigenvalues, as :func:`numpy.roots`."""
+    n = polys.shape[1] - 1
+    C = np.zeros((len(polys), n, n), dtype=polys.dtype)
+    C[:, 0, :] = -polys[:, 1:] / polys[:, :1]
+    C[:, np.arange(1, n), np.arange(n - 1)] = 1.0
+    return np.linalg.eigvals(C)
+
+
+def _polyval(polys: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Each row's polynomial at the points ``x[row, :]`` (Horner)."""
+    out = np.zeros(x.shape, dtype=np.result_type(polys, x))
+    for j in range(polys.shape[1]):
+        out = out * x + polys[:, j : j + 1]
+    return out
+
+
+def _derivative(polys: np.ndarray) -> np.ndarray:
+    n = polys.shape[1] - 1
+    return polys[:, :-1] * np.arange(n, 0, -1)
+
+
+def _axis_crossings(P: np.ndarray, N: np.ndarray):
+    """``(g, w)`` of shape ``(N, m)``: where each row's ``P(s) + g N(s)`` has a root ``s = jw``,
+    ``w > 0`` (NaN where none), refined by Newton's method; and ``g = -P(0)/N(0)`` (``s = 0``).
+
+    :func:`forcepos.analysis.bounds.axis_crossings` for many rows: ``Im(P(jw) conj N(jw))`` is
+    odd in ``w``, so its positive roots are the square roots of a polynomial in ``w^2``.
+    """
+    n = P.shape[1] - 1
+    powers = 1j ** np.arange(n, -1, -1)
+    Pw, Nw = P * powers, np.conj(N * powers)
+    im = np.zeros((len(P), 2 * n + 1))
+    for j in range(n + 1):  # the product's imaginary part, coefficient by coefficient
+        im[:, j : j + n + 1] += (Pw[:, j : j + 1] * Nw).imag
+    q = im[:, 1::2]  # the odd powers w^(2n-1) .. w^1: q(w^2) w
+    q = np.where(np.abs(q) <= 1e-15 * np.max(np.abs(q), axis=1, keepdims=True), 0.0, q)
+    # each row's leading zeros moved to the end: times v^k, roots at w = 0, which do not count
+    lead = np.argmax(q != 0.0, axis=1)
+    lead_zero = ~np.any(q != 0.0, axis=1)  # no polynomial at all: left to the single design
+    columns = np.arange(q.shape[1])[None, :] + lead[:, None]
+    q = np.where(
+        columns < q.shape[1],
+        np.take_along_axis(q, np.minimum(columns, q.shape[1] - 1), axis=1),
+        0.0,
+    )
+    q = q[:, : q.shape[1] - int(lead.min())] if q.shape[1] > 1 else q
+    q[lead_zero] = 1.0  # placeholders
+    if q.shape[1] > 1:
+        w = np.sqrt(_roots(q).astype(complex))
+        real = (np.abs(w.imag) <= 1e-6 * np.maximum(1.0, np.abs(w))) & (w.real > 0)
+        w = np.where(real & ~lead_zero[:, None], w.real, np.nan)
+        g, w = _newton_crossings(P, N, w)
+    else:
+        g = w = np.full((len(P), 0), np.nan)
+    N0 = N[:, -1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g0 = np.where(N0 != 0.0, -P[:, -1] / N0, np.nan)
+    return np.column_stack([g, g0]), np.column_stack([w, np.zeros(len(P))]), lead_zero
+
+
+def _newton_crossings(P, N, w, steps=10):
+    """:func:`forcepos.analysis.bounds._newton_crossing` on every candidate at once."""
+    dP, dN = _derivative(P), _derivative(N)
+    with np.errstate(all="ignore"):
+        s = 1j * w
+        g = -(_polyval(P, s) / _polyval(N, s)).real
+        for _ in range(steps):
+            s = 1j * w
+            Ns = _polyval(N, s)
+            F = _polyval(P, s) + g * Ns
+            dF = 1j * (_polyval(dP, s) + g * _polyval(dN, s))
+            det = dF.real * Ns.imag - Ns.real * dF.imag
+            dw = (F.real * Ns.imag - Ns.real * F.imag) / det
+            dg = (dF.real * F.imag - F.real * dF.imag) / det
+            w, g = w - dw, g - dg
+        s = 1j * w
+        residual = np.abs(_polyval(P, s) + g * _polyval(N, s))
+        size = np.abs(_polyval(np.abs(P), np.abs(w))) + np.abs(g) * np.abs(
+            _polyval(np.abs(N), np.abs(w))
+        )
+        good = np.isfinite(w) & np.isfinite(g) & (w >= 0) & (residual <= 1e-8 * size)
+    return np.where(good, g, np.nan), np.where(good, w, np.nan)
+
+
+def _first_crossing(g):
+    """Index and value of each row's smallest positive finite candidate (``inf`` if none)."""
+    c = np.where(np.isfinite(g) & (g > 0.0), g, np.inf)
+    j = np.argmin(c, axis=1) if c.shape[1] else np.zeros(len(g), dtype=int)
+    first = c[np.arange(len(c)), j] if c.shape[1] else np.full(len(g), np.inf)
+    return j, first
+
+
+# ----------------------------------------------------------------------------- the bounds
+def _continuous(plant, gains, k_E, T, delay):
+    """Bounds of the continuous-time loops: ``(g_max, settled)``."""
+    P_terms, N_terms = _polynomial_terms(plant, k_E)
+    P, N = _combine(P_terms, gains), _combine(N_terms, gains)
+    lead = np.flatnonzero(np.any(P != 0.0, axis=0))[0]
+    P = P[:, lead:]
+    N = N[:, lead:]
+
+    def margin(g, rows=slice(None)):
+        r = _roots(P[rows] + g[:, None] * N[rows])
+        return np.max(r.real, axis=1) / np.maximum(1.0, np.max(np.abs(r), axis=1))
+
+    stable0 = margin(np.zeros(len(P))) < 0.0
+    cand, _, unsure = _axis_crossings(P, N)
+    _, first = _first_crossing(cand)
+    return _settle(first, stable0, unsure, margin)
+
+
+def _sampled(plant, gains, k_E, T, delay):
+    """Bounds of the forward-rectangle sampled loops: ``(g_max, settled)``."""
+    M0_terms, dM_terms = _sample_terms(plant, k_E, T, delay)
+    M0, dM = _combine(M0_terms, gains), _combine(dM_terms, gains)
+    eye = np.eye(M0.shape[1])
+
+    def radius(g, rows=slice(None)):
+        return np.max(np.abs(np.linalg.eigvals(M0[rows] + g[:, None, None] * dM[rows])), axis=1)
+
+    stable0 = radius(np.zeros(len(M0))) < 1.0
+    # the Tustin polynomials (forcepos.analysis.bounds.tustin_polynomial) of M0 and M0 + dM
+    Q = []
+    dets = []
+    for M in (M0, M0 + dM):
+        W = np.linalg.solve(eye + M, M - eye) * (2.0 / T)
+        det = np.linalg.det(eye + M)
+        Q.append(poly_rows(np.linalg.eigvals(W)).real * det[:, None])
+        dets.append(det)
+    cand, w, unsure = _axis_crossings(Q[0], Q[1] - Q[0])
+    theta = 2.0 * np.arctan(w * T / 2.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g_pi = np.where(dets[1] != dets[0], -dets[0] / (dets[1] - dets[0]), np.nan)
+    cand = np.column_stack([cand, g_pi])
+    theta = np.column_stack([theta, np.full(len(M0), math.pi)])
+    j, first = _first_crossing(cand)
+    finite = np.isfinite(first)
+    if finite.any():
+        rows = np.flatnonzero(finite)
+        first[rows] = _polish(M0[rows], dM[rows], first[rows], np.exp(1j * theta[rows, j[rows]]))
+    return _settle(first, stable0, unsure, lambda g, rows: radius(g, rows) - 1.0)
+
+
+def _polish(M0, dM, g, near, steps=4):
+    """Newton's method on ``log|lam(g)| = 0`` for the eigenvalue of ``M0 + g dM`` nearest
+    ``near``, every row at once (:func:`forcepos.analysis.bounds._polish_on_eigenvalue`):
+    ``d lam/dg = u^H dM v`` with the left eigenvectors ``u^H`` the rows of ``V^-1``."""
+    rows = np.arange(len(g))
+    start = g.copy()
+    with np.errstate(all="ignore"):
+        for _ in range(steps):
+            lam, V = np.linalg.eig(M0 + g[:, None, None] * dM)
+            k = np.argmin(np.abs(lam - near[:, None]), axis=1)
+            v = V[rows, :, k]
+            u = np.linalg.solve(V, np.broadcast_to(np.eye(V.shape[1]), V.shape))[rows, k, :]
+            slope = (np.einsum("ri,rij,rj->r", u, dM, v) / lam[rows, k]).real
+            step = np.log(np.abs(lam[rows, k])) / slope
+            good = np.isfinite(step) & (slope != 0.0)
+            g = np.where(good, g - step, g)
+            near = lam[rows, k]
+    return np.where(np.isfinite(g) & (g > 0), g, start)
+
+
+def _settle(first, stable0, unsure, margin):
+    """``(g_max, settled)``: 0 where unstable at ``g = 0``; the first crossing where the margin
+    is clearly negative just below it and clearly positive just above it (the certification of
+    :func:`~forcepos.analysis.force_gain_bound` at :data:`~forcepos.envelope.BOUND_RTOL`); the
+    rest (no crossing, an unclear margin, an unsure polynomial) is left unsettled."""
+    g_max = np.where(stable0, first, 0.0)
+    check = stable0 & np.isfinite(first) & ~unsure
+    settled = ~stable0
+    if check.any():
+        rows = np.flatnonzero(check)
+        inside = margin(first[rows] * (1.0 - BOUND_RTOL), rows)
+        outside = margin(first[rows] * (1.0 + BOUND_RTOL), rows)
+        settled[rows] = (inside < -_CLEAR) & (outside > _CLEAR)
+    return g_max, settled
