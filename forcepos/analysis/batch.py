@@ -70,10 +70,12 @@ def force_gain_bounds(
     - each bound certified: stable at ``g_max (1 - BOUND_RTOL)``, unstable at
       ``g_max (1 + BOUND_RTOL)`` by the loop's eigenvalues, clear of rounding.
 
-    Rows the batch cannot settle (invalid or near-repeated poles, a placement or a bound it
-    cannot verify, a loop stable for every ``g``, ``integrator="analog"``, which has no closed
-    form, or ``k_E = 0``) are computed one by one by the single-design functions; a
-    ``ValueError`` there becomes that row's reason and its bound 0.
+    Designs the batch cannot verify (invalid or near-repeated poles, a placement it cannot
+    confirm) are designed one by one by :func:`~forcepos.design_position_controller` (a
+    ``ValueError`` there becomes that row's reason and its bound 0), their bounds still batched;
+    bounds it cannot settle (a loop stable for every ``g``, a crossing it cannot certify,
+    ``integrator="analog"``, which has no closed form, or ``k_E = 0``) are computed one by one
+    by :func:`~forcepos.analysis.force_gain_bound`.
 
     Parameters
     ----------
@@ -114,6 +116,12 @@ def force_gain_bounds(
     single = np.ones(n, dtype=bool)
     if n and k_E > 0 and integrator == "forward":
         gains, ok = _designs(plant, poles, k_E)
+        for i in np.flatnonzero(~ok):  # the design's own checks; its bound still batched
+            try:
+                gains[i] = design_position_controller(plant, poles[i]).gains
+                ok[i] = True
+            except ValueError as err:
+                why[i], single[i] = str(err), False
         rows = np.flatnonzero(ok)
         if rows.size:
             bound, settled = (_continuous if T is None else _sampled)(
@@ -377,7 +385,7 @@ def _sampled(plant, gains, k_E, T, delay):
     return _settle(first, stable0, unsure, lambda g, rows: radius(g, rows) - 1.0)
 
 
-def _polish(M0, dM, g, near, steps=4):
+def _polish(M0, dM, g, near, steps=3):
     """Newton's method on ``log|lam(g)| = 0`` for the eigenvalue of ``M0 + g dM`` nearest
     ``near``, every row at once (:func:`forcepos.analysis.bounds._polish_on_eigenvalue`):
     ``d lam/dg = u^H dM v`` with the left eigenvectors ``u^H`` the rows of ``V^-1``."""
