@@ -22,11 +22,11 @@ N_SINGLE = 200
 K_E = 1e5
 
 
-def single_loop(plant, poles, **kw):
+def single_loop(plant, poles, design_period=None, **kw):
     out = np.zeros(len(poles))
     for i, p in enumerate(poles):
         try:
-            ctl = forcepos.design_position_controller(plant, p)
+            ctl = forcepos.design_position_controller(plant, p, T=design_period)
             out[i] = forcepos.force_gain_bound(ctl, K_E, **kw).g_max
         except ValueError:
             out[i] = 0.0
@@ -40,6 +40,7 @@ def main():
         ("continuous", {}, 10_000),
         ("sampled, T = 10 ms", {"T": paper.T}, 2_000),
         ("sampled, T = 10 ms, delay = 1", {"T": paper.T, "delay": 1}, 2_000),
+        ("discrete design, T = 10 ms", {"T": paper.T, "design_period": paper.T}, 2_000),
     ]
     print(f"N = {N} random pole sets, k_E = {K_E:g} N/m; baseline: {N_SINGLE} single designs")
     print(

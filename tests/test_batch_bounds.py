@@ -51,6 +51,27 @@ def test_batched_bounds_equal_the_single_designs(k_E, period, pairs):
     assert not np.any(np.isnan(g))
 
 
+@pytest.mark.parametrize("k_E", [1e3, 1e5])
+def test_batched_bounds_of_discrete_designs_equal_the_single_designs(k_E):
+    poles = random_poles(30, seed=3 + int(k_E), pairs=True)
+    poles[:2] = [paper.POLE_SETS[1], paper.POLE_SETS[2]]
+    kw = {"T": paper.T, "delay": 1}
+    g, why = force_gain_bounds(PLANT, poles, k_E, design_period=paper.T, reasons=True, **kw)
+    expected = []
+    for p in poles:
+        try:
+            ctl = design_position_controller(PLANT, p, T=paper.T)
+            b = force_gain_bound(ctl, k_E, **kw)
+            expected.append((b.g_max, "" if b.stable_at_zero else UNSTABLE_AT_ZERO))
+        except ValueError as err:
+            expected.append((0.0, str(err)))
+    np.testing.assert_allclose(g, [e[0] for e in expected], rtol=1e-9, atol=0.0)
+    assert why.tolist() == [e[1] for e in expected]
+    assert g[0] == 0.0 and g[1] > 0.0  # set 1 designed at 10 ms is unstable in contact
+    with pytest.warns(forcepos.ControllerPeriodWarning, match="run at T = 0.02 s"):
+        force_gain_bounds(PLANT, poles[:3], k_E, T=0.02, design_period=paper.T)
+
+
 def test_the_reports_bounds_come_out_of_the_batch():
     # report, section 5: max k_f k_E = 16, 185, 2041 (set 1) and 79, 1981, 27540 (set 2), truncated
     poles = np.array([paper.POLE_SETS[1], paper.POLE_SETS[2]], dtype=float)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 
 import numpy as np
 
@@ -11,7 +12,9 @@ from .._assign import match_roots
 from .._checks import check_integer, check_plant
 from ..design import (
     N_GAINS,
+    ControllerPeriodWarning,
     PositionController,
+    check_design_period,
     check_pole_sets,
     design_gains,
     design_position_controller,
@@ -46,13 +49,15 @@ def force_gain_bounds(
     T: float | None = None,
     delay: int = 0,
     integrator="forward",
+    design_period: float | None = None,
     reasons: bool = False,
 ):
     """The exact bound ``g_max = max k_f k_E`` of many position designs, vectorized.
 
-    Row ``i`` is ``force_gain_bound(design_position_controller(plant, poles[i]), k_E, T=T,
-    delay=delay, integrator=integrator).g_max`` (to rounding: ``tests/test_batch_bounds.py``
-    checks 1e-9 relative), computed for all rows at once from the loop's structure:
+    Row ``i`` is ``force_gain_bound(design_position_controller(plant, poles[i],
+    T=design_period), k_E, T=T, delay=delay, integrator=integrator).g_max`` (to rounding:
+    ``tests/test_batch_bounds.py`` checks 1e-9 relative), computed for all rows at once from the
+    loop's structure:
 
     - the gains by the design's coefficient matching, one factorization for every row
       (:func:`forcepos.design.design_gains`), verified on the free-motion closed-loop matrix
@@ -90,6 +95,11 @@ def force_gain_bounds(
         Whole samples of computation delay (needs ``T``), as :class:`forcepos.Loop`.
     integrator : {"forward", "analog"}
         As :func:`~forcepos.analysis.force_gain_bound`.
+    design_period : float or None
+        ``None`` (default): the report's continuous-time design; a period (s): the
+        discrete-time design for it (:func:`~forcepos.design_position_controller` with ``T``,
+        verified on the free-motion sample matrix). A period other than ``T`` warns once
+        (:class:`~forcepos.design.ControllerPeriodWarning`).
     reasons : bool
         Also return why each row's bound is what it is.
 
@@ -110,15 +120,19 @@ def force_gain_bounds(
     check_envelope("delay", delay)
     if delay and T is None:
         raise ValueError(f"delay = {delay} samples applies to a sampled controller only; give T")
+    if design_period is not None:
+        design_period = check_envelope("T", design_period, name="design_period")
+        zero = np.zeros(N_GAINS)
+        check_design_period(PositionController(plant, zero, zero, T=design_period), T)
     n = len(poles)
     g_max = np.zeros(n)
     why = np.full(n, "", dtype=object)
     single = np.ones(n, dtype=bool)
     if n and k_E > 0 and integrator == "forward":
-        gains, ok = _designs(plant, poles, k_E)
+        gains, ok = _designs(plant, poles, k_E, design_period)
         for i in np.flatnonzero(~ok):  # the design's own checks; its bound still batched
             try:
-                gains[i] = design_position_controller(plant, poles[i]).gains
+                gains[i] = design_position_controller(plant, poles[i], T=design_period).gains
                 ok[i] = True
             except ValueError as err:
                 why[i], single[i] = str(err), False
@@ -131,7 +145,7 @@ def force_gain_bounds(
             why[rows[settled & (bound == 0.0)]] = UNSTABLE_AT_ZERO
             single[rows[settled]] = False
     for i in np.flatnonzero(single):
-        g_max[i], why[i] = _one(plant, poles[i], k_E, T, delay, integrator)
+        g_max[i], why[i] = _one(plant, poles[i], k_E, T, delay, integrator, design_period)
     return (g_max, why.astype(str)) if reasons else g_max
 
 
@@ -141,31 +155,40 @@ def analog_gain_bound(plant, poles, k_E: float, *, reasons: bool = False):
     return force_gain_bounds(plant, poles, k_E, reasons=reasons)
 
 
-def _one(plant, poles, k_E, T, delay, integrator):
+def _one(plant, poles, k_E, T, delay, integrator, design_period):
     """``(g_max, reason)`` of one row by the single-design functions."""
     try:
-        ctl = design_position_controller(plant, poles)
-        b = force_gain_bound(ctl, k_E, T=T, integrator=integrator, delay=delay)
+        ctl = design_position_controller(plant, poles, T=design_period)
+        with warnings.catch_warnings():  # warned once for the batch
+            warnings.simplefilter("ignore", ControllerPeriodWarning)
+            b = force_gain_bound(ctl, k_E, T=T, integrator=integrator, delay=delay)
     except ValueError as err:
         return 0.0, str(err)
     return b.g_max, ("" if b.stable_at_zero else UNSTABLE_AT_ZERO)
 
 
 # ----------------------------------------------------------------------------- the loop's terms
+# The gain vectors the affine views are read at: _GAIN_STEP times the unit vectors, of the
+# size of the designs' gains, so that the differences of the views keep their digits (a view at
+# a unit gain differs from the one at zero by a few parts in 1e4 of its entries).
+_GAIN_STEP = 1e3
+
+
 def _unit_loops(plant, k_E, T=None, delay=0):
-    """The report's loop at the zero gains and at each unit gain vector (poles irrelevant)."""
+    """The report's loop at the zero gains and at ``_GAIN_STEP`` times each unit gain vector
+    (the poles are irrelevant)."""
     zero = np.zeros(N_GAINS)
     return [
         Loop(PositionController(plant, zero, g), k_E=k_E, T=T, delay=delay)
-        for g in (zero, *np.eye(N_GAINS))
+        for g in (zero, *(_GAIN_STEP * np.eye(N_GAINS)))
     ]
 
 
 def _affine(views):
     """``(value at 0, change per unit gain)`` of a view affine in the gains: ``views[0]`` at the
-    zero gains, ``views[1:]`` at the unit gain vectors (arrays of one shape)."""
+    zero gains, ``views[1:]`` at the gain vectors of :func:`_unit_loops` (arrays of one shape)."""
     base = np.asarray(views[0])
-    return base, np.array([np.asarray(v) - base for v in views[1:]])
+    return base, np.array([(np.asarray(v) - base) / _GAIN_STEP for v in views[1:]])
 
 
 def _combine(terms, gains):
@@ -183,6 +206,13 @@ def _padded(polys):
 def _free_terms(plant, k_E):
     """The free-motion closed-loop matrix, affine in the gains (its eigenvalues: the design's)."""
     return _affine([lp.closed_loop_matrix(contact=False) for lp in _unit_loops(plant, k_E)])
+
+
+@functools.lru_cache(maxsize=32)
+def _free_sample_terms(plant, T):
+    """The free-motion sample matrix (:func:`forcepos.design.free_motion_sample_matrix`), affine
+    in the gains (its eigenvalues: the discrete-time design's ``exp(p T)``)."""
+    return _affine([lp.sample_matrix(contact=False) for lp in _unit_loops(plant, 0.0, T)])
 
 
 @functools.lru_cache(maxsize=32)
@@ -210,9 +240,11 @@ def _sample_terms(plant, k_E, T, delay):
 
 
 # ----------------------------------------------------------------------------- the designs
-def _designs(plant, poles, k_E):
+def _designs(plant, poles, k_E, design_period=None):
     """Gains of every row and which rows the batch verified (valid poles, placed to
-    ``_BATCH_PLACEMENT_RTOL``, not near-repeated); the others go one by one."""
+    ``_BATCH_PLACEMENT_RTOL``, not near-repeated); the others go one by one. With
+    ``design_period``: the discrete-time designs, verified on the delta form ``(M - I)/T`` of
+    the free-motion sample matrix against ``(exp(p T) - 1)/T``, as the design does."""
     p = poles.astype(complex)
     mag = np.abs(p)
     envelope = ENVELOPE["pole"]
@@ -227,14 +259,23 @@ def _designs(plant, poles, k_E):
     gap = np.where(np.eye(N_GAINS, dtype=bool), np.inf, np.abs(p[:, :, None] - p[:, None, :]))
     scale = np.maximum(mag[:, :, None], mag[:, None, :])
     ok &= np.all(gap > _NEAR_REPEATED * scale, axis=(1, 2))
+    Tp = design_period
+    if Tp is not None:  # inside the Nyquist band, exp(p T) resolved inside the unit circle
+        ok &= np.all((np.abs(p.imag) * Tp < math.pi) & (np.exp(p.real * Tp) < 1.0), axis=1)
     gains = np.zeros((len(p), N_GAINS))
     if not ok.any():
         return gains, ok
-    gains[ok] = design_gains(plant, p[ok])
-    eig = np.linalg.eigvals(_combine(_free_terms(plant, k_E), gains[ok]))
-    best, _ = match_roots(p[ok], eig)
+    gains[ok] = design_gains(plant, p[ok], T=Tp)
+    if Tp is None:
+        target = p[ok]
+        matrices = _combine(_free_terms(plant, k_E), gains[ok])
+    else:
+        target = np.expm1(p[ok] * Tp) / Tp
+        matrices = (_combine(_free_sample_terms(plant, Tp), gains[ok]) - np.eye(N_GAINS)) / Tp
+    eig = np.linalg.eigvals(matrices)
+    best, _ = match_roots(target, eig)
     eig = np.take_along_axis(eig, best, axis=1)
-    deviation = np.max(np.abs(eig - p[ok]) / np.maximum(1.0, mag[ok]), axis=1)
+    deviation = np.max(np.abs(eig - target) / np.maximum(1.0, np.abs(target)), axis=1)
     ok[np.flatnonzero(ok)[~(deviation <= _BATCH_PLACEMENT_RTOL)]] = False
     return gains, ok
 
