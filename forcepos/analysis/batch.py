@@ -220,13 +220,8 @@ def _polynomial_terms(plant, k_E):
     """``P`` and ``N`` of ``P(s) + g N(s)`` (:meth:`forcepos.Loop.polynomials`), affine in the
     gains (``P`` through the position loop, ``N`` through the command path ``k5``)."""
     polys = [lp.polynomials() for lp in _unit_loops(plant, k_E)]
-    P = _padded([p.P for p in polys])
-    N = _padded([p.N for p in polys])
-    width = max(len(P[0]), len(N[0]))
-    return (
-        _affine([np.concatenate([np.zeros(width - len(p)), p]) for p in P]),
-        _affine([np.concatenate([np.zeros(width - len(p)), p]) for p in N]),
-    )
+    both = _padded([p.P for p in polys] + [p.N for p in polys])  # one width for P and N
+    return _affine(both[: len(polys)]), _affine(both[len(polys) :])
 
 
 @functools.lru_cache(maxsize=32)
@@ -388,25 +383,46 @@ def _continuous(plant, gains, k_E, T, delay):
         r = _roots(P[rows] + g[:, None] * N[rows])
         return np.max(r.real, axis=1) / np.maximum(1.0, np.max(np.abs(r), axis=1))
 
-    stable0 = margin(np.zeros(len(P))) < 0.0
-    cand, _, unsure = _axis_crossings(P, N)
-    _, first = _first_crossing(cand)
-    return _settle(first, stable0, unsure, margin)
+    margin0 = margin(np.zeros(len(P)))
+    first, unsure, live = _unsettled(margin0)
+    if live.size:  # the crossings of the loops stable at g = 0 only
+        cand, _, unsure[live] = _axis_crossings(P[live], N[live])
+        first[live] = _first_crossing(cand)[1]
+    return _settle(first, margin0, unsure, margin)
+
+
+def _unsettled(margin0):
+    """``(first, unsure, live)``: no crossing yet, nothing unsure, and the rows clearly stable
+    at ``g = 0``, whose crossings are sought."""
+    n = len(margin0)
+    return np.full(n, np.inf), np.zeros(n, dtype=bool), np.flatnonzero(margin0 < -_CLEAR)
 
 
 def _sampled(plant, gains, k_E, T, delay):
     """Bounds of the forward-rectangle sampled loops: ``(g_max, settled)``."""
     M0_terms, dM_terms = _sample_terms(plant, k_E, T, delay)
     M0, dM = _combine(M0_terms, gains), _combine(dM_terms, gains)
-    eye = np.eye(M0.shape[1])
 
     def radius(g, rows=slice(None)):
         return np.max(np.abs(np.linalg.eigvals(M0[rows] + g[:, None, None] * dM[rows])), axis=1)
 
-    stable0 = radius(np.zeros(len(M0))) < 1.0
-    # the Tustin polynomials (forcepos.analysis.bounds.tustin_polynomial) of M0 and M0 + dM
-    Q = []
-    dets = []
+    margin0 = radius(np.zeros(len(M0))) - 1.0
+    first, unsure, live = _unsettled(margin0)
+    if live.size:  # the crossings of the loops stable at g = 0 only
+        first[live], unsure[live] = _unit_circle_crossing(M0[live], dM[live], T)
+    return _settle(first, margin0, unsure, lambda g, rows: radius(g, rows) - 1.0)
+
+
+def _unit_circle_crossing(M0, dM, T):
+    """Each row's first positive ``g`` where ``M0 + g dM`` has an eigenvalue on the unit circle,
+    polished on that eigenvalue (``inf`` if none), and whether its polynomial was unsure.
+
+    :func:`forcepos.analysis.bounds.unit_circle_crossings` for many rows: the Tustin
+    polynomials of ``M0`` and ``M0 + dM`` (:func:`~forcepos.analysis.bounds.tustin_polynomial`)
+    and ``z = -1`` where ``det(I + M(g)) = 0``.
+    """
+    eye = np.eye(M0.shape[1])
+    Q, dets = [], []
     for M in (M0, M0 + dM):
         W = np.linalg.solve(eye + M, M - eye) * (2.0 / T)
         det = np.linalg.det(eye + M)
@@ -419,11 +435,10 @@ def _sampled(plant, gains, k_E, T, delay):
     cand = np.column_stack([cand, g_pi])
     theta = np.column_stack([theta, np.full(len(M0), math.pi)])
     j, first = _first_crossing(cand)
-    finite = np.isfinite(first)
-    if finite.any():
-        rows = np.flatnonzero(finite)
+    rows = np.flatnonzero(np.isfinite(first))
+    if rows.size:
         first[rows] = _polish(M0[rows], dM[rows], first[rows], np.exp(1j * theta[rows, j[rows]]))
-    return _settle(first, stable0, unsure, lambda g, rows: radius(g, rows) - 1.0)
+    return first, unsure
 
 
 def _polish(M0, dM, g, near, steps=3):
@@ -446,14 +461,16 @@ def _polish(M0, dM, g, near, steps=3):
     return np.where(np.isfinite(g) & (g > 0), g, start)
 
 
-def _settle(first, stable0, unsure, margin):
-    """``(g_max, settled)``: 0 where unstable at ``g = 0``; the first crossing where the margin
-    is clearly negative just below it and clearly positive just above it (the certification of
-    :func:`~forcepos.analysis.force_gain_bound` at :data:`~forcepos.envelope.BOUND_RTOL`); the
-    rest (no crossing, an unclear margin, an unsure polynomial) is left unsettled."""
+def _settle(first, margin0, unsure, margin):
+    """``(g_max, settled)``: 0 where clearly unstable at ``g = 0`` (``margin0 > 0``); the first
+    crossing where the margin is clearly negative just below it and clearly positive just above
+    it (the certification of :func:`~forcepos.analysis.force_gain_bound` at
+    :data:`~forcepos.envelope.BOUND_RTOL`); the rest (no crossing, a margin within rounding of
+    0, an unsure polynomial) is left unsettled."""
+    stable0 = margin0 < 0.0
     g_max = np.where(stable0, first, 0.0)
-    check = stable0 & np.isfinite(first) & ~unsure
-    settled = ~stable0
+    check = (margin0 < -_CLEAR) & np.isfinite(first) & ~unsure
+    settled = margin0 > _CLEAR
     if check.any():
         rows = np.flatnonzero(check)
         inside = margin(first[rows] * (1.0 - BOUND_RTOL), rows)
