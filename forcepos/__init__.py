@@ -19,8 +19,10 @@ from .analysis import (
     RootLocus,
     SteadyState,
     Verdict,
+    analog_gain_bound,
     contact_equilibrium,
     force_gain_bound,
+    force_gain_bounds,
     force_loop_margins,
     force_loop_poles,
     force_loop_polynomials,
@@ -45,7 +47,13 @@ from .analysis import (
     stability,
     steady_state,
 )
-from .design import PositionController, closed_loop_polynomial, design_position_controller
+from .design import (
+    ControllerPeriodWarning,
+    PositionController,
+    closed_loop_polynomial,
+    design_gains,
+    design_position_controller,
+)
 from .loop import HybridLoop, Loop
 from .model import Plant
 from .observer import Observer, design_observer
@@ -64,6 +72,7 @@ __all__ = [
     "Plant",
     "PositionController",
     "design_position_controller",
+    "ControllerPeriodWarning",
     "closed_loop_polynomial",
     "Gp",
     "Go",
@@ -77,6 +86,9 @@ __all__ = [
     "BoundPrecisionError",
     "force_gain_bound",
     "max_force_gain",
+    "force_gain_bounds",
+    "analog_gain_bound",
+    "design_gains",
     "Verdict",
     "stability",
     "RootLocus",

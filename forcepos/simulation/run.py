@@ -10,6 +10,7 @@ import numpy as np
 
 from .._checks import check_array_finite, check_positive, check_real
 from ..analysis.verdict import loop_verdict
+from ..design import check_design_period
 from ..loop import HybridLoop, Loop, check_loop_options
 from ..parts import ESTIMATES
 from .result import SimulationResult
@@ -160,6 +161,8 @@ def simulate(
         The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`: ``k_i`` (integral force
         gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples), ``f_res`` (N),
         ``sensor`` (``"tip"``, ``"wrist"``), ``observer``; see :class:`forcepos.Loop`.
+        ``delay=d`` (needs ``T``; refused with ``T=None``): the command computed from the
+        samples at ``t_k`` is applied over ``[t_(k+d), t_(k+d+1))``, one state per sample.
 
     Returns
     -------
@@ -182,6 +185,7 @@ def simulate(
     setting = {"k_E": k_E, "k_f": k_f, "x_E": x_E, "x_d": x_d, "f_d": f_d, "T": T}
     check_loop_options(options)
     loop = Loop(ctl, **setting, integrator=integrator, output_step=step, **options)
+    check_design_period(ctl, loop.T)
     return simulate_loop(loop, t_end=t_end, x0=x0)
 
 
