@@ -272,7 +272,14 @@ class MonteCarloResult:
         return self._summary
 
     def summary_table(self, title: str = "") -> Table:
-        """The summary as a :class:`forcepos.Table`: bouncing probability, quantiles, CIs."""
+        """The summary as a :class:`forcepos.Table`: bouncing probability, quantiles, CIs.
+
+        Forces are shown to 1e-6 N and 2 significant digits.
+
+        Parameters
+        ----------
+        title : str
+        """
         s = self.summary
         lo, hi = s.p_bouncing_ci
         rows = [
@@ -299,11 +306,13 @@ class MonteCarloResult:
 
 
 def _fmt(x: float) -> str:
+    """A force (N) to 1e-6 N and 2 significant digits: what a table can show on any machine
+    (a settled run's error of 1e-14 N is rounding, and shows as 0)."""
     if math.isnan(x):
         return "n/a"
     if math.isinf(x):
         return "-inf" if x < 0 else "inf"
-    return f"{x:.3g}"
+    return f"{round(x, 6) + 0.0:.2g}"
 
 
 class MonteCarloFailure(ChunkFailure):
@@ -395,10 +404,13 @@ def monte_carlo(
     """``n`` exact runs of the combined loop with uncertain parameters, tabulated.
 
     Each of ``k_E, k_f, x_E, x_d, f_d`` is the scenario's value (``None``), a fixed number, a
-    range ``(lo, hi)`` drawn at random, or an array of ``n`` values, one per run. Ranges are
-    drawn from ``numpy.random.default_rng(seed)``, all ``n`` values up front, parameter after
-    parameter in the order of :data:`UNCERTAIN`: stiffness and gain (``k_E``, ``k_f``)
-    log-uniformly (``log x`` uniform in ``[log lo, log hi]``), positions and force uniformly.
+    range ``(lo, hi)`` drawn at random, or an array of ``n`` values, one per run. All ``n``
+    values of a range are drawn up front, each parameter from its own stream: the i-th child of
+    ``numpy.random.SeedSequence(seed).spawn(5)``, i its place in :data:`UNCERTAIN`, through
+    ``numpy.random.default_rng``. Stiffness and gain (``k_E``, ``k_f``) are drawn
+    log-uniformly (``lo (hi/lo)**u``, i.e. ``log x`` uniform in ``[log lo, log hi]``),
+    positions and force uniformly (``lo + (hi - lo) u``), ``u`` the stream's ``random(n)``.
+    So the first ``m`` runs of a Monte Carlo are those of the same one with ``n = m``.
     The runs are :func:`forcepos.simulate_batch` in chunks through
     :func:`forcepos.parallel.map_chunks`; a run's numbers do not depend on the chunk it is in,
     so the same seed gives the same table whatever the executor and ``chunk_size``.
@@ -464,7 +476,9 @@ def monte_carlo(
     seed = check_integer("seed", seed, minimum=0)
     base = _scenario_values(scenario)
     given = {"k_E": k_E, "k_f": k_f, "x_E": x_E, "x_d": x_d, "f_d": f_d}
-    rng = np.random.default_rng(seed)
+    # one stream per parameter (SeedSequence spawn): the draws of n runs are the first n of any
+    # larger Monte Carlo with the same seed, and drawing one parameter leaves the others' alone
+    streams = dict(zip(UNCERTAIN, np.random.SeedSequence(seed).spawn(len(UNCERTAIN))))
     columns, drawn = {}, []
     for name in UNCERTAIN:
         value = given[name] if given[name] is not None else base.get(name)
@@ -472,7 +486,7 @@ def monte_carlo(
             raise ValueError(f"{name} is needed: give it, or a scenario that has it")
         if _is_range(value):
             lo, hi = _check_range(name, value)
-            columns[name] = _draw(rng, name, lo, hi, n)
+            columns[name] = _draw(np.random.default_rng(streams[name]), name, lo, hi, n)
             drawn.append(name)
         elif np.ndim(value) == 0:
             columns[name] = check_real(name, value)

@@ -39,10 +39,13 @@ def test_the_table_has_one_row_per_run_with_the_drawn_parameters(serial):
     assert serial.drawn == ("k_E", "x_E")
     assert t["k_E"].between(1e4, 1e7).all() and t["x_E"].between(0.199, 0.201).all()
     assert (t["k_f"] == 0.02).all() and (t["x_d"] == 0.202).all()
-    # log-uniform k_E, uniform x_E: the draws are numpy's, in the documented order
-    u = np.random.default_rng(13).random((2, 24))
-    np.testing.assert_allclose(t["k_E"], 1e4 * 1e3 ** u[0], rtol=1e-15)
-    np.testing.assert_allclose(t["x_E"], 0.199 + 0.002 * u[1], rtol=1e-15)
+    # log-uniform k_E, uniform x_E: the draws are numpy's, one stream per parameter
+    streams = np.random.SeedSequence(13).spawn(5)  # k_E, k_f, x_E, x_d, f_d
+    u_k = np.random.default_rng(streams[0]).random(24)
+    u_x = np.random.default_rng(streams[2]).random(24)
+    np.testing.assert_allclose(t["k_E"], 1e4 * 1e3**u_k, rtol=1e-15)
+    np.testing.assert_allclose(t["x_E"], 0.199 + 0.002 * u_x, rtol=1e-15)
+    assert stats.kstest(np.log10(t["k_E"]), stats.uniform(4, 3).cdf).pvalue > 0.01
     for col in ("settled", "bouncing", "final_force_error", "peak_force", "contact_count"):
         assert col in t.columns
     assert 0 < t["bouncing"].sum() < 24  # both kinds of run: the check below is not vacuous
@@ -73,6 +76,10 @@ def test_a_dask_cluster_gives_the_same_table(serial):
     ):
         out = run(executor=client.get_executor(), chunk_size=6)
     pd.testing.assert_frame_equal(out.table, serial.table)
+
+
+def test_fewer_runs_are_the_first_rows_of_more(serial):
+    pd.testing.assert_frame_equal(run(n=9).table, serial.table.iloc[:9])
 
 
 def test_another_seed_draws_other_parameters(serial):
