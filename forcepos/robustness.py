@@ -24,6 +24,7 @@ __all__ = [
     "bouncing_map",
     "BouncingMap",
     "wilson_interval",
+    "format_force",
     "quantile_interval",
     "UNCERTAIN",
     "LOG_UNIFORM",
@@ -292,11 +293,26 @@ class MonteCarloResult:
             rows.append(
                 [
                     f"final force error, {est.q:.0%} quantile (N)",
-                    _fmt(est.value),
-                    f"{_fmt(est.low)} to {_fmt(est.high)}",
+                    format_force(est.value),
+                    f"{format_force(est.low)} to {format_force(est.high)}",
                 ]
             )
         return Table(["quantity", "estimate", "95 % CI"], rows, title=title)
+
+    def first(self, m: int) -> MonteCarloResult:
+        """The first ``m`` runs: the Monte Carlo of the same seed and settings with ``n = m``.
+
+        Parameters
+        ----------
+        m : int
+            1 <= m <= the number of runs.
+        """
+        m = check_integer("m", m, minimum=1)
+        if m > len(self):
+            raise ValueError(f"m must be <= {len(self)} (the runs there are); got {m}")
+        return MonteCarloResult(
+            self.table.iloc[:m].copy(), drawn=self.drawn, seed=self.seed, settings=self.settings
+        )
 
     def __len__(self) -> int:
         return len(self.table)
@@ -305,9 +321,15 @@ class MonteCarloResult:
         return f"MonteCarloResult({len(self)} runs, drawn {', '.join(self.drawn) or 'nothing'})"
 
 
-def _fmt(x: float) -> str:
+def format_force(x: float) -> str:
     """A force (N) to 1e-6 N and 2 significant digits: what a table can show on any machine
-    (a settled run's error of 1e-14 N is rounding, and shows as 0)."""
+    (a settled run's error of 1e-14 N is rounding, and shows as 0); ``n/a`` for NaN.
+
+    Parameters
+    ----------
+    x : float
+        Force (N).
+    """
     if math.isnan(x):
         return "n/a"
     if math.isinf(x):

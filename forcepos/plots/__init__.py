@@ -6,14 +6,16 @@
 # impact: the first contact's force pulse, contact events per second over a long run.
 # Every public name of these modules is re-exported here.
 
-# extensions: section IV's (k_f, k_i) region, runs against their rest state, the wrist's forces.
-from . import design, extensions, figure, frequency, impact, planes, time_response
+# extensions: section IV's (k_f, k_i) region, runs against their rest state, the wrist's forces;
+# robustness: Monte Carlo histograms and maps of the bouncing probability over (k_f, k_E).
+from . import design, extensions, figure, frequency, impact, planes, robustness, time_response
 from .design import *  # noqa: F403
 from .extensions import *  # noqa: F403
 from .figure import *  # noqa: F403
 from .frequency import *  # noqa: F403
 from .impact import *  # noqa: F403
 from .planes import *  # noqa: F403
+from .robustness import *  # noqa: F403
 from .time_response import *  # noqa: F403
 
 __all__ = [
@@ -24,4 +26,5 @@ __all__ = [
     *frequency.__all__,
     *impact.__all__,
     *extensions.__all__,
+    *robustness.__all__,
 ]

@@ -1,0 +1,279 @@
+"""The robustness explorer: Monte Carlo runs over uncertain barriers, the bouncing probability and the force-error histogram live."""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import ipywidgets as widgets
+
+from .. import paper, plots
+from .._checks import check_integer
+from ..analysis import stability
+from ..robustness import MonteCarloResult, format_force, monte_carlo
+from .base import Explorer, State
+from .controls import K_F_RANGE, check_range, dropdown, linear_slider, log_slider
+
+__all__ = ["RobustnessExplorer", "K_E_UNCERTAINTY_RANGE", "X_E_SPREAD_RANGE", "N_RANGE"]
+
+#: Range of the sliders bounding the uncertain barrier stiffness ``k_E`` (N/m).
+K_E_UNCERTAINTY_RANGE = (1e2, 1e8)
+#: Range of the slider of the barrier's uncertainty ``x_E +- spread`` (m; the slider shows mm).
+X_E_SPREAD_RANGE = (0.0, 5e-3)
+#: Range of the runs slider.
+N_RANGE = (10, 1000)
+#: Range of the run-length slider (s).
+RUN_RANGE = (3.0, 30.0)
+
+_CACHED_SETTINGS = 16
+
+_LABELS = {
+    "k_E_low": "k_E low (N/m)",
+    "k_E_high": "k_E high (N/m)",
+    "x_E_spread": "±x_E (mm)",
+    "n": "runs",
+    "t_end": "run (s)",
+}
+
+
+@dataclass(kw_only=True)
+class _RobustnessState(State):
+    pole_set: int
+    k_E_range: tuple
+    x_E_spread: float
+    n: int
+    t_end: float
+    result: MonteCarloResult | None = None
+
+
+class RobustnessExplorer(Explorer):
+    """Monte Carlo runs of the combined loop over an uncertain barrier, its histograms live.
+
+    Each setting runs ``n`` exact simulations of the report's combined scenario (Figs. 8-10:
+    ``x_d = 0.202 m``, ``f_d = 0``, 10 ms) with ``k_E`` drawn log-uniformly in
+    ``[k_E low, k_E high]`` and ``x_E`` uniformly in ``0.2 m +- spread``
+    (:func:`forcepos.robustness.monte_carlo`, seed ``seed``). Left: the final force error of
+    the runs that stopped bouncing, with its 5/50/95 % quantiles; right: the runs by ``k_E``,
+    those still bouncing in the last second in red. The readout gives the probability of
+    sustained bouncing with its Wilson 95 % interval, the quantiles with their order-statistic
+    intervals, and the bound of the loop in contact at the stiffest barrier.
+
+    Results are cached by setting; the first ``m`` runs of a Monte Carlo are those of ``n =
+    m`` (one seeded stream per parameter), so lowering ``n`` is instant. The sliders update on
+    release (a setting of 1,000 runs takes seconds).
+
+    Parameters
+    ----------
+    pole_set : {1, 2}
+        The report's pole set of ``Gp(s)``.
+    k_f : float
+        Force-feedback gain (m/N), in :data:`K_F_RANGE`.
+    k_E_range : (float, float)
+        Bounds of the barrier stiffness (N/m), in :data:`K_E_UNCERTAINTY_RANGE`.
+    x_E_spread : float
+        Half-width of the barrier location's uncertainty (m), in :data:`X_E_SPREAD_RANGE`.
+    n : int
+        Runs, in :data:`N_RANGE`.
+    t_end : float
+        Length of each run (s), in :data:`RUN_RANGE`.
+    seed : int
+    figsize : (float, float)
+        Inches.
+
+    Notes
+    -----
+    See :class:`Explorer` for the attributes. ``controls``: ``pole_set``, ``k_f``,
+    ``k_E_low``, ``k_E_high``, ``x_E_spread`` (mm), ``n``, ``t_end``. ``state.result`` is the
+    :class:`~forcepos.robustness.MonteCarloResult` shown. ``artists``: ``"force_error"``
+    (:class:`~forcepos.plots.ForceErrorArtists`) and ``"stiffness"``
+    (:class:`~forcepos.plots.StiffnessArtists`). Readout spans: ``fp-p-bouncing``,
+    ``fp-quantiles``, ``fp-unstable`` besides the common ones.
+    """
+
+    _state_type = _RobustnessState
+
+    def __init__(
+        self,
+        pole_set: int = 1,
+        *,
+        k_f: float = 0.02,
+        k_E_range=(1e4, 1e7),
+        x_E_spread: float = 1e-3,
+        n: int = 200,
+        t_end: float = 10.0,
+        seed: int = 8,
+        figsize=(10.0, 4.2),
+    ):
+        super().__init__(paper.PLANT)
+        if pole_set not in paper.POLE_SETS or isinstance(pole_set, bool):
+            raise ValueError(f"pole_set must be 1 or 2; got {pole_set!r}")
+        k_f = check_range("k_f", k_f, *K_F_RANGE, "m/N")
+        lo, hi = (check_range("k_E_range", v, *K_E_UNCERTAINTY_RANGE, "N/m") for v in k_E_range)
+        x_E_spread = check_range("x_E_spread", x_E_spread, *X_E_SPREAD_RANGE, "m")
+        n = check_integer("n", n, minimum=N_RANGE[0])
+        if n > N_RANGE[1]:
+            raise ValueError(f"n must be an integer in [{N_RANGE[0]}, {N_RANGE[1]}]; got {n}")
+        if lo > hi:
+            raise ValueError(f"k_E_range must have low <= high (N/m); got ({lo!r}, {hi!r})")
+        t_end = check_range("t_end", t_end, *RUN_RANGE, "s")
+        self.seed = check_integer("seed", seed)
+        self.scenario = paper.FIG8
+        self._runs: OrderedDict = OrderedDict()  # setting -> its largest Monte Carlo so far
+
+        c = self.controls
+        c["pole_set"] = dropdown(
+            "pole_set", [("set #1", 1), ("set #2", 2)], pole_set, "the report's pole sets of Gp(s)"
+        )
+        c["k_f"] = log_slider(
+            "k_f", k_f, K_F_RANGE, "force-feedback gain k_f (m/N)", anchors=paper.K_F_VALUES
+        )
+        for key, value in (("k_E_low", lo), ("k_E_high", hi)):
+            c[key] = log_slider(
+                key,
+                value,
+                K_E_UNCERTAINTY_RANGE,
+                f"{key.replace('_', ' ')}: bound of the barrier stiffness drawn log-uniformly (N/m)",
+                anchors=(1e4, 1e7),
+                fmt=".3g",
+                step=0.1,
+            )
+        c["x_E_spread"] = linear_slider(
+            "x_E_spread",
+            round(x_E_spread * 1e3, 9),
+            tuple(1e3 * v for v in X_E_SPREAD_RANGE),
+            "mm",
+            "the barrier lies uniformly within x_E = 0.2 m +- this (mm)",
+            step=0.1,
+            fmt=".1f",
+        )
+        c["n"] = widgets.IntSlider(
+            value=n, min=N_RANGE[0], max=N_RANGE[1], step=10, tooltip="runs of the Monte Carlo"
+        )
+        c["t_end"] = linear_slider(
+            "t_end", t_end, RUN_RANGE, "s", "length of each run (s)", step=1.0, fmt=".0f"
+        )
+        for key, control in c.items():
+            control.description = _LABELS.get(key, control.description)
+            if hasattr(control, "continuous_update"):
+                control.continuous_update = False  # a setting is a batch of runs: on release
+
+        self.figure, axes = plots.new_figure(1, 2, figsize=figsize)
+        self.axes = tuple(axes)
+        state = self._compute()
+        self.artists = {
+            "force_error": plots.plot_force_error_histogram(axes[0], state.result),
+            "stiffness": plots.plot_bouncing_by_stiffness(axes[1], state.result),
+        }
+        self._verdict = plots.add_verdict(self.figure, "\n")
+        self._finish(state)
+
+    # -- settings ------------------------------------------------------------------------------
+    def _settings(self, cls=_RobustnessState, poles=None, **extra):
+        c = self.controls
+        pole_set = int(c["pole_set"].value)
+        k_E_range = (float(c["k_E_low"].value), float(c["k_E_high"].value))
+        return cls(
+            tuple(paper.POLE_SETS[pole_set]) if poles is None else poles,
+            k_E_range[1],  # the stiffest barrier: where the bound is tightest
+            float(c["k_f"].value),
+            paper.T,
+            pole_set=pole_set,
+            k_E_range=k_E_range,
+            x_E_spread=float(c["x_E_spread"].value) * 1e-3,
+            n=int(c["n"].value),
+            t_end=float(c["t_end"].value),
+            **extra,
+        )
+
+    def _preset_values(self, name, value) -> dict:
+        """No presets to load: ``pole_set`` selects the report's design itself."""
+        return {}
+
+    def _sync_controls(self):
+        """Nothing to keep in step: every control is independent."""
+
+    def _controls_box(self):
+        c = self.controls
+        return widgets.HBox(
+            [
+                widgets.VBox([c["pole_set"], c["k_f"], c["n"], c["t_end"]]),
+                widgets.VBox([c["k_E_low"], c["k_E_high"], c["x_E_spread"]]),
+            ],
+            layout={"flex_flow": "row wrap"},
+        )
+
+    # -- computing -----------------------------------------------------------------------------
+    def _monte_carlo(self, st) -> MonteCarloResult:
+        """The runs of a setting; a cached larger ``n`` of the same setting gives its first ``n``."""
+        key = (st.pole_set, st.k_f, st.k_E_range, st.x_E_spread, st.t_end)
+        cached = self._runs.get(key)
+        if cached is not None and len(cached) >= st.n:
+            self._runs.move_to_end(key)
+            return cached.first(st.n) if len(cached) > st.n else cached
+        spread, x_E = st.x_E_spread, self.scenario.x_E
+        result = monte_carlo(
+            st.ctl,
+            self.scenario,
+            n=st.n,
+            seed=self.seed,
+            k_f=st.k_f,
+            k_E=st.k_E_range,
+            x_E=(x_E - spread, x_E + spread),
+            t_end=st.t_end,
+            progress=False,
+        )
+        self._runs[key] = result
+        if len(self._runs) > _CACHED_SETTINGS:
+            self._runs.popitem(last=False)
+        return result
+
+    def _compute(self, poles=None) -> _RobustnessState:
+        st = self._settings(poles=poles)
+        st.ctl, st.error = self._design(st.poles)
+        if st.error is None:
+            st.bound, st.bound_sampled = self._bounds(st.poles, st.ctl, st.k_E, st.T)
+            st.verdict = stability(st.ctl, st.k_E, st.k_f, T=st.T)
+            st.result = self._monte_carlo(st)
+        return st
+
+    def _current_g(self) -> float:
+        return self._settings().g
+
+    # -- drawing -------------------------------------------------------------------------------
+    def _render(self, st: _RobustnessState):
+        lo, hi = st.k_E_range
+        head = (
+            f"set #{st.pole_set}, k_f = {st.k_f:.4g} m/N, k_E {lo:.3g} to {hi:.3g} N/m, "
+            f"x_E = 0.2 m ± {st.x_E_spread * 1e3:.2g} mm; {st.n} runs of {st.t_end:g} s"
+        )
+        if st.error:
+            self._show_failure(st.error, head)
+            return
+        plots.set_stale(self._stale_artists(), False)
+        plots.update_force_error_histogram(self.artists["force_error"], st.result)
+        plots.update_bouncing_by_stiffness(self.artists["stiffness"], st.result)
+        s = st.result.summary
+        low, high = s.p_bouncing_ci
+        self._say(head, s.describe(), ok=True if high < 0.05 else False if low > 0.5 else None)
+        quantiles = (
+            "; ".join(
+                f"{e.q:.0%}: {format_force(e.value)} N (95 % CI {format_force(e.low)} to "
+                f"{format_force(e.high)})"
+                for e in s.force_error
+            )
+            if s.quiet
+            else "none: every run still bouncing"
+        )
+        self._readout(
+            st,
+            [
+                *self._bound_rows(st),
+                ("bouncing", s.describe(), "fp-p-bouncing"),
+                (
+                    f"final force error, {s.quiet} runs that stopped bouncing",
+                    quantiles,
+                    "fp-quantiles",
+                ),
+                ("loop unstable in contact", f"{s.unstable} of {s.n} runs", "fp-unstable"),
+            ],
+        )
