@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import paper
+from . import paper, robustness
 from ._table import Table
 from .analysis import (
     bouncing,
@@ -236,6 +236,53 @@ def _pure_force() -> list[Finding]:
     ]
 
 
+def _robustness() -> list[Finding]:
+    cases = robustness.report_cases()
+    s = {label: result.summary for label, result in cases.items()}
+    label1, label2, label10, label20 = robustness.REPORT_CASES
+    k_f_max = [paper.bound(1, k_E, paper.T).k_f_max for k_E in (1e4, 1e7)]
+
+    def p(label):
+        lo, hi = s[label].p_bouncing_ci
+        return f"{s[label].p_bouncing:.3f} [{lo:.3f}, {hi:.3f}]"
+
+    def q(label):
+        est = s[label].force_error
+        return ", ".join(f"{robustness.format_force(e.value)}" for e in est) + " N"
+
+    n = s[label1].n
+    t_end = cases[label1].settings["t_end"]
+    return [
+        Finding(
+            "Over barriers of 1e4 to 1e7 N/m (log-uniform) and x_E +- 1 mm, pole set #1 at the "
+            "report's k_f = 0.02 m/N bounces for good on every barrier: its sampled loop is "
+            "unstable in contact on all of them",
+            f"P(sustained bouncing at {t_end - 1:g}-{t_end:g} s) = {p(label1)} (95 % CI, {n} "
+            f"runs); "
+            f"{s[label1].unstable} of {n} loops unstable; bound k_f < {k_f_max[0]:.4g} to "
+            f"{k_f_max[1]:.4g} m/N at 10 ms",
+            "08 · Robustness over an uncertain barrier",
+        ),
+        Finding(
+            "Pole set #2 at the same k_f stops bouncing on almost every barrier; the exceptions "
+            "are the stiffest ones, with a loop stable in contact",
+            f"P = {p(label2)}, {s[label2].unstable} loops unstable",
+            "08 · The distributions",
+        ),
+        Finding(
+            "At k_f = 0.002 m/N both pole sets stop bouncing on every barrier drawn",
+            f"set #1: P = {p(label10)}; set #2: P = {p(label20)}",
+            "08 · Robustness over an uncertain barrier",
+        ),
+        Finding(
+            "The runs that stopped bouncing end within 10 mN of eqs. (19)-(24) after 10 s "
+            "(5/50/95 % quantiles of f_e - f_ss)",
+            f"set #2, 0.02: {q(label2)}; set #1, 0.002: {q(label10)}; set #2, 0.002: {q(label20)}",
+            "08 · Robustness over an uncertain barrier",
+        ),
+    ]
+
+
 #: The findings by notebook: ``key -> (title, function returning the findings)``. A notebook
 #: of the series adds its entry here; :func:`table` shows one, the findings page all.
 SECTIONS = {
@@ -244,6 +291,7 @@ SECTIONS = {
     "03": ("The force loop in contact (notebook 3)", _constrained_motion),
     "04": ("Combined position/force control (notebook 4)", _combined),
     "05": ("Pure force control (notebook 5)", _pure_force),
+    "08": ("Robustness over an uncertain barrier (notebook 8)", _robustness),
 }
 
 

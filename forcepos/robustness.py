@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -30,6 +31,12 @@ __all__ = [
     "LOG_UNIFORM",
     "QUANTILES",
     "CONFIDENCE",
+    "UNCERTAIN_BARRIER",
+    "REPORT_CASES",
+    "report_cases",
+    "comparison_table",
+    "map_table",
+    "stiffness_split",
 ]
 
 #: The scenario parameters :func:`monte_carlo` can draw, in the order they are drawn.
@@ -701,3 +708,146 @@ def bouncing_map(
         n=n,
         result=result,
     )
+
+
+# ----------------------------------------------------------------------------- the study's cases
+#: The uncertain barrier of notebook 08: stiffness (N/m, log-uniform) and location (m, uniform,
+#: the report's 0.2 m +- 1 mm).
+UNCERTAIN_BARRIER = {"k_E": (1e4, 1e7), "x_E": (0.199, 0.201)}
+
+#: The report's combined scenarios at its two force gains, both pole sets: label -> (pole set,
+#: scenario, k_f in m/N).
+REPORT_CASES = {
+    "set #1, k_f = 0.02 (Fig. 8)": (1, "FIG8", 0.02),
+    "set #2, k_f = 0.02 (Fig. 9)": (2, "FIG9", 0.02),
+    "set #1, k_f = 0.002 (Fig. 10)": (1, "FIG10", 0.002),
+    "set #2, k_f = 0.002": (2, "FIG9", 0.002),
+}
+
+
+@functools.lru_cache(maxsize=8)
+def report_cases(n: int = 150, seed: int = 8, t_end: float = 10.0) -> dict:
+    """The Monte Carlo of each of :data:`REPORT_CASES` over :data:`UNCERTAIN_BARRIER` (cached).
+
+    Parameters
+    ----------
+    n : int
+        Runs per case.
+    seed : int
+        The same seed for every case (the same barriers).
+    t_end : float
+        Length of each run (s); sustained bouncing is judged over its last second.
+
+    Returns
+    -------
+    dict of str -> MonteCarloResult
+    """
+    from . import paper
+
+    return {
+        label: monte_carlo(
+            paper.controller(pole_set),
+            getattr(paper, scenario),
+            n=n,
+            seed=seed,
+            k_f=k_f,
+            t_end=t_end,
+            progress=False,
+            **UNCERTAIN_BARRIER,
+        )
+        for label, (pole_set, scenario, k_f) in REPORT_CASES.items()
+    }
+
+
+def comparison_table(results: Mapping, title: str = "") -> Table:
+    """Monte Carlo results side by side: bouncing probability and force-error quantiles, with CIs.
+
+    Parameters
+    ----------
+    results : mapping of str -> MonteCarloResult
+        Label -> result.
+    title : str
+
+    Returns
+    -------
+    Table
+        One row per result: runs, runs unstable in contact, P(sustained bouncing) with its
+        Wilson 95 % CI, the runs that stopped bouncing, and their final force error's 5, 50 and
+        95 % quantiles (N) with the order-statistic 95 % CIs.
+    """
+    rows = []
+    for label, result in results.items():
+        s = result.summary
+        lo, hi = s.p_bouncing_ci
+        quantiles = [
+            f"{format_force(e.value)} [{format_force(e.low)}, {format_force(e.high)}]"
+            for e in s.force_error
+        ]
+        rows.append(
+            [
+                label,
+                s.n,
+                s.unstable,
+                f"{s.p_bouncing:.3f} [{lo:.3f}, {hi:.3f}]",
+                s.quiet,
+                *quantiles,
+            ]
+        )
+    header = [
+        "case",
+        "runs",
+        "unstable in contact",
+        "P(sustained bouncing) [95 % CI]",
+        "stopped bouncing",
+        *(f"force error {q:.0%} (N) [95 % CI]" for q in QUANTILES),
+    ]
+    return Table(header, rows, title=title)
+
+
+def map_table(bmap: BouncingMap, title: str = "") -> Table:
+    """A :class:`BouncingMap` as a table: one row per ``k_f``, one column per ``k_E``.
+
+    Each cell is the bouncing probability; ``*`` marks a loop unstable in contact.
+
+    Parameters
+    ----------
+    bmap : BouncingMap
+    title : str
+    """
+    header = ["k_f (m/N) \\ k_E (N/m)", *(f"{k:.3g}" for k in bmap.k_E)]
+    rows = [
+        [f"{kf:.3g}", *(f"{p:.2f}{'' if ok else '*'}" for p, ok in zip(ps, stable))]
+        for kf, ps, stable in zip(bmap.k_f, bmap.p, bmap.stable)
+    ]
+    return Table(header, rows, title=title)
+
+
+def stiffness_split(results: Mapping, k_E: float = 1e6, title: str = "") -> Table:
+    """The bouncing probability below and above a barrier stiffness, per result, with CIs.
+
+    Parameters
+    ----------
+    results : mapping of str -> MonteCarloResult
+    k_E : float
+        Where to split (N/m).
+    title : str
+    """
+    k_E = check_real("k_E", k_E)
+    rows = []
+    for label, result in results.items():
+        t = result.table
+        row = [label]
+        for part in (t[t["k_E"] <= k_E], t[t["k_E"] > k_E]):
+            k, m = int(part["bouncing"].sum()), len(part)
+            if m:
+                lo, hi = wilson_interval(k, m)
+                row.append(f"{k / m:.3f} [{lo:.3f}, {hi:.3f}] ({k} of {m})")
+            else:
+                row.append("no runs")
+        rows.append(row)
+    header = [
+        "case",
+        f"P(bouncing), k_E <= {k_E:.3g} N/m [95 % CI]",
+        f"P(bouncing), k_E > {k_E:.3g} N/m [95 % CI]",
+    ]
+    return Table(header, rows, title=title)

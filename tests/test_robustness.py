@@ -266,3 +266,19 @@ def test_a_failing_chunk_is_named_and_the_finished_runs_are_kept(serial):
     assert "the 19 finished runs are in .partial" in str(err)
     kept = serial.table.drop(index=range(10, 15))
     pd.testing.assert_frame_equal(err.partial.table, kept)
+
+
+def test_the_findings_of_notebook_08_are_the_monte_carlo_numbers(monkeypatch):
+    from forcepos import findings, robustness
+
+    small = robustness.report_cases.__wrapped__(n=12, seed=8, t_end=5.0)
+    monkeypatch.setattr(robustness, "report_cases", lambda: small)
+    rows = findings.findings("08")
+    s = [r.summary for r in small.values()]
+    lo, hi = wilson_interval(s[0].bouncing, 12)
+    assert rows[0].numbers.startswith(
+        f"P(sustained bouncing at 4-5 s) = {s[0].p_bouncing:.3f} [{lo:.3f}, {hi:.3f}] "
+        "(95 % CI, 12 runs); 12 of 12 loops unstable; bound k_f < 0.01328 to 0.01395 m/N"
+    )
+    assert f"{s[1].unstable} loops unstable" in rows[1].numbers
+    assert s[0].unstable == 12 and s[1].unstable == 0  # set #1 at 0.02 m/N: above its bound

@@ -47,12 +47,15 @@ class ForceErrorArtists:
         Runs per bin of the final force error (mN).
     quantiles : dict of float -> Line2D
         Vertical lines at the quantiles of the summary (:data:`forcepos.robustness.QUANTILES`).
+    empty : Text
+        "every run still bouncing", shown when no run stopped bouncing.
     bins : int
     """
 
     ax: Axes
     bars: object
     quantiles: dict
+    empty: object
     bins: int
 
 
@@ -84,7 +87,10 @@ def plot_force_error_histogram(
         title=title or "force error of the runs that stopped bouncing",
     )
     ax.legend(title="quantiles", fontsize="x-small", title_fontsize="x-small", loc="upper right")
-    art = ForceErrorArtists(ax, bars, lines, bins)
+    empty = ax.text(
+        0.5, 0.5, "every run still bouncing", transform=ax.transAxes, ha="center", va="center"
+    )
+    art = ForceErrorArtists(ax, bars, lines, empty, bins)
     update_force_error_histogram(art, result)
     return art
 
@@ -101,6 +107,7 @@ def update_force_error_histogram(art: ForceErrorArtists, result):
     edges = _edges(errors, art.bins)
     counts, _ = np.histogram(errors, edges)
     art.bars.set_data(counts, edges)
+    art.empty.set_visible(len(errors) == 0)
     for est in result.summary.force_error:
         line = art.quantiles[est.q]
         line.set_xdata([est.value * _MN] * 2)
