@@ -275,8 +275,8 @@ def _robustness() -> list[Finding]:
             "08 · Robustness over an uncertain barrier",
         ),
         Finding(
-            "The runs that stopped bouncing end within 10 mN of eqs. (19)-(24) after 10 s "
-            "(5/50/95 % quantiles of f_e - f_ss)",
+            "Of the runs that stopped bouncing, 90 % end within 10 mN of eqs. (19)-(24) after "
+            f"{t_end:g} s (5/50/95 % quantiles of f_e - f_ss)",
             f"set #2, 0.02: {q(label2)}; set #1, 0.002: {q(label10)}; set #2, 0.002: {q(label20)}",
             "08 · Robustness over an uncertain barrier",
         ),

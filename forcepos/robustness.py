@@ -538,17 +538,9 @@ def monte_carlo(
     per_run = {**{k: v for k, v in columns.items() if np.ndim(v)}, **options}
     fixed = {k: v for k, v in columns.items() if not np.ndim(v)}
     ranges = chunk_ranges(n, chunk_size)
+    # each chunk: the fixed values and its slice of the per-run ones
     chunks = [
-        (
-            ctl,
-            {
-                **fixed,
-                **{
-                    k: (v[a:b] if np.ndim(v) else v) for k, v in per_run.items()
-                },  # one chunk's runs
-            },
-            common,
-        )
+        (ctl, {**fixed, **{k: (v[a:b] if np.ndim(v) else v) for k, v in per_run.items()}}, common)
         for a, b in ranges
     ]
     settings = {"T": T, "t_end": t_end, "x0": x0, **fixed}
