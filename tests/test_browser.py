@@ -53,10 +53,13 @@ SPECS = {
 #: 04 and 05 simulation, 06 beyond the report); all but 06 start from pole set #1,
 #: k_E = 1e5 N/m, T = 10 ms (06 from Fig. 14, its pole values read from its sliders), with the
 #: run-length and delta sliders and the integrator choice where the explorer has them.
+#: Notebook 08's RobustnessExplorer is not driven: its sliders update on release (each move is a
+#: Monte Carlo of seconds), it has no pole sliders, and its readout's bound is at the stiffest
+#: barrier of its k_E range (tests/test_robustness_widgets.py checks it against the core).
 EXPLORERS = [
     ExplorerSpec.of(nb, **SPECS.get(nb.stem, {}))
     for nb in NOTEBOOKS
-    if "Explorer(" in nb.read_text()
+    if "Explorer(" in nb.read_text() and "RobustnessExplorer(" not in nb.read_text()
 ]
 
 #: Notebooks exported to HTML and loaded offline: the study's own.
