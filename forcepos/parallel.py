@@ -88,9 +88,9 @@ def chunk_ranges(n: int, chunk_size: int, block: int = 1) -> list:
 def map_chunks(fn, chunks, *, executor=None, progress=True, desc="", sizes=None, retries=1):
     """``[fn(*chunk) for chunk in chunks]``, on ``executor``, in order.
 
-    A chunk that raises is submitted again (``retries`` times); one that still fails is reported
-    by index in a :class:`ChunkFailure` raised after the others finished, which keeps their
-    results. Nothing is dropped silently.
+    A chunk that raises, or whose submission raises, is submitted again (``retries`` times); one
+    that still fails is reported by index in a :class:`ChunkFailure` raised after the others
+    finished, which keeps their results. Nothing is dropped silently.
 
     Parameters
     ----------
@@ -123,9 +123,20 @@ def map_chunks(fn, chunks, *, executor=None, progress=True, desc="", sizes=None,
     results: list = [None] * len(chunks)
     failed: dict = {}
     bar = tqdm(total=sum(sizes), desc=desc or None, disable=not progress, leave=False)
+
+    def submit(i):
+        """The chunk's future; a submission that raises (a shut-down pool, a lost scheduler)
+        is a failed attempt of that chunk, like a chunk that raises."""
+        try:
+            return pool.submit(fn, *chunks[i])
+        except Exception as err:  # noqa: BLE001 - retried, then reported by index
+            failed_submission = concurrent.futures.Future()
+            failed_submission.set_exception(err)
+            return failed_submission
+
     try:
         attempts = dict.fromkeys(range(len(chunks)), 0)
-        pending = {pool.submit(fn, *chunk): i for i, chunk in enumerate(chunks)}
+        pending = {submit(i): i for i in range(len(chunks))}
         while pending:
             if owned or not isinstance(pool, _Local):
                 done, _ = concurrent.futures.wait(
@@ -140,7 +151,7 @@ def map_chunks(fn, chunks, *, executor=None, progress=True, desc="", sizes=None,
                 except Exception as err:  # noqa: BLE001 - retried, then reported by index
                     if attempts[i] < retries:
                         attempts[i] += 1
-                        pending[pool.submit(fn, *chunks[i])] = i
+                        pending[submit(i)] = i
                     else:
                         failed[i] = err
                     continue

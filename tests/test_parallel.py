@@ -71,3 +71,17 @@ def test_bad_executors_are_refused():
         resolve_executor("threads")
     with pytest.raises(ValueError, match="something with submit"):
         resolve_executor(42)
+
+
+def test_a_submission_that_raises_is_a_failed_chunk():
+    # a pool that refuses the second chunk's submission twice (first try and retry)
+    class Refusing(concurrent.futures.ThreadPoolExecutor):
+        def submit(self, fn, *args):
+            if args[0] == 1:
+                raise RuntimeError("scheduler gone")
+            return super().submit(fn, *args)
+
+    with Refusing(2) as pool, pytest.raises(ChunkFailure, match=r"chunks \[1\]\)") as info:
+        map_chunks(square_sum, [(0, 1), (1, 2), (2, 3)], executor=pool, progress=False)
+    assert info.value.results == [0, None, 4]
+    assert isinstance(info.value.failed[1], RuntimeError)

@@ -268,6 +268,14 @@ def test_a_failing_chunk_is_named_and_the_finished_runs_are_kept(serial):
     pd.testing.assert_frame_equal(err.partial.table, kept)
 
 
+def test_an_executor_that_refuses_work_is_a_chunk_failure_too(serial):
+    pool = concurrent.futures.ThreadPoolExecutor(1)
+    pool.shutdown()
+    with pytest.raises(MonteCarloFailure, match=r"5 of 5 chunks failed .*RuntimeError") as info:
+        run(executor=pool, chunk_size=5)
+    assert info.value.runs[4] == (20, 24) and len(info.value.partial) == 0
+
+
 def test_the_findings_of_notebook_08_are_the_monte_carlo_numbers(monkeypatch):
     from forcepos import findings, robustness
 
