@@ -24,7 +24,7 @@ SETTING = dict(n=24, seed=13, k_E=(1e4, 1e7), x_E=(0.199, 0.201), t_end=5.0)
 
 
 def run(**kwargs):
-    return monte_carlo(CTL, paper.FIG9, progress=False, **{**SETTING, **kwargs})
+    return monte_carlo(CTL, paper.FIG9, **{"progress": False, **SETTING, **kwargs})
 
 
 @pytest.fixture(scope="module")
@@ -266,6 +266,13 @@ def test_a_failing_chunk_is_named_and_the_finished_runs_are_kept(serial):
     assert "the 19 finished runs are in .partial" in str(err)
     kept = serial.table.drop(index=range(10, 15))
     pd.testing.assert_frame_equal(err.partial.table, kept)
+
+
+def test_progress_is_a_tqdm_bar_that_progress_false_silences(capsys):
+    run(n=4, chunk_size=2, progress=True)
+    assert "Monte Carlo runs" in capsys.readouterr().err
+    run(n=4, chunk_size=2, progress=False)
+    assert capsys.readouterr().err == ""
 
 
 def test_an_executor_that_refuses_work_is_a_chunk_failure_too(serial):
