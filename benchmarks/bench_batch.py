@@ -1,20 +1,27 @@
 """Benchmark: 1,000 Fig. 9-like runs by simulate_batch against 1,000 calls of simulate.
 
-Fig. 9-like: 5 s, T = 10 ms, pole set #2, k_f = 0.02, x_d = 0.202 m, k_E log-uniform in
+Fig. 9-like: 5 s, T = 10 ms, pole set #2, k_f = 0.02, x_d = 0.202 m, f_d = 0, k_E log-uniform in
 [3e4, 3e5] N/m, x_E = 0.2 m +- 1 mm uniform (issue 13; target >= 2,000 runs/s on 2 cores).
-Also the first call in a fresh process: numba loading its cached kernel (and, with an empty
-cache, compiling it) while the first runs use the same kernel as plain Python.
+Prints, from one run: the throughput of simulate_batch (median of 7 repeats, default threads
+and one thread) and its ratio to 1,000 simulate calls measured in the same run (median of 3),
+the median of one simulate of Fig. 8 (5 s; target <= 1.5 ms), the load average and the BLAS
+threads setting; and the first call in a fresh process: numba loading its cached kernel (and,
+with an empty cache, compiling it) while the first runs use the same kernel as plain Python.
+
+The machine is shared: run it a few times, with and without ``OPENBLAS_NUM_THREADS=1``.
 
 Run: python benchmarks/bench_batch.py
 """
 
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 
 import numpy as np
+from _timing import median_time
 
 from forcepos import paper, simulate, simulate_batch
 from forcepos.simulation import kernel
@@ -32,6 +39,8 @@ t3 = time.perf_counter()
 print(f"{t1 - t0:.3f} {t2 - t1:.3f} {t3 - t1:.3f}")
 """
 
+N = 1000
+
 
 def first_call(env):
     out = subprocess.run(
@@ -40,38 +49,57 @@ def first_call(env):
     return [float(v) for v in out.stdout.split()]
 
 
+def timed(fn, repeat):
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
 def main():
     kernel.compiled(wait=True)
     ctl = paper.controller(2)
     rng = np.random.default_rng(2026)
-    N = 1000
     k_E = np.exp(rng.uniform(np.log(3e4), np.log(3e5), N))
     x_E = 0.2 + rng.uniform(-1e-3, 1e-3, N)
     kw = dict(k_f=0.02, x_d=0.202, f_d=0.0, T=0.01, t_end=5.0)
     simulate_batch(ctl, k_E=k_E[:20], x_E=x_E[:20], **kw)  # warm up
-    t0 = time.perf_counter()
-    for k, x in zip(k_E, x_E):
-        simulate(ctl, k_E=float(k), x_E=float(x), **kw)
-    t_single = time.perf_counter() - t0
-    rows = []
-    for workers in (1, 2):
-        times = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            batch = simulate_batch(ctl, k_E=k_E, x_E=x_E, workers=workers, **kw)
-            times.append(time.perf_counter() - t0)
-        rows.append((workers, min(times), float(np.median(times))))
+
+    def singles():
+        for k, x in zip(k_E, x_E):
+            simulate(ctl, k_E=float(k), x_E=float(x), **kw)
+
+    load = os.getloadavg()[0]
+    blas = os.environ.get("OPENBLAS_NUM_THREADS", "not set")
+    t_single = timed(singles, 3)
+    batch = simulate_batch(ctl, k_E=k_E, x_E=x_E, **kw)
+    rows = [
+        (label, timed(lambda w=w: simulate_batch(ctl, k_E=k_E, x_E=x_E, workers=w, **kw), 7))
+        for label, w in (("default threads", None), ("1 thread", 1))
+    ]
+    sc8 = paper.FIG8
+    ctl8 = sc8.controller()
+    fig8 = median_time(lambda: simulate(ctl8, **sc8), 31, 5)
+    print(
+        f"load average {load:.1f} (1 min, at the start), OPENBLAS_NUM_THREADS={blas}, "
+        f"{os.cpu_count()} cores"
+    )
     print(f"{N} Fig. 9-like runs ({int(batch.event_count.sum())} contact events):")
-    print(f"  1,000 calls of simulate: {t_single:.3f} s, {N / t_single:.0f} runs/s (baseline)")
-    for workers, best, med in rows:
+    print(
+        f"  1,000 calls of simulate: median {t_single:.3f} s, {N / t_single:.0f} runs/s (baseline)"
+    )
+    for label, med in rows:
         print(
-            f"  simulate_batch, {workers} thread(s): median {med:.3f} s, {N / med:.0f} runs/s "
-            f"(best {N / best:.0f}); {t_single / med:.1f}x the baseline (target >= 2,000 runs/s)"
+            f"  simulate_batch, {label}: median {med:.3f} s, {N / med:.0f} runs/s, "
+            f"{t_single / med:.1f}x the baseline (target >= 2,000 runs/s)"
         )
     print(
         f"  settled {int(batch.settled.sum())}, bouncing {int(batch.bouncing.sum())}, "
         f"stable {int(batch.stable.sum())} of {N}"
     )
+    print(f"Fig. 8 (5 s): simulate median {fig8 * 1e3:.2f} ms (target <= 1.5 ms)")
     env = dict(os.environ)
     warm = first_call(env)
     with tempfile.TemporaryDirectory() as cache:

@@ -73,6 +73,7 @@ from .parts import (
     force_controller_part,
     force_error_part,
     observer_part,
+    plant_matrices,
     plant_part,
 )
 
@@ -89,6 +90,7 @@ __all__ = [
     "interconnect",
     "transfer_polynomials",
     "loop_polynomials",
+    "position_origins",
     "position_side",
     "unit_sides",
     "combine_sides",
@@ -161,7 +163,7 @@ def check_period(T, integrator="forward"):
 
 
 # ----------------------------------------------------------------------------- assembly
-def interconnect(parts, columns, *, reads=None):
+def interconnect(parts, columns, *, reads=None, matrices=None):
     """Rows of every state derivative and every signal of ``parts``, over ``columns``.
 
     ``columns`` names the variables the rows are written in: the parts' states and the signals
@@ -172,7 +174,10 @@ def interconnect(parts, columns, *, reads=None):
     hardware reads the held command, not the one being computed).
 
     The order and the index arrays depend only on the wiring, so they are worked out once per
-    wiring (:func:`_wiring`); each call is then a few products per part.
+    wiring (:func:`_wiring`); each call is then a few products per part. ``matrices``
+    optionally maps a part's index to its ``(A, B, C, D)`` for N settings at once (arrays with a
+    leading axis N, the same nonzero columns of ``D`` as the part's): the rows then have that
+    axis too, each setting's the same numbers as with its own part.
 
     Returns
     -------
@@ -193,21 +198,25 @@ def interconnect(parts, columns, *, reads=None):
         names = ", ".join(f"{i}: {p.name}" for i, p in enumerate(parts))
         raise ValueError(f"{err} (the parts: {names})") from None
     width = len(columns)
-    S = np.zeros((len(signal_names), width))
-    S[given] = 1.0
+    matrices = matrices or {}
+    lead = next((np.shape(m[0])[:1] for m in matrices.values()), ())  # (N,) for N settings
+    mats = [matrices.get(i, (p.A, p.B, p.C, p.D)) for i, p in enumerate(parts)]
+    S = np.zeros((*lead, len(signal_names), width))
+    S[(..., *given)] = 1.0
     for i, ins, outs, block in steps:  # outputs, in dependency order
-        p = parts[i]
-        if p.feedthrough:
-            S[outs] = p.D @ S[ins]
+        _, _, C, D = mats[i]
+        if parts[i].feedthrough:
+            S[..., outs, :] = D @ S[..., ins, :]
         if block is not None:
-            S[block[0]] += p.C
-    R = np.zeros((len(state_names), width))
+            S[(..., *block[0])] += C
+    R = np.zeros((*lead, len(state_names), width))
     for i, ins, _, block in steps:  # state derivatives, every signal known
         if block is not None:
-            p = parts[i]
+            A, B, _, _ = mats[i]
             rows = block[2]
-            R[rows] = p.B @ S[ins]
-            R[block[1]] += p.A
+            R[..., rows, :] = B @ S[..., ins, :]
+            R[(..., *block[1])] += A
+    R, S = np.moveaxis(R, -2, 0), np.moveaxis(S, -2, 0)  # rows first
     return dict(zip(state_names, R)), dict(zip(signal_names, S))
 
 
@@ -297,6 +306,16 @@ def transfer_polynomials(A, B, C, D):
         num[:, :, k + 1] = term
     num += D[:, :, None] * den[None, None, :]
     return den, num
+
+
+def position_origins(x_E, x_d, *, observer: bool = False) -> np.ndarray:
+    """The origin of :meth:`Loop.position_origin` (m) for arrays of barrier locations ``x_E``
+    and set points ``x_d`` (m): ``x_E``, unless ``|x_E - x_d| > |x_d|`` (then ``x_d``); always
+    ``x_E`` for a loop with an observer."""
+    x_E, x_d = np.asarray(x_E, dtype=float), np.asarray(x_d, dtype=float)
+    if observer:
+        return x_E.copy()
+    return np.where(np.abs(x_E - x_d) <= np.abs(x_d), x_E, x_d)
 
 
 # ----------------------------------------------------------------------------- views
@@ -603,9 +622,7 @@ class Loop:
         set point every digit: they are kept to rounding level of their own size instead. With
         an observer, always ``x_E``: its model's barrier term cancels only there.
         """
-        if self.observer is not None:
-            return self.x_E
-        return self.x_E if abs(self.x_E - self.x_d) <= abs(self.x_d) else self.x_d
+        return float(position_origins(self.x_E, self.x_d, observer=self.observer is not None))
 
     @functools.cached_property
     def _layout(self):
@@ -636,36 +653,39 @@ class Loop:
             cache[contact] = self._build_mode(bool(contact))
         return cache[contact]
 
-    def _build_mode(self, contact: bool):
+    def _build_mode(self, contact: bool, parts=None, matrices=None):
+        """``(G, J, signal_rows)`` of one contact mode; ``parts`` and ``matrices`` (see
+        :func:`interconnect`) for the maps of N settings at once (leading axis N)."""
         names, held, _, computer_index = self._layout
         d = len(names)
         index = {n: i for i, n in enumerate(names)}
         eye = np.eye(d)
         hold = {h: f"held {h}" for h in held}  # the column of z the hardware reads
         columns = [hold.get(n, n) for n in names]
-        parts = self.parts(contact=contact)
+        parts = self.parts(contact=contact) if parts is None else parts
         reads = {id(p): hold for p in parts if p.physical} if hold else {}
         if self.delay:  # a controller part reading a held command (an observer reading u)
             for p in parts:  # reads the one applied over the coming sample, computed d earlier
                 if not p.physical and any(h in p.inputs for h in held):
                     reads[id(p)] = {h: _delayed(h, 1) for h in held if h in p.inputs}
         reads = reads or None
-        state_rows, signal_rows = interconnect(parts, columns, reads=reads)
+        state_rows, signal_rows = interconnect(parts, columns, reads=reads, matrices=matrices)
         stepped = set()  # controller states run as forward-rectangle sums
         if self.T is not None and self.integrator == "forward":
             stepped = {s for i in computer_index for s in parts[i].states}
-        G = np.zeros((d, d))
-        J = eye.copy()
+        lead = np.shape(next(iter(signal_rows.values())))[:-1]
+        G = np.zeros((*lead, d, d))
+        J = np.broadcast_to(eye, (*lead, d, d)).copy()
         for name, row in state_rows.items():
             if name in stepped:  # x[k+1] = x[k] + T dx/dt[k]
-                J[index[name]] += self.T * row
+                J[..., index[name], :] += self.T * row
             else:
-                G[index[name]] = row
+                G[..., index[name], :] = row
         for h in held:  # h <- h_delayed1 <- ... <- the value computed now
             chain = [h] + [_delayed(h, i) for i in range(1, self.delay + 1)]
             for now, later in zip(chain, chain[1:]):
-                J[index[now]] = eye[index[later]]
-            J[index[chain[-1]]] = signal_rows[h]
+                J[..., index[now], :] = eye[index[later]]
+            J[..., index[chain[-1]], :] = signal_rows[h]
         return G, J, signal_rows
 
     @functools.cached_property
@@ -687,6 +707,55 @@ class Loop:
     def hybrid(self) -> HybridLoop:
         """The loop as the simulation steps it: flow and jump matrices per contact mode."""
         return self._hybrid
+
+    def hybrid_maps(self, *, k_E, k_f, x_E, x_d, f_d) -> tuple:
+        """The maps of :meth:`hybrid` for N loops that differ from this one only in ``k_E``,
+        ``k_f``, ``x_E``, ``x_d`` and ``f_d`` (arrays of shape (N,), inside the validity
+        envelope), computed together: each loop's the same numbers, to the last bit, as its own
+        :meth:`hybrid` (the same products of the same parts' matrices, with a leading axis N).
+
+        Returns
+        -------
+        flows, jumps : ndarray, shape (N, 2, d, d)
+            ``HybridLoop.flow`` and ``HybridLoop.jump`` of each loop (free, contact).
+        u_rows : ndarray, shape (N, 2, d)
+            ``HybridLoop.signals["u"]`` of each loop.
+        """
+        if self.observer is not None:
+            raise ValueError("hybrid_maps: a loop with an observer; build each loop instead")
+        k_E, k_f, x_E, x_d, f_d = (np.asarray(v, dtype=float) for v in (k_E, k_f, x_E, x_d, f_d))
+        N, d = len(k_E), len(self._layout[0])
+        origins = position_origins(x_E, x_d)
+        f_set = np.where(self.f_res > f_d, self.f_res, f_d)  # max(f_d, f_res), as Python's
+        # the force parts for each distinct value (cached builders), the plant's all at once
+        errors, of_error = np.unique(f_set, return_inverse=True)
+        gains, of_gain = np.unique(np.stack([k_f, x_d], axis=1), axis=0, return_inverse=True)
+        stacks = {
+            "force error": _stacked_matrices(
+                [force_error_part(f, measured=self.measured_force) for f in errors], of_error
+            ),
+            _FORCE_PART: _stacked_matrices(
+                [force_controller_part(g, x, k_i=self.k_i) for g, x in gains], of_gain
+            ),
+        }
+        flows, jumps, u_rows = np.empty((N, 2, d, d)), np.empty((N, 2, d, d)), np.empty((N, 2, d))
+        for c in (False, True):
+            parts = self.parts(contact=c)
+            k = k_E if c else np.zeros(N)
+            matrices = {0: plant_matrices(self.plant, k, x_E, origins)}
+            matrices.update({i: stacks[p.name] for i, p in enumerate(parts) if p.name in stacks})
+            # runs whose parts feed through the same inputs share the wiring (k_f = 0 does not)
+            through = np.concatenate([M[3].any(axis=1) for M in matrices.values()], axis=1)
+            _, wiring = np.unique(through, axis=0, return_inverse=True)
+            for w in range(wiring.max() + 1):
+                runs = np.flatnonzero(wiring.ravel() == w)
+                group = {i: tuple(M[runs] for M in mats) for i, mats in matrices.items()}
+                own = list(parts)
+                for i, (A, B, C, D) in group.items():
+                    own[i] = replace(parts[i], A=A[0], B=B[0], C=C[0], D=D[0])
+                G, J, rows = self._build_mode(c, own, group)
+                flows[runs, int(c)], jumps[runs, int(c)], u_rows[runs, int(c)] = G, J, rows["u"]
+        return flows, jumps, u_rows
 
     # -- matrices for the analysis -------------------------------------------------------------
     @functools.cached_property
@@ -794,6 +863,12 @@ class Loop:
     def polynomials(self) -> LoopPolynomials:
         """The exact polynomials of the continuous-time loop in contact (see :class:`LoopPolynomials`)."""
         return self._polynomials
+
+
+def _stacked_matrices(parts, which) -> tuple:
+    """``(A, B, C, D)`` of ``parts[which[r]]`` for each r, stacked (leading axis r)."""
+    which = np.ravel(which)
+    return tuple(np.stack([getattr(p, m) for p in parts])[which] for m in "ABCD")
 
 
 def _homogeneous_flow(G: np.ndarray, T: float) -> np.ndarray:

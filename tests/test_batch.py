@@ -97,6 +97,32 @@ def test_random_scenarios_equal_single_runs(pole_set):
     assert np.all(batch.event_count > 0)
 
 
+def test_fig9_like_runs_equal_single_runs():
+    # The benchmark's scenario (issue 13): k_E log-uniform in [3e4, 3e5] N/m, x_E = 0.2 m
+    # +- 1 mm; the loops' maps are computed together (Loop.hybrid_maps), each run's its own.
+    rng = np.random.default_rng(13)
+    N = 6
+    k_E = np.exp(rng.uniform(np.log(3e4), np.log(3e5), N))
+    x_E = 0.2 + rng.uniform(-1e-3, 1e-3, N)
+    cols = {"k_E": k_E, "k_f": 0.02, "x_E": x_E, "x_d": 0.202, "f_d": 0.0}
+    batch = check_batch(paper.controller(2), cols, t_end=5.0)
+    assert batch.completed.all() and np.all(batch.contact_count >= 5)
+
+
+def test_residual_force_and_a_far_barrier_equal_single_runs():
+    # f_d below and above f_res (the set point max(f_d, f_res)); a barrier out of reach, whose
+    # loop measures positions from x_d; a zero force gain (another wiring of the force loop).
+    ctl = paper.controller(2)
+    cols = {
+        "k_E": [1e5, 2e5, 1e5, 5e4],
+        "k_f": [0.02, 0.01, 0.0, 0.02],
+        "x_E": [0.2, 0.2, 0.2, 50.0],
+        "x_d": [0.202, 0.201, 0.202, 0.1],
+        "f_d": [0.0, 30.0, 5.0, 0.0],
+    }
+    check_batch(ctl, cols, f_res=10.0, k_i=0.005, t_end=2.0)
+
+
 def test_resting_contacts_and_pure_force_equal_single_runs():
     # At rest on the barrier (x0 given), zero-force resting contact, pulling away, pressing.
     ctl = paper.controller(2)

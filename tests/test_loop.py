@@ -331,3 +331,50 @@ def test_the_public_functions_take_the_loops_options(ctl):
         forcepos.max_force_gain(ctl, 1e5, sensors="wrist")
     with pytest.raises(ValueError, match="actuator_lag must be >= 0 s"):
         forcepos.simulate(ctl, **paper.FIG9, actuator_lag=-1.0)
+
+
+@pytest.mark.parametrize(
+    "implementation",
+    [
+        {"T": 0.01},
+        {"T": None},
+        {"T": 0.01, "integrator": "analog"},
+        {"T": 0.01, "actuator_lag": 5e-3},
+        {"T": 0.01, "delay": 2, "k_i": 0.01},
+        {"T": 0.01, "f_res": 2.0, "sensor": "wrist"},
+    ],
+)
+def test_hybrid_maps_are_each_loops_own_to_the_last_bit(ctl, implementation):
+    # Loops that differ in k_E, k_f, x_E, x_d, f_d, their maps computed together: each the
+    # numbers of its own Loop.hybrid(), bit for bit. Zero gain and stiffness (another wiring),
+    # a far barrier (positions from x_d), set points below and above f_res, negative forces.
+    rng = np.random.default_rng(7)
+    N = 12
+    k_E = np.exp(rng.uniform(np.log(1e3), np.log(1e8), N))
+    k_E[0] = 0.0
+    k_f = np.exp(rng.uniform(np.log(1e-6), np.log(1.0), N))
+    k_f[1] = 0.0
+    x_E = rng.uniform(-0.5, 0.5, N)
+    x_E[2] = 1e3
+    x_d = x_E + rng.uniform(-5e-3, 5e-3, N)
+    f_d = rng.uniform(-5.0, 5.0, N)
+    template = Loop(ctl, k_E=1e5, k_f=0.02, x_E=0.2, x_d=0.202, **implementation)
+    flows, jumps, u_rows = template.hybrid_maps(k_E=k_E, k_f=k_f, x_E=x_E, x_d=x_d, f_d=f_d)
+    for i in range(N):
+        own = Loop(
+            ctl, k_E=k_E[i], k_f=k_f[i], x_E=x_E[i], x_d=x_d[i], f_d=f_d[i], **implementation
+        ).hybrid()
+        np.testing.assert_array_equal(flows[i], np.stack(own.flow))
+        np.testing.assert_array_equal(jumps[i], np.stack(own.jump))
+        np.testing.assert_array_equal(u_rows[i], np.stack(own.signals["u"]))
+    assert len({f.tobytes() + j.tobytes() for f, j in zip(flows, jumps)}) == N  # all differ
+
+
+def test_position_origins_follow_the_rule_of_each_loop(ctl):
+    x_E = np.array([0.2, 1e3, -0.2, 0.0])
+    x_d = np.array([0.202, 0.1, 0.2, 0.0])
+    loops = [Loop(ctl, k_E=1e5, x_E=a, x_d=b, T=T) for a, b in zip(x_E, x_d)]
+    np.testing.assert_array_equal(
+        forcepos.loop.position_origins(x_E, x_d), [lp.position_origin() for lp in loops]
+    )
+    assert forcepos.loop.position_origins(x_E, x_d).tolist() == [0.2, 0.1, 0.2, 0.0]

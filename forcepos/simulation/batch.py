@@ -14,6 +14,7 @@ from ..analysis import steady_state
 from ..analysis.verdict import loop_verdict
 from ..loop import Loop, check_loop_options
 from . import kernel
+from .family import SCENARIO, family_of_loops, loop_family
 from .result import SimulationResult
 from .run import (
     DIVERGENCE_LIMIT,
@@ -21,7 +22,7 @@ from .run import (
     assemble,
     bytes_per_sample,
     check_duration,
-    initial_state,
+    initial_states,
     max_events,
 )
 from .stepper import (
@@ -31,6 +32,7 @@ from .stepper import (
     Stepper,
     balance,
     build_tables,
+    rounding_tolerance,
     run_output,
     substeps,
 )
@@ -122,14 +124,17 @@ def simulate_batch(
         else check_integer("workers", workers, minimum=1)
     )
     step = 1e-3 if T is None else T
+    option_names = [name for name in columns if name not in SCENARIO]
+    varying = [name for name in option_names if np.any(columns[name] != columns[name][0])]
 
-    def loop_of(i):
-        setting = {name: col[i] for name, col in columns.items()}
+    def make_loop(setting):
         if "delay" in setting:
-            setting["delay"] = int(setting["delay"])
+            setting = {**setting, "delay": int(setting["delay"])}
         return Loop(ctl, **setting, T=T, integrator=integrator, output_step=step)
 
-    first = loop_of(0)
+    fixed = {name: float(columns[name][0]) for name in option_names if name not in varying}
+    runs = _RunLoops(make_loop, columns, N)
+    first = runs[0]  # checks the options (and run 0's values)
     names = first.hybrid().names
     d = len(names)
     period = first.hybrid().period
@@ -142,62 +147,74 @@ def simulate_batch(
             f"{MEMORY_BUDGET / 2**30:g} GiB; at most {most} runs of this length per batch "
             "(split the parameters into chunks)"
         )
-    many = kernel.compiled_many()
-    cap = max_events(d)
-    loops: list = [None] * N
-    outputs: list = [None] * N
-    scales = np.empty(N)
-
-    starts: dict = {}
-    balanced: dict = {}
-
-    def prepare(members):
-        """The chunk's loops (checking every run's values), initial states and balancing."""
-        for i in members:
-            loops[i] = first if i == 0 else loop_of(i)
-            if loops[i].hybrid().names != names:
+    if varying:  # options that change from run to run: each run's own loop
+        for i in range(N):
+            if runs[i].hybrid().names != names:
                 raise ValueError(
                     f"every run must have the same states; run 0 has {names[:-1]}, run {i} "
-                    f"has {loops[i].hybrid().names[:-1]}: simulate runs with different parts "
+                    f"has {runs[i].hybrid().names[:-1]}: simulate runs with different parts "
                     "in separate batches"
                 )
-            starts[i] = initial_state(
-                loops[i], None if x0 is None else x0[i] if x0.ndim == 2 else x0
-            )
-            balanced[i] = [balance(G) for G in loops[i].hybrid().flow]
+        family = family_of_loops([runs[i] for i in range(N)])
+    else:  # the maps are multilinear in the scenario's parameters: from a few loops
+        family = loop_family(
+            first,
+            lambda setting: make_loop({**setting, **fixed}),
+            {name: columns[name] for name in SCENARIO},
+        )
+        runs.built.update(family.loops)
+    many = kernel.compiled_many()
+    cap = max_events(d)
+    flows, jumps = family.flows, family.jumps
+    if x0 is None:
+        x0 = np.zeros((N, 4))
+    elif x0.ndim == 1:
+        x0 = np.broadcast_to(x0, (N, 4))
+    set_points = np.maximum(columns["f_d"], columns["f_res"]) if "f_res" in columns else None
+    starts, modes, scales = initial_states(
+        names,
+        family.offsets,
+        family.barriers,
+        x0,
+        x_E=columns["x_E"],
+        x_d=columns["x_d"],
+        k_f=columns["k_f"],
+        f_set=columns["f_d"] if set_points is None else set_points,
+        observer=first.observer is not None,
+    )
+    hvecs = np.zeros((N, d))
+    hvecs[:, names.index("x_e")] = 1.0
+    hvecs[:, -1] = -family.barriers  # the switching row of each run (stepper.switching_row)
+    h_tols = rounding_tolerance(scales)
+    i_h, i_xr = names.index("x_e"), names.index("x_r")
+    balanced = [[balance(G) for G in run] for run in flows]
+    outputs: list = [None] * N
 
-    def run_group(group, starts, balanced):
-        hybrids = [loops[i].hybrid() for i in group]
-        steppers = [Stepper.__new__(Stepper) for _ in group]
-        for st, h, i in zip(steppers, hybrids, group):
-            st.configure(h, starts[i][2])
-        hvecs = np.stack([st.hvec for st in steppers])
-        h_tols = np.array([st.h_tol for st in steppers])
+    def run_group(group):
         tables = build_tables(
-            np.stack([np.stack(h.flow) for h in hybrids]),
-            np.stack([np.stack(h.jump) for h in hybrids]),
+            flows[group],
+            jumps[group],
             period,
-            hvecs,
-            hybrids[0].index("x_e"),
-            h_tols,
+            hvecs[group],
+            i_h,
+            h_tols[group],
             [balanced[i] for i in group],
         )
         R = len(group)
-        group_scales = np.array([starts[i][2] for i in group])
         pre = np.empty((R, n + 1, d))
         post = np.empty((R, n + 1, d))
         smode = np.empty((R, n + 1), dtype=np.int8)
         info = np.zeros((R, 4), dtype=np.int64)
         args = (
-            np.stack([starts[i][0] for i in group]),
-            np.array([starts[i][1] for i in group], dtype=np.int64),
+            starts[group],
+            modes[group],
             n,
-            DIVERGENCE_LIMIT * group_scales,
-            np.array([st.barrier for st in steppers]),
-            hvecs,
-            steppers[0].i_h,
-            steppers[0].i_xr,
-            h_tols,
+            DIVERGENCE_LIMIT * scales[group],
+            family.barriers[group],
+            hvecs[group],
+            i_h,
+            i_xr,
+            h_tols[group],
             float(period),
             *tables.arguments(),
             cap,
@@ -213,46 +230,55 @@ def simulate_batch(
             events = (ev_t[at : at + m], ev_s[at : at + m], ev_z[at : at + m])
             at += m
             outputs[i] = run_output(pre[r], post[r], smode[r], n_done, status, mode, events, period)
-            scales[i] = group_scales[r]
 
     # Runs with the same sub-steps per mode share one call that builds their tables and one call
-    # of the compiled kernel (a run's numbers do not depend on the others). The loops of the
-    # next chunk are assembled (Python, holding the GIL) while threads step the last ones (the
-    # compiled kernel releases it).
-    def slices_of(members):
-        groups: dict = {}
-        for i in members:
-            groups.setdefault(tuple(substeps(b, period) for b in balanced[i]), []).append(i)
-        for key, group in groups.items():
-            per_run = 8 * d * (4 * min(max(key), CHUNK) + 2 * (BLOCK + GRID + 40) * d)
-            size = max(1, _SLICE_BYTES // per_run)
-            yield from (group[a : a + size] for a in range(0, len(group), size))
-
-    chunk_size = 256 if workers == 1 else max(32, min(256, -(-N // (2 * workers))))
-    chunks = [range(a, min(N, a + chunk_size)) for a in range(0, N, chunk_size)]
-    if workers > 1 and N > 1:
+    # of the compiled kernel (a run's numbers do not depend on the others), on worker threads
+    # (the compiled kernel releases the GIL).
+    groups: dict = {}
+    for i in range(N):
+        groups.setdefault(tuple(substeps(b, period) for b in balanced[i]), []).append(i)
+    slices = []
+    for key, group in groups.items():
+        per_run = 8 * d * (4 * min(max(key), CHUNK) + 2 * (BLOCK + GRID + 40) * d)
+        size = max(1, min(_SLICE_BYTES // per_run, -(-N // (2 * workers))))
+        slices += [np.array(group[a : a + size]) for a in range(0, len(group), size)]
+    if workers > 1 and len(slices) > 1:
         with ThreadPoolExecutor(max_workers=workers) as pool:
-            futures = []
-            for members in chunks:
-                prepare(members)
-                futures += [
-                    pool.submit(run_group, group, starts, balanced) for group in slices_of(members)
-                ]
-            for future in futures:
+            for future in [pool.submit(run_group, group) for group in slices]:
                 future.result()
     else:
-        for members in chunks:
-            prepare(members)
-            for group in slices_of(members):
-                run_group(group, starts, balanced)
+        for group in slices:
+            run_group(group)
     return BatchResult(
-        loops=loops,
+        loops=runs,
         parameters={name: col.copy() for name, col in columns.items()},
         outputs=outputs,
         scales=scales,
         n=n,
         period=period,
+        family=family,
     )
+
+
+class _RunLoops:
+    """The runs' :class:`~forcepos.loop.Loop` objects, each built when first asked for."""
+
+    def __init__(self, make_loop, columns: dict, N: int):
+        self._make = make_loop
+        self._columns = columns
+        self._N = N
+        self.built: dict = {}
+
+    def __len__(self) -> int:
+        return self._N
+
+    def __getitem__(self, i: int):
+        if i not in self.built:
+            self.built[i] = self._make({k: float(c[i]) for k, c in self._columns.items()})
+        return self.built[i]
+
+    def __iter__(self):
+        return (self[i] for i in range(self._N))
 
 
 def _is_bool_array(value) -> bool:
@@ -317,35 +343,41 @@ class BatchResult:
     messages : list of str
     """
 
-    def __init__(self, *, loops, parameters, outputs, scales, n, period):
+    def __init__(self, *, loops, parameters, outputs, scales, n, period, family=None):
         self._loops = loops
         self._outputs = outputs
         self._scales = scales
         self.parameters = parameters
         self.n_samples = n
-        hybrid = loops[0].hybrid()
+        template = loops[0]
+        hybrid = template.hybrid()
+        if family is None:
+            family = family_of_loops(list(loops))
         self.state_names = hybrid.names[:-1]
         N, d = len(loops), len(hybrid.names)
         self.t = np.arange(n + 1) * period
-        states = np.full((N, n + 1, d - 1), np.nan)
-        u = np.full((N, n + 1), np.nan)
-        f_e = np.full((N, n + 1), np.nan)
         i_h = hybrid.index("x_e")
-        held = loops[0].held_signals
-        for i, (loop, out) in enumerate(zip(loops, outputs)):
-            h = loop.hybrid()
-            pre = out["pre"]
-            m = len(pre)
-            states[i, :m] = pre[:, :-1] + h.offsets[:-1]
-            f_e[i, :m] = loop.k_E * np.maximum(pre[:, i_h] - h.barrier, 0.0)
-            if held:
-                u[i, :m] = out["post"][:, h.index("u" if "u" in held else held[0])]
-            else:
-                rows = np.stack(h.signals["u"])
-                u[i, :m] = np.einsum("kd,kd->k", pre, rows[out["sample_mode"].astype(int)])
-        self.states = states
-        self.x_e = states[:, :, i_h]
-        self.f_e = f_e
+        held = template.held_signals
+        lengths = np.array([len(out["pre"]) for out in outputs])
+        pre = np.full((N, n + 1, d), np.nan)
+        full = np.flatnonzero(lengths == n + 1)
+        if len(full):
+            pre[full] = np.stack([outputs[i]["pre"] for i in full])
+        for i in np.flatnonzero(lengths < n + 1):
+            pre[i, : lengths[i]] = outputs[i]["pre"]
+        self.states = pre[:, :, :-1] + family.offsets[:, None, :-1]
+        self.x_e = self.states[:, :, i_h]
+        k_E = parameters["k_E"][:, None]
+        self.f_e = k_E * np.maximum(pre[:, :, i_h] - family.barriers[:, None], 0.0)
+        u = np.full((N, n + 1), np.nan)
+        if held:
+            j = hybrid.index("u" if "u" in held else held[0])
+            for i, out in enumerate(outputs):
+                u[i, : lengths[i]] = out["post"][:, j]
+        else:
+            for i, out in enumerate(outputs):
+                rows = family.u_rows[i][out["sample_mode"].astype(int)]
+                u[i, : lengths[i]] = np.einsum("kd,kd->k", out["pre"], rows)
         self.u = u
         self.contact_times = [out["event_t"] for out in outputs]
         self.contact_kinds = [
@@ -353,7 +385,7 @@ class BatchResult:
         ]
         self.diverged = np.array([out["diverged"] for out in outputs])
         self.stopped = np.array([out["capped"] for out in outputs])
-        self.t_end = np.array([(len(out["pre"]) - 1) * period for out in outputs])
+        self.t_end = (lengths - 1) * period
 
     def __len__(self) -> int:
         return len(self._loops)

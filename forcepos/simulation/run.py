@@ -23,6 +23,7 @@ __all__ = [
     "max_events",
     "check_duration",
     "initial_state",
+    "initial_states",
     "assemble",
 ]
 
@@ -254,11 +255,18 @@ def initial_state(loop: Loop, x0=None, initial=None) -> tuple:
         if x0 is None
         else check_array_finite("x0", x0, shape=(len(plant_states),))
     )
-    z = np.zeros(len(hybrid.names))
-    z[: len(x0)] = x0 - hybrid.offsets[: len(x0)]  # positions from the loop's origin
-    if loop.observer is not None:  # the estimates start at the true state
-        for name, value in zip(ESTIMATES, x0):
-            z[hybrid.index(name)] = value - hybrid.offsets[hybrid.index(name)]
+    z, mode, scale = initial_states(
+        hybrid.names,
+        hybrid.offsets[None],
+        np.array([hybrid.barrier]),
+        x0[None],
+        x_E=np.array([loop.x_E]),
+        x_d=np.array([loop.x_d]),
+        k_f=np.array([loop.k_f]),
+        f_set=np.array([loop.force_set_point]),
+        observer=loop.observer is not None,
+    )
+    z = z[0]
     for name, value in dict(initial or {}).items():
         if name not in hybrid.names[len(x0) : -1]:
             others = ", ".join(hybrid.names[len(x0) : -1])
@@ -267,14 +275,38 @@ def initial_state(loop: Loop, x0=None, initial=None) -> tuple:
             )
         i = hybrid.index(name)
         z[i] = check_real(f"initial[{name!r}]", value) - hybrid.offsets[i]
-    z[-1] = 1.0
-    x_E = loop.x_E
-    distances = [abs(x0[plant_states.index(p)] - x_E) for p in ("x_r", "x_e")]
+    return z, int(mode[0]), float(scale[0])
+
+
+def initial_states(names, offsets, barriers, x0, *, x_E, x_d, k_f, f_set, observer) -> tuple:
+    """:func:`initial_state` of N loops of one structure: ``(z, mode, scale)``, shapes (N, d),
+    (N,), (N,).
+
+    ``names`` are the components of ``z`` (the plant's ``x_r, v_r, x_e, v_e`` first),
+    ``offsets`` (N, d) and ``barriers`` (N,) each loop's (:class:`~forcepos.loop.HybridLoop`),
+    ``x0`` (N, 4) the plant's initial states; ``x_E``, ``x_d``, ``k_f`` and the force set
+    points ``f_set`` (N,) give the scales; ``observer``: the estimates start at ``x0``.
+    """
+    N, d = np.shape(offsets)
+    z = np.zeros((N, d))
+    z[:, :4] = x0 - offsets[:, :4]  # positions from the loop's origin
+    if observer:  # the estimates start at the true state
+        for j, name in enumerate(ESTIMATES):
+            i = names.index(name)
+            z[:, i] = x0[:, j] - offsets[:, i]
+    z[:, -1] = 1.0
     # the force set point is max(f_d, f_res) (a residual force beyond f_d)
-    scale = max(1e-3, abs(loop.x_d - x_E) + loop.k_f * abs(loop.force_set_point), *distances)
+    scale = np.maximum.reduce(
+        [
+            np.full(N, 1e-3),
+            np.abs(x_d - x_E) + k_f * np.abs(f_set),
+            np.abs(x0[:, 0] - x_E),
+            np.abs(x0[:, 2] - x_E),
+        ]
+    )
     # In contact if x_e >= x_E (SPEC); on the surface the stepper decides by where the motion
     # goes next.
-    mode = 1 if z[hybrid.index("x_e")] >= hybrid.barrier else 0
+    mode = (z[:, names.index("x_e")] >= barriers).astype(np.int64)
     return z, mode, scale
 
 

@@ -23,6 +23,7 @@ __all__ = [
     "expm_stack",
     "substeps",
     "matrix_powers",
+    "rounding_tolerance",
     "run_output",
     "switching_row",
 ]
@@ -150,6 +151,13 @@ def binary_grid(levels: np.ndarray, count: int) -> np.ndarray:
         have += take
         b += 1
     return out
+
+
+def rounding_tolerance(h_scale):
+    """The rounding level of the switching function ``x_e - x_E`` (m), ``64 eps`` times the
+    problem's length scale ``h_scale`` (m; a number or an array): positions within it of the
+    barrier are on it."""
+    return 64 * _EPS * h_scale
 
 
 def switching_row(names: tuple, barrier: float) -> np.ndarray:
@@ -370,7 +378,7 @@ class Stepper:
         self.barrier = float(loop.barrier)
         self.hvec = switching_row(loop.names, self.barrier)
         # Positions within this of the barrier are on it: the rounding level of x_e - x_E.
-        self.h_tol = 64 * _EPS * h_scale
+        self.h_tol = rounding_tolerance(h_scale)
 
     @property
     def n_sub(self) -> tuple:

@@ -1,0 +1,124 @@
+"""The hybrid maps of many loops that differ only in their scenario parameters, computed together."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..envelope import ENVELOPE
+from ..loop import position_origins
+
+__all__ = ["SCENARIO", "LoopFamily", "loop_family", "family_of_loops"]
+
+#: The parameters a family's loops differ in: the barrier stiffness ``k_E`` (N/m), the force
+#: gain ``k_f`` (m/N), the barrier location ``x_E`` and set point ``x_d`` (m) and the desired
+#: force ``f_d`` (N) (:meth:`forcepos.loop.Loop.hybrid_maps`).
+SCENARIO = ("k_E", "k_f", "x_E", "x_d", "f_d")
+
+_QUANTITY = {"k_E": "k_E", "k_f": "k_f", "x_E": "position", "x_d": "position", "f_d": "f_d"}
+
+
+@dataclass(frozen=True, eq=False)
+class LoopFamily:
+    """The hybrid maps of N loops of one structure (:class:`forcepos.loop.HybridLoop` per run).
+
+    Attributes
+    ----------
+    names : tuple of str
+        The components of ``z`` (the same for every run).
+    period : float
+        Sampling period (s), or the output step of a continuous controller.
+    flows, jumps : ndarray, shape (N, 2, d, d)
+        Each run's ``HybridLoop.flow`` and ``HybridLoop.jump`` (free, contact).
+    u_rows : ndarray, shape (N, 2, d)
+        Each run's ``HybridLoop.signals["u"]``.
+    origins, barriers : ndarray, shape (N,)
+        Each run's ``HybridLoop.origin`` and ``HybridLoop.barrier`` (m).
+    offsets : ndarray, shape (N, d)
+        Each run's ``HybridLoop.offsets``.
+    loops : dict
+        The :class:`~forcepos.loop.Loop` objects built on the way, by run.
+    """
+
+    names: tuple
+    period: float
+    flows: np.ndarray
+    jumps: np.ndarray
+    u_rows: np.ndarray
+    origins: np.ndarray
+    barriers: np.ndarray
+    offsets: np.ndarray
+    loops: dict
+
+
+def loop_family(template, make_loop, scenario: dict) -> LoopFamily:
+    """The hybrid maps of the loops ``make_loop(setting)``, one per run of ``scenario``.
+
+    ``template`` is one loop of the family (the first run's); ``make_loop`` builds the loop of
+    a dict of :data:`SCENARIO` values (the options fixed); ``scenario`` holds arrays of shape
+    (N,) of those values. The maps are computed together
+    (:meth:`forcepos.loop.Loop.hybrid_maps`), each run's the numbers of its own loop; every
+    run's values are checked against the validity envelope (a ValueError for the first run
+    outside it, as building its loop raises). A loop with an observer gets each run's loop.
+    """
+    columns = {name: np.asarray(scenario[name], dtype=float) for name in SCENARIO}
+    _check_runs(make_loop, columns)
+    if template.observer is not None:
+        N = len(columns["k_E"])
+        return family_of_loops(
+            [make_loop({k: float(v[i]) for k, v in columns.items()}) for i in range(N)]
+        )
+    flows, jumps, u_rows = template.hybrid_maps(**columns)
+    hybrid = template.hybrid()
+    origins = position_origins(columns["x_E"], columns["x_d"])
+    # the offsets carry the origin (the plant's positions): where, a loop at origin 1 shows
+    unit = template
+    if hybrid.origin != 1.0:
+        unit = make_loop({**_scalars(template), "x_E": 1.0, "x_d": 1.0})
+    pattern = unit.hybrid().offsets  # 1 where the origin is added, else 0
+    return LoopFamily(
+        names=hybrid.names,
+        period=hybrid.period,
+        flows=flows,
+        jumps=jumps,
+        u_rows=u_rows,
+        origins=origins,
+        barriers=columns["x_E"] - origins,
+        offsets=origins[:, None] * pattern[None, :],
+        loops={},
+    )
+
+
+def family_of_loops(loops) -> LoopFamily:
+    """The :class:`LoopFamily` of given loops (of one structure), each run's maps its own."""
+    hybrids = [loop.hybrid() for loop in loops]
+    N = len(hybrids)
+    return LoopFamily(
+        names=hybrids[0].names,
+        period=hybrids[0].period,
+        flows=np.stack([np.stack(h.flow) for h in hybrids]),
+        jumps=np.stack([np.stack(h.jump) for h in hybrids]),
+        u_rows=np.stack([np.stack(h.signals["u"]) for h in hybrids]),
+        origins=np.array([h.origin for h in hybrids]),
+        barriers=np.array([h.barrier for h in hybrids]),
+        offsets=np.stack([h.offsets for h in hybrids]).reshape(N, -1),
+        loops=dict(enumerate(loops)),
+    )
+
+
+def _scalars(loop) -> dict:
+    """The scenario parameters of ``loop`` as a dict."""
+    return {name: getattr(loop, name) for name in SCENARIO}
+
+
+def _check_runs(make_loop, columns: dict) -> None:
+    """Every run's values inside the validity envelope; else the error the loop of the first
+    run outside it raises (as building the runs' loops in order would)."""
+    bad = np.zeros(len(columns["k_E"]), dtype=bool)
+    for name, values in columns.items():
+        rng = ENVELOPE[_QUANTITY[name]]
+        above = values > rng.lo if rng.open else values >= rng.lo
+        bad |= ~((above & (values <= rng.hi)) | (rng.zero & (values == 0.0)))
+    for i in np.flatnonzero(bad)[:1]:
+        make_loop({name: float(columns[name][i]) for name in SCENARIO})  # raises
