@@ -198,25 +198,48 @@ def interconnect(parts, columns, *, reads=None, matrices=None):
         names = ", ".join(f"{i}: {p.name}" for i, p in enumerate(parts))
         raise ValueError(f"{err} (the parts: {names})") from None
     width = len(columns)
-    matrices = matrices or {}
-    lead = next((np.shape(m[0])[:1] for m in matrices.values()), ())  # (N,) for N settings
-    mats = [matrices.get(i, (p.A, p.B, p.C, p.D)) for i, p in enumerate(parts)]
-    S = np.zeros((*lead, len(signal_names), width))
-    S[(..., *given)] = 1.0
+    if matrices:
+        return _interconnect_stacked(
+            parts, matrices, width, signal_names, given, steps, state_names
+        )
+    S = np.zeros((len(signal_names), width))
+    S[given] = 1.0
     for i, ins, outs, block in steps:  # outputs, in dependency order
-        _, _, C, D = mats[i]
-        if parts[i].feedthrough:
-            S[..., outs, :] = D @ S[..., ins, :]
+        p = parts[i]
+        if p.feedthrough:
+            S[outs] = p.D @ S[ins]
         if block is not None:
-            S[(..., *block[0])] += C
-    R = np.zeros((*lead, len(state_names), width))
+            S[block[0]] += p.C
+    R = np.zeros((len(state_names), width))
     for i, ins, _, block in steps:  # state derivatives, every signal known
         if block is not None:
-            A, B, _, _ = mats[i]
+            p = parts[i]
             rows = block[2]
-            R[..., rows, :] = B @ S[..., ins, :]
-            R[(..., *block[1])] += A
-    R, S = np.moveaxis(R, -2, 0), np.moveaxis(S, -2, 0)  # rows first
+            R[rows] = p.B @ S[ins]
+            R[block[1]] += p.A
+    return dict(zip(state_names, R)), dict(zip(signal_names, S))
+
+
+def _interconnect_stacked(parts, matrices, width, signal_names, given, steps, state_names):
+    """:func:`interconnect` with ``matrices`` for N settings: the same operations on stacks
+    (numpy's matmul on a stack is the 2-D product on each matrix), rows of shape (N, width)."""
+    N = len(next(iter(matrices.values()))[0])
+    mats = [matrices.get(i, (p.A, p.B, p.C, p.D)) for i, p in enumerate(parts)]
+    S = np.zeros((N, len(signal_names), width))
+    S[(slice(None), *given)] = 1.0
+    for i, ins, outs, block in steps:
+        _, _, C, D = mats[i]
+        if parts[i].feedthrough:
+            S[:, outs] = D @ S[:, ins]
+        if block is not None:
+            S[(slice(None), *block[0])] += C
+    R = np.zeros((N, len(state_names), width))
+    for i, ins, _, block in steps:
+        if block is not None:
+            A, B, _, _ = mats[i]
+            R[:, block[2]] = B @ S[:, ins]
+            R[(slice(None), *block[1])] += A
+    R, S = R.transpose(1, 0, 2), S.transpose(1, 0, 2)  # rows first
     return dict(zip(state_names, R)), dict(zip(signal_names, S))
 
 
@@ -312,9 +335,11 @@ def position_origins(x_E, x_d, *, observer: bool = False) -> np.ndarray:
     """The origin of :meth:`Loop.position_origin` (m) for arrays of barrier locations ``x_E``
     and set points ``x_d`` (m): ``x_E``, unless ``|x_E - x_d| > |x_d|`` (then ``x_d``); always
     ``x_E`` for a loop with an observer."""
-    x_E, x_d = np.asarray(x_E, dtype=float), np.asarray(x_d, dtype=float)
     if observer:
-        return x_E.copy()
+        return np.array(x_E, dtype=float)
+    if np.ndim(x_E) == 0 and np.ndim(x_d) == 0:  # one loop: the same rule on floats
+        return np.float64(x_E if abs(x_E - x_d) <= abs(x_d) else x_d)
+    x_E, x_d = np.asarray(x_E, dtype=float), np.asarray(x_d, dtype=float)
     return np.where(np.abs(x_E - x_d) <= np.abs(x_d), x_E, x_d)
 
 
@@ -673,19 +698,21 @@ class Loop:
         stepped = set()  # controller states run as forward-rectangle sums
         if self.T is not None and self.integrator == "forward":
             stepped = {s for i in computer_index for s in parts[i].states}
-        lead = np.shape(next(iter(signal_rows.values())))[:-1]
-        G = np.zeros((*lead, d, d))
-        J = np.broadcast_to(eye, (*lead, d, d)).copy()
+        lead = np.shape(signal_rows[ONE])[:-1]  # (N,) for N settings: rows (N, d)
+        G = np.zeros((d, *lead, d))
+        J = np.repeat(eye[:, None], lead[0], axis=1) if lead else eye.copy()
         for name, row in state_rows.items():
             if name in stepped:  # x[k+1] = x[k] + T dx/dt[k]
-                J[..., index[name], :] += self.T * row
+                J[index[name]] += self.T * row
             else:
-                G[..., index[name], :] = row
+                G[index[name]] = row
         for h in held:  # h <- h_delayed1 <- ... <- the value computed now
             chain = [h] + [_delayed(h, i) for i in range(1, self.delay + 1)]
             for now, later in zip(chain, chain[1:]):
-                J[..., index[now], :] = eye[index[later]]
-            J[..., index[chain[-1]], :] = signal_rows[h]
+                J[index[now]] = eye[index[later]]
+            J[index[chain[-1]]] = signal_rows[h]
+        if lead:  # the setting first
+            G, J = G.transpose(1, 0, 2), J.transpose(1, 0, 2)
         return G, J, signal_rows
 
     @functools.cached_property

@@ -296,14 +296,8 @@ def initial_states(names, offsets, barriers, x0, *, x_E, x_d, k_f, f_set, observ
             z[:, i] = x0[:, j] - offsets[:, i]
     z[:, -1] = 1.0
     # the force set point is max(f_d, f_res) (a residual force beyond f_d)
-    scale = np.maximum.reduce(
-        [
-            np.full(N, 1e-3),
-            np.abs(x_d - x_E) + k_f * np.abs(f_set),
-            np.abs(x0[:, 0] - x_E),
-            np.abs(x0[:, 2] - x_E),
-        ]
-    )
+    offset = np.maximum(1e-3, np.abs(x_d - x_E) + k_f * np.abs(f_set))
+    scale = np.maximum(offset, np.maximum(np.abs(x0[:, 0] - x_E), np.abs(x0[:, 2] - x_E)))
     # In contact if x_e >= x_E (SPEC); on the surface the stepper decides by where the motion
     # goes next.
     mode = (z[:, names.index("x_e")] >= barriers).astype(np.int64)
