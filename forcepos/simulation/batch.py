@@ -187,8 +187,17 @@ def simulate_batch(
     hvecs[:, -1] = -family.barriers  # the switching row of each run (stepper.switching_row)
     h_tols = rounding_tolerance(scales)
     i_h, i_xr = names.index("x_e"), names.index("x_r")
-    balanced = [[balance(G) for G in run] for run in flows]
+    known: dict = {}  # balancing of equal flows (the free mode's is often every run's)
+
+    def balanced_flow(G):
+        key = G.tobytes()
+        if key not in known:
+            known[key] = balance(G)
+        return known[key]
+
+    balanced = [[balanced_flow(G) for G in run] for run in flows]
     outputs: list = [None] * N
+    samples = (np.empty((N, n + 1, d)), np.empty((N, n + 1, d)))  # every run's pre, post
 
     def run_group(group):
         tables = build_tables(
@@ -224,12 +233,19 @@ def simulate_batch(
             info,
         )
         ev_t, ev_s, ev_z = (many or kernel.run_many)(*args)
+        samples[0][group] = pre
+        samples[1][group] = post
         at = 0
         for r, i in enumerate(group):
             n_done, status, mode, m = (int(v) for v in info[r])
             events = (ev_t[at : at + m], ev_s[at : at + m], ev_z[at : at + m])
             at += m
-            outputs[i] = run_output(pre[r], post[r], smode[r], n_done, status, mode, events, period)
+            outputs[i] = run_output(
+                samples[0][i], samples[1][i], smode[r], n_done, status, mode, events, period
+            )
+            if n_done < n:  # after its last sample, a run has none
+                samples[0][i, n_done + 1 :] = np.nan
+                samples[1][i, n_done + 1 :] = np.nan
 
     # Runs with the same sub-steps per mode share one call that builds their tables and one call
     # of the compiled kernel (a run's numbers do not depend on the others), on worker threads
@@ -257,6 +273,7 @@ def simulate_batch(
         n=n,
         period=period,
         family=family,
+        samples=samples,
     )
 
 
@@ -343,7 +360,7 @@ class BatchResult:
     messages : list of str
     """
 
-    def __init__(self, *, loops, parameters, outputs, scales, n, period, family=None):
+    def __init__(self, *, loops, parameters, outputs, scales, n, period, family=None, samples=None):
         self._loops = loops
         self._outputs = outputs
         self._scales = scales
@@ -351,41 +368,49 @@ class BatchResult:
         self.n_samples = n
         template = loops[0]
         hybrid = template.hybrid()
-        if family is None:
-            family = family_of_loops(list(loops))
+        self._family = family_of_loops(list(loops)) if family is None else family
         self.state_names = hybrid.names[:-1]
-        N, d = len(loops), len(hybrid.names)
         self.t = np.arange(n + 1) * period
-        i_h = hybrid.index("x_e")
-        held = template.held_signals
         lengths = np.array([len(out["pre"]) for out in outputs])
-        pre = np.full((N, n + 1, d), np.nan)
-        full = np.flatnonzero(lengths == n + 1)
-        if len(full):
-            pre[full] = np.stack([outputs[i]["pre"] for i in full])
-        for i in np.flatnonzero(lengths < n + 1):
-            pre[i, : lengths[i]] = outputs[i]["pre"]
-        self.states = pre[:, :, :-1] + family.offsets[:, None, :-1]
-        self.x_e = self.states[:, :, i_h]
+        if samples is None:  # every run's states before and after the jumps, NaN after its end
+            N, d = len(loops), len(hybrid.names)
+            samples = (np.full((N, n + 1, d), np.nan), np.full((N, n + 1, d), np.nan))
+            for i, out in enumerate(outputs):
+                samples[0][i, : lengths[i]] = out["pre"]
+                samples[1][i, : lengths[i]] = out["post"]
+        self._pre = samples[0]
+        i_h = hybrid.index("x_e")
+        pre_h = samples[0][:, :, i_h]
+        self.x_e = pre_h + self._family.offsets[:, i_h, None]
         k_E = parameters["k_E"][:, None]
-        self.f_e = k_E * np.maximum(pre[:, :, i_h] - family.barriers[:, None], 0.0)
-        u = np.full((N, n + 1), np.nan)
+        self.f_e = k_E * np.maximum(pre_h - self._family.barriers[:, None], 0.0)
+        held = template.held_signals
         if held:
-            j = hybrid.index("u" if "u" in held else held[0])
-            for i, out in enumerate(outputs):
-                u[i, : lengths[i]] = out["post"][:, j]
+            self.u = samples[1][:, :, hybrid.index("u" if "u" in held else held[0])].copy()
         else:
+            u = np.full((len(loops), n + 1), np.nan)
             for i, out in enumerate(outputs):
-                rows = family.u_rows[i][out["sample_mode"].astype(int)]
+                rows = self._family.u_rows[i][out["sample_mode"].astype(int)]
                 u[i, : lengths[i]] = np.einsum("kd,kd->k", out["pre"], rows)
-        self.u = u
+            self.u = u
         self.contact_times = [out["event_t"] for out in outputs]
-        self.contact_kinds = [
-            tuple("make" if m else "break" for m in out["event_mode"].tolist()) for out in outputs
-        ]
         self.diverged = np.array([out["diverged"] for out in outputs])
         self.stopped = np.array([out["capped"] for out in outputs])
         self.t_end = (lengths - 1) * period
+
+    @functools.cached_property
+    def states(self) -> np.ndarray:
+        """Every state of each run at the samples (positions absolute), shape (N, n+1, d);
+        :attr:`state_names` names them; NaN after a run's last sample."""
+        return self._pre[:, :, :-1] + self._family.offsets[:, None, :-1]
+
+    @functools.cached_property
+    def contact_kinds(self) -> list:
+        """Each run's contact events' kinds, ``"make"`` or ``"break"`` (tuples of str)."""
+        return [
+            tuple("make" if m else "break" for m in out["event_mode"].tolist())
+            for out in self._outputs
+        ]
 
     def __len__(self) -> int:
         return len(self._loops)
