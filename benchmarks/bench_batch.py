@@ -5,12 +5,13 @@ Fig. 9-like: 5 s, T = 10 ms, pole set #2, k_f = 0.02, x_d = 0.202 m, f_d = 0, k_
 Prints, from one run: the throughput of simulate_batch (median of 7 repeats, default threads
 and one thread) and its ratio to 1,000 simulate calls measured in the same run (median of 3),
 the median of one simulate of Fig. 8 (5 s; target <= 1.5 ms), the load average and the BLAS
-threads setting; and the first call in a fresh process: numba loading its cached kernel (and,
-with an empty cache, compiling it) while the first runs use the same kernel as plain Python.
+threads setting. With ``--first-call``, also the first call in a fresh process: numba loading
+its cached kernel (and, with an empty cache, compiling it, about a minute of CPU on a loaded
+machine) while the first runs use the same kernel as plain Python.
 
 The machine is shared: run it a few times, with and without ``OPENBLAS_NUM_THREADS=1``.
 
-Run: python benchmarks/bench_batch.py
+Run: python benchmarks/bench_batch.py [--first-call]
 """
 
 import os
@@ -100,6 +101,8 @@ def main():
         f"stable {int(batch.stable.sum())} of {N}"
     )
     print(f"Fig. 8 (5 s): simulate median {fig8 * 1e3:.2f} ms (target <= 1.5 ms)")
+    if "--first-call" not in sys.argv[1:]:
+        return
     env = dict(os.environ)
     warm = first_call(env)
     with tempfile.TemporaryDirectory() as cache:
