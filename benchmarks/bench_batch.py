@@ -5,7 +5,7 @@ Fig. 9-like: 5 s, T = 10 ms, pole set #2, k_f = 0.02, x_d = 0.202 m, f_d = 0, k_
 Prints, from one run: the throughput of simulate_batch (median of 7 repeats, default threads
 and one thread) and its ratio to 1,000 simulate calls measured in the same run (median of 3),
 the median of one simulate of Fig. 8 (5 s; target <= 1.5 ms), the load average and the BLAS
-threads setting. With ``--first-call``, also the first call in a fresh process: numba loading
+threads setting; CPU times (all threads) next to the wall-clock ones, since the machine is shared. With ``--first-call``, also the first call in a fresh process: numba loading
 its cached kernel (and, with an empty cache, compiling it, about a minute of CPU on a loaded
 machine) while the first runs use the same kernel as plain Python.
 
@@ -51,12 +51,14 @@ def first_call(env):
 
 
 def timed(fn, repeat):
-    times = []
+    """Medians of the wall-clock and the process CPU time (s, all threads) of ``fn()``."""
+    wall, cpu = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return statistics.median(wall), statistics.median(cpu)
 
 
 def main():
@@ -89,12 +91,14 @@ def main():
     )
     print(f"{N} Fig. 9-like runs ({int(batch.event_count.sum())} contact events):")
     print(
-        f"  1,000 calls of simulate: median {t_single:.3f} s, {N / t_single:.0f} runs/s (baseline)"
+        f"  1,000 calls of simulate: median {t_single[0]:.3f} s, {N / t_single[0]:.0f} runs/s "
+        f"(baseline; CPU {t_single[1]:.3f} s)"
     )
-    for label, med in rows:
+    for label, (med, cpu) in rows:
         print(
             f"  simulate_batch, {label}: median {med:.3f} s, {N / med:.0f} runs/s, "
-            f"{t_single / med:.1f}x the baseline (target >= 2,000 runs/s)"
+            f"{t_single[0] / med:.1f}x the baseline (target >= 2,000 runs/s); CPU {cpu:.3f} s "
+            f"({N / cpu:.0f} runs per CPU second)"
         )
     print(
         f"  settled {int(batch.settled.sum())}, bouncing {int(batch.bouncing.sum())}, "
