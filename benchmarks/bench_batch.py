@@ -5,9 +5,10 @@ Fig. 9-like: 5 s, T = 10 ms, pole set #2, k_f = 0.02, x_d = 0.202 m, f_d = 0, k_
 Prints, from one run: the throughput of simulate_batch (median of 7 repeats, default threads
 and one thread) and its ratio to 1,000 simulate calls measured in the same run (median of 3),
 the median of one simulate of Fig. 8 (5 s; target <= 1.5 ms), the load average and the BLAS
-threads setting; CPU times (all threads) next to the wall-clock ones, since the machine is shared. With ``--first-call``, also the first call in a fresh process: numba loading
-its cached kernel (and, with an empty cache, compiling it, about a minute of CPU on a loaded
-machine) while the first runs use the same kernel as plain Python.
+threads setting; CPU times (all threads) next to the wall-clock ones, since the machine is
+shared. With ``--first-call``, also the first call in a fresh process: numba loading its cached
+kernel (and, with an empty cache, compiling it, about a minute of CPU on a loaded machine)
+while the first runs use the same kernel as plain Python.
 
 The machine is shared: run it a few times, with and without ``OPENBLAS_NUM_THREADS=1``.
 
