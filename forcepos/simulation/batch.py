@@ -257,7 +257,12 @@ def simulate_batch(
     for key, group in groups.items():
         per_run = 8 * d * (4 * min(max(key), CHUNK) + 2 * (BLOCK + GRID + 40) * d)
         size = max(1, min(_SLICE_BYTES // per_run, -(-N // (2 * workers))))
-        slices += [np.array(group[a : a + size]) for a in range(0, len(group), size)]
+        slices += [
+            (len(group[a : a + size]) * sum(key), np.array(group[a : a + size]))
+            for a in range(0, len(group), size)
+        ]
+    # the costliest first (sub-steps times runs), so that the threads finish together
+    slices = [group for _, group in sorted(slices, key=lambda item: -item[0])]
     if workers > 1 and len(slices) > 1:
         with ThreadPoolExecutor(max_workers=workers) as pool:
             for future in [pool.submit(run_group, group) for group in slices]:
