@@ -162,7 +162,7 @@ def plant_part(
 
 @functools.lru_cache(maxsize=256)
 def _plant_part(plant, k: float, x_E: float, u: str, origin: float) -> Part:
-    A, B, C, D = (M[0] for M in plant_matrices(plant, [k], [x_E], [origin]))
+    A, B, C, D = (M[0] for M in plant_matrices(plant, (k,), (x_E,), (origin,)))
     return Part(
         name="plant",
         states=("x_r", "v_r", "x_e", "v_e"),
@@ -184,20 +184,28 @@ def plant_matrices(plant, k, x_E, origin) -> tuple:
     of shape (N,). Each setting's matrices are those of its own part, to the last bit."""
     k, x_E, origin = (np.asarray(v, dtype=float) for v in (k, x_E, origin))
     N = len(k)
-    unique, where = np.unique(k, return_inverse=True)
-    A = np.stack([plant.A(float(v)) for v in unique])[where.ravel()]
+    if N == 1:
+        A = plant.A(float(k[0]))[None]
+    else:
+        unique, where = np.unique(k, return_inverse=True)
+        A = np.stack([plant.A(float(v)) for v in unique])[where.ravel()]
     B = np.zeros((N, 4, 2))
     B[:, :, :1] = plant.B
     C = np.zeros((N, 6, 4))
-    C[:, :4] = np.eye(4)
+    C[:, :4] = _EYE4
     C[:, 4, 2] = k  # f_e = sigma k_E (x_e - x_E)
     C[:, 5] = [plant.k_s, plant.c_s, -plant.k_s, -plant.c_s]  # f_s
     D = np.zeros((N, 6, 2))
-    D[:, [0, 2], 1] = origin[:, None]  # absolute positions: x - origin, plus origin times 1
+    D[:, 0, 1] = origin  # absolute positions: x - origin, plus origin times the constant 1
+    D[:, 2, 1] = origin
     away = origin != x_E  # the barrier's force beyond what A's position columns carry
-    B[away, 3, 1] = k[away] * (x_E[away] - origin[away]) / plant.m_e
-    D[away, 4, 1] = -k[away] * (x_E[away] - origin[away])  # f_e = k (x_e - o) - k (x_E - o)
+    if away.any():
+        B[away, 3, 1] = k[away] * (x_E[away] - origin[away]) / plant.m_e
+        D[away, 4, 1] = -k[away] * (x_E[away] - origin[away])  # f_e = k (x_e - o) - k (x_E - o)
     return A, B, C, D
+
+
+_EYE4 = np.eye(4)
 
 
 def position_part(gains) -> Part:

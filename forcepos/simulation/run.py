@@ -255,18 +255,11 @@ def initial_state(loop: Loop, x0=None, initial=None) -> tuple:
         if x0 is None
         else check_array_finite("x0", x0, shape=(len(plant_states),))
     )
-    z, mode, scale = initial_states(
-        hybrid.names,
-        hybrid.offsets[None],
-        np.array([hybrid.barrier]),
-        x0[None],
-        x_E=np.array([loop.x_E]),
-        x_d=np.array([loop.x_d]),
-        k_f=np.array([loop.k_f]),
-        f_set=np.array([loop.force_set_point]),
-        observer=loop.observer is not None,
-    )
-    z = z[0]
+    z = np.zeros(len(hybrid.names))
+    z[: len(x0)] = x0 - hybrid.offsets[: len(x0)]  # positions from the loop's origin
+    if loop.observer is not None:  # the estimates start at the true state
+        for name, value in zip(ESTIMATES, x0):
+            z[hybrid.index(name)] = value - hybrid.offsets[hybrid.index(name)]
     for name, value in dict(initial or {}).items():
         if name not in hybrid.names[len(x0) : -1]:
             others = ", ".join(hybrid.names[len(x0) : -1])
@@ -275,12 +268,20 @@ def initial_state(loop: Loop, x0=None, initial=None) -> tuple:
             )
         i = hybrid.index(name)
         z[i] = check_real(f"initial[{name!r}]", value) - hybrid.offsets[i]
-    return z, int(mode[0]), float(scale[0])
+    z[-1] = 1.0
+    x_E = loop.x_E
+    distances = [abs(x0[plant_states.index(p)] - x_E) for p in ("x_r", "x_e")]
+    # the force set point is max(f_d, f_res) (a residual force beyond f_d)
+    scale = max(1e-3, abs(loop.x_d - x_E) + loop.k_f * abs(loop.force_set_point), *distances)
+    # In contact if x_e >= x_E (SPEC); on the surface the stepper decides by where the motion
+    # goes next.
+    mode = 1 if z[hybrid.index("x_e")] >= hybrid.barrier else 0
+    return z, mode, scale
 
 
 def initial_states(names, offsets, barriers, x0, *, x_E, x_d, k_f, f_set, observer) -> tuple:
-    """:func:`initial_state` of N loops of one structure: ``(z, mode, scale)``, shapes (N, d),
-    (N,), (N,).
+    """:func:`initial_state` of N loops of one structure (the same rules on arrays, each run's
+    numbers its own loop's): ``(z, mode, scale)``, shapes (N, d), (N,), (N,).
 
     ``names`` are the components of ``z`` (the plant's ``x_r, v_r, x_e, v_e`` first),
     ``offsets`` (N, d) and ``barriers`` (N,) each loop's (:class:`~forcepos.loop.HybridLoop`),
