@@ -647,6 +647,10 @@ class Loop:
         set point every digit: they are kept to rounding level of their own size instead. With
         an observer, always ``x_E``: its model's barrier term cancels only there.
         """
+        return self._origin
+
+    @functools.cached_property
+    def _origin(self) -> float:
         return float(position_origins(self.x_E, self.x_d, observer=self.observer is not None))
 
     @functools.cached_property
