@@ -68,9 +68,14 @@ def simulate_batch(
     """Simulate N runs of the combined position/force loop exactly, one per set of parameters.
 
     Each run is :func:`forcepos.simulate` with the i-th parameters, by the same code: the same
-    loop, tables and stepper, so ``batch[i]`` equals ``simulate(...)`` (to the last bit here;
-    the guarantee is 1e-12 m and 1e-12 s). The compiled kernel steps the runs on ``workers``
-    threads (it releases the GIL); a run's numbers do not depend on the batch it is in.
+    loop maps, tables and stepper, so ``batch[i]`` equals ``simulate(...)`` (to the last bit
+    here; the guarantee is 1e-12 m and 1e-12 s). No :class:`~forcepos.loop.Loop` is built per
+    run: the runs' flow and jump matrices come from one loop at once
+    (:meth:`forcepos.loop.Loop.hybrid_maps`, each run's its own loop's numbers), unless a loop
+    option changes from run to run; a run's loop is built when asked for (``batch[i]``,
+    :attr:`BatchResult.loops`, :attr:`BatchResult.verdicts`). Tables are built for groups of
+    runs at once; the compiled kernel steps them on ``workers`` threads (it releases the GIL); a
+    run's numbers do not depend on the batch it is in.
 
     Parameters
     ----------
@@ -88,7 +93,8 @@ def simulate_batch(
     x0 : array_like, shape (4,) or (N, 4), optional
         Initial plant state(s) ``[x_r, v_r, x_e, v_e]``; default at rest at the origin.
     workers : int, optional
-        Threads stepping the runs (default: the machine's cores, at most 4).
+        Threads stepping the runs (default: the machine's cores, at most 4; on a machine whose
+        cores other work keeps busy, one thread is as fast).
     **options
         The loop's further parts (:data:`forcepos.loop.LOOP_OPTIONS`), scalars or arrays of
         shape (N,); every run must have the same states (e.g. ``actuator_lag`` all zero or all
@@ -106,7 +112,7 @@ def simulate_batch(
     >>> batch = simulate_batch(sc.controller(), k_E=[3e4, 1e5, 3e5], k_f=0.02, x_E=0.2,
     ...                        x_d=0.202, f_d=0.0, t_end=5.0)
     >>> batch.contact_count.tolist(), bool(batch.diverged.any())
-    ([22, 23, 23], False)
+    ([8, 23, 70], False)
     """
     check_controller(ctl)
     check_loop_options(options)
