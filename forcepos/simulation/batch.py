@@ -41,7 +41,7 @@ __all__ = ["simulate_batch", "BatchResult", "SCENARIO_PARAMETERS", "SETTLE_WINDO
 
 #: The parameters of :func:`simulate_batch` that may be arrays of shape (N,), one value per run,
 #: besides the loop's options (:data:`forcepos.loop.LOOP_OPTIONS`).
-SCENARIO_PARAMETERS = ("k_E", "k_f", "x_E", "x_d", "f_d")
+SCENARIO_PARAMETERS = SCENARIO
 
 _SLICE_BYTES = 32 * 1024**2  # tables built at once for the runs of one slice
 
