@@ -31,6 +31,7 @@ __all__ = [
     "max_events",
     "check_duration",
     "initial_state",
+    "initial_states",
     "assemble",
 ]
 
@@ -354,6 +355,32 @@ def initial_state(loop: Loop, x0=None, initial=None) -> tuple:
     # In contact if x_e >= x_E (SPEC); on the surface the stepper decides by where the motion
     # goes next.
     mode = 1 if z[hybrid.index("x_e")] >= hybrid.barrier else 0
+    return z, mode, scale
+
+
+def initial_states(names, offsets, barriers, x0, *, x_E, x_d, k_f, f_set, observer) -> tuple:
+    """:func:`initial_state` of N loops of one structure (the same rules on arrays, each run's
+    numbers its own loop's): ``(z, mode, scale)``, shapes (N, d), (N,), (N,).
+
+    ``names`` are the components of ``z`` (the plant's ``x_r, v_r, x_e, v_e`` first),
+    ``offsets`` (N, d) and ``barriers`` (N,) each loop's (:class:`~forcepos.loop.HybridLoop`),
+    ``x0`` (N, 4) the plant's initial states; ``x_E``, ``x_d``, ``k_f`` and the force set
+    points ``f_set`` (N,) give the scales; ``observer``: the estimates start at ``x0``.
+    """
+    N, d = np.shape(offsets)
+    z = np.zeros((N, d))
+    z[:, :4] = x0 - offsets[:, :4]  # positions from the loop's origin
+    if observer:  # the estimates start at the true state
+        for j, name in enumerate(ESTIMATES):
+            i = names.index(name)
+            z[:, i] = x0[:, j] - offsets[:, i]
+    z[:, -1] = 1.0
+    # the force set point is max(f_d, f_res) (a residual force beyond f_d)
+    offset = np.maximum(1e-3, np.abs(x_d - x_E) + k_f * np.abs(f_set))
+    scale = np.maximum(offset, np.maximum(np.abs(x0[:, 0] - x_E), np.abs(x0[:, 2] - x_E)))
+    # In contact if x_e >= x_E (SPEC); on the surface the stepper decides by where the motion
+    # goes next.
+    mode = (z[:, names.index("x_e")] >= barriers).astype(np.int64)
     return z, mode, scale
 
 
