@@ -53,7 +53,7 @@ import functools
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
-from scipy.linalg import expm
+from scipy.linalg.lapack import dgebal
 
 from ._checks import (
     check_choice,
@@ -64,6 +64,7 @@ from ._checks import (
 )
 from ._poly import pad_to, padd, pmul, psub, strip
 from .envelope import check_envelope
+from .linalg import expm, expm_stack
 from .observer import Observer
 from .parts import (
     ESTIMATES,
@@ -809,6 +810,26 @@ class Loop:
         """Names of the states of :meth:`closed_loop_matrix` and :meth:`sample_matrix`, in order."""
         names = self._layout[0]
         return tuple(names[i] for i in self._kept)
+
+    def pole_matrices(self, flows: np.ndarray, jumps: np.ndarray) -> np.ndarray:
+        """The matrices whose eigenvalues are the poles of many loops of this one's structure.
+
+        For loops that differ from this one in their numbers only (``k_E``, ``k_f``, set points:
+        :meth:`hybrid_maps`), given their flows and jumps in one contact mode, shape (N, d, d):
+        each loop's :meth:`closed_loop_matrix` (``T=None``) or :meth:`sample_matrix`, batched,
+        shape (N, k, k). The sample maps' exponentials are :func:`forcepos.linalg.expm_stack`'s
+        on each balanced flow (equal to :meth:`sample_matrix` to rounding, not bit for bit).
+        """
+        flows, jumps = np.asarray(flows, dtype=float), np.asarray(jumps, dtype=float)
+        keep = self._kept
+        if self.T is None:
+            return flows[:, keep][:, :, keep]
+        G = flows[:, :-1, :-1] * self.T
+        scales = np.stack([dgebal(g, permute=0, scale=1)[3] for g in G])
+        E = expm_stack(G, scales)
+        Jh = jumps[:, :-1, :-1]
+        M = E + E @ (Jh - np.eye(Jh.shape[-1]))
+        return M[:, keep][:, :, keep]
 
     def closed_loop_matrix(self, *, contact: bool = True) -> np.ndarray:
         """State matrix of the continuous-time loop in a contact mode (constant inputs left out).

@@ -6,10 +6,10 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import expm
 
 from ._poly import pmul, psub
 from .envelope import check_envelope
+from .linalg import expm
 
 __all__ = ["Plant", "PlantPolynomials", "Mode"]
 

@@ -268,3 +268,31 @@ def test_indexing_and_too_large_batches():
         simulate_batch(
             paper.FIG9.controller(), **{**BASE, "k_E": np.full(5000, 1e5), "t_end": 1000.0}
         )
+
+
+@pytest.mark.parametrize(
+    "how",
+    [
+        {"T": 0.01},
+        {"T": None},
+        {"T": 0.01, "integrator": "analog"},
+        {"T": 0.01, "delay": 1, "k_i": 0.001},
+        {"T": 0.005, "actuator_lag": 0.005},
+    ],
+    ids=["sampled", "continuous", "analog", "delay+k_i", "lag"],
+)
+def test_stable_flags_from_the_batched_maps_equal_each_runs_verdict(how):
+    # the batch's stable flags come from all runs' contact maps at once (Loop.pole_matrices);
+    # each run's own verdict (its Loop's loop_verdict, built one by one) is the reference
+    rng = np.random.default_rng(7)
+    n = 40
+    k_E = 10 ** rng.uniform(3, 7, n)
+    k_f = 10 ** rng.uniform(-4, -1, n)  # across the bounds: stable and unstable runs
+    batch = simulate_batch(
+        paper.controller(1), k_E=k_E, k_f=k_f, x_E=0.2, x_d=0.202, f_d=0.0, t_end=0.5, **how
+    )
+    fast = batch.stable
+    reference = np.array([forcepos.loop_verdict(loop).stable for loop in batch.loops])
+    assert 5 < reference.sum() < n - 5  # both kinds present
+    np.testing.assert_array_equal(fast, reference)
+    assert "verdicts" not in batch.__dict__  # no per-run verdict was needed

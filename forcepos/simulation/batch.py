@@ -456,10 +456,23 @@ class BatchResult:
         """Each run's linear verdict in permanent contact, as :attr:`SimulationResult.verdict`."""
         return [loop_verdict(loop) for loop in self._loops]
 
-    @property
+    @functools.cached_property
     def stable(self) -> np.ndarray:
-        """Whether each run's loop is stable in permanent contact (its verdict), shape (N,)."""
-        return np.array([v.stable for v in self.verdicts])
+        """Whether each run's loop is stable in permanent contact (its verdict), shape (N,).
+
+        From the runs' own contact maps at once (:meth:`forcepos.loop.Loop.pole_matrices`:
+        batched exponentials and eigenvalues, no loop built per run) unless the verdicts are
+        already there; the same as ``[v.stable for v in verdicts]`` but where a pole lies within
+        rounding of the stability boundary.
+        """
+        if "verdicts" in self.__dict__:
+            return np.array([v.stable for v in self.verdicts])
+        template = self._loops[0]
+        M = template.pole_matrices(self._family.flows[:, 1], self._family.jumps[:, 1])
+        poles = np.linalg.eigvals(M)
+        if template.T is None:
+            return np.max(poles.real, axis=1) < 0.0
+        return np.max(np.abs(poles), axis=1) < 1.0
 
     @property
     def final_state(self) -> np.ndarray:

@@ -7,6 +7,7 @@ import math
 import numpy as np
 from scipy.linalg.lapack import dgebal
 
+from ..linalg import expm_stack
 from . import kernel
 from .kernel import TAYLOR_ORDER
 
@@ -56,65 +57,6 @@ def balance(G: np.ndarray) -> tuple[float, np.ndarray]:
     if info != 0:  # pragma: no cover - gebal fails only on invalid arguments
         raise RuntimeError(f"LAPACK dgebal failed (info = {info})")
     return float(np.abs(Gb).sum(axis=1).max()), scale
-
-
-_PADE13 = (
-    64764752532480000.0,
-    32382376266240000.0,
-    7771770303897600.0,
-    1187353796428800.0,
-    129060195264000.0,
-    10559470521600.0,
-    670442572800.0,
-    33522128640.0,
-    1323241920.0,
-    40840800.0,
-    960960.0,
-    16380.0,
-    182.0,
-    1.0,
-)
-_THETA13 = 5.371920351148152  # the 1-norm up to which Pade [13/13] is exact to double precision
-
-
-def expm_stack(A: np.ndarray, scale: np.ndarray | None = None) -> np.ndarray:
-    """``e^A`` for a stack of matrices ``A`` (..., d, d): scaling and squaring with the
-    [13/13] Pade approximant (Higham 2005, the method of scipy.linalg.expm), vectorized.
-
-    ``scale`` (..., d), powers of 2 from :func:`balance`: ``e^A = D e^{D^-1 A D} D^-1`` is
-    computed on the balanced matrices (exactly the same numbers scaled), whose small norm needs
-    few squarings (a stiff barrier's ``k_E / m_e`` would otherwise cost digits). numpy's own
-    linear algebra only: on a busy machine scipy's threaded LAPACK takes milliseconds for one
-    small solve.
-    """
-    A = np.asarray(A, dtype=float)
-    shape = A.shape
-    d = shape[-1]
-    A = A.reshape(-1, d, d)
-    if scale is not None:
-        scale = np.asarray(scale, dtype=float).reshape(-1, d)
-        A = A / scale[:, :, None] * scale[:, None, :]  # D^-1 A D
-    norms = np.abs(A).sum(axis=1).max(axis=1)  # 1-norms
-    with np.errstate(divide="ignore"):
-        s = np.maximum(0, np.ceil(np.log2(norms / _THETA13))).astype(int)
-    s[~np.isfinite(norms)] = 0
-    X = A / (2.0**s)[:, None, None]
-    b = _PADE13
-    eye = np.eye(d)
-    X2 = X @ X
-    X4 = X2 @ X2
-    X6 = X4 @ X2
-    U = X @ (
-        X6 @ (b[13] * X6 + b[11] * X4 + b[9] * X2) + b[7] * X6 + b[5] * X4 + b[3] * X2 + b[1] * eye
-    )
-    V = X6 @ (b[12] * X6 + b[10] * X4 + b[8] * X2) + b[6] * X6 + b[4] * X4 + b[2] * X2 + b[0] * eye
-    R = np.linalg.solve(V - U, V + U)
-    for k in range(int(s.max()) if len(s) else 0):
-        more = s > k
-        R[more] = R[more] @ R[more]
-    if scale is not None:
-        R = R * scale[:, :, None] / scale[:, None, :]  # D e^{...} D^-1
-    return R.reshape(shape)
 
 
 def matrix_powers(M: np.ndarray, count: int) -> np.ndarray:
