@@ -220,6 +220,7 @@ class RobustnessExplorer(Explorer):
             k_E=st.k_E_range,
             x_E=(x_E - spread, x_E + spread),
             t_end=st.t_end,
+            chunk_size=st.n,  # one batch: no progress bar to move here, and 1.5x faster
             progress=False,
         )
         self._runs[key] = result
