@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import math
 from dataclasses import dataclass, field
@@ -27,6 +28,8 @@ __all__ = [
     "DESIGNS",
     "StepPerformance",
     "step_performance",
+    "step_response",
+    "check_domain",
     "design",
     "pole_family",
     "TradeoffMap",
@@ -70,6 +73,11 @@ def _supports_discrete() -> bool:
     return "T" in inspect.signature(design_position_controller).parameters
 
 
+def check_domain(domain) -> str:
+    """``domain`` if it is one of :data:`DESIGNS`, else a ValueError naming it."""
+    return check_choice("domain", domain, DESIGNS)
+
+
 def design(plant, poles, *, domain: str = "continuous", T: float | None = None):
     """A position controller for ``poles``, designed in continuous time or for the sampled loop.
 
@@ -90,7 +98,7 @@ def design(plant, poles, *, domain: str = "continuous", T: float | None = None):
         For poles without a design, ``domain="discrete"`` without ``T``, or a core without the
         discrete design.
     """
-    domain = check_choice("domain", domain, DESIGNS)
+    domain = check_domain(domain)
     if domain == "continuous":
         return design_position_controller(plant, poles)
     if T is None:
@@ -194,7 +202,7 @@ def _states(P: np.ndarray, z0: np.ndarray, n: int) -> np.ndarray:
     heads[0] = z0
     for a in range(1, blocks):
         heads[a] = step @ heads[a - 1]
-    Z = np.einsum("bij,aj->abi", Pb, heads).reshape(-1, len(z0))
+    Z = (heads @ Pb.reshape(-1, len(z0)).T).reshape(-1, len(z0))  # Z[a b + j] = Pb[j] heads[a]
     return Z[:n]
 
 
@@ -218,7 +226,7 @@ def _grid(loop, horizon: float) -> _Grid:
     z0[hy.index("one")] = 1.0
     post = _states(J @ E, J @ z0, n_samples)  # post-jump states at the samples
     sub = _powers(Eh, m)
-    Z = np.einsum("jik,nk->nji", sub, post).reshape(-1, d)
+    Z = (post @ sub.reshape(-1, d).T).reshape(-1, d)  # Z[n m + j] = sub[j] post[n]
     t = (np.arange(n_samples)[:, None] * period + np.arange(m)[None, :] * h).ravel()
     grid = _Grid(t=t, Z=Z, G=G, h=h, x_e=Z[:, hy.index("x_e")])
     row = hy.signals["u"][0]
@@ -339,6 +347,41 @@ def step_performance(
         stable=True,
         decay_rate=rate,
     )
+
+
+def step_response(
+    ctl, *, T: float | None = None, delay: int = 0, integrator: str = "forward", t_end=None
+):
+    """The free-motion unit step of ``ctl`` as it runs, on the grid of :func:`step_performance`.
+
+    Parameters
+    ----------
+    ctl : PositionController
+    T, delay, integrator
+        How the controller runs (see :func:`step_performance`).
+    t_end : float, optional
+        Length (s); default 18 time constants of the slowest mode (at most 1000 s).
+
+    Returns
+    -------
+    t : ndarray
+        Times (s).
+    x_e : ndarray
+        End-effector position per unit of ``x_d`` (m/m); ``nan`` for a loop unstable in free
+        motion.
+    """
+    check_controller(ctl)
+    T, integrator = check_period(T, integrator)
+    delay = check_integer("delay", delay)
+    loop = _free_loop(ctl, T, delay, integrator)
+    rate = _decay_rate(loop)
+    if t_end is None:
+        t_end = min(1e3, _HORIZON_DECAYS / rate) if rate > 0 else 5.0
+    t_end = check_positive("t_end", t_end, "s")
+    grid = _grid(loop, t_end)
+    keep = grid.t <= t_end
+    x_e = grid.x_e[keep] if rate > 0 else np.full(np.count_nonzero(keep), math.nan)
+    return grid.t[keep], x_e
 
 
 # ----------------------------------------------------------------------------- pole families
@@ -549,6 +592,7 @@ def tradeoff_map(
     delay: int = 0,
     integrator: str = "forward",
     domain: str = "continuous",
+    reuse: TradeoffMap | None = None,
 ) -> TradeoffMap:
     """Settling time, overshoot, peak force and force-loop bound over a grid of pole sets.
 
@@ -565,6 +609,10 @@ def tradeoff_map(
         A complex pair of this damping instead of the two slowest real poles.
     T, delay, integrator, domain
         How the controller is designed and runs (see :func:`evaluate`).
+    reuse : TradeoffMap, optional
+        A map of the same pole sets, ``T``, delay, integrator and domain at another ``k_E``:
+        its step performances are taken over (they do not depend on ``k_E``), only the bounds
+        are computed.
     """
     check_plant(plant)
     k_E = check_positive("k_E", k_E, "N/m")
@@ -572,11 +620,26 @@ def tradeoff_map(
     sp = np.geomspace(1.5, 30.0, 8) if spreads is None else np.asarray(spreads, float)
     B, S = (a.ravel() for a in np.meshgrid(bw, sp, indexing="ij"))
     poles = pole_family(B, S, damping)
+    nan = math.nan
+    same = (T, delay, integrator, domain)
+    if reuse is not None and (
+        (reuse.T, reuse.delay, reuse.integrator, reuse.domain) != same
+        or reuse.poles.shape != poles.shape
+        or not np.array_equal(reuse.poles, poles)
+    ):
+        raise ValueError("reuse must be a map of the same pole sets, T, delay, integrator, domain")
+    if reuse is not None:
+        g = []
+        for p, ts in zip(poles, reuse.settling_time):
+            if not np.isfinite(ts):
+                g.append(nan)
+                continue
+            g.append(_bound(design(plant, p, domain=domain, T=T), k_E, T, delay, integrator))
+        return dataclasses.replace(reuse, g_max=np.array(g, dtype=float), k_E=k_E)
     cands = [
         evaluate(plant, p, k_E, T=T, delay=delay, integrator=integrator, domain=domain)
         for p in poles
     ]
-    nan = math.nan
 
     def field_of(name):
         return np.array([getattr(c.step, name) if c.step else nan for c in cands], dtype=float)
@@ -714,12 +777,14 @@ def verify_step(ctl, k_E: float, g_max: float, *, T=None, delay=0, integrator="f
     """
     from .simulation import simulate
 
+    step = 1e-3 if T is None else T  # t_end is a whole number of samples (output steps)
+    t_end = math.ceil(t_end / step - 1e-9) * step
     run = simulate(
         ctl, k_E=k_E, k_f=0.0, x_E=1e3, x_d=STEP, f_d=0.0, T=T, delay=delay,
         integrator=integrator, t_end=t_end,
     )  # fmt: skip
-    t, z = run.dense(200 if T is not None else 1)
-    x_e = z[:, run.state_names.index("x_e")] / STEP
+    t, x_e, _ = run.dense(200 if T is not None else 10)
+    x_e = x_e / STEP
     out = np.flatnonzero(np.abs(x_e - 1.0) >= BAND)
     verdict = stability(ctl, k_E, 0.999 * g_max / k_E, T=T, integrator=integrator, delay=delay)
     return StepCheck(

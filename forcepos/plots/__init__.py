@@ -7,8 +7,10 @@
 # Every public name of these modules is re-exported here.
 
 # extensions: section IV's (k_f, k_i) region, runs against their rest state, the wrist's forces.
-from . import design, extensions, figure, frequency, impact, planes, time_response
+# digital: the bound against the sampling period, the speed/bound trade-off map, step responses.
+from . import design, digital, extensions, figure, frequency, impact, planes, time_response
 from .design import *  # noqa: F403
+from .digital import *  # noqa: F403
 from .extensions import *  # noqa: F403
 from .figure import *  # noqa: F403
 from .frequency import *  # noqa: F403
@@ -24,4 +26,5 @@ __all__ = [
     *frequency.__all__,
     *impact.__all__,
     *extensions.__all__,
+    *digital.__all__,
 ]

@@ -4,10 +4,11 @@
 # and cache; force_loop, position_design, simulation, beyond: one explorer each.
 # Every public name of these modules is re-exported here.
 
-from . import base, beyond, controls, force_loop, position_design, simulation
+from . import base, beyond, controls, digital, force_loop, position_design, simulation
 from .base import *  # noqa: F403
 from .beyond import *  # noqa: F403
 from .controls import *  # noqa: F403
+from .digital import *  # noqa: F403
 from .force_loop import *  # noqa: F403
 from .position_design import *  # noqa: F403
 from .simulation import *  # noqa: F403
@@ -18,5 +19,6 @@ __all__ = [
     *position_design.__all__,
     *simulation.__all__,
     *beyond.__all__,
+    *digital.__all__,
     *controls.__all__,
 ]

@@ -1,0 +1,354 @@
+"""The digital-controller explorer: the speed/bound trade-off map at k_E, T and delay, the best design for a settling-time spec, its responses and verdicts."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import ipywidgets as widgets
+import numpy as np
+
+from .. import paper, plots, tradeoff
+from ..analysis import force_gain_bound, stability
+from ..model import Plant
+from ..simulation import simulate
+from .base import Explorer, Memo, State
+from .controls import check_range, dropdown, linear_slider, log_slider, pole_text, sampling_text
+
+__all__ = ["DigitalExplorer", "SETTLING_RANGE", "DAMPING_RANGE", "DELAY_RANGE"]
+
+#: Range of the settling-time spec slider (s).
+SETTLING_RANGE = (0.2, 10.0)
+#: Range of the complex pair's damping slider (dimensionless).
+DAMPING_RANGE = (0.3, 0.95)
+#: Range of the delay slider (whole samples).
+DELAY_RANGE = (0, 3)
+#: The explorer's map: real family on 8 bandwidths x 4 spreads, the complex family on 8 x 2.
+MAP_BANDWIDTHS = np.geomspace(1.0, 100.0, 8)
+MAP_SPREADS = np.geomspace(1.5, 30.0, 4)
+COMPLEX_SPREADS = np.geomspace(1.5, 30.0, 2)
+#: The contact run the explorer shows: Fig. 8's approach (x_E = 0.2 m, x_d = 0.202 m) for 3 s.
+RUN = {"x_E": 0.2, "x_d": 0.202, "f_d": 0.0, "t_end": 3.0}
+
+
+@dataclass
+class _DigitalState(State):
+    delay: int = 0
+    settling_spec: float = 1.5
+    domain: str = "continuous"
+    damping: float | None = None
+    tmap: object = None
+    cmap: object = None
+    step: object = None
+    response: tuple = field(default=None, repr=False)
+    run: object = field(default=None, repr=False)
+
+
+class DigitalExplorer(Explorer):
+    """The controller as it runs on a computer: trade-off map, best design for a spec, its responses.
+
+    Three panels: the map of 2 % settling time (free-motion step) against the force-loop bound
+    ``max k_f k_E`` over the real pole family of :func:`forcepos.tradeoff.pole_family` (and,
+    with ``complex pair`` ticked, the family whose two slowest poles are a pair of the chosen
+    damping) at the current ``k_E``, ``T``, delay and design domain, with its Pareto front and
+    the paper's two sets; the free-motion step of the chosen design (the highest bound on the
+    map that settles within the spec) against pole set #1; and the contact run of Fig. 8's
+    approach at the current ``k_f``. The map is cached per (``k_E``, ``T``, delay, integrator,
+    domain) and the complex family also per damping: moving ``k_f`` or the spec reuses it.
+
+    Parameters
+    ----------
+    k_E : float
+        Barrier stiffness (N/m).
+    k_f : float
+        Force-feedback gain (m/N) of the contact run and verdict.
+    T : float or None
+        Sampling period (s); ``None`` for the continuous controller.
+    delay : int
+        Samples of delay (0 to 3).
+    settling_time : float
+        The spec (s).
+    domain : {"continuous", "discrete"}
+        How the designs are made (:func:`forcepos.tradeoff.design`).
+    damping : float or None
+        Damping of the complex family (``None``: real poles only).
+    plant : Plant
+    figsize : (float, float)
+
+    Notes
+    -----
+    ``controls``: ``k_E``, ``k_f``, ``T``, ``continuous``, ``integrator``, ``delay``,
+    ``settling`` (s), ``domain``, ``complex`` (checkbox) and ``damping``. ``state``: the maps
+    (``tmap``, ``cmap``), the chosen ``poles``, ``ctl``, ``step`` (its
+    :class:`~forcepos.tradeoff.StepPerformance`), ``bound``, ``bound_sampled`` (with the delay),
+    ``verdict`` (in contact at ``k_f``) and ``run``.
+    """
+
+    _state_type = _DigitalState
+
+    def __init__(
+        self,
+        *,
+        k_E: float = 1e5,
+        k_f: float = 0.02,
+        T: float | None = paper.T,
+        delay: int = 0,
+        settling_time: float = 1.2,
+        domain: str = "continuous",
+        damping: float | None = None,
+        plant: Plant = paper.PLANT,
+        figsize=(12.5, 4.6),
+    ):
+        super().__init__(plant)
+        self._add_gain_controls(k_E, k_f, T)
+        c = self.controls
+        c["delay"] = widgets.IntSlider(
+            value=int(check_range("delay", delay, *DELAY_RANGE, "samples")),
+            min=DELAY_RANGE[0],
+            max=DELAY_RANGE[1],
+            description="delay (samples)",
+            tooltip="whole samples between reading the state and applying the command",
+            style={"description_width": "6.5em"},
+        )
+        c["settling"] = log_slider(
+            "settling",
+            check_range("settling_time", settling_time, *SETTLING_RANGE, "s"),
+            SETTLING_RANGE,
+            "settling-time spec (s): 2 % band of the free-motion step",
+            anchors=[1.0],
+            fmt=".3g",
+            step=0.02,
+        )
+        c["settling"].description = "spec t_s (s)"
+        c["domain"] = dropdown(
+            "domain",
+            [("continuous design", "continuous"), ("discrete design", "discrete")],
+            tradeoff.check_domain(domain),
+            "pole placement of the continuous loop (eqs. 7-10) or of the sampled loop",
+        )
+        c["complex"] = widgets.Checkbox(
+            value=damping is not None, description="complex pair", indent=False
+        )
+        c["damping"] = linear_slider(
+            "damping",
+            0.7 if damping is None else damping,
+            DAMPING_RANGE,
+            "",
+            "damping ratio of the complex pair replacing the two slowest poles",
+            step=0.05,
+            fmt=".2f",
+        )
+        c["damping"].description = "damping ζ"
+        self._maps = Memo(32)
+        self._map_steps: dict = {}  # a map per (T, delay, integrator, domain, damping): its steps
+        self._steps = Memo(128)
+        self._runs = Memo(64)
+        self._sampled = Memo(128)
+        self._reference = Memo(32)
+
+        self.figure, axes = plots.new_figure(
+            1, 3, figsize=figsize, gridspec_kw={"width_ratios": [1.2, 1.0, 1.0]}
+        )
+        self.axes = tuple(axes)
+        state = self._compute()
+        seed = state
+        if state.error:
+            seed = self._compute(settling=SETTLING_RANGE[1])
+        ax_map, ax_step, ax_run = self.axes
+        self.artists = {
+            "map": plots.plot_tradeoff_map(
+                ax_map, seed.tmap, marks=self._marks(seed), spec=seed.settling_spec
+            ),
+            "complex": ax_map.scatter([], [], marker="^", s=16, color="tab:purple"),
+            "steps": plots.plot_steps(ax_step, self._responses(seed)),
+            "run": ax_run.plot([], [], lw=0.8)[0],
+        }
+        ax_run.set(xlabel="t (s)", ylabel="f_e (N)", xlim=(0, RUN["t_end"]))
+        self._verdict = plots.add_verdict(self.figure, "\n")
+        self._finish(state)
+
+    # -- inputs --------------------------------------------------------------------------------
+    def _settings(self, cls=State, poles=None, **extra):
+        c = self.controls
+        T = self.T()
+        return cls(
+            poles,
+            float(c["k_E"].value),
+            float(c["k_f"].value),
+            T,
+            integrator="forward" if T is None else self.integrator(),
+            **extra,
+        )
+
+    def _current_g(self) -> float:
+        return float(self.controls["k_f"].value) * float(self.controls["k_E"].value)
+
+    def _sync_controls(self):
+        super()._sync_controls()
+        self.controls["delay"].disabled = bool(self.controls["continuous"].value)
+        self.controls["damping"].disabled = not self.controls["complex"].value
+
+    def _controls_box(self):
+        c = self.controls
+        left = [c[n] for n in ("k_E", "k_f", "T", "delay", "settling")]
+        right = [c[n] for n in ("continuous", "integrator", "domain", "complex", "damping")]
+        return widgets.HBox([widgets.VBox(left), widgets.VBox(right)])
+
+    # -- computing -----------------------------------------------------------------------------
+    def _map(self, k_E, T, delay, integrator, domain, damping=None):
+        """The map (real family, or the complex one at ``damping``), cached."""
+        spreads = MAP_SPREADS if damping is None else COMPLEX_SPREADS
+        steps = (T, delay, integrator, domain, damping)  # what the step performances depend on
+
+        def compute():
+            reuse = self._map_steps.get(steps)
+            tmap = tradeoff.tradeoff_map(
+                self.plant, k_E, bandwidths=MAP_BANDWIDTHS, spreads=spreads, damping=damping,
+                T=T, delay=delay, integrator=integrator, domain=domain, reuse=reuse,
+            )  # fmt: skip
+            self._map_steps[steps] = tmap
+            return tmap
+
+        return self._maps.get((k_E, *steps), compute)
+
+    def _compute(self, poles=None, settling=None) -> _DigitalState:
+        c = self.controls
+        st = self._settings(self._state_type)
+        st.delay = 0 if st.T is None else int(c["delay"].value)
+        st.settling_spec = float(c["settling"].value) if settling is None else settling
+        st.domain = str(c["domain"].value)
+        st.damping = float(c["damping"].value) if c["complex"].value else None
+        run_kw = (st.T, st.delay, st.integrator, st.domain)
+        if st.domain == "discrete" and st.T is None:
+            st.error = "a discrete design needs a sampling period: untick 'continuous'"
+            return st
+        try:
+            st.tmap = self._map(st.k_E, *run_kw)
+            if st.damping is not None:
+                st.cmap = self._map(st.k_E, *run_kw, st.damping)
+        except ValueError as err:
+            st.error = str(err)
+            return st
+        best = [(m, m.best(st.settling_spec)) for m in (st.tmap, st.cmap) if m is not None]
+        best = [(m, i) for m, i in best if i is not None]
+        if not best:
+            st.error = (
+                f"no pole set of the map settles within {st.settling_spec:.3g} s with a positive "
+                "bound: relax the spec"
+            )
+            return st
+        m, i = max(best, key=lambda mi: mi[0].g_max[mi[1]])
+        st.poles = tuple(complex(p) for p in m.poles[i])
+        st.ctl = tradeoff.design(self.plant, m.poles[i], domain=st.domain, T=st.T)
+        st.step = self._steps.get((st.poles, *run_kw), lambda: self._step(st))
+        st.bound = self._bound_memo.get(
+            (st.poles, st.domain, st.T, st.k_E), lambda: force_gain_bound(st.ctl, st.k_E)
+        )
+        if st.T is not None:
+            st.bound_sampled = self._sampled.get(
+                (st.poles, st.k_E, *run_kw),
+                lambda: force_gain_bound(
+                    st.ctl, st.k_E, T=st.T, integrator=st.integrator, delay=st.delay
+                ),
+            )
+        extra = {} if st.T is None else {"delay": st.delay}
+        st.verdict = stability(st.ctl, st.k_E, st.k_f, T=st.T, integrator=st.integrator, **extra)
+        st.response = self._responses(st)
+        st.run = self._runs.get(
+            (st.poles, st.k_E, st.k_f, *run_kw),
+            lambda: simulate(
+                st.ctl, k_E=st.k_E, k_f=st.k_f, T=st.T, integrator=st.integrator, **extra, **RUN
+            ),
+        )
+        return st
+
+    def _step(self, st):
+        perf = tradeoff.step_performance(st.ctl, T=st.T, delay=st.delay, integrator=st.integrator)
+        t, y = tradeoff.step_response(st.ctl, T=st.T, delay=st.delay, integrator=st.integrator)
+        return perf, t, y
+
+    def _marks(self, st):
+        """The paper's sets on the map: their settling time at this T and delay, their bound."""
+        marks = []
+        for s, marker in ((1, "*"), (2, "P")):
+            perf, _, _, g = self._paper_set(s, st)
+            marks.append((f"set #{s}", perf.settling_time, g, marker))
+        return marks
+
+    def _paper_set(self, s, st):
+        def compute():
+            ctl = paper.controller(s)
+            kw = {"T": st.T, "integrator": st.integrator}
+            if st.T is not None:
+                kw["delay"] = st.delay
+            perf = tradeoff.step_performance(ctl, **kw)
+            t, y = tradeoff.step_response(ctl, **kw)
+            return perf, t, y, force_gain_bound(ctl, st.k_E, **kw).g_max
+
+        return self._reference.get((s, st.k_E, st.T, st.delay, st.integrator), compute)
+
+    def _responses(self, st):
+        perf, t, y = st.step
+        _, t1, y1, _ = self._paper_set(1, st)
+        return [("chosen design", t, y), ("pole set #1", t1, y1)]
+
+    # -- drawing -------------------------------------------------------------------------------
+    def _stale_artists(self):
+        a = self.artists
+        return [a["map"].points, a["map"].front, *a["steps"], a["run"]]
+
+    def _render(self, st: _DigitalState):
+        a = self.artists
+        head = (
+            f"k_E = {st.k_E:,.0f} N/m, k_f = {st.k_f:.4g} m/N, {sampling_text(st.T)}, delay "
+            f"{st.delay}, {st.domain} design, spec t_s <= {st.settling_spec:.3g} s"
+        )
+        if st.error:
+            self._show_failure(st.error, head)
+            return
+        plots.set_stale(self._stale_artists(), False)
+        perf = st.step[0]
+        g_now = st.bound.g_max if st.bound_sampled is None else st.bound_sampled.g_max
+        plots.update_tradeoff_map(
+            a["map"], st.tmap, chosen=(perf.settling_time, g_now), spec=st.settling_spec
+        )
+        for mark, (_, ts, g, _) in zip(a["map"].marks, self._marks(st)):
+            mark.set_data([ts], [g])
+        if st.cmap is None:
+            a["complex"].set_offsets(np.empty((0, 2)))
+        else:
+            g = np.where(st.cmap.g_max > 0, st.cmap.g_max, np.nan)
+            a["complex"].set_offsets(np.column_stack([st.cmap.settling_time, g]))
+        a["map"].ax.set_title(f"trade-off at k_E = {st.k_E:,.0f} N/m", fontsize="small")
+        plots.update_steps(a["steps"], st.response)
+        a["steps"][0].axes.set_title(
+            f"free-motion step: t_s = {perf.settling_time:.3g} s, overshoot "
+            f"{100 * perf.overshoot:.2g} %",
+            fontsize="small",
+        )
+        a["run"].set_data(st.run.t, st.run.f_e)
+        ax = a["run"].axes
+        top = float(np.max(st.run.f_e)) if np.all(np.isfinite(st.run.f_e)) else 1.0
+        ax.set_ylim(-0.05 * max(top, 1e-3), 1.1 * max(top, 1e-3))
+        ax.set_title(f"Fig. 8's approach at k_f = {st.k_f:.4g} m/N", fontsize="small")
+        self._say(f"{head}", f"chosen {self._poles_text(st.poles)}: {st.verdict.message}",
+                  ok=st.verdict.stable)  # fmt: skip
+        rows = [
+            ("chosen poles (1/s)", self._poles_text(st.poles), "fp-poles"),
+            ("free-motion step", perf.describe(), "fp-step"),
+            *self._bound_rows(st),
+        ]
+        if st.bound_sampled is not None and st.delay:
+            rows.append(("delay", f"{st.delay} sample(s) in the sampled bound", "fp-delay"))
+        self._readout(st, rows)
+
+    @staticmethod
+    def _poles_text(poles) -> str:
+        return ", ".join(pole_text(p) for p in poles if complex(p).imag >= 0)
+
+    def chosen_bound(self) -> float:
+        """The bound of the chosen design as it runs (sampled with the delay, else continuous)."""
+        st = self.state
+        if st.error:
+            return math.nan
+        return st.bound.g_max if st.bound_sampled is None else st.bound_sampled.g_max
