@@ -616,6 +616,7 @@ def tradeoff_map(
     """
     check_plant(plant)
     k_E = check_positive("k_E", k_E, "N/m")
+    domain = check_domain(domain)
     bw = np.geomspace(2.0, 200.0, 16) if bandwidths is None else np.asarray(bandwidths, float)
     sp = np.geomspace(1.5, 30.0, 8) if spreads is None else np.asarray(spreads, float)
     B, S = (a.ravel() for a in np.meshgrid(bw, sp, indexing="ij"))
@@ -737,6 +738,7 @@ def random_search(
     n = check_integer("n", n, minimum=1)
     seed = check_integer("seed", seed)
     spec = _check_spec(settling_time, overshoot, u_max)
+    domain = check_domain(domain)
     poles = _draw(np.random.default_rng(seed), n, *magnitudes)
     cands = [
         evaluate(plant, p, k_E, T=T, delay=delay, integrator=integrator, domain=domain, spec=spec)
@@ -912,6 +914,7 @@ def best_poles(
     T, integrator = check_period(T, integrator)
     delay = check_integer("delay", delay)
     seed = check_integer("seed", seed)
+    domain = check_domain(domain)
     kw = dict(T=T, delay=delay, integrator=integrator, domain=domain)
     lo, hi = SEARCH_RANGE
     B, S = np.meshgrid(np.geomspace(1.0, 100.0, 12), np.geomspace(1.2, 40.0, 8), indexing="ij")
