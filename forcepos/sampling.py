@@ -38,9 +38,19 @@ _SCAN = np.geomspace(1e-5, 1.0, 121)
 
 
 @functools.lru_cache(maxsize=4096)
-def _g_max(pole_set: int, k_E: float, T, integrator: str, delay: int = 0) -> float:
+def _bound(pole_set: int, k_E: float, T, integrator: str, delay: int = 0):
     ctl = paper.controller(pole_set)
-    return force_gain_bound(ctl, k_E, T=T, integrator=integrator, delay=delay).g_max
+    return force_gain_bound(ctl, k_E, T=T, integrator=integrator, delay=delay)
+
+
+def _g_max(pole_set: int, k_E: float, T, integrator: str, delay: int = 0) -> float:
+    return _bound(pole_set, k_E, T, integrator, delay).g_max
+
+
+def _stable_at(g: float, pole_set: int, k_E: float, T, integrator: str) -> bool:
+    """Whether the loop is stable at ``g`` itself: inside one of the bound's stable intervals
+    (at long periods the sampled ``Go`` can be unstable at ``g = 0`` and stable further on)."""
+    return any(lo < g < hi for lo, hi in _bound(pole_set, k_E, T, integrator).intervals)
 
 
 @dataclass(frozen=True)
@@ -150,11 +160,13 @@ class PeriodLimit:
 def stabilizing_period(
     scenario: paper.Scenario, *, integrator: str = "forward", rtol: float = PERIOD_RTOL
 ) -> PeriodLimit:
-    """The period below which a figure's loop is stable in contact: ``g_max(T) = k_f k_E``.
+    """The period below which a figure's loop is stable in contact, where ``g = k_f k_E`` leaves
+    the exact bound's stable intervals.
 
-    The exact sampled bound is scanned on 121 log-spaced periods from 1e-5 to 1 s (the
-    envelope's) from the shortest up, to the first period at which it falls to the figure's
-    ``g = k_f k_E``; the crossing is then bisected in ``log T`` to ``rtol`` relative. A stable
+    Stability at the figure's ``g`` (inside one of :attr:`ForceGainBound.intervals`, which at
+    long periods need not start at ``g = 0``) is scanned on 121 log-spaced periods from 1e-5 to
+    1 s (the envelope's) from the shortest up, to the first period at which it is lost; the
+    crossing is then bisected in ``log T`` to ``rtol`` relative. A stable
     window narrower than the scan's step (10 % in ``T``) above the first crossing would not
     change the answer (the loop is unstable at the crossing's far end).
 
@@ -173,14 +185,14 @@ def stabilizing_period(
     s, k_E, g = scenario.pole_set, scenario.k_E, scenario.g
     cont = _g_max(s, k_E, None, "forward")
 
-    def margin(T):
-        return _g_max(s, k_E, float(T), integrator) - g  # > 0: stable
+    def stable(T):
+        return _stable_at(g, s, k_E, float(T), integrator)
 
     T_max = 0.0
     if g < cont:
         prev = None
         for T in _SCAN:
-            if margin(T) <= 0.0:
+            if not stable(T):
                 break
             prev = T
         else:
@@ -196,10 +208,10 @@ def stabilizing_period(
             lo, hi = math.log(prev), math.log(T)
             while hi - lo > rtol:
                 mid = 0.5 * (lo + hi)
-                lo, hi = (mid, hi) if margin(math.exp(mid)) > 0 else (lo, mid)
+                lo, hi = (mid, hi) if stable(math.exp(mid)) else (lo, mid)
             T_max = math.exp(lo)
-    stable = _g_max(s, k_E, scenario.T, integrator) > g
-    return PeriodLimit(scenario.figure, g, cont, T_max, scenario.T, stable, integrator)
+    at_report = _stable_at(g, s, k_E, scenario.T, integrator)
+    return PeriodLimit(scenario.figure, g, cont, T_max, scenario.T, at_report, integrator)
 
 
 def period_limits(integrator: str = "forward") -> tuple[PeriodLimit, ...]:
@@ -217,7 +229,7 @@ class RunCheck:
     T : float
         Sampling period (s).
     stable : bool
-        The bound's verdict: ``k_f k_E < g_max(T)``.
+        The bound's verdict: ``k_f k_E`` inside a stable interval of the exact bound at ``T``.
     settled : bool
         The run ends on the barrier with no contact event in its last second
         (:func:`forcepos.analysis.bouncing`).
@@ -254,7 +266,7 @@ def confirm(
     run = simulate(
         scenario.controller(), **{**scenario, "T": T, "t_end": t_end}, integrator=integrator
     )
-    stable = scenario.g < _g_max(scenario.pole_set, scenario.k_E, T, integrator)
+    stable = _stable_at(scenario.g, scenario.pole_set, scenario.k_E, T, integrator)
     return RunCheck(scenario.figure, T, stable, bouncing(run).settled, run)
 
 
