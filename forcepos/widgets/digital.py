@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import ipywidgets as widgets
@@ -10,6 +11,7 @@ import numpy as np
 
 from .. import paper, plots, tradeoff
 from ..analysis import force_gain_bound, stability
+from ..design import ControllerPeriodWarning
 from ..model import Plant
 from ..simulation import simulate
 from .base import Explorer, Memo, State
@@ -242,7 +244,7 @@ class DigitalExplorer(Explorer):
         st.ctl = tradeoff.design(self.plant, m.poles[i], domain=st.domain, T=st.T)
         st.step = self._steps.get((st.poles, *run_kw), lambda: self._step(st))
         st.bound = self._bound_memo.get(
-            (st.poles, st.domain, st.T, st.k_E), lambda: force_gain_bound(st.ctl, st.k_E)
+            (st.poles, st.domain, st.T, st.k_E), lambda: self._continuous_bound(st)
         )
         if st.T is not None:
             st.bound_sampled = self._sampled.get(
@@ -261,6 +263,14 @@ class DigitalExplorer(Explorer):
             ),
         )
         return st
+
+    @staticmethod
+    def _continuous_bound(st):
+        """The chosen design's bound run as a continuous controller (a discrete design too:
+        for the comparison, without the period warning)."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ControllerPeriodWarning)
+            return force_gain_bound(st.ctl, st.k_E)
 
     def _step(self, st):
         perf = tradeoff.step_performance(st.ctl, T=st.T, delay=st.delay, integrator=st.integrator)
