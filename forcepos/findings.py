@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import paper
+from . import digital, paper, sampling
 from ._table import Table
 from .analysis import (
     bouncing,
@@ -236,6 +236,59 @@ def _pure_force() -> list[Finding]:
     ]
 
 
+def _digital() -> list[Finding]:
+    lims = {lim.figure: lim for lim, _, _ in digital.limits()}
+    checks = digital.run_checks()
+    d1 = sampling.delay_cost(1, 1e5, paper.T, (0, 1))
+    d2 = sampling.delay_cost(2, 1e5, paper.T, (0, 1))
+    des = digital.designs()
+    contest = digital.contest()
+
+    def period(fig):
+        return f"{lims[fig].T_max * 1e3:.4g} ms"
+
+    (_, p1c, g1c), (_, p1d, g1d) = des[1, "continuous"], des[1, "discrete"]
+    (_, p2c, g2c), (_, p2d, g2d) = des[2, "continuous"], des[2, "discrete"]
+    (t1, b1, r1, best1), (t2, b2, r2, best2) = contest[1], contest[2]
+    return [
+        Finding(
+            "Sampling faster makes each figure stable only below a period far from the "
+            "report's 10 ms for Figs. 8 and 13; Figs. 11 and 12 are stable at no period",
+            f"Figs. 8, 13: T < {period('Fig. 8')}; Figs. 9, 14: T < {period('Fig. 9')}; "
+            f"Figs. 10, 15: T < {period('Fig. 10')}; Figs. 11, 12: none (above the continuous "
+            f"bound); {sum(c.agrees for c in checks)} of {len(checks)} 10 s runs at 10 ms agree "
+            "with the exact bound",
+            "07 · The bound against the sampling period",
+        ),
+        Finding(
+            "One sample of computation delay costs about a sixth of the sampled bound",
+            f"k_E = 100,000 N/m, 10 ms: set #1 {d1.g_max[0]:.6g} -> {d1.g_max[1]:.6g} "
+            f"(-{100 * d1.loss[1]:.1f} %), set #2 {d2.g_max[0]:.6g} -> {d2.g_max[1]:.6g} "
+            f"(-{100 * d2.loss[1]:.1f} %)",
+            "07 · The delay's cost",
+        ),
+        Finding(
+            "Designing in discrete time reproduces the designed free motion but loses in "
+            "contact: the continuous design run at 10 ms is the better force controller",
+            f"free-motion t_s at 10 ms: set #1 {p1d.settling_time:.4g} s discrete, "
+            f"{p1c.settling_time:.4g} s continuous design; bound at 100,000 N/m: set #1 "
+            f"{g1d[1e5]:.6g} discrete (Go unstable in contact) vs {g1c[1e5]:.6g}, set #2 "
+            f"{g2d[1e5]:.6g} vs {g2c[1e5]:.6g} (t_s {p2d.settling_time:.4g} vs "
+            f"{p2c.settling_time:.4g} s)",
+            "07 · Discrete vs continuous design",
+        ),
+        Finding(
+            "At the paper's own settling times other pole sets allow a force gain ten times "
+            "higher; a global search beats random search",
+            f"10 ms, 100,000 N/m: t_s <= {t1.settling_time:.4g} s: {best1.g_max:.3g} vs set "
+            f"#1's {b1:.6g} ({best1.g_max / b1:.3g}x; random search of {digital.RANDOM_DRAWS} "
+            f"sets {r1.best.g_max:.6g}); t_s <= {t2.settling_time:.4g} s: {best2.g_max:.3g} vs "
+            f"set #2's {b2:.6g} ({best2.g_max / b2:.3g}x; random {r2.best.g_max:.6g})",
+            "07 · best_poles against the paper's sets",
+        ),
+    ]
+
+
 #: The findings by notebook: ``key -> (title, function returning the findings)``. A notebook
 #: of the series adds its entry here; :func:`table` shows one, the findings page all.
 SECTIONS = {
@@ -244,6 +297,7 @@ SECTIONS = {
     "03": ("The force loop in contact (notebook 3)", _constrained_motion),
     "04": ("Combined position/force control (notebook 4)", _combined),
     "05": ("Pure force control (notebook 5)", _pure_force),
+    "07": ("The controller as it runs on a computer (notebook 7)", _digital),
 }
 
 

@@ -138,7 +138,7 @@ def test_contact_losses_table():
 def test_findings_hold_the_core_numbers():
     from forcepos import findings
 
-    assert list(findings.SECTIONS) == ["01", "02", "03", "04", "05"]
+    assert list(findings.SECTIONS) == ["01", "02", "03", "04", "05", "07"]
     f3 = {f.finding: f for f in findings.findings("03")}
     assert any("1386.12 at 9.917 rad/s" in f.numbers for f in f3.values())
     assert any(f.numbers == "61 of 61" for f in f3.values())
@@ -151,5 +151,5 @@ def test_findings_hold_the_core_numbers():
     assert 25.0 < float(cont.split("continuous: last break at ")[1].split(" s")[0]) < 40.0
     advice = findings.advice()
     assert "k_f < 0.01386 m/N" in advice.rows[0][1]
-    with pytest.raises(ValueError, match="key must be one of 01, 02, 03, 04, 05; got '06'"):
+    with pytest.raises(ValueError, match="key must be one of 01, 02, 03, 04, 05, 07; got '06'"):
         findings.findings("06")

@@ -1,0 +1,224 @@
+"""The controller as it runs on a computer: the tables, runs and contests of notebook 07, computed once per process."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from . import paper, sampling, tradeoff
+from ._table import Table
+from .analysis import force_gain_bound
+
+__all__ = [
+    "K_E",
+    "RANDOM_DRAWS",
+    "RANDOM_SEED",
+    "U_MAX",
+    "sweeps",
+    "limits",
+    "run_checks",
+    "period_table",
+    "run_table",
+    "delay_table",
+    "design_table",
+    "designs",
+    "maps",
+    "contest",
+    "contest_table",
+    "front_table",
+]
+
+#: The barrier of the trade-off study (N/m), Figs. 8-10's.
+K_E = 1e5
+#: Draws of the random-search baseline and its seed.
+RANDOM_DRAWS = 2000
+RANDOM_SEED = 7
+#: The actuator-force limit of the trade-off study (N), for the 0.202 m step.
+U_MAX = 150.0
+
+
+@functools.cache
+def sweeps(analog_every: int = 6) -> tuple:
+    """The bound against ``T`` for both pole sets and k_E = 1e3, 1e4, 1e5 N/m: forward sums on
+    :data:`forcepos.sampling.PERIODS`, analog integrators on every ``analog_every``-th period
+    (each is a scan of about a second)."""
+    out = [sampling.bound_against_period(s, k) for s in (1, 2) for k in paper.K_E_VALUES]
+    fewer = sampling.PERIODS[::analog_every]
+    out += [
+        sampling.bound_against_period(s, k, fewer, "analog")
+        for s in (1, 2)
+        for k in paper.K_E_VALUES
+    ]
+    return tuple(out)
+
+
+@functools.cache
+def limits() -> tuple:
+    """``(PeriodLimit, pole_set, k_E)`` of each figure of section 5 (forward sum)."""
+    return tuple(
+        (sampling.stabilizing_period(sc), sc.pole_set, sc.k_E) for sc in paper.SCENARIOS.values()
+    )
+
+
+@functools.cache
+def run_checks(T: float = paper.T, t_end: float = 10.0) -> tuple:
+    """A ``t_end`` s run of each figure at ``T`` against the bound's verdict."""
+    return tuple(sampling.confirm(sc, T, t_end=t_end) for sc in paper.SCENARIOS.values())
+
+
+def period_table() -> Table:
+    """Per figure: ``k_f k_E``, the bounds (continuous, 10 ms forward and analog) and the period
+    below which it is stable."""
+    rows = []
+    for lim, s, k_E in limits():
+        rows.append(
+            [
+                lim.figure,
+                f"#{s}",
+                f"{k_E:,.0f}",
+                f"{lim.g:g}",
+                f"{lim.g_max_continuous:.6g}",
+                f"{paper.bound(s, k_E, paper.T).g_max:.6g}",
+                f"{paper.bound(s, k_E, paper.T, 'analog').g_max:.6g}",
+                "none" if lim.T_max == 0 else f"{lim.T_max * 1e3:.4g}",
+            ]
+        )
+    return Table(
+        ["figure", "set", "k_E (N/m)", "k_f k_E", "bound, continuous", "bound, 10 ms forward",
+         "bound, 10 ms analog", "stable for T below (ms)"],
+        rows,
+        title=f"The period each figure needs (forward sum; bisection to {sampling.PERIOD_RTOL:g} "
+        "relative in T)",
+    )  # fmt: skip
+
+
+def run_table() -> Table:
+    """The runs that confirm the verdicts at 10 ms."""
+    rows = [
+        [
+            c.figure,
+            f"{c.T * 1e3:g}",
+            "stable" if c.stable else "unstable",
+            "settles" if c.settled else "keeps bouncing",
+            "yes" if c.agrees else "NO",
+        ]
+        for c in run_checks()
+    ]
+    return Table(
+        ["figure", "T (ms)", "exact bound says", "10 s run", "agree"],
+        rows,
+        title="Each verdict against a 10 s simulation (settled: on the barrier, no contact event "
+        "in the last second)",
+    )
+
+
+def delay_table(T: float = paper.T) -> Table:
+    """The sampled bound with 0, 1 and 2 samples of delay, both pole sets, the three k_E."""
+    rows = []
+    for s in (1, 2):
+        for k_E in paper.K_E_VALUES:
+            cost = sampling.delay_cost(s, k_E, T, (0, 1, 2))
+            rows.append(
+                [f"#{s}", f"{k_E:,.0f}"]
+                + [f"{g:.6g}" if g > 0 else "0 (Go unstable)" for g in cost.g_max]
+                + [f"{100 * x:.1f}" for x in cost.loss[1:]]
+            )
+    return Table(
+        ["set", "k_E (N/m)", "no delay", "1 sample", "2 samples", "lost, 1 (%)", "lost, 2 (%)"],
+        rows,
+        title=f"The delay's cost: sampled bound at T = {T * 1e3:g} ms (forward sum)",
+    )
+
+
+@functools.cache
+def designs(T: float = paper.T) -> dict:
+    """``(pole_set, domain) -> (controller, StepPerformance, {k_E: g_max})`` at ``T``."""
+    out = {}
+    for s in (1, 2):
+        for domain in tradeoff.DESIGNS:
+            ctl = tradeoff.design(paper.PLANT, paper.POLE_SETS[s], domain=domain, T=T)
+            perf = tradeoff.step_performance(ctl, T=T)
+            g = {k: force_gain_bound(ctl, k, T=T).g_max for k in paper.K_E_VALUES}
+            out[s, domain] = ctl, perf, g
+    return out
+
+
+def design_table(T: float = paper.T) -> Table:
+    """Continuous against discrete design of each pole set, as run at ``T``: free motion, contact."""
+    rows = []
+    for (s, domain), (_, perf, g) in designs(T).items():
+        rows.append(
+            [f"#{s}", domain, f"{perf.settling_time:.4g}", f"{100 * perf.overshoot:.3g}",
+             f"{perf.peak_force:.4g}"]
+            + [f"{g[k]:.6g}" if g[k] > 0 else "0 (Go unstable)" for k in paper.K_E_VALUES]
+        )  # fmt: skip
+    cont = {s: tradeoff.step_performance(paper.controller(s)).settling_time for s in (1, 2)}
+    return Table(
+        ["set", "design", "t_s (s)", "overshoot (%)", "peak |u| (N)"]
+        + [f"bound, k_E = {k:,.0f}" for k in paper.K_E_VALUES],
+        rows,
+        title=f"Continuous vs discrete design, both run at T = {T * 1e3:g} ms (continuous-time "
+        f"loop of the same poles: t_s = {cont[1]:.4g} s set #1, {cont[2]:.4g} s set #2)",
+    )
+
+
+@functools.cache
+def maps(T: float = paper.T, delay: int = 0) -> tuple:
+    """The real-pole map and a complex-pair map (damping 0.7) at :data:`K_E`, ``T``, delay."""
+    real = tradeoff.tradeoff_map(paper.PLANT, K_E, T=T, delay=delay)
+    pair = tradeoff.tradeoff_map(
+        paper.PLANT, K_E, T=T, delay=delay, damping=0.7, spreads=np.geomspace(1.5, 30.0, 4)
+    )
+    return real, pair
+
+
+@functools.cache
+def contest(T: float = paper.T) -> dict:
+    """Per pole set: its step at ``T``, its bound, random search and best_poles at its spec."""
+    out = {}
+    for s in (1, 2):
+        perf = tradeoff.step_performance(paper.controller(s), T=T)
+        spec = {"settling_time": perf.settling_time, "overshoot": perf.overshoot, "T": T}
+        rand = tradeoff.random_search(paper.PLANT, K_E, RANDOM_DRAWS, RANDOM_SEED, **spec)
+        best = tradeoff.best_poles(paper.PLANT, K_E, **spec)
+        out[s] = perf, paper.bound(s, K_E, T).g_max, rand, best
+    return out
+
+
+def contest_table(T: float = paper.T) -> Table:
+    """best_poles against the paper's set and random search, at each set's own settling time."""
+    rows = []
+    for s, (perf, g, rand, best) in contest(T).items():
+        # best_poles ends where a local search stops: 3 digits (the last ones follow rounding)
+        poles = ", ".join(f"{p.real:.3g}" for p in best.poles)
+        rows.append(
+            [f"#{s}", f"{perf.settling_time:.4g}", f"{g:.6g}", f"{rand.best.g_max:.6g}",
+             f"{best.g_max:.3g}", f"{best.g_max / g:.3g}", poles,
+             f"{best.check.settling_time:.3g}"]
+        )  # fmt: skip
+    return Table(
+        ["spec: set", "t_s <= (s)", "paper's bound", f"random search ({RANDOM_DRAWS})",
+         "best_poles", "best / paper", "best poles (1/s)", "simulated t_s (s)"],
+        rows,
+        title=f"The highest bound at the paper's own settling time (k_E = {K_E:,.0f} N/m, "
+        f"T = {T * 1e3:g} ms, overshoot as the paper's set)",
+    )  # fmt: skip
+
+
+def front_table(T: float = paper.T) -> Table:
+    """The Pareto front of the real map with and without the actuator limit :data:`U_MAX`."""
+    real, _ = maps(T)
+    rows = []
+    for label, u_max in (("no limit", None), (f"|u| <= {U_MAX:g} N", U_MAX)):
+        front = real.pareto(u_max=u_max)
+        fastest = front[0]
+        rows.append(
+            [label, f"{front.size}", f"{real.settling_time[fastest]:.4g}",
+             f"{real.g_max[fastest]:.6g}", f"{real.peak_force[fastest]:.4g}"]
+        )  # fmt: skip
+    return Table(
+        ["actuator", "points on the front", "fastest t_s (s)", "its bound", "its peak |u| (N)"],
+        rows,
+        title=f"The front of the real map at k_E = {K_E:,.0f} N/m, T = {T * 1e3:g} ms",
+    )
