@@ -12,6 +12,7 @@ from .analysis import force_gain_bound
 
 __all__ = [
     "K_E",
+    "sig3",
     "RANDOM_DRAWS",
     "RANDOM_SEED",
     "U_MAX",
@@ -36,6 +37,12 @@ RANDOM_DRAWS = 2000
 RANDOM_SEED = 7
 #: The actuator-force limit of the trade-off study (N), for the 0.202 m step.
 U_MAX = 150.0
+
+
+def sig3(x: float) -> str:
+    """``x`` to 3 significant digits, written out (``19975.7`` -> ``"20,000"``): for the numbers
+    a local search ends on, whose further digits follow the rounding of the machine."""
+    return f"{float(f'{x:.3g}'):,.0f}" if abs(x) >= 100 else f"{x:.3g}"
 
 
 @functools.cache
@@ -194,7 +201,7 @@ def contest_table(T: float = paper.T) -> Table:
         poles = ", ".join(f"{p.real:.3g}" for p in best.poles)
         rows.append(
             [f"#{s}", f"{perf.settling_time:.4g}", f"{g:.6g}", f"{rand.best.g_max:.6g}",
-             f"{best.g_max:.3g}", f"{best.g_max / g:.3g}", poles,
+             sig3(best.g_max), f"{best.g_max / g:.3g}", poles,
              f"{best.check.settling_time:.3g}"]
         )  # fmt: skip
     return Table(

@@ -280,9 +280,9 @@ def _digital() -> list[Finding]:
         Finding(
             "At the paper's own settling times other pole sets allow a force gain ten times "
             "higher; a global search beats random search",
-            f"10 ms, 100,000 N/m: t_s <= {t1.settling_time:.4g} s: {best1.g_max:.3g} vs set "
+            f"10 ms, 100,000 N/m: t_s <= {t1.settling_time:.4g} s: {digital.sig3(best1.g_max)} vs set "
             f"#1's {b1:.6g} ({best1.g_max / b1:.3g}x; random search of {digital.RANDOM_DRAWS} "
-            f"sets {r1.best.g_max:.6g}); t_s <= {t2.settling_time:.4g} s: {best2.g_max:.3g} vs "
+            f"sets {r1.best.g_max:.6g}); t_s <= {t2.settling_time:.4g} s: {digital.sig3(best2.g_max)} vs "
             f"set #2's {b2:.6g} ({best2.g_max / b2:.3g}x; random {r2.best.g_max:.6g})",
             "07 · best_poles against the paper's sets",
         ),

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import matplotlib
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.ticker import NullFormatter
 
 from .figure import new_figure
 
@@ -22,6 +24,10 @@ __all__ = [
 
 _K_E_STYLE = {1e3: "tab:green", 1e4: "tab:orange", 1e5: "tab:blue"}
 _SET_STYLE = {1: "-", 2: "--"}
+_SET_MARKER = {1: "o", 2: "s"}
+# The points at the report's T drawn side by side: set #2 to the right, softer barriers to the left.
+_SET_SHIFT = {1: 1.0, 2: 1.15}
+_K_E_SHIFT = {1e3: 0.8, 1e4: 0.8, 1e5: 1.0}
 
 
 def plot_bound_against_period(ax: Axes, sweeps, *, limits=(), report_T=None) -> dict:
@@ -58,26 +64,33 @@ def plot_bound_against_period(ax: Axes, sweeps, *, limits=(), report_T=None) -> 
         )
         ax.axhline(sw.g_max_continuous, color=colour, lw=0.6, ls=":")
         art["lines"].append(line)
+    groups: dict = {}  # figures at the same point (Figs. 8 and 13, ...) share a marker
     for lim, pole_set, k_E in limits:
+        groups.setdefault((pole_set, k_E, lim.g), []).append(lim)
+    for (pole_set, k_E, g), lims in groups.items():
+        lim = lims[0]
         colour = _K_E_STYLE.get(k_E, "black")
         face = colour if lim.stable_at_report else "white"
+        x = lim.T_report * 1e3 * _SET_SHIFT[pole_set] * _K_E_SHIFT.get(k_E, 1.0)
         (pt,) = ax.plot(
-            lim.T_report * 1e3, lim.g, "o", mfc=face, mec=colour, ms=7, zorder=5, ls="none"
+            x, g, _SET_MARKER[pole_set], mfc=face, mec=colour, mew=1.5, ms=8, zorder=5, ls="none"
         )
+        names = ", ".join(m.figure.replace("Fig. ", "") for m in lims)
         ax.annotate(
-            lim.figure.replace("Fig. ", ""), (lim.T_report * 1e3, lim.g), fontsize="x-small",
-            xytext=(5, -3 if pole_set == 1 else 6), textcoords="offset points",
+            f"Fig. {names}", (x, g), fontsize="x-small", textcoords="offset points",
+            xytext=(-6, -10) if x < lim.T_report * 1e3 else (6, 4 if pole_set == 2 else -10),
+            ha="right" if x < lim.T_report * 1e3 else "left",
         )  # fmt: skip
         if lim.T_max > 0:
-            ax.plot(lim.T_max * 1e3, lim.g, "|", color=colour, ms=12, mew=2)
+            ax.plot(lim.T_max * 1e3, g, "|", color=colour, ms=12, mew=2)
         art["points"].append(pt)
     if report_T is not None:
         ax.axvline(report_T * 1e3, color="grey", lw=0.8)
     ax.set(
         xlabel="sampling period T (ms)",
         ylabel="max k_f k_E (dimensionless)",
-        title="Force-loop bound against T (dotted: continuous; o: Figs. 8-15 at 10 ms, "
-        "filled = stable; |: T below which stable)",
+        title="Force-loop bound against T (dotted: continuous; o set #1, s set #2: Figs. 8-15 at "
+        "10 ms, filled = stable; |: the T below which each is stable)",
     )
     ax.title.set_fontsize("small")
     ax.legend(fontsize="x-small", ncols=2, loc="lower left")
@@ -150,7 +163,16 @@ def _map_xy(tmap):
 
 
 def plot_tradeoff_map(
-    ax: Axes, tmap, *, marks=(), chosen=None, overshoot=None, u_max=None, spec=None, extra=()
+    ax: Axes,
+    tmap,
+    *,
+    marks=(),
+    chosen=None,
+    overshoot=None,
+    u_max=None,
+    spec=None,
+    extra=(),
+    colorbar=False,
 ) -> MapArtists:
     """Settling time against the force-loop bound of each pole set, the Pareto front drawn.
 
@@ -169,11 +191,18 @@ def plot_tradeoff_map(
         Settling-time spec (s), a vertical line.
     extra : sequence of TradeoffMap
         More families (a complex pair), drawn with triangles.
+    colorbar : bool
+        Add a colour bar of the bandwidth.
     """
     x, y = _map_xy(tmap)
     ok = tmap.feasible(overshoot, u_max)
     colours = np.where(ok, np.log10(tmap.bandwidth), np.nan)
-    pts = ax.scatter(x, np.where(y > 0, y, np.nan), c=colours, s=14, cmap="viridis", zorder=2)
+    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="lightgrey")
+    pts = ax.scatter(
+        x, np.where(y > 0, y, np.nan), c=colours, s=14, cmap=cmap, zorder=2, plotnonfinite=True
+    )
+    if colorbar:
+        ax.figure.colorbar(pts, ax=ax, label="log10 bandwidth (1/s); grey: outside the limits")
     for other in extra:
         ox, oy = _map_xy(other)
         ax.scatter(ox, np.where(oy > 0, oy, np.nan), marker="^", s=14, color="tab:purple",
@@ -194,6 +223,7 @@ def plot_tradeoff_map(
         xlabel="2 % settling time of the free-motion step (s)",
         ylabel="max k_f k_E (dimensionless)",
     )
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.legend(fontsize="x-small", loc="lower right")
     return MapArtists(ax, pts, front, ch, art_marks, spec_line)
 
