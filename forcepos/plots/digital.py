@@ -130,6 +130,9 @@ def sampling_figure(sweeps, limits, checks, *, report_T=None, figsize=(13.0, 9.0
     checks : sequence of RunCheck
         Up to eight runs (:func:`plot_scenario_runs`).
     report_T : float, optional
+        The report's period (s).
+    figsize : (float, float)
+        Width and height (inches).
 
     Returns
     -------
@@ -231,7 +234,20 @@ def plot_tradeoff_map(
 def update_tradeoff_map(
     art: MapArtists, tmap, *, chosen=None, spec=None, overshoot=None, u_max=None
 ):
-    """Move the map's points, front, chosen ring and spec line to a new map (same grid size)."""
+    """Move the map's points, front, chosen ring and spec line to a new map (same grid size).
+
+    Parameters
+    ----------
+    art : MapArtists
+        From :func:`plot_tradeoff_map`.
+    tmap : forcepos.tradeoff.TradeoffMap
+    chosen : (float, float), optional
+        Settling time (s) and bound of the current design.
+    spec : float, optional
+        Settling-time spec (s).
+    overshoot, u_max : float, optional
+        Limits of the front (dimensionless, N).
+    """
     x, y = _map_xy(tmap)
     ok = tmap.feasible(overshoot, u_max)
     xy = np.column_stack([x, np.where(y > 0, y, np.nan)])
@@ -271,7 +287,15 @@ def plot_steps(ax: Axes, responses, *, title=None, band=0.02) -> list:
 
 
 def update_steps(lines, responses):
-    """Give the lines of :func:`plot_steps` new data and labels (same number of responses)."""
+    """Give the lines of :func:`plot_steps` new data and labels (same number of responses).
+
+    Parameters
+    ----------
+    lines : list of Line2D
+        From :func:`plot_steps`.
+    responses : sequence of (label, t, x_e)
+        As for :func:`plot_steps`.
+    """
     for line, (label, t, y) in zip(lines, responses):
         line.set_data(t, y)
         line.set_label(label)
