@@ -49,6 +49,14 @@ SPECS = {
     },
 }
 
+#: Explorers the browser contract (pole sliders p1..p5 and k_f against the readout's bounds)
+#: does not fit, with the reason; their readouts are checked against the core elsewhere.
+NOT_DRIVEN = {
+    # no pole sliders: it chooses its design from the trade-off map; the readout, map, step and
+    # run panels are recomputed from the core in tests/test_digital_widgets.py
+    "07_digital_controller",
+}
+
 #: The live explorers to drive: every notebook that has one (02 position design, 03 force loop,
 #: 04 and 05 simulation, 06 beyond the report); all but 06 start from pole set #1,
 #: k_E = 1e5 N/m, T = 10 ms (06 from Fig. 14, its pole values read from its sliders), with the
@@ -56,7 +64,7 @@ SPECS = {
 EXPLORERS = [
     ExplorerSpec.of(nb, **SPECS.get(nb.stem, {}))
     for nb in NOTEBOOKS
-    if "Explorer(" in nb.read_text()
+    if "Explorer(" in nb.read_text() and nb.stem not in NOT_DRIVEN
 ]
 
 #: Notebooks exported to HTML and loaded offline: the study's own.
