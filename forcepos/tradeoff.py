@@ -36,6 +36,7 @@ __all__ = [
     "tradeoff_map",
     "Candidate",
     "evaluate",
+    "bounds_of",
     "best_poles",
     "BestDesign",
     "random_search",
@@ -469,6 +470,51 @@ def _bound(ctl, k_E, T, delay, integrator) -> float:
         return math.nan
 
 
+def bounds_of(
+    plant,
+    poles,
+    k_E: float,
+    *,
+    T: float | None = None,
+    delay: int = 0,
+    integrator: str = "forward",
+    domain: str = "continuous",
+    rows=None,
+    controllers=None,
+) -> np.ndarray:
+    """The force-loop bounds ``max k_f k_E`` of many pole sets at once (``nan`` where not asked).
+
+    The one place the studies compute bounds in bulk: one :func:`forcepos.force_gain_bound` per
+    row today; a batched bound over ``(N, 5)`` pole sets replaces the loop below in one line.
+
+    Parameters
+    ----------
+    plant : Plant
+    poles : array, shape (N, 5)
+        Poles of ``Gp`` (1/s).
+    k_E : float
+        Barrier stiffness (N/m).
+    T, delay, integrator, domain
+        How the controllers are designed and run (see :func:`evaluate`).
+    rows : array of bool, shape (N,), optional
+        Which rows to compute (default all); a row without a design gets ``nan``.
+    controllers : sequence of PositionController or None, optional
+        The designs of the rows, when the caller has them already.
+    """
+    poles = np.asarray(poles)
+    rows = np.ones(len(poles), bool) if rows is None else np.asarray(rows, bool)
+    g = np.full(len(poles), math.nan)
+    for i in np.flatnonzero(rows):
+        ctl = None if controllers is None else controllers[i]
+        if ctl is None:
+            try:
+                ctl = design(plant, poles[i], domain=domain, T=T)
+            except ValueError:
+                continue
+        g[i] = _bound(ctl, k_E, T, delay, integrator)
+    return g
+
+
 def evaluate(
     plant,
     poles,
@@ -479,6 +525,7 @@ def evaluate(
     integrator: str = "forward",
     domain: str = "continuous",
     spec: dict | None = None,
+    bound: bool = True,
 ) -> Candidate:
     """Design ``poles``, measure its free-motion step and its force-loop bound at ``k_E``.
 
@@ -496,6 +543,9 @@ def evaluate(
     spec : dict, optional
         ``settling_time``, ``overshoot``, ``u_max``: a candidate that misses them gets no bound
         (``nan``), which saves its computation in searches.
+    bound : bool
+        Compute the bound (``False``: ``nan``, for a caller that computes the bounds of many
+        candidates at once with :func:`bounds_of`).
     """
     poles = np.asarray(poles)
     try:
@@ -506,7 +556,7 @@ def evaluate(
         step = step_performance(ctl, T=T, delay=delay, integrator=integrator)
     except ValueError as err:
         return Candidate(poles, ctl, None, math.nan, str(err))
-    if spec is not None and not Candidate(poles, ctl, step, math.nan).meets(**spec):
+    if not bound or (spec is not None and not Candidate(poles, ctl, step, math.nan).meets(**spec)):
         return Candidate(poles, ctl, step, math.nan)
     return Candidate(poles, ctl, step, _bound(ctl, k_E, T, delay, integrator))
 
@@ -630,17 +680,16 @@ def tradeoff_map(
     ):
         raise ValueError("reuse must be a map of the same pole sets, T, delay, integrator, domain")
     if reuse is not None:
-        g = []
-        for p, ts in zip(poles, reuse.settling_time):
-            if not np.isfinite(ts):
-                g.append(nan)
-                continue
-            g.append(_bound(design(plant, p, domain=domain, T=T), k_E, T, delay, integrator))
-        return dataclasses.replace(reuse, g_max=np.array(g, dtype=float), k_E=k_E)
+        g = bounds_of(plant, poles, k_E, T=T, delay=delay, integrator=integrator, domain=domain,
+                      rows=np.isfinite(reuse.settling_time))  # fmt: skip
+        return dataclasses.replace(reuse, g_max=g, k_E=k_E)
     cands = [
-        evaluate(plant, p, k_E, T=T, delay=delay, integrator=integrator, domain=domain)
+        evaluate(plant, p, k_E, T=T, delay=delay, integrator=integrator, domain=domain, bound=False)
         for p in poles
     ]
+    designed = np.array([c.step is not None for c in cands])
+    g = bounds_of(plant, poles, k_E, T=T, delay=delay, integrator=integrator, domain=domain,
+                  rows=designed, controllers=[c.controller for c in cands])  # fmt: skip
 
     def field_of(name):
         return np.array([getattr(c.step, name) if c.step else nan for c in cands], dtype=float)
@@ -653,7 +702,7 @@ def tradeoff_map(
         settling_time=field_of("settling_time"),
         overshoot=field_of("overshoot"),
         peak_force=field_of("peak_force"),
-        g_max=np.array([c.g_max for c in cands], dtype=float),
+        g_max=g,
         k_E=k_E,
         T=T,
         delay=delay,
@@ -740,12 +789,12 @@ def random_search(
     spec = _check_spec(settling_time, overshoot, u_max)
     domain = check_domain(domain)
     poles = _draw(np.random.default_rng(seed), n, *magnitudes)
-    cands = [
-        evaluate(plant, p, k_E, T=T, delay=delay, integrator=integrator, domain=domain, spec=spec)
-        for p in poles
-    ]
-    g = np.array([c.g_max for c in cands])
-    ok = np.array([c.meets(**spec) and c.g_max > 0 for c in cands])
+    kw = dict(T=T, delay=delay, integrator=integrator, domain=domain)
+    cands = [evaluate(plant, p, k_E, bound=False, **kw) for p in poles]
+    meets = np.array([c.meets(**spec) for c in cands])
+    g = bounds_of(plant, poles, k_E, rows=meets, controllers=[c.controller for c in cands], **kw)
+    cands = [dataclasses.replace(c, g_max=float(x)) for c, x in zip(cands, g)]
+    ok = meets & (np.nan_to_num(g) > 0)
     best = cands[int(np.flatnonzero(ok)[np.argmax(g[ok])])] if ok.any() else None
     return SearchResult(poles=poles, g_max=g, feasible=ok, best=best, seed=seed)
 
