@@ -259,7 +259,9 @@ def update_tradeoff_map(
         [] if chosen is None else [chosen[0]], [] if chosen is None else [chosen[1]]
     )
     art.spec.set_xdata([np.nan if spec is None else spec] * 2)
-    good = np.isfinite(xy).all(axis=1)
+    marks = [np.column_stack([m.get_xdata(), m.get_ydata()]) for m in (*art.marks, art.chosen)]
+    xy = np.vstack([xy, *[m.astype(float) for m in marks if len(m)]])
+    good = np.isfinite(xy).all(axis=1) & (xy[:, 1] > 0)
     if good.any():
         lo, hi = xy[good].min(axis=0), xy[good].max(axis=0)
         art.ax.set_xlim(lo[0] / 1.3, hi[0] * 1.3)

@@ -319,11 +319,11 @@ class DigitalExplorer(Explorer):
         plots.set_stale(self._stale_artists(), False)
         perf = st.step[0]
         g_now = st.bound.g_max if st.bound_sampled is None else st.bound_sampled.g_max
+        for mark, (_, ts, g, _) in zip(a["map"].marks, self._marks(st)):
+            mark.set_data([ts], [g])
         plots.update_tradeoff_map(
             a["map"], st.tmap, chosen=(perf.settling_time, g_now), spec=st.settling_spec
         )
-        for mark, (_, ts, g, _) in zip(a["map"].marks, self._marks(st)):
-            mark.set_data([ts], [g])
         if st.cmap is None:
             a["complex"].set_offsets(np.empty((0, 2)))
         else:
