@@ -24,6 +24,8 @@ __all__ = [
     "delay_table",
     "design_table",
     "designs",
+    "domain_contest",
+    "domain_table",
     "maps",
     "contest",
     "contest_table",
@@ -167,6 +169,39 @@ def design_table(T: float = paper.T) -> Table:
         rows,
         title=f"Continuous vs discrete design, both run at T = {T * 1e3:g} ms (continuous-time "
         f"loop of the same poles: t_s = {cont[1]:.4g} s set #1, {cont[2]:.4g} s set #2)",
+    )
+
+
+@functools.cache
+def domain_contest(T: float = paper.T) -> dict:
+    """``(pole_set, domain) -> BestDesign``: best_poles designed each way, at each paper set's
+    own settling time and overshoot at ``T``."""
+    out = {}
+    for s in (1, 2):
+        perf = tradeoff.step_performance(paper.controller(s), T=T)
+        for domain in tradeoff.DESIGNS:
+            out[s, domain] = tradeoff.best_poles(
+                paper.PLANT, K_E, settling_time=perf.settling_time, overshoot=perf.overshoot,
+                T=T, domain=domain,
+            )  # fmt: skip
+    return out
+
+
+def domain_table(T: float = paper.T) -> Table:
+    """The best pole set of each design domain at the paper's settling times (3 digits)."""
+    rows = []
+    for (s, domain), best in domain_contest(T).items():
+        poles = ", ".join(f"{p.real:.3g}" for p in best.poles)
+        rows.append(
+            [f"#{s}", f"{best.spec['settling_time']:.4g}", domain, sig3(best.g_max), poles,
+             f"{best.candidate.step.peak_force:.3g}"]
+        )  # fmt: skip
+    lo, hi = tradeoff.SEARCH_RANGE
+    return Table(
+        ["spec: set", "t_s <= (s)", "design", "best bound", "its poles (1/s)", "peak |u| (N)"],
+        rows,
+        title=f"best_poles designed each way (k_E = {K_E:,.0f} N/m, T = {T * 1e3:g} ms; pole "
+        f"magnitudes searched from {lo:g} to {hi:g} 1/s)",
     )
 
 

@@ -242,6 +242,7 @@ def _digital() -> list[Finding]:
     d1 = sampling.delay_cost(1, 1e5, paper.T, (0, 1))
     d2 = sampling.delay_cost(2, 1e5, paper.T, (0, 1))
     des = digital.designs()
+    dom = digital.domain_contest()
     contest = digital.contest()
 
     def period(fig):
@@ -274,7 +275,11 @@ def _digital() -> list[Finding]:
             f"{p1c.settling_time:.4g} s continuous design; bound at 100,000 N/m: set #1 "
             f"{g1d[1e5]:.6g} discrete (Go unstable in contact) vs {g1c[1e5]:.6g}, set #2 "
             f"{g2d[1e5]:.6g} vs {g2c[1e5]:.6g} (t_s {p2d.settling_time:.4g} vs "
-            f"{p2c.settling_time:.4g} s)",
+            f"{p2c.settling_time:.4g} s); with poles optimised for each: "
+            f"{digital.sig3(dom[1, 'discrete'].g_max)} discrete vs "
+            f"{digital.sig3(dom[1, 'continuous'].g_max)} continuous at set #1's t_s, "
+            f"{digital.sig3(dom[2, 'discrete'].g_max)} vs "
+            f"{digital.sig3(dom[2, 'continuous'].g_max)} at set #2's",
             "07 · Discrete vs continuous design",
         ),
         Finding(
