@@ -18,7 +18,13 @@ from ._checks import (
     check_plant,
     check_positive,
 )
-from .analysis import BoundPrecisionError, force_gain_bound, stability
+from .analysis import (
+    UNSTABLE_AT_ZERO,
+    BoundPrecisionError,
+    force_gain_bound,
+    force_gain_bounds,
+    stability,
+)
 from .design import PositionController, design_position_controller
 from .loop import Loop, check_period, flow_map
 
@@ -504,6 +510,21 @@ def bounds_of(
     poles = np.asarray(poles)
     rows = np.ones(len(poles), bool) if rows is None else np.asarray(rows, bool)
     g = np.full(len(poles), math.nan)
+    if controllers is None and integrator == "forward" and rows.any():
+        # all rows at once (forcepos.force_gain_bounds, equal to the single bounds to 1e-9)
+        which = np.flatnonzero(rows)
+        g_rows, why = force_gain_bounds(
+            plant,
+            poles[which],
+            k_E,
+            T=T,
+            delay=delay,
+            design_period=T if domain == "discrete" else None,
+            reasons=True,
+        )
+        failed = (why != "") & (why != UNSTABLE_AT_ZERO)  # no design: nan, as one by one
+        g[which] = np.where(failed, math.nan, g_rows)
+        return g
     for i in np.flatnonzero(rows):
         ctl = None if controllers is None else controllers[i]
         if ctl is None:
