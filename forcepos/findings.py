@@ -250,13 +250,15 @@ def _robustness() -> list[Finding]:
     label1, label2, label10, label20 = robustness.REPORT_CASES
     k_f_max = [paper.bound(1, k_E, paper.T).k_f_max for k_E in (1e4, 1e7)]
 
-    def p(label):
-        lo, hi = s[label].p_bouncing_ci
-        return f"{s[label].p_bouncing:.3f} [{lo:.3f}, {hi:.3f}]"
+    def p(label):  # with ≈ where chattering runs make the count depend on rounding
+        return s[label].p_text()
 
     def q(label):
-        est = s[label].force_error
-        return ", ".join(f"{robustness.format_force(e.value)}" for e in est) + " N"
+        ok = s[label].exact
+        return (
+            ", ".join(robustness.estimate_text(e.value, ok, "") for e in s[label].force_error)
+            + " N"
+        )
 
     n = s[label1].n
     t_end = cases[label1].settings["t_end"]

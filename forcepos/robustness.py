@@ -37,6 +37,8 @@ __all__ = [
     "comparison_table",
     "map_table",
     "stiffness_split",
+    "chattering",
+    "estimate_text",
 ]
 
 #: The scenario parameters :func:`monte_carlo` can draw, in the order they are drawn.
@@ -194,6 +196,10 @@ class MonteCarloSummary:
     force_error : tuple of QuantileEstimate
         The quantiles :data:`QUANTILES` of the final force error ``f_e(t_end) - f_ss`` (N)
         over the quiet runs.
+    chattering : int
+        Runs whose bouncing outcome depends on rounding (:func:`chattering`: every run that
+        touched the barrier). With any of them the counts, the probability and the quantiles
+        are quoted with ``≈`` (:func:`estimate_text`); their digits are this machine's.
     """
 
     n: int
@@ -204,6 +210,23 @@ class MonteCarloSummary:
     settled: int
     quiet: int
     force_error: tuple
+    chattering: int = 0
+
+    @property
+    def exact(self) -> bool:
+        """Whether every count is reproducible to the run (no :attr:`chattering` run)."""
+        return self.chattering == 0
+
+    def p_text(self) -> str:
+        """``"0.020 [0.007, 0.057]"``: the bouncing probability and its Wilson interval, with
+        ``≈`` unless :attr:`exact`."""
+        lo, hi = self.p_bouncing_ci
+        return (
+            ", ".join(
+                estimate_text(x, self.exact, ".3f") for x in (self.p_bouncing, lo, hi)
+            ).replace(", ", " [", 1)
+            + "]"
+        )
 
     def quantile(self, q: float) -> QuantileEstimate:
         """The force-error estimate at level ``q`` (one of :data:`QUANTILES`)."""
@@ -213,15 +236,43 @@ class MonteCarloSummary:
         raise ValueError(f"q must be one of {[e.q for e in self.force_error]}; got {q!r}")
 
     def describe(self) -> str:
-        """One line: the bouncing probability with its interval."""
-        lo, hi = self.p_bouncing_ci
+        """One line: the bouncing probability with its interval (``≈`` unless :attr:`exact`)."""
+        lo, hi = (estimate_text(x, self.exact, ".3f") for x in self.p_bouncing_ci)
         return (
-            f"P(sustained bouncing) = {self.p_bouncing:.3f} "
-            f"(95 % CI {lo:.3f} to {hi:.3f}; {self.bouncing} of {self.n} runs)"
+            f"P(sustained bouncing) = {estimate_text(self.p_bouncing, self.exact, '.3f')} "
+            f"(95 % CI {lo} to {hi}; {estimate_text(self.bouncing, self.exact, 'd')} of "
+            f"{self.n} runs)"
         )
 
 
-def _summarise(table: pd.DataFrame) -> MonteCarloSummary:
+def chattering(table: pd.DataFrame, t_end: float | None = None) -> np.ndarray:
+    """Which runs' bouncing outcome depends on rounding: every run that touched the barrier.
+
+    A stable loop's bouncing is a transient whose end is chaotic (``k_E (1 +- 1e-12)`` moved
+    the 3 bouncing runs of set #2 at k_f = 0.02 to 2 and to 5 of 150); an unstable loop's is a
+    chaotic cycle whose last flight may outlast the last second (set #1 at k_f = 0.1 m/N: 5
+    of 6 runs "bouncing" at 2.5e6 N/m). Whether a run touches the barrier, and its linear
+    verdict, do not depend on rounding, so the counts these runs make are quoted with ``≈`` on
+    every machine (:func:`estimate_text`).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        :attr:`MonteCarloResult.table` (its ``contact_count`` column).
+    t_end : float, optional
+        Unused (the run length the table was made with).
+    """
+    return table["contact_count"].to_numpy() > 0
+
+
+def estimate_text(x, exact: bool, fmt: str) -> str:
+    """``x`` formatted with ``fmt``, with ``≈`` in front unless ``exact`` (nbval skips the digits
+    after a ``≈``: ``notebooks/nbval_sanitize.cfg``)."""
+    text = format(x, fmt) if fmt else format_force(x)
+    return text if exact else f"≈{text}"
+
+
+def _summarise(table: pd.DataFrame, t_end: float = math.inf) -> MonteCarloSummary:
     n = len(table)
     k = int(table["bouncing"].sum())
     quiet = table["completed"] & ~table["bouncing"]
@@ -243,6 +294,7 @@ def _summarise(table: pd.DataFrame) -> MonteCarloSummary:
         settled=int(table["settled"].sum()),
         quiet=int(quiet.sum()),
         force_error=estimates,
+        chattering=int(chattering(table, t_end).sum()),
     )
 
 
@@ -276,7 +328,7 @@ class MonteCarloResult:
     def summary(self) -> MonteCarloSummary:
         """:class:`MonteCarloSummary` of the table (computed once)."""
         if self._summary is None:
-            self._summary = _summarise(self.table)
+            self._summary = _summarise(self.table, self.settings.get("t_end", math.inf))
         return self._summary
 
     def summary_table(self, title: str = "") -> Table:
@@ -289,19 +341,20 @@ class MonteCarloResult:
         title : str
         """
         s = self.summary
-        lo, hi = s.p_bouncing_ci
+        ok = s.exact
+        lo, hi = (estimate_text(x, ok, ".3f") for x in s.p_bouncing_ci)
         rows = [
             ["runs", f"{s.n}", ""],
             ["loop unstable in contact (runs)", f"{s.unstable}", ""],
-            ["P(sustained bouncing)", f"{s.p_bouncing:.3f}", f"{lo:.3f} to {hi:.3f}"],
-            ["runs without sustained bouncing", f"{s.quiet}", ""],
+            ["P(sustained bouncing)", estimate_text(s.p_bouncing, ok, ".3f"), f"{lo} to {hi}"],
+            ["runs without sustained bouncing", estimate_text(s.quiet, ok, "d"), ""],
         ]
         for est in s.force_error:
             rows.append(
                 [
                     f"final force error, {est.q:.0%} quantile (N)",
-                    format_force(est.value),
-                    f"{format_force(est.low)} to {format_force(est.high)}",
+                    estimate_text(est.value, ok, ""),
+                    f"{estimate_text(est.low, ok, '')} to {estimate_text(est.high, ok, '')}",
                 ]
             )
         return Table(["quantity", "estimate", "95 % CI"], rows, title=title)
@@ -770,9 +823,10 @@ def comparison_table(results: Mapping, title: str = "") -> Table:
     rows = []
     for label, result in results.items():
         s = result.summary
-        lo, hi = s.p_bouncing_ci
+        ok = s.exact
         quantiles = [
-            f"{format_force(e.value)} [{format_force(e.low)}, {format_force(e.high)}]"
+            f"{estimate_text(e.value, ok, '')} [{estimate_text(e.low, ok, '')}, "
+            f"{estimate_text(e.high, ok, '')}]"
             for e in s.force_error
         ]
         rows.append(
@@ -780,8 +834,8 @@ def comparison_table(results: Mapping, title: str = "") -> Table:
                 label,
                 s.n,
                 s.unstable,
-                f"{s.p_bouncing:.3f} [{lo:.3f}, {hi:.3f}]",
-                s.quiet,
+                s.p_text(),
+                estimate_text(s.quiet, ok, "d"),
                 *quantiles,
             ]
         )
@@ -807,9 +861,22 @@ def map_table(bmap: BouncingMap, title: str = "") -> Table:
     title : str
     """
     header = ["k_f (m/N) \\ k_E (N/m)", *(f"{k:.3g}" for k in bmap.k_E)]
+    t = bmap.result.table
+    chatter = np.zeros(bmap.p.shape, dtype=bool)
+    np.logical_or.at(
+        chatter,
+        (t["cell_f"].to_numpy(), t["cell_E"].to_numpy()),
+        chattering(t, bmap.result.settings.get("t_end", math.inf)),
+    )
     rows = [
-        [f"{kf:.3g}", *(f"{p:.2f}{'' if ok else '*'}" for p, ok in zip(ps, stable))]
-        for kf, ps, stable in zip(bmap.k_f, bmap.p, bmap.stable)
+        [
+            f"{kf:.3g}",
+            *(
+                estimate_text(p, not c, ".2f") + ("" if ok else "*")
+                for p, ok, c in zip(ps, stable, cs)
+            ),
+        ]
+        for kf, ps, stable, cs in zip(bmap.k_f, bmap.p, bmap.stable, chatter)
     ]
     return Table(header, rows, title=title)
 
@@ -829,11 +896,14 @@ def stiffness_split(results: Mapping, k_E: float = 1e6, title: str = "") -> Tabl
     for label, result in results.items():
         t = result.table
         row = [label]
+        t_end = result.settings.get("t_end", math.inf)
         for part in (t[t["k_E"] <= k_E], t[t["k_E"] > k_E]):
             k, m = int(part["bouncing"].sum()), len(part)
             if m:
+                ok = not chattering(part, t_end).any()
                 lo, hi = wilson_interval(k, m)
-                row.append(f"{k / m:.3f} [{lo:.3f}, {hi:.3f}] ({k} of {m})")
+                p, lo, hi = (estimate_text(x, ok, ".3f") for x in (k / m, lo, hi))
+                row.append(f"{p} [{lo}, {hi}] ({estimate_text(k, ok, 'd')} of {m})")
             else:
                 row.append("no runs")
         rows.append(row)

@@ -291,9 +291,52 @@ def test_the_findings_of_notebook_08_are_the_monte_carlo_numbers(monkeypatch):
     rows = findings.findings("08")
     s = [r.summary for r in small.values()]
     lo, hi = wilson_interval(s[0].bouncing, 12)
+    # every run touched the barrier, so the bouncing counts are quoted with ≈ (rounding-dependent)
     assert rows[0].numbers.startswith(
-        f"P(sustained bouncing at 4-5 s) = {s[0].p_bouncing:.3f} [{lo:.3f}, {hi:.3f}] "
+        f"P(sustained bouncing at 4-5 s) = ≈{s[0].p_bouncing:.3f} [≈{lo:.3f}, ≈{hi:.3f}] "
         "(95 % CI, 12 runs); 12 of 12 loops unstable; bound k_f < 0.01328 to 0.01395 m/N"
     )
+    assert s[0].chattering == 12 and not s[0].exact
     assert f"{s[1].unstable} loops unstable" in rows[1].numbers
     assert s[0].unstable == 12 and s[1].unstable == 0  # set #1 at 0.02 m/N: above its bound
+
+
+def test_bouncing_counts_of_runs_that_touch_the_barrier_are_quoted_approximately():
+    # A stable loop's bouncing is a chaotic transient: at k_E (1 +- 1e-12) (a test's own
+    # perturbation, far below any knowledge of a barrier) the bouncing flags of set #2 at
+    # k_f = 0.02 change; runs that never reach the barrier (x_E 1 m away) are exact.
+    import forcepos
+    from forcepos import robustness
+
+    ctl = paper.controller(2)
+    res = robustness.monte_carlo(
+        ctl,
+        paper.FIG9,
+        n=60,
+        seed=8,
+        k_E=(1e6, 1e7),
+        x_E=(0.199, 0.201),
+        t_end=10.0,
+        progress=False,
+    )
+    t = res.table
+    flags = []
+    for eps in (1e-12, -1e-12):
+        b = forcepos.simulate_batch(
+            ctl,
+            k_E=t["k_E"].to_numpy() * (1 + eps),
+            k_f=0.02,
+            x_E=t["x_E"].to_numpy(),
+            x_d=t["x_d"].to_numpy(),
+            f_d=0.0,
+            t_end=10.0,
+        )
+        flags.append(b.bouncing)
+    assert any(not np.array_equal(f, t["bouncing"].to_numpy()) for f in flags)
+    s = res.summary
+    assert s.chattering == 60 and s.p_text().startswith("≈")
+    assert robustness.comparison_table({"a": res}).rows[0][3].startswith("≈")
+    far = robustness.monte_carlo(
+        ctl, {**paper.FIG9, "x_E": 1.2}, n=5, seed=1, k_E=(1e4, 1e5), t_end=2.0, progress=False
+    )
+    assert far.summary.exact and far.summary.p_text() == "0.000 [0.000, 0.434]"
