@@ -23,6 +23,7 @@ from ..simulation import SimulationResult, simulate_loop
 from .base import Explorer, Memo, State
 from .controls import (
     check_range,
+    control_label,
     dropdown,
     linear_slider,
     log_slider,
@@ -191,7 +192,7 @@ class BeyondExplorer(Explorer):
         self._add_set_point_controls(sc.f_d, sc.x_d - sc.x_E)
         c["integral"] = widgets.Checkbox(
             value=bool(integral),
-            description="integral",
+            description=control_label("integral"),
             tooltip="integral force action H = k_f + k_i/s (section IV)",
             indent=False,
         )

@@ -60,6 +60,12 @@ LABELS = {
     "delta": "δ (mm)",
     "t_end": "run (s)",
     "integrator": "integral",
+    # notebook 06's explorer (section IV's parts): distinct from the integrator's "integral"
+    "integral": "integral action",
+    "k_i": "k_i (m/(N s))",
+    "f_res": "f_res (N)",
+    "tau": "lag τ (s)",
+    "obs_a": "obs. a (1/s)",
 }
 _KEYS = {label: key for key, label in LABELS.items()}
 
