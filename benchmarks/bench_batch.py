@@ -23,7 +23,7 @@ import tempfile
 import time
 
 import numpy as np
-from _timing import median_time
+from _timing import median_time, parse_args
 
 from forcepos import paper, simulate, simulate_batch
 from forcepos.simulation import kernel
@@ -120,4 +120,5 @@ def main():
 
 
 if __name__ == "__main__":
+    parse_args(__doc__, first_call=True)
     main()

@@ -12,7 +12,7 @@ Run: python benchmarks/bench_bounds_batch.py
 """
 
 import numpy as np
-from _timing import median_time
+from _timing import median_time, parse_args
 
 import forcepos
 from forcepos import paper
@@ -63,4 +63,5 @@ def main():
 
 
 if __name__ == "__main__":
+    parse_args(__doc__)
     main()

@@ -9,7 +9,7 @@ Run: python benchmarks/bench_core.py
 """
 
 import control
-from _timing import median_time
+from _timing import median_time, parse_args
 
 import forcepos
 from forcepos import paper, parts
@@ -64,4 +64,5 @@ def main():
 
 
 if __name__ == "__main__":
+    parse_args(__doc__)
     main()

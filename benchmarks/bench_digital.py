@@ -13,7 +13,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-from _timing import median_time  # noqa: E402
+from _timing import median_time, parse_args  # noqa: E402
 
 from forcepos import paper, tradeoff, widgets  # noqa: E402
 from forcepos.widgets.digital import MAP_BANDWIDTHS, MAP_SPREADS  # noqa: E402
@@ -62,4 +62,5 @@ def main():
 
 
 if __name__ == "__main__":
+    parse_args(__doc__)
     main()

@@ -21,7 +21,7 @@ matplotlib.use("Agg")
 
 sys.path.insert(0, os.path.dirname(__file__))
 
-from _timing import median_time  # noqa: E402
+from _timing import median_time, parse_args  # noqa: E402
 
 from forcepos import paper  # noqa: E402
 from forcepos.robustness import monte_carlo  # noqa: E402
@@ -96,4 +96,5 @@ def main():
 
 
 if __name__ == "__main__":
+    parse_args(__doc__)
     main()

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from _timing import median_time  # noqa: E402
+from _timing import median_time, parse_args  # noqa: E402
 from reference import reference, reference_extended  # noqa: E402
 
 from forcepos import paper, simulate  # noqa: E402
@@ -110,5 +110,6 @@ def stiff():
 
 
 if __name__ == "__main__":
+    parse_args(__doc__)
     stiff()
     main()

@@ -22,7 +22,7 @@ import matplotlib
 matplotlib.use("Agg")
 
 import numpy as np  # noqa: E402
-from _timing import median_time  # noqa: E402
+from _timing import median_time, parse_args  # noqa: E402
 
 import forcepos  # noqa: E402
 from forcepos import paper, plots, widgets  # noqa: E402
@@ -260,4 +260,5 @@ def main():
 
 
 if __name__ == "__main__":
+    parse_args(__doc__)
     main()
