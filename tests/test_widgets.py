@@ -131,7 +131,8 @@ def test_widget_container_and_static_rendering(cls):
 def test_sliders_update_while_dragged(cls):
     ex = cls()
     sliders = [c for c in ex.controls.values() if hasattr(c, "continuous_update")]
-    assert len(sliders) == (11 if cls is SimulationExplorer else 8)
+    # poles, their pair's damping, k_E, k_f, T (+ f_d, delta, run length in the simulation)
+    assert len(sliders) == (12 if cls is SimulationExplorer else 9)
     assert all(c.continuous_update for c in sliders)
 
 
@@ -918,8 +919,10 @@ def random_moves(ex, rng, count):
     }
     for _ in range(count):
         name = str(rng.choice(names))
-        if name == "continuous":
+        if name in ("continuous", "pair"):
             value = bool(rng.random() < 0.5)
+        elif name == "zeta":
+            value = float(rng.uniform(*widgets.controls.PAIR_DAMPING_RANGE))
         elif name in ("f_d", "delta", "t_end"):
             value = float(rng.uniform(*ranges[name]))
         else:
@@ -1231,3 +1234,34 @@ def test_beyond_explorer_container_figure_and_layout(beyond):
 def test_beyond_explorer_rejects_bad_arguments(kwargs, message):
     with pytest.raises(ValueError, match=message):
         widgets.BeyondExplorer(**kwargs)
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        widgets.PositionDesignExplorer,
+        widgets.ForceLoopExplorer,
+        widgets.SimulationExplorer,
+    ],
+    ids=lambda m: m.__name__,
+)
+def test_a_complex_pole_pair_with_a_damping_slider(make):
+    # p1, p2 -> -zeta w +- j w sqrt(1 - zeta^2), w = |p1|: the readout is the core's for the
+    # design of those poles (computed here from the formula), and a preset turns the pair off
+    ex = make()
+    c = ex.controls
+    c["pair"].value = True
+    c["zeta"].value = 0.4
+    w = c["p1"].value
+    pair = complex(-0.4 * w, w * math.sqrt(1 - 0.16))
+    poles = (pair, pair.conjugate(), *(-c[f"p{i}"].value for i in range(3, 6)))
+    assert ex.poles() == pytest.approx(poles, rel=1e-15) and ex.last_error is None
+    assert c["p2"].disabled and not c["zeta"].disabled and c["pole_set"].value == "custom"
+    assert c["zeta"].description == "damping ζ" and c["pair"].description == "complex pair"
+    ctl = forcepos.design_position_controller(PLANT, poles)
+    assert_readout(ex, ctl, c["k_E"].value, c["k_f"].value, ex.T(), ex.integrator())
+    c["zeta"].value = 1.0  # critically damped: a double real pole
+    assert ex.poles()[:2] == (-w, -w) and ex.last_error is None
+    c["pole_set"].value = 2
+    assert not c["pair"].value and ex.poles() == tuple(paper.POLE_SETS[2])
+    assert c["p2"].disabled is False and c["zeta"].disabled

@@ -24,10 +24,12 @@ from .controls import (
     INTEGRATOR_OPTIONS,
     K_E_RANGE,
     K_F_RANGE,
+    PAIR_DAMPING_RANGE,
     POLE_RANGE,
     T_RANGE,
     check_range,
     control_key,
+    control_label,
     dropdown,
     linear_slider,
     log_slider,
@@ -233,6 +235,22 @@ class Explorer:
                 anchors=[-paper.POLE_SETS[k][i] for k in paper.POLE_SETS],
                 step=0.005,
             )
+        # p1 and p2 as a complex pair of natural frequency |p1| and damping zeta (off at first)
+        self.controls["pair"] = widgets.Checkbox(
+            value=False,
+            description=control_label("pair"),
+            tooltip="p1, p2 -> -zeta w +- j w sqrt(1 - zeta^2) with w = |p1| (p2 unused)",
+            indent=False,
+        )
+        self.controls["zeta"] = linear_slider(
+            "zeta",
+            0.7,
+            PAIR_DAMPING_RANGE,
+            "",
+            "damping ratio zeta of the pair",
+            step=0.01,
+            fmt=".2f",
+        )
 
     def _add_gain_controls(self, k_E, k_f, T, integrator="forward"):
         """The sliders ``k_E``, ``k_f``, ``T``, the ``continuous`` box and the ``integrator``
@@ -325,7 +343,8 @@ class Explorer:
     def _preset_values(self, name, value) -> dict:
         """The control values that choosing ``value`` for control ``name`` loads (maybe none)."""
         if name == "pole_set" and value != "custom":
-            return {f"p{i + 1}": -p for i, p in enumerate(paper.POLE_SETS[value])}
+            values = {f"p{i + 1}": -p for i, p in enumerate(paper.POLE_SETS[value])}
+            return {**values, "pair": False} if "pair" in self.controls else values
         return {}
 
     def _set_values(self, values: dict):
@@ -340,6 +359,9 @@ class Explorer:
     def _sync_controls(self):
         """Make the controls agree: ``T`` disabled with the continuous controller, the presets."""
         self.controls["T"].disabled = bool(self.controls["continuous"].value)
+        if "pair" in self.controls:
+            self.controls["zeta"].disabled = not self.controls["pair"].value
+            self.controls["p2"].disabled = bool(self.controls["pair"].value)
         if "integrator" in self.controls:
             self.controls["integrator"].disabled = bool(self.controls["continuous"].value)
         self._sync_presets()
@@ -348,11 +370,20 @@ class Explorer:
         """Show ``pole_set`` as the preset the pole sliders match, or ``custom``."""
         if "pole_set" in self.controls:
             mags = [self.controls[f"p{i}"].value for i in range(1, N_GAINS + 1)]
-            self._set_values({"pole_set": _match_preset(mags)})
+            pair = "pair" in self.controls and self.controls["pair"].value
+            self._set_values({"pole_set": "custom" if pair else _match_preset(mags)})
 
     def poles(self) -> tuple:
-        """The poles of the sliders (1/s): ``p_i = -|p_i|``."""
-        return tuple(-float(self.controls[f"p{i}"].value) for i in range(1, N_GAINS + 1))
+        """The poles of the sliders (1/s): ``p_i = -|p_i|``; with ``pair`` ticked, ``p1, p2``
+        are ``-zeta w +- j w sqrt(1 - zeta^2)`` with ``w = |p1|`` and ``zeta`` the damping."""
+        c = self.controls
+        poles = [-float(c[f"p{i}"].value) for i in range(1, N_GAINS + 1)]
+        if "pair" in c and c["pair"].value:
+            w, zeta = float(c["p1"].value), float(c["zeta"].value)
+            im = w * math.sqrt(max(0.0, 1.0 - zeta * zeta))
+            pair = (complex(-zeta * w, im), complex(-zeta * w, -im)) if im > 0 else (-w, -w)
+            poles[:2] = pair
+        return tuple(poles)
 
     def T(self):
         """The sampling period (s), ``None`` when the continuous controller is selected."""
@@ -428,6 +459,7 @@ class Explorer:
         c = self.controls
         first = [c[n] for n in ("scenario", "pole_set") if n in c]
         poles = [c[f"p{i}"] for i in range(1, N_GAINS + 1)]
+        poles += [c[n] for n in ("pair", "zeta") if n in c]
         rest = [
             c[n]
             for n in ("k_E", "k_f", "T", "continuous", "integrator", "f_d", "delta", "t_end")

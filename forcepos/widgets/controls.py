@@ -18,6 +18,7 @@ __all__ = [
     "F_D_RANGE",
     "DELTA_RANGE",
     "T_END_RANGE",
+    "PAIR_DAMPING_RANGE",
     "INTEGRATOR_OPTIONS",
     "LABELS",
     "control_label",
@@ -43,6 +44,9 @@ T_RANGE = (1e-3, 5e-2)
 F_D_RANGE = (0.0, 500.0)
 #: Range of the position-error slider ``delta = x_d - x_E`` (m; the slider shows mm).
 DELTA_RANGE = (-5e-3, 1e-2)
+#: Range of the pole sliders' complex pair's damping ratio (dimensionless).
+PAIR_DAMPING_RANGE = (0.05, 1.0)
+
 #: Range of the run-length slider ``t_end`` (s).
 T_END_RANGE = (1.0, 60.0)
 #: The choices of the ``integrator`` dropdown: how a sampled controller forms the integral of
@@ -66,6 +70,9 @@ LABELS = {
     "f_res": "f_res (N)",
     "tau": "lag τ (s)",
     "obs_a": "obs. a (1/s)",
+    # the complex pole pair of the pole sliders (p1, p2)
+    "pair": "complex pair",
+    "zeta": "damping ζ",
 }
 _KEYS = {label: key for key, label in LABELS.items()}
 
