@@ -13,7 +13,17 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg.lapack import dgebal
 
-__all__ = ["expm", "expm_stack"]
+__all__ = ["balance", "expm", "expm_stack"]
+
+
+def balance(G: np.ndarray) -> tuple[float, np.ndarray]:
+    """Diagonal balancing (LAPACK gebal, no permutation), ``G_b = D^-1 G D``: ``(||G_b||_inf,
+    diag(D))``, the scale factors powers of 2. The stepper's remainder bounds use
+    ``|e_h G^k z| <= D_hh ||G_b||^k |D^-1 z|_inf``; :func:`expm` exponentiates ``G_b``."""
+    Gb, _, _, scale, info = dgebal(G, permute=0, scale=1)
+    if info != 0:  # pragma: no cover - gebal fails only on invalid arguments
+        raise RuntimeError(f"LAPACK dgebal failed (info = {info})")
+    return float(np.abs(Gb).sum(axis=1).max()), scale
 
 
 def expm(A: np.ndarray) -> np.ndarray:
@@ -28,10 +38,7 @@ def expm(A: np.ndarray) -> np.ndarray:
     A = np.asarray(A, dtype=float)
     if A.ndim != 2 or A.shape[0] != A.shape[1]:
         raise ValueError(f"A must be a square matrix; got shape {A.shape}")
-    _, _, _, scale, info = dgebal(A, permute=0, scale=1)
-    if info != 0:  # pragma: no cover - gebal fails only on invalid arguments
-        raise RuntimeError(f"LAPACK dgebal failed (info = {info})")
-    return expm_stack(A, scale)
+    return expm_stack(A, balance(A)[1])
 
 
 _PADE13 = (

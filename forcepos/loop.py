@@ -53,7 +53,6 @@ import functools
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
-from scipy.linalg.lapack import dgebal
 
 from ._checks import (
     check_choice,
@@ -64,7 +63,7 @@ from ._checks import (
 )
 from ._poly import pad_to, padd, pmul, psub, strip
 from .envelope import check_envelope
-from .linalg import expm, expm_stack
+from .linalg import balance, expm, expm_stack
 from .observer import Observer
 from .parts import (
     ESTIMATES,
@@ -825,7 +824,7 @@ class Loop:
         if self.T is None:
             return flows[:, keep][:, :, keep]
         G = flows[:, :-1, :-1] * self.T
-        scales = np.stack([dgebal(g, permute=0, scale=1)[3] for g in G])
+        scales = np.stack([balance(g)[1] for g in G])
         E = expm_stack(G, scales)
         Jh = jumps[:, :-1, :-1]
         M = E + E @ (Jh - np.eye(Jh.shape[-1]))

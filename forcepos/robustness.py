@@ -220,13 +220,10 @@ class MonteCarloSummary:
     def p_text(self) -> str:
         """``"0.020 [0.007, 0.057]"``: the bouncing probability and its Wilson interval, with
         ``≈`` unless :attr:`exact`."""
-        lo, hi = self.p_bouncing_ci
-        return (
-            ", ".join(
-                estimate_text(x, self.exact, ".3f") for x in (self.p_bouncing, lo, hi)
-            ).replace(", ", " [", 1)
-            + "]"
+        p, lo, hi = (
+            estimate_text(x, self.exact, ".3f") for x in (self.p_bouncing, *self.p_bouncing_ci)
         )
+        return f"{p} [{lo}, {hi}]"
 
     def quantile(self, q: float) -> QuantileEstimate:
         """The force-error estimate at level ``q`` (one of :data:`QUANTILES`)."""
@@ -245,7 +242,7 @@ class MonteCarloSummary:
         )
 
 
-def chattering(table: pd.DataFrame, t_end: float | None = None) -> np.ndarray:
+def chattering(table: pd.DataFrame) -> np.ndarray:
     """Which runs' bouncing outcome depends on rounding: every run that touched the barrier.
 
     A stable loop's bouncing is a transient whose end is chaotic (``k_E (1 +- 1e-12)`` moved
@@ -259,8 +256,6 @@ def chattering(table: pd.DataFrame, t_end: float | None = None) -> np.ndarray:
     ----------
     table : pandas.DataFrame
         :attr:`MonteCarloResult.table` (its ``contact_count`` column).
-    t_end : float, optional
-        Unused (the run length the table was made with).
     """
     return table["contact_count"].to_numpy() > 0
 
@@ -272,7 +267,7 @@ def estimate_text(x, exact: bool, fmt: str) -> str:
     return text if exact else f"≈{text}"
 
 
-def _summarise(table: pd.DataFrame, t_end: float = math.inf) -> MonteCarloSummary:
+def _summarise(table: pd.DataFrame) -> MonteCarloSummary:
     n = len(table)
     k = int(table["bouncing"].sum())
     quiet = table["completed"] & ~table["bouncing"]
@@ -294,7 +289,7 @@ def _summarise(table: pd.DataFrame, t_end: float = math.inf) -> MonteCarloSummar
         settled=int(table["settled"].sum()),
         quiet=int(quiet.sum()),
         force_error=estimates,
-        chattering=int(chattering(table, t_end).sum()),
+        chattering=int(chattering(table).sum()),
     )
 
 
@@ -328,7 +323,7 @@ class MonteCarloResult:
     def summary(self) -> MonteCarloSummary:
         """:class:`MonteCarloSummary` of the table (computed once)."""
         if self._summary is None:
-            self._summary = _summarise(self.table, self.settings.get("t_end", math.inf))
+            self._summary = _summarise(self.table)
         return self._summary
 
     def summary_table(self, title: str = "") -> Table:
@@ -866,7 +861,7 @@ def map_table(bmap: BouncingMap, title: str = "") -> Table:
     np.logical_or.at(
         chatter,
         (t["cell_f"].to_numpy(), t["cell_E"].to_numpy()),
-        chattering(t, bmap.result.settings.get("t_end", math.inf)),
+        chattering(t),
     )
     rows = [
         [
@@ -896,11 +891,10 @@ def stiffness_split(results: Mapping, k_E: float = 1e6, title: str = "") -> Tabl
     for label, result in results.items():
         t = result.table
         row = [label]
-        t_end = result.settings.get("t_end", math.inf)
         for part in (t[t["k_E"] <= k_E], t[t["k_E"] > k_E]):
             k, m = int(part["bouncing"].sum()), len(part)
             if m:
-                ok = not chattering(part, t_end).any()
+                ok = not chattering(part).any()
                 lo, hi = wilson_interval(k, m)
                 p, lo, hi = (estimate_text(x, ok, ".3f") for x in (k / m, lo, hi))
                 row.append(f"{p} [{lo}, {hi}] ({estimate_text(k, ok, 'd')} of {m})")

@@ -490,8 +490,9 @@ def bounds_of(
 ) -> np.ndarray:
     """The force-loop bounds ``max k_f k_E`` of many pole sets at once (``nan`` where not asked).
 
-    The one place the studies compute bounds in bulk: one :func:`forcepos.force_gain_bound` per
-    row today; a batched bound over ``(N, 5)`` pole sets replaces the loop below in one line.
+    The one place the studies compute bounds in bulk: :func:`forcepos.force_gain_bounds` over all
+    rows at once (forward-rectangle or continuous controllers, designs made here), else one
+    :func:`forcepos.force_gain_bound` per row (the analog integrator, or given controllers).
 
     Parameters
     ----------

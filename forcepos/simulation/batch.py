@@ -12,6 +12,7 @@ import numpy as np
 from .._checks import check_array_finite, check_controller, check_integer, check_real
 from ..analysis import steady_state
 from ..analysis.verdict import loop_verdict
+from ..linalg import balance
 from ..loop import Loop, check_loop_options
 from . import kernel
 from .family import SCENARIO, family_of_loops, loop_family
@@ -30,7 +31,6 @@ from .stepper import (
     CHUNK,
     GRID,
     Stepper,
-    balance,
     build_tables,
     rounding_tolerance,
     run_output,

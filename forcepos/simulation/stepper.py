@@ -5,9 +5,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg.lapack import dgebal
 
-from ..linalg import expm_stack
+from ..linalg import balance, expm_stack
 from . import kernel
 from .kernel import TAYLOR_ORDER
 
@@ -18,7 +17,6 @@ __all__ = [
     "GRID",
     "ModeTables",
     "Stepper",
-    "balance",
     "binary_grid",
     "build_tables",
     "expm_stack",
@@ -48,15 +46,6 @@ BLOCK = 32
 #: Below this many sub-steps in a run, a call made while the compiled kernel is still being
 #: built (or loaded from numba's cache) runs the same kernel as plain Python instead of waiting.
 _PYTHON_CELLS = 20_000
-
-
-def balance(G: np.ndarray) -> tuple[float, np.ndarray]:
-    """Diagonal balancing (LAPACK gebal, no permutation), ``G_b = D^-1 G D``: ``(||G_b||_inf,
-    diag(D))``. Remainder bounds use ``|e_h G^k z| <= D_hh ||G_b||^k |D^-1 z|_inf``."""
-    Gb, _, _, scale, info = dgebal(G, permute=0, scale=1)
-    if info != 0:  # pragma: no cover - gebal fails only on invalid arguments
-        raise RuntimeError(f"LAPACK dgebal failed (info = {info})")
-    return float(np.abs(Gb).sum(axis=1).max()), scale
 
 
 def matrix_powers(M: np.ndarray, count: int) -> np.ndarray:
