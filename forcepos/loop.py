@@ -959,7 +959,15 @@ def flow_map(G: np.ndarray, T: float) -> np.ndarray:
     ``expm([[A, B], [0, 0]] T)``, exactly as :meth:`forcepos.Plant.zoh` forms it.
     """
     G = np.asarray(G, dtype=float)
-    E = np.eye(len(G))
+    return _flow_map(G.shape[0], G.tobytes(), float(T)).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _flow_map(d: int, G_bytes: bytes, T: float) -> np.ndarray:
+    """:func:`flow_map` of the ``d x d`` matrix with these bytes, kept by the exact matrix and
+    period: an explorer's move changes gains, which enter the jump, and rarely the flow."""
+    G = np.frombuffer(G_bytes).reshape(d, d)
+    E = np.eye(d)
     moving = np.flatnonzero(np.any(G != 0.0, axis=1))
     if moving.size:
         active = np.union1d(moving, np.flatnonzero(np.any(G[moving] != 0.0, axis=0)))

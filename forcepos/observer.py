@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import functools
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.signal import place_poles
 
 from ._checks import (
     check_array_finite,
@@ -16,6 +14,7 @@ from ._checks import (
     check_plant,
     check_positive,
 )
+from .linalg import place_yt
 
 __all__ = [
     "Observer",
@@ -206,16 +205,16 @@ _C.flags.writeable = False
 
 
 def _place(A, C, poles, what) -> np.ndarray:
-    """``L`` with ``eig(A - L C) = poles`` (scipy's robust placement on the dual), verified.
+    """``L`` with ``eig(A - L C) = poles``: Tits and Yang's robust placement on the dual, verified.
 
-    One sweep of Tits and Yang's iteration (``maxiter=1``): the placement is exact after it,
-    further sweeps only improve the eigenvectors' conditioning (and cost 1-2 ms each, too much
-    for an explorer's slider); the poles are checked on the matrix below.
+    One sweep of their iteration (scipy's ``place_poles(A.T, C.T, poles, method="YT",
+    maxiter=1)``, as :func:`forcepos.linalg.place_yt` computes it without scipy's overhead:
+    0.2 of its 2.3 ms, which an explorer's slider pays four times a move): the placement is
+    exact after it, further sweeps only improve the eigenvectors' conditioning. The poles are
+    checked on the matrix below.
     """
     try:
-        with warnings.catch_warnings():  # its iteration's tolerance: the result is checked below
-            warnings.simplefilter("ignore", UserWarning)
-            K = place_poles(A.T, C.T, poles, method="YT", maxiter=1).gain_matrix
+        K = place_yt(A.T, C.T, poles)
     except ValueError as err:
         raise ValueError(f"observer poles: cannot place {what} = {poles!r}: {err}") from None
     L = K.T

@@ -95,6 +95,16 @@ def test_random_scenarios_equal_single_runs(pole_set):
     )
     assert batch.stable.any() and not batch.stable.all()  # both kinds are in the batch
     assert np.all(batch.event_count > 0)
+    # bouncing within a window, by its definition on each run's events and kinds
+    for window in (0.1, 0.5, 1.0, 2.0):
+        expected = []
+        for i in range(N):
+            run = batch[i]
+            late = [k for t, k in zip(run.contact_times, run.contact_kinds) if t > 2.0 - window]
+            expected.append(("make" in late and "break" in late) or not batch.completed[i])
+        assert batch.bouncing_within(window).tolist() == expected
+    assert 0 < batch.bouncing_within(0.5).sum() < N
+    assert batch.contact_count.tolist() == [batch[i].contact_kinds.count("make") for i in range(N)]
 
 
 def test_fig9_like_runs_equal_single_runs():

@@ -378,3 +378,17 @@ def test_position_origins_follow_the_rule_of_each_loop(ctl):
         forcepos.loop.position_origins(x_E, x_d), [lp.position_origin() for lp in loops]
     )
     assert forcepos.loop.position_origins(x_E, x_d).tolist() == [0.2, 0.1, 0.2, 0.0]
+
+
+def test_flow_map_is_kept_by_the_exact_matrix_and_returns_copies():
+    G = np.zeros((5, 5))
+    G[:4, :4] = paper.PLANT.A(1e5)
+    G[:4, 4] = paper.PLANT.B[:, 0]
+    E = forcepos.loop.flow_map(G, 0.01)
+    np.testing.assert_allclose(E, expm(G * 0.01), rtol=1e-12, atol=1e-15)
+    first = E.copy()
+    E[0, 0] = 123.0  # the caller's copy: the kept one is untouched
+    again = forcepos.loop.flow_map(G.copy(), 0.01)
+    np.testing.assert_array_equal(again, first)
+    G[0, 1] = np.nextafter(G[0, 1], 2.0)  # one ulp: another matrix, another map
+    assert not np.array_equal(forcepos.loop.flow_map(G, 0.01), again)

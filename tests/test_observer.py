@@ -208,3 +208,69 @@ def test_the_sampled_observer_is_exact_until_the_first_contact():
 def test_bad_observer_option_is_refused():
     with pytest.raises(ValueError, match="observer must be None or a forcepos.Observer"):
         Loop(paper.controller(1), k_E=K_E, observer="luenberger")
+
+
+# ----------------------------------------------------------------------------- the placement
+def _scipy_yt(A, B, poles):
+    """The reference: scipy's own Tits-Yang placement, one sweep."""
+    import warnings
+
+    from scipy.signal import place_poles
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # one sweep does not meet its rtol
+        return place_poles(A, B, poles, method="YT", maxiter=1).gain_matrix
+
+
+def _observer_cases():
+    C = design_observer(paper.PLANT, POLES).C
+    for k_E in (0.0, 1e3, 1e5, 1e7):
+        for a in (5.0, 50.0, 300.0):
+            for p in (
+                -a * np.array([1.0, 1.2, 1.4, 1.6]),
+                np.array([-a + 1j * a, -a - 1j * a, -2 * a, -3 * a]),
+                np.array([-a + 1j * a, -a - 1j * a, -2 * a + 0.5j * a, -2 * a - 0.5j * a]),
+                -a * np.array([1.0, 1.0, 2.0, 2.0]),
+            ):
+                yield paper.PLANT.A(k_E).T, C.T, p
+                yield paper.PLANT.zoh(k_E, T)[0].T, C.T, np.exp(p * T)
+
+
+def test_place_yt_computes_scipy_s_tits_yang_sweep():
+    # the observer's dual pairs (continuous and zero-order hold, k_E from free motion to 1e7
+    # N/m, real, complex and repeated poles): scipy's gain to rounding
+    worst = 0.0
+    for A, B, p in _observer_cases():
+        K, ref = forcepos.linalg.place_yt(A, B, p), _scipy_yt(A, B, p)
+        worst = max(worst, np.abs(K - ref).max() / np.abs(ref).max())
+    assert worst < 1e-10
+    # random pairs with two inputs, n = 3..6, real poles and one complex pair: the same
+    # sweep, to the conditioning of those random problems
+    rng = np.random.default_rng(1)
+    for k in range(60):
+        n = int(rng.integers(3, 7))
+        A, B = rng.normal(size=(n, n)), rng.normal(size=(n, 2))
+        p = -rng.uniform(0.5, 5.0, size=n).astype(complex)
+        if k % 2 and n >= 4:
+            p[0] += 1j
+            p[1] = np.conj(p[0])
+        K, ref = forcepos.linalg.place_yt(A, B, p), _scipy_yt(A, B, p)
+        assert np.abs(K - ref).max() <= 1e-7 * max(1.0, np.abs(ref).max())
+        np.testing.assert_allclose(
+            np.sort_complex(np.linalg.eigvals(A - B @ K)), np.sort_complex(p), atol=1e-7
+        )
+
+
+@pytest.mark.parametrize(
+    "A, B, poles, message",
+    [
+        (np.eye(4), np.ones((4, 3)), [-1, -2, -3, -4], r"shape \(n, 2\)"),
+        (np.eye(4), np.ones((4, 2)), [-1, -2, -3, -4], "rank 2"),
+        (np.eye(4), np.eye(4)[:, :2], [-1, -1, -1, -4], "repeated more than"),
+        (np.eye(4), np.eye(4)[:, :2], [-1, -2, -3], "4 numbers"),
+        (np.eye(4), np.eye(4)[:, :2], [-1 + 1j, -2, -3, -4], "conjugate pairs"),
+    ],
+)
+def test_place_yt_refuses_what_it_cannot_place(A, B, poles, message):
+    with pytest.raises(ValueError, match=message):
+        forcepos.linalg.place_yt(A, B, poles)

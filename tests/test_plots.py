@@ -704,3 +704,26 @@ def test_figure_legend_lists_each_label_once(loci):
     legend = plots.figure_legend(fig, *axes)
     texts = [t.get_text() for t in legend.get_texts()]
     assert len(texts) == len(set(texts)) and "open-loop poles (g = 0)" in texts
+
+
+def test_rescale_y_fits_the_limits_as_relim_and_autoscale_do():
+    fig, ax = plt.subplots()
+    t = np.linspace(0.0, 5.0, 2001)
+    ax.plot(t, 0.2 + 0.01 * np.sin(7 * t) * np.exp(-t))
+    ax.axhline(0.215, ls="--")
+    hidden = ax.axhline(9.0)
+    hidden.set_visible(False)  # a hidden line does not stretch the axes
+    flat_fig, flat = plt.subplots()
+    flat.plot([0.0, 1.0], [2.0, 2.0])  # a constant: matplotlib's nonsingular widening
+    for a, x_end in ((ax, 5.0), (flat, None)):
+        plots.rescale_y(a, x_end=x_end)
+        got = a.get_ylim()
+        for line in a.get_lines():
+            if not line.get_visible():
+                line.remove()
+        a.relim()
+        a.autoscale_view()
+        assert got == pytest.approx(a.get_ylim(), rel=1e-15)
+    assert ax.get_xlim() == (0.0, 5.0)
+    plt.close(fig)
+    plt.close(flat_fig)

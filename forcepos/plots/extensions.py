@@ -12,7 +12,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon
 
 from ..simulation import SimulationResult
-from .figure import new_figure
+from .figure import new_figure, rescale_y
 
 __all__ = [
     "RegionArtists",
@@ -266,9 +266,7 @@ def update_run_and_rest(
     art.f_m.set_data(run.t, run.f_e if measured is None else measured)
     art.f_set.set_ydata([f_set] * 2)
     for ax in art.axes:
-        ax.relim()
-        ax.autoscale_view()
-        ax.set_xlim(0.0, run.t_end)
+        rescale_y(ax, x_end=run.t_end)
     return art
 
 

@@ -512,7 +512,7 @@ class BatchResult:
     @property
     def contact_count(self) -> np.ndarray:
         """Number of contacts made (``"make"`` events) per run, shape (N,)."""
-        return np.array([kinds.count("make") for kinds in self.contact_kinds])
+        return np.array([np.count_nonzero(out["event_mode"]) for out in self._outputs])
 
     @property
     def event_count(self) -> np.ndarray:
@@ -529,10 +529,11 @@ class BatchResult:
         seconds of the run (at least one ``"make"`` and one ``"break"`` event in
         ``(t_end - window, t_end]``), or a run that did not complete. Shape (N,)."""
         window = check_real("window", window)
-        out = np.empty(len(self), dtype=bool)
-        for i, (times, kinds) in enumerate(zip(self.contact_times, self.contact_kinds)):
-            late = [k for t, k in zip(times.tolist(), kinds) if t > self.t_end[i] - window]
-            out[i] = ("make" in late and "break" in late) or not self.completed[i]
+        out = ~self.completed
+        for i, (times, run) in enumerate(zip(self.contact_times, self._outputs)):
+            if len(times) > 1 and times[-1] > self.t_end[i] - window:
+                late = run["event_mode"][times > self.t_end[i] - window]  # 1: make, 0: break
+                out[i] |= bool(late.any() and not late.all())
         return out
 
     def settled_within(self, window: float = SETTLE_WINDOW, force_tol=None) -> np.ndarray:
