@@ -209,7 +209,7 @@ def _place(A, C, poles, what) -> np.ndarray:
 
     One sweep of their iteration (scipy's ``place_poles(A.T, C.T, poles, method="YT",
     maxiter=1)``, as :func:`forcepos.linalg.place_yt` computes it without scipy's overhead:
-    0.2 of its 2.3 ms, which an explorer's slider pays four times a move): the placement is
+    0.47 of its 2.2 ms, which an explorer's slider pays four times a move): the placement is
     exact after it, further sweeps only improve the eigenvectors' conditioning. The poles are
     checked on the matrix below.
     """
