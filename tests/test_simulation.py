@@ -560,3 +560,64 @@ def test_a_run_prints_in_one_line():
         "SimulationResult(completed: 5 s, 52 contact events; 501 samples; k_E=100000 N/m, "
         "k_f=0.02 m/N, x_E=0.2 m, x_d=0.202 m, f_d=0 N, T=0.01 s, forward)"
     )
+
+
+def test_the_flows_taylor_series_on_its_active_block_is_the_whole_sum():
+    # The event states come from sum_k delta^k (G^k/k!) z summed over the rows and columns of
+    # G^k that hold a nonzero (the held signals and the constant do not move): the products
+    # left out are exact zeros, so the result is the whole matrices' sum, to the bit.
+    from forcepos.simulation import kernel
+
+    rng = np.random.default_rng(3)
+    d, K1 = 7, kernel.TAYLOR_ORDER + 1
+    for _ in range(20):
+        G = rng.standard_normal((d, d))
+        G[rng.choice(d, 3, replace=False)] = 0.0  # rows of states the flow does not move
+        G[:, rng.choice(d, 2, replace=False)] = 0.0  # states the flow does not depend on
+        powers = np.empty((2, K1, d, d))
+        powers[:, 0] = np.eye(d)
+        for k in range(1, K1):
+            powers[:, k] = powers[:, k - 1] @ G / k
+        rows, cols = np.empty((2, d), dtype=np.int64), np.empty((2, d), dtype=np.int64)
+        n_rows, n_cols = kernel._active(powers, 1, rows, cols)
+        assert n_rows == np.count_nonzero(np.any(G != 0, axis=1))
+        block = np.zeros((2, K1, d, d))
+        kernel._compact(powers, 1, rows, n_rows, cols, n_cols, block)
+        z, delta = rng.standard_normal(d), rng.uniform(0, 0.3)
+        out = np.empty(d)
+        kernel._taylor_state(block, 1, z, delta, out, rows, n_rows, cols, n_cols, np.empty(d))
+        whole = np.zeros(d)  # the dense sum, term by term in the kernel's order
+        w = 1.0
+        for k in range(K1):
+            for i in range(d):
+                acc = 0.0
+                for j in range(d):
+                    acc += powers[1, k, i, j] * z[j]
+                whole[i] += w * acc
+            w *= delta
+        np.testing.assert_array_equal(out, whole)
+
+
+def test_steady_force_is_steady_state_for_arrays():
+    # eqs. (20)/(24) for many loops at once: the same numbers as steady_state, run by run
+    from forcepos.analysis import steady_force
+
+    rng = np.random.default_rng(5)
+    N = 500
+    k_E = np.exp(rng.uniform(0.0, np.log(1e8), N))
+    k_E[:3] = 0.0
+    k_f = rng.uniform(0.0, 0.1, N)
+    x_E = rng.uniform(-0.5, 0.5, N)
+    x_d = x_E + rng.uniform(-0.01, 0.01, N)  # some rest off the barrier
+    f_d = rng.uniform(-10.0, 100.0, N)
+    got = steady_force(x_d=x_d, f_d=f_d, x_E=x_E, k_E=k_E, k_f=k_f)
+    want = [
+        steady_state(x_d=a, f_d=b, x_E=c, k_E=e, k_f=g).f_e
+        for a, b, c, e, g in zip(x_d, f_d, x_E, k_E, k_f)
+    ]
+    np.testing.assert_array_equal(got, want)
+    assert np.count_nonzero(got == 0.0) > 3  # off the barrier as well as k_E = 0
+    with pytest.raises(ValueError, match="k_E"):
+        steady_force(x_d=x_d, f_d=f_d, x_E=x_E, k_E=-k_E, k_f=k_f)
+    with pytest.raises(ValueError, match="x_E"):
+        steady_force(x_d=x_d, f_d=f_d, x_E=np.where(x_E > 0, np.nan, x_E), k_E=k_E, k_f=k_f)

@@ -56,7 +56,7 @@ from .margins import (
 )
 from .response import gp_step_response
 from .sensor import FreeMotionBound, free_motion_force_bound, loop_free_motion_bound
-from .steady import SteadyState, steady_state
+from .steady import SteadyState, steady_force, steady_state
 from .transfer import (
     G_E,
     Gl,
@@ -105,6 +105,7 @@ __all__ = [
     "CriticalPair",
     "critical_pair",
     "SteadyState",
+    "steady_force",
     "steady_state",
     "gp_step_response",
     "INTEGRATORS",

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..envelope import check_envelope
 from .loops import check_gains
 
-__all__ = ["SteadyState", "steady_state"]
+__all__ = ["SteadyState", "steady_state", "steady_force"]
 
 
 @dataclass(frozen=True)
@@ -69,11 +71,44 @@ def steady_state(*, x_d: float, f_d: float, x_E: float, k_E: float, k_f: float) 
     # barrier). Every quantity below is this offset or f_d over (1 + g), with no difference of
     # nearly equal numbers: f_e keeps its digits at any k_E (forming y first and then
     # k_E (y - x_E) lost them all at k_E >= 1e16 N/m).
-    offset = (x_d - x_E) + k_f * f_d
+    offset, e_y = _rest(x_d, f_d, x_E, k_E, k_f)
     if offset < 0.0 or k_E == 0.0:
         return SteadyState(y=x_E + offset, f_e=0.0, in_contact=False, e_y=offset, e_f=f_d)
     g = k_E * k_f
-    e_y = offset / (1.0 + g)  # eqs. (19), (23): y - x_E
     f_e = k_E * e_y  # eqs. (20), (24)
     e_f = (f_d - k_E * (x_d - x_E)) / (1.0 + g)  # eq. (21): f_d - f_e, formed without f_d - f_e
     return SteadyState(y=x_E + e_y, f_e=f_e, in_contact=True, e_y=e_y, e_f=e_f)
+
+
+def _rest(x_d, f_d, x_E, k_E, k_f):
+    """The set-point offset ``x_d - x_E + k_f f_d`` (m) and the contact's ``y - x_E`` (m),
+    eqs. (19), (23); numbers or arrays."""
+    offset = (x_d - x_E) + k_f * f_d
+    return offset, offset / (1.0 + k_E * k_f)
+
+
+def steady_force(*, x_d, f_d, x_E, k_E, k_f) -> np.ndarray:
+    """The steady contact force ``f_e`` (N) of :func:`steady_state` for arrays of parameters
+    (one value per loop, the same arithmetic, eqs. (20)/(24)): 0 where the loop rests off the
+    barrier.
+
+    The arguments are numbers or arrays of one shape, in the units of :func:`steady_state`,
+    each inside the validity envelope (checked on its extremes: the envelope's ranges are
+    intervals).
+    """
+    values = {}
+    for name, kind, value in (
+        ("x_d", "position", x_d),
+        ("f_d", "f_d", f_d),
+        ("x_E", "position", x_E),
+        ("k_E", "k_E", k_E),
+        ("k_f", "k_f", k_f),
+    ):
+        arr = np.asarray(value, dtype=float)
+        if arr.size:
+            check_envelope(kind, float(np.min(arr)), name=name)
+            check_envelope(kind, float(np.max(arr)), name=name)
+        values[name] = arr
+    k_E = values["k_E"]
+    offset, e_y = _rest(values["x_d"], values["f_d"], values["x_E"], k_E, values["k_f"])
+    return np.where((offset < 0.0) | (k_E == 0.0), 0.0, k_E * e_y)

@@ -10,7 +10,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from .._checks import check_array_finite, check_controller, check_integer, check_real
-from ..analysis import steady_state
+from ..analysis import steady_force
 from ..analysis.verdict import loop_verdict
 from ..linalg import balance
 from ..loop import Loop, check_loop_options
@@ -216,8 +216,6 @@ def simulate_batch(
             [balanced[i] for i in group],
         )
         R = len(group)
-        pre = np.empty((R, n + 1, d))
-        post = np.empty((R, n + 1, d))
         smode = np.empty((R, n + 1), dtype=np.int8)
         info = np.zeros((R, 4), dtype=np.int64)
         args = (
@@ -233,14 +231,13 @@ def simulate_batch(
             float(period),
             *tables.arguments(),
             cap,
-            pre,
-            post,
+            samples[0],  # each run's states go straight to its rows
+            samples[1],
             smode,
             info,
+            group,
         )
         ev_t, ev_s, ev_z = (many or kernel.run_many)(*args)
-        samples[0][group] = pre
-        samples[1][group] = post
         at = 0
         for r, i in enumerate(group):
             n_done, status, mode, m = (int(v) for v in info[r])
@@ -264,7 +261,7 @@ def simulate_batch(
         per_run = 8 * d * (4 * min(max(key), CHUNK) + 2 * (BLOCK + GRID + 40) * d)
         size = max(1, min(_SLICE_BYTES // per_run, -(-N // (2 * workers))))
         slices += [
-            (len(group[a : a + size]) * sum(key), np.array(group[a : a + size]))
+            (len(group[a : a + size]) * sum(key), np.array(group[a : a + size], dtype=np.int64))
             for a in range(0, len(group), size)
         ]
     # the costliest first (sub-steps times runs), so that the threads finish together
@@ -484,12 +481,7 @@ class BatchResult:
     def expected_force(self) -> np.ndarray:
         """The steady contact force of eqs. (19)-(24) for each run's set points (N)."""
         p = self.parameters
-        return np.array(
-            [
-                steady_state(x_d=xd, f_d=fd, x_E=xE, k_E=kE, k_f=kf).f_e
-                for kE, kf, xE, xd, fd in zip(p["k_E"], p["k_f"], p["x_E"], p["x_d"], p["f_d"])
-            ]
-        )
+        return steady_force(x_d=p["x_d"], f_d=p["f_d"], x_E=p["x_E"], k_E=p["k_E"], k_f=p["k_f"])
 
     @property
     def final_force_error(self) -> np.ndarray:

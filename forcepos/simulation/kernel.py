@@ -47,28 +47,39 @@ def _dot(a, b):
     return acc
 
 
-def _matvec(M, z, out):
+def _matvec_at(M, a, z, out):
+    """``out = M[a] z`` (indexed in place: no view)."""
     d = z.shape[0]
-    for i in range(M.shape[0]):
+    for i in range(d):
         acc = 0.0
         for j in range(d):
-            acc += M[i, j] * z[j]
+            acc += M[a, i, j] * z[j]
         out[i] = acc
 
 
-def _advance(P, E, z, m, out, tmp):
-    """``out = e^{G m dt} z``: one product with ``P[m] = e^{G m dt}`` for the first grid
-    points, else from the binary table ``E[b] = e^{G 2^b dt}`` (at most ``len(E)`` products,
-    whatever ``m``)."""
-    if m < P.shape[0]:
-        _matvec(P[m], z, out)
+def _matvec_at2(M, a, b, z, out):
+    """``out = M[a, b] z`` (indexed in place: no view)."""
+    d = z.shape[0]
+    for i in range(d):
+        acc = 0.0
+        for j in range(d):
+            acc += M[a, b, i, j] * z[j]
+        out[i] = acc
+
+
+def _advance(P, E, s, z, m, out, tmp):
+    """``out = e^{G m dt} z`` in mode ``s``: one product with ``P[s, m] = e^{G m dt}`` for the
+    first grid points, else from the binary table ``E[s, b] = e^{G 2^b dt}`` (at most
+    ``E.shape[1]`` products, whatever ``m``)."""
+    if m < P.shape[1]:
+        _matvec_at2(P, s, m, z, out)
         return
     for j in range(z.shape[0]):
         out[j] = z[j]
     b = 0
     while m > 0:
         if m & 1:
-            _matvec(E[b], out, tmp)
+            _matvec_at2(E, s, b, out, tmp)
             for j in range(out.shape[0]):
                 out[j] = tmp[j]
         m >>= 1
@@ -101,33 +112,79 @@ def _horner_d(p, u):
     return f, df
 
 
-def _taylor_state(powers, z, delta, out, tmp):
-    """``out = e^{G delta} z = sum_k delta^k (G^k/k!) z`` for ``delta`` within one sub-step."""
-    for j in range(out.shape[0]):
-        out[j] = 0.0
-    w = 1.0
-    for k in range(powers.shape[0]):
-        _matvec(powers[k], z, tmp)
-        for j in range(out.shape[0]):
-            out[j] += w * tmp[j]
+def _active(powers, s, rows, cols):
+    """The rows and the columns of mode ``s``'s ``G^k/k!``, ``k >= 1``, that hold a nonzero
+    (the states the flow moves, and the states it depends on), into ``rows[s]``/``cols[s]``;
+    returns their counts. Held signals and the constant have zero rows, so the flow's Taylor
+    series needs only this block."""
+    K1, d = powers.shape[1], powers.shape[2]
+    row_hit = np.zeros(d, dtype=np.bool_)
+    col_hit = np.zeros(d, dtype=np.bool_)
+    for k in range(1, K1):
+        for i in range(d):
+            for j in range(d):
+                if powers[s, k, i, j] != 0.0:
+                    row_hit[i] = True
+                    col_hit[j] = True
+    n_rows, n_cols = 0, 0
+    for i in range(d):
+        if row_hit[i]:
+            rows[s, n_rows] = i
+            n_rows += 1
+        if col_hit[i]:
+            cols[s, n_cols] = i
+            n_cols += 1
+    return n_rows, n_cols
+
+
+def _compact(powers, s, rows, n_rows, cols, n_cols, block):
+    """``block[s, k, a, b] = powers[s, k, rows[s, a], cols[s, b]]``: the active block of each
+    ``G^k/k!`` (:func:`_active`), contiguous."""
+    for k in range(powers.shape[1]):
+        for a in range(n_rows):
+            for b in range(n_cols):
+                block[s, k, a, b] = powers[s, k, rows[s, a], cols[s, b]]
+
+
+def _taylor_state(block, s, z, delta, out, rows, n_rows, cols, n_cols, zb):
+    """``out = e^{G delta} z = sum_k delta^k (G^k/k!) z`` in mode ``s``, for ``delta`` within
+    one sub-step.
+
+    ``G^0/0!`` is the identity; the terms ``k >= 1`` are summed over the active block only
+    (:func:`_active`, :func:`_compact`; ``zb``: scratch for z's active part): the products
+    left out are exact zeros, so the sums are those of the whole matrices, to the bit.
+    """
+    for i in range(z.shape[0]):
+        out[i] = z[i]
+    for b in range(n_cols):
+        zb[b] = z[cols[s, b]]
+    w = delta
+    for k in range(1, block.shape[1]):
+        for a in range(n_rows):
+            acc = 0.0
+            for b in range(n_cols):
+                acc += block[s, k, a, b] * zb[b]
+            out[rows[s, a]] += w * acc
         w *= delta
 
 
-def _coefficients(rows, z, width, out):
-    """Taylor coefficients of ``h`` in ``u`` = fraction of ``width``: ``(rows[k] . z) width^k``."""
+def _coefficients(rows, s, z, width, out):
+    """Taylor coefficients of ``h`` in ``u`` = fraction of ``width``, mode ``s``:
+    ``(rows[s, k] . z) width^k``."""
     w = 1.0
-    for k in range(rows.shape[0]):
-        out[k] = _dot(rows[k], z) * w
+    for k in range(rows.shape[1]):
+        acc = 0.0
+        for j in range(z.shape[0]):
+            acc += rows[s, k, j] * z[j]
+        out[k] = acc * w
         w *= width
 
 
-def _reversed(a):
-    """The coefficients highest power first (a copy)."""
+def _reversed(a, p):
+    """The coefficients highest power first, into ``p``."""
     n = a.shape[0]
-    p = np.empty(n)
     for i in range(n):
         p[i] = a[n - 1 - i]
-    return p
 
 
 def _remainder(g_norm, c_norm, width, znorm):
@@ -137,9 +194,10 @@ def _remainder(g_norm, c_norm, width, znorm):
 
 
 # ----------------------------------------------------------------------------- certified tests
-def _unit_roots(p, out):
+def _unit_roots(p, out, D, ws):
     """The real roots in (0, 1) of ``p`` (highest power first) and of its derivative, sorted,
-    into ``out``; returns how many.
+    into ``out``; returns how many. ``D`` (at least deg x (deg + 1)) and ``ws`` (the run's
+    work arrays, :func:`_workspace`) are scratch space.
 
     Exact isolation without eigenvalues: between consecutive roots of ``p'`` in (0, 1) (found
     the same way, from the highest derivative down) ``p`` is monotone, so each sign change
@@ -153,20 +211,17 @@ def _unit_roots(p, out):
     deg = n - 1 - a
     if deg < 1:
         return 0
-    # derivatives D[k] (degree deg - k), stored highest power first, padded on the left
-    D = np.zeros((deg, deg + 1))
+    # derivatives D[k] (degree deg - k), stored highest power first from column k
     for i in range(deg + 1):
         D[0, i] = p[a + i]
     for k in range(1, deg):
         m = deg - k + 1  # the degree of D[k - 1], whose coefficients are D[k-1, k-1 .. deg]
         for i in range(m):
             D[k, k + i] = D[k - 1, k - 1 + i] * (m - i)
-    pts = np.empty(deg + 2)
-    found = np.empty(deg + 2)
+    pts, found, pts_all = ws[1], ws[2], ws[3]
     n_pts = 0  # roots of the derivative one level up, in (0, 1), sorted
     for k in range(deg - 1, -1, -1):
-        q = D[k, k:]
-        pts_all = np.empty(n_pts + 2)
+        q = D[k, k : deg + 1]
         pts_all[0] = 0.0
         for i in range(n_pts):
             pts_all[i + 1] = pts[i]
@@ -227,15 +282,18 @@ def _classify(a, h_right, r, tol):
     return clear, single, r * _FACT0
 
 
-def _leading_sign(rows, z, dt, tol):
-    """Sign of h just after a point where h = 0, from its first significant Taylor term."""
-    n = rows.shape[0]
-    terms = np.empty(n)
+def _leading_sign(rows, s, z, dt, tol, terms):
+    """Sign of h just after a point where h = 0 in mode ``s``, from its first significant
+    Taylor term (``terms``: scratch)."""
+    n = rows.shape[1]
     big = 0.0
     w = 1.0
     for k in range(1, n):
         w *= dt
-        terms[k] = _dot(rows[k], z)
+        acc = 0.0
+        for j in range(z.shape[0]):
+            acc += rows[s, k, j] * z[j]
+        terms[k] = acc
         size = abs(terms[k]) * w
         if size > big:
             big = size
@@ -328,7 +386,7 @@ def _refine(p, lo, hi, sign_lo):
     return _brent(p, lo, hi, 1e-16, 4 * _EPS)
 
 
-def _first_crossing(p, start_sign, remainder, h_tol):
+def _first_crossing(p, start_sign, remainder, h_tol, D, ws):
     """First crossing in (0, 1] of a sub-step polynomial ``p`` (highest power first), or -1.
 
     ``start_sign`` is the sign of h just after u = 0; ``remainder`` bounds ``|h - p|`` (m). The
@@ -339,9 +397,8 @@ def _first_crossing(p, start_sign, remainder, h_tol):
     tol = h_tol + remainder
     if _abs_max(p) <= tol:
         return -1.0  # resting on the surface
-    inner = np.empty(2 * p.shape[0] + 2)
-    count = _unit_roots(p, inner)
-    edges = np.empty(count + 2)
+    inner, edges = ws[0], ws[4]
+    count = _unit_roots(p, inner, D, ws)
     edges[0] = 0.0
     for i in range(count):
         edges[i + 1] = inner[i]
@@ -364,7 +421,7 @@ def _first_crossing(p, start_sign, remainder, h_tol):
     return -1.0
 
 
-def _surface_start(p, mode_sign, remainder, h_tol):
+def _surface_start(p, mode_sign, remainder, h_tol, D, ws):
     """On a sub-step that starts on the surface (h(0) = 0): its first crossing, or -1.
 
     ``p(u) = u q(u)``; the crossings in (0, 1] are those of ``q``, which starts with the mode's
@@ -377,47 +434,62 @@ def _surface_start(p, mode_sign, remainder, h_tol):
         rest += abs(p[i])
     if q0 * mode_sign > 0 and abs(q0) > rest + remainder:
         return -1.0
-    return _first_crossing(p, mode_sign, remainder, h_tol)
+    return _first_crossing(p, mode_sign, remainder, h_tol, D, ws)
 
 
-def _cell_hit(rows_dt, rows, dt, scal, z, h_right, surface, mode_sign, h_tol, coeffs):
-    """The first crossing in one sub-step (``u`` in (0, 1]) from its left state ``z``, or -1."""
-    _coefficients(rows_dt, z, 1.0, coeffs)
-    znorm = _abs_max(z) * scal[0]  # >= |z / scale|_inf
-    r = scal[3] * znorm
+def _cell_hit(
+    rows_dt, rows, s, dt, scal, z, h_right, surface, mode_sign, h_tol, coeffs, poly, terms, D, ws
+):
+    """The first crossing in one sub-step of mode ``s`` (``u`` in (0, 1]) from its left state
+    ``z``, or -1."""
+    _coefficients(rows_dt, s, z, 1.0, coeffs)
+    znorm = _abs_max(z) * scal[s, 0]  # >= |z / scale|_inf
+    r = scal[s, 3] * znorm
     clear, single, rem = _classify(coeffs, h_right, r, h_tol)
     if clear and not surface:
         return -1.0
-    p = _reversed(coeffs)
+    _reversed(coeffs, poly)
+    p = poly
     if surface:
-        return _surface_start(p, mode_sign, rem, h_tol)
+        return _surface_start(p, mode_sign, rem, h_tol, D, ws)
     if single:
         return _single_root(p)
     if abs(coeffs[0]) > h_tol:
-        return _first_crossing(p, math.copysign(1.0, coeffs[0]), rem, h_tol)
+        return _first_crossing(p, math.copysign(1.0, coeffs[0]), rem, h_tol, D, ws)
     # the cell starts on the surface: a crossing exactly at a grid point?
-    sign = _leading_sign(rows, z, dt, h_tol)
+    sign = _leading_sign(rows, s, z, dt, h_tol, terms)
     if sign != 0 and sign != mode_sign:
         return 0.0
-    return _surface_start(p, mode_sign, rem, h_tol)
+    return _surface_start(p, mode_sign, rem, h_tol, D, ws)
+
+
+def _workspace(K1):
+    """The scratch arrays of the root isolation, made once per run: (the isolated roots, the
+    three root lists of :func:`_unit_roots`, the interval edges), and the derivative table of
+    :func:`_unit_roots`."""
+    size = 2 * K1 + 4
+    ws = (np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size))
+    return ws, np.empty((K1, K1))
 
 
 # ----------------------------------------------------------------------------- the run
+def _grow(ev_t, ev_s, ev_z, n_ev):
+    """The event arrays with twice the room (the first ``n_ev`` events copied)."""
+    cap = 2 * ev_t.shape[0]
+    new_t, new_s = np.empty(cap), np.empty(cap, dtype=np.int8)
+    new_z = np.empty((cap, ev_z.shape[1]))
+    new_t[:n_ev] = ev_t[:n_ev]
+    new_s[:n_ev] = ev_s[:n_ev]
+    new_z[:n_ev] = ev_z[:n_ev]
+    return new_t, new_s, new_z
+
+
 def _record(ev_t, ev_s, ev_z, n_ev, t, s, z):
-    """Append an event; returns the (possibly grown) arrays."""
-    if n_ev == ev_t.shape[0]:
-        cap = 2 * ev_t.shape[0]
-        new_t, new_s = np.empty(cap), np.empty(cap, dtype=np.int8)
-        new_z = np.empty((cap, ev_z.shape[1]))
-        new_t[:n_ev] = ev_t[:n_ev]
-        new_s[:n_ev] = ev_s[:n_ev]
-        new_z[:n_ev] = ev_z[:n_ev]
-        ev_t, ev_s, ev_z = new_t, new_s, new_z
+    """Write event ``n_ev`` (the arrays have room for it)."""
     ev_t[n_ev] = t
     ev_s[n_ev] = s
     for j in range(z.shape[0]):
         ev_z[n_ev, j] = z[j]
-    return ev_t, ev_s, ev_z
 
 
 def run(
@@ -465,13 +537,37 @@ def run(
     za = np.empty(d)
     tmp = np.empty(d)
     coeffs = np.empty(K1)
+    ws, D = _workspace(K1)
+    poly, terms = np.empty(K1), np.empty(K1)  # a sub-step's polynomial; leading-sign terms
+    m_modes = powers.shape[0]
+    act_rows = np.empty((m_modes, d), dtype=np.int64)
+    act_cols = np.empty((m_modes, d), dtype=np.int64)
+    n_rows = np.empty(m_modes, dtype=np.int64)
+    n_cols = np.empty(m_modes, dtype=np.int64)
+    block_k = np.empty((m_modes, K1, d, d))  # the active blocks of G^k/k!
+    # The certificate of whole samples near a reference one (see the scan below): per mode,
+    # the reference's start state and least chord margin, and sens[s, j] >= max over the
+    # sample of |h(t)| from a unit change of z[j] (grid values plus the chord floor).
+    ref_z = np.zeros((m_modes, d))
+    ref_m = np.full(m_modes, -1.0)
+    sens = np.zeros((m_modes, d))
+    for mode in range(m_modes):
+        if nsub[mode] <= chunk[mode]:
+            for i in range(nsub[mode]):
+                for j in range(d):
+                    q = max(abs(hrow[mode, i, j]), abs(hrow[mode, i + 1, j])) + floor[mode, i, j]
+                    sens[mode, j] = max(sens[mode, j], q)
+    zb = np.empty(d)
+    for mode in range(m_modes):
+        n_rows[mode], n_cols[mode] = _active(powers, mode, act_rows, act_cols)
+        _compact(powers, mode, act_rows, n_rows[mode], act_cols, n_cols[mode], block_k)
     cap = 64
     ev_t, ev_s, ev_z = np.empty(cap), np.empty(cap, dtype=np.int8), np.empty((cap, d))
     n_ev = 0
     s = s0
     for j in range(d):
         pre[0, j] = z0[j]
-    _matvec(J[s], z0, z)
+    _matvec_at(J, s, z0, z)
     for j in range(d):
         post[0, j] = z[j]
     status = COMPLETED
@@ -482,14 +578,16 @@ def run(
         # at the start of sample k: z after the jump, in mode s
         smode[k] = s
         if abs(_dot(hvec, z)) <= h_tol:  # on the surface: where does the motion go next?
-            sign = _leading_sign(rows[s], z, dts[s], h_tol)
+            sign = _leading_sign(rows, s, z, dts[s], h_tol, terms)
             want = s if sign == 0 else (1 if sign > 0 else 0)
             if want != s:
                 s = want
                 if n_ev >= max_events:
                     status = EVENT_CAP
                     break
-                ev_t, ev_s, ev_z = _record(ev_t, ev_s, ev_z, n_ev, k * T, s, z)
+                if n_ev == ev_t.shape[0]:  # rare: the arrays are reassigned only here
+                    ev_t, ev_s, ev_z = _grow(ev_t, ev_s, ev_z, n_ev)
+                _record(ev_t, ev_s, ev_z, n_ev, k * T, s, z)
                 n_ev += 1
             smode[k] = s
         from_block = False
@@ -502,33 +600,59 @@ def run(
             # (h at both ends beyond a bound on the curvature), the Taylor test where it fails
             hit_cell, hit_u = -1, -1.0
             base = c
+            # A whole sample from its start, scanned in one chunk, whose cells all pass the
+            # chord test: its least chord margin certifies the samples that start near it.
+            track = c == 0 and not surface and N <= C
+            margin = math.inf
+            if track and ref_m[s] > 0.0:
+                spread = 0.0  # >= max |h(t) - h_ref(t)| over the sample
+                for j in range(d):
+                    spread += sens[s, j] * abs(z[j] - ref_z[s, j])
+                if ref_m[s] - spread * (1.0 + 1e-12) > h_tol:
+                    base = N  # no crossing in this sample: certified without a scan
+                    track = False
             for j in range(d):
                 zc[j] = z[j]
             while base < N and hit_cell < 0:
                 m = min(C, N - base)
                 for j in range(d):
                     za[j] = abs(zc[j])
-                h_prev = _dot(hrow[s, 0], zc)
+                h_prev = 0.0
+                for j in range(d):
+                    h_prev += hrow[s, 0, j] * zc[j]
                 for i in range(m):
-                    h_next = _dot(hrow[s, i + 1], zc)
+                    h_next = 0.0
+                    for j in range(d):
+                        h_next += hrow[s, i + 1, j] * zc[j]
                     lo = min(h_prev * mode_sign, h_next * mode_sign)
                     first = surface and base + i == c
-                    if first or not lo > _dot(floor[s, i], za):  # nan is unclear too
-                        _advance(P[s], E[s], zc, i, zl, tmp)  # the state at the cell's left end
+                    bound = 0.0
+                    for j in range(d):
+                        bound += floor[s, i, j] * za[j]
+                    if track:
+                        margin = min(margin, lo - bound)
+                    if first or not lo > bound:  # nan is unclear too
+                        track = False
+                        _advance(P, E, s, zc, i, zl, tmp)  # the state at the cell's left end
                         if not _abs_max(zl) < math.inf:
                             hit_cell = -2
                             break
                         u = _cell_hit(
-                            rows_dt[s],
-                            rows[s],
+                            rows_dt,
+                            rows,
+                            s,
                             dt,
-                            scal[s],
+                            scal,
                             zl,
                             h_next,
                             first,
                             mode_sign,
                             h_tol,
                             coeffs,
+                            poly,
+                            terms,
+                            D,
+                            ws,
                         )
                         if u >= 0.0:
                             hit_cell, hit_u = base + i, u
@@ -536,7 +660,11 @@ def run(
                     h_prev = h_next
                 base += m
                 if hit_cell == -1 and base < N:
-                    _advance(P[s], E[s], z, base - c, zc, tmp)  # next chunk, from z directly
+                    _advance(P, E, s, z, base - c, zc, tmp)  # next chunk, from z directly
+            if track and hit_cell == -1 and margin > 0.0:  # a new reference for mode s
+                ref_m[s] = margin
+                for j in range(d):
+                    ref_z[s, j] = z[j]
             if hit_cell == -2:
                 status = DIVERGED
                 break
@@ -544,16 +672,18 @@ def run(
                 if c == 0 and s == blk_s and k + 1 - blk_k <= block[s]:
                     from_block = True  # a whole sample of the block: from the sample map's powers
                 elif c == 0:
-                    _matvec(S[s], z, zl)  # the whole sample: e^{G T} exactly
+                    _matvec_at(S, s, z, zl)  # the whole sample: e^{G T} exactly
                 else:
-                    _advance(P[s], E[s], z, N - c, zl, tmp)
+                    _advance(P, E, s, z, N - c, zl, tmp)
                 if not from_block:
                     for j in range(d):
                         z[j] = zl[j]
                 break
             # the crossing: the state on the local polynomial, exactly on the surface
             tau = hit_cell * dt + hit_u * dt
-            _taylor_state(powers[s], zl, hit_u * dt, z, tmp)
+            _taylor_state(
+                block_k, s, zl, hit_u * dt, z, act_rows, n_rows[s], act_cols, n_cols[s], zb
+            )
             if not abs(z[i_xr] - barrier) <= limit:  # x_r far out, inf or nan: diverged
                 status = DIVERGED
                 break
@@ -562,7 +692,9 @@ def run(
             if n_ev >= max_events:
                 status = EVENT_CAP
                 break
-            ev_t, ev_s, ev_z = _record(ev_t, ev_s, ev_z, n_ev, k * T + tau, s, z)
+            if n_ev == ev_t.shape[0]:  # rare: the arrays are reassigned only here
+                ev_t, ev_s, ev_z = _grow(ev_t, ev_s, ev_z, n_ev)
+            _record(ev_t, ev_s, ev_z, n_ev, k * T + tau, s, z)
             n_ev += 1
             # From the event state on the surface, the rest of the new mode's cell, certified
             # on its local polynomial (further crossings in it located and recorded).
@@ -574,17 +706,22 @@ def run(
                 if left <= 1e-12 * dt:
                     reached = True
                     break
-                _coefficients(rows[s], z, left, coeffs)
+                _coefficients(rows, s, z, left, coeffs)
                 znorm = _abs_max(z) * scal[s, 0]
                 rem = _remainder(scal[s, 2], scal[s, 1], left, znorm) * _FACT0
-                u = _surface_start(_reversed(coeffs), 1.0 if s == 1 else -1.0, rem, h_tol)
+                _reversed(coeffs, poly)
+                u = _surface_start(poly, 1.0 if s == 1 else -1.0, rem, h_tol, D, ws)
                 if u < 0.0:
-                    _taylor_state(powers[s], z, left, zl, tmp)
+                    _taylor_state(
+                        block_k, s, z, left, zl, act_rows, n_rows[s], act_cols, n_cols[s], zb
+                    )
                     for j in range(d):
                         z[j] = zl[j]
                     reached = True
                     break
-                _taylor_state(powers[s], z, u * left, zl, tmp)
+                _taylor_state(
+                    block_k, s, z, u * left, zl, act_rows, n_rows[s], act_cols, n_cols[s], zb
+                )
                 for j in range(d):
                     z[j] = zl[j]
                 z[i_h] = barrier
@@ -592,7 +729,9 @@ def run(
                 s = 1 - s
                 if n_ev >= max_events:
                     break
-                ev_t, ev_s, ev_z = _record(ev_t, ev_s, ev_z, n_ev, k * T + tau, s, z)
+                if n_ev == ev_t.shape[0]:  # rare: the arrays are reassigned only here
+                    ev_t, ev_s, ev_z = _grow(ev_t, ev_s, ev_z, n_ev)
+                _record(ev_t, ev_s, ev_z, n_ev, k * T + tau, s, z)
                 n_ev += 1
             if not reached:
                 status = EVENT_CAP if n_ev >= max_events else CELL_CAP
@@ -607,7 +746,7 @@ def run(
         # sample by sample (an integrator's small increments would drift); a block restarts
         # after an event.
         if from_block:  # z is still the sample's first state, from the block
-            _matvec(S[s], z, zl)
+            _matvec_at(S, s, z, zl)
             for j in range(d):
                 z[j] = zl[j]
         if not (abs(z[i_xr] - barrier) <= limit and abs(z[i_h] - barrier) <= limit):
@@ -617,9 +756,11 @@ def run(
         for j in range(d):
             pre[k, j] = z[j]
         if from_block:
-            _matvec(PJ[s, k - blk_k], blk_z, z)
+            _matvec_at2(PJ, s, k - blk_k, blk_z, z)
         else:
-            _matvec(J[s], pre[k], z)
+            for j in range(d):
+                tmp[j] = z[j]
+            _matvec_at(J, s, tmp, z)
         for j in range(d):
             post[k, j] = z[j]
         if not from_block or k - blk_k == block[s]:
@@ -662,10 +803,13 @@ def run_many(
     post,
     smode,
     info,
+    slots,
 ):
     """:func:`run` for R runs in one call: every argument that differs between runs has the run
     first (``z0`` (R, d), ``s0``, ``limit``, ``barrier``, ``h_tol`` (R,), the tables (R, ...),
-    ``pre``/``post`` (R, n+1, d), ``smode`` (R, n+1)). Fills ``info[r] = (samples done, status,
+    ``smode`` (R, n+1)); run ``r`` writes its states before and after the jumps into
+    ``pre[slots[r]]`` and ``post[slots[r]]`` (arrays of shape (N, n+1, d) for N >= R runs, so
+    that a batch's runs go straight to their places). Fills ``info[r] = (samples done, status,
     final mode, events)`` and returns every run's events one after the other (times, modes,
     states)."""
     R, d = z0.shape[0], z0.shape[1]
@@ -700,8 +844,8 @@ def run_many(
             PJ[r],
             block[r],
             max_events,
-            pre[r],
-            post[r],
+            pre[slots[r]],
+            post[slots[r]],
             smode[r],
         )
         m = ev_t.shape[0]
@@ -723,8 +867,11 @@ def run_many(
 # ----------------------------------------------------------------------------- compilation
 _FUNCTIONS = (
     "_dot",
-    "_matvec",
+    "_matvec_at",
+    "_matvec_at2",
     "_advance",
+    "_active",
+    "_compact",
     "_abs_max",
     "_horner",
     "_horner_d",
@@ -741,10 +888,17 @@ _FUNCTIONS = (
     "_first_crossing",
     "_surface_start",
     "_cell_hit",
+    "_workspace",
+    "_grow",
     "_record",
     "run",
     "run_many",
 )
+# The functions that make arrays; the others are compiled without numba's reference counting
+# (NRT): they only read and write arrays they are given, and a compiled function that passes
+# arrays on takes and drops a reference to each (two atomic updates per array per call), more
+# than the work of most of these small functions.
+_ALLOCATING = ("_active", "_workspace", "_grow", "run", "run_many")
 _STATE = {"thread": None, "run": None, "many": None, "error": None}
 _LOCK = threading.Lock()
 
@@ -758,20 +912,32 @@ def _build():
     their own so that the plain-Python ones stay as they are."""
     try:
         import numba
-
-        namespace = dict(globals())
-        for name in _FUNCTIONS:
-            f = globals()[name]
-            clone = types.FunctionType(f.__code__, namespace, name, f.__defaults__)
-            namespace[name] = numba.njit(cache=True, nogil=True)(clone)
-        tiny = _tiny_problem()
-        namespace["run"](*tiny)  # compiles for the argument types every call uses
-        many = [np.asarray(a)[None] if i not in _SHARED else a for i, a in enumerate(tiny)]
-        namespace["run_many"](*many, np.zeros((1, 4), dtype=np.int64))
-        _STATE["many"] = namespace["run_many"]
-        _STATE["run"] = namespace["run"]
-    except Exception as err:  # numba missing or unable to compile here: plain Python
+    except Exception as err:  # numba missing: plain Python
         _STATE["error"] = err
+        return
+    try:
+        _compile(numba, counted=_ALLOCATING)
+    except Exception:  # a numba without the option to leave NRT out: NRT everywhere
+        try:
+            _compile(numba, counted=_FUNCTIONS)
+        except Exception as err:  # unable to compile here: plain Python
+            _STATE["error"] = err
+
+
+def _compile(numba, counted):
+    """Compile every function, with numba's reference counting in those named in ``counted``."""
+    namespace = dict(globals())
+    for name in _FUNCTIONS:
+        f = globals()[name]
+        clone = types.FunctionType(f.__code__, namespace, name, f.__defaults__)
+        options = {} if name in counted else {"_nrt": False}
+        namespace[name] = numba.njit(cache=True, nogil=True, **options)(clone)
+    tiny = _tiny_problem()
+    namespace["run"](*tiny)  # compiles for the argument types every call uses
+    many = [np.asarray(a)[None] if i not in _SHARED else a for i, a in enumerate(tiny)]
+    namespace["run_many"](*many, np.zeros((1, 4), dtype=np.int64), np.zeros(1, dtype=np.int64))
+    _STATE["many"] = namespace["run_many"]
+    _STATE["run"] = namespace["run"]
 
 
 # the arguments of run() that run_many() shares between runs (the others get a run axis)
