@@ -306,3 +306,48 @@ def test_stable_flags_from_the_batched_maps_equal_each_runs_verdict(how):
     assert 5 < reference.sum() < n - 5  # both kinds present
     np.testing.assert_array_equal(fast, reference)
     assert "verdicts" not in batch.__dict__  # no per-run verdict was needed
+
+
+def test_tables_of_runs_with_different_sub_steps_are_each_runs_own():
+    # One call builds the tables of runs whose barriers need different sub-steps (the tables
+    # as long as the longest run's): each run's entries are those of the run built alone, to
+    # the bit, including the padding past its own sub-steps.
+    from forcepos.loop import Loop
+    from forcepos.simulation.family import loop_family
+    from forcepos.simulation.stepper import build_tables, rounding_tolerance
+
+    ctl = paper.controller(2)
+    k_E = np.array([1e4, 3e5, 1e7, 2e6])
+
+    def make(setting):
+        return Loop(ctl, **setting, T=0.01, output_step=0.01)
+
+    first = make({"k_E": 1e4, "k_f": 0.02, "x_E": 0.2, "x_d": 0.202, "f_d": 0.0})
+    columns = {"k_E": k_E, "k_f": np.full(4, 0.02), "x_E": np.full(4, 0.2)}
+    columns |= {"x_d": np.full(4, 0.202), "f_d": np.zeros(4)}
+    family = loop_family(first, make, columns)
+    d = family.flows.shape[-1]
+    hvec = np.zeros((4, d))
+    hvec[:, first.hybrid().names.index("x_e")] = 1.0
+    h_tol = rounding_tolerance(np.full(4, 0.2))
+    i_h = first.hybrid().names.index("x_e")
+    period = first.hybrid().period
+    together = build_tables(family.flows, family.jumps, period, hvec, i_h, h_tol)
+    assert len(set(together.nsub[:, 1].tolist())) == 4  # four different contact sub-steps
+    for r in range(4):
+        alone = build_tables(
+            family.flows[r : r + 1],
+            family.jumps[r : r + 1],
+            period,
+            hvec[r : r + 1],
+            i_h,
+            h_tol[r : r + 1],
+        )
+        for name, value in vars(alone).items():
+            mine = getattr(together, name)[r]
+            short = tuple(slice(0, n) for n in value[0].shape)
+            np.testing.assert_array_equal(mine[short], value[0], err_msg=name)
+            if name in ("hrow", "floor"):  # past a run's own cells: zeros, as built alone
+                padding = mine.copy()
+                padding[short] = np.nan
+                assert np.all(np.isnan(padding) | (padding == 0.0)), name

@@ -44,6 +44,7 @@ __all__ = ["simulate_batch", "BatchResult", "SCENARIO_PARAMETERS", "SETTLE_WINDO
 SCENARIO_PARAMETERS = SCENARIO
 
 _SLICE_BYTES = 32 * 1024**2  # tables built at once for the runs of one slice
+_SLICE_RUNS = 256  # most runs in one slice
 
 #: The window (s) at the end of a run over which :attr:`BatchResult.settled` and
 #: :attr:`BatchResult.bouncing` are judged.
@@ -250,20 +251,21 @@ def simulate_batch(
                 samples[0][i, n_done + 1 :] = np.nan
                 samples[1][i, n_done + 1 :] = np.nan
 
-    # Runs with the same sub-steps per mode share one call that builds their tables and one call
-    # of the compiled kernel (a run's numbers do not depend on the others), on worker threads
-    # (the compiled kernel releases the GIL).
-    groups: dict = {}
-    for i in range(N):
-        groups.setdefault(tuple(substeps(b, period) for b in balanced[i]), []).append(i)
+    # Runs share one call that builds their tables and one call of the compiled kernel (a run's
+    # numbers do not depend on the others), on worker threads (the compiled kernel releases the
+    # GIL): slices of runs in the order of their sub-steps (the tables are as long as a slice's
+    # longest run), a few per thread, within the memory budget of one slice.
+    keys = [tuple(substeps(b, period) for b in balanced[i]) for i in range(N)]
+    order = sorted(range(N), key=lambda i: keys[i])
     slices = []
-    for key, group in groups.items():
-        per_run = 8 * d * (4 * min(max(key), CHUNK) + 2 * (BLOCK + GRID + 40) * d)
-        size = max(1, min(_SLICE_BYTES // per_run, -(-N // (2 * workers))))
-        slices += [
-            (len(group[a : a + size]) * sum(key), np.array(group[a : a + size], dtype=np.int64))
-            for a in range(0, len(group), size)
-        ]
+    a = 0
+    while a < N:
+        most = max(keys[order[min(N, a + _SLICE_RUNS) - 1]])  # the longest run of a full slice
+        per_run = 8 * d * (4 * min(most, CHUNK) + 2 * (BLOCK + GRID + 40) * d)
+        size = max(1, min(_SLICE_BYTES // per_run, _SLICE_RUNS, -(-N // (4 * workers))))
+        group = order[a : a + size]
+        slices.append((sum(sum(keys[i]) for i in group), np.array(group, dtype=np.int64)))
+        a += size
     # the costliest first (sub-steps times runs), so that the threads finish together
     slices = [group for _, group in sorted(slices, key=lambda item: -item[0])]
     if workers > 1 and len(slices) > 1:

@@ -168,13 +168,29 @@ def _taylor_state(block, s, z, delta, out, rows, n_rows, cols, n_cols, zb):
         w *= delta
 
 
-def _coefficients(rows, s, z, width, out):
+def _columns(A, s, cols):
+    """The columns ``j`` where some ``A[s, :, j]`` is nonzero, into ``cols[s]``; returns how
+    many. Sums over them are the whole rows' sums, to the bit (the terms left out are zeros)."""
+    n = 0
+    for j in range(A.shape[2]):
+        hit = False
+        for i in range(A.shape[1]):
+            if A[s, i, j] != 0.0:
+                hit = True
+        if hit:
+            cols[s, n] = j
+            n += 1
+    return n
+
+
+def _coefficients(rows, s, z, width, out, cols, n_cols):
     """Taylor coefficients of ``h`` in ``u`` = fraction of ``width``, mode ``s``:
-    ``(rows[s, k] . z) width^k``."""
+    ``(rows[s, k] . z) width^k``, over the columns ``cols[s, :n_cols]`` (:func:`_columns`)."""
     w = 1.0
     for k in range(rows.shape[1]):
         acc = 0.0
-        for j in range(z.shape[0]):
+        for b in range(n_cols):
+            j = cols[s, b]
             acc += rows[s, k, j] * z[j]
         out[k] = acc * w
         w *= width
@@ -282,16 +298,17 @@ def _classify(a, h_right, r, tol):
     return clear, single, r * _FACT0
 
 
-def _leading_sign(rows, s, z, dt, tol, terms):
+def _leading_sign(rows, s, z, dt, tol, terms, cols, n_cols):
     """Sign of h just after a point where h = 0 in mode ``s``, from its first significant
-    Taylor term (``terms``: scratch)."""
+    Taylor term (``terms``: scratch; ``cols``: :func:`_coefficients`)."""
     n = rows.shape[1]
     big = 0.0
     w = 1.0
     for k in range(1, n):
         w *= dt
         acc = 0.0
-        for j in range(z.shape[0]):
+        for b in range(n_cols):
+            j = cols[s, b]
             acc += rows[s, k, j] * z[j]
         terms[k] = acc
         size = abs(terms[k]) * w
@@ -438,11 +455,27 @@ def _surface_start(p, mode_sign, remainder, h_tol, D, ws):
 
 
 def _cell_hit(
-    rows_dt, rows, s, dt, scal, z, h_right, surface, mode_sign, h_tol, coeffs, poly, terms, D, ws
+    rows_dt,
+    rows,
+    s,
+    dt,
+    scal,
+    z,
+    h_right,
+    surface,
+    mode_sign,
+    h_tol,
+    coeffs,
+    poly,
+    terms,
+    D,
+    ws,
+    cols,
+    n_cols,
 ):
     """The first crossing in one sub-step of mode ``s`` (``u`` in (0, 1]) from its left state
-    ``z``, or -1."""
-    _coefficients(rows_dt, s, z, 1.0, coeffs)
+    ``z``, or -1 (``cols``: the switching function's columns, :func:`_coefficients`)."""
+    _coefficients(rows_dt, s, z, 1.0, coeffs, cols, n_cols)
     znorm = _abs_max(z) * scal[s, 0]  # >= |z / scale|_inf
     r = scal[s, 3] * znorm
     clear, single, rem = _classify(coeffs, h_right, r, h_tol)
@@ -457,7 +490,7 @@ def _cell_hit(
     if abs(coeffs[0]) > h_tol:
         return _first_crossing(p, math.copysign(1.0, coeffs[0]), rem, h_tol, D, ws)
     # the cell starts on the surface: a crossing exactly at a grid point?
-    sign = _leading_sign(rows, s, z, dt, h_tol, terms)
+    sign = _leading_sign(rows, s, z, dt, h_tol, terms, cols, n_cols)
     if sign != 0 and sign != mode_sign:
         return 0.0
     return _surface_start(p, mode_sign, rem, h_tol, D, ws)
@@ -558,7 +591,16 @@ def run(
                     q = max(abs(hrow[mode, i, j]), abs(hrow[mode, i + 1, j])) + floor[mode, i, j]
                     sens[mode, j] = max(sens[mode, j], q)
     zb = np.empty(d)
+    r_cols = np.empty((m_modes, d), dtype=np.int64)  # the columns rows, hrow, floor use
+    h_cols = np.empty((m_modes, d), dtype=np.int64)
+    f_cols = np.empty((m_modes, d), dtype=np.int64)
+    n_rc = np.empty(m_modes, dtype=np.int64)
+    n_hc = np.empty(m_modes, dtype=np.int64)
+    n_fc = np.empty(m_modes, dtype=np.int64)
     for mode in range(m_modes):
+        n_rc[mode] = _columns(rows, mode, r_cols)
+        n_hc[mode] = _columns(hrow, mode, h_cols)
+        n_fc[mode] = _columns(floor, mode, f_cols)
         n_rows[mode], n_cols[mode] = _active(powers, mode, act_rows, act_cols)
         _compact(powers, mode, act_rows, n_rows[mode], act_cols, n_cols[mode], block_k)
     cap = 64
@@ -578,7 +620,7 @@ def run(
         # at the start of sample k: z after the jump, in mode s
         smode[k] = s
         if abs(_dot(hvec, z)) <= h_tol:  # on the surface: where does the motion go next?
-            sign = _leading_sign(rows, s, z, dts[s], h_tol, terms)
+            sign = _leading_sign(rows, s, z, dts[s], h_tol, terms, r_cols, n_rc[s])
             want = s if sign == 0 else (1 if sign > 0 else 0)
             if want != s:
                 s = want
@@ -618,16 +660,19 @@ def run(
                 for j in range(d):
                     za[j] = abs(zc[j])
                 h_prev = 0.0
-                for j in range(d):
+                for b in range(n_hc[s]):
+                    j = h_cols[s, b]
                     h_prev += hrow[s, 0, j] * zc[j]
                 for i in range(m):
                     h_next = 0.0
-                    for j in range(d):
+                    for b in range(n_hc[s]):
+                        j = h_cols[s, b]
                         h_next += hrow[s, i + 1, j] * zc[j]
                     lo = min(h_prev * mode_sign, h_next * mode_sign)
                     first = surface and base + i == c
                     bound = 0.0
-                    for j in range(d):
+                    for b in range(n_fc[s]):
+                        j = f_cols[s, b]
                         bound += floor[s, i, j] * za[j]
                     if track:
                         margin = min(margin, lo - bound)
@@ -653,6 +698,8 @@ def run(
                             terms,
                             D,
                             ws,
+                            r_cols,
+                            n_rc[s],
                         )
                         if u >= 0.0:
                             hit_cell, hit_u = base + i, u
@@ -706,7 +753,7 @@ def run(
                 if left <= 1e-12 * dt:
                     reached = True
                     break
-                _coefficients(rows, s, z, left, coeffs)
+                _coefficients(rows, s, z, left, coeffs, r_cols, n_rc[s])
                 znorm = _abs_max(z) * scal[s, 0]
                 rem = _remainder(scal[s, 2], scal[s, 1], left, znorm) * _FACT0
                 _reversed(coeffs, poly)
@@ -871,6 +918,7 @@ _FUNCTIONS = (
     "_matvec_at2",
     "_advance",
     "_active",
+    "_columns",
     "_compact",
     "_abs_max",
     "_horner",

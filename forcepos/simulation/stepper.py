@@ -159,9 +159,10 @@ def build_tables(flows, jumps, period: float, hvec, i_h: int, h_tol, balanced=No
 
     ``flows`` and ``jumps`` have shape (R, m, d, d) (or (m, d, d) for one run), ``hvec`` (R, d)
     and ``h_tol`` (R,) likewise; ``balanced[r][s]`` is :func:`balance` of ``flows[r, s]``
-    (computed when not given). Every run must have the same sub-steps per mode
-    (:func:`substeps`). The tables have the run first (none for one run). Each run's numbers
-    are the same whatever the others: the stacked operations act on each run alone.
+    (computed when not given). Each run has its own sub-steps per mode (:func:`substeps`); the
+    tables are as long as the longest run's and have the run first (none for one run). Each
+    run's numbers are the same whatever the others: the stacked operations act on each run
+    alone, and the table entries past a run's own length are those of a run built alone.
 
     Sub-steps are short enough that ``||G_balanced|| dt <= 0.25`` in each mode, so that ``h``
     is its degree-12 Taylor polynomial to rounding level with a rigorous remainder bound; each
@@ -179,23 +180,24 @@ def build_tables(flows, jumps, period: float, hvec, i_h: int, h_tol, balanced=No
         balanced = [[balance(G) for G in run] for run in Gs]
     norms = np.array([[b[0] for b in run] for run in balanced])  # (R, m)
     scales = np.array([[b[1] for b in run] for run in balanced])  # (R, m, d)
-    nsub = [substeps(balanced[0][s], period) for s in range(m)]
-    if any(substeps(b[s], period) != nsub[s] for b in balanced for s in range(m)):
-        raise ValueError("build_tables: the runs must have the same sub-steps per mode")
-    dts = [period / n for n in nsub]
-    nbs = [n.bit_length() for n in nsub]  # 2^(nb-1) <= nsub < 2^nb: any count <= nsub
-    nb = max(nbs)
+    nsub = np.array([[substeps(b[s], period) for s in range(m)] for b in balanced], dtype=np.int64)
+    dts = period / nsub  # (R, m)
+    # 2^(nb-1) <= nsub < 2^nb: any count <= nsub
+    nbs = np.array([[int(n).bit_length() for n in run] for run in nsub], dtype=np.int64)
+    top = nbs.max(axis=0)  # levels per mode, the longest run's
+    nb = int(top.max())
     # all the exponentials in one batched call: e^{G 2^b dt} for each level, and e^{G T}
-    args = [Gs[:, s] * (dts[s] * 2.0**b) for s in range(m) for b in range(nbs[s])]
+    args = [Gs[:, s] * (dts[:, s] * 2.0**b)[:, None, None] for s in range(m) for b in range(top[s])]
     args += [Gs[:, s] * period for s in range(m)]
-    arg_scales = [scales[:, s] for s in range(m) for _ in range(nbs[s])]
+    arg_scales = [scales[:, s] for s in range(m) for _ in range(top[s])]
     arg_scales += [scales[:, s] for s in range(m)]
     exps = expm_stack(np.stack(args, axis=1), np.stack(arg_scales, axis=1))  # (R, L, d, d)
     E = np.broadcast_to(np.eye(d), (R, m, nb, d, d)).copy()
     at = 0
     for s in range(m):
-        E[:, s, : nbs[s]] = exps[:, at : at + nbs[s]]
-        at += nbs[s]
+        E[:, s, : top[s]] = exps[:, at : at + top[s]]
+        at += top[s]
+    E[np.arange(nb)[None, None, :] >= nbs[:, :, None]] = np.eye(d)  # a run's own levels only
     S = exps[:, at:]  # (R, m, d, d)
     gk = np.empty((K + 3, R, m, d, d))  # G^k, k = 0 .. K+2
     gk[0] = np.eye(d)
@@ -204,18 +206,18 @@ def build_tables(flows, jumps, period: float, hvec, i_h: int, h_tol, balanced=No
     inv_fact = np.array([1.0 / math.factorial(k) for k in range(K + 3)])
     powers = (gk[: K + 1] * inv_fact[: K + 1, None, None, None, None]).transpose(1, 2, 0, 3, 4)
     rows = (hvecs[:, None, None, None, :] @ powers)[..., 0, :]  # (R, m, K+1, d): hvec G^k / k!
-    chunk = [min(n, CHUNK) for n in nsub]
-    C = max(chunk)
-    grid_size = [min(n, GRID) + 1 for n in nsub]
-    P = np.broadcast_to(np.eye(d), (R, m, max(grid_size), d, d)).copy()
+    chunk = np.minimum(nsub, CHUNK)  # (R, m)
+    C = int(chunk.max())
+    grid_size = np.minimum(nsub, GRID) + 1
+    P = np.broadcast_to(np.eye(d), (R, m, int(grid_size.max()), d, d)).copy()
     hrow = np.zeros((R, m, C + 1, d))
     floor = np.zeros((R, m, C, d))
     rows_dt = np.empty_like(rows)
     scal = np.empty((R, m, 4))
     for s in range(m):
-        dt = dts[s]
-        dt_k = dt ** np.arange(K + 1)
-        rows_dt[:, s] = rows[:, s] * dt_k[:, None]
+        dt = dts[:, s]  # (R,)
+        dt_k = dt[:, None] ** np.arange(K + 1)  # (R, K+1)
+        rows_dt[:, s] = rows[:, s] * dt_k[:, :, None]
         g_norm, inv_scale = norms[:, s], 1.0 / scales[:, s]
         c_norm = scales[:, s, i_h]
         x = g_norm * dt
@@ -225,17 +227,23 @@ def build_tables(flows, jumps, period: float, hvec, i_h: int, h_tol, balanced=No
         # with h''(dt u) = sum_k hvec G^(k+2) z (dt u)^k / k! (K+1 terms exactly, the rest
         # bounded); the 'one' component carries the tolerance.
         high = (hvecs[:, None, None, :] @ gk[2 : K + 3, :, s].transpose(1, 0, 2, 3))[..., 0, :]
-        w = ((dt_k * inv_fact[: K + 1])[None, None, :] @ np.abs(high))[:, 0, :]  # (R, d)
+        w = ((dt_k * inv_fact[: K + 1])[:, None, :] @ np.abs(high))[:, 0, :]  # (R, d)
         tail = remainder_dt / math.factorial(K + 1)
         curvature = w * (1 + 1e-12) + (tail * g_norm**2)[:, None] * inv_scale
-        bend = curvature * dt**2 / 8.0  # chord test on a whole sub-step
+        bend = curvature * (dt**2)[:, None] / 8.0  # chord test on a whole sub-step
         bend[:, -1] += h_tols
-        grid = binary_grid(E[:, s], chunk[s] + 1)  # (chunk + 1, R, d, d): e^{G i dt}
-        hrow[:, s, : chunk[s] + 1] = (hvecs[None, :, None, :] @ grid)[..., 0, :].transpose(1, 0, 2)
-        P[:, s, : grid_size[s]] = grid[: grid_size[s]].transpose(1, 0, 2, 3)
+        c_s, g_s = int(chunk[:, s].max()), int(grid_size[:, s].max())
+        grid = binary_grid(E[:, s], c_s + 1)  # (chunk + 1, R, d, d): e^{G i dt}
+        hrow[:, s, : c_s + 1] = (hvecs[None, :, None, :] @ grid)[..., 0, :].transpose(1, 0, 2)
+        P[:, s, :g_s] = grid[:g_s].transpose(1, 0, 2, 3)
         # |z_i| <= |e^{G i dt}| |z| componentwise: the floor of cell i from |z| at its chunk's start
         fl = np.abs(grid[:-1]).transpose(0, 1, 3, 2) @ bend[None, :, :, None]
-        floor[:, s, : chunk[s]] = fl[..., 0].transpose(1, 0, 2)
+        floor[:, s, :c_s] = fl[..., 0].transpose(1, 0, 2)
+        # past a run's own sub-steps, the entries of a run built alone (zeros, identities)
+        cell = np.arange(C + 1)[None, :]
+        hrow[:, s][cell > chunk[:, s, None]] = 0.0
+        floor[:, s][cell[:, :C] >= chunk[:, s, None]] = 0.0
+        P[:, s][np.arange(P.shape[2])[None, :] >= grid_size[:, s, None]] = np.eye(d)
     # Powers of the sample map (jump, then the sample's flow) for blocks of event-free samples:
     # the post-jump states (J S)^j w from a block's first state w.
     PJ = matrix_powers(Js @ S, BLOCK + 1)  # (BLOCK + 1, R, m, d, d)
@@ -243,9 +251,9 @@ def build_tables(flows, jumps, period: float, hvec, i_h: int, h_tol, balanced=No
     first_bad = np.argmin(finite, axis=0)
     block = np.where(finite.all(axis=0), BLOCK, np.maximum(1, first_bad - 1)).astype(np.int64)
     tables = ModeTables(
-        nsub=np.broadcast_to(np.array(nsub, dtype=np.int64), (R, m)).copy(),
-        dts=np.broadcast_to(np.array(dts), (R, m)).copy(),
-        chunk=np.broadcast_to(np.array(chunk, dtype=np.int64), (R, m)).copy(),
+        nsub=nsub,
+        dts=dts,
+        chunk=chunk.astype(np.int64),
         J=np.ascontiguousarray(Js),
         S=np.ascontiguousarray(S),
         E=E,
@@ -275,6 +283,13 @@ class Stepper:
        end values; or
     2. the Taylor test: the polynomial cannot reach zero, or it is monotone with one sign at both
        ends.
+
+    A whole sample is cleared at once, without a scan, when it starts near a reference sample
+    of the same mode (one whose cells all passed the chord test, scanned in one chunk): ``h``
+    differs from the reference's by at most ``sum_j sens_j |z_j - z_ref_j|`` over the sample
+    (``sens_j`` bounds ``|h|`` from a unit change of ``z_j``: its grid values plus the chord
+    floor), and the reference's least chord margin exceeds that and the tolerance. A resting
+    contact then costs two matrix products per sample whatever the stiffness.
 
     A monotone sub-step with a sign change holds exactly one crossing (safeguarded Newton); any
     other has the roots of its polynomial isolated and the first sign change located by Brent's
