@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._checks import check_plant, check_positive, check_real
+from .envelope import check_envelope
 
 __all__ = [
     "Part",
@@ -186,9 +187,11 @@ def plant_matrices(plant, k, x_E, origin) -> tuple:
     N = len(k)
     if N == 1:
         A = plant.A(float(k[0]))[None]
-    else:
-        unique, where = np.unique(k, return_inverse=True)
-        A = np.stack([plant.A(float(v)) for v in unique])[where.ravel()]
+    else:  # only A[3, 2] = -(k_s + k)/m_e depends on k: eq. (5)'s arithmetic, for all at once
+        for value in (k.min(), k.max()):
+            check_envelope("k_E", float(value))
+        A = np.broadcast_to(plant.A(0.0), (N, 4, 4)).copy()
+        A[:, 3, 2] = -(plant.k_s + k) / plant.m_e
     B = np.zeros((N, 4, 2))
     B[:, :, :1] = plant.B
     C = np.zeros((N, 6, 4))
