@@ -34,6 +34,7 @@ __all__ = [
     "UNCERTAIN_BARRIER",
     "REPORT_CASES",
     "report_cases",
+    "best_poles_case",
     "comparison_table",
     "map_table",
     "stiffness_split",
@@ -797,6 +798,45 @@ def report_cases(n: int = 150, seed: int = 8, t_end: float = 10.0) -> dict:
         )
         for label, (pole_set, scenario, k_f) in REPORT_CASES.items()
     }
+
+
+def best_poles_case(
+    settling_time: float = 2.405,
+    n: int = 150,
+    seed: int = 8,
+    t_end: float = 10.0,
+    k_f: float = 0.02,
+) -> tuple:
+    """:func:`forcepos.tradeoff.best_poles`' design judged over :data:`UNCERTAIN_BARRIER`.
+
+    The design is the pole set with the highest force-loop bound at ``k_E`` = 100,000 N/m and
+    the report's ``T`` = 10 ms whose free-motion step settles within ``settling_time`` (s; the
+    default is pole set #2's, 2.405 s); its Monte Carlo is that of :func:`report_cases` (the
+    same barriers for the same ``n`` and ``seed``) on Fig. 9's scenario at force gain ``k_f``
+    (m/N).
+
+    Returns
+    -------
+    tuple
+        ``(design, {label: MonteCarloResult})``: the :class:`forcepos.tradeoff.BestDesign` and
+        one case, to add to :func:`report_cases`' for :func:`comparison_table`.
+    """
+    from . import paper
+    from .tradeoff import best_poles
+
+    design = best_poles(paper.PLANT, 1e5, settling_time=settling_time, T=paper.T)
+    label = f"best_poles, t_s <= {settling_time:g} s, k_f = {k_f:g}"
+    result = monte_carlo(
+        design.controller,
+        paper.FIG9,
+        n=n,
+        seed=seed,
+        k_f=k_f,
+        t_end=t_end,
+        progress=False,
+        **UNCERTAIN_BARRIER,
+    )
+    return design, {label: result}
 
 
 def comparison_table(results: Mapping, title: str = "") -> Table:

@@ -340,3 +340,18 @@ def test_bouncing_counts_of_runs_that_touch_the_barrier_are_quoted_approximately
         ctl, {**paper.FIG9, "x_E": 1.2}, n=5, seed=1, k_E=(1e4, 1e5), t_end=2.0, progress=False
     )
     assert far.summary.exact and far.summary.p_text() == "0.000 [0.000, 0.434]"
+
+
+def test_best_poles_case_judges_notebook_7s_design_over_the_same_barriers():
+    # best_poles at set #2's settling time (2.405 s, 10 ms, 100,000 N/m): a bound ten times
+    # set #2's 17,320 (notebook 7), run over report_cases' barriers (same seed: same draws)
+    from forcepos import robustness
+
+    design, case = robustness.best_poles_case(n=6, t_end=2.0)
+    ((label, result),) = case.items()
+    assert label == "best_poles, t_s <= 2.405 s, k_f = 0.02"
+    assert design.candidate.g_max > 10 * 17_320
+    assert design.check.settling_time <= 2.405
+    report = robustness.report_cases(n=6, t_end=2.0)["set #2, k_f = 0.02 (Fig. 9)"]
+    np.testing.assert_array_equal(result.table["k_E"], report.table["k_E"])
+    assert len(result.table) == 6
