@@ -25,18 +25,20 @@ import time
 import numpy as np
 from _timing import median_time, parse_args
 
-from forcepos import paper, simulate, simulate_batch
-from forcepos.simulation import kernel
+from forcepos.shortcuts import simulate, simulate_batch
+from forcepos.simulation import jit
+from forcepos.study import paper
 
 FIRST_CALL = """
 import time
 t0 = time.perf_counter()
-from forcepos import paper, simulate
+from forcepos.shortcuts import simulate
+from forcepos.study import paper
 t1 = time.perf_counter()
 run = simulate(paper.FIG8.controller(), **paper.FIG8)
 t2 = time.perf_counter()
-from forcepos.simulation import kernel
-kernel.compiled(wait=True)
+from forcepos.simulation import jit
+jit.compiled(wait=True)
 t3 = time.perf_counter()
 print(f"{t1 - t0:.3f} {t2 - t1:.3f} {t3 - t1:.3f}")
 """
@@ -63,7 +65,7 @@ def timed(fn, repeat):
 
 
 def main():
-    kernel.compiled(wait=True)
+    jit.compiled(wait=True)
     ctl = paper.controller(2)
     rng = np.random.default_rng(2026)
     k_E = np.exp(rng.uniform(np.log(3e4), np.log(3e5), N))

@@ -1,7 +1,7 @@
 """Benchmark: exact force-loop bounds of many designs at once (targets: >= 10,000 designs/s
 continuous, >= 2,000 designs/s sampled at 10 ms).
 
-``forcepos.force_gain_bounds`` over N = 2,000 random pole sets (magnitudes log-uniform in
+``forcepos.designs.force_gain_bounds`` over N = 2,000 random pole sets (magnitudes log-uniform in
 1..50 1/s, fixed seed; about 60 % of them are unstable in contact already at k_f = 0, which the
 single-design path also settles quickly), against the baseline measured in the same run: the
 loop of single designs, ``force_gain_bound(design_position_controller(plant, p), k_E, ...)``,
@@ -15,7 +15,8 @@ import numpy as np
 from _timing import median_time, parse_args
 
 import forcepos
-from forcepos import paper
+from forcepos.designs import force_gain_bounds
+from forcepos.study import paper
 
 N = 2000
 N_SINGLE = 200
@@ -48,10 +49,10 @@ def main():
         f" {'ratio':>7s} {'target':>8s} {'max rel diff':>13s}"
     )
     for name, kw, target in cases:
-        forcepos.force_gain_bounds(plant, poles[:10], K_E, **kw)  # the loop's terms, cached
-        t_batch = median_time(lambda kw=kw: forcepos.force_gain_bounds(plant, poles, K_E, **kw), 5)
+        force_gain_bounds(plant, poles[:10], K_E, **kw)  # the loop's terms, cached
+        t_batch = median_time(lambda kw=kw: force_gain_bounds(plant, poles, K_E, **kw), 5)
         t_single = median_time(lambda kw=kw: single_loop(plant, poles[:N_SINGLE], **kw), 3)
-        batch = forcepos.force_gain_bounds(plant, poles[:N_SINGLE], K_E, **kw)
+        batch = force_gain_bounds(plant, poles[:N_SINGLE], K_E, **kw)
         ref = single_loop(plant, poles[:N_SINGLE], **kw)
         both = (batch != 0) | (ref != 0)
         diff = np.max(np.abs(batch[both] - ref[both]) / np.abs(ref[both]), initial=0.0)

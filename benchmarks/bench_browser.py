@@ -44,7 +44,7 @@ from browser import (  # noqa: E402
 )
 
 import forcepos  # noqa: E402
-from forcepos import paper  # noqa: E402
+from forcepos.study import paper  # noqa: E402
 
 BASELINES = [
     new_code_cell(

@@ -9,17 +9,22 @@ Run: python benchmarks/bench_core.py
 """
 
 import control
+import numpy as np
 from _timing import median_time, parse_args
 
 import forcepos
-from forcepos import paper, parts
+from forcepos import parts
+from forcepos.study import paper
 
 
 def main():
     plant = paper.PLANT
     poles = paper.POLE_SETS[1]
     ctl = forcepos.design_position_controller(plant, poles)
-    Az, Bz = plant.A_z(0.0), plant.B_z
+    # the report's augmented system of eqs. (7), (8), z5 = integral of x_e: control.place's input
+    Az = np.zeros((5, 5))
+    Az[:4, :4], Az[4, :4] = plant.A(0.0), plant.C[0]
+    Bz = np.vstack([plant.B, [[0.0]]])
     five = forcepos.Loop(ctl, k_E=1e4)
     # integral force action, a force filter, an actuator lag and a driver lag: nine states
     nine = (
@@ -41,8 +46,8 @@ def main():
         ("max_force_gain (T = 10 ms, exact)", lambda: forcepos.max_force_gain(ctl, 1e5, T=0.01)),
         ("force_loop_poles", lambda: forcepos.force_loop_poles(ctl, 1e5, 0.02)),
         ("root_locus (k_E = 1e5)", lambda: forcepos.root_locus(ctl, 1e5)),
-        ("root_locus of a 5-state loop (k_E = 1e4)", lambda: forcepos.loop_root_locus(five)),
-        ("root_locus of a 9-state loop (k_E = 1e4)", lambda: forcepos.loop_root_locus(nine)),
+        ("root_locus of a 5-state loop (k_E = 1e4)", lambda: five.root_locus()),
+        ("root_locus of a 9-state loop (k_E = 1e4)", lambda: nine.root_locus()),
     ]
     base = None
     print(f"{'operation':45s} {'median':>12s} {'vs baseline':>12s}")

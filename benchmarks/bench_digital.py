@@ -15,7 +15,8 @@ matplotlib.use("Agg")
 
 from _timing import median_time, parse_args  # noqa: E402
 
-from forcepos import paper, tradeoff, widgets  # noqa: E402
+from forcepos import search, widgets  # noqa: E402
+from forcepos.study import paper  # noqa: E402
 from forcepos.widgets.digital import MAP_BANDWIDTHS, MAP_SPREADS  # noqa: E402
 
 
@@ -32,13 +33,13 @@ def main():
     ex = widgets.DigitalExplorer()
     ex.auto_draw = False
     base_map = median_time(
-        lambda: tradeoff.tradeoff_map(
+        lambda: search.tradeoff_map(
             paper.PLANT, 1e5, bandwidths=MAP_BANDWIDTHS, spreads=MAP_SPREADS, T=0.007
         ),
         repeat=3,
     )
     ctl = paper.controller(1)
-    base_one = median_time(lambda: tradeoff.step_performance(ctl, T=paper.T), repeat=7)
+    base_one = median_time(lambda: search.step_performance(ctl, T=paper.T), repeat=7)
     print(f"baseline: tradeoff_map of the explorer's grid {base_map * 1e3:.0f} ms (median of 3)")
     print(f"baseline: step_performance of pole set #1 at 10 ms {base_one * 1e3:.1f} ms")
     rows = [

@@ -23,9 +23,9 @@ sys.path.insert(0, os.path.dirname(__file__))
 
 from _timing import median_time, parse_args  # noqa: E402
 
-from forcepos import paper  # noqa: E402
-from forcepos.robustness import monte_carlo  # noqa: E402
-from forcepos.simulation import kernel  # noqa: E402
+from forcepos.montecarlo import monte_carlo  # noqa: E402
+from forcepos.simulation import jit  # noqa: E402
+from forcepos.study import paper  # noqa: E402
 from forcepos.widgets import RobustnessExplorer  # noqa: E402
 
 N = 1000
@@ -33,7 +33,7 @@ SETTING = dict(k_E=(1e4, 1e7), x_E=(0.199, 0.201), t_end=10.0, progress=False)
 
 
 def main():
-    kernel.compiled(wait=True)
+    jit.compiled(wait=True)
     threads = {
         k: os.environ[k] for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS") if k in os.environ
     }

@@ -31,13 +31,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from _timing import median_time, parse_args  # noqa: E402
 from reference import reference, reference_extended  # noqa: E402
 
-from forcepos import paper, simulate  # noqa: E402
-from forcepos.simulation import kernel  # noqa: E402
+from forcepos import simulate  # noqa: E402
+from forcepos.simulation import jit  # noqa: E402
+from forcepos.study import paper  # noqa: E402
 
 
 def main():
     warnings.simplefilter("ignore", UserWarning)  # scipy clips rtol below 2.2e-14
-    kernel.compiled(wait=True)  # numba's cached kernel (compiled on the first run)
+    jit.compiled(wait=True)  # numba's cached kernel (compiled on the first run)
     sc8, sc9 = paper.FIG8, paper.FIG9
     ctl8, ctl9 = sc8.controller(), sc9.controller()
     run8 = simulate(ctl8, **sc8)
@@ -92,7 +93,7 @@ def main():
 def stiff():
     import tracemalloc
 
-    kernel.compiled(wait=True)
+    jit.compiled(wait=True)
     ctl = paper.FIG8.controller()
     print("  stiff barriers, Fig. 8 with k_f k_E = 2000 (5 s):")
     for k_E in (1e5, 1e6, 1e7, 1e8, 1e9, 1e10):

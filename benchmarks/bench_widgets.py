@@ -25,7 +25,8 @@ import numpy as np  # noqa: E402
 from _timing import median_time, parse_args  # noqa: E402
 
 import forcepos  # noqa: E402
-from forcepos import paper, plots, widgets  # noqa: E402
+from forcepos import plots, widgets  # noqa: E402
+from forcepos.study import paper  # noqa: E402
 
 STEPS = 40
 T = paper.T
@@ -170,7 +171,7 @@ def beyond_core():
     """What the BeyondExplorer computes for a move (its start: Fig. 14, k_i = 0.05, a switching
     observer at a = 50 1/s): the bounds and verdict with the options, the sampled region and
     the largest k_i on a change of the loop's structure, the run with its dense output."""
-    from forcepos import extensions
+    from forcepos.study import beyond
     from forcepos.widgets import beyond_options
 
     sc = paper.FIG14
@@ -197,10 +198,10 @@ def beyond_core():
         loop = forcepos.Loop(
             ctl, k_E=k_E, k_f=k_f, x_E=sc.x_E, x_d=sc.x_d, f_d=sc.f_d, T=sc.T, **options
         )
-        forcepos.loop_verdict(loop)
-        run = forcepos.simulate_loop(loop, t_end=sc.t_end, x0=sc.x0)
+        loop.verdict()
+        run = loop.simulate(t_end=sc.t_end, x0=sc.x0)
         run.dense(4)
-        extensions.measured_force_at(run, sensor=options["sensor"])
+        beyond.measured_force_at(run, sensor=options["sensor"])
 
     ctl = sc.controller()
     region = forcepos.integral_region(ctl, sc.k_E, T=sc.T, points=64)

@@ -1,79 +1,85 @@
-"""forcepos: combined position/force control of a one-dimensional manipulator."""
+"""forcepos: combined position/force control of a one-dimensional manipulator, exact where the maths allows.
 
-from . import envelope, parts, tables
+The library: the plant (:class:`Plant`), the position controller and its design
+(:func:`design_position_controller`), the one closed loop every matrix, bound and simulation
+comes from (:class:`Loop`), and the report's questions as functions of a controller
+(:mod:`forcepos.shortcuts`). The tools built on it are modules of their own
+(:mod:`forcepos.search`, :mod:`forcepos.sampling`, :mod:`forcepos.montecarlo`,
+:mod:`forcepos.designs`, :mod:`forcepos.parallel`); the study of the report sits above it
+(:mod:`forcepos.study`), with the drawing (:mod:`forcepos.plots`), the explorers
+(:mod:`forcepos.widgets`) and the report (:mod:`forcepos.report`). ``import forcepos`` loads the
+library only.
+"""
+
+from . import envelope, options, parts
+from ._checks import ArgumentTypeError
 from ._table import Table
 from .analysis import (
-    G_E,
-    INTEGRATORS,
+    SCAN_RTOL,
     BoundPrecisionError,
     Equilibrium,
     ForceGainBound,
     FreeDrift,
     FreeMotionBound,
-    Gl,
-    Go,
-    Gp,
+    FrequencyResponse,
     IntegralBound,
     IntegralRegion,
     LoopMargins,
     RootLocus,
     SteadyState,
     Verdict,
-    analog_gain_bound,
-    contact_equilibrium,
+    steady_state,
+)
+from .controller import ControllerPeriodWarning, PositionController
+from .design import design_gains, design_position_controller
+from .hybrid import HybridLoop
+from .loop import Loop
+from .observer import Observer, design_observer
+from .options import INTEGRATORS, LOOP_OPTIONS, SENSORS
+from .plant import Plant
+from .reduction import closed_loop_polynomial
+from .shortcuts import (
+    G_E,
+    Gl,
+    Go,
+    Gp,
     force_gain_bound,
-    force_gain_bounds,
+    force_loop_frequency_response,
     force_loop_margins,
     force_loop_poles,
     force_loop_polynomials,
-    free_drift,
-    free_equilibrium,
     free_motion_force_bound,
     gp_step_response,
     integral_gain_bound,
     integral_region,
-    loop_free_motion_bound,
-    loop_gain_bound,
-    loop_integral_bound,
-    loop_integral_region,
-    loop_margins,
-    loop_poles,
-    loop_root_locus,
-    loop_verdict,
     max_force_gain,
     open_loop_poles,
     root_locus,
     sampled_loop_matrix,
-    stability,
-    steady_state,
-)
-from .design import (
-    ControllerPeriodWarning,
-    PositionController,
-    closed_loop_polynomial,
-    design_gains,
-    design_position_controller,
-)
-from .loop import HybridLoop, Loop
-from .model import Plant
-from .observer import Observer, design_observer
-from .simulation import (
-    BatchResult,
-    ContactEvent,
-    SimulationResult,
-    build_loop,
-    event_horizon,
     simulate,
     simulate_batch,
-    simulate_loop,
+    stability,
+    step_performance,
+    step_response,
 )
+from .simulation import BatchResult, ContactEvent, SimulationResult, event_horizon
 
 __all__ = [
+    # the plant, the controller, the loop
     "Plant",
     "PositionController",
     "design_position_controller",
-    "ControllerPeriodWarning",
+    "design_gains",
     "closed_loop_polynomial",
+    "ControllerPeriodWarning",
+    "Observer",
+    "design_observer",
+    "Loop",
+    "HybridLoop",
+    "INTEGRATORS",
+    "LOOP_OPTIONS",
+    "SENSORS",
+    # the report's questions of a controller (forcepos.shortcuts)
     "Gp",
     "Go",
     "G_E",
@@ -82,58 +88,45 @@ __all__ = [
     "force_loop_polynomials",
     "force_loop_poles",
     "sampled_loop_matrix",
-    "ForceGainBound",
-    "BoundPrecisionError",
     "force_gain_bound",
     "max_force_gain",
-    "force_gain_bounds",
-    "analog_gain_bound",
-    "design_gains",
-    "Verdict",
     "stability",
-    "RootLocus",
     "root_locus",
-    "LoopMargins",
     "force_loop_margins",
-    "loop_margins",
-    "SteadyState",
-    "steady_state",
+    "force_loop_frequency_response",
+    "integral_gain_bound",
+    "integral_region",
+    "free_motion_force_bound",
     "gp_step_response",
-    "INTEGRATORS",
+    "step_performance",
+    "step_response",
     "simulate",
     "simulate_batch",
-    "BatchResult",
+    # results
+    "ForceGainBound",
+    "BoundPrecisionError",
+    "SCAN_RTOL",
+    "Verdict",
+    "RootLocus",
+    "LoopMargins",
+    "FrequencyResponse",
+    "IntegralBound",
+    "IntegralRegion",
+    "FreeMotionBound",
+    "Equilibrium",
+    "FreeDrift",
+    "SteadyState",
+    "steady_state",
     "SimulationResult",
     "ContactEvent",
-    "Loop",
-    "HybridLoop",
-    "loop_poles",
-    "loop_verdict",
-    "loop_gain_bound",
-    "loop_root_locus",
-    "simulate_loop",
+    "BatchResult",
     "event_horizon",
-    "parts",
-    "envelope",
-    "build_loop",
+    # helpers
     "Table",
-    "tables",
-    "Observer",
-    "design_observer",
-    "IntegralBound",
-    "integral_gain_bound",
-    "loop_integral_bound",
-    "IntegralRegion",
-    "integral_region",
-    "loop_integral_region",
-    "Equilibrium",
-    "contact_equilibrium",
-    "free_equilibrium",
-    "FreeDrift",
-    "free_drift",
-    "FreeMotionBound",
-    "free_motion_force_bound",
-    "loop_free_motion_bound",
+    "ArgumentTypeError",
+    "envelope",
+    "options",
+    "parts",
 ]
 
 __version__ = "0.1.0"

@@ -1,8 +1,7 @@
-"""Argument checks shared by the public functions: each raises a ValueError naming the argument."""
+"""Argument checks shared by the public functions: each error names the argument, the value and what is allowed."""
 
 from __future__ import annotations
 
-import functools
 import math
 from numbers import Real
 
@@ -15,8 +14,8 @@ __all__ = [
     "check_choice",
     "check_array_finite",
     "check_integer",
-    "check_plant",
-    "check_controller",
+    "check_instance",
+    "ArgumentTypeError",
 ]
 
 
@@ -156,27 +155,21 @@ def check_integer(name: str, value, *, minimum: int = 0) -> int:
     return int(value)
 
 
-def check_plant(plant):
-    """Return ``plant`` if it is a :class:`forcepos.Plant`, else raise ``ValueError``."""
-    if not isinstance(plant, _classes()[0]):
-        raise ValueError(f"plant must be a forcepos.Plant; got {type(plant).__name__}")
-    return plant
+class ArgumentTypeError(TypeError, ValueError):
+    """An argument of the wrong type: a ``TypeError`` that is also a ``ValueError``, so that it is
+    caught as either (every refusal of bad input in forcepos is a ``ValueError``)."""
 
 
-def check_controller(ctl):
-    """Return ``ctl`` if it is a :class:`forcepos.PositionController`, else raise ``ValueError``."""
-    if not isinstance(ctl, _classes()[1]):
-        raise ValueError(
-            f"ctl must be a PositionController; got {type(ctl).__name__} (make one with "
-            "forcepos.design_position_controller)"
-        )
-    return ctl
+def check_instance(name: str, value, cls, accepted: str):
+    """Return ``value`` if it is an instance of ``cls``, else raise :class:`ArgumentTypeError`.
 
-
-@functools.cache
-def _classes():
-    """``(Plant, PositionController)``, imported on first use: their modules import this one."""
-    from .design import PositionController
-    from .model import Plant
-
-    return Plant, PositionController
+    The message names the argument, what was received and what is ``accepted`` (e.g.
+    ``"a forcepos.Plant"``). A python-control system gets a word on how to bring it in.
+    """
+    if isinstance(value, cls):
+        return value
+    got = type(value).__name__
+    module = type(value).__module__.split(".")[0]
+    if module == "control":
+        got = f"control.{got}"
+    raise ArgumentTypeError(f"{name} must be {accepted}; got {got} ({_short(value)})")

@@ -12,6 +12,18 @@ class Table:
 
     ``repr`` (and ``print``) gives aligned plain text; notebooks show ``_repr_html_``. Both are
     deterministic, so executed notebooks compare cleanly under nbval.
+
+    Parameters
+    ----------
+    header : sequence
+        Column titles (made str).
+    rows : sequence of sequences
+        Rows of already formatted cells (made str).
+    title : str
+        A title above the table (a caption in HTML); empty for none.
+    align : list of str, optional
+        ``"left"`` or ``"right"`` per column; default: right for columns whose cells all look
+        numeric.
     """
 
     def __init__(self, header, rows, title: str = "", align=None):

@@ -7,11 +7,12 @@ import sys
 import textwrap
 from decimal import Decimal
 
-from . import paper
 from . import report as _report
 from ._table import Table
-from .analysis import INTEGRATORS, force_gain_bound, force_loop_poles, open_loop_poles
 from .envelope import ENVELOPE, check_envelope
+from .options import INTEGRATORS
+from .shortcuts import force_gain_bound, force_loop_poles, open_loop_poles
+from .study import paper
 
 __all__ = ["main", "format_tables", "format_scenarios", "build_parser"]
 
@@ -296,7 +297,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """Run the command line; returns the exit status."""
+    """Run the command line; returns the exit status.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default ``sys.argv[1:]``).
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

@@ -3,40 +3,34 @@
 from __future__ import annotations
 
 import functools
-import inspect
 import math
-import warnings
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
 
 from ._assign import match_roots
-from ._checks import check_array_finite, check_nonnegative, check_plant
+from ._checks import check_array_finite
 from ._poly import pad_to
+from .controller import N_GAINS, PositionController, complex_text
 from .envelope import ENVELOPE, check_envelope
-from .loop import Loop, position_side, transfer_polynomials, unit_sides
-from .model import Plant
-from .parts import Part, plant_part, position_part
+from .loop import Loop
+from .parts import plant_part, position_part
+from .plant import Plant, check_plant
+from .reduction import unit_sides
+from .wiring import transfer_polynomials
 
 __all__ = [
-    "N_GAINS",
-    "PositionController",
     "design_position_controller",
-    "ControllerPeriodWarning",
-    "check_design_period",
     "design_gains",
     "check_pole_sets",
     "poly_rows",
     "free_motion_sample_matrix",
-    "closed_loop_polynomial",
+    "free_motion_matrix",
     "PLACEMENT_RTOL",
     "MAX_VERIFIABLE_RTOL",
     "MAX_MEMBER_RTOL",
 ]
 
-#: Number of gains (and of closed-loop poles) of the position controller of eq. (9): one per
-#: plant state (``x_r, v_r, x_e, v_e``) plus the integral state.
-N_GAINS = 5
 
 #: Floor of the placement check's tolerances (relative to ``max(1, |p|)``). The check is on the
 #: state matrix ``A_cl = A_uz - B_z k^T``, independent of the polynomial algebra of the design:
@@ -93,123 +87,6 @@ def _feedback_terms(plant: Plant, k_E: float):
     return base, cols
 
 
-def closed_loop_polynomial(plant: Plant, gains, k_E: float = 0.0) -> np.ndarray:
-    """Characteristic polynomial ``det(sI - (A_z(k_E) - B_z k^T))``, monic, highest power first.
-
-    Its roots are the poles of ``Gp(s)`` for ``k_E = 0`` (eq. 10) and of ``Go(s)``, ``G_E(s)``
-    for ``k_E > 0`` (eqs. 14, 15). The constant term is exactly ``k5 k_s / (m_r m_e)``, so that
-    ``Go(0) = 1`` holds exactly in floating point. It is the loop's position-side polynomial
-    (:func:`forcepos.loop.position_side`).
-
-    Parameters
-    ----------
-    plant : Plant
-    gains : array_like, shape (5,)
-        ``k = [k1, ..., k5]`` of eq. (9) (N/m, N s/m, N/m, N s/m, N/(m s)).
-    k_E : float
-        Barrier stiffness (N/m); 0 for unconstrained motion.
-    """
-    check_plant(plant)
-    gains = check_array_finite("gains", gains, shape=(N_GAINS,))
-    k_E = check_nonnegative("k_E", k_E, "N/m")
-    plant_p = plant_part(plant, k_E, contact=True)
-    side = position_side(plant, k_E, plant_p, [position_part(gains)])
-    return pad_to(side.P, N_GAINS + 1) / side.lead
-
-
-@dataclass(frozen=True, eq=False)
-class PositionController:
-    """A position controller (eq. 9) designed for a plant: ``u = k5 int(x_i - x_e) dt - k1 x_r - k2 dx_r/dt - k3 x_e - k4 dx_e/dt``.
-
-    Attributes
-    ----------
-    plant : Plant
-        The plant the gains were designed for.
-    poles : ndarray, shape (5,)
-        The requested closed-loop poles of ``Gp(s)`` (1/s); real dtype if all are real.
-    gains : ndarray, shape (5,)
-        ``k = [k1, k2, k3, k4, k5]`` in the report's order (N/m, N s/m, N/m, N s/m, N/(m s)).
-    placement_error : float
-        Largest deviation of the eigenvalues of ``A_uz - B_z k^T`` from the requested poles,
-        relative to ``max(1, |p|)``; for a discrete-time design (``T`` given), of the
-        eigenvalues of ``(M - I)/T`` (``M`` the free-motion sample matrix) from
-        ``(exp(p T) - 1)/T``.
-    T : float or None
-        The sampling period (s) the gains were designed for: ``None`` for the report's
-        continuous-time design (eq. 10), ``T`` for the discrete-time design whose free-motion
-        sampled loop has its eigenvalues at ``exp(p T)``. The analysis functions and
-        :func:`forcepos.simulate` run the controller at whatever ``T`` they are given and warn
-        (:class:`ControllerPeriodWarning`) when a discrete-time design is run at another
-        period or in continuous time (:func:`check_design_period`).
-    """
-
-    plant: Plant
-    poles: np.ndarray
-    gains: np.ndarray
-    placement_error: float = field(default=0.0)
-    T: float | None = None
-
-    def __post_init__(self):
-        for name in ("poles", "gains"):
-            arr = np.array(getattr(self, name))
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
-
-    @property
-    def k5(self) -> float:
-        """Integral gain ``k5`` (N/(m s)), which also scales the command ``x_i`` (eq. 9)."""
-        return float(self.gains[-1])
-
-    @functools.cached_property
-    def part(self) -> Part:
-        """The controller as a part of the loop (:func:`forcepos.parts.position_part`)."""
-        return position_part(self.gains)
-
-    def A_cl(self, k_E: float = 0.0) -> np.ndarray:
-        """Closed-loop matrix ``A_z(k_E) - B_z k^T`` of eqs. (11), (14), shape (5, 5).
-
-        In the report's state ``[x_r, v_r, x_e, v_e, z5]`` with ``z5 = integral of x_e dt``;
-        ``k_E = 0`` gives ``A_uz - B_z k^T`` (eq. 10). It is the loop's matrix
-        (:meth:`forcepos.loop.Loop.closed_loop_matrix`, whose integral state is
-        ``q = integral of (x_i - x_e) dt``, i.e. ``-z5`` with the command ``x_i = 0``) with the
-        sign of the last state flipped.
-        """
-        A = Loop(self, k_E=k_E).closed_loop_matrix(contact=True)
-        flip = np.ones(len(A))
-        flip[-1] = -1.0
-        return flip[:, None] * A * flip[None, :]
-
-    def __repr__(self) -> str:
-        poles = ", ".join(_format_complex(p) for p in np.atleast_1d(self.poles))
-        gains = ", ".join(f"{g:.6g}" for g in self.gains)
-        period = "" if self.T is None else f", T={self.T:g} s"
-        return (
-            f"PositionController(poles=[{poles}] 1/s, gains=[{gains}]{period}, "
-            f"plant={self.plant!r})"
-        )
-
-    @classmethod
-    def from_gains(cls, plant: Plant, gains) -> PositionController:
-        """Wrap given gains (e.g. the report's printed, rounded ones) as a controller.
-
-        ``poles`` are then the eigenvalues of ``A_uz - B_z k^T`` the gains actually produce.
-        """
-        check_plant(plant)
-        gains = check_array_finite("gains", gains, shape=(N_GAINS,))
-        poles = np.roots(closed_loop_polynomial(plant, gains, 0.0))
-        poles = poles[np.lexsort((poles.imag, poles.real))]
-        if np.all(poles.imag == 0):
-            poles = poles.real
-        return cls(plant=plant, poles=poles, gains=gains, placement_error=0.0)
-
-
-def _format_complex(p) -> str:
-    p = complex(p)
-    if p.imag == 0:
-        return f"{p.real:.6g}"
-    return f"{p.real:.6g}{p.imag:+.6g}j"
-
-
 def _validate_poles(poles) -> np.ndarray:
     """Return the requested poles as a 1-D array with exact conjugate pairs, or raise ValueError."""
     what = f"{N_GAINS} real or complex numbers"
@@ -224,7 +101,7 @@ def _validate_poles(poles) -> np.ndarray:
         if p.real >= 0.0:
             where = "on the imaginary axis" if p.real == 0.0 else "in the right half-plane"
             raise ValueError(
-                f"poles must lie in the open left half-plane (real part < 0); got {_format_complex(p)} "
+                f"poles must lie in the open left half-plane (real part < 0); got {complex_text(p)} "
                 f"{where}"
             )
     pole_range = ENVELOPE["pole"]
@@ -232,7 +109,7 @@ def _validate_poles(poles) -> np.ndarray:
     outside = (magnitudes < pole_range.lo) | (magnitudes > pole_range.hi)
     if np.any(outside):
         raise ValueError(
-            f"poles: |{_format_complex(arr[outside][0])}| 1/s is outside the validity envelope (pole "
+            f"poles: |{complex_text(arr[outside][0])}| 1/s is outside the validity envelope (pole "
             f"magnitudes {pole_range.text()}): {pole_range.why} (see forcepos.envelope)"
         )
     # Rounding noise in the imaginary part of a real pole is dropped.
@@ -251,7 +128,7 @@ def _validate_poles(poles) -> np.ndarray:
     if unmatched:
         raise ValueError(
             "poles: complex poles must come in complex-conjugate pairs (the gains are real); "
-            f"{', '.join(_format_complex(p) for p in unmatched)} has no conjugate partner"
+            f"{', '.join(complex_text(p) for p in unmatched)} has no conjugate partner"
         )
     # Make the pairs exactly conjugate.
     arr = np.array([p if p.imag >= 0 else _nearest(upper, p.conjugate()).conjugate() for p in arr])
@@ -262,55 +139,42 @@ def _nearest(candidates, p):
     return min(candidates, key=lambda q: abs(q - p))
 
 
-class ControllerPeriodWarning(UserWarning):
-    """A discrete-time design (:attr:`PositionController.T`) run at another sampling period, or
-    as a continuous-time controller: its free-motion poles are then not the ones it was placed
-    at. A warning, not an error: comparing a design across periods is a legitimate study
-    (filter it with ``warnings.simplefilter("ignore", ControllerPeriodWarning)``)."""
+def free_motion_matrix(controller) -> np.ndarray:
+    """The report's free-motion closed-loop matrix ``A_uz - B_z k^T`` of eq. (10), shape (5, 5),
+    state ``[x_r, v_r, x_e, v_e, z5]`` with ``z5 = integral of x_e dt``.
 
+    It is the loop's (:meth:`forcepos.Loop.closed_loop_matrix`, whose integral state is
+    ``q = integral of (x_i - x_e) dt``: ``-z5`` with the command ``x_i = 0``) with the sign of
+    the last state flipped; its eigenvalues are the designed poles.
 
-def check_design_period(ctl, T) -> None:
-    """Warn (:class:`ControllerPeriodWarning`) when ``ctl`` was designed for a sampling period
-    other than ``T`` (s; ``None``: the continuous-time controller).
-
-    A continuous-time design (``ctl.T is None``, the report's) may be run at any ``T`` without a
-    warning: the report does exactly that (section 5, 10 ms). Called by the analysis functions
-    (:func:`forcepos.analysis.loops.analysis_loop`) and :func:`forcepos.simulate`.
+    Parameters
+    ----------
+    controller : PositionController
+        The position controller (eq. 9).
     """
-    designed = getattr(ctl, "T", None)
-    if designed is None or (T is not None and float(T) == designed):
-        return
-    where = "as a continuous-time controller (T=None)" if T is None else f"at T = {T!r} s"
-    warnings.warn(
-        ControllerPeriodWarning(
-            f"the position controller was designed for T = {designed!r} s (its free-motion "
-            f"sampled poles are exp(p T) there) but is run {where}: its poles are not the "
-            "designed ones"
-        ),
-        stacklevel=_caller_level(),
-    )
+    A = Loop(controller, k_E=0.0).closed_loop_matrix(contact=True)
+    flip = np.ones(len(A))
+    flip[-1] = -1.0
+    return flip[:, None] * A * flip[None, :]
 
 
-def _caller_level() -> int:
-    """The ``stacklevel`` of the first frame outside forcepos (the user's call), for a warning
-    issued from a function forcepos calls at varying depths."""
-    # level 1 is the function calling warnings.warn, level 2 its caller, ...
-    level, frame = 2, inspect.currentframe().f_back.f_back
-    while frame is not None and frame.f_globals.get("__name__", "").startswith("forcepos"):
-        frame, level = frame.f_back, level + 1
-    return level
-
-
-def free_motion_sample_matrix(ctl, T: float) -> np.ndarray:
-    """The free-motion sample-to-sample matrix of ``ctl`` sampled every ``T`` s, state
+def free_motion_sample_matrix(controller, T: float) -> np.ndarray:
+    """The free-motion sample-to-sample matrix of ``controller`` sampled every ``T`` s, state
     ``[x_r, v_r, x_e, v_e, q]``: the loop's (:meth:`forcepos.Loop.sample_matrix`, ``k_E = 0``).
 
     SPEC's sampled-data semantics: the zero-order hold of the plant,
     ``x[k+1] = Phi x[k] + Gamma u[k]``, the forward-rectangle integral
     ``q[k+1] = q[k] + T (x_i[k] - x_e[k])`` and the law (9) ``u[k] = k5 q[k] - k.x[k]``. Its
     eigenvalues are the discrete-time design's ``exp(p_i T)``.
+
+    Parameters
+    ----------
+    controller : PositionController
+        The position controller (eq. 9).
+    T : float
+        Sampling period (s).
     """
-    return Loop(ctl, k_E=0.0, T=T).sample_matrix(contact=False)
+    return Loop(controller, k_E=0.0, T=T).sample_matrix(contact=False)
 
 
 def _solve_equilibrated(M: np.ndarray, rhs: np.ndarray):
@@ -432,7 +296,7 @@ def design_position_controller(plant: Plant, poles, T: float | None = None) -> P
     ctl = PositionController(plant=plant, poles=poles, gains=gains, T=T)
     rounding = 0.0
     if T is None:
-        A_cl = ctl.A_cl()
+        A_cl = free_motion_matrix(ctl)
     else:  # the delta form of the sample matrix: M's rounding over T
         M = free_motion_sample_matrix(ctl, T)
         A_cl = (M - np.eye(N_GAINS)) / T
@@ -445,7 +309,13 @@ def design_position_controller(plant: Plant, poles, T: float | None = None) -> P
 
 def poly_rows(roots) -> np.ndarray:
     """``numpy.poly`` of each row of ``roots`` (shape ``(N, n)``): the monic polynomials with
-    those roots, shape ``(N, n + 1)``, highest power first (complex if the roots are)."""
+    those roots, shape ``(N, n + 1)``, highest power first (complex if the roots are).
+
+    Parameters
+    ----------
+    roots : array_like, shape (N, n)
+        The roots of each polynomial, one row each.
+    """
     roots = np.asarray(roots)
     out = np.zeros((roots.shape[0], roots.shape[1] + 1), dtype=roots.dtype)
     out[:, 0] = 1.0
@@ -470,7 +340,13 @@ def _gains_of(plant: Plant, requested: np.ndarray, T):
 
 def check_pole_sets(poles) -> np.ndarray:
     """``poles`` as an array of shape ``(N, 5)``, one pole set per row, finite (real or complex),
-    else a ValueError giving the shape received."""
+    else a ValueError giving the shape received.
+
+    Parameters
+    ----------
+    poles : array_like, shape (N, 5)
+        Pole sets (1/s), one per row, real or complex.
+    """
     poles = check_array_finite("poles", poles, complex_ok=True, what="finite real or complex poles")
     if poles.ndim != 2 or poles.shape[1] != N_GAINS:
         raise ValueError(
@@ -517,7 +393,7 @@ def _delta_targets(poles: np.ndarray, T: float) -> np.ndarray:
     if np.any(beyond):
         p = poles[beyond][0]
         raise ValueError(
-            f"poles: {_format_complex(p)} 1/s is at or beyond the Nyquist frequency of T = {T:g} s "
+            f"poles: {complex_text(p)} 1/s is at or beyond the Nyquist frequency of T = {T:g} s "
             f"(|Im p| T = {abs(p.imag) * T:.4g} >= pi): exp(p T) aliases onto a slower pole; "
             "choose |Im p| < pi/T"
         )
@@ -525,8 +401,8 @@ def _delta_targets(poles: np.ndarray, T: float) -> np.ndarray:
     if np.any(outside):
         p = poles[outside][0]
         raise ValueError(
-            f"poles: exp(p T) for p = {_format_complex(p)} 1/s and T = {T:g} s is "
-            f"{_format_complex(np.exp(p * T))}, |z| = {abs(np.exp(p * T)):.17g}: not inside the "
+            f"poles: exp(p T) for p = {complex_text(p)} 1/s and T = {T:g} s is "
+            f"{complex_text(np.exp(p * T))}, |z| = {abs(np.exp(p * T)):.17g}: not inside the "
             "unit circle (Re p T too small to be resolved); choose a faster pole or a longer T"
         )
     return np.expm1(poles * T) / T  # exp(p T) - 1 without the cancellation near z = 1
@@ -598,15 +474,15 @@ def _verify_placement(A_cl: np.ndarray, poles: np.ndarray, cond, rounding: float
         bad = int(np.argmax(mean_tolerance))
         _refuse_ill_conditioned(
             f"rounding alone (perturbations of {16 * np.finfo(float).eps:.1e} relative) moves the "
-            f"closed-loop poles near {_format_complex(mean_req[bad])} by up to "
+            f"closed-loop poles near {complex_text(mean_req[bad])} by up to "
             f"{mean_tolerance[bad]:.3g} (relative), more than the {MAX_VERIFIABLE_RTOL:g} that can "
             "be verified"
         )
     if np.max(deviation) > MAX_MEMBER_RTOL:
         bad = int(np.argmax(deviation))
         _refuse_ill_conditioned(
-            f"the closed-loop eigenvalue {_format_complex(eig[bad])} lands {deviation[bad]:.3g} "
-            f"(relative) from the requested {_format_complex(requested[bad])}, more than the "
+            f"the closed-loop eigenvalue {complex_text(eig[bad])} lands {deviation[bad]:.3g} "
+            f"(relative) from the requested {complex_text(requested[bad])}, more than the "
             f"{MAX_MEMBER_RTOL:g} a member of a cluster of close poles may (rounding moves such "
             "poles like a root of its perturbation)"
         )
@@ -617,8 +493,8 @@ def _verify_placement(A_cl: np.ndarray, poles: np.ndarray, cond, rounding: float
         or mean_deviation[worst_mean] > mean_tolerance[worst_mean]
     ):
         raise ValueError(
-            f"poles: the placement failed: the closed-loop eigenvalue {_format_complex(eig[worst])} "
-            f"deviates from the requested pole {_format_complex(requested[worst])} by "
+            f"poles: the placement failed: the closed-loop eigenvalue {complex_text(eig[worst])} "
+            f"deviates from the requested pole {complex_text(requested[worst])} by "
             f"{deviation[worst]:.3g} (relative; tolerance {tolerance[worst]:.3g}), gain equations "
             f"of condition number {cond():.3g}; choose poles of less extreme magnitude or spread"
         )

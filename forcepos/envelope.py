@@ -6,7 +6,7 @@ the input with a ``ValueError`` naming the value, the range and why (:func:`chec
 rather than return a number that may be wrong. A few corners inside the ranges cannot be both
 exact and bounded in time; they are refused too, by the checks named in :data:`CORNERS`.
 
-The table in the README ("Validity envelope") is :func:`envelope_table`.
+The table in ``docs/envelope.md`` is :func:`envelope_table`.
 
 Names here are stable: :data:`ENVELOPE`, :class:`Range`, :func:`check_envelope`,
 :func:`in_envelope`, :func:`envelope_table`, :data:`BOUND_RTOL`.
@@ -47,7 +47,7 @@ class Range:
     unit : str
         SI unit, for messages.
     why : str
-        Why the limits are where they are, for messages and the README.
+        Why the limits are where they are, for messages and ``docs/envelope.md``.
     zero : bool
         Whether exactly 0 is accepted besides ``[lo, hi]`` (``k_s = 0``: no sensor spring;
         ``actuator_lag = 0``: no lag).
@@ -64,7 +64,13 @@ class Range:
     open: bool = False
 
     def contains(self, value: float) -> bool:
-        """Whether ``value`` (a float) is accepted."""
+        """Whether ``value`` (a float) is accepted.
+
+        Parameters
+        ----------
+        value : float
+            The value, in the range's unit.
+        """
         if self.zero and value == 0.0:
             return True
         return (self.lo < value if self.open else self.lo <= value) and value <= self.hi
@@ -158,8 +164,8 @@ ENVELOPE = {
 }
 
 #: Corners inside the ranges that cannot be both exact and bounded in time, refused at run time
-#: by the checks that meet them: ``name -> what is refused and why`` (README, "Validity
-#: envelope", gives the measured rates).
+#: by the checks that meet them: ``name -> what is refused and why`` (``docs/envelope.md`` gives
+#: the measured rates).
 CORNERS = {
     "slow loop, fast sampling": (
         "a sampled bound whose loop has its slowest pole times T below about 1e-5: the sample "
@@ -210,7 +216,15 @@ def check_envelope(quantity: str, value, *, name: str | None = None) -> float:
 
 
 def in_envelope(quantity: str, value) -> bool:
-    """Whether :func:`check_envelope` accepts ``value``."""
+    """Whether :func:`check_envelope` accepts ``value``.
+
+    Parameters
+    ----------
+    quantity : str
+        A key of :data:`ENVELOPE` (``"k_E"``, ``"T"``, ``"position"``, ...).
+    value : float
+        The value, in the quantity's unit.
+    """
     try:
         check_envelope(quantity, value)
     except ValueError:

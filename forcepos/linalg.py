@@ -17,13 +17,19 @@ from collections import Counter
 import numpy as np
 from scipy.linalg.lapack import dgebal, dgeqrf, dorgqr
 
-__all__ = ["balance", "expm", "expm_stack", "place_yt"]
+__all__ = ["balance", "expm", "expm_stack", "flow_map", "zoh", "place_yt"]
 
 
 def balance(G: np.ndarray) -> tuple[float, np.ndarray]:
     """Diagonal balancing (LAPACK gebal, no permutation), ``G_b = D^-1 G D``: ``(||G_b||_inf,
     diag(D))``, the scale factors powers of 2. The stepper's remainder bounds use
-    ``|e_h G^k z| <= D_hh ||G_b||^k |D^-1 z|_inf``; :func:`expm` exponentiates ``G_b``."""
+    ``|e_h G^k z| <= D_hh ||G_b||^k |D^-1 z|_inf``; :func:`expm` exponentiates ``G_b``.
+
+    Parameters
+    ----------
+    G : ndarray, shape (d, d)
+        A real square matrix (a flow, 1/s).
+    """
     Gb, _, _, scale, info = dgebal(G, permute=0, scale=1)
     if info != 0:  # pragma: no cover - gebal fails only on invalid arguments
         raise RuntimeError(f"LAPACK dgebal failed (info = {info})")
@@ -38,6 +44,11 @@ def expm(A: np.ndarray) -> np.ndarray:
     the plant over 10 ms against a 50-digit reference, relative to its largest entry, is
     1e-18 / 2e-15 / 9e-15 at k_E = 1e5 / 1e7 / 1e9 N/m (scipy.linalg.expm 2e-15 / 4e-14 /
     6e-14; without the balancing 4e-13 / 2e-9 / 2e-7).
+
+    Parameters
+    ----------
+    A : ndarray, shape (d, d)
+        A real square matrix (dimensionless: a flow times a time).
     """
     A = np.asarray(A, dtype=float)
     if A.ndim != 2 or A.shape[0] != A.shape[1]:
@@ -73,6 +84,14 @@ def expm_stack(A: np.ndarray, scale: np.ndarray | None = None) -> np.ndarray:
     few squarings (a stiff barrier's ``k_E / m_e`` would otherwise cost digits). numpy's own
     linear algebra only: on a busy machine scipy's threaded LAPACK takes milliseconds for one
     small solve.
+
+    Parameters
+    ----------
+    A : ndarray, shape (..., d, d)
+        The matrices, real.
+    scale : ndarray, shape (..., d), optional
+        Balancing scale factors of each matrix (powers of 2, from :func:`balance`); ``None``:
+        unbalanced.
     """
     A = np.asarray(A, dtype=float)
     shape = A.shape
@@ -299,3 +318,62 @@ def place_yt(A: np.ndarray, B: np.ndarray, poles) -> np.ndarray:
     except np.linalg.LinAlgError as err:
         raise ValueError(f"the poles {poles!r} cannot be placed: {err}") from None
     return -np.real(K)
+
+
+def flow_map(G: np.ndarray, T: float) -> np.ndarray:
+    """``expm(G T)``: the exact flow of ``dz/dt = G z`` over ``T`` seconds.
+
+    Computed on the active block only: the states that move (nonzero rows of ``G``) and the
+    constant ones they read (held inputs), in their order; the other states keep their values.
+    For the report's sampled loop this is the zero-order hold of the plant,
+    ``expm([[A, B], [0, 0]] T)``, exactly as :meth:`forcepos.Plant.zoh` forms it.
+
+    Parameters
+    ----------
+    G : ndarray, shape (d, d)
+        The flow of ``dz/dt = G z`` (1/s).
+    T : float
+        The time (s) to flow over.
+    """
+    G = np.asarray(G, dtype=float)
+    return _flow_map(G.shape[0], G.tobytes(), float(T)).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _flow_map(d: int, G_bytes: bytes, T: float) -> np.ndarray:
+    """:func:`flow_map` of the ``d x d`` matrix with these bytes, kept by the exact matrix and
+    period: an explorer's move changes gains, which enter the jump, and rarely the flow."""
+    G = np.frombuffer(G_bytes).reshape(d, d)
+    E = np.eye(d)
+    moving = np.flatnonzero(np.any(G != 0.0, axis=1))
+    if moving.size:
+        active = np.union1d(moving, np.flatnonzero(np.any(G[moving] != 0.0, axis=0)))
+        E[np.ix_(active, active)] = expm(G[np.ix_(active, active)] * T)
+    return E
+
+
+def zoh(A: np.ndarray, B: np.ndarray, T: float):
+    """The exact zero-order hold of ``dx/dt = A x + B u`` over ``T`` seconds (``u`` held).
+
+    ``[[Phi, Gamma], [0, I]] = expm([[A, B], [0, 0]] T)`` (:func:`expm`): ``x(T) = Phi x(0) +
+    Gamma u``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    B : ndarray, shape (n, m)
+    T : float
+        The hold's duration (s).
+
+    Returns
+    -------
+    Phi : ndarray, shape (n, n)
+    Gamma : ndarray, shape (n, m)
+    """
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A
+    M[:n, n:] = B
+    E = expm(M * T)
+    return E[:n, :n], E[:n, n:]

@@ -9,7 +9,7 @@ one :class:`Loop`: the plant with its two contact modes and the parts around it
       |         +--x_r, x_e--> [observer] --x_hat--+                             v
       +--u-- [actuator parts] <--u-- position controller (eq. 9, state q) <-------+
 
-The options beyond the report's loop (:data:`LOOP_OPTIONS`): integral force action ``k_i``
+The options beyond the report's loop (:data:`forcepos.options.LOOP_OPTIONS`): integral force action ``k_i``
 (``H = k_f + k_i/s``, state ``w``), a residual force ``f_res`` (the force set point is
 ``max(f_d, f_res)``), the force sensor ``sensor`` (``f_m`` is the tip's ``f_e`` or the wrist's
 ``f_s``), an ``observer`` whose estimates the position controller reads instead of the plant's
@@ -17,7 +17,7 @@ states, an ``actuator_lag`` and a ``delay``.
 
 The views derived from it:
 
-- :meth:`Loop.hybrid`: the loop as the simulation steps it (:class:`HybridLoop`), a flow matrix
+- :meth:`Loop.hybrid`: the loop as the simulation steps it (:class:`~forcepos.hybrid.HybridLoop`), a flow matrix
   per contact mode and a jump at each sample instant, over the named states ``z``;
 - :meth:`Loop.closed_loop_matrix` (continuous time) and :meth:`Loop.sample_matrix` (sampled)
   in a contact mode, without the constant inputs; :meth:`Loop.sample_matrices_in_g`, the
@@ -42,7 +42,7 @@ Implementation of the controller
 ``T`` seconds; at each sample the controller reads the plant (SPEC, sampled-data semantics) and
 its outputs are held until the next sample. ``integrator="forward"`` (default) runs the
 controller's states as forward-rectangle sums (``q[k+1] = q[k] + T (x_i[k] - x_e[k])``);
-``integrator="analog"`` (also spelled ``"continuous"``) lets them evolve in continuous time, as
+``integrator="analog"`` lets them evolve in continuous time, as
 an analog integrator inside the sampled loop, only the output being sampled and held.
 ``delay=d`` applies the command computed at ``t_k`` over ``[t_{k+d}, t_{k+d+1})``.
 """
@@ -50,24 +50,26 @@ an analog integrator inside the sampled loop, only the output being sampled and 
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from ._checks import (
-    check_choice,
-    check_controller,
-    check_integer,
-    check_nonnegative,
-    check_positive,
-)
-from ._poly import pad_to, padd, pmul, psub, strip
+from . import statespace
+from ._checks import check_instance, check_integer, check_nonnegative, check_positive
+from .analysis import equilibria, integral, locus, margins, response, sensor, transfer
+from .analysis.bounds import ForceGainBound, loop_gain_bound
+from .analysis.verdict import Verdict, loop_verdict
+from .controller import check_controller, complex_text
 from .envelope import check_envelope
-from .linalg import balance, expm, expm_stack
+from .hybrid import HybridLoop, position_origins
+from .linalg import balance, expm_stack, flow_map
 from .observer import Observer
+from .options import SENSOR_SIGNALS, check_period, check_sensor
 from .parts import (
     ESTIMATES,
+    FORCE_CONTROLLER,
     ONE,
+    PLANT_INPUT,
     Part,
     first_order_lag,
     force_controller_part,
@@ -76,351 +78,11 @@ from .parts import (
     plant_matrices,
     plant_part,
 )
+from .reduction import LoopPolynomials, loop_polynomials
+from .simulation.run import simulate_loop
+from .wiring import interconnect
 
-__all__ = [
-    "LOOP_OPTIONS",
-    "check_loop_options",
-    "INTEGRATORS",
-    "INTEGRATOR_ALIASES",
-    "SENSORS",
-    "Loop",
-    "HybridLoop",
-    "LoopPolynomials",
-    "PositionSide",
-    "interconnect",
-    "transfer_polynomials",
-    "loop_polynomials",
-    "position_origins",
-    "position_side",
-    "unit_sides",
-    "combine_sides",
-    "flow_map",
-    "check_integrator",
-    "check_period",
-]
-
-#: How a sampled controller runs its states (see the module docstring): ``"forward"``, the
-#: forward-rectangle sum of the samples (SPEC's default), or ``"analog"``, integrated in
-#: continuous time inside the sampled loop, only the output being sampled and held.
-INTEGRATORS = ("forward", "analog")
-
-#: Other accepted spellings: ``"continuous"`` is the name the first versions used for ``"analog"``.
-INTEGRATOR_ALIASES = {"continuous": "analog"}
-
-#: The loop's options beyond the report's loop, accepted by every analysis function and by
-#: :func:`forcepos.simulate` as keywords (``**options``) and passed to :class:`Loop`: a new part
-#: of the loop is added to :class:`Loop` and named here, once.
-LOOP_OPTIONS = ("k_i", "actuator_lag", "delay", "f_res", "sensor", "observer")
-
-#: What the force sensor measures: ``"tip"``, the contact force ``f_e = k_E (x_e - x_E)`` at the
-#: barrier (the report's assumption); ``"wrist"``, the force in the compliant sensor between
-#: the robot and the end effector, ``f_s = k_s (x_r - x_e) + c_s (v_r - v_e)``, which is the
-#: contact force plus the end effector's inertia force: ``f_s = f_e + m_e d^2x_e/dt^2``.
-SENSORS = ("tip", "wrist")
-
-#: The plant output each sensor reads.
-_SENSOR_SIGNAL = {"tip": "f_e", "wrist": "f_s"}
-
-_PLANT_INPUT = "u"  # the signal the plant reads (the actuator force, N)
-_COMMAND = "x_i"  # the command into the position controller (m)
-_FORCE_PART = "force controller"  # the part whose feedthrough on the force error is k_f
-
-
-def check_loop_options(options: dict) -> dict:
-    """``options`` if every key is one of :data:`LOOP_OPTIONS`, else a ValueError naming it."""
-    unknown = [k for k in options if k not in LOOP_OPTIONS]
-    if unknown:
-        allowed = ", ".join(LOOP_OPTIONS)
-        raise ValueError(f"unknown loop option {unknown[0]!r}; the options are {allowed}")
-    return options
-
-
-def check_integrator(integrator) -> str:
-    """``integrator`` as its canonical name in :data:`INTEGRATORS` (aliases accepted)."""
-    if isinstance(integrator, str) and integrator in INTEGRATOR_ALIASES:
-        return INTEGRATOR_ALIASES[integrator]
-    if isinstance(integrator, str) and integrator in INTEGRATORS:
-        return integrator
-    allowed = ", ".join(repr(c) for c in INTEGRATORS)
-    aliases = ", ".join(f"{a!r} for {c!r}" for a, c in INTEGRATOR_ALIASES.items())
-    raise ValueError(
-        f"integrator must be one of {allowed}; got {integrator!r} (also accepted: {aliases})"
-    )
-
-
-def check_period(T, integrator="forward"):
-    """``T`` as a float or None and ``integrator`` canonical; refuses an integrator choice other
-    than the default without a sampling period (it only says how a *sampled* controller runs)."""
-    integrator = check_integrator(integrator)
-    if T is None:
-        if integrator != "forward":
-            raise ValueError(
-                f"integrator = {integrator!r} applies to a sampled controller only; give a "
-                "sampling period T or leave integrator at its default"
-            )
-        return None, integrator
-    return check_envelope("T", T), integrator
-
-
-# ----------------------------------------------------------------------------- assembly
-def interconnect(parts, columns, *, reads=None, matrices=None):
-    """Rows of every state derivative and every signal of ``parts``, over ``columns``.
-
-    ``columns`` names the variables the rows are written in: the parts' states and the signals
-    taken as given (external inputs, e.g. :data:`~forcepos.parts.ONE`). Signals are resolved in
-    dependency order: a part's outputs need its states and the inputs it feeds through (nonzero
-    columns of ``D``); an algebraic loop, or an input nothing defines, is refused. ``reads``
-    optionally maps a part (by identity) to ``{input: signal}``: what it reads instead (the
-    hardware reads the held command, not the one being computed).
-
-    The order and the index arrays depend only on the wiring, so they are worked out once per
-    wiring (:func:`_wiring`); each call is then a few products per part. ``matrices``
-    optionally maps a part's index to its ``(A, B, C, D)`` for N settings at once (arrays with a
-    leading axis N, the same nonzero columns of ``D`` as the part's): the rows then have that
-    axis too, each setting's the same numbers as with its own part.
-
-    Returns
-    -------
-    state_rows : dict
-        ``name -> row`` with ``d(state)/dt = row @ columns``, for the parts' states.
-    signal_rows : dict
-        ``name -> row`` with ``signal = row @ columns``, for every signal defined or given.
-    """
-    reads = reads or {}
-    key = (
-        tuple((p.states, p.inputs, p.outputs, p.feedthrough) for p in parts),
-        tuple(columns),
-        tuple(tuple(sorted(reads[id(p)].items())) if id(p) in reads else () for p in parts),
-    )
-    try:
-        signal_names, given, steps, state_names = _wiring(key)
-    except ValueError as err:
-        names = ", ".join(f"{i}: {p.name}" for i, p in enumerate(parts))
-        raise ValueError(f"{err} (the parts: {names})") from None
-    width = len(columns)
-    if matrices:
-        return _interconnect_stacked(
-            parts, matrices, width, signal_names, given, steps, state_names
-        )
-    S = np.zeros((len(signal_names), width))
-    S[given] = 1.0
-    for i, ins, outs, block in steps:  # outputs, in dependency order
-        p = parts[i]
-        if p.feedthrough:
-            S[outs] = p.D @ S[ins]
-        if block is not None:
-            S[block[0]] += p.C
-    R = np.zeros((len(state_names), width))
-    for i, ins, _, block in steps:  # state derivatives, every signal known
-        if block is not None:
-            p = parts[i]
-            rows = block[2]
-            R[rows] = p.B @ S[ins]
-            R[block[1]] += p.A
-    return dict(zip(state_names, R)), dict(zip(signal_names, S))
-
-
-def _interconnect_stacked(parts, matrices, width, signal_names, given, steps, state_names):
-    """:func:`interconnect` with ``matrices`` for N settings: the same operations on stacks
-    (numpy's matmul on a stack is the 2-D product on each matrix), rows of shape (N, width)."""
-    N = len(next(iter(matrices.values()))[0])
-    mats = [matrices.get(i, (p.A, p.B, p.C, p.D)) for i, p in enumerate(parts)]
-    S = np.zeros((N, len(signal_names), width))
-    S[(slice(None), *given)] = 1.0
-    for i, ins, outs, block in steps:
-        _, _, C, D = mats[i]
-        if parts[i].feedthrough:
-            S[:, outs] = D @ S[:, ins]
-        if block is not None:
-            S[(slice(None), *block[0])] += C
-    R = np.zeros((N, len(state_names), width))
-    for i, ins, _, block in steps:
-        if block is not None:
-            A, B, _, _ = mats[i]
-            R[:, block[2]] = B @ S[:, ins]
-            R[(slice(None), *block[1])] += A
-    R, S = R.transpose(1, 0, 2), S.transpose(1, 0, 2)  # rows first
-    return dict(zip(state_names, R)), dict(zip(signal_names, S))
-
-
-@functools.lru_cache(maxsize=512)
-def _wiring(key):
-    """The resolution order and index arrays of :func:`interconnect` for one wiring."""
-    structure, columns, reads = key
-    index = {name: i for i, name in enumerate(columns)}
-    states = {s for states_, *_ in structure for s in states_}
-    given = [name for name in columns if name not in states]
-    signal = {name: k for k, name in enumerate(given)}
-    inputs = [
-        [dict(sub).get(s, s) for s in ins] if sub else list(ins)
-        for (_, ins, _, _), sub in zip(structure, reads)
-    ]
-    through = [
-        [dict(sub).get(s, s) for s in th] if sub else list(th)
-        for (_, _, _, th), sub in zip(structure, reads)
-    ]
-    pending, order = list(range(len(structure))), []
-    while pending:
-        ready = [i for i in pending if all(s in signal for s in through[i])]
-        if not ready:
-            raise ValueError(
-                "the loop has an algebraic loop or an unconnected input: parts "
-                + ", ".join(str(i) for i in pending)
-            )
-        for i in ready:
-            for name in structure[i][2]:
-                if name in signal:
-                    raise ValueError(f"signal {name!r} is defined twice")
-                signal[name] = len(signal)
-            order.append(i)
-            pending.remove(i)
-    for ins in inputs:
-        missing = [s for s in ins if s not in signal]
-        if missing:
-            raise ValueError(f"a part reads {missing}, which no part defines")
-    steps, state_names = [], []
-    for i in order:
-        st, _, outs, _ = structure[i]
-        ins = np.array([signal[s] for s in inputs[i]], dtype=int)
-        outs = np.array([signal[o] for o in outs], dtype=int)
-        block = None
-        if st:  # where C and A go: (output rows x state columns), (state rows x columns), rows
-            cols = np.array([index[s] for s in st], dtype=int)
-            rows = np.arange(len(state_names), len(state_names) + len(st))
-            block = (np.ix_(outs, cols), np.ix_(rows, cols), rows)
-            state_names += list(st)
-        steps.append((i, ins, outs, block))
-    names = [None] * len(signal)
-    for name, k in signal.items():
-        names[k] = name
-    ones = (np.arange(len(given)), np.array([index[g] for g in given], dtype=int))
-    return tuple(names), ones, tuple(steps), tuple(state_names)
-
-
-def transfer_polynomials(A, B, C, D):
-    """Transfer polynomials of a small state space, by the Faddeev-LeVerrier recursion.
-
-    ``det(sI - A) = s^n + c_1 s^(n-1) + ... + c_n`` and ``adj(sI - A) = sum_k B_k s^(n-1-k)``
-    with ``B_0 = I``, ``c_k = -tr(A B_(k-1))/k``, ``B_k = A B_(k-1) + c_k I``. The numerator of
-    ``y_i/w_j`` is ``C_i adj(sI - A) B_j + D_ij det(sI - A)``. Everything is sums of products of
-    the entries, so structure (an integrator's exact zero, a gain that does not appear) is kept
-    exactly; meant for the loop's small controller parts, not for large or stiff matrices.
-
-    Returns
-    -------
-    den : ndarray, shape (n+1,)
-        Monic ``det(sI - A)``, highest power first.
-    num : ndarray, shape (p, m, n+1)
-        ``num[i, j]``: numerator of output ``i`` over input ``j``, highest power first.
-    """
-    A, B, C, D = (np.asarray(M, dtype=float) for M in (A, B, C, D))
-    n = len(A)
-    den = np.ones(n + 1)
-    Bk = np.eye(n)
-    terms = []  # C B_k B, k = 0 .. n-1
-    for k in range(1, n + 1):
-        terms.append(C @ Bk @ B)
-        ABk = A @ Bk
-        den[k] = -np.trace(ABk) / k
-        Bk = ABk + den[k] * np.eye(n)
-    p, m = D.shape
-    num = np.zeros((p, m, n + 1))
-    for k, term in enumerate(terms):
-        num[:, :, k + 1] = term
-    num += D[:, :, None] * den[None, None, :]
-    return den, num
-
-
-def position_origins(x_E, x_d, *, observer: bool = False) -> np.ndarray:
-    """The origin of :meth:`Loop.position_origin` (m) for arrays of barrier locations ``x_E``
-    and set points ``x_d`` (m): ``x_E``, unless ``|x_E - x_d| > |x_d|`` (then ``x_d``); always
-    ``x_E`` for a loop with an observer."""
-    if observer:
-        return np.array(x_E, dtype=float)
-    if np.ndim(x_E) == 0 and np.ndim(x_d) == 0:  # one loop: the same rule on floats
-        return np.float64(x_E if abs(x_E - x_d) <= abs(x_d) else x_d)
-    x_E, x_d = np.asarray(x_E, dtype=float), np.asarray(x_d, dtype=float)
-    return np.where(np.abs(x_E - x_d) <= np.abs(x_d), x_E, x_d)
-
-
-# ----------------------------------------------------------------------------- views
-@dataclass(frozen=True)
-class HybridLoop:
-    """The closed loop as a piecewise-affine hybrid system; ``z`` holds states and a constant 1.
-
-    Between samples ``dz/dt = flow[s] z`` in contact mode ``s`` (0: free, 1: in contact, i.e.
-    ``x_e >= x_E``); at each sample instant the controller acts as ``z <- jump[s] z`` with ``s``
-    the mode it measures. Positions in ``z`` are measured from ``origin`` (``offsets`` gives
-    what to add back): the barrier, so that the switching function is the component ``x_e``
-    itself and the barrier force carries no large constant, unless the barrier is out of reach
-    (:meth:`Loop.position_origin`); the switching function is ``x_e - barrier`` in ``z``. The
-    last component of ``z`` is the constant 1, which carries the set points. Built by
-    :meth:`Loop.hybrid`.
-
-    Attributes
-    ----------
-    names : tuple of str
-        Component names of ``z``: the plant's ``x_r, v_r, x_e, v_e`` first, ``one`` last.
-    flow : tuple of ndarray
-        ``(G_free, G_contact)``, each ``(d, d)``.
-    jump : tuple of ndarray
-        ``(J_free, J_contact)``, each ``(d, d)``; identity matrices for a continuous controller.
-    origin : float
-        Positions in ``z`` are ``x - origin`` (m); ``x_E`` unless the barrier is out of reach.
-    period : float
-        Sampling period ``T`` (s), or the output step of a continuous controller.
-    offsets : ndarray, shape (d,)
-        What to add to each component of ``z`` for its absolute value (``x_E`` for positions).
-    signals : dict
-        ``name -> (row_free, row_contact)``: each signal of the loop (``u``, ``f_e``, ``x_i``,
-        ...) as ``row @ z`` in a mode; for a sampled controller its own signals as computed at a
-        sample instant from the state before the jump.
-    barrier : float
-        The barrier's position in ``z``, ``x_E - origin`` (m): 0 when ``origin = x_E``.
-    """
-
-    names: tuple
-    flow: tuple
-    jump: tuple
-    origin: float
-    period: float
-    offsets: np.ndarray = field(default=None, repr=False)
-    signals: dict = field(default_factory=dict, repr=False)
-    barrier: float = 0.0
-
-    @property
-    def sampled(self) -> bool:
-        """Whether a controller acts at the sample instants: False when every ``jump`` is the
-        identity, as for the continuous-time controller (``T=None``)."""
-        return any(not np.array_equal(J, np.eye(len(J))) for J in self.jump)
-
-    def index(self, name: str) -> int:
-        """Position of component ``name`` in ``z``."""
-        return self.names.index(name)
-
-
-@dataclass(frozen=True)
-class LoopPolynomials:
-    """Exact polynomials of the continuous-time loop in contact, monic denominators, highest power first.
-
-    Attributes
-    ----------
-    P_position : ndarray
-        Characteristic polynomial of the position loop with the force loop open (``g = 0``), the
-        denominator of ``Go`` (eqs. 13-15).
-    go_num : ndarray
-        Numerator of ``Go = Y/X_i`` (eq. 14).
-    ge_num : ndarray
-        Numerator of ``X_e/F`` for a force ``F`` on the end effector; ``G_E = k_E X_e/F``.
-    P, N : ndarray
-        The force loop's characteristic polynomial ``P(s) + g N(s)``, ``g = k_f k_E``.
-    """
-
-    P_position: np.ndarray
-    go_num: np.ndarray
-    ge_num: np.ndarray
-    P: np.ndarray
-    N: np.ndarray
+__all__ = ["Loop"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -459,7 +121,7 @@ class Loop:
     T : float or None
         Sampling period (s) or ``None`` for the continuous-time controller.
     integrator : {"forward", "analog"}
-        How a sampled controller runs its states (``"continuous"`` is accepted for ``"analog"``).
+        How a sampled controller runs its states (:data:`forcepos.options.INTEGRATORS`).
     delay : int
         Whole samples between reading the plant and applying the command (0: SPEC's semantics).
     output_step : float
@@ -508,11 +170,13 @@ class Loop:
         check_envelope("delay", self.delay)
         set_("f_res", check_nonnegative("f_res", self.f_res, "N"))
         check_envelope("f_d", self.f_res, name="f_res")
-        check_choice("sensor", self.sensor, SENSORS)
-        if self.observer is not None and not isinstance(self.observer, Observer):
-            raise ValueError(
-                "observer must be None or a forcepos.Observer (forcepos.design_observer); got "
-                f"{type(self.observer).__name__}"
+        check_sensor(self.sensor)
+        if self.observer is not None:
+            check_instance(
+                "observer",
+                self.observer,
+                Observer,
+                "None or a forcepos.Observer (make one with forcepos.design_observer)",
             )
         if self.delay and T is None:
             raise ValueError(
@@ -523,6 +187,43 @@ class Loop:
         for item in self.extra:
             if not (isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], Part)):
                 raise ValueError(f"extra must hold (Part, signal) pairs; got {item!r}")
+
+    def describe(self) -> str:
+        """A few lines: the controller (its poles in 1/s, a discrete design's period), the
+        barrier and the force loop (``k_E`` N/m, ``k_f`` m/N, ``k_f k_E``, set points in m and
+        N), how the controller runs (``T`` in ms, integrator, delay) and the options set
+        (:data:`forcepos.options.LOOP_OPTIONS`) and parts inserted."""
+        ctl = self.controller
+        poles = ", ".join(complex_text(p) for p in np.atleast_1d(ctl.poles))
+        design = "" if ctl.T is None else f" (designed for T = {ctl.T * 1e3:.4g} ms)"
+        lines = [
+            f"loop: position controller with poles {poles} 1/s{design}",
+            f"barrier k_E = {self.k_E:.6g} N/m at x_E = {self.x_E:.7g} m; force loop k_f = "
+            f"{self.k_f:.6g} m/N (k_f k_E = {self.k_f * self.k_E:.6g}); x_d = {self.x_d:.7g} m, "
+            f"f_d = {self.f_d:.6g} N",
+        ]
+        if self.T is None:
+            lines.append(f"continuous-time controller (output every {self.output_step:g} s)")
+        else:
+            delay = f", delay {self.delay} sample{'s' if self.delay != 1 else ''}"
+            lines.append(
+                f"sampled controller, T = {self.T * 1e3:.4g} ms, {self.integrator} integrator"
+                + (delay if self.delay else "")
+            )
+        options = []
+        if self.k_i:
+            options.append(f"k_i = {self.k_i:.6g} m/(N s)")
+        if self.f_res:
+            options.append(f"f_res = {self.f_res:.6g} N")
+        if self.sensor != "tip":
+            options.append(f"{self.sensor} sensor")
+        if self.actuator_lag:
+            options.append(f"actuator lag {self.actuator_lag * 1e3:.4g} ms")
+        if self.observer is not None:
+            options.append(self.observer.describe())
+        options += [f"part {part.name!r} on {on}" for part, on in self.extra]
+        lines.append("options: " + ("; ".join(options) if options else "none (the report's loop)"))
+        return "\n".join(lines)
 
     # -- construction --------------------------------------------------------------------------
     @property
@@ -538,7 +239,7 @@ class Loop:
     @property
     def measured_force(self) -> str:
         """The plant output the force loop reads: ``"f_e"`` (tip) or ``"f_s"`` (wrist)."""
-        return _SENSOR_SIGNAL[self.sensor]
+        return SENSOR_SIGNALS[self.sensor]
 
     def free_motion(self) -> Loop:
         """The loop off the barrier, as a loop whose contact mode is free motion (``k_E = 0``).
@@ -553,6 +254,11 @@ class Loop:
         """The same loop with force gain ``k_f`` (m/N).
 
         The wiring does not depend on ``k_f``: the new loop shares what was worked out from it.
+
+        Parameters
+        ----------
+        k_f : float
+            The force-feedback gain of ``H = k_f`` (m/N), >= 0.
         """
         k_f = check_nonnegative("k_f", k_f, "m/N")
         if k_f == self.k_f:
@@ -572,9 +278,15 @@ class Loop:
         every part that read ``on`` reads that output instead. E.g. an actuator lag on ``"u"``
         (``first_order_lag(tau, "u", "u_applied", physical=True)``), a filter on the measured force
         ``"f_e"``.
+
+        Parameters
+        ----------
+        part : Part
+            The part to insert (:class:`forcepos.parts.Part`); its first input must be ``on``.
+        on : str
+            The signal it is inserted on (one of :meth:`signal_names`).
         """
-        if not isinstance(part, Part):
-            raise ValueError(f"part must be a forcepos.parts.Part; got {type(part).__name__}")
+        check_instance("part", part, Part, "a forcepos.parts.Part")
         if not isinstance(on, str) or on not in self.signal_names():
             raise ValueError(
                 f"on must name a signal of the loop ({self.signal_names()}); got {on!r}"
@@ -591,7 +303,14 @@ class Loop:
         return tuple(names)
 
     def parts(self, *, contact: bool) -> tuple:
-        """The loop's parts in one contact mode, the plant first, wired by signal names."""
+        """The loop's parts in one contact mode, the plant first, wired by signal names.
+
+        Parameters
+        ----------
+        contact : bool
+            The contact mode: in permanent contact with the barrier (``True``) or in free motion
+            (``False``).
+        """
         return self._parts[bool(contact)]
 
     @functools.cached_property
@@ -601,7 +320,7 @@ class Loop:
         modal = {
             c: [
                 plant_part(
-                    self.plant, self.k_E, contact=c, x_E=self.x_E, u=_PLANT_INPUT, origin=origin
+                    self.plant, self.k_E, contact=c, x_E=self.x_E, u=PLANT_INPUT, origin=origin
                 )
             ]
             for c in (False, True)
@@ -616,7 +335,7 @@ class Loop:
                         self.observer,
                         T=None if analog else self.T,
                         x_E=self.x_E,
-                        u=_PLANT_INPUT,
+                        u=PLANT_INPUT,
                         physical=analog,
                         contact=c,
                     )
@@ -628,9 +347,9 @@ class Loop:
         ]
         if self.actuator_lag > 0:  # u is what the controller commands, u_a what is applied
             actuator = first_order_lag(
-                self.actuator_lag, _PLANT_INPUT, "u_a", name="actuator", physical=True
+                self.actuator_lag, PLANT_INPUT, "u_a", name="actuator", physical=True
             )
-            modal = {c: [_reading(ps[0], _PLANT_INPUT, "u_a"), *ps[1:]] for c, ps in modal.items()}
+            modal = {c: [_reading(ps[0], PLANT_INPUT, "u_a"), *ps[1:]] for c, ps in modal.items()}
             others.append(actuator)
         for part, on in self.extra:
             others = [_reading(p, on, part.outputs[0]) for p in others]
@@ -745,6 +464,19 @@ class Loop:
         envelope), computed together: each loop's the same numbers, to the last bit, as its own
         :meth:`hybrid` (the same products of the same parts' matrices, with a leading axis N).
 
+        Parameters
+        ----------
+        k_E : array_like, shape (N,)
+            Barrier stiffnesses (N/m).
+        k_f : array_like, shape (N,)
+            Force-feedback gains (m/N).
+        x_E : array_like, shape (N,)
+            Barrier locations (m).
+        x_d : array_like, shape (N,)
+            Desired positions (m).
+        f_d : array_like, shape (N,)
+            Desired contact forces (N).
+
         Returns
         -------
         flows, jumps : ndarray, shape (N, 2, d, d)
@@ -765,7 +497,7 @@ class Loop:
             "force error": _stacked_matrices(
                 [force_error_part(f, measured=self.measured_force) for f in errors], of_error
             ),
-            _FORCE_PART: _stacked_matrices(
+            FORCE_CONTROLLER: _stacked_matrices(
                 [force_controller_part(g, x, k_i=self.k_i) for g, x in gains], of_gain
             ),
         }
@@ -810,6 +542,11 @@ class Loop:
         names = self._layout[0]
         return tuple(names[i] for i in self._kept)
 
+    def state_indices(self) -> np.ndarray:
+        """Where the states of :meth:`state_names` sit in the hybrid view's ``z``
+        (:attr:`HybridLoop.names <forcepos.hybrid.HybridLoop.names>`)."""
+        return self._kept.copy()
+
     def pole_matrices(self, flows: np.ndarray, jumps: np.ndarray) -> np.ndarray:
         """The matrices whose eigenvalues are the poles of many loops of this one's structure.
 
@@ -818,6 +555,13 @@ class Loop:
         each loop's :meth:`closed_loop_matrix` (``T=None``) or :meth:`sample_matrix`, batched,
         shape (N, k, k). The sample maps' exponentials are :func:`forcepos.linalg.expm_stack`'s
         on each balanced flow (equal to :meth:`sample_matrix` to rounding, not bit for bit).
+
+        Parameters
+        ----------
+        flows : ndarray, shape (N, d, d)
+            Each loop's flow in one contact mode (:meth:`hybrid_maps`' ``flows[:, mode]``).
+        jumps : ndarray, shape (N, d, d)
+            Each loop's jump in the same mode.
         """
         flows, jumps = np.asarray(flows, dtype=float), np.asarray(jumps, dtype=float)
         keep = self._kept
@@ -835,6 +579,12 @@ class Loop:
 
         Only for ``T=None``; with ``contact=False`` (or ``k_E = 0``) the free-motion loop, whose
         eigenvalues are the designed poles.
+
+        Parameters
+        ----------
+        contact : bool
+            The contact mode: in permanent contact with the barrier (``True``) or in free motion
+            (``False``).
         """
         if self.T is not None:
             raise ValueError("closed_loop_matrix is the continuous-time loop's: use T=None")
@@ -843,7 +593,14 @@ class Loop:
 
     def flow_matrix(self, *, contact: bool = True) -> np.ndarray:
         """The flow ``G`` of :meth:`hybrid` in one contact mode (``dz/dt = G z`` between samples,
-        over all of ``z``), without building the other mode."""
+        over all of ``z``), without building the other mode.
+
+        Parameters
+        ----------
+        contact : bool
+            The contact mode: in permanent contact with the barrier (``True``) or in free motion
+            (``False``).
+        """
         return self._mode(contact)[0]
 
     def sample_matrix(self, *, contact: bool = True) -> np.ndarray:
@@ -851,6 +608,12 @@ class Loop:
 
         ``z[k+1] = expm(G T) J z[k]``, the constant inputs left out; its eigenvalues are the
         z-plane poles of the sampled loop.
+
+        Parameters
+        ----------
+        contact : bool
+            The contact mode: in permanent contact with the barrier (``True``) or in free motion
+            (``False``).
         """
         if self.T is None:
             raise ValueError("sample_matrix is the sampled loop's: give a sampling period T")
@@ -878,6 +641,11 @@ class Loop:
         ``M(g) = expm((G0 + g dG) T) (J0 + g dJ)``. With the forward-rectangle controller the
         flow does not depend on ``g`` and ``M(g) = M0 + g (M1 - M0)`` exactly; with an analog
         integrator ``g`` enters the exponential.
+
+        Parameters
+        ----------
+        g : float
+            The force-loop gain ``k_f k_E`` (dimensionless), any value.
         """
         G0, dG, J0, dJ, E = self._in_g
         return _after_jump(G0 + g * dG, J0 + g * dJ, self.T, self._kept, E)
@@ -912,8 +680,239 @@ class Loop:
         return loop_polynomials(self)
 
     def polynomials(self) -> LoopPolynomials:
-        """The exact polynomials of the continuous-time loop in contact (see :class:`LoopPolynomials`)."""
+        """The exact polynomials of the continuous-time loop in contact (see
+        :class:`~forcepos.reduction.LoopPolynomials`)."""
         return self._polynomials
+
+    # -- other implementations of the same loop ------------------------------------------------
+    def sampled(self, T: float, *, delay: int = 0, integrator: str = "forward") -> Loop:
+        """The same loop with its controller sampled every ``T`` seconds.
+
+        Parameters
+        ----------
+        T : float
+            Sampling period (s).
+        delay : int
+            Whole samples between reading the plant and applying the command.
+        integrator : {"forward", "analog"}
+            How the sampled controller runs its states (:data:`forcepos.options.INTEGRATORS`).
+        """
+        return replace(self, T=T, delay=delay, integrator=integrator)
+
+    def continuous(self) -> Loop:
+        """The same loop with the continuous-time controller of the report's analysis
+        (``T=None``, no delay)."""
+        return replace(self, T=None, delay=0, integrator="forward")
+
+    # -- the study's questions, asked of this loop ----------------------------------------------
+    def poles(self) -> np.ndarray:
+        """Poles of the loop in permanent contact at its ``k_f``: s-plane (1/s) with
+        ``T=None``, z-plane (dimensionless) when sampled; sorted by real, then imaginary part."""
+        return transfer.loop_poles(self)
+
+    def position_poles(self) -> np.ndarray:
+        """Poles of the position loop in contact with the force loop open, the poles of ``Go``
+        (1/s, continuous time; eqs. 13-15, the tables of section 5); at ``k_E = 0`` the
+        designed poles of ``Gp``."""
+        return transfer.position_poles(self)
+
+    def verdict(self) -> Verdict:
+        """Stability of the loop in permanent contact at its own ``k_f``, for readouts
+        (:class:`~forcepos.analysis.verdict.Verdict`)."""
+        return loop_verdict(self)
+
+    def gain_bound(self) -> ForceGainBound:
+        """The exact stability bound in ``g = k_f k_E`` (the tables' "max k_f k_E"),
+        continuous or sampled as the loop is (its own ``k_f`` is ignored); see
+        :func:`forcepos.force_gain_bound` for the method."""
+        return loop_gain_bound(self)
+
+    def root_locus(
+        self,
+        g_max: float | None = None,
+        *,
+        rel_step: float = 0.03,
+        max_points: int = 3000,
+        bound: ForceGainBound | None = None,
+    ):
+        """The root locus in ``g = k_f k_E`` (Figs. 6, 7): s-plane, or z-plane when sampled.
+
+        Parameters
+        ----------
+        g_max : float, optional
+            Largest gain of the locus (default: 1.05 times the bound, or 1e4 when the bound is 0
+            or infinite).
+        rel_step : float
+            Largest relative move of a root between consecutive gains.
+        max_points : int
+            Cap on the number of gains.
+        bound : ForceGainBound, optional
+            This loop's bound, if already computed.
+
+        Returns
+        -------
+        RootLocus
+        """
+        return locus.loop_root_locus(
+            self, g_max, rel_step=rel_step, max_points=max_points, bound=bound
+        )
+
+    def margins(self, *, bound: ForceGainBound | None = None):
+        """Gain and phase margins of the force loop cut at ``k_f`` (continuous or sampled),
+        :class:`~forcepos.analysis.margins.LoopMargins`; ``bound``: this loop's bound, if
+        already computed.
+
+        Parameters
+        ----------
+        bound : ForceGainBound, optional
+            This loop's bound (:meth:`gain_bound`), if already computed.
+        """
+        return margins.loop_margins(self, bound=bound)
+
+    def frequency_response(self, omega=None):
+        """The open-loop frequency response ``k_f k_E G`` of the force loop on ``omega``
+        (rad/s; default 1e-3 to 1e4 rad/s, or to ``pi/T``), with its margins
+        (:class:`~forcepos.analysis.margins.FrequencyResponse`).
+
+        Parameters
+        ----------
+        omega : array_like, optional
+            Frequencies (rad/s); default 1e-3 to 1e4 rad/s, or to ``pi/T`` for a sampled loop
+            (:func:`forcepos.analysis.margins.default_frequencies`).
+        """
+        return margins.loop_frequency_response(self, omega)
+
+    def integral_bound(self):
+        """The largest stable ``k_i`` of ``H = k_f + k_i/s`` at this loop's ``k_f``, exactly
+        (:class:`~forcepos.analysis.integral.IntegralBound`; its ``k_i`` is ignored)."""
+        return integral.loop_integral_bound(self)
+
+    def integral_region(self, *, points: int = integral.REGION_POINTS, method: str = "curve"):
+        """The exact stability region of ``H = k_f + k_i/s`` in the ``(k_f, k_i)`` plane
+        (:class:`~forcepos.analysis.integral.IntegralRegion`; its ``k_f``, ``k_i`` ignored).
+
+        Parameters
+        ----------
+        points : int
+            Number of edge points (at least 16).
+        method : {"curve", "bounds"}
+            The edge from the D-decomposition curve (checked at its top), or from the bound
+            at each of ``points`` values of ``k_f``.
+        """
+        return integral.loop_integral_region(self, points=points, method=method)
+
+    def free_motion_bound(self):
+        """The largest stable ``k_f`` off the barrier (the wrist sensor keeps the force loop
+        closed in free motion), exactly (:class:`~forcepos.analysis.sensor.FreeMotionBound`)."""
+        return sensor.loop_free_motion_bound(self)
+
+    def contact_equilibrium(self):
+        """Where the loop rests on the barrier, if it can (section IV: with ``k_i`` and
+        ``f_res``), :class:`~forcepos.analysis.equilibria.Equilibrium`."""
+        return equilibria.contact_equilibrium(self)
+
+    def free_equilibrium(self, *, w: float = 0.0):
+        """Where the loop rests off the barrier with the force integrator at ``w`` (N s),
+        :class:`~forcepos.analysis.equilibria.Equilibrium`.
+
+        Parameters
+        ----------
+        w : float
+            The integral force state held (N s); ignored without integral action (``k_i = 0``).
+        """
+        return equilibria.free_equilibrium(self, w=w)
+
+    def free_drift(self):
+        """The drift a residual force causes in free space (section IV),
+        :class:`~forcepos.analysis.equilibria.FreeDrift`."""
+        return equilibria.free_drift(self)
+
+    def step_performance(self):
+        """The free-motion unit step of this loop's controller as it runs (no barrier,
+        ``x_d = 1`` m from rest; its ``T``, ``delay``, ``integrator`` and parts kept): 2 %
+        settling time, overshoot and peak ``|u|`` for the report's 0.202 m step, exact
+        (:class:`~forcepos.analysis.response.StepPerformance`)."""
+        return response.step_performance(response.step_loop(self))
+
+    def step_response(self, t_end: float | None = None, *, n: int | None = None):
+        """The free-motion unit step of this loop's controller as it runs, exact at its
+        instants: ``(t, x_e)`` (s, m per m of ``x_d``).
+
+        Parameters
+        ----------
+        t_end : float, optional
+            Length (s); default 18 time constants of the slowest mode (at most 1000 s), or
+            with ``n`` ``10 / min|Re p_i|``.
+        n : int, optional
+            ``n`` uniform instants (continuous-time controller only); default the solver's own
+            grid (the samples and up to 64 points between them).
+        """
+        return response.step_response(response.step_loop(self), t_end, n=n)
+
+    # -- transfer functions and python-control -------------------------------------------------
+    def Gp(self):
+        """``Gp(s) = Y/X_i`` in free motion, eq. (10), ``1/s`` cancelled (``Gp(0) = 1``
+        exactly), as a ``control.TransferFunction``."""
+        return transfer.go(self.free_motion())
+
+    def Go(self):
+        """``Go(s) = Y/X_i`` in contact with this loop's barrier, eq. (14) (``Go(0) = 1``
+        exactly), as a ``control.TransferFunction``."""
+        return transfer.go(self)
+
+    def G_E(self):
+        """``G_E(s) = Y/X_E`` in contact, eq. (15) (``G_E(0) = 0`` exactly), as a
+        ``control.TransferFunction``."""
+        return transfer.g_e(self)
+
+    def Gl(self):
+        """The barrier path ``Gl(s)`` of Fig. 4b, eq. (18) (``Go = Gp/(1 + Gl)``), as a
+        ``control.TransferFunction``."""
+        return transfer.gl(self)
+
+    def to_statespace(self, inputs=None, outputs=None, *, contact: bool = True):
+        """The closed loop in one contact mode as a labelled ``control.StateSpace``.
+
+        Continuous (``T=None``): ``dx/dt = A x + B w``; sampled: ``x[k+1] = A x[k] + B w[k]``
+        with ``dt=T``, ``x[k]`` the state at the sample instant before the controller acts.
+        Positions are absolute (m). The poles are :meth:`poles` (``contact=True``).
+
+        Parameters
+        ----------
+        inputs : sequence of str, optional
+            From ``"x_d"`` (m), ``"f_d"`` (N; the force set point ``max(f_d, f_res)``) and
+            ``"x_E"`` (m); default all three.
+        outputs : sequence of str, optional
+            Signals of the loop (:meth:`signal_names`, e.g. ``"x_e"``, ``"f_e"``, ``"u"``,
+            ``"x_i"``) or its states; default ``("x_e", "f_e", "u")``.
+        contact : bool
+            The contact mode: in permanent contact (default) or in free motion.
+
+        Returns
+        -------
+        control.StateSpace
+            With ``states``, ``inputs`` and ``outputs`` named.
+        """
+        return statespace.loop_statespace(self, inputs=inputs, outputs=outputs, contact=contact)
+
+    # -- simulation ----------------------------------------------------------------------------
+    def simulate(self, t_end: float, *, x0=None, initial=None):
+        """Simulate the loop exactly with unilateral contact (see :func:`forcepos.simulate`).
+
+        Parameters
+        ----------
+        t_end : float
+            Duration (s), a whole number of periods (or of ``output_step`` with ``T=None``).
+        x0 : array_like, shape (4,), optional
+            Initial plant state ``[x_r, v_r, x_e, v_e]`` (m, m/s); default at rest at 0.
+        initial : mapping, optional
+            Initial values of other states by name (e.g. ``{"q": 0.01}``).
+
+        Returns
+        -------
+        SimulationResult
+        """
+        return simulate_loop(self, t_end=t_end, x0=x0, initial=initial)
 
 
 def _stacked_matrices(parts, which) -> tuple:
@@ -948,299 +947,3 @@ def _delayed(signal: str, i: int) -> str:
 def _reading(part: Part, old: str, new: str) -> Part:
     """``part`` reading ``new`` wherever it read ``old``."""
     return part.renamed(**{old: new}) if old in part.inputs else part
-
-
-def flow_map(G: np.ndarray, T: float) -> np.ndarray:
-    """``expm(G T)``: the exact flow of ``dz/dt = G z`` over ``T`` seconds.
-
-    Computed on the active block only: the states that move (nonzero rows of ``G``) and the
-    constant ones they read (held inputs), in their order; the other states keep their values.
-    For the report's sampled loop this is the zero-order hold of the plant,
-    ``expm([[A, B], [0, 0]] T)``, exactly as :meth:`forcepos.Plant.zoh` forms it.
-    """
-    G = np.asarray(G, dtype=float)
-    return _flow_map(G.shape[0], G.tobytes(), float(T)).copy()
-
-
-@functools.lru_cache(maxsize=64)
-def _flow_map(d: int, G_bytes: bytes, T: float) -> np.ndarray:
-    """:func:`flow_map` of the ``d x d`` matrix with these bytes, kept by the exact matrix and
-    period: an explorer's move changes gains, which enter the jump, and rarely the flow."""
-    G = np.frombuffer(G_bytes).reshape(d, d)
-    E = np.eye(d)
-    moving = np.flatnonzero(np.any(G != 0.0, axis=1))
-    if moving.size:
-        active = np.union1d(moving, np.flatnonzero(np.any(G[moving] != 0.0, axis=0)))
-        E[np.ix_(active, active)] = expm(G[np.ix_(active, active)] * T)
-    return E
-
-
-# ----------------------------------------------------------------------------- polynomials
-def loop_polynomials(loop: Loop) -> LoopPolynomials:
-    """The exact polynomials of ``loop`` in contact, continuous time (see :class:`LoopPolynomials`).
-
-    The loop is cut at the plant's input and at the command ``x_i``. The plant is taken in its
-    physical two-mass form (eqs. 1-6): ``a_r X_r - n X_e = U``, ``-n X_r + a_e X_e = F``
-    (:meth:`forcepos.Plant.polynomials`); each measured signal is ``l_r(s) X_r + l_e(s) X_e``,
-    read off the plant part's output rows (a velocity is ``s`` times its position). The parts
-    between the measurements and the plant's input (the position controller with ``x_i`` as an
-    input, an observer, filters; then the hardware, e.g. an actuator) and the parts from the
-    measurements to ``x_i`` (the force controller ``H``) are each reduced to transfer
-    polynomials (:func:`transfer_polynomials`); Cramer's rule on the resulting 2x2 polynomial
-    system gives every transfer function. Nothing is inverted numerically.
-
-    A sampled loop's observer is taken in its continuous-time form (the polynomials are the
-    continuous-time loop's). Without a barrier (``k_E = 0``) a measured force that does not
-    vanish with it (the wrist sensor's, ``f_s = m_e d^2x_e/dt^2`` in free motion) keeps the
-    force loop closed, and ``g = k_f k_E = 0`` does not parameterize it: ``P`` is then the
-    loop's own characteristic polynomial at its ``k_f`` and ``N`` is zero.
-    """
-    if loop.T is not None and loop.observer is not None:
-        loop = replace(loop, T=None, integrator="forward", delay=0)
-    plant_p, *others = loop.parts(contact=True)
-    upstream = _ancestors(others, _COMMAND, stop=set(plant_p.outputs))
-    force = [p for p in others if any(p is q for q in upstream)]
-    position = [p for p in others if not any(p is q for q in upstream)]
-    side = position_side(loop.plant, loop.k_E, plant_p, position)
-    pp, ell = side.plant, side.ell
-    # H: measurements -> x_i, affine in k_f (k_f enters the force controller's feedthrough only)
-    fmeas = tuple(s for s in plant_p.outputs if any(s in p.inputs for p in force))
-    den_H, num_H0, num_H1 = _force_controller(tuple(force), fmeas)
-    unit = _per_unit_k_E(loop.plant, loop.k_E, plant_p)
-    closed_without_barrier = any(np.isnan(q).any() for s in fmeas for q in unit[s])
-    if closed_without_barrier:  # k_E = 0, the wrist: k_f's own term goes into P
-        num_H0 = [padd(a, loop.k_f * b) for a, b in zip(num_H0, num_H1)]
-        unit = {s: (np.zeros(1), np.zeros(1)) for s in fmeas}
-    h0_r, h0_e = _combine(num_H0, [ell[s] for s in fmeas])
-    h1_r, h1_e = _combine(num_H1, [unit[s] for s in fmeas])
-    # x_i = sum_j H_j y_j closes the loop: P_cl = P_pos den_H - N_a num_xi (h_r a_e + h_e n)
-    P = psub(pmul(side.P, den_H), pmul(side.xi_path, padd(pmul(h0_r, pp.a_e), pmul(h0_e, pp.n))))
-    N = -pmul(side.xi_path, padd(pmul(h1_r, pp.a_e), pmul(h1_e, pp.n)))
-    m = side.lead
-    return LoopPolynomials(
-        P_position=strip(side.P) / m,
-        go_num=strip(pmul(side.xi_path, pp.n)) / m,
-        ge_num=strip(side.robot_row) / m,
-        P=strip(P) / (m * den_H[0]),
-        N=strip(N) / (m * den_H[0]),
-    )
-
-
-@dataclass(frozen=True, eq=False)
-class PositionSide:
-    """The position loop (force loop open) reduced to polynomials; see :func:`position_side`.
-
-    ``P = base - feedback`` is its characteristic polynomial times ``lead``; ``xi_path`` the
-    numerator of ``U/X_i`` (through the controller and the hardware); ``robot_base -
-    robot_feedback`` the first row's ``X_r`` coefficient (``X_e/F`` is it over ``P``); ``ell``
-    the measured signals as ``(l_r, l_e)``; ``plant`` the plant's polynomials. ``feedback``,
-    ``xi_path`` and ``robot_feedback`` are linear in the controller's numerators, the rest is the
-    plant's and the hardware's.
-    """
-
-    base: np.ndarray
-    feedback: np.ndarray
-    xi_path: np.ndarray
-    robot_base: np.ndarray
-    robot_feedback: np.ndarray
-    lead: float
-    ell: dict
-    plant: object
-
-    @property
-    def P(self) -> np.ndarray:
-        """The characteristic polynomial times ``lead``."""
-        return psub(self.base, self.feedback)
-
-    @property
-    def robot_row(self) -> np.ndarray:
-        """The first row's ``X_r`` coefficient: ``X_e/F = robot_row / P``."""
-        return psub(self.robot_base, self.robot_feedback)
-
-
-def position_side(plant, k_E: float, plant_p: Part, parts) -> PositionSide:
-    """The position side of the loop: ``parts`` (controller and hardware) closed around the plant.
-
-    ``parts`` compute the plant's input from its measured signals and the command ``x_i``. With
-    the controller's ``U_cmd = sum_j R_j Y_j + R_xi X_i`` (``R = num_R / den_R``) and hardware
-    ``U = (N_a/D_a) U_cmd``, the first row of the plant times ``D_a den_R`` reads
-    ``(D_a den_R a_r - N_a c_r) X_r + (-D_a den_R n - N_a c_e) X_e = N_a num_xi X_i`` with
-    ``c_r = sum_j num_R,j l_r,j`` (likewise ``c_e``), so that the characteristic polynomial is
-    ``D_a den_R (a_r a_e - n^2) - N_a (c_r a_e + c_e n)`` (times ``m_r m_e``).
-
-    A controller that is one part linear in its parameters (``Part.family``, e.g. the state
-    feedback of eq. 9 in its gains) makes every numerator linear in them: the sides of the unit
-    parameter vectors are computed once per plant and barrier and combined. The design
-    (:func:`forcepos.design_position_controller`) matches coefficients on those same sides.
-    """
-    controller = [p for p in parts if not p.physical]
-    hardware = tuple(p for p in parts if p.physical)
-    if len(controller) == 1 and controller[0].family is not None:
-        family, params = controller[0].family, np.asarray(controller[0].params)
-        units = unit_sides(plant, k_E, plant_p, family, len(params), hardware)
-        return combine_sides(units, params)
-    return _position_side(plant, k_E, plant_p, controller, hardware)
-
-
-@functools.lru_cache(maxsize=128)
-def unit_sides(plant, k_E: float, plant_p: Part, family, n: int, hardware: tuple = ()) -> tuple:
-    """:func:`position_side` of ``family(e_i)`` for each unit parameter vector ``e_i`` (cached)."""
-    eye = np.eye(n)
-    return tuple(_position_side(plant, k_E, plant_p, [family(e)], hardware) for e in eye)
-
-
-@functools.lru_cache(maxsize=128)
-def _stacked(units: tuple) -> dict:
-    """The linear parts of the unit sides as matrices, one row per parameter (zero-padded)."""
-    out = {}
-    for name in ("feedback", "xi_path", "robot_feedback"):
-        polys = [getattr(u, name) for u in units]
-        width = max(len(q) for q in polys)
-        out[name] = np.array([pad_to(q, width) for q in polys])
-    return out
-
-
-def combine_sides(units, params) -> PositionSide:
-    """The side of ``family(params)`` from the sides of the unit parameter vectors."""
-    stacked = _stacked(tuple(units))
-    first = units[0]
-    return PositionSide(
-        base=first.base,
-        feedback=strip(params @ stacked["feedback"]),
-        xi_path=strip(params @ stacked["xi_path"]),
-        robot_base=first.robot_base,
-        robot_feedback=strip(params @ stacked["robot_feedback"]),
-        lead=first.lead,
-        ell=first.ell,
-        plant=first.plant,
-    )
-
-
-def _position_side(plant, k_E, plant_p, controller, hardware) -> PositionSide:
-    """:func:`position_side` by the reduction of the parts to transfer polynomials."""
-    pp = plant.polynomials(k_E)
-    ell = _output_polynomials(plant_p)
-    plant_input = plant_p.inputs[0]
-    cmd = plant_input
-    if hardware:
-        (cmd,) = {p.inputs[0] for p in hardware} - {s for p in hardware for s in p.outputs}
-    N_a, D_a = _siso(list(hardware), cmd, plant_input)
-    meas = [s for s in plant_p.outputs if any(s in p.inputs for p in controller)]
-    den_R, num_R = _miso(controller, [*meas, _COMMAND], cmd)
-    c_r, c_e = _combine(num_R[:-1], [ell[s] for s in meas])
-    return PositionSide(
-        base=pmul(D_a, pmul(den_R, pp.det)),
-        feedback=pmul(N_a, padd(pmul(c_r, pp.a_e), pmul(c_e, pp.n))),
-        xi_path=pmul(N_a, num_R[-1]),
-        robot_base=pmul(D_a, pmul(den_R, pp.a_r)),
-        robot_feedback=pmul(N_a, c_r),
-        lead=plant.m_r * plant.m_e * float(D_a[0] * den_R[0]),
-        ell=ell,
-        plant=pp,
-    )
-
-
-@functools.lru_cache(maxsize=256)
-def _output_polynomials(plant_p: Part) -> dict:
-    """Each plant output as ``(l_r, l_e)``: ``y = l_r(s) X_r + l_e(s) X_e`` (positions and
-    velocities of the two masses), from the output rows over ``x_r, v_r, x_e, v_e``."""
-    return {
-        name: (strip(np.array([row[1], row[0]])), strip(np.array([row[3], row[2]])))
-        for name, row in zip(plant_p.outputs, plant_p.C)
-    }
-
-
-@functools.lru_cache(maxsize=256)
-def _per_unit_k_E(plant, k_E: float, plant_p: Part) -> dict:
-    """The measured signals' polynomials per unit ``k_E`` (the force loop's gain is ``k_f k_E``).
-
-    Outputs proportional to the barrier stiffness (the tip force ``f_e``: zero at ``k_E = 0``)
-    are read off the plant at unit stiffness, exactly; any other is divided by ``k_E``.
-    """
-    at = {k: _output_polynomials(plant_part(plant, k, contact=True)) for k in (0.0, 1.0)}
-    ell = _output_polynomials(plant_p)
-    out = {}
-    for name, pair in ell.items():
-        if all(not np.any(p) for p in at[0.0][name]):
-            out[name] = at[1.0][name]
-        elif k_E > 0:
-            out[name] = tuple(p / k_E for p in pair)
-        else:
-            out[name] = tuple(np.full(1, np.nan) for _ in pair)
-    return out
-
-
-def _combine(nums, ells):
-    """``(sum_j num_j l_r,j, sum_j num_j l_e,j)``."""
-    c_r, c_e = np.zeros(1), np.zeros(1)
-    for num, (l_r, l_e) in zip(nums, ells):
-        c_r = padd(c_r, pmul(num, l_r))
-        c_e = padd(c_e, pmul(num, l_e))
-    return c_r, c_e
-
-
-def _ancestors(parts, signal, stop) -> list:
-    """The parts ``signal`` depends on (through their inputs), not looking past ``stop``."""
-    defined = {s: p for p in parts for s in p.outputs}
-    seen, todo = [], [signal]
-    while todo:
-        s = todo.pop()
-        p = defined.get(s)
-        if p is None or s in stop or any(p is q for q in seen):
-            continue
-        seen.append(p)
-        todo += [w for w in p.inputs if w != ONE]
-    return seen
-
-
-@functools.lru_cache(maxsize=256)
-def _force_controller(force: tuple, measured: tuple):
-    """``(den_H, num_H0, num_H1)``: the force controller from the measured signals to ``x_i``,
-    numerators ``num_H0 + k_f num_H1`` (``k_f`` enters the force controller's feedthrough only)."""
-    den_H, num_H0 = _miso(_with_force_gain(force, 0.0), list(measured), _COMMAND)
-    _, num_H1 = _miso(_with_force_gain(force, None), list(measured), _COMMAND)
-    return den_H, num_H0, num_H1
-
-
-def _with_force_gain(parts, k_f):
-    """The force parts with the force controller's gain set to ``k_f``; ``None`` gives its
-    derivative in ``k_f`` (the feedthrough on the force error 1, the rest of ``C``, ``D`` 0)."""
-    out = []
-    for p in parts:
-        if p.name == _FORCE_PART:
-            j = len(p.inputs) - 1  # the force error (the constant, x_d, comes first)
-            D = np.zeros_like(p.D) if k_f is None else p.D.copy()
-            D[0, j] = 1.0 if k_f is None else k_f
-            p = replace(p, C=np.zeros_like(p.C) if k_f is None else p.C, D=D)
-        out.append(p)
-    return out
-
-
-def _miso(parts, inputs, output):
-    """Transfer polynomials of ``parts`` from the signals ``inputs`` to ``output``.
-
-    Returns ``den`` and a list of numerators, one per input (constant inputs left out).
-    """
-    states = [s for p in parts for s in p.states]
-    columns = [*states, *inputs, ONE]
-    state_rows, rows = interconnect(parts, columns) if parts else ({}, None)
-    n, m = len(states), len(inputs)
-    if rows is None or output not in rows:
-        if output in inputs:
-            den = np.ones(1)
-            return den, [np.ones(1) if s == output else np.zeros(1) for s in inputs]
-        raise ValueError(f"no part defines {output!r}")
-    A = np.array([state_rows[s][:n] for s in states]).reshape(n, n)
-    B = np.array([state_rows[s][n : n + m] for s in states]).reshape(n, m)
-    C = rows[output][:n].reshape(1, n)
-    D = rows[output][n : n + m].reshape(1, m)
-    den, num = transfer_polynomials(A, B, C, D)
-    return den, [strip(num[0, j]) for j in range(m)]
-
-
-def _siso(parts, signal, output):
-    """``(num, den)`` of ``parts`` from ``signal`` to ``output``; ``(1, 1)`` with no parts."""
-    if not parts:
-        return np.ones(1), np.ones(1)
-    den, (num,) = _miso(parts, [signal], output)
-    return num, den

@@ -7,14 +7,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._checks import (
-    check_array_finite,
-    check_choice,
-    check_nonnegative,
-    check_plant,
-    check_positive,
-)
-from .linalg import place_yt
+from ._checks import check_array_finite, check_choice, check_nonnegative, check_positive
+from .envelope import check_envelope
+from .linalg import place_yt, zoh
+from .plant import check_plant
 
 __all__ = [
     "Observer",
@@ -80,12 +76,24 @@ class Observer:
     _cache: dict = field(default_factory=dict, repr=False)
 
     def model_k_E(self, contact: bool = True) -> float:
-        """The model's barrier stiffness (N/m) in a contact mode of the plant."""
+        """The model's barrier stiffness (N/m) in a contact mode of the plant.
+
+        Parameters
+        ----------
+        contact : bool
+            The plant's contact mode: in contact with the barrier (``True``) or in free motion.
+        """
         return self.k_E if (contact or not self.switching) else 0.0
 
     def A(self, contact: bool = True) -> np.ndarray:
         """The model's state matrix ``A(k)`` (eq. 1) in a contact mode, positions relative to the
-        barrier."""
+        barrier.
+
+        Parameters
+        ----------
+        contact : bool
+            The plant's contact mode: in contact with the barrier (``True``) or in free motion.
+        """
         return self.plant.A(self.model_k_E(contact))
 
     @property
@@ -104,10 +112,18 @@ class Observer:
         return _C
 
     def zoh(self, T: float, contact: bool = True):
-        """``(Phi, Gamma)``: the model's exact zero-order hold over ``T`` (s) (eq. 1), cached."""
+        """``(Phi, Gamma)``: the model's exact zero-order hold over ``T`` (s) (eq. 1), cached.
+
+        Parameters
+        ----------
+        T : float
+            Sampling period (s), > 0.
+        contact : bool
+            The plant's contact mode: in contact with the barrier (``True``) or in free motion.
+        """
         key = ("zoh", self.model_k_E(contact), float(T))
         if key not in self._cache:
-            Phi, Gamma, _ = self.plant.zoh(key[1], T)
+            Phi, Gamma = _plant_zoh(self.plant, key[1], T)
             self._cache[key] = (Phi, Gamma)
         return self._cache[key]
 
@@ -118,6 +134,13 @@ class Observer:
         ``eig(A - L C) = poles``. Sampled and ``"exact"``: ``L_d`` with
         ``eig(Phi - L_d C) = exp(poles T)``, placed on the exact zero-order hold ``(Phi, Gamma)``
         of the model. Cached per model and ``T``.
+
+        Parameters
+        ----------
+        T : float or None
+            Sampling period (s) of a sampled observer; ``None`` for the continuous-time gain ``L``.
+        contact : bool
+            The plant's contact mode: in contact with the barrier (``True``) or in free motion.
         """
         k = self.model_k_E(contact)
         if T is None or self.discretization == "forward":
@@ -133,6 +156,13 @@ class Observer:
         ``I + T (A - L C)`` (``"forward"``), the map ``e[k] -> e[k+1]``. For ``"forward"`` that
         map holds only for a model whose flow over a sample is ``I + T A``; the real plant's is
         ``Phi``, so that observer's error is not autonomous.
+
+        Parameters
+        ----------
+        T : float or None
+            Sampling period (s); ``None`` for the continuous-time error dynamics ``A - L C``.
+        contact : bool
+            The plant's contact mode: in contact with the barrier (``True``) or in free motion.
         """
         L = self.gain(T, contact)
         if T is None:
@@ -144,13 +174,26 @@ class Observer:
         return Phi - L @ self.C
 
     def error_poles(self, T: float | None = None, contact: bool = True) -> np.ndarray:
-        """Eigenvalues of :meth:`error_matrix`: the observer's poles (s-plane, or z-plane with T)."""
+        """Eigenvalues of :meth:`error_matrix`: the observer's poles (s-plane, or z-plane with T).
+
+        Parameters
+        ----------
+        T : float or None
+            Sampling period (s); ``None``: s-plane poles.
+        contact : bool
+            The plant's contact mode: in contact with the barrier (``True``) or in free motion.
+        """
         return np.linalg.eigvals(self.error_matrix(T, contact))
 
     def in_mode(self, contact: bool) -> Observer:
         """The fixed-model observer this one is in a contact mode (itself if its model is fixed).
 
         A loop's analysis in one mode (a bound off the barrier, where ``k_E = 0``) uses it.
+
+        Parameters
+        ----------
+        contact : bool
+            The plant's contact mode: in contact with the barrier (``True``) or in free motion.
         """
         if not self.switching:
             return self
@@ -162,7 +205,13 @@ class Observer:
         )
 
     def with_poles(self, poles) -> Observer:
-        """The same model with other error poles."""
+        """The same model with other error poles.
+
+        Parameters
+        ----------
+        poles : sequence of 4 numbers
+            The new error poles (1/s), complex in conjugate pairs.
+        """
         return design_observer(
             self.plant,
             poles,
@@ -193,7 +242,7 @@ def _gain(plant, k_E: float, poles: tuple, T) -> np.ndarray:
     if T is None:
         L = _place(plant.A(k_E), C, p, "poles")
     else:
-        Phi, _, _ = plant.zoh(k_E, T)
+        Phi, _ = _plant_zoh(plant, k_E, T)
         L = _place(Phi, C, np.exp(p * T), "exp(poles T)")
     L.flags.writeable = False
     return L
@@ -285,3 +334,12 @@ def design_observer(
     for contact in (True, False):  # placed (and checked) now, in both modes
         obs.gain(None, contact)
     return obs
+
+
+def _plant_zoh(plant, k_E: float, T: float):
+    """``(Phi, Gamma)`` of the plant in one mode over ``T`` (s): :func:`forcepos.linalg.zoh` of
+    ``[A(k_E) | B D]`` (the barrier's input beside the actuator's, held too), ``Gamma`` the
+    actuator's column."""
+    T = check_envelope("T", T)
+    Phi, G = zoh(plant.A(k_E), np.hstack([plant.B, plant.D]), T)
+    return Phi, G[:, :1]

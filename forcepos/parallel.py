@@ -1,4 +1,36 @@
-"""Chunked work on any ``concurrent.futures`` executor: in order, retried once, with a progress bar."""
+"""Chunked work on any ``concurrent.futures`` executor: in order, retried once, with a progress bar.
+
+The executor is ``None`` (this process), ``"processes"`` (a process pool of this machine's
+cores, shut down after) or any ``concurrent.futures.Executor`` you manage, e.g.
+``ProcessPoolExecutor(4)`` or a Dask cluster's ``client.get_executor()``.
+
+Dask clusters
+-------------
+Connect over TLS with a certificate signed by the cluster's CA, never to an open ``tcp://``
+port (the scheduler runs what any client sends it)::
+
+    from distributed import Client
+    from distributed.security import Security
+
+    from forcepos.montecarlo import monte_carlo
+    from forcepos.study import paper
+
+    security = Security(
+        tls_ca_file="ca.pem",  # the cluster's CA
+        tls_client_cert="client.pem",  # this client's certificate and key, signed by it
+        tls_client_key="client-key.pem",
+        require_encryption=True,  # refuse any unencrypted connection
+    )
+    with Client("tls://scheduler.example.org:8786", security=security) as client:
+        mc = monte_carlo(paper.controller(2), paper.FIG9, n=100_000, seed=8, k_E=(1e4, 1e7),
+                         executor=client.get_executor(), chunk_size=500)
+
+The scheduler and workers are started with the same CA and their own certificates
+(``dask scheduler --protocol tls --tls-ca-file ca.pem --tls-cert scheduler.pem --tls-key
+scheduler-key.pem``, ``dask worker tls://scheduler.example.org:8786 --nthreads 1
+--tls-ca-file ca.pem --tls-cert worker.pem --tls-key worker-key.pem``), and need forcepos
+installed at the client's version.
+"""
 
 from __future__ import annotations
 
@@ -54,7 +86,13 @@ class _Deferred:
 def resolve_executor(executor):
     """``(executor, owned)``: ``None`` runs here; ``"processes"`` a process pool of this machine's
     cores (owned: shut down after use); any ``concurrent.futures.Executor`` (a
-    ``ProcessPoolExecutor``, a Dask cluster's ``distributed.Client(...).get_executor()``) as is."""
+    ``ProcessPoolExecutor``, a Dask cluster's ``distributed.Client(...).get_executor()``) as is.
+
+    Parameters
+    ----------
+    executor : None, "processes" or concurrent.futures.Executor
+        Where to run: here, a process pool of this machine's cores, or the executor given.
+    """
     if executor is None:
         return _Local(), False
     if isinstance(executor, str):
@@ -77,6 +115,15 @@ def chunk_ranges(n: int, chunk_size: int, block: int = 1) -> list:
 
     ``chunk_size`` is rounded up to a multiple of ``block``, so that chunks are made of whole
     blocks: work done per block then never depends on how the items were chunked.
+
+    Parameters
+    ----------
+    n : int
+        Items, >= 0.
+    chunk_size : int
+        Items per chunk, >= 1 (rounded up to a multiple of ``block``).
+    block : int
+        Items per block, >= 1.
     """
     n = check_integer("n", n, minimum=0)
     chunk_size = check_integer("chunk_size", chunk_size, minimum=1)

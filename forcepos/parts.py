@@ -7,12 +7,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import check_plant, check_positive, check_real
-from .envelope import check_envelope
+from ._checks import check_positive, check_real
+from .plant import check_plant
 
 __all__ = [
     "Part",
     "ONE",
+    "PLANT_INPUT",
+    "COMMAND",
+    "FORCE_CONTROLLER",
+    "N_GAINS",
     "plant_part",
     "plant_matrices",
     "position_part",
@@ -26,6 +30,20 @@ __all__ = [
 
 #: The constant signal 1: set points and the barrier location enter the loop as gains on it.
 ONE = "one"
+
+#: The signal the plant reads: the actuator force ``u`` (N).
+PLANT_INPUT = "u"
+
+#: The command into the position controller, ``x_i`` (m): what the force loop moves.
+COMMAND = "x_i"
+
+#: The name of the force controller's part, whose feedthrough on the force error is ``k_f``.
+FORCE_CONTROLLER = "force controller"
+
+#: Number of gains of the position controller of eq. (9) (and of closed-loop poles of the
+#: report's position loop): one per plant state (``x_r, v_r, x_e, v_e``) plus the integral
+#: state ``q``.
+N_GAINS = 5
 
 #: The signals an observer defines, the estimates of ``x_r, v_r, x_e, v_e`` (m, m/s): what the
 #: position controller reads instead of the plant's states when the loop has an observer.
@@ -104,7 +122,13 @@ class Part:
         return self._through
 
     def renamed(self, **signals) -> Part:
-        """The same part with signals renamed (inputs and outputs), e.g. ``renamed(u="u_cmd")``."""
+        """The same part with signals renamed (inputs and outputs), e.g. ``renamed(u="u_cmd")``.
+
+        Parameters
+        ----------
+        **signals
+            ``old=new`` signal names (inputs and outputs); signals not named keep theirs.
+        """
 
         def rename(names):
             return tuple(signals.get(s, s) for s in names)
@@ -182,16 +206,22 @@ def plant_matrices(plant, k, x_E, origin) -> tuple:
     """``(A, B, C, D)`` of :func:`plant_part` for N settings at once, shapes (N, 4, 4),
     (N, 4, 2), (N, 6, 4), (N, 6, 2): ``k`` the barrier stiffness acting (N/m; ``sigma k_E``),
     ``x_E`` the barrier location and ``origin`` where positions are measured from (m), arrays
-    of shape (N,). Each setting's matrices are those of its own part, to the last bit."""
+    of shape (N,). Each setting's matrices are those of its own part, to the last bit.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant (eqs. 1-6).
+    k : array_like, shape (N,)
+        The barrier stiffness acting (N/m): ``k_E`` in contact, 0 in free motion.
+    x_E : array_like, shape (N,)
+        Barrier locations (m).
+    origin : array_like, shape (N,)
+        Where positions are measured from (m), :meth:`forcepos.Loop.position_origin`.
+    """
     k, x_E, origin = (np.asarray(v, dtype=float) for v in (k, x_E, origin))
     N = len(k)
-    if N == 1:
-        A = plant.A(float(k[0]))[None]
-    else:  # only A[3, 2] = -(k_s + k)/m_e depends on k: eq. (5)'s arithmetic, for all at once
-        for value in (k.min(), k.max()):
-            check_envelope("k_E", float(value))
-        A = np.broadcast_to(plant.A(0.0), (N, 4, 4)).copy()
-        A[:, 3, 2] = -(plant.k_s + k) / plant.m_e
+    A = plant.A(float(k[0]))[None] if N == 1 else plant.A(k)
     B = np.zeros((N, 4, 2))
     B[:, :, :1] = plant.B
     C = np.zeros((N, 6, 4))
@@ -217,6 +247,11 @@ def position_part(gains) -> Part:
     ``q`` (m s) is the integral of ``x_i - x_e`` (``dq/dt = x_i - x_e``): the report's
     ``k5 integral(x_i) dt - k5 z5`` with ``z5 = integral(x_e) dt`` (eq. 7), in one state. The
     measured states are the plant's ``x_r, v_r, x_e, v_e``; ``gains = [k1, ..., k5]``.
+
+    Parameters
+    ----------
+    gains : array_like, shape (5,)
+        ``[k1, k2, k3, k4, k5]`` of eq. (9) (N/m, N s/m, N/m, N s/m, N/(m s)).
     """
     k = np.asarray(gains, dtype=float)
     measured = ("x_r", "v_r", "x_e", "v_e")
@@ -238,7 +273,15 @@ def position_part(gains) -> Part:
 
 
 def force_error_part(f_d: float, *, measured: str = "f_e") -> Part:
-    """The force error ``e_f = f_d - f_m`` (N) of the force loop; ``measured`` names ``f_m``."""
+    """The force error ``e_f = f_d - f_m`` (N) of the force loop; ``measured`` names ``f_m``.
+
+    Parameters
+    ----------
+    f_d : float
+        The force set point (N).
+    measured : str
+        The signal the loop measures: ``"f_e"`` (tip) or ``"f_s"`` (wrist).
+    """
     return _force_error_part(check_real("f_d", f_d), str(measured))
 
 
@@ -285,7 +328,7 @@ def _force_controller_part(k_f: float, x_d: float, k_i: float, error: str) -> Pa
     states = ("w",) if k_i != 0.0 else ()
     n = len(states)
     return Part(
-        name="force controller",
+        name=FORCE_CONTROLLER,
         states=states,
         inputs=(ONE, error),
         outputs=("x_i",),
@@ -303,6 +346,22 @@ def first_order_lag(
 
     For an actuator (``physical=True``) between the commanded and the applied force, or a filter
     in the controller. The state (named ``state``, default ``output``) is the lag's output.
+
+    Parameters
+    ----------
+    tau : float
+        Time constant (s), > 0.
+    signal : str
+        The signal it reads.
+    output : str
+        The signal it defines.
+    name : str
+        The part's name.
+    state : str
+        The state's name; default ``output``.
+    physical : bool
+        Hardware evolving in continuous time behind the hold (``True``, an actuator) or a part of
+        the controller.
     """
     tau = check_positive("tau", tau, "s")
     return Part(
@@ -321,7 +380,19 @@ def first_order_lag(
 def pass_through(
     signal: str, output: str, *, name: str = "pass-through", gain: float = 1.0
 ) -> Part:
-    """``output = gain * signal``: a static part (e.g. a filter whose pole is infinitely fast)."""
+    """``output = gain * signal``: a static part (e.g. a filter whose pole is infinitely fast).
+
+    Parameters
+    ----------
+    signal : str
+        The signal it reads.
+    output : str
+        The signal it defines.
+    name : str
+        The part's name.
+    gain : float
+        ``output / signal``.
+    """
     gain = check_real("gain", gain)
     return Part(
         name=name,

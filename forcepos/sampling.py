@@ -1,18 +1,19 @@
-"""The force-loop bound against the sampling period, and the period below which each figure of section 5 is stable."""
+"""The force-loop bound against the sampling period, the period below which a loop is stable in contact, and what delay costs."""
 
 from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-from . import paper
 from ._checks import check_array_finite, check_choice, check_integer, check_positive
-from .analysis import bouncing, force_gain_bound
-from .loop import INTEGRATORS
-from .simulation import simulate
+from .analysis import bouncing
+from .controller import check_controller
+from .options import INTEGRATORS
+from .shortcuts import force_gain_bound, simulate
 
 __all__ = [
     "PERIODS",
@@ -20,7 +21,6 @@ __all__ = [
     "bound_against_period",
     "PeriodLimit",
     "stabilizing_period",
-    "period_limits",
     "RunCheck",
     "confirm",
     "delay_cost",
@@ -38,19 +38,19 @@ _SCAN = np.geomspace(1e-5, 1.0, 121)
 
 
 @functools.lru_cache(maxsize=4096)
-def _bound(pole_set: int, k_E: float, T, integrator: str, delay: int = 0):
-    ctl = paper.controller(pole_set)
-    return force_gain_bound(ctl, k_E, T=T, integrator=integrator, delay=delay)
+def _bound(controller, k_E: float, T, integrator: str, delay: int = 0):
+    """The exact bound of ``controller`` (kept by identity: a controller is immutable)."""
+    return force_gain_bound(controller, k_E, T=T, integrator=integrator, delay=delay)
 
 
-def _g_max(pole_set: int, k_E: float, T, integrator: str, delay: int = 0) -> float:
-    return _bound(pole_set, k_E, T, integrator, delay).g_max
+def _g_max(controller, k_E: float, T, integrator: str, delay: int = 0) -> float:
+    return _bound(controller, k_E, T, integrator, delay).g_max
 
 
-def _stable_at(g: float, pole_set: int, k_E: float, T, integrator: str) -> bool:
+def _stable_at(g: float, controller, k_E: float, T, integrator: str) -> bool:
     """Whether the loop is stable at ``g`` itself: inside one of the bound's stable intervals
     (at long periods the sampled ``Go`` can be unstable at ``g = 0`` and stable further on)."""
-    return any(lo < g < hi for lo, hi in _bound(pole_set, k_E, T, integrator).intervals)
+    return any(lo < g < hi for lo, hi in _bound(controller, k_E, T, integrator).intervals)
 
 
 @dataclass(frozen=True)
@@ -59,7 +59,8 @@ class PeriodSweep:
 
     Attributes
     ----------
-    pole_set : int
+    label : str
+        What the design is, for legends (``"set #1"``).
     k_E : float
         Barrier stiffness (N/m).
     integrator : str
@@ -69,10 +70,10 @@ class PeriodSweep:
     g_max : ndarray
         ``max k_f k_E`` of the sampled loop at each period.
     g_max_continuous : float
-        The continuous-time loop's (the report's tables).
+        The continuous-time loop's.
     """
 
-    pole_set: int
+    label: str
     k_E: float
     integrator: str
     periods: np.ndarray
@@ -84,16 +85,32 @@ class PeriodSweep:
         """Sampled over continuous bound at each period."""
         return self.g_max / self.g_max_continuous
 
+    def describe(self) -> str:
+        """One line, e.g. ``set #1 at k_E = 100000 N/m (forward): max k_f k_E 2035 at T = 0.1
+        ms to 0 at T = 20 ms over 25 periods (continuous 2041.34)``; where the sampled loop is
+        unstable already at ``g = 0`` the bound is 0."""
+        head = f"{self.label or 'the design'} at k_E = {self.k_E:.6g} N/m ({self.integrator})"
+        if not len(self.periods):
+            return f"{head}: no periods; continuous max k_f k_E {self.g_max_continuous:.6g}"
+        ends = " to ".join(
+            f"{self.g_max[i]:.6g} at T = {self.periods[i] * 1e3:.4g} ms" for i in (0, -1)
+        )
+        zero = int(np.count_nonzero(self.g_max == 0.0))
+        unstable = f", unstable at g = 0 at {zero} of them" if zero else ""
+        return (
+            f"{head}: max k_f k_E {ends} over {len(self.periods)} periods{unstable} "
+            f"(continuous {self.g_max_continuous:.6g})"
+        )
+
 
 def bound_against_period(
-    pole_set: int, k_E: float, periods=PERIODS, integrator: str = "forward"
+    controller, k_E: float, periods=PERIODS, integrator: str = "forward", *, label: str = ""
 ) -> PeriodSweep:
-    """The exact sampled bound of a pole set's controller at each period, and the continuous one.
+    """The exact sampled bound of a controller at each period, and the continuous one.
 
     Parameters
     ----------
-    pole_set : {1, 2}
-        The report's pole set (:data:`forcepos.paper.POLE_SETS`).
+    controller : PositionController
     k_E : float
         Barrier stiffness (N/m).
     periods : array of float
@@ -101,69 +118,79 @@ def bound_against_period(
     integrator : {"forward", "analog"}
         The analog integrator's bound is a scan (about a second each here); the bounds are
         cached per setting.
+    label : str
+        What the design is, for legends and tables.
     """
-    if pole_set not in paper.POLE_SETS:
-        raise ValueError(f"pole_set must be 1 or 2; got {pole_set!r}")
+    check_controller(controller)
     k_E = check_positive("k_E", k_E, "N/m")
     integrator = check_choice("integrator", integrator, INTEGRATORS)
     periods = check_array_finite("periods", periods)
-    g = np.array([_g_max(pole_set, k_E, float(T), integrator) for T in periods])
+    g = np.array([_g_max(controller, k_E, float(T), integrator) for T in periods])
     return PeriodSweep(
-        pole_set, k_E, integrator, periods, g, _g_max(pole_set, k_E, None, "forward")
+        str(label), k_E, integrator, periods, g, _g_max(controller, k_E, None, "forward")
     )
 
 
 @dataclass(frozen=True)
 class PeriodLimit:
-    """The sampling period below which a section-5 figure's loop is stable in contact.
+    """The sampling period below which a loop is stable in contact.
 
     Attributes
     ----------
-    figure : str
+    label : str
+        What the loop is, for messages (``"Fig. 8"``).
     g : float
-        ``k_f k_E`` of the figure.
+        ``k_f k_E`` of the loop.
     g_max_continuous : float
-        The continuous bound: a figure with ``g`` above it is stable at no period.
+        The continuous bound: a loop with ``g`` above it is stable at no period.
     T_max : float
         The loop is stable in contact for every period of the scan below ``T_max`` (s) and
         unstable just above (``0`` when it is stable at none); bracketed to
         :data:`PERIOD_RTOL` relative.
-    T_report : float
-        The report's period, 10 ms.
-    stable_at_report : bool
+    T_nominal : float or None
+        The period the loop is meant to run at (s), ``None`` if not given.
+    stable_at_nominal : bool or None
+        Whether it is stable there.
     integrator : str
     """
 
-    figure: str
+    label: str
     g: float
     g_max_continuous: float
     T_max: float
-    T_report: float
-    stable_at_report: bool
+    T_nominal: float | None
+    stable_at_nominal: bool | None
     integrator: str
 
     def describe(self) -> str:
-        """One line, e.g. ``Fig. 8 (k_f k_E = 2000): stable for T < 6.93 ms (the report: 10 ms)``."""
-        head = f"{self.figure} (k_f k_E = {self.g:g})"
+        """One line, e.g. ``Fig. 8 (k_f k_E = 2000): stable for T < 0.4256 ms (unstable at T = 10 ms)``."""
+        head = f"{self.label or 'the loop'} (k_f k_E = {self.g:g})"
         if self.T_max == 0.0:
             return (
                 f"{head}: stable at no sampling period, above the continuous bound "
                 f"{self.g_max_continuous:.6g}"
             )
-        word = "stable" if self.stable_at_report else "unstable"
-        return (
-            f"{head}: stable for T < {self.T_max * 1e3:.4g} ms ({word} at the report's "
-            f"{self.T_report * 1e3:g} ms)"
-        )
+        limit = f"{head}: stable for T < {self.T_max * 1e3:.4g} ms"
+        if self.T_nominal is None:
+            return limit
+        word = "stable" if self.stable_at_nominal else "unstable"
+        return f"{limit} ({word} at T = {self.T_nominal * 1e3:g} ms)"
 
 
 def stabilizing_period(
-    scenario: paper.Scenario, *, integrator: str = "forward", rtol: float = PERIOD_RTOL
+    controller,
+    k_E: float,
+    k_f: float,
+    *,
+    T: float | None = None,
+    integrator: str = "forward",
+    rtol: float = PERIOD_RTOL,
+    label: str = "",
 ) -> PeriodLimit:
-    """The period below which a figure's loop is stable in contact, where ``g = k_f k_E`` leaves
-    the exact bound's stable intervals.
+    """The period below which a loop is stable in contact, where ``g = k_f k_E`` leaves the
+    exact bound's stable intervals.
 
-    Stability at the figure's ``g`` (inside one of :attr:`ForceGainBound.intervals`, which at
+    Stability at the loop's ``g`` (inside one of :attr:`ForceGainBound.intervals`, which at
     long periods need not start at ``g = 0``) is scanned on 121 log-spaced periods from 1e-5 to
     1 s (the envelope's) from the shortest up, to the first period at which it is lost; the
     crossing is then bisected in ``log T`` to ``rtol`` relative. A stable
@@ -172,17 +199,25 @@ def stabilizing_period(
 
     Parameters
     ----------
-    scenario : forcepos.paper.Scenario
-        One of :data:`forcepos.paper.SCENARIOS`.
+    controller : PositionController
+    k_E : float
+        Barrier stiffness (N/m), > 0.
+    k_f : float
+        Force gain (m/N), > 0.
+    T : float or None
+        The period the loop is meant to run at (s), to say whether it is stable there.
     integrator : {"forward", "analog"}
     rtol : float
         Relative width of the final bracket in ``T``.
+    label : str
+        What the loop is, for messages (``"Fig. 8"``).
     """
-    if not isinstance(scenario, paper.Scenario):
-        raise ValueError(f"scenario must be a forcepos.paper.Scenario; got {scenario!r}")
+    check_controller(controller)
+    k_E = check_positive("k_E", k_E, "N/m")
+    k_f = check_positive("k_f", k_f, "m/N")
     integrator = check_choice("integrator", integrator, INTEGRATORS)
     rtol = check_positive("rtol", rtol)
-    s, k_E, g = scenario.pole_set, scenario.k_E, scenario.g
+    s, g = controller, k_f * k_E
     cont = _g_max(s, k_E, None, "forward")
 
     def stable(T):
@@ -191,41 +226,39 @@ def stabilizing_period(
     T_max = 0.0
     if g < cont:
         prev = None
-        for T in _SCAN:
-            if not stable(T):
+        for period in _SCAN:
+            if not stable(period):
                 break
-            prev = T
+            prev = period
         else:
-            T = None
-        if T is None:
+            period = None
+        if period is None:
             T_max = float(_SCAN[-1])
         elif prev is None:
             raise ValueError(
-                f"{scenario.figure}: unstable already at T = {_SCAN[0]:g} s, though below the "
-                "continuous bound"
+                f"{label or 'the loop'}: unstable already at T = {_SCAN[0]:g} s, though below "
+                "the continuous bound"
             )
         else:
-            lo, hi = math.log(prev), math.log(T)
+            lo, hi = math.log(prev), math.log(period)
             while hi - lo > rtol:
                 mid = 0.5 * (lo + hi)
                 lo, hi = (mid, hi) if stable(math.exp(mid)) else (lo, mid)
             T_max = math.exp(lo)
-    at_report = _stable_at(g, s, k_E, scenario.T, integrator)
-    return PeriodLimit(scenario.figure, g, cont, T_max, scenario.T, at_report, integrator)
-
-
-def period_limits(integrator: str = "forward") -> tuple[PeriodLimit, ...]:
-    """:func:`stabilizing_period` of each figure of section 5 (Figs. 8-15)."""
-    return tuple(stabilizing_period(sc, integrator=integrator) for sc in paper.SCENARIOS.values())
+    at_nominal = None
+    if T is not None:
+        at_nominal = _stable_at(g, s, k_E, check_positive("T", T, "s"), integrator)
+    return PeriodLimit(str(label), g, cont, T_max, T, at_nominal, integrator)
 
 
 @dataclass(frozen=True)
 class RunCheck:
-    """A short simulation of a figure at one period against the bound's verdict.
+    """A short simulation of a loop at one period against the bound's verdict.
 
     Attributes
     ----------
-    figure : str
+    label : str
+        What the run is (``"Fig. 8"``).
     T : float
         Sampling period (s).
     stable : bool
@@ -236,7 +269,7 @@ class RunCheck:
     run : SimulationResult
     """
 
-    figure: str
+    label: str
     T: float
     stable: bool
     settled: bool
@@ -247,36 +280,61 @@ class RunCheck:
         """Whether the run says what the bound says (settling iff stable)."""
         return self.stable == self.settled
 
+    def describe(self) -> str:
+        """Two lines: what the bound says at ``T`` (ms) against what the run did, and whether
+        they agree; then the run (:meth:`forcepos.SimulationResult.describe`), whose loop's
+        growth rate (1/s) says how fast an unstable one diverges."""
+        bound = "stable" if self.stable else "unstable"
+        run = "settled" if self.settled else "did not settle"
+        agree = "agree" if self.agrees else "DISAGREE"
+        return (
+            f"{self.label or 'the run'} at T = {self.T * 1e3:.4g} ms: the bound says {bound}, "
+            f"the {self.run.t_end:g} s run {run} ({agree})\n{self.run.describe()}"
+        )
+
 
 def confirm(
-    scenario: paper.Scenario, T: float, *, t_end: float = 20.0, integrator: str = "forward"
+    controller,
+    setting: Mapping,
+    T: float,
+    *,
+    t_end: float = 20.0,
+    integrator: str = "forward",
+    label: str = "",
 ) -> RunCheck:
-    """Simulate ``scenario`` at period ``T`` for ``t_end`` seconds and set it against the bound.
+    """Simulate ``setting`` at period ``T`` for ``t_end`` seconds and set it against the bound.
 
     Parameters
     ----------
-    scenario : forcepos.paper.Scenario
+    controller : PositionController
+    setting : mapping
+        The keywords of :func:`forcepos.simulate` (``k_E``, ``k_f``, ``x_E``, ``x_d``, ``f_d``,
+        optionally ``x0``; ``T`` and ``t_end`` are replaced), e.g. one of the report's scenarios.
     T : float
         Sampling period (s).
     t_end : float
         Length of the run (s).
     integrator : {"forward", "analog"}
+    label : str
+        What the run is, for tables (``"Fig. 8"``).
     """
+    check_controller(controller)
+    if not isinstance(setting, Mapping):
+        raise ValueError(f"setting must be a mapping of simulate's keywords; got {setting!r}")
     T = check_positive("T", T, "s")
-    run = simulate(
-        scenario.controller(), **{**scenario, "T": T, "t_end": t_end}, integrator=integrator
-    )
-    stable = _stable_at(scenario.g, scenario.pole_set, scenario.k_E, T, integrator)
-    return RunCheck(scenario.figure, T, stable, bouncing(run).settled, run)
+    run = simulate(controller, **{**setting, "T": T, "t_end": t_end}, integrator=integrator)
+    g = setting["k_f"] * setting["k_E"]
+    stable = _stable_at(g, controller, setting["k_E"], T, integrator)
+    return RunCheck(str(label), T, stable, bouncing(run).settled, run)
 
 
 @dataclass(frozen=True)
 class DelayCost:
-    """What whole samples of delay cost the force-loop bound of a pole set.
+    """What whole samples of delay cost the force-loop bound of a controller.
 
     Attributes
     ----------
-    pole_set : int
+    label : str
     k_E : float
     T : float
     delays : tuple of int
@@ -284,7 +342,7 @@ class DelayCost:
         Bound at each delay.
     """
 
-    pole_set: int
+    label: str
     k_E: float
     T: float
     delays: tuple
@@ -295,22 +353,36 @@ class DelayCost:
         """Fraction of the no-delay bound lost at each delay."""
         return 1.0 - self.g_max / self.g_max[0]
 
+    def describe(self) -> str:
+        """One line, e.g. ``set #1 at k_E = 100000 N/m, T = 10 ms: max k_f k_E 1500 with no
+        delay, 920 with 1 sample (-38.7 %), ...``."""
+        parts = []
+        for d, g, loss in zip(self.delays, self.g_max, self.loss):
+            samples = "no delay" if d == 0 else f"{d} sample{'s' if d != 1 else ''}"
+            change = "" if d == 0 or not np.isfinite(loss) else f" ({-100 * loss:+.3g} %)"
+            parts.append(f"{g:.6g} with {samples}{change}")
+        return (
+            f"{self.label or 'the design'} at k_E = {self.k_E:.6g} N/m, T = {self.T * 1e3:.4g} "
+            f"ms: max k_f k_E {', '.join(parts)}"
+        )
 
-def delay_cost(pole_set: int, k_E: float, T: float = paper.T, delays=(0, 1, 2)) -> DelayCost:
-    """The sampled bound of a pole set at each delay (samples), forward sum.
+
+def delay_cost(controller, k_E: float, T: float, delays=(0, 1, 2), *, label: str = "") -> DelayCost:
+    """The sampled bound of a controller at each delay (samples), forward sum.
 
     Parameters
     ----------
-    pole_set : {1, 2}
+    controller : PositionController
     k_E : float
         Barrier stiffness (N/m).
     T : float
         Sampling period (s).
     delays : sequence of int
         Samples of delay, starting with 0.
+    label : str
+        What the design is, for tables.
     """
-    if pole_set not in paper.POLE_SETS:
-        raise ValueError(f"pole_set must be 1 or 2; got {pole_set!r}")
+    check_controller(controller)
     delays = tuple(check_integer("delays", d) for d in delays)
-    g = np.array([_g_max(pole_set, float(k_E), float(T), "forward", d) for d in delays])
-    return DelayCost(pole_set, float(k_E), float(T), delays, g)
+    g = np.array([_g_max(controller, float(k_E), float(T), "forward", d) for d in delays])
+    return DelayCost(str(label), float(k_E), float(T), delays, g)

@@ -58,7 +58,7 @@ CHROMIUM_FLAGS = [
 #: ``windowingMode: "none"``: JupyterLab >= 4.2 otherwise leaves off-screen cells out of the DOM
 #: or unpainted ("defer", "full", 4.6's default "contentVisibility"), so outputs far down a
 #: notebook would never appear. The others keep JupyterLab from asking the network for news and
-#: extensions.
+#: beyond.
 LAB_OVERRIDES = {
     "@jupyterlab/notebook-extension:tracker": {"windowingMode": "none"},
     "@jupyterlab/apputils-extension:notification": {
@@ -337,7 +337,7 @@ def contract_expected(values: dict, spec: ExplorerSpec) -> dict:
     (``fp-g-max-sampled`` then reads ``n/a``); a design that fails reads ``n/a`` twice.
     """
     import forcepos
-    from forcepos import paper
+    from forcepos.study import paper
 
     base = paper.POLE_SETS[START_POLE_SET]
     poles = tuple(-abs(float(values.get(f"p{i + 1}", p))) for i, p in enumerate(base))

@@ -2,7 +2,7 @@
 
 import pytest
 
-from forcepos import paper
+from forcepos.study import paper
 
 # tests/data holds notebooks the tests execute themselves; nbval must not collect them.
 collect_ignore_glob = ["data/*.ipynb"]

@@ -5,7 +5,7 @@ Contacts shorter than 1e-10 s would be missed (see the restart below); the simul
 have none.
 
 Written from SPEC's sampled-data semantics, sharing nothing with forcepos.simulation but the
-plant matrices of forcepos.model: for each sample the controller computes u[k] and q[k+1] from
+plant matrices of forcepos.plant: for each sample the controller computes u[k] and q[k+1] from
 the state at t_k; the plant is integrated over the sample by DOP853 and restarted at every
 crossing of x_e = x_E in the other mode (direction-specific events, so a restart exactly on the
 surface does not find the crossing it starts from).
@@ -30,7 +30,10 @@ def _direction(A, w, x, thresholds=(1e-12, 1e-8, 1e-5, 1e-2, 1e1)):
 def reference(
     ctl, *, k_E, k_f, x_E, x_d, f_d, T, t_end, x0=None, rtol=1e-12, atol=1e-14, integrator="forward"
 ):
-    """Returns (t, x_e at the samples, contact times, contact kinds)."""
+    """Returns (t, x_e at the samples, contact times, contact kinds).
+
+    ``integrator="forward"``: SPEC's forward-rectangle sum of the samples; ``"analog"``: the
+    integral of ``x_i - x_e`` integrated with the plant inside the sample."""
     p = ctl.plant
     A = (p.A(0.0), p.A(k_E))
     B, D = p.B[:, 0], p.D[:, 0]
@@ -54,7 +57,7 @@ def reference(
             def rhs(_t, y, s=s, u=u):
                 dx = A[s] @ y[:4] + B * u + s * D * k_E * x_E
                 fe = s * k_E * (y[2] - x_E)
-                dq = (x_d + k_f * (f_d - fe) - y[2]) if integrator == "continuous" else 0.0
+                dq = (x_d + k_f * (f_d - fe) - y[2]) if integrator == "analog" else 0.0
                 return np.append(dx, dq)
 
             def hit(_t, y):
@@ -104,7 +107,7 @@ def reference(
             state = sol.y[:, -1]
             break
         x = state[:4]
-        if integrator == "continuous":
+        if integrator == "analog":
             q = state[4]
         xs.append(x[2])
     return (
@@ -365,3 +368,49 @@ def is_stable(M, sampled):
     """Whether all eigenvalues of ``M`` are inside the unit circle (sampled) or the left half-plane."""
     e = np.linalg.eigvals(M)
     return bool(np.max(np.abs(e)) < 1.0) if sampled else bool(np.max(e.real) < 0.0)
+
+
+# ----------------------------------------------------------------------------- the report's matrices
+def A_z(plant, k_E=0.0):
+    """The report's integral-augmented state matrix ``[[A(k_E), 0], [C^T, 0]]`` of eqs. (7), (11),
+    shape (5, 5), written from SPEC: state ``[x_r, v_r, x_e, v_e, z5]`` with ``z5 = integral of
+    x_e dt``. ``A_z(0)`` is ``A_uz``, ``A_z(k_E)`` is ``A_cz``."""
+    out = np.zeros((5, 5))
+    out[:4, :4] = spec_A(plant, k_E)
+    out[4, 2] = 1.0
+    return out
+
+
+def B_z(plant):
+    """The augmented input matrix ``[B; 0]`` of eq. (7), shape (5, 1): ``u`` acts on the robot."""
+    return np.array([[0.0], [1.0 / plant.m_r], [0.0], [0.0], [0.0]])
+
+
+def C_z():
+    """The augmented output matrix ``C_z^T = [0, 0, 1, 0, 0]`` of eq. (8), shape (1, 5)."""
+    return np.array([[0.0, 0.0, 1.0, 0.0, 0.0]])
+
+
+def D_z(plant):
+    """The augmented barrier input matrix ``[D; 0]`` of eq. (11), shape (5, 1): ``k_E x_E``
+    acts on the end effector."""
+    return np.array([[0.0], [0.0], [0.0], [1.0 / plant.m_e], [0.0]])
+
+
+def A_cl(ctl, k_E=0.0):
+    """The report's closed-loop matrix ``A_z(k_E) - B_z k^T`` of eqs. (10), (11), (14), shape
+    (5, 5); ``k_E = 0`` gives the free-motion ``A_uz - B_z k^T`` whose eigenvalues are the
+    designed poles."""
+    return A_z(ctl.plant, k_E) - B_z(ctl.plant) @ np.asarray(ctl.gains, dtype=float)[None, :]
+
+
+def plant_zoh(plant, k_E, T):
+    """The plant's exact zero-order hold in one mode over ``T`` seconds, from scipy's expm:
+    ``[Phi, Gamma, Gamma_D] = expm([[A, B, D], [0, 0, 0]] T)`` with ``x(T) = Phi x(0) + Gamma u
+    + Gamma_D w`` (``u``, ``w = k_E x_E`` held). Shapes (4, 4), (4, 1), (4, 1)."""
+    M = np.zeros((6, 6))
+    M[:4, :4] = spec_A(plant, k_E)
+    M[1, 4] = 1.0 / plant.m_r
+    M[3, 5] = 1.0 / plant.m_e
+    E = expm(M * T)
+    return E[:4, :4], E[:4, 4:5], E[:4, 5:6]

@@ -5,25 +5,25 @@ import math
 import control
 import numpy as np
 import pytest
+from reference import A_cl, B_z, C_z, D_z
 
 import forcepos
-from forcepos import (
+from forcepos import design_position_controller, steady_state
+from forcepos.analysis import SCAN_RTOL
+from forcepos.shortcuts import (
     G_E,
     Gl,
     Go,
     Gp,
-    design_position_controller,
     force_gain_bound,
     force_loop_poles,
     max_force_gain,
     open_loop_poles,
-    paper,
     root_locus,
     sampled_loop_matrix,
     stability,
-    steady_state,
 )
-from forcepos.analysis import SCAN_RTOL
+from forcepos.study import paper
 
 K_E = paper.K_E_VALUES
 # A design that is fine in free motion but whose Go(s) is unstable in contact (found by a search
@@ -73,12 +73,12 @@ def test_transfer_functions_match_the_state_space(controllers, pole_set, k_E):
     ctl = controllers[pole_set]
     p = ctl.plant
     for s in (0.7j, 3 + 10j, 226j, -1 + 0.01j):
-        Rc = np.linalg.inv(s * np.eye(5) - ctl.A_cl(k_E))
-        Ru = np.linalg.inv(s * np.eye(5) - ctl.A_cl(0.0))
-        go = ctl.k5 * (p.C_z @ Rc @ p.B_z)[0, 0] / s  # eq. (14)
-        ge = (p.C_z @ Rc @ p.D_z)[0, 0] * k_E  # eq. (15)
-        gl = (p.C_z @ Ru @ p.D_z)[0, 0] * k_E  # eq. (18)
-        gp = ctl.k5 * (p.C_z @ Ru @ p.B_z)[0, 0] / s  # eq. (10)
+        Rc = np.linalg.inv(s * np.eye(5) - A_cl(ctl, k_E))
+        Ru = np.linalg.inv(s * np.eye(5) - A_cl(ctl, 0.0))
+        go = ctl.k5 * (C_z() @ Rc @ B_z(p))[0, 0] / s  # eq. (14)
+        ge = (C_z() @ Rc @ D_z(p))[0, 0] * k_E  # eq. (15)
+        gl = (C_z() @ Ru @ D_z(p))[0, 0] * k_E  # eq. (18)
+        gp = ctl.k5 * (C_z() @ Ru @ B_z(p))[0, 0] / s  # eq. (10)
         assert evaluate(Go(ctl, k_E), s) == pytest.approx(go, rel=1e-8)
         assert evaluate(G_E(ctl, k_E), s) == pytest.approx(ge, rel=1e-8)
         assert evaluate(Gl(ctl, k_E), s) == pytest.approx(gl, rel=1e-8)
@@ -107,7 +107,7 @@ def test_go_poles_reproduce_the_tables(controllers, pole_set, k_E):
         if f"k_E = {k_E:,.0f} N/m: Go" in row.quantity:
             assert row.reproduced, (row.quantity, row.paper.text, row.computed)
     # Independent: eigenvalues of A_cz - B_z k^T.
-    eig = np.linalg.eigvals(controllers[pole_set].A_cl(k_E))
+    eig = np.linalg.eigvals(A_cl(controllers[pole_set], k_E))
     np.testing.assert_allclose(np.sort_complex(computed), np.sort_complex(eig), rtol=1e-9)
 
 
@@ -261,13 +261,13 @@ def test_sampled_bounds_at_10_ms_are_below_the_papers(controllers):
     assert max_force_gain(controllers[1], 1e5, T=0.01) < paper.FIG8.g
 
 
-def test_continuous_integrator_bound_to_scan_tolerance(controllers):
+def test_analog_integrator_bound_to_scan_tolerance(controllers):
     ctl = controllers[1]
-    b = force_gain_bound(ctl, 1e5, T=0.01, integrator="continuous")
+    b = force_gain_bound(ctl, 1e5, T=0.01, integrator="analog")
     assert "Brent" in b.method
 
     def rho(g):
-        M = sampled_loop_matrix(ctl, 1e5, g / 1e5, 0.01, "continuous")
+        M = sampled_loop_matrix(ctl, 1e5, g / 1e5, 0.01, "analog")
         return np.max(np.abs(np.linalg.eigvals(M)))
 
     assert rho(b.g_max * (1 - 10 * SCAN_RTOL)) < 1 < rho(b.g_max * (1 + 10 * SCAN_RTOL))
@@ -414,18 +414,26 @@ def test_steady_state_off_the_barrier_is_honest():
             lambda c: max_force_gain(c, 1e5, T=0.01, integrator="trapezoid"),
             "integrator must be one of 'forward', 'analog'; got 'trapezoid'",
         ),
-        (lambda c: max_force_gain("ctl", 1e5), "ctl must be a PositionController"),
+        (
+            lambda c: max_force_gain("ctl", 1e5),
+            r"controller must be a forcepos.PositionController \(.*\); got str",
+        ),
         (lambda c: Go(c, -1.0), "k_E must be >= 0"),
         (lambda c: root_locus(c, 1e5, g_max=-1.0), "g_max must be > 0"),
         (lambda c: root_locus(c, 1e5, max_points=0), "max_points must be an integer >= 2; got 0"),
         (lambda c: root_locus(c, 1e5, max_points=2.5), "max_points must be an integer >= 2"),
         (
-            lambda c: force_loop_poles(c, 1e5, 0.02, integrator="continuous"),
+            lambda c: force_loop_poles(c, 1e5, 0.02, integrator="analog"),
             "applies to a sampled controller only",
         ),
         (
-            lambda c: max_force_gain(c, 1e5, integrator="continuous"),
+            lambda c: max_force_gain(c, 1e5, integrator="analog"),
             "applies to a sampled controller only",
+        ),
+        (
+            lambda c: max_force_gain(c, 1e5, T=0.01, integrator="continuous"),
+            "integrator must be one of 'forward', 'analog'; got 'continuous' \\('continuous' "
+            "names the continuous-time controller, T=None",
         ),
         (
             lambda c: forcepos.closed_loop_polynomial(c.plant, [1.0, 2.0, 3.0]),
@@ -437,7 +445,7 @@ def test_steady_state_off_the_barrier_is_honest():
         ),
         (
             lambda c: forcepos.closed_loop_polynomial(None, c.gains),
-            "plant must be a forcepos.Plant; got NoneType",
+            r"plant must be a forcepos.Plant \(.*\); got NoneType",
         ),
         (
             lambda c: steady_state(x_d=float("nan"), f_d=0.0, x_E=0.2, k_E=1e5, k_f=0.02),

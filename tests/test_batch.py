@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 import forcepos
-from forcepos import design_position_controller, max_force_gain, paper, simulate, simulate_batch
+from forcepos import design_position_controller
+from forcepos.shortcuts import max_force_gain, simulate, simulate_batch
+from forcepos.study import paper
 
 COMPARED = ("t", "x", "x_e", "f_e", "u", "q", "states")
 
@@ -90,6 +92,7 @@ def test_random_scenarios_equal_single_runs(pole_set):
             "x_d": x_E + rng.uniform(1e-4, 5e-3, N),
             "f_d": rng.uniform(0, 5, N),
         },
+        T=0.01,
         t_end=2.0,
         x0=x0,
     )
@@ -115,7 +118,7 @@ def test_fig9_like_runs_equal_single_runs():
     k_E = np.exp(rng.uniform(np.log(3e4), np.log(3e5), N))
     x_E = 0.2 + rng.uniform(-1e-3, 1e-3, N)
     cols = {"k_E": k_E, "k_f": 0.02, "x_E": x_E, "x_d": 0.202, "f_d": 0.0}
-    batch = check_batch(paper.controller(2), cols, t_end=5.0)
+    batch = check_batch(paper.controller(2), cols, T=0.01, t_end=5.0)
     assert batch.completed.all() and np.all(batch.contact_count >= 5)
 
 
@@ -130,7 +133,7 @@ def test_residual_force_and_a_far_barrier_equal_single_runs():
         "x_d": [0.202, 0.201, 0.202, 0.1],
         "f_d": [0.0, 30.0, 5.0, 0.0],
     }
-    check_batch(ctl, cols, f_res=10.0, k_i=0.005, t_end=2.0)
+    check_batch(ctl, cols, f_res=10.0, k_i=0.005, T=0.01, t_end=2.0)
 
 
 def test_resting_contacts_and_pure_force_equal_single_runs():
@@ -139,6 +142,7 @@ def test_resting_contacts_and_pure_force_equal_single_runs():
     check_batch(
         ctl,
         {"k_E": 1e5, "k_f": 0.02, "x_E": 0.0, "x_d": [0.0, -0.001, 0.0], "f_d": [0.0, 0.0, 100.0]},
+        T=0.01,
         t_end=2.0,
     )
 
@@ -159,14 +163,14 @@ def test_continuous_time_controller_and_analog_integrator():
     ctl = paper.controller(1)
     cols = {"k_E": [1e4, 1e5], "k_f": [0.02, 0.002], "x_E": 0.2, "x_d": 0.202, "f_d": 0.0}
     check_batch(ctl, cols, T=None, t_end=1.5)
-    check_batch(ctl, cols, integrator="analog", t_end=1.5)
+    check_batch(ctl, cols, integrator="analog", T=0.01, t_end=1.5)
 
 
 def test_loop_options_as_arrays():
     ctl = paper.controller(2)
     cols = {"k_E": 1e5, "k_f": 0.02, "x_E": 0.2, "x_d": 0.202, "f_d": 0.0}
-    check_batch(ctl, {**cols, "actuator_lag": [0.001, 0.005, 0.02]}, t_end=2.0)
-    check_batch(ctl, {**cols, "delay": [1, 1], "k_i": [0.005, 0.01]}, t_end=2.0)
+    check_batch(ctl, {**cols, "actuator_lag": [0.001, 0.005, 0.02]}, T=0.01, t_end=2.0)
+    check_batch(ctl, {**cols, "delay": [1, 1], "k_i": [0.005, 0.01]}, T=0.01, t_end=2.0)
 
 
 def test_diverging_runs_stop_alone():
@@ -191,7 +195,14 @@ def test_summaries_of_a_settling_and_a_bouncing_run():
     for fig in (8, 9):
         sc = paper.SCENARIOS[fig]
         runs[fig] = simulate_batch(
-            sc.controller(), k_E=sc.k_E, k_f=sc.k_f, x_E=sc.x_E, x_d=sc.x_d, f_d=sc.f_d, t_end=20.0
+            sc.controller(),
+            k_E=sc.k_E,
+            k_f=sc.k_f,
+            x_E=sc.x_E,
+            x_d=sc.x_d,
+            f_d=sc.f_d,
+            T=sc.T,
+            t_end=20.0,
         )
     b8, b9 = runs[8], runs[9]
     assert b9.settled.tolist() == [True] and b9.bouncing.tolist() == [False]
@@ -217,10 +228,10 @@ def test_a_batch_equals_its_parts_whatever_the_chunking():
     # A run's numbers do not depend on the batch it is in (tables built per group of runs).
     ctl = paper.controller(2)
     k_E = np.array([3e4, 5e4, 1e5, 2e5, 3e5, 1e5])
-    whole = simulate_batch(ctl, k_E=k_E, k_f=0.02, x_E=0.2, x_d=0.202, f_d=0.0, t_end=3.0)
+    whole = simulate_batch(ctl, k_E=k_E, k_f=0.02, x_E=0.2, x_d=0.202, f_d=0.0, T=0.01, t_end=3.0)
     parts = [
         simulate_batch(
-            ctl, k_E=k_E[a:b], k_f=0.02, x_E=0.2, x_d=0.202, f_d=0.0, t_end=3.0, workers=1
+            ctl, k_E=k_E[a:b], k_f=0.02, x_E=0.2, x_d=0.202, f_d=0.0, T=0.01, t_end=3.0, workers=1
         )
         for a, b in ((0, 2), (2, 5), (5, 6))
     ]
@@ -230,7 +241,7 @@ def test_a_batch_equals_its_parts_whatever_the_chunking():
 
 
 # ----------------------------------------------------------------------------- bad input
-BASE = {"k_E": 1e5, "k_f": 0.02, "x_E": 0.2, "x_d": 0.202, "f_d": 0.0, "t_end": 1.0}
+BASE = {"k_E": 1e5, "k_f": 0.02, "x_E": 0.2, "x_d": 0.202, "f_d": 0.0, "T": 0.01, "t_end": 1.0}
 
 
 @pytest.mark.parametrize(
@@ -293,7 +304,7 @@ def test_indexing_and_too_large_batches():
 )
 def test_stable_flags_from_the_batched_maps_equal_each_runs_verdict(how):
     # the batch's stable flags come from all runs' contact maps at once (Loop.pole_matrices);
-    # each run's own verdict (its Loop's loop_verdict, built one by one) is the reference
+    # each run's own verdict (its Loop's verdict(), built one by one) is the reference
     rng = np.random.default_rng(7)
     n = 40
     k_E = 10 ** rng.uniform(3, 7, n)
@@ -302,7 +313,7 @@ def test_stable_flags_from_the_batched_maps_equal_each_runs_verdict(how):
         paper.controller(1), k_E=k_E, k_f=k_f, x_E=0.2, x_d=0.202, f_d=0.0, t_end=0.5, **how
     )
     fast = batch.stable
-    reference = np.array([forcepos.loop_verdict(loop).stable for loop in batch.loops])
+    reference = np.array([loop.verdict().stable for loop in batch.loops])
     assert 5 < reference.sum() < n - 5  # both kinds present
     np.testing.assert_array_equal(fast, reference)
     assert "verdicts" not in batch.__dict__  # no per-run verdict was needed

@@ -1,4 +1,4 @@
-"""Tests of forcepos.analysis.batch: the batched exact bounds equal the single-design ones.
+"""Tests of forcepos.designs: the batched exact bounds equal the single-design ones.
 
 The oracle is the single-design path, ``force_gain_bound(design_position_controller(plant, p),
 k_E, T=..., delay=...)``, itself tested against the report's tables and against hand-written
@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 
 import forcepos
-from forcepos import Plant, design_position_controller, force_gain_bound, paper
-from forcepos.analysis import UNSTABLE_AT_ZERO, analog_gain_bound, force_gain_bounds
+from forcepos import Plant, design_position_controller
+from forcepos.designs import UNSTABLE_AT_ZERO, analog_gain_bound, force_gain_bounds
+from forcepos.shortcuts import force_gain_bound
+from forcepos.study import paper
 
 PLANT = Plant()
 

@@ -11,6 +11,7 @@ Screenshots and the latency numbers go to ``artifacts/browser/`` (ignored by git
 when Chromium is missing (``/usr/bin/chromium``, or ``FORCEPOS_CHROMIUM``).
 """
 
+import contextlib
 import json
 import shutil
 import subprocess
@@ -155,6 +156,35 @@ def report(tmp_path_factory):
     return out
 
 
+@contextlib.contextmanager
+def _offline_page(context, path: Path):
+    """A new page loading ``path`` with every request beyond file:// refused; on leaving, the
+    page must have asked for nothing else, failed no request and logged no console error."""
+    page = context.new_page()
+    errors, refused, failed = [], [], []
+    page.on("console", lambda m, e=errors: e.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda exc, e=errors: e.append(f"pageerror: {exc}"))
+    page.on("requestfailed", lambda r, f=failed: f.append(f"{r.url[:120]}: {r.failure}"))
+
+    def route(r, refused=refused):
+        if r.request.url.startswith("file://"):
+            r.continue_()
+        else:
+            refused.append(r.request.url[:200])
+            r.abort()
+
+    page.route("**/*", route)
+    try:
+        page.goto(path.as_uri(), wait_until="load")
+        page.wait_for_load_state("networkidle")
+        yield page
+    finally:
+        page.close()
+    assert not refused, f"{path.name} asked for non-file resources: {refused}"
+    assert not failed, f"{path.name}: failed requests: {failed}"
+    assert not errors, f"{path.name}: console errors: {errors}"
+
+
 def test_report_pages_load_offline(context, report):
     pages = [
         report / "index.html",
@@ -163,45 +193,65 @@ def test_report_pages_load_offline(context, report):
     assert len(pages) == 1 + len(REPORT_NOTEBOOKS)
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     for path in pages:
-        page = context.new_page()
-        errors, refused, failed = [], [], []
-        page.on("console", lambda m, e=errors: e.append(m.text) if m.type == "error" else None)
-        page.on("pageerror", lambda exc, e=errors: e.append(f"pageerror: {exc}"))
-        page.on("requestfailed", lambda r, f=failed: f.append(f"{r.url[:120]}: {r.failure}"))
-
-        def route(r, refused=refused):
-            if r.request.url.startswith("file://"):
-                r.continue_()
-            else:
-                refused.append(r.request.url[:200])
-                r.abort()
-
-        page.route("**/*", route)
-        try:
-            page.goto(path.as_uri(), wait_until="load")
-            page.wait_for_load_state("networkidle")
-            images = page.evaluate(
-                """async () => Promise.all(Array.from(document.images).map(async (img) => {
-                    try { await img.decode(); } catch (e) {}
-                    return {src: img.src.slice(0, 40), complete: img.complete,
-                            width: img.naturalWidth, height: img.naturalHeight};
-                }))"""
-            )
+        with _offline_page(context, path) as page:
+            images = _decoded_images(page)
             page.screenshot(path=str(ARTIFACTS / f"report-{path.stem}.png"), full_page=True)
             if path.name == "index.html":
-                links = page.eval_on_selector_all("a[href]", "as => as.map(a => a.href)")
+                links = _links(page, "tr.fp-notebook a[href]")
                 assert len(links) == len(REPORT_NOTEBOOKS)
                 for link in links:
                     assert Path(link.removeprefix("file://")).is_file(), link
+                # the API reference, linked above the table (test_report_api_pages_load_offline)
+                assert _links(page, "a.fp-api") == [(report / "api" / "index.html").as_uri()]
             else:
                 assert images, f"{path.name}: no images"
                 source = next(nb for nb in REPORT_NOTEBOOKS if path.stem.endswith(nb.stem))
                 if "Explorer(" in source.read_text():  # a live explorer: its static snapshot
                     assert page.locator(".fp-widget-note").count() >= 1
-        finally:
-            page.close()
-        assert not refused, f"{path.name} asked for non-file resources: {refused}"
-        assert not failed, f"{path.name}: failed requests: {failed}"
-        assert not errors, f"{path.name}: console errors: {errors}"
         bad = [i for i in images if not (i["complete"] and i["width"] > 0 and i["height"] > 0)]
         assert not bad, f"{path.name}: images that did not decode: {bad}"
+
+
+def _decoded_images(page) -> list[dict]:
+    """Each image of the page after decoding it: its src, whether complete, its size."""
+    return page.evaluate(
+        """async () => Promise.all(Array.from(document.images).map(async (img) => {
+            try { await img.decode(); } catch (e) {}
+            return {src: img.src.slice(0, 40), complete: img.complete,
+                    width: img.naturalWidth, height: img.naturalHeight};
+        }))"""
+    )
+
+
+def _links(page, selector: str) -> list[str]:
+    return page.eval_on_selector_all(selector, "as => as.map(a => a.href)")
+
+
+def test_report_api_pages_load_offline(context, report):
+    """Every page of the API reference (``out/api/``): no request beyond file://, no console
+    error, every image decoded, and every link between the pages leads to a file."""
+    api = report / "api"
+    pages = [api / "index.html", *sorted(p for p in api.rglob("*.html") if p.name != "index.html")]
+    modules = _links_of_index(context, api / "index.html")
+    assert len(modules) == len(pages) - 1 and any(
+        m.endswith("/forcepos/loop.html") for m in modules
+    )
+    for path in pages:
+        with _offline_page(context, path) as page:
+            images = _decoded_images(page)
+            local = [u for u in _links(page, "a[href]") if u.startswith("file://")]
+            if path.name != "index.html" or path.parent != api:
+                assert (api / "index.html").as_uri() in local, f"{path}: no link to the API index"
+            for link in local:
+                assert Path(link.removeprefix("file://").split("#")[0]).is_file(), (path, link)
+            if path.name == "loop.html":
+                assert page.locator("#Loop\\.gain_bound").count() == 1
+                page.screenshot(path=str(ARTIFACTS / "report-api-loop.png"))
+        bad = [i for i in images if not (i["complete"] and i["width"] > 0 and i["height"] > 0)]
+        assert not bad, f"{path}: images that did not decode: {bad}"
+
+
+def _links_of_index(context, index: Path) -> list[str]:
+    with _offline_page(context, index) as page:
+        page.screenshot(path=str(ARTIFACTS / "report-api-index.png"), full_page=True)
+        return _links(page, "a.fp-module")

@@ -12,7 +12,7 @@ from reference import spec_A
 from scipy.linalg import expm
 
 import forcepos
-from forcepos import paper
+from forcepos.study import paper
 
 T = paper.T  # 10 ms, section 5
 

@@ -3,10 +3,15 @@
 import control
 import numpy as np
 import pytest
+from reference import A_cl, A_z, B_z
 from scipy.optimize import linear_sum_assignment
 
-from forcepos import Plant, PositionController, design_position_controller, paper
-from forcepos.design import closed_loop_polynomial
+from forcepos import Plant, design_position_controller
+from forcepos.controller import PositionController
+from forcepos.design import free_motion_matrix
+from forcepos.loop import Loop
+from forcepos.reduction import closed_loop_polynomial
+from forcepos.study import paper
 
 
 @pytest.mark.parametrize(
@@ -31,7 +36,7 @@ def test_gains_agree_with_python_control_place(pole_set):
     p = Plant()
     poles = paper.POLE_SETS[pole_set]
     ctl = design_position_controller(p, poles)
-    K = control.place(p.A_z(0.0), p.B_z, poles)
+    K = control.place(A_z(p, 0.0), B_z(p), poles)
     np.testing.assert_allclose(ctl.gains, K.ravel(), rtol=1e-9)
 
 
@@ -60,14 +65,14 @@ def test_controller_holds_plant_poles_gains(pole_set):
 def test_repeated_poles_are_placed(poles):
     p = Plant()
     with pytest.raises(ValueError):  # the library this replaces, for the record
-        control.place(p.A_z(0.0), p.B_z, poles)
+        control.place(A_z(p, 0.0), B_z(p), poles)
     ctl = design_position_controller(p, poles)
     # The characteristic polynomial is what a repeated pole pins down well.
     np.testing.assert_allclose(
         closed_loop_polynomial(p, ctl.gains, 0.0), np.poly(poles).real, rtol=1e-10
     )
-    np.testing.assert_allclose(np.poly(ctl.A_cl(0.0)).real, np.poly(poles).real, rtol=1e-6)
-    eig = np.linalg.eigvals(ctl.A_cl(0.0))
+    np.testing.assert_allclose(np.poly(A_cl(ctl, 0.0)).real, np.poly(poles).real, rtol=1e-6)
+    eig = np.linalg.eigvals(A_cl(ctl, 0.0))
     rows, cols = linear_sum_assignment(np.abs(np.asarray(poles)[:, None] - eig[None, :]))
     # A pole of multiplicity m is determined to about eps**(1/m): 2e-2 relative covers m = 5.
     np.testing.assert_allclose(eig[cols], np.asarray(poles, complex)[rows], rtol=2e-2)
@@ -79,7 +84,7 @@ def test_complex_poles_in_any_order_and_with_rounding_noise():
     assert ctl.poles.dtype == complex
     assert -15 in ctl.poles.real
     np.testing.assert_allclose(
-        np.sort_complex(np.linalg.eigvals(ctl.A_cl())), np.sort_complex(ctl.poles), rtol=1e-9
+        np.sort_complex(np.linalg.eigvals(A_cl(ctl))), np.sort_complex(ctl.poles), rtol=1e-9
     )
 
 
@@ -88,7 +93,7 @@ def test_from_gains_wraps_printed_gains():
     # by 0.04 and k4 by 0.045 moves -18 to -16.97 and -20 to -20.46 (eigenvalues of the matrix).
     ctl = PositionController.from_gains(Plant(), [-356.1, 765, 1827.1, -1002.5, 3024])
     np.testing.assert_allclose(
-        np.sort(ctl.poles.real), np.sort(np.linalg.eigvals(ctl.A_cl()).real), rtol=1e-9
+        np.sort(ctl.poles.real), np.sort(np.linalg.eigvals(A_cl(ctl)).real), rtol=1e-9
     )
     np.testing.assert_allclose(
         np.sort(ctl.poles.real), [-20.4578, -16.9699, -14.6789, -8.8836, -5.0098], atol=1e-4
@@ -119,7 +124,7 @@ def test_bad_poles_are_refused(poles, match):
 
 
 def test_bad_plant_argument_and_uncontrollable_plant():
-    with pytest.raises(ValueError, match="plant must be a forcepos.Plant; got dict"):
+    with pytest.raises(ValueError, match=r"plant must be a forcepos.Plant \(.*\); got dict"):
         design_position_controller({"m_r": 20}, [-1, -2, -3, -4, -5])
     with pytest.raises(ValueError, match="k_s must be > 0 to design"):
         design_position_controller(Plant(k_s=0.0), [-1, -2, -3, -4, -5])
@@ -139,7 +144,7 @@ def test_repeated_poles_are_verified_through_their_mean():
     # Five poles at -1: individually only good to about 1 % (an m-fold pole moves like the m-th
     # root of a perturbation), but their mean, the trace of A_cl / 5, is exact to rounding.
     ctl = design_position_controller(Plant(), [-1.0] * 5)
-    eig = np.linalg.eigvals(ctl.A_cl())
+    eig = np.linalg.eigvals(A_cl(ctl))
     assert 1e-4 < ctl.placement_error < 0.05
     assert np.mean(eig) == pytest.approx(-1.0, abs=1e-10)
 
@@ -151,15 +156,19 @@ def test_every_entry_point_refuses_a_non_plant_alike():
         lambda: PositionController.from_gains("plant", gains),
         lambda: closed_loop_polynomial("plant", gains),
     ):
-        with pytest.raises(ValueError, match="^plant must be a forcepos.Plant; got str$"):
+        with pytest.raises(
+            ValueError, match=r"^plant must be a forcepos.Plant \(.*\); got str \('plant'\)$"
+        ):
             call()
 
 
 def test_a_cl_is_the_matrix_the_placement_was_verified_on():
     ctl = design_position_controller(Plant(), paper.POLE_SETS[1])
-    eig = np.sort_complex(np.linalg.eigvals(ctl.A_cl()))
+    eig = np.sort_complex(np.linalg.eigvals(free_motion_matrix(ctl)))
     deviation = np.abs(eig - np.sort_complex(ctl.poles.astype(complex))) / np.abs(ctl.poles).max()
     assert np.max(deviation) <= 1e-8 and ctl.placement_error <= 1e-8
-    np.testing.assert_array_equal(
-        ctl.A_cl(1e5), Plant().A_z(1e5) - Plant().B_z @ ctl.gains[None, :]
-    )
+    # the report's A_z(k_E) - B_z k^T (eqs. 10, 11), written out: the loop's matrix with the
+    # sign of its integral state flipped (q = -z5), free and in contact
+    np.testing.assert_array_equal(free_motion_matrix(ctl), A_cl(ctl, 0.0))
+    S = np.diag([1.0, 1.0, 1.0, 1.0, -1.0])
+    np.testing.assert_array_equal(S @ Loop(ctl, k_E=1e5).closed_loop_matrix() @ S, A_cl(ctl, 1e5))

@@ -13,8 +13,10 @@ from reference import spec_sample_matrix
 from scipy.optimize import linear_sum_assignment
 
 import forcepos
-from forcepos import ControllerPeriodWarning, Plant, design_position_controller, paper
+from forcepos import Plant, design_position_controller
+from forcepos.controller import ControllerPeriodWarning
 from forcepos.design import PLACEMENT_RTOL
+from forcepos.study import paper
 
 POLES = {
     "set1": [-5, -9, -14, -18, -20],  # report, section 5

@@ -10,7 +10,8 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import forcepos  # noqa: E402
-from forcepos import paper, tradeoff  # noqa: E402
+from forcepos import search  # noqa: E402
+from forcepos.study import paper  # noqa: E402
 from forcepos.widgets import DigitalExplorer  # noqa: E402
 from forcepos.widgets.digital import (  # noqa: E402
     COMPLEX_SPREADS,
@@ -38,14 +39,14 @@ def ex():
 def core_choice(k_E, T, delay, spec, domain="continuous", damping=None):
     """The design the explorer should choose, from tradeoff_map directly."""
     maps = [
-        tradeoff.tradeoff_map(
+        search.tradeoff_map(
             PLANT, k_E, bandwidths=MAP_BANDWIDTHS, spreads=MAP_SPREADS, T=T, delay=delay,
             domain=domain,
         )
     ]  # fmt: skip
     if damping is not None:
         maps.append(
-            tradeoff.tradeoff_map(
+            search.tradeoff_map(
                 PLANT, k_E, bandwidths=MAP_BANDWIDTHS, spreads=COMPLEX_SPREADS, damping=damping,
                 T=T, delay=delay, domain=domain,
             )
@@ -61,18 +62,18 @@ def check_against_core(ex, k_E, k_f, T, delay, spec, domain="continuous", dampin
     assert st.error is None
     np.testing.assert_array_equal(np.asarray(st.poles), poles)
     assert ex.chosen_bound() == g
-    ctl = tradeoff.design(PLANT, poles, domain=domain, T=T)
+    ctl = search.design(PLANT, poles, domain=domain, T=T)
     kw = {} if T is None else {"delay": delay}
     bound = forcepos.force_gain_bound(ctl, k_E, T=T, **kw)
     shown = span(ex, "fp-g-max-sampled" if T is not None else "fp-g-max")
     assert shown == f"{bound.g_max:.6g}"
     verdict = forcepos.stability(ctl, k_E, k_f, T=T, **kw)
     assert span(ex, "fp-verdict") == verdict.message
-    perf = tradeoff.step_performance(ctl, T=T, **kw)
+    perf = search.step_performance(ctl, T=T, **kw)
     assert span(ex, "fp-step") == perf.describe()
     assert perf.settling_time <= spec
     # the step panel shows the chosen design's response
-    t, y = tradeoff.step_response(ctl, T=T, **kw)
+    t, y = search.step_response(ctl, T=T, **kw)
     line = ex.artists["steps"][0]
     np.testing.assert_array_equal(line.get_ydata(), y)
     # the contact run is simulate's
@@ -119,7 +120,7 @@ def test_the_map_panel_is_the_map(ex):
     front = st.tmap.pareto()
     np.testing.assert_array_equal(ex.artists["map"].front.get_xdata(), st.tmap.settling_time[front])
     set1 = ex.artists["map"].marks[0]
-    perf = tradeoff.step_performance(paper.controller(1), T=st.T, delay=st.delay)
+    perf = search.step_performance(paper.controller(1), T=st.T, delay=st.delay)
     assert set1.get_xdata()[0] == perf.settling_time
     assert set1.get_ydata()[0] == paper.bound(1, st.k_E, st.T).g_max
 

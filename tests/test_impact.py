@@ -14,8 +14,8 @@ from reference import spec_A
 from scipy.integrate import solve_ivp
 
 import forcepos
-from forcepos import paper
 from forcepos.analysis import impact
+from forcepos.study import paper
 
 PLANT = paper.PLANT
 

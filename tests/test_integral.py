@@ -13,10 +13,10 @@ from reference import is_stable as stable
 from reference import plant_rows_by_hand
 
 import forcepos
-from forcepos import Loop, paper
-from forcepos.analysis import integral_gain_bound, integral_region, loop_integral_region
 from forcepos.analysis.integral import gain_plane_matrices, gain_plane_polynomials
-from forcepos.analysis.loops import analysis_loop
+from forcepos.loop import Loop
+from forcepos.shortcuts import integral_gain_bound, integral_region
+from forcepos.study import paper
 
 T = paper.T
 
@@ -75,14 +75,14 @@ def test_the_sampled_integral_is_the_forward_rectangle_sum():
 @pytest.mark.parametrize("options", [{}, {"sensor": "wrist"}, {"actuator_lag": 5e-3}])
 def test_the_loop_is_affine_in_k_f_k_E_and_k_i_k_E(ctl, options):
     k_E = 1e4
-    base = analysis_loop(ctl, k_E, **options)
+    base = Loop(ctl, k_E=k_E, **options)
     P0, N_g, N_h = gain_plane_polynomials(base)
     for k_f, k_i in ((0.004, 0.01), (0.02, 0.3)):
         poly = Loop(ctl, k_E=k_E, k_f=k_f, k_i=k_i, **options).polynomials()
         char = np.polyadd(poly.P, k_f * k_E * poly.N)
         want = np.polyadd(np.polyadd(P0, k_f * k_E * N_g), k_i * k_E * N_h)
         np.testing.assert_allclose(char, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
-    M0, M_g, M_h = gain_plane_matrices(analysis_loop(ctl, k_E, T=T, **options))
+    M0, M_g, M_h = gain_plane_matrices(Loop(ctl, k_E=k_E, T=T, **options))
     for k_f, k_i in ((0.004, 0.01), (0.02, 0.3)):
         M = Loop(ctl, k_E=k_E, k_f=k_f, k_i=k_i, T=T, **options).sample_matrix()
         want = M0 + k_f * k_E * M_g + k_i * k_E * M_h
@@ -121,9 +121,9 @@ def test_the_region_edge_is_the_stability_boundary(ctl, k_E, sampled):
 
 @pytest.mark.parametrize("sampled", [False, True], ids=["continuous", "sampled"])
 def test_the_curve_and_the_per_k_f_bounds_give_the_same_region(ctl, sampled):
-    loop = analysis_loop(ctl, 1e5, T=T if sampled else None)
-    curve = loop_integral_region(loop)
-    bounds = loop_integral_region(loop, method="bounds", points=24)
+    loop = Loop(ctl, k_E=1e5, T=T if sampled else None)
+    curve = loop.integral_region()
+    bounds = loop.integral_region(method="bounds", points=24)
     assert "D-decomposition" in curve.method and "at each k_f" in bounds.method
     assert bounds.k_i_top == pytest.approx(curve.k_i_top, rel=1e-7)
     assert bounds.k_f_top == pytest.approx(curve.k_f_top, rel=1e-3)  # a flat maximum
@@ -173,7 +173,7 @@ def test_bad_region_arguments_are_refused():
     with pytest.raises(ValueError, match="with integrator = 'analog' the gains enter"):
         integral_region(ctl, 1e5, T=T, integrator="analog")
     with pytest.raises(ValueError, match="method must be one of 'curve', 'bounds'"):
-        loop_integral_region(analysis_loop(ctl, 1e5), method="scan")
+        Loop(ctl, k_E=1e5).integral_region(method="scan")
     # an empty region is a result: the sampled loop of pole set #2 at T = 50 ms is unstable
     # at k_f = 0 already
     empty = integral_region(paper.controller(2), 1e5, T=0.05)

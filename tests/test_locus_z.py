@@ -12,8 +12,8 @@ import pytest
 from reference import spec_sample_matrix
 
 import forcepos
-from forcepos import paper
 from forcepos.analysis.locus import refine_branches, transmission_zeros
+from forcepos.study import paper
 
 
 def same_roots(a, b, tol):

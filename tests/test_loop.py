@@ -7,11 +7,13 @@ own sample map against the analysed one.
 
 import numpy as np
 import pytest
+from reference import A_cl
 from scipy.linalg import expm
 
 import forcepos
-from forcepos import Loop, paper, parts
-from forcepos.analysis import loop_gain_bound, loop_poles, loop_root_locus, loop_verdict
+from forcepos import parts
+from forcepos.loop import Loop
+from forcepos.study import paper
 
 T = paper.T
 
@@ -101,7 +103,7 @@ def test_the_report_form_of_the_closed_loop_matrix_is_the_loops(ctl):
     S = np.diag([1.0, 1.0, 1.0, 1.0, -1.0])
     for k_E in (0.0, 1e5):
         np.testing.assert_array_equal(
-            ctl.A_cl(k_E), S @ Loop(ctl, k_E=k_E).closed_loop_matrix() @ S
+            A_cl(ctl, k_E), S @ Loop(ctl, k_E=k_E).closed_loop_matrix() @ S
         )
 
 
@@ -126,7 +128,7 @@ def test_the_polynomials_are_the_matrices_eigenvalues(ctl):
         eig = np.sort_complex(np.linalg.eigvals(loop.closed_loop_matrix()))
         assert len(roots) == len(loop.state_names())
         np.testing.assert_allclose(roots, eig, rtol=1e-8, atol=1e-9)
-        np.testing.assert_allclose(np.sort_complex(loop_poles(loop)), eig, rtol=1e-8, atol=1e-9)
+        np.testing.assert_allclose(np.sort_complex(loop.poles()), eig, rtol=1e-8, atol=1e-9)
 
 
 def test_go_from_the_polynomials_is_the_state_space_transfer_function(ctl):
@@ -159,11 +161,11 @@ def test_a_part_that_changes_nothing_changes_nothing(ctl):
     )
     assert same.state_names() == base.state_names()
     for b, s in ((base, same), (replace_T(base, None), replace_T(same, None))):
-        np.testing.assert_array_equal(loop_poles(b), loop_poles(s))
-        assert loop_gain_bound(b) == loop_gain_bound(s)
-    assert loop_verdict(base).message == loop_verdict(same).message
-    run_b = forcepos.simulate_loop(base, t_end=sc.t_end)
-    run_s = forcepos.simulate_loop(same, t_end=sc.t_end)
+        np.testing.assert_array_equal(b.poles(), s.poles())
+        assert b.gain_bound() == s.gain_bound()
+    assert base.verdict().message == same.verdict().message
+    run_b = base.simulate(t_end=sc.t_end)
+    run_s = same.simulate(t_end=sc.t_end)
     np.testing.assert_array_equal(run_b.x, run_s.x)
     np.testing.assert_array_equal(run_b.u, run_s.u)
     np.testing.assert_array_equal(run_b.contact_times, run_s.contact_times)
@@ -206,7 +208,7 @@ def test_an_actuator_lag_changes_the_loop_and_the_simulated_map_is_the_analysed_
     cols = []
 
     def one_sample(z):
-        run = forcepos.simulate_loop(loop, t_end=T, x0=z[:4], initial={"u_a": z[4], "q": z[5]})
+        run = loop.simulate(t_end=T, x0=z[:4], initial={"u_a": z[4], "q": z[5]})
         assert len(run.contact_times) == 0 and run.state_names[:6] == names
         return run.states[-1, :6]
 
@@ -218,9 +220,9 @@ def test_an_actuator_lag_changes_the_loop_and_the_simulated_map_is_the_analysed_
 
 
 def test_an_actuator_lag_lowers_the_bound_and_vanishes_as_it_gets_fast(ctl):
-    base = loop_gain_bound(Loop(ctl, k_E=1e5)).g_max  # 2041.34, the table's
-    slow = loop_gain_bound(Loop(ctl, k_E=1e5).with_part(lag(5e-3), on="u")).g_max
-    fast = loop_gain_bound(Loop(ctl, k_E=1e5).with_part(lag(1e-7), on="u")).g_max
+    base = Loop(ctl, k_E=1e5).gain_bound().g_max  # 2041.34, the table's
+    slow = Loop(ctl, k_E=1e5).with_part(lag(5e-3), on="u").gain_bound().g_max
+    fast = Loop(ctl, k_E=1e5).with_part(lag(1e-7), on="u").gain_bound().g_max
     assert base == pytest.approx(2041.338, rel=1e-6)
     assert slow < base
     assert fast == pytest.approx(base, rel=1e-4)
@@ -229,13 +231,13 @@ def test_an_actuator_lag_lowers_the_bound_and_vanishes_as_it_gets_fast(ctl):
     for g, stable in ((slow * (1 - 1e-9), True), (slow * (1 + 1e-9), False)):
         A = lagged_loop(ctl, 1e5, g / 1e5, 5e-3)
         assert (np.max(np.linalg.eigvals(A).real) < 0) == stable
-        assert loop_verdict(loop.with_gain(g / 1e5)).stable == stable
+        assert loop.with_gain(g / 1e5).verdict().stable == stable
 
 
 @pytest.mark.parametrize("delay", [0, 1, 2])
 def test_the_exact_sampled_bound_of_new_parts_is_the_spectral_radius_crossing(ctl, delay):
     loop = Loop(ctl, k_E=1e5, T=T, delay=delay).with_part(lag(2e-3), on="u")
-    b = loop_gain_bound(loop)
+    b = loop.gain_bound()
     assert b.method.startswith("exact") and 0 < b.g_max < 2041.34
     # to the resolution test_analysis asks of the report's loop (the polynomial route's accuracy)
     for g, stable in ((b.g_max * (1 - 1e-7), True), (b.g_max * (1 + 1e-7), False)):
@@ -259,9 +261,7 @@ def test_a_one_sample_delay_holds_the_command_computed_a_sample_earlier(ctl):
     M[5, :4], M[5, 4] = -ctl.gains[:-1], ctl.gains[-1]
     np.testing.assert_allclose(loop.sample_matrix(), M, rtol=1e-13, atol=1e-13)
     # the run: the command applied over [t_k, t_k+1) is the one computed at t_k-1
-    run = forcepos.simulate_loop(
-        Loop(ctl, k_E=k_E, k_f=k_f, x_E=0.2, x_d=0.202, T=T, delay=1), t_end=0.5
-    )
+    run = Loop(ctl, k_E=k_E, k_f=k_f, x_E=0.2, x_d=0.202, T=T, delay=1).simulate(t_end=0.5)
     now = run.states[:, run.state_names.index("q")] * ctl.gains[-1] - run.x @ ctl.gains[:-1]
     np.testing.assert_allclose(run.u[1:], now[:-1], rtol=1e-12, atol=1e-9)
     assert run.u[0] == 0.0
@@ -278,7 +278,7 @@ def test_a_nine_root_locus_is_smooth(ctl):
         )
     )
     assert len(loop.state_names()) == 9
-    rl = loop_root_locus(loop)
+    rl = loop.root_locus()
     assert rl.roots.shape[1] == 9
     moved = np.abs(np.diff(rl.roots, axis=0))
     assert np.all(
@@ -306,7 +306,7 @@ def test_bad_parts_are_refused(ctl):
     with pytest.raises(ValueError, match="tau must be > 0 s"):
         parts.first_order_lag(0.0, "u", "u_a")
     with pytest.raises(ValueError, match="initial: 'w' is not a state of the loop"):
-        forcepos.simulate_loop(Loop(ctl, k_E=1e5, T=T), t_end=T, initial={"w": 1.0})
+        Loop(ctl, k_E=1e5, T=T).simulate(t_end=T, initial={"w": 1.0})
 
 
 def test_the_public_functions_take_the_loops_options(ctl):
@@ -314,16 +314,14 @@ def test_the_public_functions_take_the_loops_options(ctl):
     with_lag = Loop(ctl, k_E=1e5, k_f=0.02, T=T, actuator_lag=5e-3)
     by_part = Loop(ctl, k_E=1e5, k_f=0.02, T=T).with_part(lag(5e-3), on="u")
     np.testing.assert_array_equal(with_lag.sample_matrix(), by_part.sample_matrix())
-    assert (
-        forcepos.max_force_gain(ctl, 1e5, T=T, actuator_lag=5e-3) == loop_gain_bound(by_part).g_max
-    )
+    assert forcepos.max_force_gain(ctl, 1e5, T=T, actuator_lag=5e-3) == by_part.gain_bound().g_max
     np.testing.assert_array_equal(
         forcepos.force_loop_poles(ctl, 1e5, 0.02, T=T, delay=1),
-        loop_poles(Loop(ctl, k_E=1e5, k_f=0.02, T=T, delay=1)),
+        Loop(ctl, k_E=1e5, k_f=0.02, T=T, delay=1).poles(),
     )
     assert (
         forcepos.stability(ctl, 1e5, 0.02, k_i=0.01).message
-        == loop_verdict(Loop(ctl, k_E=1e5, k_f=0.02, k_i=0.01)).message
+        == Loop(ctl, k_E=1e5, k_f=0.02, k_i=0.01).verdict().message
     )
     run = forcepos.simulate(ctl, **paper.FIG9, actuator_lag=5e-3)
     assert run.state_names[:5] == ("x_r", "v_r", "x_e", "v_e", "u_a")
@@ -375,20 +373,20 @@ def test_position_origins_follow_the_rule_of_each_loop(ctl):
     x_d = np.array([0.202, 0.1, 0.2, 0.0])
     loops = [Loop(ctl, k_E=1e5, x_E=a, x_d=b, T=T) for a, b in zip(x_E, x_d)]
     np.testing.assert_array_equal(
-        forcepos.loop.position_origins(x_E, x_d), [lp.position_origin() for lp in loops]
+        forcepos.hybrid.position_origins(x_E, x_d), [lp.position_origin() for lp in loops]
     )
-    assert forcepos.loop.position_origins(x_E, x_d).tolist() == [0.2, 0.1, 0.2, 0.0]
+    assert forcepos.hybrid.position_origins(x_E, x_d).tolist() == [0.2, 0.1, 0.2, 0.0]
 
 
 def test_flow_map_is_kept_by_the_exact_matrix_and_returns_copies():
     G = np.zeros((5, 5))
     G[:4, :4] = paper.PLANT.A(1e5)
     G[:4, 4] = paper.PLANT.B[:, 0]
-    E = forcepos.loop.flow_map(G, 0.01)
+    E = forcepos.linalg.flow_map(G, 0.01)
     np.testing.assert_allclose(E, expm(G * 0.01), rtol=1e-12, atol=1e-15)
     first = E.copy()
     E[0, 0] = 123.0  # the caller's copy: the kept one is untouched
-    again = forcepos.loop.flow_map(G.copy(), 0.01)
+    again = forcepos.linalg.flow_map(G.copy(), 0.01)
     np.testing.assert_array_equal(again, first)
     G[0, 1] = np.nextafter(G[0, 1], 2.0)  # one ulp: another matrix, another map
-    assert not np.array_equal(forcepos.loop.flow_map(G, 0.01), again)
+    assert not np.array_equal(forcepos.linalg.flow_map(G, 0.01), again)

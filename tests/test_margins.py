@@ -14,15 +14,9 @@ import pytest
 from reference import spec_sample_matrix
 
 import forcepos
-from forcepos import paper
-from forcepos.analysis import margins
-from forcepos.analysis.margins import (
-    force_loop_frequency_response,
-    force_loop_margins,
-    open_loop,
-    rank_one_factors,
-    sampling_phase_lag,
-)
+from forcepos.analysis.margins import open_loop, rank_one_factors, sampling_phase_lag
+from forcepos.shortcuts import force_loop_frequency_response, force_loop_margins
+from forcepos.study import paper
 
 PLANT = paper.PLANT
 CASES = [(1, 1e5, 0.02), (2, 1e5, 0.02), (1, 1e5, 0.002), (1, 1e4, 0.02), (2, 1e3, 0.05)]
@@ -171,4 +165,4 @@ def test_rank_one_factors_and_their_refusals():
 def test_the_analog_integrator_has_no_open_loop_in_this_form():
     loop = forcepos.Loop(paper.controller(1), k_E=1e5, k_f=0.02, T=0.01, integrator="analog")
     with pytest.raises(ValueError, match="integrator='forward'"):
-        margins.loop_margins(loop)
+        loop.margins()

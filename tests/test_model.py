@@ -1,12 +1,17 @@
-"""Tests of forcepos.model: the plant's parameters, state-space matrices and polynomials."""
+"""Tests of forcepos.plant: the plant's parameters, state-space matrices and polynomials."""
 
 import math
 
 import numpy as np
 import pytest
+from reference import A_z as report_A_z
+from reference import B_z, C_z, D_z, spec_A
 from scipy.integrate import solve_ivp
 
-from forcepos import Plant
+from forcepos import Plant, design_position_controller
+from forcepos.linalg import zoh
+from forcepos.loop import Loop
+from forcepos.study import paper
 
 
 def test_defaults_are_the_reports_values():
@@ -40,14 +45,19 @@ def test_state_matrix_matches_eq_1():
 
 
 def test_augmented_matrices_eq_7_and_11():
+    # the tests' oracle of the report's integral-augmented system (z5 = integral of x_e), built
+    # from SPEC's A (the library has no z5 form): the plant's A, B, D with the z5 row
     p = Plant()
-    Az = p.A_z(1e4)
+    np.testing.assert_array_equal(spec_A(p, 1e4), p.A(1e4))
+    Az = report_A_z(p, 1e4)
     np.testing.assert_array_equal(Az[:4, :4], p.A(1e4))
     np.testing.assert_array_equal(Az[4], [0, 0, 1, 0, 0])
     np.testing.assert_array_equal(Az[:, 4], 0)
-    np.testing.assert_array_equal(p.B_z.ravel(), [0, 1 / 20, 0, 0, 0])
-    np.testing.assert_array_equal(p.C_z.ravel(), [0, 0, 1, 0, 0])
-    np.testing.assert_array_equal(p.D_z.ravel(), [0, 0, 0, 1 / 2, 0])
+    np.testing.assert_array_equal(B_z(p).ravel(), [0, 1 / 20, 0, 0, 0])
+    np.testing.assert_array_equal(C_z().ravel(), [0, 0, 1, 0, 0])
+    np.testing.assert_array_equal(D_z(p).ravel(), [0, 0, 0, 1 / 2, 0])
+    np.testing.assert_array_equal(B_z(p)[:4], p.B)
+    np.testing.assert_array_equal(D_z(p)[:4], p.D)
 
 
 @pytest.mark.parametrize("k_E", [0.0, 1e3, 1e4, 1e5])
@@ -81,7 +91,8 @@ def test_free_plant_has_a_rigid_body_mode_and_contact_removes_it():
 def test_zoh_matches_an_independent_integration():
     p = Plant()
     k_E, T, u, w = 1e5, 0.01, 3.0, 1e5 * 0.2
-    Phi, Gamma, Gamma_D = p.zoh(k_E, T)
+    Phi, Gammas = zoh(p.A(k_E), np.hstack([p.B, p.D]), T)
+    Gamma, Gamma_D = Gammas[:, :1], Gammas[:, 1:]
     x0 = np.array([0.1, -0.2, 0.2, 0.5])
     A, B, D = p.A(k_E), p.B[:, 0], p.D[:, 0]
     ref = solve_ivp(
@@ -119,8 +130,11 @@ def test_bad_barrier_stiffness_is_refused(k_E):
 
 
 def test_bad_sampling_period_is_refused():
+    ctl = design_position_controller(Plant(), paper.POLE_SETS[1])
     with pytest.raises(ValueError, match="T must be > 0 s"):
-        Plant().zoh(1e5, 0.0)
+        Loop(ctl, k_E=1e5, T=0.0)
+    with pytest.raises(ValueError, match="T must be > 0 s"):
+        Loop(ctl, k_E=1e5).sampled(0.0)
 
 
 def test_modes_free_and_in_contact():

@@ -7,9 +7,12 @@ eigenvalues of the model matrices, and the full-state runs.
 
 import numpy as np
 import pytest
+from reference import plant_zoh
 
 import forcepos
-from forcepos import Loop, design_observer, paper
+from forcepos import design_observer
+from forcepos.loop import Loop
+from forcepos.study import paper
 
 T = paper.T
 POLES = (-50.0, -60.0, -70.0, -80.0)
@@ -102,7 +105,7 @@ def test_with_a_matched_observer_the_loop_s_poles_are_the_controller_s_and_the_o
     obs = design_observer(paper.PLANT, POLES, k_E=K_E)
     for k_f in (0.002, 0.02):
         loop = Loop(ctl, k_E=K_E, k_f=k_f, observer=obs)
-        got = np.sort_complex(forcepos.loop_poles(loop))
+        got = np.sort_complex(loop.poles())
         by_hand = np.sort_complex(np.linalg.eigvals(nine_state(ctl, K_E, k_f, obs)))
         want = union(forcepos.force_loop_poles(ctl, K_E, k_f), POLES)
         scale = np.abs(want).max()
@@ -111,7 +114,7 @@ def test_with_a_matched_observer_the_loop_s_poles_are_the_controller_s_and_the_o
         # sampled, exact observer: the sampled loop's poles and exp(p T); with a delay too
         for delay in (0, 1):
             sampled = Loop(ctl, k_E=K_E, k_f=k_f, observer=obs, T=T, delay=delay)
-            z = forcepos.loop_poles(sampled)
+            z = sampled.poles()
             plain = forcepos.force_loop_poles(ctl, K_E, k_f, T=T, delay=delay)
             np.testing.assert_allclose(
                 np.sort_complex(z), union(plain, np.exp(np.array(POLES) * T)), atol=1e-9
@@ -120,7 +123,7 @@ def test_with_a_matched_observer_the_loop_s_poles_are_the_controller_s_and_the_o
         analog = Loop(ctl, k_E=K_E, k_f=k_f, observer=obs, T=T, integrator="analog")
         plain = forcepos.force_loop_poles(ctl, K_E, k_f, T=T, integrator="analog")
         np.testing.assert_allclose(
-            np.sort_complex(forcepos.loop_poles(analog)),
+            np.sort_complex(analog.poles()),
             union(plain, np.exp(np.array(POLES) * T)),
             atol=1e-9,
         )
@@ -138,7 +141,7 @@ def test_with_a_mismatched_barrier_stiffness_they_are_not(ctl):
     # amount notebook 06 reports), and the loop is no longer the controller's
     obs = design_observer(paper.PLANT, POLES, k_E=K_E / 2)
     loop = Loop(ctl, k_E=K_E, k_f=0.02, observer=obs)
-    got = forcepos.loop_poles(loop)
+    got = loop.poles()
     np.testing.assert_allclose(
         np.sort_complex(got),
         np.sort_complex(np.linalg.eigvals(nine_state(ctl, K_E, 0.02, obs))),
@@ -233,7 +236,7 @@ def _observer_cases():
                 -a * np.array([1.0, 1.0, 2.0, 2.0]),
             ):
                 yield paper.PLANT.A(k_E).T, C.T, p
-                yield paper.PLANT.zoh(k_E, T)[0].T, C.T, np.exp(p * T)
+                yield plant_zoh(paper.PLANT, k_E, T)[0].T, C.T, np.exp(p * T)
 
 
 def test_place_yt_computes_scipy_s_tits_yang_sweep():

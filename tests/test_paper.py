@@ -1,12 +1,12 @@
-"""Tests of forcepos.paper: the report's numbers, their printed precision, and the scenarios."""
+"""Tests of forcepos.study.paper: the report's numbers, their printed precision, and the scenarios."""
 
 import dataclasses
 
 import pytest
 
 import forcepos
-from forcepos import paper
-from forcepos.paper import Printed
+from forcepos.study import paper
+from forcepos.study.paper import Printed
 
 
 @pytest.mark.parametrize(
@@ -129,8 +129,8 @@ def test_scenario_bounds_are_computed_once_and_shared(monkeypatch):
     assert paper.scenario_stability() == first and len(calls) == 12
     with pytest.raises(dataclasses.FrozenInstanceError):
         first[0].g_max = 0.0
-    b = paper.bound(1, 1e5, 0.01, "continuous")
-    assert isinstance(b.intervals, tuple) and b is paper.bound(1, 1e5, 0.01, "continuous")
+    b = paper.bound(1, 1e5, 0.01, "analog")
+    assert isinstance(b.intervals, tuple) and b is paper.bound(1, 1e5, 0.01, "analog")
     with pytest.raises(dataclasses.FrozenInstanceError):
         b.g_max = 0.0
     # the controller is designed once per pole set; its arrays are read-only

@@ -12,7 +12,8 @@ import pytest  # noqa: E402
 from matplotlib.colors import to_hex  # noqa: E402
 
 import forcepos  # noqa: E402
-from forcepos import paper, plots  # noqa: E402
+from forcepos import plots  # noqa: E402
+from forcepos.study import paper  # noqa: E402
 
 # Pole set #1 moved so that Go is unstable in contact at k_E = 1e5: max_force_gain is 0.
 UNSTABLE_IN_CONTACT = (-14.61, -2.09, -0.62, -0.55, -37.18)
@@ -515,12 +516,10 @@ def test_root_locus_grid_puts_each_zoom_under_its_locus(loci):
 # ----------------------------------------------------------------------------- frequency view
 @pytest.fixture(scope="module")
 def fig8_responses():
-    from forcepos.analysis import loop_frequency_response
-
     ctl = paper.controller(1)
     return {
-        "continuous": loop_frequency_response(forcepos.Loop(ctl, k_E=1e5, k_f=0.02)),
-        "10 ms": loop_frequency_response(forcepos.Loop(ctl, k_E=1e5, k_f=0.02, T=0.01)),
+        "continuous": forcepos.Loop(ctl, k_E=1e5, k_f=0.02).frequency_response(),
+        "10 ms": forcepos.Loop(ctl, k_E=1e5, k_f=0.02, T=0.01).frequency_response(),
     }
 
 
@@ -577,6 +576,29 @@ def test_phase_lag_against_the_hold():
     np.testing.assert_array_equal(art.lag.get_ydata(), lag)
     np.testing.assert_allclose(art.hold.get_ydata(), -np.degrees(w * 0.005))
     assert list(art.bounds["sampled bound"].get_xdata()) == [9.917, 9.917]
+
+
+# ----------------------------------------------------------------------------- sampling period
+def test_period_limits_and_run_checks_are_drawn_at_their_nominal_period():
+    # Fig. 8 (k_f k_E = 2000, above the 10 ms bound 1386): an open marker at its own period,
+    # the tick at T_max, the run titled with its label and both verdicts
+    from forcepos import sampling
+
+    sc = paper.FIG8
+    ctl = sc.controller()
+    sweep = sampling.bound_against_period(ctl, sc.k_E, [0.001, 0.01], label="set #1")
+    lim = sampling.stabilizing_period(ctl, sc.k_E, sc.k_f, T=sc.T, label=sc.figure)
+    assert (lim.T_nominal, lim.stable_at_nominal) == (0.01, False)
+    fig, axes = plots.new_figure(1, 2, interactive=False)
+    art = plots.plot_bound_against_period(axes[0], [sweep], limits=[(lim, 1, sc.k_E)])
+    (point,) = art["points"]
+    assert xy(point)[0].tolist() == [10.0] and xy(point)[1].tolist() == [2000.0]
+    assert point.get_markerfacecolor() == "white"
+    assert [t.get_text() for t in axes[0].texts] == ["Fig. 8"]
+    check = sampling.confirm(ctl, sc, sc.T, t_end=1.0, label=sc.figure)
+    plots.plot_scenario_runs(axes[1:], [check])
+    assert axes[1].get_title().startswith("Fig. 8, T = 10 ms: unstable, ")
+    plt.close(fig)
 
 
 # ----------------------------------------------------------------------------- z-plane locus

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
+from reference import A_cl
 from scipy.optimize import linear_sum_assignment
 
 import forcepos
@@ -79,7 +80,7 @@ def test_placed_poles_match(plant, poles):
     ctl = design_or_refusal(plant, poles)
     if ctl is None:
         return
-    eig = np.linalg.eigvals(ctl.A_cl(0.0))
+    eig = np.linalg.eigvals(A_cl(ctl, 0.0))
     poles = np.asarray(poles, complex)
     rows, cols = linear_sum_assignment(np.abs(poles[:, None] - eig[None, :]))
     poles, eig = poles[rows], eig[cols]

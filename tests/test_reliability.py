@@ -20,12 +20,13 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
-from reference import LD, expm_extended
+from reference import LD, A_cl, expm_extended
 
 import forcepos
-from forcepos import Plant, cli, design_position_controller, envelope, paper
+from forcepos import Plant, cli, design_position_controller, envelope
 from forcepos.analysis import bounds
 from forcepos.analysis.verdict import Verdict
+from forcepos.study import paper
 
 SET1 = paper.POLE_SETS[1]
 HUGE = 10**400  # an exact integer far outside the float range
@@ -71,8 +72,8 @@ def assert_bound_is_right(ctl, k_E, T, b):
     g, r = b.g_max, b.rtol
     assert 0 < g < math.inf and r <= 1e-3
     loop = forcepos.Loop(ctl, k_E=k_E, T=T)  # stability(ctl, k_E, k_f, T=T) of any k_f
-    below = forcepos.loop_verdict(loop.with_gain(g * (1 - r) / k_E))
-    above = forcepos.loop_verdict(loop.with_gain(g * (1 + r) / k_E))
+    below = loop.with_gain(g * (1 - r) / k_E).verdict()
+    above = loop.with_gain(g * (1 + r) / k_E).verdict()
     assert below.stable and not above.stable, (below.message, above.message)
     lo = rho(sample_matrix(ctl, k_E, g * (1 - 10 * r), T, extended=True))
     hi = rho(sample_matrix(ctl, k_E, g * (1 + 10 * r), T, extended=True))
@@ -309,7 +310,7 @@ def test_no_force_loop_is_not_called_unstable_in_contact(ctl):
     # gains of the wrong sign: the position loop is unstable in free motion; at k_E = 0 there
     # is no contact, so the readout must not say "unstable in contact"
     bad = forcepos.PositionController.from_gains(ctl.plant, -ctl.gains)
-    assert np.max(np.linalg.eigvals(bad.A_cl(0.0)).real) > 0  # written-out check: unstable
+    assert np.max(np.linalg.eigvals(A_cl(bad, 0.0)).real) > 0  # written-out check: unstable
     for T in (None, 0.01):
         text = forcepos.force_gain_bound(bad, 0.0, T=T).describe()
         assert "in contact" not in text and "unstable in free motion" in text
@@ -496,7 +497,7 @@ def test_the_sampled_bound_agrees_with_the_spectral_radius_over_the_envelope(pla
     except bounds.BoundPrecisionError:  # refused, with its reason: never a silent wrong bound
         event("bound refused as not certifiable")
         return
-    v0 = forcepos.loop_verdict(forcepos.Loop(c, k_E=k_E, T=T))
+    v0 = forcepos.Loop(c, k_E=k_E, T=T).verdict()
     assert b.stable_at_zero == v0.stable
     if k_E == 0.0 or not b.stable_at_zero:
         assert b.g_max in (0.0, math.inf) if k_E == 0.0 else b.g_max == 0.0

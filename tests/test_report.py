@@ -8,6 +8,7 @@ import io
 import os
 import re
 import shutil
+import sys
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -16,7 +17,8 @@ import pytest
 from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
 
 import forcepos
-from forcepos import cli, paper, report
+from forcepos import cli, report
+from forcepos.study import paper
 
 FIXTURE = Path(__file__).parent / "data" / "explorer_fixture.ipynb"
 FIXTURE_SUMMARY = (
@@ -691,3 +693,132 @@ def test_the_index_lists_the_findings_page_first(tmp_path):
         "12_findings.ipynb",
         "11_pending.ipynb",
     ]
+
+
+# ----------------------------------------------------------------------------- API reference
+def _api_pages(out: Path) -> dict[str, str]:
+    """The API reference's pages by path below ``out/api/``."""
+    api = out / report.API_DIRECTORY
+    return {
+        p.relative_to(api).as_posix(): p.read_text(encoding="utf-8") for p in api.rglob("*.html")
+    }
+
+
+def _assert_self_contained(name: str, page: str):
+    """The resource checks of :func:`_assert_offline`, without its search for CDN names: the API
+    pages quote the report's docstrings, which name require.js as what the pages leave out."""
+    assert report.remote_resources(page) == [], name
+    res = _resources(page)
+    assert not [r for t, r in res.refs if not r.startswith(("data:", "#"))], (name, res.refs[:5])
+    assert res.scripts == 0, f"{name}: {res.scripts} scripts"
+    assert not [r for css in res.css for r in _css_refs(css) if not r.startswith("data:")], name
+
+
+def test_api_reference_is_written_and_linked_from_the_index(built):
+    out, results, printed = built
+    assert results.api is not None and results.api.ok, results.api.error
+    assert re.search(r"\[api\] API reference \.\.\. ok \(\d+\.\d s, \d+ modules\)", printed)
+    index = (out / "index.html").read_text()
+    assert '<a class="fp-api" href="api/index.html">API reference</a>' in index
+    pages = _api_pages(out)
+    modules = report.public_modules()
+    assert set(pages) == {"index.html"} | {m.replace(".", "/") + ".html" for m in modules}
+    for layer in ("forcepos.loop", "forcepos.study.paper", "forcepos.plots", "forcepos.widgets"):
+        assert layer in modules
+    assert "forcepos.report.api" in modules and "forcepos._checks" not in modules
+    api_index = pages["index.html"]
+    links = re.findall(r'<a class="fp-module" href="([^"]+)">', api_index)
+    assert sorted(links) == sorted(m.replace(".", "/") + ".html" for m in modules)
+    assert 'href="../index.html"' in api_index  # back to the report
+    # every module page links back to the API index
+    assert 'href="../index.html"' in pages["forcepos/loop.html"]
+    assert 'href="../../index.html"' in pages["forcepos/study/paper.html"]
+
+
+def test_api_reference_documents_the_loop_and_the_shortcuts(built):
+    pages = _api_pages(built[0])
+    loop, shortcuts = pages["forcepos/loop.html"], pages["forcepos/shortcuts.html"]
+    assert 'id="Loop.gain_bound"' in loop
+    assert "The exact stability bound in" in loop
+    assert 'id="force_gain_bound"' in shortcuts
+    assert 'id="force_gain_bound"' in pages["forcepos.html"]  # re-exported by the package
+    # numpy sections are rendered as sections, not as underlined text
+    assert "Parameters" in shortcuts and "-------" not in re.sub(
+        r"<pre>.*?</pre>", "", shortcuts, flags=re.S
+    )
+
+
+def test_api_pages_load_nothing_from_the_network(built):
+    for name, page in _api_pages(built[0]).items():
+        _assert_self_contained(name, page)
+    _assert_offline("index.html", (built[0] / "index.html").read_text())
+
+
+def _probe_package(directory: Path) -> str:
+    """A package of three modules, one of which fails to import."""
+    package = directory / "fp_api_probe"
+    package.mkdir()
+    (package / "__init__.py").write_text('"""A probe package."""\n')
+    (package / "good.py").write_text('"""Imports."""\n\n\ndef f(x):\n    """Return ``x``."""\n')
+    (package / "broken.py").write_text('raise RuntimeError("broken on purpose")\n')
+    return package.name
+
+
+def test_a_module_that_fails_to_import_is_named_and_the_others_documented(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(tmp_path))
+    name = _probe_package(tmp_path)
+    out = tmp_path / "out"
+    out.mkdir()
+    result = report.build_api(out, package=name)
+    assert not result.ok and result.modules == ("fp_api_probe", "fp_api_probe.good")
+    assert result.failed == {"fp_api_probe.broken": "RuntimeError: broken on purpose"}
+    assert result.error.describe() == (
+        "API reference: 1 of 3 modules have no page: "
+        "fp_api_probe.broken: RuntimeError: broken on purpose"
+    )
+    pages = _api_pages(out)
+    assert set(pages) == {"index.html", "fp_api_probe.html", "fp_api_probe/good.html"}
+    assert "no page: RuntimeError: broken on purpose" in pages["index.html"]
+
+
+def test_an_api_reference_that_cannot_be_built_fails_like_a_notebook(tmp_path, monkeypatch, capsys):
+    """pdoc missing: no pages (an earlier run's are removed), one error line, exit status 1,
+    and the notebooks still run."""
+    monkeypatch.setitem(sys.modules, "pdoc", None)  # import pdoc fails
+    d = tmp_path / "nbs"
+    d.mkdir()
+    _write(d, "01_quick.ipynb", _notebook(new_code_cell("print('Summary: quick')")))
+    out = tmp_path / "out"
+    (out / "api").mkdir(parents=True)
+    (out / "api" / "index.html").write_text(STALE)
+    assert _run("--notebooks", d, "--out", out) == 1
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.out + captured.err
+    assert re.search(r"\[api\] API reference \.\.\. FAILED", captured.out)
+    assert re.search(r"\[1/1\] 01_quick\.ipynb \.\.\. ok", captured.out)
+    errors = [line for line in captured.err.splitlines() if line.startswith("error: ")]
+    assert errors == [
+        "error: API reference: not written: ModuleNotFoundError: import of pdoc halted; None in sys.modules"
+    ]
+    assert "1 notebooks ok, the API reference failed" in captured.err
+    assert not (out / "api").exists()
+    index = (out / "index.html").read_text()
+    assert "API reference: FAILED: not written" in index and 'href="api/' not in index
+    assert (out / "01_quick.html").is_file()
+
+
+def test_no_api_leaves_it_out(tmp_path, capsys):
+    d = tmp_path / "nbs"
+    d.mkdir()
+    _write(d, "01_quick.ipynb", _notebook(new_code_cell("print('Summary: quick')")))
+    out = tmp_path / "out"
+    assert _run("--notebooks", d, "--out", out, "--no-api") == 0
+    captured = capsys.readouterr()
+    assert "[api]" not in captured.out and "API" not in (out / "index.html").read_text()
+    assert not (out / "api").exists()
+
+
+def test_help_describes_the_api_reference(capsys):
+    report.add_arguments(argparse.ArgumentParser()).print_help()
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--no-api" in text and "DIR/api/" in text and "pdoc" in text

@@ -1,4 +1,4 @@
-"""Tests of forcepos.robustness: reproducible Monte Carlo tables, their summaries and intervals."""
+"""Tests of forcepos.montecarlo, forcepos.statistics and notebook 08's cases: reproducible Monte Carlo tables, their summaries and intervals."""
 
 import concurrent.futures
 import math
@@ -8,14 +8,11 @@ import pandas as pd
 import pytest
 from scipy import optimize, stats
 
-from forcepos import paper, simulate, steady_state
-from forcepos.robustness import (
-    MonteCarloFailure,
-    bouncing_map,
-    monte_carlo,
-    quantile_interval,
-    wilson_interval,
-)
+from forcepos import steady_state
+from forcepos.montecarlo import MonteCarloFailure, bouncing_map, monte_carlo
+from forcepos.shortcuts import simulate
+from forcepos.statistics import quantile_interval, wilson_interval
+from forcepos.study import paper
 
 # Fig. 9's design (stable in contact at k_f = 0.02 up to k_f k_E = 17,320 at 100,000 N/m, 10 ms)
 # over stiff and soft barriers: some runs stop bouncing within 5 s (the first contact is at 2.87 s), some do not.
@@ -284,7 +281,7 @@ def test_an_executor_that_refuses_work_is_a_chunk_failure_too(serial):
 
 
 def test_the_findings_of_notebook_08_are_the_monte_carlo_numbers(monkeypatch):
-    from forcepos import findings, robustness
+    from forcepos.study import findings, robustness
 
     small = robustness.report_cases.__wrapped__(n=12, seed=8, t_end=5.0)
     monkeypatch.setattr(robustness, "report_cases", lambda: small)
@@ -306,10 +303,10 @@ def test_bouncing_counts_of_runs_that_touch_the_barrier_are_quoted_approximately
     # perturbation, far below any knowledge of a barrier) the bouncing flags of set #2 at
     # k_f = 0.02 change; runs that never reach the barrier (x_E 1 m away) are exact.
     import forcepos
-    from forcepos import robustness
+    from forcepos.study import robustness
 
     ctl = paper.controller(2)
-    res = robustness.monte_carlo(
+    res = monte_carlo(
         ctl,
         paper.FIG9,
         n=60,
@@ -329,6 +326,7 @@ def test_bouncing_counts_of_runs_that_touch_the_barrier_are_quoted_approximately
             x_E=t["x_E"].to_numpy(),
             x_d=t["x_d"].to_numpy(),
             f_d=0.0,
+            T=0.01,
             t_end=10.0,
         )
         flags.append(b.bouncing)
@@ -336,7 +334,7 @@ def test_bouncing_counts_of_runs_that_touch_the_barrier_are_quoted_approximately
     s = res.summary
     assert s.chattering == 60 and s.p_text().startswith("≈")
     assert robustness.comparison_table({"a": res}).rows[0][3].startswith("≈")
-    far = robustness.monte_carlo(
+    far = monte_carlo(
         ctl, {**paper.FIG9, "x_E": 1.2}, n=5, seed=1, k_E=(1e4, 1e5), t_end=2.0, progress=False
     )
     assert far.summary.exact and far.summary.p_text() == "0.000 [0.000, 0.434]"
@@ -345,7 +343,7 @@ def test_bouncing_counts_of_runs_that_touch_the_barrier_are_quoted_approximately
 def test_best_poles_case_judges_notebook_7s_design_over_the_same_barriers():
     # best_poles at set #2's settling time (2.405 s, 10 ms, 100,000 N/m): a bound ten times
     # set #2's 17,320 (notebook 7), run over report_cases' barriers (same seed: same draws)
-    from forcepos import robustness
+    from forcepos.study import robustness
 
     design, case = robustness.best_poles_case(n=6, t_end=2.0)
     ((label, result),) = case.items()

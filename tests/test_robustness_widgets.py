@@ -11,8 +11,9 @@ import ipywidgets  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from forcepos import paper, plots, stability  # noqa: E402
-from forcepos.robustness import bouncing_map, monte_carlo  # noqa: E402
+from forcepos import plots, stability  # noqa: E402
+from forcepos.montecarlo import bouncing_map, monte_carlo  # noqa: E402
+from forcepos.study import paper  # noqa: E402
 from forcepos.widgets import RobustnessExplorer  # noqa: E402
 from forcepos.widgets import robustness as module  # noqa: E402
 

@@ -12,8 +12,9 @@ from reference import is_stable as stable
 from reference import plant_rows_by_hand
 
 import forcepos
-from forcepos import Loop, paper
-from forcepos.analysis import free_motion_force_bound
+from forcepos.loop import Loop
+from forcepos.shortcuts import free_motion_force_bound
+from forcepos.study import paper
 
 T = paper.T
 PLANT = paper.PLANT
@@ -94,7 +95,7 @@ def test_the_wrist_closes_the_force_loop_in_free_motion(ctl, sampled):
     free = Loop(ctl, k_E=0.0, k_f=0.02, T=Ts, sensor="wrist")
     want = np.linalg.eigvals(wrist_loop(ctl, 0.0, 0.02, Ts, contact=False))
     np.testing.assert_allclose(
-        np.sort_complex(forcepos.loop_poles(free)), np.sort_complex(want), rtol=1e-9, atol=1e-12
+        np.sort_complex(free.poles()), np.sort_complex(want), rtol=1e-9, atol=1e-12
     )
     if not sampled:
         assert np.min(np.abs(want[:, None] - np.asarray(ctl.poles)[None, :])) > 0.1

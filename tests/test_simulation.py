@@ -9,9 +9,12 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import minimize_scalar
 
 import forcepos
-from forcepos import design_position_controller, max_force_gain, paper, simulate, steady_state
+from forcepos import design_position_controller, steady_state
+from forcepos.loop import Loop
+from forcepos.shortcuts import max_force_gain, simulate
 from forcepos.simulation import DIVERGENCE_LIMIT, MAX_SAMPLES
 from forcepos.simulation.run import bytes_per_sample
+from forcepos.study import paper
 
 SIM_KEYS = ("k_E", "k_f", "x_E", "x_d", "f_d", "T", "t_end")
 
@@ -142,11 +145,11 @@ def test_random_stable_designs_match_the_reference(case):
 
 
 # ----------------------------------------------------------------------------- options
-def test_continuous_integrator_matches_the_reference():
+def test_analog_integrator_matches_the_reference():
     sc = paper.FIG10
     ctl = sc.controller()
-    run = simulate(ctl, **sc, integrator="continuous")
-    t, xe, ev, kinds = reference(ctl, integrator="continuous", **ref_args(sc))
+    run = simulate(ctl, **sc, integrator="analog")
+    t, xe, ev, kinds = reference(ctl, integrator="analog", **ref_args(sc))
     assert_matches(run, t, xe, ev, kinds)
 
 
@@ -235,11 +238,11 @@ def test_dense_output_matches_the_reference_mid_sample():
 def test_resting_contact_with_zero_force_neither_hangs_nor_chatters():
     # At rest on the barrier with nothing to do: x_d = x_E, f_d = 0.
     ctl = paper.controller(2)
-    run = simulate(ctl, k_E=1e5, k_f=0.02, x_E=0.0, x_d=0.0, f_d=0.0, t_end=2.0)
+    run = simulate(ctl, k_E=1e5, k_f=0.02, x_E=0.0, x_d=0.0, f_d=0.0, T=0.01, t_end=2.0)
     assert len(run.contact_times) == 0
     assert np.all(run.x == 0.0) and np.all(run.f_e == 0.0)
     # Pulling away from a resting contact: one break at t = 0+, then free motion.
-    run = simulate(ctl, k_E=1e5, k_f=0.02, x_E=0.0, x_d=-0.001, f_d=0.0, t_end=8.0)
+    run = simulate(ctl, k_E=1e5, k_f=0.02, x_E=0.0, x_d=-0.001, f_d=0.0, T=0.01, t_end=8.0)
     assert run.contact_kinds == ("break",) and run.contact_times[0] < 0.02
     assert run.x_e[-1] == pytest.approx(-0.001, abs=1e-7)
 
@@ -248,7 +251,7 @@ def test_grazing_touch_changes_nothing():
     # Free motion without barrier (k_E = 0), then a barrier exactly at the apex of an overshoot
     # (a lightly damped pair): the end effector only grazes it, so the run is the same.
     ctl = design_position_controller(paper.PLANT, [-2 + 6j, -2 - 6j, -8, -12, -15])
-    free = simulate(ctl, k_E=0.0, k_f=0.0, x_E=10.0, x_d=0.2, f_d=0.0, t_end=2.0)
+    free = simulate(ctl, k_E=0.0, k_f=0.0, x_E=10.0, x_d=0.2, f_d=0.0, T=0.01, t_end=2.0)
     t = np.linspace(0, 2.0, 200001)
     x_e = free.x_e_at(t)
     apex = float(np.max(x_e))
@@ -262,14 +265,14 @@ def test_grazing_touch_changes_nothing():
     )
     apex = -best.fun
     assert 0.26 < apex < 0.27 and 0.8 < best.x < 1.0
-    graze = simulate(ctl, k_E=1e5, k_f=0.0, x_E=apex, x_d=0.2, f_d=0.0, t_end=2.0)
+    graze = simulate(ctl, k_E=1e5, k_f=0.0, x_E=apex, x_d=0.2, f_d=0.0, T=0.01, t_end=2.0)
     # at most a touch of no duration (within the apex's rounding), never chatter
     assert len(graze.contact_times) in (0, 2)
     if len(graze.contact_times) == 2:
         assert np.diff(graze.contact_times)[0] < 1e-5
     np.testing.assert_allclose(graze.x_e, free.x_e, rtol=0, atol=1e-10)
     # and just below the apex it is a real, short contact, found between samples
-    touch = simulate(ctl, k_E=1e5, k_f=0.0, x_E=apex - 1e-6, x_d=0.2, f_d=0.0, t_end=2.0)
+    touch = simulate(ctl, k_E=1e5, k_f=0.0, x_E=apex - 1e-6, x_d=0.2, f_d=0.0, T=0.01, t_end=2.0)
     assert touch.contact_kinds[:2] == ("make", "break")
     assert 0 < np.diff(touch.contact_times[:2])[0] < 0.01
 
@@ -375,7 +378,8 @@ def test_starting_on_the_surface_and_leaving_matches_the_reference():
         ({"integrator": "euler"}, "integrator must be one of 'forward', 'analog'; got 'euler'"),
         ({"T": None, "output_step": 0.0}, "output_step must be > 0 s"),
         ({"output_step": 0.001}, "output_step applies to the continuous-time controller"),
-        ({"T": None, "integrator": "continuous"}, "applies to a sampled controller only"),
+        ({"T": None, "integrator": "analog"}, "applies to a sampled controller only"),
+        ({"integrator": "continuous"}, "'continuous' names the continuous-time controller, T=None"),
         ({"x0": [True, 0, 0, 0]}, "x0 must be an array of finite real numbers"),
     ],
 )
@@ -392,21 +396,21 @@ def test_bad_input_is_refused(change, match):
         ({"T": 0.0}, "T must be > 0 s; got 0.0"),
         ({"x_E": float("nan")}, "x_E must be a finite real number"),
         ({"k_f": -1.0}, "k_f must be >= 0 m/N; got -1.0"),
-        ({"ctl": None}, "ctl must be a PositionController"),
+        ({"ctl": None}, r"controller must be a forcepos.PositionController \(.*\); got NoneType"),
     ],
 )
-def test_build_loop_refuses_bad_input(change, match):
+def test_the_hybrid_loop_refuses_bad_input(change, match):
     kw = {
         "ctl": paper.FIG9.controller(),
         **{k: paper.FIG9[k] for k in ("k_E", "k_f", "x_E", "x_d", "f_d", "T")},
     }
     kw.update(change)
     with pytest.raises(ValueError, match=match):
-        forcepos.build_loop(kw.pop("ctl"), **kw)
+        Loop(kw.pop("ctl"), **kw).hybrid()
 
 
 def test_bad_controller_and_times_for_dense_output():
-    with pytest.raises(ValueError, match="ctl must be a PositionController"):
+    with pytest.raises(ValueError, match=r"controller must be a forcepos.PositionController \("):
         simulate(None, **paper.FIG9)
     run = simulate(paper.FIG9.controller(), **{**paper.FIG9, "t_end": 0.1})
     with pytest.raises(ValueError, match="t must lie within the simulated span"):
@@ -423,17 +427,17 @@ def test_bad_controller_and_times_for_dense_output():
 
 
 @pytest.mark.parametrize(
-    "change", [{"T": None, "integrator": "continuous"}, {"T": -1.0}, {"k_E": -1.0}]
+    "change", [{"T": None, "integrator": "analog"}, {"T": -1.0}, {"k_E": -1.0}]
 )
-def test_simulate_build_loop_and_the_analysis_refuse_alike(change):
-    # One checker: the same words from simulate, build_loop and the analysis.
+def test_simulate_the_hybrid_loop_and_the_analysis_refuse_alike(change):
+    # One checker: the same words from simulate, the loop's hybrid view and the analysis.
     ctl = paper.FIG9.controller()
     kw = {**{k: paper.FIG9[k] for k in ("k_E", "k_f", "x_E", "x_d", "f_d", "T")}, **change}
     integrator = kw.get("integrator", "forward")
     messages = []
     for call in (
         lambda: simulate(ctl, **kw, t_end=1.0),
-        lambda: forcepos.build_loop(ctl, **kw),
+        lambda: Loop(ctl, **kw).hybrid(),
         lambda: forcepos.stability(ctl, kw["k_E"], 0.02, T=kw["T"], integrator=integrator),
     ):
         with pytest.raises(ValueError) as err:
@@ -445,24 +449,24 @@ def test_simulate_build_loop_and_the_analysis_refuse_alike(change):
 def test_hybrid_loop_knows_whether_it_is_sampled():
     kw = {k: paper.FIG9[k] for k in ("k_E", "k_f", "x_E", "x_d", "f_d")}
     ctl = paper.FIG9.controller()
-    assert forcepos.build_loop(ctl, **kw, T=0.01).sampled
-    assert forcepos.build_loop(ctl, **kw, T=0.01, integrator="continuous").sampled
-    continuous = forcepos.build_loop(ctl, **kw, T=None)
+    assert Loop(ctl, **kw, T=0.01).hybrid().sampled
+    assert Loop(ctl, **kw, T=0.01, integrator="analog").hybrid().sampled
+    continuous = Loop(ctl, **kw, T=None).hybrid()
     assert not continuous.sampled and continuous.period == 1e-3
 
 
-@pytest.mark.parametrize("integrator", ["forward", "continuous"])
+@pytest.mark.parametrize("integrator", ["forward", "analog"])
 def test_the_simulated_loop_is_the_analysed_one(integrator):
-    # build_loop (what simulate steps) and sampled_loop_matrix (what the bounds and verdicts
+    # Loop.hybrid (what simulate steps) and sampled_loop_matrix (what the bounds and verdicts
     # analyse) are built separately: in permanent contact, one sample of the first, jump then
     # flow (the stepper's sample map), must be the second on [x; q] (homogeneous: x_E = x_d =
     # f_d = 0).
     from scipy.linalg import expm
 
     ctl, k_E, k_f, T = paper.controller(1), 1e5, 0.02, 0.01
-    loop = forcepos.build_loop(
+    loop = Loop(
         ctl, k_E=k_E, k_f=k_f, x_E=0.0, x_d=0.0, f_d=0.0, T=T, integrator=integrator
-    )
+    ).hybrid()
     S = expm(loop.flow[1] * T) @ loop.jump[1]
     M = forcepos.sampled_loop_matrix(ctl, k_E, k_f, T, integrator)
     xq = [loop.index(n) for n in ("x_r", "v_r", "x_e", "v_e", "q")]

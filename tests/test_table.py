@@ -1,6 +1,7 @@
 """Tests of forcepos._table.Table and of the paper's comparison tables built on it."""
 
-from forcepos import Table, paper
+from forcepos import Table
+from forcepos.study import paper
 
 
 def test_text_and_html():

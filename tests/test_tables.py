@@ -1,9 +1,9 @@
-"""Tests of forcepos.tables: the study's tables hold the numbers the core computes."""
+"""Tests of forcepos.study.tables: the study's tables hold the numbers the core computes."""
 
 import pytest
 
 import forcepos
-from forcepos import paper, tables
+from forcepos.study import paper, tables
 
 
 def row(table, first):
@@ -139,7 +139,7 @@ def test_contact_losses_table():
 
 
 def test_findings_hold_the_core_numbers():
-    from forcepos import findings
+    from forcepos.study import findings
 
     assert list(findings.SECTIONS) == ["01", "02", "03", "04", "05", "06", "07", "08"]
     f3 = {f.finding: f for f in findings.findings("03")}
@@ -207,8 +207,8 @@ def test_chaotic_runs_are_quoted_rounded_and_only_they():
 
 
 def test_findings_of_notebook_06():
-    from forcepos import findings
-    from forcepos.analysis import integral_region
+    from forcepos.shortcuts import integral_region
+    from forcepos.study import findings
 
     t = findings.table("06")
     assert t.title.endswith("(notebook 6)") and len(t.rows) == 3
@@ -224,7 +224,7 @@ def test_every_notebook_of_the_series_has_its_findings_on_the_findings_page():
     import json
     from pathlib import Path
 
-    from forcepos import findings
+    from forcepos.study import findings
 
     notebooks = Path(__file__).resolve().parents[1] / "notebooks"
     series = sorted(p.name[:2] for p in notebooks.glob("0[0-8]_*.ipynb"))

@@ -1,4 +1,4 @@
-"""Tests of forcepos.tradeoff: the free-motion step as the controller runs, the map, best_poles.
+"""Tests of forcepos.search: the free-motion step as the controller runs, the map, best_poles.
 
 The oracles are written here from SPEC's equations (plant ``A``, ``B`` of eqs. 1-6, the law
 ``u = k5 q - k.x`` of eq. 9 with ``dq/dt = x_d - x_e``): the continuous step by scipy's
@@ -17,7 +17,8 @@ from scipy.linalg import expm
 from scipy.optimize import brentq
 
 import forcepos
-from forcepos import paper, tradeoff
+from forcepos import search
+from forcepos.study import paper
 
 T = paper.T
 PLANT = paper.PLANT
@@ -34,7 +35,7 @@ def continuous_step(ctl, t_end):
         dx[1] += u / ctl.plant.m_r
         return [*dx, 1.0 - x[2]]
 
-    events = [lambda t, s, b=b: s[2] - 1.0 - b for b in (tradeoff.BAND, -tradeoff.BAND)]
+    events = [lambda t, s, b=b: s[2] - 1.0 - b for b in (search.BAND, -search.BAND)]
     sol = solve_ivp(
         rhs, (0, t_end), np.zeros(5), method="DOP853", rtol=1e-12, atol=1e-14,
         events=events, dense_output=True, max_step=0.002,
@@ -69,53 +70,53 @@ def sampled_step(ctl, t_end, delay=0, per_sample=400):
         xs.append(traj[:-1, 2])
         x = traj[-1, :4]
     x_e = np.concatenate(xs)
-    out = np.flatnonzero(np.abs(x_e - 1.0) >= tradeoff.BAND)
+    out = np.flatnonzero(np.abs(x_e - 1.0) >= search.BAND)
     j = out[-1]
     i, w = j // per_sample, starts[j // per_sample]
     tau0 = (j % per_sample) * T / per_sample
 
     def excess(tau):
-        return abs((expm(F * tau) @ w)[2] - 1.0) - tradeoff.BAND
+        return abs((expm(F * tau) @ w)[2] - 1.0) - search.BAND
 
     settle = i * T + brentq(excess, tau0, tau0 + T / per_sample, xtol=1e-12)
     return settle, max(0.0, x_e.max() - 1.0), float(np.abs(us).max())
 
 
-COMPLEX = tradeoff.pole_family(10.0, 4.0, 0.5)  # a pair of damping 0.5: overshoots
+COMPLEX = search.pole_family(10.0, 4.0, 0.5)  # a pair of damping 0.5: overshoots
 
 
 @pytest.mark.parametrize("poles", [paper.POLE_SETS[1], paper.POLE_SETS[2], COMPLEX])
 def test_continuous_step_matches_solve_ivp(poles):
     ctl = forcepos.design_position_controller(PLANT, poles)
-    perf = tradeoff.step_performance(ctl)
+    perf = search.step_performance(ctl)
     ts, over, u = continuous_step(ctl, 2.0 * perf.settling_time + 1.0)
     assert perf.settling_time == pytest.approx(ts, abs=1e-7)
     assert perf.overshoot == pytest.approx(over, abs=1e-7)
-    assert perf.peak_force == pytest.approx(tradeoff.STEP * u, rel=1e-6)
+    assert perf.peak_force == pytest.approx(search.STEP * u, rel=1e-6)
 
 
 @pytest.mark.parametrize("delay", [0, 1])
 @pytest.mark.parametrize("poles", [paper.POLE_SETS[1], COMPLEX])
 def test_sampled_step_matches_the_hand_written_loop(poles, delay):
     ctl = forcepos.design_position_controller(PLANT, poles)
-    perf = tradeoff.step_performance(ctl, T=T, delay=delay)
+    perf = search.step_performance(ctl, T=T, delay=delay)
     ts, over, u = sampled_step(ctl, 2.0 * perf.settling_time + 1.0, delay)
     assert perf.settling_time == pytest.approx(ts, abs=1e-7)
     assert perf.overshoot == pytest.approx(over, abs=1e-6)
-    assert perf.peak_force == pytest.approx(tradeoff.STEP * u, rel=1e-9)
+    assert perf.peak_force == pytest.approx(search.STEP * u, rel=1e-9)
 
 
 def test_a_loop_unstable_in_free_motion_is_a_result():
     ctl = forcepos.design_position_controller(PLANT, [-30, -50, -80, -120, -200])
-    perf = tradeoff.step_performance(ctl, T=0.05)  # |p| T up to 10: the sampled loop diverges
+    perf = search.step_performance(ctl, T=0.05)  # |p| T up to 10: the sampled loop diverges
     assert not perf.stable and math.isinf(perf.settling_time)
     assert "unstable" in perf.describe()
 
 
 def test_pole_family():
-    p = tradeoff.pole_family(10.0, 4.0)
+    p = search.pole_family(10.0, 4.0)
     np.testing.assert_allclose(-p, [5, 10 / math.sqrt(2), 10, 10 * math.sqrt(2), 20])
-    c = tradeoff.pole_family(10.0, 4.0, 0.6)
+    c = search.pole_family(10.0, 4.0, 0.6)
     w_n = math.sqrt(5 * 10 / math.sqrt(2))
     np.testing.assert_allclose(abs(c[0]), w_n)
     np.testing.assert_allclose(-c[0].real / abs(c[0]), 0.6)
@@ -126,12 +127,12 @@ def test_pole_family():
         ({"bandwidth": 1, "spread": 2, "damping": 1.0}, "damping"),
     ]:
         with pytest.raises(ValueError, match=name):
-            tradeoff.pole_family(**kwargs)
+            search.pole_family(**kwargs)
 
 
 @pytest.fixture(scope="module")
 def sampled_map():
-    return tradeoff.tradeoff_map(
+    return search.tradeoff_map(
         PLANT, 1e5, bandwidths=np.geomspace(2, 60, 6), spreads=np.geomspace(1.5, 20, 4), T=T
     )
 
@@ -140,7 +141,7 @@ def test_the_map_holds_the_core_numbers_and_its_front_is_not_dominated(sampled_m
     m = sampled_map
     for i in (0, 7, 20):
         ctl = forcepos.design_position_controller(PLANT, m.poles[i])
-        assert m.settling_time[i] == tradeoff.step_performance(ctl, T=T).settling_time
+        assert m.settling_time[i] == search.step_performance(ctl, T=T).settling_time
         assert m.g_max[i] == forcepos.force_gain_bound(ctl, 1e5, T=T).g_max
     front = m.pareto()
     ok = np.flatnonzero(m.feasible())
@@ -148,7 +149,7 @@ def test_the_map_holds_the_core_numbers_and_its_front_is_not_dominated(sampled_m
     for i in front:  # brute force: nothing faster with a higher bound
         better = (m.settling_time[ok] <= m.settling_time[i]) & (m.g_max[ok] > m.g_max[i])
         assert not better.any()
-    other = tradeoff.tradeoff_map(
+    other = search.tradeoff_map(
         PLANT, 1e4, bandwidths=np.geomspace(2, 60, 6), spreads=np.geomspace(1.5, 20, 4), T=T,
         reuse=m,
     )  # fmt: skip
@@ -156,7 +157,7 @@ def test_the_map_holds_the_core_numbers_and_its_front_is_not_dominated(sampled_m
     ctl = forcepos.design_position_controller(PLANT, m.poles[i])
     assert other.g_max[i] == forcepos.force_gain_bound(ctl, 1e4, T=T).g_max
     with pytest.raises(ValueError, match="reuse"):
-        tradeoff.tradeoff_map(PLANT, 1e4, bandwidths=[2, 3], spreads=[2], T=T, reuse=m)
+        search.tradeoff_map(PLANT, 1e4, bandwidths=[2, 3], spreads=[2], T=T, reuse=m)
 
 
 def test_the_bound_has_an_interior_optimum_in_pole_speed(sampled_map):
@@ -164,7 +165,7 @@ def test_the_bound_has_an_interior_optimum_in_pole_speed(sampled_map):
     slow poles leave Go unstable in contact, fast ones a loop the 10 ms sampler cannot hold."""
     g = [
         forcepos.force_gain_bound(
-            forcepos.design_position_controller(PLANT, tradeoff.pole_family(b, 4.0)), 1e5, T=T
+            forcepos.design_position_controller(PLANT, search.pole_family(b, 4.0)), 1e5, T=T
         ).g_max
         for b in (10.0, 20.0, 40.0)
     ]
@@ -176,10 +177,10 @@ def contest():
     """best_poles and random_search at each paper set's own settling time (10 ms, 1e5 N/m)."""
     out = {}
     for s in (1, 2):
-        perf = tradeoff.step_performance(paper.controller(s), T=T)
+        perf = search.step_performance(paper.controller(s), T=T)
         spec = {"settling_time": perf.settling_time, "overshoot": perf.overshoot, "T": T}
-        best = tradeoff.best_poles(PLANT, 1e5, **spec)
-        rand = tradeoff.random_search(PLANT, 1e5, 2000, 7, **spec)
+        best = search.best_poles(PLANT, 1e5, **spec)
+        rand = search.random_search(PLANT, 1e5, 2000, 7, **spec)
         out[s] = perf, best, rand
     return out
 
@@ -209,9 +210,9 @@ def test_best_poles_meets_its_spec_and_beats_the_paper_and_random_search(contest
 
 
 def test_best_poles_with_a_force_limit():
-    best = tradeoff.best_poles(PLANT, 1e5, settling_time=2.0, overshoot=0.05, T=T, u_max=150.0)
+    best = search.best_poles(PLANT, 1e5, settling_time=2.0, overshoot=0.05, T=T, u_max=150.0)
     _, over, u = sampled_step(best.controller, 3.0)
-    assert tradeoff.STEP * u <= 150.0 + 1e-9 and over <= 0.05 + 1e-9
+    assert search.STEP * u <= 150.0 + 1e-9 and over <= 0.05 + 1e-9
     assert best.candidate.step.peak_force <= 150.0
 
 
@@ -227,24 +228,24 @@ def test_best_poles_with_a_force_limit():
 )
 def test_best_poles_refuses_infeasible_specs_by_name(kwargs, name):
     with pytest.raises(ValueError, match=name):
-        tradeoff.best_poles(PLANT, 1e5, T=T, **kwargs)
+        search.best_poles(PLANT, 1e5, T=T, **kwargs)
 
 
 def test_random_search_is_seeded():
-    a = tradeoff.random_search(PLANT, 1e5, 20, 3, settling_time=3.0, T=T)
-    b = tradeoff.random_search(PLANT, 1e5, 20, 3, settling_time=3.0, T=T)
+    a = search.random_search(PLANT, 1e5, 20, 3, settling_time=3.0, T=T)
+    b = search.random_search(PLANT, 1e5, 20, 3, settling_time=3.0, T=T)
     np.testing.assert_array_equal(a.poles, b.poles)
     np.testing.assert_array_equal(a.g_max, b.g_max)
     assert a.best.meets(settling_time=3.0)
 
 
 def test_discrete_design_places_the_sampled_free_motion_poles():
-    ctl = tradeoff.design(PLANT, paper.POLE_SETS[1], domain="discrete", T=T)
+    ctl = search.design(PLANT, paper.POLE_SETS[1], domain="discrete", T=T)
     cont = forcepos.design_position_controller(PLANT, paper.POLE_SETS[1])
     # the sampled step of the discrete design is the continuous design's continuous step at
     # the samples: nearly the same settling time
-    a = tradeoff.step_performance(ctl, T=T).settling_time
-    b = tradeoff.step_performance(cont).settling_time
+    a = search.step_performance(ctl, T=T).settling_time
+    b = search.step_performance(cont).settling_time
     assert a == pytest.approx(b, abs=0.02)
     with pytest.raises(ValueError, match="T"):
-        tradeoff.design(PLANT, paper.POLE_SETS[1], domain="discrete")
+        search.design(PLANT, paper.POLE_SETS[1], domain="discrete")

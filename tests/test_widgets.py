@@ -18,7 +18,8 @@ import pytest  # noqa: E402
 from scipy.linalg import eigh  # noqa: E402
 
 import forcepos  # noqa: E402
-from forcepos import paper, plots, widgets  # noqa: E402
+from forcepos import plots, widgets  # noqa: E402
+from forcepos.study import paper  # noqa: E402
 from forcepos.widgets import (  # noqa: E402
     ForceLoopExplorer,
     PositionDesignExplorer,
@@ -747,7 +748,7 @@ def test_simulation_explorer_unstable_run_is_a_result(sim):
         ({"k_E": float("nan")}, "k_E must be a finite real number"),
         ({"k_f": 2.0}, r"k_f must lie in \[1e-05, 1\] m/N; got 2.0"),
         ({"T": 0.5}, r"T must lie in \[0.001, 0.05\] s; got 0.5"),
-        ({"plant": "PLANT"}, "plant must be a forcepos.Plant; got str"),
+        ({"plant": "PLANT"}, r"plant must be a forcepos.Plant \(.*\); got str"),
     ],
 )
 @pytest.mark.parametrize("cls", [ForceLoopExplorer, PositionDesignExplorer])
@@ -787,8 +788,11 @@ def test_force_loop_rejects_a_bad_rel_step():
 @pytest.mark.parametrize(
     "kwargs, message",
     [
-        ({"scenario": 99}, r"scenario must be a forcepos.paper.Scenario or a figure number in \[8"),
-        ({"scenario": "Fig. 8"}, "scenario must be a forcepos.paper.Scenario"),
+        (
+            {"scenario": 99},
+            r"scenario must be a forcepos.study.paper.Scenario or a figure number in \[8",
+        ),
+        ({"scenario": "Fig. 8"}, "scenario must be a forcepos.study.paper.Scenario"),
         ({"max_points": 10}, "max_points must be an integer >= 100; got 10"),
         ({"max_points": 1e4}, "max_points must be an integer >= 100; got 10000.0"),
     ],
@@ -828,7 +832,7 @@ def test_the_states_share_the_settings_and_the_bounds(force, design, sim):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (("ctl",), "ctl must be a PositionController; got str"),
+        (("ctl",), r"controller must be a forcepos.PositionController \(.*\); got str"),
         ((None, None, 1), "n must be an integer >= 2; got 1"),
         ((None, -1.0), "t_end must be > 0 s; got -1.0"),
     ],
@@ -1033,7 +1037,7 @@ def beyond_expected(ex):
         **options,
     )
     step = T or 1e-3
-    run = forcepos.simulate_loop(loop, t_end=max(1, round(ex.duration / step)) * step, x0=sc.x0)
+    run = loop.simulate(t_end=max(1, round(ex.duration / step)) * step, x0=sc.x0)
     structure = {k: v for k, v in options.items() if k not in ("k_i", "f_res")}
     return ctl, options, structure, loop, run
 
@@ -1085,7 +1089,7 @@ def test_beyond_explorer_starts_from_fig14_with_integral_action(beyond):
     assert rest.startswith("x_e = 1 mm on the barrier, f_m = 100 N")
     assert run.f_e[-1] == pytest.approx(100.0, rel=1e-6)
     rest_line = ex.artists["run"].x_rest.get_ydata()
-    assert rest_line == pytest.approx([forcepos.contact_equilibrium(loop).x_e * 1e3] * 2)
+    assert rest_line == pytest.approx([loop.contact_equilibrium().x_e * 1e3] * 2)
     assert "max k_i = 0.161177 m/(N s) at k_f = 0.02 m/N" in span(ex, "fp-k-i-max")
     assert "largest k_i = 0.4307 m/(N s)" in span(ex, "fp-region-sampled")
     assert "switching with the measured contact" in span(ex, "fp-observer")
@@ -1140,7 +1144,7 @@ def test_beyond_explorer_shows_the_undesired_equilibrium():
     ex = quiet(widgets.BeyondExplorer(paper.FIG9, k_i=0.1, observer="none", t_end=20.0))
     ctl, options, loop, run = assert_beyond_readout(ex)
     w = run.states[-1, run.state_names.index("w")]
-    rest = forcepos.free_equilibrium(loop, w=w)
+    rest = loop.free_equilibrium(w=w)
     assert rest.consistent and rest.x_e < paper.FIG9.x_E - 2e-3
     assert span(ex, "fp-rest").startswith(f"x_e = {rest.x_e * 1e3:.6g} mm off the barrier")
     ex.controls["f_res"].value = 1.0
@@ -1221,7 +1225,7 @@ def test_beyond_explorer_container_figure_and_layout(beyond):
 @pytest.mark.parametrize(
     "kwargs, message",
     [
-        ({"scenario": 9}, "scenario must be a forcepos.paper.Scenario"),
+        ({"scenario": 9}, "scenario must be a forcepos.study.paper.Scenario"),
         ({"k_i": 2.0}, r"k_i must lie in \[0.0001, 1\] m/\(N s\)"),
         ({"sensor": "elbow"}, "sensor must be one of 'tip', 'wrist'"),
         ({"observer": "kalman"}, "observer must be one of 'none', 'switching'"),

@@ -11,15 +11,12 @@ from scipy.optimize import brentq
 
 from .._poly import horner, padd, pmul, strip
 from ..envelope import BOUND_RTOL
-from .loops import analysis_loop
 from .roots import jw_poly
 from .verdict import loop_verdict
 
 __all__ = [
     "ForceGainBound",
-    "force_gain_bound",
     "loop_gain_bound",
-    "max_force_gain",
     "axis_crossings",
     "unit_circle_crossings",
     "tustin_polynomial",
@@ -388,62 +385,6 @@ def _bound_from_crossings(crossings, margin_fn, k_E, T, integrator, method, to_o
     )
 
 
-def force_gain_bound(
-    ctl,
-    k_E: float,
-    *,
-    T: float | None = None,
-    integrator: str = "forward",
-    **options,
-) -> ForceGainBound:
-    """Stability bound of the force loop ``H(s) = k_f`` in ``g = k_f k_E``, with its crossing frequency.
-
-    - ``T=None`` (the report's tables): exact. The characteristic polynomial is
-      ``P(s) + g N(s)``; the loop changes stability only where a root crosses the imaginary axis,
-      at the real roots ``w`` of ``Im(P(jw) conj N(jw)) = 0`` with ``g = -P(jw)/N(jw)`` (and at
-      ``s = 0``, ``g = -P(0)/N(0)``). Stability between crossings is checked from the roots.
-    - ``T`` given, ``integrator="forward"``: exact. The sample-to-sample matrix is affine in
-      ``g`` with a rank-one term, so its characteristic polynomial is again ``P(z) + g N(z)``; the
-      bilinear map ``z = (1 + w)/(1 - w)`` takes the unit circle to the imaginary axis (plus
-      ``z = -1``).
-    - ``T`` given, ``integrator="analog"``: ``g`` enters the matrix exponential, so there is
-      no closed form; a logarithmic scan of the spectral radius brackets the crossing and Brent's
-      method refines it to ``SCAN_RTOL`` relative. A stable window narrower than the scan's step
-      (0.5 % of ``g``) could be missed.
-
-    Parameters
-    ----------
-    ctl : PositionController
-    k_E : float
-        Barrier stiffness (N/m), >= 0.
-    T : float or None
-        Sampling period (s), ``None`` for the continuous-time controller.
-    integrator : {"forward", "analog"}
-        Only with ``T``: how the controller integrates ``x_i - x_e`` (``"continuous"`` is
-        accepted for ``"analog"``).
-    **options
-        The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`: ``k_i`` (integral force
-        gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples), ``f_res`` (N),
-        ``sensor`` (``"tip"``, ``"wrist"``), ``observer``; see :class:`forcepos.Loop`.
-        ``delay=d`` (needs ``T``; refused with ``T=None``): the command computed from the
-        samples at ``t_k`` is applied over ``[t_(k+d), t_(k+d+1))``, one state per sample.
-
-    Returns
-    -------
-    ForceGainBound
-        Certified to :attr:`ForceGainBound.rtol` against the loop's own eigenvalues (those of
-        :func:`stability`).
-
-    Raises
-    ------
-    ValueError
-        For an argument outside the validity envelope (:mod:`forcepos.envelope`);
-        :class:`BoundPrecisionError` (a ValueError) for a bound rounding cannot certify, at
-        the envelope's corners (:data:`forcepos.envelope.CORNERS`).
-    """
-    return loop_gain_bound(analysis_loop(ctl, k_E, T=T, integrator=integrator, **options))
-
-
 def loop_gain_bound(loop) -> ForceGainBound:
     """:func:`force_gain_bound` of a :class:`~forcepos.loop.Loop` (its own ``k_f`` is ignored)."""
     k_E, T = loop.k_E, loop.T
@@ -686,21 +627,3 @@ def _scan_bound(rho, loop):
         f"scan of the spectral radius + Brent, relative tolerance {SCAN_RTOL:g}",
         omega_at,
     )
-
-
-def max_force_gain(
-    ctl,
-    k_E: float,
-    *,
-    T: float | None = None,
-    integrator: str = "forward",
-    **options,
-) -> float:
-    """The report's "max k_f k_E": largest ``k_f k_E`` for which the force loop is stable.
-
-    See :func:`force_gain_bound` for the method and the crossing frequency. Returns ``0.0`` when
-    the loop is unstable already at ``k_f = 0`` (``Go`` unstable in contact), ``inf`` when it is
-    stable for every ``k_f``. ``options``: the loop's further parts, as for
-    :func:`force_gain_bound`.
-    """
-    return force_gain_bound(ctl, k_E, T=T, integrator=integrator, **options).g_max

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..loop import flow_map
+from ..linalg import flow_map
 
 __all__ = [
     "Equilibrium",
@@ -61,6 +61,20 @@ class Equilibrium:
     f_m: float
     w: float
     gap: float
+
+    def describe(self) -> str:
+        """One line, e.g. ``rest in contact: x_e = 0.2000196 m (gap -1.96e-05 m), x_r = ...
+        m, f_e = 1.96 N, f_m = 1.96 N, w = 0 N s``; an equilibrium that is not
+        :attr:`consistent` says it is no rest state of the unilateral contact."""
+        mode = "in contact" if self.in_contact else "off the barrier"
+        values = (
+            f"x_e = {self.x_e:.7g} m (gap {self.gap:.3g} m), x_r = {self.x_r:.7g} m, "
+            f"f_e = {self.f_e:.6g} N, f_m = {self.f_m:.6g} N, w = {self.w:.6g} N s"
+        )
+        if self.consistent:
+            return f"rest {mode}: {values}"
+        side = "off the barrier" if self.in_contact else "on the barrier"
+        return f"no rest state {mode} (the fixed point lies {side}): {values}"
 
 
 def _sample_map(loop, contact: bool) -> np.ndarray:
@@ -121,6 +135,11 @@ def contact_equilibrium(loop) -> Equilibrium:
     mode (``G z = 0``, or ``M z = z`` for the sampled loop), whatever the loop's parts; it is the
     run's limit when the loop in contact is stable and the end effector stays on the barrier.
     ``consistent`` says whether it lies on the barrier.
+
+    Parameters
+    ----------
+    loop : Loop
+        The loop (any parts, continuous or sampled) at its own gains and set points.
     """
     K, c = _operator(loop, True)
     return _equilibrium(loop, True, _solve(K, c, "in contact"))
@@ -138,6 +157,13 @@ def free_equilibrium(loop, *, w: float = 0.0) -> Equilibrium:
     ignored and ``x_e = x_d + k_f f_d``. A set point ``max(f_d, f_res) > 0`` with ``k_i > 0``
     keeps ``w`` growing: there is no equilibrium off the barrier (ValueError; see
     :func:`free_drift`).
+
+    Parameters
+    ----------
+    loop : Loop
+        The loop at its own gains and set points.
+    w : float
+        The integral force state held (N s); ignored without integral action.
     """
     K, c = _operator(loop, False)
     names = loop.hybrid().names
@@ -183,12 +209,37 @@ class FreeDrift:
     lag: float
     x_d: float
 
+    def describe(self) -> str:
+        """One line, e.g. ``free-space drift at 0.001 m/s: x_e = x_d + offset + rate t with
+        x_d = 0.202 m, offset 0.0002 m, lag 1e-05 m``; without a ramp the rest position."""
+        if self.rate == 0.0:
+            return (
+                f"no drift in free space: x_e rests at x_d + {self.offset:.3g} m = "
+                f"{self.x_d + self.offset:.7g} m (x_d = {self.x_d:.7g} m)"
+            )
+        return (
+            f"free-space drift at {self.rate:.4g} m/s: x_e = x_d + offset + rate t with "
+            f"x_d = {self.x_d:.7g} m, offset {self.offset:.4g} m, lag {self.lag:.4g} m"
+        )
+
     def x_e(self, t):
-        """The asymptote ``x_d + offset + rate t`` (m) at times ``t`` (s)."""
+        """The asymptote ``x_d + offset + rate t`` (m) at times ``t`` (s).
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times (s) from the start, ``w(0) = 0``.
+        """
         return self.x_d + self.offset + self.rate * np.asarray(t, dtype=float)
 
     def error(self, t):
-        """The free-space positioning error ``x_e - x_d`` (m) on the asymptote at ``t`` (s)."""
+        """The free-space positioning error ``x_e - x_d`` (m) on the asymptote at ``t`` (s).
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times (s) from the start, ``w(0) = 0``.
+        """
         return self.x_e(t) - self.x_d
 
 
@@ -198,6 +249,12 @@ def free_drift(loop) -> FreeDrift:
     Solved on the free mode's map (continuous: ``dz/dt = G z``; sampled: ``z[k+1] = M z[k]``)
     for a solution affine in time, ``z = a + b t``: ``K b = 0`` and ``K a + c = b`` with ``K``
     singular along the integral force state; ``a`` is fixed by ``w(0) = 0`` (``w = f_set t``).
+
+    Parameters
+    ----------
+    loop : Loop
+        The loop at its own gains and set points; its force set point ``max(f_d, f_res)``
+        (N) drives the drift.
     """
     K, c = _operator(loop, False)
     hybrid = loop.hybrid()

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import brentq
 
 from .transfer import loop_poles
+from .verdict import rate_text
 
 __all__ = [
     "Impact",
@@ -45,6 +46,13 @@ def contact_mode_half_period(plant, k_E: float) -> float:
     The end effector ringing on the sensor spring and the barrier (the oscillatory mode of
     ``A(k_E)``, eq. 5; 226.9 rad/s at ``k_E`` = 100,000 N/m): a free elastic impact lasts about
     this long.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant (eqs. 1-6).
+    k_E : float
+        Barrier stiffness (N/m), > 0.
     """
     return math.pi / max(m.eigenvalue.imag for m in plant.modes(k_E))
 
@@ -55,6 +63,15 @@ def peak_force(run, t0: float, t1: float) -> tuple[float, float]:
     Bracketed on a grid of :data:`_PEAK_GRID` points per sample and refined where the
     end-effector velocity changes sign (``f_e = k_E (x_e - x_E)`` peaks where ``dx_e/dt = 0``),
     by Brent's method on the exact state: the time to rounding level.
+
+    Parameters
+    ----------
+    run : SimulationResult
+        A simulated run (:func:`forcepos.simulate`).
+    t0 : float
+        Start of the interval (s).
+    t1 : float
+        Its end (s), within the run.
     """
     step = (run.T or run.loop.output_step) / _PEAK_GRID
     t = np.linspace(t0, t1, max(3, int(math.ceil((t1 - t0) / step)) + 1))
@@ -115,11 +132,40 @@ class Impact:
     restitution: float
     steady_force: float
 
+    def describe(self) -> str:
+        """A few lines: when and how fast the first impact, how long the first contact (``nan``:
+        it stays) against the contact mode's half period, its peak force against the elastic
+        one, the rebound."""
+        head = f"first impact at t = {self.time:.6g} s at {self.velocity:.4g} m/s"
+        if math.isnan(self.duration):
+            contact = "the end effector stays on the barrier"
+            rebound = ""
+        else:
+            samples = "" if math.isnan(self.samples) else f", {self.samples:.3g} samples"
+            ratio = self.duration / self.half_period
+            contact = (
+                f"first contact {self.duration * 1e3:.4g} ms ({ratio:.3g} times the contact "
+                f"mode's half period {self.half_period * 1e3:.4g} ms{samples})"
+            )
+            rebound = (
+                f"; leaves at {self.rebound_velocity:.4g} m/s (restitution {self.restitution:.3g})"
+            )
+        return (
+            f"{head}; {contact}\npeak force {self.peak_force:.4g} N at t = {self.peak_time:.6g} s "
+            f"(elastic impact {self.elastic_force:.4g} N, steady force {self.steady_force:.4g} N)"
+            f"{rebound}"
+        )
+
 
 def first_impact(run) -> Impact | None:
     """The :class:`Impact` of a :class:`~forcepos.SimulationResult`; ``None`` if it never makes contact.
 
     Computed from the run's contact events and its exact state between samples.
+
+    Parameters
+    ----------
+    run : SimulationResult
+        A simulated run (:func:`forcepos.simulate`).
     """
     times, kinds = _events(run)
     makes = np.flatnonzero(kinds == "make")
@@ -179,9 +225,28 @@ class ContactLoss:
         """``peak_force / f_d - 1``."""
         return self.peak_force / self.desired_force - 1.0 if self.desired_force else math.nan
 
+    def describe(self) -> str:
+        """One line, e.g. ``leaves the barrier at t = 0.36 s after a peak of 152 N at t = 0.07 s
+        (f_d = 100 N, overshoot 52 %); least force after the peak 0 N``."""
+        over = "" if math.isnan(self.overshoot) else f", overshoot {100 * self.overshoot:.3g} %"
+        peak = (
+            f"a peak of {self.peak_force:.4g} N at t = {self.peak_time:.6g} s "
+            f"(f_d = {self.desired_force:.4g} N{over}); least force after the peak "
+            f"{self.min_force_after_peak:.4g} N"
+        )
+        if math.isnan(self.time):
+            return f"stays on the barrier, with {peak}"
+        return f"leaves the barrier at t = {self.time:.6g} s after {peak}"
+
 
 def first_contact_loss(run) -> ContactLoss:
-    """The :class:`ContactLoss` of a run: its first break and the force peak before it."""
+    """The :class:`ContactLoss` of a run: its first break and the force peak before it.
+
+    Parameters
+    ----------
+    run : SimulationResult
+        A simulated run (:func:`forcepos.simulate`).
+    """
     times, kinds = _events(run)
     breaks = np.flatnonzero(kinds == "break")
     t1 = float(times[breaks[0]]) if breaks.size else run.t_end
@@ -209,22 +274,48 @@ class CriticalPair:
         Its frequency (rad/s): ``|Im s|``, or ``|arg z| / T``.
     growth_rate : float
         ``Re s`` or ``ln|z| / T`` (1/s): positive for an unstable loop.
+    T : float or None
+        The sampling period (s) of a z-plane pole, ``None`` for an s-plane one (and when not
+        given).
     """
 
     pole: complex
     omega: float
     growth_rate: float
+    T: float | None = field(default=None, repr=False)
 
     @property
     def period(self) -> float:
         """``2 pi / omega`` (s); ``inf`` for a real pole."""
         return 2.0 * math.pi / self.omega if self.omega > 0 else math.inf
 
+    def describe(self) -> str:
+        """One line, e.g. ``critical pair z = 0.9884 +- 0.1183j (T = 10 ms): 11.85 rad/s
+        (period 0.5304 s), growth rate +0.449 1/s, unstable``."""
+        p = self.pole
+        imag = "" if self.omega == 0.0 else f" +- {abs(p.imag):.4g}j"
+        if self.T is None:
+            pole = f"s = {p.real:.4g}{imag} 1/s"
+        else:
+            pole = f"z = {p.real:.4g}{imag} (T = {self.T * 1e3:.3g} ms)"
+        name, what = "critical pair", f"{self.omega:.4g} rad/s (period {self.period:.4g} s)"
+        if self.omega == 0.0:
+            name, what = "critical pole", "real"
+        state = (
+            "" if self.growth_rate == 0.0 else ", unstable" if self.growth_rate > 0 else ", stable"
+        )
+        return f"{name} {pole}: {what}, growth rate {rate_text(self.growth_rate)}{state}"
+
 
 def critical_pair(loop) -> CriticalPair:
     """The :class:`CriticalPair` of a :class:`~forcepos.loop.Loop` in permanent contact.
 
     The oscillatory pole with the largest growth rate (a real one only if there is none).
+
+    Parameters
+    ----------
+    loop : Loop
+        The loop in permanent contact, at its own ``k_f`` and ``T``.
     """
     p = loop_poles(loop)
     if loop.T is None:
@@ -235,11 +326,18 @@ def critical_pair(loop) -> CriticalPair:
     pool = np.flatnonzero(pair) if np.any(pair) else np.arange(len(p))
     i = int(pool[np.argmax(rate[pool])])
     pole = complex(p[i].real, abs(p[i].imag))
-    return CriticalPair(pole=pole, omega=float(omega[i]), growth_rate=float(rate[i]))
+    return CriticalPair(pole=pole, omega=float(omega[i]), growth_rate=float(rate[i]), T=loop.T)
 
 
 def contact_rate(run, bin_width: float = 1.0):
     """Contact events per second of ``run`` in consecutive bins of ``bin_width`` (s).
+
+    Parameters
+    ----------
+    run : SimulationResult
+        A simulated run (:func:`forcepos.simulate`).
+    bin_width : float
+        Width of each bin (s), > 0.
 
     Returns
     -------
@@ -285,6 +383,27 @@ class Bouncing:
     rate: float
     period: float
     critical: CriticalPair
+
+    def describe(self) -> str:
+        """Two lines: whether the run settled or keeps bouncing (events, rate in 1/s, period in
+        s), then the critical pair of its loop in contact (:meth:`CriticalPair.describe`)."""
+        if self.settled:
+            last = (
+                "no break of contact"
+                if math.isnan(self.last_break)
+                else f"the last break at t = {self.last_break:.6g} s"
+            )
+            head = (
+                f"settled on the barrier within {self.horizon:g} s: {self.events} contact "
+                f"events, {last}"
+            )
+        else:
+            period = "" if math.isnan(self.period) else f", period {self.period:.4g} s"
+            head = (
+                f"not settled after {self.horizon:g} s: {self.events} contact events, "
+                f"{self.rate:.3g} events/s at the end{period}"
+            )
+        return f"{head}\n{self.critical.describe()}"
 
 
 def dominant_period(t, x) -> float:

@@ -11,7 +11,7 @@ from scipy.optimize import brentq, minimize_scalar
 from .._checks import check_choice
 from .._poly import horner, padd
 from .bounds import affine_crossings, first_stable_interval, loop_gain_bound, tustin_polynomial
-from .loops import analysis_loop
+from .verdict import period_text
 
 __all__ = [
     "gain_plane_polynomials",
@@ -19,10 +19,8 @@ __all__ = [
     "GainPlane",
     "gain_plane",
     "IntegralBound",
-    "integral_gain_bound",
     "loop_integral_bound",
     "IntegralRegion",
-    "integral_region",
     "loop_integral_region",
     "REGION_POINTS",
     "EDGE_RTOL",
@@ -57,6 +55,11 @@ def gain_plane_polynomials(loop):
     (:meth:`forcepos.loop.Loop.polynomials`) into ``s P(s) + g s N(s) + h N(s)``: affine in
     ``g`` and ``h`` jointly, exactly (the polynomials of the loop without ``w``, times ``s``).
     The loop's own ``k_f`` and ``k_i`` are ignored. Highest power first.
+
+    Parameters
+    ----------
+    loop : Loop
+        A continuous-time loop with ``k_E > 0``; its ``k_f``, ``k_i`` are not used.
     """
     _check_plane_loop(loop)
     if loop.k_f or loop.k_i:  # the loop without w (its polynomials are cached on it)
@@ -73,6 +76,12 @@ def gain_plane_matrices(loop):
     of the jump and ``M`` by a rank-one term, affine in both. Built from the loop at
     ``k_i = 1/k_E`` and ``2/k_E`` (:meth:`~forcepos.loop.Loop.sample_matrix_at`); its own
     ``k_f``, ``k_i`` are ignored.
+
+    Parameters
+    ----------
+    loop : Loop
+        A sampled loop (forward-rectangle controller) with ``k_E > 0``; its ``k_f``, ``k_i`` are not
+        used.
     """
     _check_plane_loop(loop)
     if loop.T is None:
@@ -127,41 +136,14 @@ class IntegralBound:
         return head + ")"
 
 
-def integral_gain_bound(
-    ctl, k_E: float, k_f: float, *, T: float | None = None, integrator: str = "forward", **options
-) -> IntegralBound:
-    """The largest stable ``k_i`` of ``H = k_f + k_i/s`` at ``k_f``, exactly.
-
-    At a fixed ``g = k_f k_E`` the characteristic polynomial is affine in ``h = k_i k_E``
-    (:func:`gain_plane_polynomials`), and the sampled loop's matrix affine in ``h`` with a
-    rank-one term (:func:`gain_plane_matrices`): the bound is the first crossing of the
-    imaginary axis (continuous) or of the unit circle (sampled), found as the k_f bound is
-    (:func:`forcepos.analysis.bounds.axis_crossings`, :func:`~forcepos.analysis.bounds.unit_circle_crossings`).
+def loop_integral_bound(loop) -> IntegralBound:
+    """:func:`integral_gain_bound` of a :class:`~forcepos.loop.Loop` at its ``k_f`` (its ``k_i`` ignored).
 
     Parameters
     ----------
-    ctl : PositionController
-    k_E : float
-        Barrier stiffness (N/m), > 0.
-    k_f : float
-        Proportional force gain (m/N), >= 0.
-    T : float or None
-        Sampling period (s), ``None`` for the continuous-time controller.
-    integrator : {"forward"}
-        Only the forward-rectangle sampled loop has the closed form.
-    **options
-        The loop's further parts (:data:`forcepos.loop.LOOP_OPTIONS`; ``k_i`` is ignored).
-
-    Returns
-    -------
-    IntegralBound
+    loop : Loop
+        The loop at its ``k_f``, continuous or sampled (forward-rectangle), ``k_E > 0``.
     """
-    options.pop("k_i", None)
-    return loop_integral_bound(analysis_loop(ctl, k_E, k_f, T=T, integrator=integrator, **options))
-
-
-def loop_integral_bound(loop) -> IntegralBound:
-    """:func:`integral_gain_bound` of a :class:`~forcepos.loop.Loop` at its ``k_f`` (its ``k_i`` ignored)."""
     return gain_plane(loop).bound_at(loop.k_f)
 
 
@@ -172,14 +154,38 @@ class GainPlane:
     ``parts`` is :func:`gain_plane_polynomials`' ``(P0, N_g, N_h)`` (continuous) or
     :func:`gain_plane_matrices`' ``(M0, M_g, M_h)`` (sampled); built once by
     :func:`gain_plane`, it answers every question in the plane without building the loop again.
+
+    Attributes
+    ----------
+    k_E : float
+        Barrier stiffness (N/m), > 0.
+    T : float or None
+        Sampling period (s), ``None`` for the continuous-time loop.
+    parts : tuple of ndarray
+        ``(P0, N_g, N_h)`` (continuous, highest power first) or ``(M0, M_g, M_h)`` (sampled).
     """
 
     k_E: float
     T: float | None
     parts: tuple
 
+    def describe(self) -> str:
+        """One line: the loop in contact at ``k_E`` (N/m), continuous or sampled, as an affine
+        function of ``g`` and ``h``."""
+        form = "s P(s) + g s N(s) + h N(s)" if self.T is None else "M0 + g M_g + h M_h"
+        return (
+            f"loop in contact at k_E = {self.k_E:.6g} N/m ({period_text(self.T)}) in the gain "
+            f"plane: {form}, g = k_f k_E, h = k_i k_E (1/s)"
+        )
+
     def bound_at(self, k_f: float) -> IntegralBound:
-        """The largest stable ``k_i`` at ``k_f`` (m/N): the first crossing in ``h``, exactly."""
+        """The largest stable ``k_i`` at ``k_f`` (m/N): the first crossing in ``h``, exactly.
+
+        Parameters
+        ----------
+        k_f : float
+            Force-feedback gain (m/N), >= 0.
+        """
         g, k_E, T = k_f * self.k_E, self.k_E, self.T
         if T is None:
             P0, N_g, N_h = self.parts
@@ -204,7 +210,13 @@ class GainPlane:
 
 
 def gain_plane(loop) -> GainPlane:
-    """The :class:`GainPlane` of a loop (its ``k_f``, ``k_i`` ignored)."""
+    """The :class:`GainPlane` of a loop (its ``k_f``, ``k_i`` ignored).
+
+    Parameters
+    ----------
+    loop : Loop
+        The loop, continuous or sampled (forward-rectangle), ``k_E > 0``.
+    """
     _check_plane_loop(loop)
     if loop.T is None:
         return GainPlane(loop.k_E, None, gain_plane_polynomials(loop))
@@ -257,7 +269,13 @@ class IntegralRegion:
     plane: GainPlane = field(repr=False, default=None)
 
     def bound_at(self, k_f: float) -> IntegralBound:
-        """The exact largest stable ``k_i`` at ``k_f`` (m/N) (:meth:`GainPlane.bound_at`)."""
+        """The exact largest stable ``k_i`` at ``k_f`` (m/N) (:meth:`GainPlane.bound_at`).
+
+        Parameters
+        ----------
+        k_f : float
+            Force-feedback gain (m/N), >= 0.
+        """
         return self.plane.bound_at(k_f)
 
     def outline(self):
@@ -277,36 +295,6 @@ class IntegralRegion:
         )
 
 
-def integral_region(
-    ctl,
-    k_E: float,
-    *,
-    T: float | None = None,
-    integrator: str = "forward",
-    points: int = REGION_POINTS,
-    **options,
-) -> IntegralRegion:
-    """The exact stability region of ``H = k_f + k_i/s`` in the ``(k_f, k_i)`` plane (see :class:`IntegralRegion`).
-
-    Parameters
-    ----------
-    ctl : PositionController
-    k_E : float
-        Barrier stiffness (N/m), > 0.
-    T : float or None
-        Sampling period (s), ``None`` for the continuous-time controller.
-    integrator : {"forward"}
-        Only the forward-rectangle sampled loop has the closed form.
-    points : int
-        Number of edge points (at least 16).
-    **options
-        The loop's further parts (:data:`forcepos.loop.LOOP_OPTIONS`; ``k_i`` is ignored).
-    """
-    options.pop("k_i", None)
-    loop = analysis_loop(ctl, k_E, T=T, integrator=integrator, **options)
-    return loop_integral_region(loop, points=points)
-
-
 def loop_integral_region(
     loop, *, points: int = REGION_POINTS, method: str = "curve"
 ) -> IntegralRegion:
@@ -318,6 +306,16 @@ def loop_integral_region(
     :data:`EDGE_RTOL` (an edge of another shape, e.g. one the sampled loop's ``z = -1`` line
     cuts), the edge is computed as ``method="bounds"`` does: :func:`loop_integral_bound` at
     each of ``points`` values of ``k_f`` (exact too, about 100 times slower).
+
+    Parameters
+    ----------
+    loop : Loop
+        The loop, continuous or sampled (forward-rectangle), ``k_E > 0``.
+    points : int
+        Number of edge points (at least 16).
+    method : {"curve", "bounds"}
+        The edge from the D-decomposition curve (checked at its top), or from the bound at each of
+        ``points`` values of ``k_f``.
     """
     _check_plane_loop(loop)
     check_choice("method", method, ("curve", "bounds"))

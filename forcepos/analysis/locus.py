@@ -9,17 +9,15 @@ import numpy as np
 from scipy.linalg import eigvals
 
 from .._assign import match_roots
-from .._checks import check_controller, check_integer, check_positive
+from .._checks import check_integer, check_positive
 from .._poly import pmul, psub, strip
 from .bounds import ForceGainBound, loop_gain_bound
-from .loops import analysis_loop
 from .margins import rank_one_factors
 from .roots import polished
 
 __all__ = [
     "RootLocus",
     "Asymptotes",
-    "root_locus",
     "loop_root_locus",
     "batched_roots",
     "refine_branches",
@@ -53,6 +51,22 @@ class Asymptotes:
     count: int
     centroid: float
     angles: tuple
+
+    def describe(self, unit: str = "1/s") -> str:
+        """One line, e.g. ``4 asymptotes (5 poles, 1 zero) from -17.25 1/s at 45, 135, 225,
+        315 deg``.
+
+        Parameters
+        ----------
+        unit : str
+            The centroid's unit: ``"1/s"`` in the s-plane, ``""`` in the z-plane.
+        """
+        counts = f"{self.poles} poles, {self.zeros} finite zeros"
+        if not self.count:
+            return f"no asymptotes ({counts})"
+        angles = ", ".join(f"{a:.4g}" for a in self.angles)
+        where = f"{self.centroid:.4g} {unit}".rstrip()
+        return f"{self.count} asymptotes ({counts}) from {where} at {angles} deg"
 
 
 @dataclass(frozen=True)
@@ -135,9 +149,35 @@ class RootLocus:
         angles = tuple(float((2 * k + odd) * 180.0 / count) for k in range(count))
         return Asymptotes(poles=n, zeros=m, count=count, centroid=centroid, angles=angles)
 
+    def describe(self) -> str:
+        """Two lines: the locus (plane, ``k_E`` in N/m, the range of ``k_f k_E``, branches,
+        asymptotes), then its bound (:meth:`ForceGainBound.describe`)."""
+        plane = "s-plane" if self.T is None else f"z-plane (T = {self.T * 1e3:.3g} ms)"
+        branches = self.roots.shape[1] if self.roots.ndim == 2 else 0
+        asymptotes = self.asymptotes.describe("1/s" if self.T is None else "")
+        breakaway = ""
+        if len(self.breakaway):
+            points = ", ".join(f"{b:.4g}" for b in self.breakaway)
+            breakaway = f"; breakaway at {points} 1/s"
+        return (
+            f"{plane} root locus at k_E = {self.k_E:.6g} N/m: {branches} branches over "
+            f"0 <= k_f k_E <= {self.gains[-1]:.6g} ({len(self.gains)} gains); {asymptotes}"
+            f"{breakaway}\n{self.bound.describe()}"
+        )
+
 
 def batched_roots(P, N, gains):
-    """Roots of ``P + g N`` for many ``g`` at once, from balanced companion matrices."""
+    """Roots of ``P + g N`` for many ``g`` at once, from balanced companion matrices.
+
+    Parameters
+    ----------
+    P : ndarray
+        Polynomial coefficients, highest power first.
+    N : ndarray
+        Coefficients of the gain's polynomial, highest power first, of degree at most ``P``'s.
+    gains : ndarray, shape (n,)
+        The gains ``g``.
+    """
     n = len(P) - 1
     Nf = np.concatenate([np.zeros(len(P) - len(N)), N])
     coeffs = P[None, :] + gains[:, None] * Nf[None, :]
@@ -145,71 +185,6 @@ def batched_roots(P, N, gains):
     comp[:, 0, :] = -coeffs[:, 1:] / coeffs[:, :1]
     comp[:, np.arange(1, n), np.arange(n - 1)] = 1.0
     return np.linalg.eigvals(comp)
-
-
-def root_locus(
-    ctl,
-    k_E: float,
-    g_max: float | None = None,
-    *,
-    T: float | None = None,
-    integrator: str = "forward",
-    rel_step: float = 0.03,
-    max_points: int = 3000,
-    bound: ForceGainBound | None = None,
-    **options,
-) -> RootLocus:
-    """Root locus of ``P(s) + g N(s)`` for ``0 <= g <= g_max`` with smooth branches (z-plane with ``T``).
-
-    The gain grid is built here rather than by ``control.root_locus_map``: its automatic gains
-    are refined against an *absolute* tolerance of 5 % of the plot extent, so with poles spanning
-    -0.003 to +-j226 (pole set #2, ``k_E = 1e5``) the near-origin branches get almost no points,
-    and it finds roots from ``ss2tf``-style coefficients which here carry rounding residues where
-    the cancelled ``1/s`` used to be. Instead, a logarithmic plus linear grid is refined until
-    every root moves by at most ``rel_step`` of its own magnitude per step (so fast and
-    near-origin poles are resolved alike), with the exact stability crossing and the real-axis
-    breakaway points inserted.
-
-    Parameters
-    ----------
-    ctl : PositionController
-    k_E : float
-        Barrier stiffness (N/m), >= 0.
-    g_max : float, optional
-        Upper end of ``k_f k_E``; default 1.05 times the stability bound (the report's figures
-        run a little past it), or 1e4 when the bound is 0 or infinite.
-    T : float or None
-        ``None``: the continuous-time loop (s-plane, Figs. 6, 7). A sampling period (s): the
-        sampled loop's z-plane locus, the eigenvalues of the sample-to-sample matrix.
-    integrator : {"forward", "analog"}
-        Only with ``T``: how the controller integrates ``x_i - x_e``.
-    rel_step : float
-        Largest relative move of a root between consecutive gains.
-    max_points : int
-        Cap on the number of gains.
-    bound : ForceGainBound, optional
-        The bound of this ``ctl``, ``k_E`` and ``T`` if already computed (it is not computed
-        again).
-    **options
-        The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`: ``k_i`` (integral force
-        gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples), ``f_res`` (N),
-        ``sensor`` (``"tip"``, ``"wrist"``), ``observer``; see :class:`forcepos.Loop`.
-        ``delay=d`` (needs ``T``; refused with ``T=None``): the command computed from the
-        samples at ``t_k`` is applied over ``[t_(k+d), t_(k+d+1))``, one state per sample.
-
-    Returns
-    -------
-    RootLocus
-    """
-    check_controller(ctl)
-    k_E = check_positive("k_E", k_E, "N/m (at k_E = 0 there is no force loop, hence no locus)")
-    return loop_root_locus(
-        analysis_loop(ctl, k_E, T=T, integrator=integrator, **options),
-        g_max,
-        rel_step=rel_step,
-        max_points=max_points,
-        bound=bound,
-    )
 
 
 def loop_root_locus(
@@ -231,6 +206,20 @@ def loop_root_locus(
     Any number of roots: consecutive gains' roots are matched by an assignment
     (:func:`forcepos._assign.match_roots`), so a loop with more parts costs about what the
     report's five-root loop does.
+
+    Parameters
+    ----------
+    loop : Loop
+        The loop (its ``k_f`` ignored), ``k_E > 0``; continuous time: s-plane, sampled: z-plane.
+    g_max : float, optional
+        Largest ``k_f k_E`` of the locus; default 1.05 times the bound (1e4 when the bound is
+        0 or infinite).
+    rel_step : float
+        Largest relative move of a root between consecutive gains.
+    max_points : int
+        Cap on the number of gains, >= 2.
+    bound : ForceGainBound, optional
+        The loop's bound (same ``k_E`` and ``T``), if already computed.
     """
     k_E = check_positive("k_E", loop.k_E, "N/m (at k_E = 0 there is no force loop, hence no locus)")
     max_points = check_integer("max_points", max_points, minimum=2)
@@ -329,7 +318,17 @@ def _z_plane_locus(loop, g_max, rel_step, max_points, bound) -> RootLocus:
 
 def transmission_zeros(A: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Finite zeros of ``c^T (zI - A)^-1 b``: the finite generalized eigenvalues of the pencil
-    ``([[A, b], [c^T, 0]], [[I, 0], [0, 0]])``, where the branches of ``A - g b c^T`` end."""
+    ``([[A, b], [c^T, 0]], [[I, 0], [0, 0]])``, where the branches of ``A - g b c^T`` end.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+        The state matrix (``M0`` of the sampled loop).
+    b : ndarray, shape (n,)
+        The input vector.
+    c : ndarray, shape (n,)
+        The output vector.
+    """
     n = len(A)
     lhs = np.block([[A, b[:, None]], [c[None, :], np.zeros((1, 1))]])
     rhs = np.zeros((n + 1, n + 1))
@@ -357,6 +356,19 @@ def refine_branches(solve, gains, scale, *, rel_step: float, max_points: int):
     z-plane). Steps where a root moves more than ``rel_step`` of its scale are halved (only the
     new gains are solved) until none is, or ``max_points`` gains are reached. Consecutive rows
     are matched by :func:`forcepos._assign.match_roots`.
+
+    Parameters
+    ----------
+    solve : callable
+        ``solve(g)``: the roots for an array of gains, shape ``(len(g), m)``.
+    gains : ndarray
+        The starting gains, increasing.
+    scale : callable
+        ``scale(r)``: the size a root's move is measured against.
+    rel_step : float
+        Largest move of a root between consecutive gains, relative to its scale.
+    max_points : int
+        Cap on the number of gains.
 
     Returns
     -------

@@ -9,7 +9,6 @@ import numpy as np
 
 from .._poly import padd, strip
 from .bounds import ForceGainBound, loop_gain_bound, tustin_polynomial
-from .loops import analysis_loop
 from .roots import jw_poly
 
 __all__ = [
@@ -17,10 +16,8 @@ __all__ = [
     "open_loop",
     "LoopMargins",
     "loop_margins",
-    "force_loop_margins",
     "FrequencyResponse",
     "loop_frequency_response",
-    "force_loop_frequency_response",
     "rank_one_factors",
     "default_frequencies",
     "sampling_phase_lag",
@@ -34,6 +31,13 @@ def rank_one_factors(M0: np.ndarray, M1: np.ndarray):
     ``M1 - M0`` has rank one (:meth:`forcepos.loop.Loop.sample_matrices_in_g`). ``b`` is the
     column of ``M0 - M1`` through its largest entry, ``c`` that entry's row divided by it;
     a difference that is not rank one to rounding is refused (ValueError).
+
+    Parameters
+    ----------
+    M0 : array_like, shape (n, n)
+        The sample-to-sample matrix at ``g = 0``.
+    M1 : array_like, shape (n, n)
+        The one at ``g = 1``.
     """
     D = np.asarray(M0, dtype=float) - np.asarray(M1, dtype=float)
     i, j = np.unravel_index(np.argmax(np.abs(D)), D.shape)
@@ -79,8 +83,23 @@ class OpenLoop:
     b: np.ndarray | None = None
     c: np.ndarray | None = None
 
+    def describe(self) -> str:
+        """One line: the loop cut at ``k_f``, ``g = k_f k_E``, continuous (the degrees of
+        ``P`` and ``N``) or sampled (the order of ``M0``, ``T`` in ms)."""
+        if self.T is None:
+            form = f"G(s) = N(s)/P(s), degrees {len(self.N) - 1}/{len(self.P) - 1}"
+        else:
+            form = f"G(z) = c^T (zI - M0)^-1 b, {len(self.M0)} states, T = {self.T * 1e3:.3g} ms"
+        return f"force loop 1 + g G cut at k_f, g = k_f k_E = {self.g:.6g}: {form}"
+
     def per_unit_gain(self, omega) -> np.ndarray:
-        """``G`` at ``s = j omega`` or ``z = exp(j omega T)`` (``omega`` in rad/s): ``L / g``."""
+        """``G`` at ``s = j omega`` or ``z = exp(j omega T)`` (``omega`` in rad/s): ``L / g``.
+
+        Parameters
+        ----------
+        omega : array_like
+            Frequencies (rad/s).
+        """
         w = np.asarray(omega, dtype=float)
         if self.T is None:
             s = 1j * w
@@ -92,7 +111,13 @@ class OpenLoop:
         return (x @ self.c).reshape(w.shape)
 
     def __call__(self, omega) -> np.ndarray:
-        """``L = g G`` at the frequencies ``omega`` (rad/s)."""
+        """``L = g G`` at the frequencies ``omega`` (rad/s).
+
+        Parameters
+        ----------
+        omega : array_like
+            Frequencies (rad/s).
+        """
         return self.g * self.per_unit_gain(omega)
 
     def _log_slope(self, w: float) -> float:
@@ -160,6 +185,11 @@ def open_loop(loop) -> OpenLoop:
 
     Sampled loops need the forward-rectangle controller: with an analog integrator ``g`` enters
     the matrix exponential and the loop is not ``1 + g G(z)`` (ValueError).
+
+    Parameters
+    ----------
+    loop : Loop
+        The loop in contact: continuous, or sampled with ``integrator="forward"``.
     """
     g = loop.k_f * loop.k_E
     if loop.T is None:
@@ -269,29 +299,16 @@ def loop_margins(loop, *, bound: ForceGainBound | None = None) -> LoopMargins:
     )
 
 
-def force_loop_margins(
-    ctl, k_E: float, k_f: float, *, T: float | None = None, **options
-) -> LoopMargins:
-    """Gain and phase margins of the force loop ``H = k_f`` in contact with a barrier ``k_E``.
+def default_frequencies(T: float | None = None, n: int = 2000) -> np.ndarray:
+    """Frequencies (rad/s) for a Bode plot of the force loop: 1e-3 to 1e4 rad/s, or to ``pi/T``.
 
     Parameters
     ----------
-    ctl : PositionController
-    k_E : float
-        Barrier stiffness (N/m), > 0.
-    k_f : float
-        Force-feedback gain (m/N), >= 0.
     T : float or None
-        Sampling period (s) of the forward-rectangle controller (SPEC's), ``None`` for the
-        continuous-time loop of the report's analysis.
-    **options
-        The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`.
+        Sampling period (s): the frequencies end at ``pi/T``; ``None``: at 1e4 rad/s.
+    n : int
+        Number of frequencies, log-spaced from 1e-3 rad/s.
     """
-    return loop_margins(analysis_loop(ctl, k_E, k_f, T=T, **options))
-
-
-def default_frequencies(T: float | None = None, n: int = 2000) -> np.ndarray:
-    """Frequencies (rad/s) for a Bode plot of the force loop: 1e-3 to 1e4 rad/s, or to ``pi/T``."""
     top = 1e4 if T is None else math.pi / T
     return np.geomspace(1e-3, top, n)
 
@@ -326,25 +343,35 @@ class FrequencyResponse:
         """The phase of ``L`` (degrees), unwrapped from its low-frequency value near 0 deg."""
         return np.degrees(np.unwrap(np.angle(self.response)))
 
+    def describe(self) -> str:
+        """Two lines: the frequencies (rad/s) and the range of ``|L|`` (dB), then the margins
+        (:meth:`LoopMargins.describe`)."""
+        db = self.magnitude_db
+        return (
+            f"open loop k_f k_E G at {len(self.omega)} frequencies from {self.omega[0]:.4g} to "
+            f"{self.omega[-1]:.4g} rad/s: |L| from {np.max(db):.4g} dB down to "
+            f"{np.min(db):.4g} dB\n{self.margins.describe()}"
+        )
+
 
 def loop_frequency_response(loop, omega=None) -> FrequencyResponse:
     """The open-loop response of a loop's force loop on ``omega`` (rad/s), with its margins.
 
     ``omega`` defaults to :func:`default_frequencies`; the gain and phase crossovers are
     inserted, so the curves pass through the margins' points.
+
+    Parameters
+    ----------
+    loop : Loop
+        The loop in contact at its ``k_f``: continuous, or sampled with ``integrator="forward"``.
+    omega : array_like, optional
+        Frequencies (rad/s); default :func:`default_frequencies`.
     """
     m = loop_margins(loop)
     omega = default_frequencies(loop.T) if omega is None else np.asarray(omega, dtype=float)
     special = [w for w in (m.phase_crossover, *[c[0] for c in m.crossovers]) if math.isfinite(w)]
     omega = np.unique(np.concatenate([omega, special]))
     return FrequencyResponse(omega=omega, response=open_loop(loop)(omega), margins=m, T=loop.T)
-
-
-def force_loop_frequency_response(
-    ctl, k_E: float, k_f: float, omega=None, *, T: float | None = None, **options
-) -> FrequencyResponse:
-    """:func:`loop_frequency_response` of the report's loop (see :func:`force_loop_margins`)."""
-    return loop_frequency_response(analysis_loop(ctl, k_E, k_f, T=T, **options), omega)
 
 
 def sampling_phase_lag(loop, omega=None):
@@ -355,6 +382,13 @@ def sampling_phase_lag(loop, omega=None):
     :func:`default_frequencies` to ``pi/T``); negative values are a lag. The zero-order hold
     alone would lag by ``omega T / 2`` (rad); the forward sum and the sampled state feedback add
     to it.
+
+    Parameters
+    ----------
+    loop : Loop
+        A sampled loop with the forward-rectangle controller.
+    omega : array_like, optional
+        Frequencies (rad/s); default :func:`default_frequencies` to ``pi/T``.
 
     Returns
     -------

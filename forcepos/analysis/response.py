@@ -1,61 +1,358 @@
-"""The free-motion step response of the position loop ``Gp(s)`` (eq. 10), exact at its instants."""
+"""The free-motion step of a position loop as its controller runs (``Gp(s)``, eq. 10, when continuous): exact at its instants, settling time, overshoot and peak force."""
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass, field, replace
+
 import numpy as np
+from scipy.optimize import brentq
 
-from .._checks import check_controller, check_integer
+from .._checks import check_integer, check_positive
 from ..envelope import check_envelope
-from ..loop import Loop, flow_map
+from ..linalg import flow_map
 
-__all__ = ["gp_step_response", "MAX_RESPONSE_POINTS"]
+__all__ = [
+    "BAND",
+    "STEP",
+    "SETTLING_XTOL",
+    "MAX_RESPONSE_POINTS",
+    "StepPerformance",
+    "step_loop",
+    "step_performance",
+    "step_response",
+]
 
-#: Largest ``n`` :func:`gp_step_response` accepts: its two float arrays then take 160 MB, and
-#: stepping them takes about 10 s (one 7x7 matrix-vector product per instant).
+#: Largest ``n`` of :func:`step_response`'s uniform instants: its two float arrays then take
+#: 160 MB.
 MAX_RESPONSE_POINTS = 10_000_000
 
 
-def gp_step_response(ctl, t_end: float | None = None, n: int = 501):
-    """Exact unit-step response of the free-motion position loop ``Gp(s)`` (eq. 10).
-
-    The loop of Fig. 3 (:class:`forcepos.loop.Loop` with no barrier and a unit command
-    ``x_i = x_d = 1``, the continuous-time controller): its state ``w = [x; q; 1]`` obeys
-    ``dw/dt = M w`` and is stepped exactly on a uniform grid by ``w_{k+1} = expm(M dt) w_k``.
+def step_loop(loop):
+    """The loop of the free-motion unit step of ``loop``'s controller and parts: no barrier
+    (``k_E = 0``), ``x_d = 1`` m from rest at ``x = 0``, no force set point; its ``T``,
+    ``delay``, ``integrator`` and options kept.
 
     Parameters
     ----------
-    ctl : PositionController
-    t_end : float, optional
-        Duration (s); default ``10 / min|Re p_i|`` (settled to 0.03 % for the report's pole
-        sets; repeated poles settle more slowly: 3 % for five poles at -5 1/s).
-    n : int
-        Number of instants, 2 to :data:`MAX_RESPONSE_POINTS`.
+    loop : Loop
+        Any loop: its controller, parts and implementation are kept.
+    """
+    return replace(loop, k_E=0.0, x_E=0.0, x_d=1.0, f_d=0.0, f_res=0.0)
+
+
+#: The settling band: ``|x_e - x_d| <= BAND |x_d|`` from the settling time on (2 %).
+BAND = 0.02
+
+
+#: The report's free-motion step (m): ``x_d = 0.202`` m from rest at the origin (section 5).
+STEP = 0.202
+
+
+#: Accuracy (s) to which the settling time is located inside a grid interval.
+SETTLING_XTOL = 1e-9
+
+
+_GRID_PER_MODE = 0.2  # grid spacing times the fastest mode's magnitude
+
+
+_MAX_SUBSTEPS = 64  # grid points per sample, at most
+
+
+_HORIZON_DECAYS = 18.0  # horizon in time constants of the slowest mode (e^-18 = 1.5e-8)
+
+
+_HORIZON_TRIES = 4  # doublings of the horizon when the response is not settled inside it
+
+
+_MAX_GRID = 400_000  # grid points of one response, at most
+
+
+_SUBGRID = 64  # sub-grid of a peak's refinement
+
+
+# ----------------------------------------------------------------------------- step response
+@dataclass(frozen=True)
+class StepPerformance:
+    """Free-motion step performance of a position controller as it runs.
+
+    Attributes
+    ----------
+    settling_time : float
+        Last instant (s) at which ``|x_e - x_d| = BAND x_d`` after a step of ``x_d`` from rest
+        (2 % settling), located to :data:`SETTLING_XTOL`; ``inf`` for a loop unstable in free
+        motion.
+    overshoot : float
+        ``max(x_e) / x_d - 1`` (dimensionless, 0 if ``x_e`` never passes ``x_d``).
+    peak_force : float
+        Largest ``|u|`` (N) in the report's step ``x_d = STEP`` = 0.202 m: over the sample
+        instants for a sampled controller (the held value), over time for a continuous one.
+    peak_time : float
+        When ``x_e`` is largest (s).
+    T : float or None
+        Sampling period (s), ``None`` for the continuous-time controller.
+    delay : int
+        Samples of delay.
+    integrator : str
+    stable : bool
+        Whether the free-motion loop is stable.
+    decay_rate : float
+        Slowest decay rate of the free-motion loop (1/s): ``-max Re(s)``, or ``-ln(rho)/T``.
+    """
+
+    settling_time: float
+    overshoot: float
+    peak_force: float
+    peak_time: float
+    T: float | None
+    delay: int
+    integrator: str
+    stable: bool
+    decay_rate: float
+
+    def describe(self) -> str:
+        """E.g. ``settling 1.23 s (2 %), overshoot 0.5 %, peak |u| 61.2 N``."""
+        if not self.stable:
+            return f"unstable in free motion (growth rate {-self.decay_rate:+.3g} 1/s)"
+        return (
+            f"settling {self.settling_time:.4g} s (2 %), overshoot {100 * self.overshoot:.3g} %, "
+            f"peak |u| {self.peak_force:.4g} N for the {STEP} m step"
+        )
+
+
+def _decay_rate(loop) -> float:
+    if loop.T is None:
+        return -float(np.max(np.linalg.eigvals(loop.closed_loop_matrix(contact=False)).real))
+    rho = float(np.max(np.abs(np.linalg.eigvals(loop.sample_matrix(contact=False)))))
+    return -math.log(rho) / loop.T if rho > 0 else math.inf
+
+
+@dataclass
+class _Grid:
+    """The unit step on a grid: post-jump states ``Z[i]`` at ``t[i]``, flow ``G`` between."""
+
+    t: np.ndarray
+    Z: np.ndarray
+    G: np.ndarray
+    h: float
+    x_e: np.ndarray
+    u_rows: np.ndarray = field(default=None)
+
+
+def _powers(P: np.ndarray, n: int) -> np.ndarray:
+    """``P^0 .. P^(n-1)``, shape ``(n, d, d)``."""
+    out = np.empty((n, *P.shape))
+    out[0] = np.eye(len(P))
+    for k in range(1, n):
+        out[k] = P @ out[k - 1]
+    return out
+
+
+def _states(P: np.ndarray, z0: np.ndarray, n: int) -> np.ndarray:
+    """``P^k z0`` for ``k < n`` (rows), by blocks of 64 powers."""
+    b = min(64, n)
+    Pb = _powers(P, b)
+    step = Pb[-1] @ P
+    blocks = -(-n // b)
+    heads = np.empty((blocks, len(z0)))
+    heads[0] = z0
+    for a in range(1, blocks):
+        heads[a] = step @ heads[a - 1]
+    Z = (heads @ Pb.reshape(-1, len(z0)).T).reshape(-1, len(z0))  # Z[a b + j] = Pb[j] heads[a]
+    return Z[:n]
+
+
+def _grid(loop, horizon: float) -> _Grid:
+    hy = loop.hybrid()
+    G, J = hy.flow[0], hy.jump[0]
+    d = len(G)
+    fastest = float(np.max(np.abs(np.linalg.eigvals(G))))
+    h = _GRID_PER_MODE / max(fastest, 1e-12)
+    if loop.T is None:
+        m = 32
+        period = m * h
+    else:
+        period = loop.T
+        m = int(min(_MAX_SUBSTEPS, max(2, math.ceil(period / h))))
+        h = period / m
+    n_samples = int(min(math.ceil(horizon / period) + 1, _MAX_GRID // m + 1))
+    Eh = flow_map(G, h)
+    E = flow_map(G, period)
+    z0 = -np.asarray(hy.offsets, dtype=float)
+    z0[hy.index("one")] = 1.0
+    post = _states(J @ E, J @ z0, n_samples)  # post-jump states at the samples
+    sub = _powers(Eh, m)
+    Z = (post @ sub.reshape(-1, d).T).reshape(-1, d)  # Z[n m + j] = sub[j] post[n]
+    t = (np.arange(n_samples)[:, None] * period + np.arange(m)[None, :] * h).ravel()
+    grid = _Grid(t=t, Z=Z, G=G, h=h, x_e=Z[:, hy.index("x_e")])
+    row = hy.signals["u"][0]
+    if loop.T is None:
+        grid.u_rows = Z @ row
+    else:  # the command computed at each sample from the state before the jump
+        pre = np.vstack([z0, post[:-1] @ E.T])
+        grid.u_rows = pre @ row
+    return grid
+
+
+def _refine_settling(grid: _Grid, i: int, ie: int) -> float:
+    """Where ``|x_e - 1| = BAND`` inside ``[t_i, t_i + h]`` (brentq on the exact flow)."""
+    z = grid.Z[i]
+
+    def excess(tau):
+        return abs(flow_map(grid.G, tau)[ie] @ z - 1.0) - BAND
+
+    if excess(grid.h) >= 0.0:  # the next grid point is a sample: it counts as inside
+        return float(grid.t[i] + grid.h)
+    return float(grid.t[i] + brentq(excess, 0.0, grid.h, xtol=SETTLING_XTOL))
+
+
+def _refine_peak(grid: _Grid, i: int, row) -> tuple[float, float]:
+    """Largest ``row @ z`` near grid point ``i``: the two neighbouring intervals on a 64-point
+    sub-grid of their exact flow, then the vertex of the parabola through the best three."""
+    fine = _powers(flow_map(grid.G, grid.h / _SUBGRID), _SUBGRID + 1)
+    best = (float(grid.Z[i] @ row), float(grid.t[i]))
+    for j in (i - 1, i):
+        if j < 0 or j + 1 >= len(grid.t):
+            continue
+        y = np.einsum("k,nkl,l->n", row, fine, grid.Z[j])
+        k = int(np.clip(np.argmax(y), 1, _SUBGRID - 1))
+        y0, y1, y2 = y[k - 1 : k + 2]
+        curv = y0 - 2 * y1 + y2
+        shift = 0.5 * (y0 - y2) / curv if curv < 0 else 0.0
+        shift = float(np.clip(shift, -1.0, 1.0))
+        peak = y1 - 0.25 * (y0 - y2) * shift
+        if peak > best[0]:
+            best = (float(peak), float(grid.t[j] + (k + shift) * grid.h / _SUBGRID))
+    return best
+
+
+def step_performance(loop) -> StepPerformance:
+    """Free-motion step performance of a loop's controller as implemented: settling, overshoot, peak force.
+
+    The loop of Fig. 3 (:class:`forcepos.Loop` with no barrier, ``x_d`` a unit step at
+    ``t = 0`` from rest) is stepped exactly: its post-jump states at the samples by powers of
+    the sample map, the states between them by the exact flow on a grid of spacing at most
+    0.2 over the fastest mode's magnitude (at most 64 points per sample). The last grid interval
+    where ``|x_e - 1| >= BAND`` is refined by Brent's method on the exact flow to
+    :data:`SETTLING_XTOL`; the overshoot and the continuous controller's peak force are refined
+    on a 64-point sub-grid of the exact flow and a parabola. An excursion out of the band and back inside one grid interval
+    would be missed. The horizon is 18 time constants of the slowest mode, doubled up to four
+    times until the last fifth stays inside the band.
+
+    Parameters
+    ----------
+    loop : Loop
+        The loop of the step (:func:`step_loop`): no barrier, ``x_d = 1`` m, from rest at 0;
+        its ``T``, ``delay`` and ``integrator`` say how the controller runs.
 
     Returns
     -------
-    t : ndarray, shape (n,)
-        Times (s), uniform from 0.
-    y : ndarray, shape (n,)
-        ``x_e`` per unit of ``x_i`` (m/m); tends to ``Gp(0) = 1``.
+    StepPerformance
     """
-    check_controller(ctl)
+    T, delay, integrator = loop.T, loop.delay, loop.integrator
+    rate = _decay_rate(loop)
+    if not rate > 0.0:
+        inf = math.inf
+        return StepPerformance(inf, inf, inf, inf, T, delay, integrator, False, rate)
+    horizon = _HORIZON_DECAYS / rate
+    ie = loop.hybrid().index("x_e")
+    for _ in range(_HORIZON_TRIES + 1):
+        grid = _grid(loop, horizon)
+        outside = np.flatnonzero(np.abs(grid.x_e - 1.0) >= BAND)
+        tail = int(np.searchsorted(grid.t, 0.8 * grid.t[-1]))
+        if outside.size and outside[-1] < tail:
+            break
+        horizon *= 2.0
+    else:
+        raise ValueError(
+            f"the step response of this controller does not settle within {horizon:.3g} s "
+            f"(slowest decay rate {rate:.3g} 1/s): too slow for the grid of {_MAX_GRID} points"
+        )
+    settling = _refine_settling(grid, int(outside[-1]), ie)
+    i_max = int(np.argmax(grid.x_e))
+    row_x = np.zeros(grid.Z.shape[1])
+    row_x[ie] = 1.0
+    peak_x, peak_t = float(grid.x_e[i_max]), float(grid.t[i_max])
+    if peak_x > 1.0 - BAND:  # the maximum may pass x_d: locate it
+        peak_x, peak_t = _refine_peak(grid, i_max, row_x)
+    u = grid.u_rows
+    if T is None:
+        row = loop.hybrid().signals["u"][0]
+        i_u = int(np.argmax(np.abs(u)))
+        sign = 1.0 if u[i_u] >= 0 else -1.0
+        peak_u = abs(_refine_peak(grid, i_u, sign * row)[0])
+    else:
+        peak_u = float(np.max(np.abs(u)))
+    return StepPerformance(
+        settling_time=settling,
+        overshoot=max(0.0, peak_x - 1.0),
+        peak_force=STEP * peak_u,
+        peak_time=peak_t,
+        T=T,
+        delay=delay,
+        integrator=integrator,
+        stable=True,
+        decay_rate=rate,
+    )
+
+
+def step_response(loop, t_end=None, *, n: int | None = None):
+    """The free-motion unit step of a loop's controller as it runs, exact at its instants.
+
+    With ``n=None``, on the grid of :func:`step_performance` (the samples and up to 64 points
+    between them); with ``n`` (continuous-time controller only), at ``n`` uniform instants from
+    0 to ``t_end``. Both are the same solver: the exact flow's powers from the initial state.
+
+    Parameters
+    ----------
+    loop : Loop
+        The loop of the step (:func:`step_loop`).
+    t_end : float, optional
+        Length (s); default 18 time constants of the slowest mode (at most 1000 s); with ``n``,
+        ``10 / min|Re p_i|`` of the controller's poles (settled to 0.03 % for the report's pole
+        sets; repeated poles settle more slowly: 3 % for five poles at -5 1/s).
+    n : int, optional
+        Uniform instants, 2 to :data:`MAX_RESPONSE_POINTS` (``T=None`` only).
+
+    Returns
+    -------
+    t : ndarray
+        Times (s).
+    x_e : ndarray
+        End-effector position per unit of ``x_d`` (m/m); ``nan`` for a loop unstable in free
+        motion.
+    """
+    if n is not None:
+        return _uniform(loop, t_end, n)
+    rate = _decay_rate(loop)
+    if t_end is None:
+        t_end = min(1e3, _HORIZON_DECAYS / rate) if rate > 0 else 5.0
+    t_end = check_positive("t_end", t_end, "s")
+    grid = _grid(loop, t_end)
+    keep = grid.t <= t_end
+    x_e = grid.x_e[keep] if rate > 0 else np.full(np.count_nonzero(keep), math.nan)
+    return grid.t[keep], x_e
+
+
+def _uniform(loop, t_end, n):
+    """:func:`step_response` at ``n`` uniform instants (continuous-time controller)."""
     n = check_integer("n", n, minimum=2)
     if n > MAX_RESPONSE_POINTS:
         raise ValueError(
             f"n must be at most {MAX_RESPONSE_POINTS:,} instants (two float arrays of 160 MB, "
             f"about 10 s to step); got {n:,}"
         )
+    if loop.T is not None:
+        raise ValueError(
+            "n (uniform instants) is for the continuous-time controller (T=None); a sampled "
+            "loop's step is on its own grid (n=None)"
+        )
     if t_end is None:
-        t_end = 10.0 / float(np.min(np.abs(np.real(ctl.poles))))
+        t_end = 10.0 / float(np.min(np.abs(np.real(loop.controller.poles))))
     t_end = check_envelope("t_end", t_end)
-    loop = Loop(ctl, k_E=0.0, x_d=1.0).hybrid()
+    hybrid = loop.hybrid()
     t = np.linspace(0.0, t_end, n)
-    E = flow_map(loop.flow[0], t[1] - t[0])
-    w = np.zeros(len(loop.names))
-    w[loop.index("one")] = 1.0
-    i = loop.index("x_e")
-    y = np.empty(len(t))
-    for k in range(len(t)):
-        y[k] = w[i]
-        w = E @ w
-    return t, y
+    z0 = -np.asarray(hybrid.offsets, dtype=float)
+    z0[hybrid.index("one")] = 1.0
+    states = _states(flow_map(hybrid.flow[0], t[1] - t[0]), z0, n)
+    return t, states[:, hybrid.index("x_e")]

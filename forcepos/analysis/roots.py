@@ -15,13 +15,26 @@ def roots(poly) -> np.ndarray:
     ``numpy.roots`` takes the eigenvalues of the balanced companion matrix; the Newton step on
     the polynomial itself recovers the last digits of the small roots (here down to -0.003 1/s
     beside +-j226 1/s).
+
+    Parameters
+    ----------
+    poly : array_like
+        Real coefficients, highest power first (leading zeros dropped).
     """
     poly = strip(np.asarray(poly, float))
     return polished(poly, np.roots(poly))
 
 
 def polished(poly: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """The roots ``r = numpy.roots(poly)`` polished and sorted as :func:`roots` returns them."""
+    """The roots ``r = numpy.roots(poly)`` polished and sorted as :func:`roots` returns them.
+
+    Parameters
+    ----------
+    poly : ndarray
+        Real coefficients, highest power first.
+    r : ndarray
+        Its roots as ``numpy.roots(poly)`` gives them.
+    """
     if r.size:
         d = np.polyval(np.polyder(poly), r)
         f = np.polyval(poly, r)
@@ -34,6 +47,12 @@ def polished(poly: np.ndarray, r: np.ndarray) -> np.ndarray:
 
 
 def jw_poly(poly: np.ndarray) -> np.ndarray:
-    """Coefficients (in omega, highest first) of ``poly(j omega)``."""
+    """Coefficients (in omega, highest first) of ``poly(j omega)``.
+
+    Parameters
+    ----------
+    poly : ndarray
+        Coefficients in ``s``, highest power first.
+    """
     n = len(poly) - 1
     return np.asarray(poly, complex) * (1j ** np.arange(n, -1, -1))

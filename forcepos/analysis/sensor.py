@@ -7,9 +7,11 @@ from dataclasses import dataclass, replace
 
 from .._poly import psub
 from .bounds import affine_crossings, first_stable_interval
-from .loops import analysis_loop
 
-__all__ = ["FreeMotionBound", "free_motion_force_bound", "loop_free_motion_bound"]
+__all__ = [
+    "FreeMotionBound",
+    "loop_free_motion_bound",
+]
 
 #: The force gain (m/N) at which the loop's dependence on ``k_f`` is sampled: the polynomial and
 #: the sample matrix are affine in ``k_f``, so any nonzero value gives the same line.
@@ -59,35 +61,15 @@ class FreeMotionBound:
         return head + ")"
 
 
-def free_motion_force_bound(
-    ctl, *, T: float | None = None, integrator: str = "forward", sensor: str = "wrist", **options
-) -> FreeMotionBound:
-    """The largest stable ``k_f`` of the loop in free motion (no barrier), exactly.
-
-    The free-motion loop's characteristic polynomial is affine in ``k_f`` (``k_f`` enters once,
-    through ``x_i``), and the sampled loop's matrix affine in ``k_f`` with a rank-one term: the
-    bound is the first crossing of the imaginary axis or of the unit circle, found as the
-    tables' bound in ``k_f k_E`` is (:func:`forcepos.analysis.bounds.axis_crossings`,
-    :func:`~forcepos.analysis.bounds.unit_circle_crossings`).
+def loop_free_motion_bound(loop) -> FreeMotionBound:
+    """:func:`free_motion_force_bound` of a :class:`~forcepos.loop.Loop` (its ``k_E``, ``k_f`` ignored).
 
     Parameters
     ----------
-    ctl : PositionController
-    T : float or None
-        Sampling period (s), ``None`` for the continuous-time controller.
-    integrator : {"forward"}
-        Only the forward-rectangle sampled loop has the closed form.
-    sensor : {"wrist", "tip"}
-        The force sensor (:data:`forcepos.loop.SENSORS`).
-    **options
-        The loop's further parts (:data:`forcepos.loop.LOOP_OPTIONS`).
+    loop : Loop
+        The loop; its ``k_E`` and ``k_f`` are not used (continuous, or sampled with
+        ``integrator="forward"``).
     """
-    loop = analysis_loop(ctl, 0.0, T=T, integrator=integrator, sensor=sensor, **options)
-    return loop_free_motion_bound(loop)
-
-
-def loop_free_motion_bound(loop) -> FreeMotionBound:
-    """:func:`free_motion_force_bound` of a :class:`~forcepos.loop.Loop` (its ``k_E``, ``k_f`` ignored)."""
     T = loop.T
     if T is not None and loop.integrator != "forward":
         raise ValueError(

@@ -7,9 +7,24 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..envelope import check_envelope
-from .loops import check_gains
 
-__all__ = ["SteadyState", "steady_state", "steady_force"]
+__all__ = ["SteadyState", "steady_state", "steady_force", "check_gains"]
+
+
+def check_gains(k_E, k_f):
+    """``(k_E, k_f)`` as floats: barrier stiffness (N/m) and force gain (m/N), both >= 0 and
+    inside the validity envelope (:data:`forcepos.envelope.ENVELOPE`).
+
+    Parameters
+    ----------
+    k_E : float
+        Barrier stiffness (N/m), >= 0.
+    k_f : float
+        Force-feedback gain (m/N), >= 0.
+    """
+    k_E = check_envelope("k_E", k_E)
+    k_f = check_envelope("k_f", k_f)
+    return k_E, k_f
 
 
 @dataclass(frozen=True)
@@ -37,6 +52,19 @@ class SteadyState:
     in_contact: bool
     e_y: float
     e_f: float
+
+    def describe(self) -> str:
+        """One line, e.g. ``in contact: y = 0.2000196 m (e_y = 1.96e-05 m), f_e = 1.96 N
+        (e_f = -1.96 N)``; off the barrier the force is 0 and ``e_y`` is the gap's opposite.
+
+        A steady state of the stable loop only: whether the loop is stable is the verdict's
+        (:meth:`forcepos.Loop.verdict`).
+        """
+        where = "in contact" if self.in_contact else "off the barrier"
+        return (
+            f"{where}: y = {self.y:.7g} m (e_y = {self.e_y:.3g} m), f_e = {self.f_e:.6g} N "
+            f"(e_f = {self.e_f:.3g} N)"
+        )
 
 
 def steady_state(*, x_d: float, f_d: float, x_E: float, k_E: float, k_f: float) -> SteadyState:
@@ -95,6 +123,19 @@ def steady_force(*, x_d, f_d, x_E, k_E, k_f) -> np.ndarray:
     The arguments are numbers or arrays of one shape, in the units of :func:`steady_state`,
     each inside the validity envelope (checked on its extremes: the envelope's ranges are
     intervals).
+
+    Parameters
+    ----------
+    x_d : float or array_like
+        Desired positions (m).
+    f_d : float or array_like
+        Desired contact forces (N).
+    x_E : float or array_like
+        Barrier locations (m).
+    k_E : float or array_like
+        Barrier stiffness (N/m), >= 0.
+    k_f : float or array_like
+        Force-feedback gain (m/N), >= 0.
     """
     values = {}
     for name, kind, value in (

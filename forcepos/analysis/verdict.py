@@ -7,14 +7,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .loops import analysis_loop
 from .transfer import loop_poles
 
-__all__ = ["Verdict", "stability", "loop_verdict", "rate_text", "radius_text"]
+__all__ = [
+    "Verdict",
+    "loop_verdict",
+    "rate_text",
+    "radius_text",
+    "period_text",
+]
 
 
 def rate_text(rate: float) -> str:
-    """A growth rate (1/s) for a message: ``"+0.449 1/s"``, ``"-3e-07 1/s"``, ``"0 1/s, marginal"``."""
+    """A growth rate (1/s) for a message: ``"+0.449 1/s"``, ``"-3e-07 1/s"``, ``"0 1/s, marginal"``.
+
+    Parameters
+    ----------
+    rate : float
+        Growth rate (1/s): the largest real part of the poles, or ``ln(rho)/T``.
+    """
     if rate == 0.0:
         return "0 1/s, marginal"
     return f"{rate:+.3g} 1/s"
@@ -22,12 +33,29 @@ def rate_text(rate: float) -> str:
 
 def radius_text(rho: float) -> str:
     """A spectral radius for a message: ``"1.004502"``; within 1e-6 of 1 as ``"1 + 2.3e-08"``
-    (six decimals would print 1.000000); above 1e4 to six digits (never 150 of them)."""
+    (six decimals would print 1.000000); above 1e4 to six digits (never 150 of them).
+
+    Parameters
+    ----------
+    rho : float
+        Spectral radius (dimensionless): the largest ``|z|`` of the sampled loop's poles.
+    """
     if rho != 1.0 and abs(rho - 1.0) < 1e-6:
         return f"1 {'+' if rho > 1.0 else '-'} {abs(rho - 1.0):.2g}"
     if rho >= 1e4:
         return f"{rho:.6g}"
     return f"{rho:.6f}"
+
+
+def period_text(T: float | None) -> str:
+    """How a loop's controller runs, for a readout: ``"continuous"`` or ``"sampled, T = 10 ms"``.
+
+    Parameters
+    ----------
+    T : float or None
+        Sampling period (s), ``None`` for the continuous-time controller.
+    """
+    return "continuous" if T is None else f"sampled, T = {T * 1e3:.3g} ms"
 
 
 @dataclass(frozen=True)
@@ -65,9 +93,20 @@ class Verdict:
     def __str__(self) -> str:
         return self.message
 
+    def describe(self) -> str:
+        """The :attr:`message`: stable or not, with the growth rate (1/s) and, sampled, the
+        spectral radius."""
+        return self.message
+
 
 def loop_verdict(loop) -> Verdict:
-    """The verdict of a :class:`~forcepos.loop.Loop` in permanent contact, at its own ``k_f``."""
+    """The verdict of a :class:`~forcepos.loop.Loop` in permanent contact, at its own ``k_f``.
+
+    Parameters
+    ----------
+    loop : Loop
+        The loop in permanent contact, at its own ``k_f`` and ``T``.
+    """
     poles = loop_poles(loop)
     if loop.T is None:
         rate = float(np.max(poles.real))
@@ -75,38 +114,3 @@ def loop_verdict(loop) -> Verdict:
     rho = float(np.max(np.abs(poles)))
     rate = math.log(rho) / loop.T if rho > 0 else -math.inf
     return Verdict(stable=rho < 1.0, growth_rate=rate, spectral_radius=rho, poles=poles)
-
-
-def stability(
-    ctl,
-    k_E: float,
-    k_f: float,
-    *,
-    T: float | None = None,
-    integrator: str = "forward",
-    **options,
-) -> Verdict:
-    """Stability verdict of the force loop in contact for one ``(k_E, k_f)``; never raises for a reachable unstable design.
-
-    Parameters
-    ----------
-    ctl : PositionController
-    k_E : float
-        Barrier stiffness (N/m), >= 0.
-    k_f : float
-        Force-feedback gain (m/N), >= 0.
-    T : float or None
-        Sampling period (s), ``None`` for the continuous-time controller.
-    integrator : {"forward", "analog"}
-        Only with ``T``: how the controller integrates ``x_i - x_e``.
-    **options
-        The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`: ``k_i`` (integral force
-        gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples), ``f_res`` (N),
-        ``sensor`` (``"tip"``, ``"wrist"``), ``observer``; see :class:`forcepos.Loop`.
-        ``delay=d`` (needs ``T``; refused with ``T=None``): the command computed from the
-        samples at ``t_k`` is applied over ``[t_(k+d), t_(k+d+1))``, one state per sample.
-
-    Every number must lie in the validity envelope (:mod:`forcepos.envelope`), else a
-    ValueError names it, its range and why.
-    """
-    return loop_verdict(analysis_loop(ctl, k_E, k_f, T=T, integrator=integrator, **options))

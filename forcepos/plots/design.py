@@ -26,7 +26,17 @@ MODE_LABELS = ("slow real mode, |s|", "fast real mode, |s|", "oscillatory mode, 
 
 @dataclass(eq=False)
 class StepArtists:
-    """Artists of a step response: the response and its final value (both Line2D)."""
+    """Artists of a step response: the response and its final value (both Line2D).
+
+    Attributes
+    ----------
+    ax : Axes
+        The axes drawn on.
+    line : Line2D
+        The response.
+    final : Line2D
+        Its final value.
+    """
 
     ax: Axes
     line: Line2D
@@ -113,6 +123,17 @@ class ModeArtists:
 
     ``lines[i]`` holds ``(k_E, omega[i])``; ``current`` is the vertical line at the current
     ``k_E`` and ``points`` the frequencies there.
+
+    Attributes
+    ----------
+    ax : Axes
+        The axes drawn on.
+    lines : tuple of Line2D
+        ``lines[i]``: ``(k_E, omega[i])`` (N/m, 1/s).
+    current : Line2D
+        The vertical line at the current ``k_E``.
+    points : Line2D
+        The frequencies there.
     """
 
     ax: Axes

@@ -23,7 +23,7 @@ __all__ = [
 ]
 
 _K_E_STYLE = {1e3: "tab:green", 1e4: "tab:orange", 1e5: "tab:blue"}
-_SET_STYLE = {1: "-", 2: "--"}
+_LINE_STYLES = ("-", "--", "-.", ":")
 _SET_MARKER = {1: "o", 2: "s"}
 # The points at the report's T drawn side by side: set #2 to the right, softer barriers to the left.
 _SET_SHIFT = {1: 1.0, 2: 1.15}
@@ -37,8 +37,8 @@ def plot_bound_against_period(ax: Axes, sweeps, *, limits=(), report_T=None) -> 
     ----------
     ax : Axes
     sweeps : sequence of forcepos.sampling.PeriodSweep
-        Forward sums drawn solid (pole set #1) or dashed (#2), analog integrators thin with
-        dots; colour by ``k_E``.
+        Forward sums drawn solid (the first design's label) or dashed (the second's), analog
+        integrators thin with dots; colour by ``k_E``.
     limits : sequence of (PeriodLimit, pole_set, k_E)
         Each figure's operating point at the report's ``T`` (filled: stable, open: unstable),
         and its ``T_max`` as a tick on its ``k_f k_E`` level.
@@ -50,17 +50,18 @@ def plot_bound_against_period(ax: Axes, sweeps, *, limits=(), report_T=None) -> 
     dict of artists
     """
     art = {"lines": [], "points": []}
+    labels = list(dict.fromkeys(sw.label for sw in sweeps))  # one line style per design
     for sw in sweeps:
         colour = _K_E_STYLE.get(sw.k_E, "black")
         analog = sw.integrator != "forward"
         (line,) = ax.loglog(
             sw.periods * 1e3,
             sw.g_max,
-            _SET_STYLE[sw.pole_set],
+            _LINE_STYLES[labels.index(sw.label) % len(_LINE_STYLES)],
             color=colour,
             lw=0.9 if analog else 1.6,
             marker="." if analog else None,
-            label=f"set #{sw.pole_set}, k_E = {sw.k_E:,.0f} N/m" + (", analog" if analog else ""),
+            label=f"{sw.label}, k_E = {sw.k_E:,.0f} N/m" + (", analog" if analog else ""),
         )
         ax.axhline(sw.g_max_continuous, color=colour, lw=0.6, ls=":")
         art["lines"].append(line)
@@ -70,16 +71,16 @@ def plot_bound_against_period(ax: Axes, sweeps, *, limits=(), report_T=None) -> 
     for (pole_set, k_E, g), lims in groups.items():
         lim = lims[0]
         colour = _K_E_STYLE.get(k_E, "black")
-        face = colour if lim.stable_at_report else "white"
-        x = lim.T_report * 1e3 * _SET_SHIFT[pole_set] * _K_E_SHIFT.get(k_E, 1.0)
+        face = colour if lim.stable_at_nominal else "white"
+        x = lim.T_nominal * 1e3 * _SET_SHIFT[pole_set] * _K_E_SHIFT.get(k_E, 1.0)
         (pt,) = ax.plot(
             x, g, _SET_MARKER[pole_set], mfc=face, mec=colour, mew=1.5, ms=8, zorder=5, ls="none"
         )
-        names = ", ".join(m.figure.replace("Fig. ", "") for m in lims)
+        names = ", ".join(m.label.replace("Fig. ", "") for m in lims)
         ax.annotate(
             f"Fig. {names}", (x, g), fontsize="x-small", textcoords="offset points",
-            xytext=(-6, -10) if x < lim.T_report * 1e3 else (6, 4 if pole_set == 2 else -10),
-            ha="right" if x < lim.T_report * 1e3 else "left",
+            xytext=(-6, -10) if x < lim.T_nominal * 1e3 else (6, 4 if pole_set == 2 else -10),
+            ha="right" if x < lim.T_nominal * 1e3 else "left",
         )  # fmt: skip
         if lim.T_max > 0:
             ax.plot(lim.T_max * 1e3, g, "|", color=colour, ms=12, mew=2)
@@ -112,7 +113,7 @@ def plot_scenario_runs(axes, checks) -> list:
         (line,) = ax.plot(run.t, run.f_e, lw=0.7, color="tab:blue" if c.settled else "tab:red")
         bound = "stable" if c.stable else "unstable"
         run_says = "settles" if c.settled else "keeps bouncing"
-        ax.set_title(f"{c.figure}, T = {c.T * 1e3:g} ms: {bound}, {run_says}", fontsize="x-small")
+        ax.set_title(f"{c.label}, T = {c.T * 1e3:g} ms: {bound}, {run_says}", fontsize="x-small")
         ax.set_xlabel("t (s)", fontsize="x-small")
         ax.set_ylabel("f_e (N)", fontsize="x-small")
         ax.tick_params(labelsize="x-small")
@@ -151,7 +152,23 @@ def sampling_figure(sweeps, limits, checks, *, report_T=None, figsize=(13.0, 9.0
 
 @dataclass
 class MapArtists:
-    """The artists of :func:`plot_tradeoff_map`."""
+    """The artists of :func:`plot_tradeoff_map`.
+
+    Attributes
+    ----------
+    ax : Axes
+        The axes drawn on.
+    points : PathCollection
+        The pole sets, coloured by bandwidth.
+    front : Line2D
+        The Pareto front.
+    chosen : Line2D
+        The red ring of the current design.
+    marks : list of Line2D
+        The named designs.
+    spec : Line2D
+        The settling-time spec's vertical line (s).
+    """
 
     ax: Axes
     points: object
@@ -182,7 +199,7 @@ def plot_tradeoff_map(
     Parameters
     ----------
     ax : Axes
-    tmap : forcepos.tradeoff.TradeoffMap
+    tmap : forcepos.search.TradeoffMap
         Points coloured by bandwidth; sets outside the ``overshoot`` / ``u_max`` limits grey.
     marks : sequence of (label, settling_time, g_max, marker)
         Named designs (the paper's sets, best_poles, random search), in s and dimensionless.
@@ -240,7 +257,7 @@ def update_tradeoff_map(
     ----------
     art : MapArtists
         From :func:`plot_tradeoff_map`.
-    tmap : forcepos.tradeoff.TradeoffMap
+    tmap : forcepos.search.TradeoffMap
     chosen : (float, float), optional
         Settling time (s) and bound of the current design.
     spec : float, optional

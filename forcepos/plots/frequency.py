@@ -241,7 +241,19 @@ def plot_nyquist(
 @dataclass(eq=False)
 class PhaseLagArtists:
     """Artists of :func:`plot_phase_lag`: the exact lag, the hold's ``omega T / 2`` and the
-    bounds' crossing frequencies."""
+    bounds' crossing frequencies.
+
+    Attributes
+    ----------
+    ax : Axes
+        The axes drawn on.
+    lag : Line2D
+        The exact lag (degrees).
+    hold : Line2D
+        The zero-order hold's ``-omega T / 2`` (degrees).
+    bounds : dict of str -> Line2D
+        Per label, the vertical line at a crossing frequency (rad/s).
+    """
 
     ax: Axes
     lag: Line2D

@@ -102,7 +102,15 @@ def plot_impacts(
 
 @dataclass(eq=False)
 class ContactRateArtists:
-    """Artists of :func:`plot_contact_rate`: per label, the events per second as a step line."""
+    """Artists of :func:`plot_contact_rate`: per label, the events per second as a step line.
+
+    Attributes
+    ----------
+    ax : Axes
+        The axes drawn on.
+    rate : dict of str -> Line2D
+        Per label, the events per second (step line).
+    """
 
     ax: Axes
     rate: dict

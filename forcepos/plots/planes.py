@@ -330,6 +330,19 @@ def plot_root_locus_zoom(
     further right if roots beyond the stability boundary need it, see
     :func:`root_locus_zoom_extent`. ``title`` defaults to ``"near the origin"`` or
     ``"near z = 1"``. Parameters and return value as for :func:`plot_root_locus`.
+
+    Parameters
+    ----------
+    ax : Axes
+        The axes to draw on.
+    rl : RootLocus
+        From :func:`forcepos.root_locus` (s-plane or z-plane).
+    current : array_like of complex, optional
+        Closed-loop poles at the current ``k_f k_E`` (1/s, or z-plane), marked as red squares.
+    legend : bool
+        Draw a legend.
+    title : str, optional
+        The axes' title; default ``"near the origin"`` or ``"near z = 1"``.
     """
     if title is None:
         title = "near the origin" if rl.plane == "s" else "near z = 1"

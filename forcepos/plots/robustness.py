@@ -46,7 +46,7 @@ class ForceErrorArtists:
     bars : StepPatch
         Runs per bin of the final force error (mN).
     quantiles : dict of float -> Line2D
-        Vertical lines at the quantiles of the summary (:data:`forcepos.robustness.QUANTILES`).
+        Vertical lines at the quantiles of the summary (:data:`forcepos.montecarlo.QUANTILES`).
     empty : Text
         "every run still bouncing", shown when no run stopped bouncing.
     bins : int
@@ -69,7 +69,7 @@ def plot_force_error_histogram(
     Parameters
     ----------
     ax : Axes
-    result : forcepos.robustness.MonteCarloResult
+    result : forcepos.montecarlo.MonteCarloResult
     bins : int
         Bins over the range of the errors.
     title : str, optional
@@ -101,7 +101,7 @@ def update_force_error_histogram(art: ForceErrorArtists, result):
     Parameters
     ----------
     art : ForceErrorArtists
-    result : forcepos.robustness.MonteCarloResult
+    result : forcepos.montecarlo.MonteCarloResult
     """
     errors = _quiet_errors(result) * _MN
     edges = _edges(errors, art.bins)
@@ -145,7 +145,7 @@ def plot_bouncing_by_stiffness(
     Parameters
     ----------
     ax : Axes
-    result : forcepos.robustness.MonteCarloResult
+    result : forcepos.montecarlo.MonteCarloResult
     bins : int
     title : str, optional
     """
@@ -168,7 +168,7 @@ def update_bouncing_by_stiffness(art: StiffnessArtists, result):
     Parameters
     ----------
     art : StiffnessArtists
-    result : forcepos.robustness.MonteCarloResult
+    result : forcepos.montecarlo.MonteCarloResult
     """
     t = result.table
     k_E = t["k_E"].to_numpy(dtype=float)
@@ -227,7 +227,7 @@ def plot_bouncing_map(
     Parameters
     ----------
     ax : Axes
-    bmap : forcepos.robustness.BouncingMap
+    bmap : forcepos.montecarlo.BouncingMap
     marks : sequence of (k_E, k_f), optional
         Points to mark (N/m, m/N), e.g. the report's scenarios.
     title : str, optional

@@ -368,7 +368,17 @@ def plot_run(run: SimulationResult, *, title: str | None = None, figsize=(8.5, 9
 
 @dataclass(eq=False)
 class ComparedArtists:
-    """Artists of :func:`plot_compared_responses`: per label, the force and the gap lines."""
+    """Artists of :func:`plot_compared_responses`: per label, the force and the gap lines.
+
+    Attributes
+    ----------
+    axes : tuple of Axes
+        The force axes and the gap axes.
+    f_e : dict of str -> Line2D
+        Per label, the contact force (N).
+    gap : dict of str -> Line2D
+        Per label, ``x_e - x_E`` (µm).
+    """
 
     axes: tuple
     f_e: dict

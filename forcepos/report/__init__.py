@@ -1,4 +1,4 @@
-"""Offline HTML report: ``python -m forcepos report [--out reports/] [--with-code] [--notebooks DIR]``.
+"""Offline HTML report: ``python -m forcepos report [--out reports/] [--with-code] [--no-api] [--notebooks DIR]``.
 
 Executes every notebook ``DIR/[0-9]*.ipynb`` (sorted by name) top to bottom in a fresh kernel of
 the running Python (the ``python3`` kernel of this environment, whatever kernelspecs are
@@ -48,16 +48,27 @@ Cell tags honoured: ``remove-cell`` (left out), ``remove-input`` (code hidden ev
 ``--with-code``), ``remove-output`` (outputs left out), ``raises-exception`` (an error there is
 expected and does not fail the notebook), ``skip-execution`` (not run).
 
+API reference
+-------------
+Before the notebooks run, :func:`build_api` writes ``DIR/api/``: one page per public module of
+forcepos (:func:`public_modules`: no ``_`` in the dotted name), rendered from its docstrings by
+pdoc (numpy docstring format; no math, mermaid or search scripts, no source), each page
+self-contained and checked like the notebooks' pages, and ``api/index.html`` listing them by
+layer; the report's index links it. A module that cannot be imported or rendered is named
+there with the reason, like a failing notebook, and the others still get their pages.
+``--no-api`` leaves it out.
+
 The command line is :func:`add_arguments` + :func:`run`; :func:`build_report` does the work.
 
 Modules, one job each: :mod:`.notebooks` (finding the notebooks, nbformat names),
 :mod:`.execute` (the kernel runner), :mod:`.summary` (the summary convention),
 :mod:`.widgets_static` (widget snapshots), :mod:`.mathml` (TeX to MathML), :mod:`.html` (the
-pages and the index; page template and CSS in ``templates/``), :mod:`.offline` (the offline
-check), :mod:`.build` (the driver and its progress loop), :mod:`.cli` (the command line).
+pages and the index; page template and CSS in ``templates/``), :mod:`.api` (the API
+reference), :mod:`.offline` (the offline check), :mod:`.build` (the driver and its progress loop), :mod:`.cli` (the command line).
 """
 
-from .build import NotebookResult, build_report, each_with_progress
+from .api import API_DIRECTORY, ApiResult, build_api, public_modules
+from .build import ReportResults, build_report, each_with_progress
 from .cli import (
     add_arguments,
     main,
@@ -67,7 +78,7 @@ from .cli import (
     parse_seconds,
     run,
 )
-from .execute import ReportError, execute_notebook, save_executed
+from .execute import NotebookResult, ReportError, execute_notebook, save_executed
 from .html import export_html
 from .mathml import tex_to_html
 from .notebooks import (
@@ -85,12 +96,17 @@ from .widgets_static import WIDGET_NOTE_CLASS
 
 __all__ = [
     "NotebookResult",
+    "ReportResults",
+    "ApiResult",
     "ReportError",
     "NotebookReadError",
     "add_arguments",
     "run",
     "main",
     "build_report",
+    "build_api",
+    "public_modules",
+    "API_DIRECTORY",
     "each_with_progress",
     "find_notebooks",
     "require_notebooks",

@@ -4,49 +4,37 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
 from pathlib import Path
 
-from .execute import ReportError, execute_notebook, not_run
+from .api import API_NAME, ApiResult, build_api
+from .execute import NotebookResult, ReportError, execute_notebook, not_run
 from .html import export_html, index_html
 from .notebooks import NotebookReadError, require_notebooks
 from .offline import remote_resources
 from .summary import NO_SUMMARY, find_summary
 
-__all__ = ["NotebookResult", "build_report", "each_with_progress"]
+__all__ = ["NotebookResult", "ReportResults", "build_report", "each_with_progress"]
 
 
-@dataclass
-class NotebookResult:
-    """One notebook of the report.
+class ReportResults(list):
+    """The notebooks' :class:`NotebookResult` in order, and the API reference's outcome.
+
+    Parameters
+    ----------
+    results : iterable of NotebookResult
+        One per notebook, in the index's order.
+    api : ApiResult or None
+        The API reference's outcome, ``None`` when it was not asked for.
 
     Attributes
     ----------
-    name : str
-        The notebook's file name.
-    source : Path
-        The notebook file.
-    page : Path or None
-        Its page, or ``None`` when none could be written.
-    summary : str
-        Its one-line summary (:func:`forcepos.report.find_summary`); empty if it was not run.
-    seconds : float
-        Wall time of its execution and export.
-    error : ReportError or None
-        Why it failed, or ``None``.
+    api : ApiResult or None
+        The API reference (:func:`forcepos.report.api.build_api`), ``None`` when not asked for.
     """
 
-    name: str
-    source: Path
-    page: Path | None
-    summary: str
-    seconds: float
-    error: ReportError | None = None
-
-    @property
-    def ok(self) -> bool:
-        """Whether the notebook ran to the end and its page was written."""
-        return self.error is None
+    def __init__(self, results=(), api: ApiResult | None = None):
+        super().__init__(results)
+        self.api = api
 
 
 def _print(*args, **kwargs):
@@ -99,9 +87,10 @@ def build_report(
     *,
     with_code: bool = False,
     timeout: float | None = 600,
+    api: bool = True,
     progress: Callable[..., None] | None = _print,
-) -> list[NotebookResult]:
-    """Execute the notebooks and write ``out/<name>.html`` for each and ``out/index.html``.
+) -> ReportResults:
+    """Execute the notebooks and write ``out/<name>.html`` for each, ``out/api/`` and ``out/index.html``.
 
     Parameters
     ----------
@@ -115,14 +104,19 @@ def build_report(
         Show the code cells (hidden by default).
     timeout : float or None
         Per-cell time limit in seconds, rounded up to whole seconds; ``None`` for none.
+    api : bool
+        Write the API reference into ``out/api/`` first (:func:`forcepos.report.api.build_api`),
+        linked from the index; a module that cannot be documented is named there and in the
+        result's ``api.error``, and the notebooks still run.
     progress : callable or None
         Called like ``print`` with ``[i/n] name ... ok (3.1 s)`` lines (``end=""`` then the
         outcome); ``None`` for silence.
 
     Returns
     -------
-    list of NotebookResult
-        One per notebook; a failed notebook still gets a page (its outputs up to the failing
+    ReportResults
+        A list of :class:`NotebookResult`, one per notebook, with the API reference's outcome in
+        ``.api`` (``None`` without ``api``); a failed notebook still gets a page (its outputs up to the failing
         cell, the cell's code and error shown) and is marked in the index. A file that is not a
         readable notebook is not run, gets no page, and is marked in the index with the reason
         (:class:`NotebookReadError`); the notebooks after it still run.
@@ -145,6 +139,7 @@ def build_report(
     # Before any notebook runs: out is writable, and no index of an earlier run is left
     # looking current if this one stops half-way.
     _write_index(out, index_html([], with_code, pending=[p.name for p in paths]), mkdir=True)
+    api_result = _build_api(out, progress) if api else None
 
     def build_page(path: Path):
         page = out / (path.stem + ".html")
@@ -179,12 +174,27 @@ def build_report(
         return (page, summary), error
 
     outcomes = each_with_progress(paths, build_page, progress=progress)
-    results = [
-        NotebookResult(path.name, path, page, summary, seconds, error)
-        for path, ((page, summary), error, seconds) in zip(paths, outcomes)
-    ]
-    _write_index(out, index_html(results, with_code))
+    results = ReportResults(
+        (
+            NotebookResult(path.name, path, page, summary, seconds, error)
+            for path, ((page, summary), error, seconds) in zip(paths, outcomes)
+        ),
+        api=api_result,
+    )
+    _write_index(out, index_html(results, with_code, api=api_result))
     return results
+
+
+def _build_api(out: Path, progress: Callable[..., None] | None) -> ApiResult:
+    """:func:`build_api` with a progress line like a notebook's: ``[api] API reference ... ok``."""
+    say = progress or (lambda *a, **k: None)
+    say(f"[api] {API_NAME} ... ", end="")
+    result = build_api(out)
+    outcome = "ok" if result.ok else "FAILED"
+    say(f"{outcome} ({result.seconds:.1f} s, {len(result.modules)} modules)")
+    if result.error is not None:
+        say(f"  error: {result.error.describe()}")
+    return result
 
 
 def _write_index(out: Path, text: str, *, mkdir: bool = False) -> None:

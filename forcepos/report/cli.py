@@ -191,14 +191,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
             "with a note that the sliders need JupyterLab) and index.html linking them with a "
             "one-line summary each. A notebook's summary is the first output line starting "
             "with 'Summary:', else the first Markdown paragraph starting with 'Summary:', else "
-            "the first paragraph of a Markdown cell tagged 'summary'. Cell tags: remove-cell, "
+            "the first paragraph of a Markdown cell tagged 'summary'. Before the notebooks run, "
+            "the API reference is written into DIR/api/ (unless --no-api) and linked from "
+            "index.html: one static page per public module of forcepos from its docstrings "
+            "(pdoc, numpy docstring format, no scripts, nothing from the network). Cell tags: remove-cell, "
             "remove-input, remove-output (left out of the page), raises-exception (an error "
             "there is expected), skip-execution (not run). index.html is rewritten before "
             "the first notebook runs (saying the report is incomplete) and again at the end. "
-            "Exit status: 0 if every notebook ran, 1 if one failed (the notebook, the cell and "
+            "Exit status: 0 if every notebook ran (and the API reference was written), 1 if one "
+            "failed (the notebook, the cell and "
             "the error are printed, the other notebooks still run; a notebook that failed in a "
             "cell still gets a page, a file that is not a readable notebook is named in the "
-            "index with the reason), 2 on a usage error such as no notebooks found or an --out "
+            "index with the reason) or a module could not be documented (named with the reason "
+            "in the API index and on an error line; the others still get their pages), 2 on a "
+            "usage error such as no notebooks found or an --out "
             "that cannot be written (refused before any notebook runs)."
         )
     if parser.epilog is None:
@@ -224,6 +230,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         default=Path("notebooks"),
         metavar="DIR",
         help="directory holding the notebooks [0-9]*.ipynb (default: notebooks/)",
+    )
+    parser.add_argument(
+        "--no-api",
+        action="store_true",
+        help="do not write the API reference DIR/api/ (default: written; about 20 s of CPU time)",
     )
     parser.add_argument(
         "--timeout",
@@ -252,23 +263,34 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         results = build_report(
-            args.notebooks, args.out, with_code=args.with_code, timeout=args.timeout
+            args.notebooks,
+            args.out,
+            with_code=args.with_code,
+            timeout=args.timeout,
+            api=not getattr(args, "no_api", False),
         )
     except OSError as exc:  # no notebooks, or out cannot be written
         print(f"error: {exc}", file=sys.stderr)
         return 2
     failed = [r for r in results if not r.ok]
+    api = getattr(results, "api", None)
+    api_failed = api is not None and not api.ok
     total = time.perf_counter() - t0
     index = Path(args.out) / "index.html"
-    if failed:
-        for r in failed:
-            print(f"error: {r.error.describe()}", file=sys.stderr)
-        print(
-            f"{len(failed)} of {len(results)} notebooks failed ({total:.1f} s); report: {index}",
-            file=sys.stderr,
+    if failed or api_failed:
+        for error in [r.error for r in failed] + ([api.error] if api_failed else []):
+            print(f"error: {error.describe()}", file=sys.stderr)
+        what = (
+            f"{len(failed)} of {len(results)} notebooks failed"
+            if failed
+            else f"{len(results)} notebooks ok"
         )
+        if api_failed:
+            what += ", the API reference " + ("is incomplete" if api.page else "failed")
+        print(f"{what} ({total:.1f} s); report: {index}", file=sys.stderr)
         return 1
-    print(f"{len(results)} notebooks ok ({total:.1f} s); report: {index}")
+    with_api = f", and the API reference of {len(api.modules)} modules" if api is not None else ""
+    print(f"{len(results)} notebooks ok{with_api} ({total:.1f} s); report: {index}")
     return 0
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from .notebooks import WIDGET_VIEW, NotebookReadError, read_notebook
 
-__all__ = ["ReportError", "not_run", "execute_notebook", "save_executed"]
+__all__ = ["ReportError", "NotebookResult", "not_run", "execute_notebook", "save_executed"]
 
 
 @dataclass
@@ -41,6 +41,39 @@ class ReportError:
         if self.cell_index is not None:
             where += f": cell {self.cell_index} (0-based, first line {self.cell_first_line!r})"
         return f"{where}: {self.message}"
+
+
+@dataclass
+class NotebookResult:
+    """One notebook of the report.
+
+    Attributes
+    ----------
+    name : str
+        The notebook's file name.
+    source : Path
+        The notebook file.
+    page : Path or None
+        Its page, or ``None`` when none could be written.
+    summary : str
+        Its one-line summary (:func:`forcepos.report.find_summary`); empty if it was not run.
+    seconds : float
+        Wall time of its execution and export.
+    error : ReportError or None
+        Why it failed, or ``None``.
+    """
+
+    name: str
+    source: Path
+    page: Path | None
+    summary: str
+    seconds: float
+    error: ReportError | None = None
+
+    @property
+    def ok(self) -> bool:
+        """Whether the notebook ran to the end and its page was written."""
+        return self.error is None
 
 
 def not_run(exc: NotebookReadError) -> ReportError:

@@ -7,27 +7,17 @@ import datetime as _dt
 import html
 import sys
 from collections.abc import Sequence
-from functools import cache
-from importlib.resources import files
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from .. import __version__
-from .execute import ReportError
+from .api import API_NAME, ApiResult
+from .execute import NotebookResult, ReportError
 from .mathml import tex_renderer_class
 from .notebooks import index_order
+from .templates_text import template
 from .widgets_static import staticize_widgets
 
-if TYPE_CHECKING:  # build imports this module
-    from .build import NotebookResult
-
 __all__ = ["export_html", "index_html"]
-
-
-@cache
-def _template(name: str) -> str:
-    """The text of ``templates/<name>``, installed with the package."""
-    return (files(__package__) / "templates" / name).read_text(encoding="utf-8")
 
 
 def _now() -> str:
@@ -61,7 +51,7 @@ def _exporter(with_code: bool):
     OfflineHTMLExporter.markdown2html = pass_context(OfflineHTMLExporter.markdown2html)
 
     exporter = OfflineHTMLExporter(template_name="lab", embed_images=True)
-    exporter.raw_template = _template("page.html.j2")
+    exporter.raw_template = template("page.html.j2")
     exporter.exclude_input_prompt = not with_code
     exporter.exclude_output_prompt = not with_code
     tags = TagRemovePreprocessor(
@@ -155,7 +145,7 @@ def export_html(
     resources = {
         "metadata": {"name": title, "path": str(path)},
         "forcepos": {
-            "css": _template("page.css"),
+            "css": template("page.css"),
             "header": _header(name, summary, error, with_code),
         },
     }
@@ -170,8 +160,29 @@ def _index_row(link: str, summary: str, status: str, time: str) -> str:
     )
 
 
+def _api_line(api: ApiResult | None) -> str:
+    """The index's line about the API reference: its link, or why there is none."""
+    if api is None:
+        return ""
+    if api.page is None:
+        return f'<p class="fp-api fp-failed">{API_NAME}: FAILED: {html.escape(api.error.message)}</p>\n'
+    link = f"{api.page.parent.name}/{api.page.name}"
+    failed = ""
+    if api.error is not None:
+        failed = f' <span class="fp-failed">FAILED: {html.escape(api.error.message)}</span>'
+    return (
+        f'<p class="fp-api"><a class="fp-api" href="{html.escape(link)}">{API_NAME}</a>: the '
+        f"docstrings of forcepos, one page per public module ({len(api.modules)} modules, "
+        f"{api.seconds:.1f} s).{failed}</p>\n"
+    )
+
+
 def index_html(
-    results: list[NotebookResult], with_code: bool, *, pending: Sequence[str] = ()
+    results: list[NotebookResult],
+    with_code: bool,
+    *,
+    pending: Sequence[str] = (),
+    api: ApiResult | None = None,
 ) -> str:
     """The index page: one row per notebook with its link, summary, status and time.
 
@@ -186,6 +197,8 @@ def index_html(
     pending : sequence of str
         The names of the notebooks not done yet. If there are any, the page says that the
         report is incomplete, and lists them as pending.
+    api : ApiResult or None
+        The API reference, linked above the table (or why it failed); ``None``: not mentioned.
 
     Returns
     -------
@@ -219,13 +232,14 @@ def index_html(
     return (
         '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
         '<meta name="viewport" content="width=device-width, initial-scale=1.0">\n'
-        f"<title>forcepos report</title>\n<style>\n{_template('index.css')}</style>\n</head>\n<body>\n"
+        f"<title>forcepos report</title>\n<style>\n{template('index.css')}</style>\n</head>\n<body>\n"
         "<h1>forcepos: combined position/force control of a one-dimensional manipulator</h1>\n"
         '<p class="fp-meta">Offline report: every notebook executed top to bottom in a fresh '
         f"kernel, {now}, forcepos {html.escape(__version__)}, Python {sys.version.split()[0]}, "
         f"{code}. The pages load nothing from the network; the live explorers appear as static "
         "snapshots (their sliders need JupyterLab).</p>\n"
         + incomplete
+        + _api_line(api)
         + "<table>\n<thead><tr><th>notebook</th><th>summary</th><th>status</th><th>time</th></tr>"
         "</thead>\n<tbody>\n" + "\n".join(rows) + "\n</tbody>\n</table>\n</body>\n</html>\n"
     )

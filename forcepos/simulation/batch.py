@@ -1,4 +1,4 @@
-"""``simulate_batch``: many exact runs of the force loop at once, scenario parameters given as arrays, with per-run summaries."""
+"""Many exact runs of the force loop at once, scenario parameters given as arrays, with per-run summaries (``forcepos.simulate_batch``)."""
 
 from __future__ import annotations
 
@@ -6,16 +6,17 @@ import functools
 import math
 import os
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
 
 import numpy as np
 
-from .._checks import check_array_finite, check_controller, check_integer, check_real
+from .._checks import check_array_finite, check_integer, check_real
 from ..analysis import steady_force
-from ..analysis.verdict import loop_verdict
+from ..analysis.verdict import loop_verdict, rate_text
 from ..linalg import balance
-from ..loop import Loop, check_loop_options
-from . import kernel
-from .family import SCENARIO, family_of_loops, loop_family
+from ..options import SCENARIO, check_loop_options
+from . import jit, kernel
+from .family import family_of_loops, loop_family
 from .result import SimulationResult
 from .run import (
     DIVERGENCE_LIMIT,
@@ -37,11 +38,7 @@ from .stepper import (
     substeps,
 )
 
-__all__ = ["simulate_batch", "BatchResult", "SCENARIO_PARAMETERS", "SETTLE_WINDOW"]
-
-#: The parameters of :func:`simulate_batch` that may be arrays of shape (N,), one value per run,
-#: besides the loop's options (:data:`forcepos.loop.LOOP_OPTIONS`).
-SCENARIO_PARAMETERS = SCENARIO
+__all__ = ["simulate_batch_loop", "BatchResult", "SETTLE_WINDOW"]
 
 _SLICE_BYTES = 32 * 1024**2  # tables built at once for the runs of one slice
 _SLICE_RUNS = 256  # most runs in one slice
@@ -51,71 +48,44 @@ _SLICE_RUNS = 256  # most runs in one slice
 SETTLE_WINDOW = 1.0
 
 
-def simulate_batch(
-    ctl,
+def simulate_batch_loop(
+    template,
     *,
     k_E,
     k_f,
     x_E,
     x_d,
     f_d,
-    T: float | None = 0.01,
     t_end: float,
-    integrator: str = "forward",
     x0=None,
     workers: int | None = None,
     **options,
 ) -> BatchResult:
-    """Simulate N runs of the combined position/force loop exactly, one per set of parameters.
-
-    Each run is :func:`forcepos.simulate` with the i-th parameters, by the same code: the same
-    loop maps, tables and stepper, so ``batch[i]`` equals ``simulate(...)`` (to the last bit
-    here; the guarantee is 1e-12 m and 1e-12 s). No :class:`~forcepos.loop.Loop` is built per
-    run: the runs' flow and jump matrices come from one loop at once
-    (:meth:`forcepos.loop.Loop.hybrid_maps`, each run's its own loop's numbers), unless a loop
-    option changes from run to run; a run's loop is built when asked for (``batch[i]``,
-    :attr:`BatchResult.loops`, :attr:`BatchResult.verdicts`). Tables are built for groups of
-    runs at once; the compiled kernel steps them on ``workers`` threads (it releases the GIL); a
-    run's numbers do not depend on the batch it is in.
+    """:func:`forcepos.simulate_batch` of the loops that differ from ``template`` in the given
+    parameters: run ``i`` is ``replace(template, k_E=k_E[i], ..., **options_i)`` simulated for
+    ``t_end`` seconds (see :func:`forcepos.simulate_batch` for the method and the arguments).
 
     Parameters
     ----------
-    ctl : PositionController
+    template : Loop
+        The controller, its implementation (``T``, ``integrator``, ``output_step``) and the
+        options every run shares.
     k_E, k_f, x_E, x_d, f_d : float or array_like, shape (N,)
         Barrier stiffness (N/m), force gain (m/N), barrier location (m), desired position (m)
-        and desired force (N); scalars apply to every run, arrays give one value per run (all
-        arrays of the same length N >= 1).
-    T : float or None
-        Sampling period (s), the same for every run; ``None``: the continuous-time controller,
-        reported every 1 ms.
+        and desired force (N), one value or one per run.
     t_end : float
-        Duration (s), a whole number of periods, the same for every run.
-    integrator : {"forward", "analog"}
+        Duration (s), a whole number of periods.
     x0 : array_like, shape (4,) or (N, 4), optional
-        Initial plant state(s) ``[x_r, v_r, x_e, v_e]``; default at rest at the origin.
+        Initial plant state(s).
     workers : int, optional
-        Threads stepping the runs (default: the machine's cores, at most 4; on a machine whose
-        cores other work keeps busy, one thread is as fast).
+        Threads stepping the runs.
     **options
-        The loop's further parts (:data:`forcepos.loop.LOOP_OPTIONS`), scalars or arrays of
-        shape (N,); every run must have the same states (e.g. ``actuator_lag`` all zero or all
-        positive).
+        Loop options (:data:`forcepos.options.LOOP_OPTIONS`), one value or one per run.
 
     Returns
     -------
     BatchResult
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from forcepos import paper, simulate_batch
-    >>> sc = paper.FIG9
-    >>> batch = simulate_batch(sc.controller(), k_E=[3e4, 1e5, 3e5], k_f=0.02, x_E=0.2,
-    ...                        x_d=0.202, f_d=0.0, t_end=5.0)
-    >>> batch.contact_count.tolist(), bool(batch.diverged.any())
-    ([8, 23, 70], False)
     """
-    check_controller(ctl)
     check_loop_options(options)
     values = {"k_E": k_E, "k_f": k_f, "x_E": x_E, "x_d": x_d, "f_d": f_d, **options}
     columns, N = _broadcast(values)
@@ -130,14 +100,13 @@ def simulate_batch(
         if workers is None
         else check_integer("workers", workers, minimum=1)
     )
-    step = 1e-3 if T is None else T
     option_names = [name for name in columns if name not in SCENARIO]
     varying = [name for name in option_names if np.any(columns[name] != columns[name][0])]
 
     def make_loop(setting):
         if "delay" in setting:
             setting = {**setting, "delay": int(setting["delay"])}
-        return Loop(ctl, **setting, T=T, integrator=integrator, output_step=step)
+        return replace(template, **setting)
 
     fixed = {name: float(columns[name][0]) for name in option_names if name not in varying}
     runs = _RunLoops(make_loop, columns, N)
@@ -170,7 +139,7 @@ def simulate_batch(
             {name: columns[name] for name in SCENARIO},
         )
         runs.built.update(family.loops)
-    many = kernel.compiled_many()
+    many = jit.compiled_many()
     cap = max_events(d)
     flows, jumps = family.flows, family.jumps
     if x0 is None:
@@ -353,6 +322,27 @@ class BatchResult:
     after its last sample (:attr:`t_end` gives it). ``batch[i]`` is the i-th run as a
     :class:`~forcepos.simulation.result.SimulationResult` (with its dense output).
 
+    Parameters
+    ----------
+    loops : sequence of Loop
+        Each run's loop (built when first asked for).
+    parameters : dict of str -> ndarray, shape (N,)
+        As the attribute.
+    outputs : list of dict
+        Each run's stepper output (:func:`forcepos.simulation.stepper.run_output`).
+    scales : ndarray, shape (N,)
+        Each run's length scale (m), which sets its divergence limit and its rounding tolerance.
+    n : int
+        Samples of every run.
+    period : float
+        Sampling period (s), or the output step of a continuous-time controller.
+    family : LoopFamily, optional
+        The runs' hybrid maps, if already computed
+        (:func:`forcepos.simulation.family.family_of_loops`).
+    samples : (ndarray, ndarray), optional
+        Every run's states before and after the jumps, shape (N, n+1, d) each, NaN after a run's
+        end; default gathered from ``outputs``.
+
     Attributes
     ----------
     t : ndarray, shape (n+1,)
@@ -466,12 +456,27 @@ class BatchResult:
         """
         if "verdicts" in self.__dict__:
             return np.array([v.stable for v in self.verdicts])
-        template = self._loops[0]
-        M = template.pole_matrices(self._family.flows[:, 1], self._family.jumps[:, 1])
-        poles = np.linalg.eigvals(M)
-        if template.T is None:
+        poles = self._contact_poles
+        if self._loops[0].T is None:
             return np.max(poles.real, axis=1) < 0.0
         return np.max(np.abs(poles), axis=1) < 1.0
+
+    @functools.cached_property
+    def _contact_poles(self) -> np.ndarray:
+        """Each run's poles in permanent contact, shape (N, k), from the runs' contact maps at
+        once (:meth:`forcepos.loop.Loop.pole_matrices`)."""
+        template = self._loops[0]
+        M = template.pole_matrices(self._family.flows[:, 1], self._family.jumps[:, 1])
+        return np.linalg.eigvals(M)
+
+    def _growth_rates(self, runs) -> np.ndarray:
+        """The growth rates (1/s) of the given runs' loops in permanent contact: the largest
+        real part of the poles, or ``ln(rho)/T`` sampled."""
+        poles = self._contact_poles[runs]
+        T = self._loops[0].T
+        if T is None:
+            return np.max(poles.real, axis=1)
+        return np.log(np.max(np.abs(poles), axis=1)) / T
 
     @property
     def final_state(self) -> np.ndarray:
@@ -521,7 +526,13 @@ class BatchResult:
     def bouncing_within(self, window: float = SETTLE_WINDOW) -> np.ndarray:
         """Sustained bouncing: a contact made and broken again within the last ``window``
         seconds of the run (at least one ``"make"`` and one ``"break"`` event in
-        ``(t_end - window, t_end]``), or a run that did not complete. Shape (N,)."""
+        ``(t_end - window, t_end]``), or a run that did not complete. Shape (N,).
+
+        Parameters
+        ----------
+        window : float
+            The last part of each run (s) looked at; default :data:`SETTLE_WINDOW`.
+        """
         window = check_real("window", window)
         out = ~self.completed
         for i, (times, run) in enumerate(zip(self.contact_times, self._outputs)):
@@ -534,7 +545,16 @@ class BatchResult:
         """Settled: the run completed, made no contact event in its last ``window`` seconds,
         and the contact force stayed within ``force_tol`` (N) of the steady force of
         eqs. (19)-(24) at every sample of that window. ``force_tol`` defaults to 1 % of the
-        steady force, at least 1e-3 N. Shape (N,)."""
+        steady force, at least 1e-3 N. Shape (N,).
+
+        Parameters
+        ----------
+        window : float
+            The last part of each run (s) looked at; default :data:`SETTLE_WINDOW`.
+        force_tol : float or array_like, optional
+            Largest deviation of the contact force from the steady force (N); default 1 % of it, at
+            least 1e-3 N.
+        """
         window = check_real("window", window)
         f_ss = self.expected_force
         tol = np.maximum(0.01 * np.abs(f_ss), 1e-3) if force_tol is None else force_tol
@@ -570,6 +590,47 @@ class BatchResult:
             "contact_count": self.contact_count,
             "last_contact_time": self.last_contact_time,
         }
+
+    def describe(self) -> str:
+        """A few lines: the runs (length in s, period in ms), how many completed, diverged or
+        stopped, settled or kept bouncing, how many loops are unstable in contact and how fast
+        (growth rates in 1/s), and the largest contact force at the samples (N).
+
+        A run that diverged is described by the loop it was in when it stopped (free motion or
+        contact) and that loop's growth rate, not by values it never settled to.
+        """
+        template = self._loops[0]
+        how = "in continuous time" if template.T is None else f"at T = {template.T * 1e3:.3g} ms"
+        done, div, stop = (int(np.sum(a)) for a in (self.completed, self.diverged, self.stopped))
+        lines = [
+            f"{len(self)} runs of {self.t[-1]:g} s {how}: {done} completed, {div} diverged, "
+            f"{stop} stopped at the event cap; {int(np.sum(self.settled))} settled, "
+            f"{int(np.sum(self.bouncing & self.completed))} completed still bouncing in the last "
+            f"{SETTLE_WINDOW:g} s"
+        ]
+        unstable = np.flatnonzero(~self.stable)
+        if unstable.size:
+            rate = float(np.max(self._growth_rates(unstable)))
+            lines.append(
+                f"{unstable.size} loops unstable in contact, growth rates up to {rate_text(rate)}"
+            )
+        for mode, where in ((0, "in free motion"), (1, "in contact")):
+            runs = [i for i in np.flatnonzero(self.diverged) if self._outputs[i]["mode"] == mode]
+            if runs:
+                rates = [self._stop_verdict(i).growth_rate for i in runs]
+                lines.append(
+                    f"{len(runs)} diverged {where}, where their loops grow at up to "
+                    f"{rate_text(max(rates))}"
+                )
+        if done:
+            peak = np.nanmax(self.f_e[self.completed])
+            lines.append(f"peak contact force of the completed runs at the samples {peak:.4g} N")
+        return "\n".join(lines)
+
+    def _stop_verdict(self, i: int):
+        """The verdict of the loop run ``i`` was in when it stopped (free motion or contact)."""
+        loop = self._loops[i]
+        return loop_verdict(loop if self._outputs[i]["mode"] else loop.free_motion())
 
     def __repr__(self) -> str:
         return (

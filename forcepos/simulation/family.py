@@ -7,14 +7,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..envelope import ENVELOPE
-from ..loop import position_origins
+from ..hybrid import position_origins
+from ..options import SCENARIO
 
-__all__ = ["SCENARIO", "LoopFamily", "loop_family", "family_of_loops"]
+__all__ = ["LoopFamily", "loop_family", "family_of_loops"]
 
-#: The parameters a family's loops differ in: the barrier stiffness ``k_E`` (N/m), the force
-#: gain ``k_f`` (m/N), the barrier location ``x_E`` and set point ``x_d`` (m) and the desired
-#: force ``f_d`` (N) (:meth:`forcepos.loop.Loop.hybrid_maps`).
-SCENARIO = ("k_E", "k_f", "x_E", "x_d", "f_d")
 
 _QUANTITY = {"k_E": "k_E", "k_f": "k_f", "x_E": "position", "x_d": "position", "f_d": "f_d"}
 
@@ -56,11 +53,20 @@ def loop_family(template, make_loop, scenario: dict) -> LoopFamily:
     """The hybrid maps of the loops ``make_loop(setting)``, one per run of ``scenario``.
 
     ``template`` is one loop of the family (the first run's); ``make_loop`` builds the loop of
-    a dict of :data:`SCENARIO` values (the options fixed); ``scenario`` holds arrays of shape
+    a dict of :data:`forcepos.options.SCENARIO` values (the options fixed); ``scenario`` holds arrays of shape
     (N,) of those values. The maps are computed together
     (:meth:`forcepos.loop.Loop.hybrid_maps`), each run's the numbers of its own loop; every
     run's values are checked against the validity envelope (a ValueError for the first run
     outside it, as building its loop raises). A loop with an observer gets each run's loop.
+
+    Parameters
+    ----------
+    template : Loop
+        One loop of the family (the first run's).
+    make_loop : callable
+        ``make_loop(setting) -> Loop`` for a dict of :data:`forcepos.options.SCENARIO` values.
+    scenario : dict of str -> array_like, shape (N,)
+        ``k_E`` (N/m), ``k_f`` (m/N), ``x_E``, ``x_d`` (m), ``f_d`` (N) of each run.
     """
     columns = {name: np.asarray(scenario[name], dtype=float) for name in SCENARIO}
     _check_runs(make_loop, columns)
@@ -91,7 +97,13 @@ def loop_family(template, make_loop, scenario: dict) -> LoopFamily:
 
 
 def family_of_loops(loops) -> LoopFamily:
-    """The :class:`LoopFamily` of given loops (of one structure), each run's maps its own."""
+    """The :class:`LoopFamily` of given loops (of one structure), each run's maps its own.
+
+    Parameters
+    ----------
+    loops : sequence of Loop
+        Loops of one structure (the same parts, options and implementation).
+    """
     hybrids = [loop.hybrid() for loop in loops]
     N = len(hybrids)
     return LoopFamily(

@@ -1,18 +1,16 @@
-"""The exact stepper's inner loop: plain numeric functions, compiled by numba when it is installed.
+"""The exact stepper's inner loop: plain numeric functions on arrays and scalars, which numba compiles.
 
 Everything here works on numpy arrays and scalars only, so that one source serves two ways:
-numba compiles it (:func:`compiled`, cached on disk, built in a background thread on first use)
-and the same functions run as plain Python while the compiled version is not ready, or where
-numba is missing (``FORCEPOS_JIT=0`` forces that). The method, the tables and their bounds are
-described in :mod:`forcepos.simulation.stepper`, which builds the tables and calls :func:`run`.
+:mod:`forcepos.simulation.jit` compiles it with numba (cached on disk, built in a background
+thread on first use) and the same functions run as plain Python while the compiled version is
+not ready, or where numba is missing (``FORCEPOS_JIT=0`` forces that). The method, the tables
+and their bounds are described in :mod:`forcepos.simulation.stepper`, which builds the tables
+and calls :func:`run`.
 """
 
 from __future__ import annotations
 
 import math
-import os
-import threading
-import types
 
 import numpy as np
 
@@ -25,9 +23,8 @@ __all__ = [
     "MAX_EVENTS_PER_CELL",
     "run",
     "run_many",
-    "compiled",
-    "compiled_many",
-    "jit_status",
+    "COMPILED",
+    "ALLOCATING",
 ]
 
 TAYLOR_ORDER = 12  # degree of the local polynomial of the switching function on a sub-step
@@ -561,6 +558,40 @@ def run(
     The tables are those of :class:`forcepos.simulation.stepper.ModeTables`, stacked over the
     two modes. Fills ``pre``/``post`` (states before and after the jump at each sample) and
     ``smode``; returns ``(n_done, status, mode, event times, event modes, event states)``.
+
+    Parameters
+    ----------
+    z0 : ndarray, shape (d,)
+        The state before the jump at t = 0 (positions from the loop's origin, the constant 1 last).
+    s0 : int
+        The contact mode at t = 0 (0 free, 1 in contact).
+    n : int
+        Samples to step.
+    limit : float
+        The divergence limit (m): ``|x_r - x_E|`` or ``|x_e - x_E|`` beyond it stops the run
+        (:data:`DIVERGED`).
+    barrier : float
+        The barrier's position in ``z`` (m).
+    hvec : ndarray, shape (d,)
+        The switching function ``h = x_e - x_E`` as a row on ``z``.
+    i_h : int
+        Index of ``x_e`` in ``z``.
+    i_xr : int
+        Index of ``x_r`` in ``z``.
+    h_tol : float
+        Rounding tolerance of ``h`` (m): a touch within it is a graze, no contact.
+    T : float
+        Sampling period (s), or the output step.
+    nsub, dts, chunk, J, S, E, P, hrow, floor, powers, rows, rows_dt, scal, PJ, block : ndarray
+        The tables of the two modes, mode first (:class:`forcepos.simulation.stepper.ModeTables`).
+    max_events : int
+        Most contact events before the run stops (:data:`EVENT_CAP`).
+    pre : ndarray, shape (n+1, d)
+        Filled with the states before the jump at each sample.
+    post : ndarray, shape (n+1, d)
+        Filled with the states after it.
+    smode : ndarray of int8, shape (n+1,)
+        Filled with the contact mode at each sample.
     """
     d = z0.shape[0]
     K1 = powers.shape[1]
@@ -858,7 +889,38 @@ def run_many(
     ``pre[slots[r]]`` and ``post[slots[r]]`` (arrays of shape (N, n+1, d) for N >= R runs, so
     that a batch's runs go straight to their places). Fills ``info[r] = (samples done, status,
     final mode, events)`` and returns every run's events one after the other (times, modes,
-    states)."""
+    states).
+
+    Parameters
+    ----------
+    z0 : ndarray, shape (R, d)
+        Each run's state before the jump at t = 0.
+    s0 : ndarray, shape (R,)
+        Each run's contact mode at t = 0.
+    n : int
+        Samples to step, the same for every run.
+    limit, barrier, h_tol : ndarray, shape (R,)
+        Each run's divergence limit (m), barrier position in ``z`` (m) and rounding tolerance (m),
+        as :func:`run` takes them.
+    hvec : ndarray, shape (R, d)
+        Each run's switching row.
+    i_h, i_xr : int
+        Indices of ``x_e`` and ``x_r`` in ``z``.
+    T : float
+        Sampling period (s), or the output step.
+    nsub, dts, chunk, J, S, E, P, hrow, floor, powers, rows, rows_dt, scal, PJ, block : ndarray
+        Each run's tables, run first.
+    max_events : int
+        Most contact events per run.
+    pre, post : ndarray, shape (N, n+1, d)
+        Filled at ``slots[r]`` with run ``r``'s states before and after the jumps.
+    smode : ndarray of int8, shape (R, n+1)
+        Filled with each run's contact mode at each sample.
+    info : ndarray of int64, shape (R, 4)
+        Filled with ``(samples done, status, final mode, events)`` of each run.
+    slots : ndarray of int64, shape (R,)
+        Where each run's states go in ``pre`` and ``post``.
+    """
     R, d = z0.shape[0], z0.shape[1]
     cap = 256
     all_t, all_s, all_z = np.empty(cap), np.empty(cap, dtype=np.int8), np.empty((cap, d))
@@ -911,8 +973,10 @@ def run_many(
     return all_t[:total], all_s[:total], all_z[:total]
 
 
-# ----------------------------------------------------------------------------- compilation
-_FUNCTIONS = (
+# ----------------------------------------------------------------------------- what is compiled
+#: The functions :mod:`forcepos.simulation.jit` compiles, in an order in which each one's
+#: callees come first.
+COMPILED = (
     "_dot",
     "_matvec_at",
     "_matvec_at2",
@@ -946,146 +1010,4 @@ _FUNCTIONS = (
 # (NRT): they only read and write arrays they are given, and a compiled function that passes
 # arrays on takes and drops a reference to each (two atomic updates per array per call), more
 # than the work of most of these small functions.
-_ALLOCATING = ("_active", "_workspace", "_grow", "run", "run_many")
-_STATE = {"thread": None, "run": None, "many": None, "error": None}
-_LOCK = threading.Lock()
-
-
-def _enabled() -> bool:
-    return os.environ.get("FORCEPOS_JIT", "1").strip().lower() not in ("0", "false", "no", "off")
-
-
-def _build():
-    """Compile (or load from numba's on-disk cache) the functions above, in a namespace of
-    their own so that the plain-Python ones stay as they are."""
-    try:
-        import numba
-    except Exception as err:  # numba missing: plain Python
-        _STATE["error"] = err
-        return
-    try:
-        _compile(numba, counted=_ALLOCATING)
-    except Exception:  # a numba without the option to leave NRT out: NRT everywhere
-        try:
-            _compile(numba, counted=_FUNCTIONS)
-        except Exception as err:  # unable to compile here: plain Python
-            _STATE["error"] = err
-
-
-def _compile(numba, counted):
-    """Compile every function, with numba's reference counting in those named in ``counted``."""
-    namespace = dict(globals())
-    for name in _FUNCTIONS:
-        f = globals()[name]
-        clone = types.FunctionType(f.__code__, namespace, name, f.__defaults__)
-        options = {} if name in counted else {"_nrt": False}
-        namespace[name] = numba.njit(cache=True, nogil=True, **options)(clone)
-    tiny = _tiny_problem()
-    namespace["run"](*tiny)  # compiles for the argument types every call uses
-    many = [np.asarray(a)[None] if i not in _SHARED else a for i, a in enumerate(tiny)]
-    namespace["run_many"](*many, np.zeros((1, 4), dtype=np.int64), np.zeros(1, dtype=np.int64))
-    _STATE["many"] = namespace["run_many"]
-    _STATE["run"] = namespace["run"]
-
-
-# the arguments of run() that run_many() shares between runs (the others get a run axis)
-_SHARED = (2, 6, 7, 9, 25)
-
-
-def _tiny_problem():
-    """A two-sample run of a 3-state system (every argument of the types the stepper passes)."""
-    d, K1 = 3, _K + 1
-    eye = np.eye(d)
-    G = np.zeros((d, d))
-    G[0, 1] = 1.0
-    E = np.stack([eye, eye])[:, None].repeat(2, axis=1).copy()
-    powers = np.zeros((2, K1, d, d))
-    powers[:, 0] = eye
-    powers[:, 1] = G
-    rows = np.ascontiguousarray(powers[:, :, 0, :])
-    hrow = np.zeros((2, 3, d))
-    hrow[:, :, 0] = 1.0
-    return (
-        np.array([-1.0, 0.1, 1.0]),
-        0,
-        2,
-        1e9,
-        0.0,
-        np.array([1.0, 0.0, 0.0]),
-        0,
-        0,
-        1e-15,
-        0.01,
-        np.array([2, 2], dtype=np.int64),
-        np.array([0.005, 0.005]),
-        np.array([2, 2], dtype=np.int64),
-        np.stack([eye, eye]),
-        np.stack([eye, eye]),
-        E,
-        np.stack([eye[None], eye[None]]),
-        hrow,
-        np.zeros((2, 2, d)),
-        powers,
-        rows,
-        rows.copy(),
-        np.ones((2, 4)),
-        np.stack([np.stack([eye, eye]), np.stack([eye, eye])]),
-        np.array([1, 1], dtype=np.int64),
-        1000,
-        np.empty((3, d)),
-        np.empty((3, d)),
-        np.empty(3, dtype=np.int8),
-    )
-
-
-def _start():
-    with _LOCK:
-        if _STATE["thread"] is None:
-            thread = threading.Thread(target=_build, name="forcepos-jit", daemon=True)
-            _STATE["thread"] = thread
-            thread.start()
-    return _STATE["thread"]
-
-
-def compiled(wait: bool = True):
-    """The compiled :func:`run`, or None while it is not available.
-
-    The first call starts compiling in a background thread (or loading numba's on-disk cache,
-    a fraction of a second); with ``wait`` it blocks until that is done. None where numba is
-    missing, cannot compile, or ``FORCEPOS_JIT=0`` is set: the callers then use :func:`run`
-    as plain Python (the same code, about a hundred times slower).
-    """
-    if _STATE["run"] is not None or not _enabled():
-        return _STATE["run"] if _enabled() else None
-    thread = _start()
-    if wait:
-        thread.join()
-    return _STATE["run"]
-
-
-def compiled_many():
-    """The compiled :func:`run_many` (waiting for it), or None where numba is not used."""
-    return _STATE["many"] if compiled(wait=True) is not None else None
-
-
-def jit_status() -> str:
-    """``"compiled"``, ``"compiling"``, ``"off"`` (FORCEPOS_JIT=0), ``"not started"`` or
-    ``"unavailable: <reason>"`` (numba missing or failing: plain Python is used)."""
-    if not _enabled():
-        return "off"
-    if _STATE["run"] is not None:
-        return "compiled"
-    if _STATE["error"] is not None:
-        return f"unavailable: {_STATE['error']}"
-    return "not started" if _STATE["thread"] is None else "compiling"
-
-
-def _join_before_fork():
-    """A fork while the compiler thread holds its locks would leave the child stuck: wait."""
-    thread = _STATE["thread"]
-    if thread is not None and thread.is_alive():
-        thread.join()
-
-
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(before=_join_before_fork)
+ALLOCATING = ("_active", "_workspace", "_grow", "run", "run_many")

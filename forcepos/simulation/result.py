@@ -8,7 +8,7 @@ import numpy as np
 
 from ..analysis import SteadyState, Verdict, steady_state
 from ..analysis.verdict import loop_verdict
-from ..loop import HybridLoop, Loop
+from ..hybrid import HybridLoop
 from .stepper import TAYLOR_ORDER, ModeTables
 
 __all__ = ["ContactEvent", "SimulationResult", "DENSE_BYTES_PER_POINT", "DENSE_BUDGET"]
@@ -26,10 +26,23 @@ _BLOCK = 1 << 15  # states between samples are computed this many at a time
 
 @dataclass(frozen=True)
 class ContactEvent:
-    """A crossing of ``x_e = x_E``: ``kind`` is ``"make"`` (into contact) or ``"break"``."""
+    """A crossing of ``x_e = x_E``: ``kind`` is ``"make"`` (into contact) or ``"break"``.
+
+    Attributes
+    ----------
+    time : float
+        When the end effector crosses the barrier (s).
+    kind : str
+        ``"make"`` (into contact) or ``"break"`` (out of it).
+    """
 
     time: float
     kind: str
+
+    def describe(self) -> str:
+        """One line, e.g. ``contact made at t = 0.0412345 s``."""
+        what = {"make": "made", "break": "broken"}.get(self.kind, self.kind)
+        return f"contact {what} at t = {self.time:.9g} s"
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,7 +104,7 @@ class SimulationResult:
     T: float | None
     integrator: str
     controller: object = field(repr=False)
-    loop: Loop = field(repr=False)
+    loop: object = field(repr=False)
     _hybrid: HybridLoop = field(repr=False)
     _tables: ModeTables = field(repr=False)
     _seg_t: np.ndarray = field(repr=False)
@@ -120,6 +133,34 @@ class SimulationResult:
     def t_end(self) -> float:
         """Last instant simulated (s); earlier than requested if the run diverged."""
         return float(self.t[-1])
+
+    def describe(self) -> str:
+        """One line, e.g. ``completed: 5 s at T = 10 ms, 52 contact events, final x_e =
+        200.001 mm, f_e = 0.1 N``; a loop unstable in contact adds its growth rate (1/s).
+
+        A run that diverged or was stopped gives no final values (they are not a rest state):
+        it says when it stopped, and in which mode the loop was unstable and how fast.
+        """
+        how = "in continuous time" if self.T is None else f"at T = {self.T * 1e3:.3g} ms"
+        events = f"{len(self.contact_times)} contact events"
+        if self.diverged:
+            contact = bool(self._seg_mode[-1])  # the mode the run was in when it stopped
+            v = loop_verdict(self.loop if contact else self.loop.free_motion())
+            mode = "in contact" if contact else "in free motion"
+            return (
+                f"diverged: stopped at t = {self.t_end:.6g} s ({how}) after {events}; {mode} "
+                f"the loop is {v.message}"
+            )
+        if not self.message.startswith("completed"):  # stopped at the event cap
+            return f"{self.message} ({how})"
+        text = (
+            f"completed: {self.t_end:g} s {how}, {events}, final x_e = "
+            f"{self.x_e[-1] * 1e3:.9g} mm, f_e = {self.f_e[-1]:.4g} N"
+        )
+        v = self.verdict
+        if not v.stable:
+            text += f"; in contact the loop is {v.message}"
+        return text
 
     def _z_at(self, t, component: int | None = None) -> np.ndarray:
         """Exact states at times ``t`` (all components, or just ``component`` of ``z``)."""
@@ -180,15 +221,32 @@ class SimulationResult:
 
         Between samples the state comes from the exact piecewise solution (matrix exponentials and
         the certified local polynomials), so bouncing inside a sample is resolved.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times (s) within the simulated span ``[0, t_end]``.
         """
         return self._z_at(t)[:, : self.x.shape[1]]
 
     def x_e_at(self, t) -> np.ndarray:
-        """End-effector position (m) at any times within the run."""
+        """End-effector position (m) at any times within the run.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times (s) within the simulated span ``[0, t_end]``.
+        """
         return self._z_at(t, component=self._hybrid.index("x_e"))[:, 0]
 
     def f_e_at(self, t) -> np.ndarray:
-        """Contact force ``k_E max(0, x_e - x_E)`` (N) at any times within the run."""
+        """Contact force ``k_E max(0, x_e - x_E)`` (N) at any times within the run.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times (s) within the simulated span ``[0, t_end]``.
+        """
         return self.k_E * np.maximum(self.x_e_at(t) - self.x_E, 0.0)
 
     def dense(self, points_per_sample: int = 20):
@@ -196,6 +254,11 @@ class SimulationResult:
 
         Refused (ValueError) when the points would take more than :data:`DENSE_BUDGET`
         (:data:`DENSE_BYTES_PER_POINT` each).
+
+        Parameters
+        ----------
+        points_per_sample : int
+            Grid points per sample (per output step with ``T=None``), >= 1.
 
         Returns
         -------

@@ -8,17 +8,13 @@ from dataclasses import replace
 
 import numpy as np
 
-from .._checks import check_array_finite, check_positive, check_real
+from .._checks import ArgumentTypeError, check_array_finite, check_positive, check_real
 from ..analysis.verdict import loop_verdict
-from ..design import check_design_period
-from ..loop import HybridLoop, Loop, check_loop_options
 from ..parts import ESTIMATES
 from .result import SimulationResult
 from .stepper import Stepper
 
 __all__ = [
-    "build_loop",
-    "simulate",
     "simulate_loop",
     "event_horizon",
     "HORIZON_REL",
@@ -47,19 +43,36 @@ def bytes_per_sample(d: int) -> int:
     The stepper's states before and after each jump, the dense output's segments while they are
     sorted, the result's states and signals: at most ``6 d + 8`` floats (measured by the memory
     test, tests/test_simulation.py).
+
+    Parameters
+    ----------
+    d : int
+        Components of the loop's state ``z`` (the constant 1 included).
     """
     return 8 * (6 * int(d) + 8)
 
 
 def max_samples(d: int) -> int:
     """Most samples a run of a ``d``-component loop may have: three quarters of
-    :data:`MEMORY_BUDGET`, the rest is for its contact events (:func:`max_events`)."""
+    :data:`MEMORY_BUDGET`, the rest is for its contact events (:func:`max_events`).
+
+    Parameters
+    ----------
+    d : int
+        Components of the loop's state ``z`` (the constant 1 included).
+    """
     return min(MAX_SAMPLES, int(0.75 * MEMORY_BUDGET) // bytes_per_sample(d))
 
 
 def max_events(d: int) -> int:
     """Most contact events a run of a ``d``-component loop keeps: a quarter of
-    :data:`MEMORY_BUDGET`. A run that reaches it stops there (``message`` says so)."""
+    :data:`MEMORY_BUDGET`. A run that reaches it stops there (``message`` says so).
+
+    Parameters
+    ----------
+    d : int
+        Components of the loop's state ``z`` (the constant 1 included).
+    """
     return int(0.25 * MEMORY_BUDGET) // bytes_per_sample(d)
 
 
@@ -72,122 +85,6 @@ MAX_SAMPLES = 4_000_000
 #: times the problem's own scale: the largest of 1 mm, the set-point offset ``|x_d - x_E| +
 #: k_f |f_d|`` and the initial distances ``|x_r(0) - x_E|``, ``|x_e(0) - x_E|``.
 DIVERGENCE_LIMIT = 1e6
-
-
-def build_loop(
-    ctl,
-    *,
-    k_E: float,
-    k_f: float,
-    x_E: float,
-    x_d: float,
-    f_d: float,
-    T: float | None,
-    integrator: str = "forward",
-    output_step: float = 1e-3,
-    **options,
-) -> HybridLoop:
-    """The closed loop of Fig. 4 with ``H = k_f`` as a :class:`~forcepos.loop.HybridLoop` (SPEC's semantics).
-
-    ``"forward"`` (default), at each sample ``t_k``::
-
-        f_e[k] = k_E (x_e - x_E) if x_e >= x_E else 0
-        x_i[k] = x_d + k_f (f_d - f_e[k])
-        u[k]   = k5 q[k] - k1 x_r - k2 v_r - k3 x_e - k4 v_e          (eq. 9)
-        q[k+1] = q[k] + T (x_i[k] - x_e)
-
-    and ``u[k]`` is held while the plant (eqs. 1-6) switches modes in continuous time.
-    ``"analog"`` (or ``"continuous"``): ``q' = x_i - x_e`` integrated in continuous time with
-    ``x_i`` formed from the continuous ``f_e``; ``u[k] = k5 q(t_k) - k x(t_k)`` held. ``T=None``:
-    the continuous-time controller of the report's analysis, ``u = k5 q - k x`` at all times,
-    reported every ``output_step`` seconds. It is :meth:`forcepos.loop.Loop.hybrid`;
-    ``options`` are the loop's further parts (:data:`forcepos.loop.LOOP_OPTIONS`).
-    """
-    setting = {"k_E": k_E, "k_f": k_f, "x_E": x_E, "x_d": x_d, "f_d": f_d, "T": T}
-    check_loop_options(options)
-    return Loop(ctl, **setting, integrator=integrator, output_step=output_step, **options).hybrid()
-
-
-def simulate(
-    ctl,
-    *,
-    k_E: float,
-    k_f: float,
-    x_E: float,
-    x_d: float,
-    f_d: float,
-    T: float | None = 0.01,
-    t_end: float,
-    integrator: str = "forward",
-    x0=None,
-    output_step: float | None = None,
-    **options,
-) -> SimulationResult:
-    """Simulate the combined position/force loop with unilateral contact, exactly.
-
-    The plant is piecewise linear, so it is stepped exactly: matrix exponentials of the
-    augmented ``[state; held input; 1]`` system per contact mode; inside each sample the
-    switching function ``x_e - x_E`` is certified on short sub-steps (a chord bound on its
-    curvature, or its Taylor polynomial with a remainder bound) and every crossing is located on
-    the local polynomial to rounding level. Several make/break events per sample, resting contact
-    with zero force and grazing touches are handled; no fixed-step integration is used. While no
-    event can occur, blocks of samples advance at once by powers of the sample map.
-
-    Parameters
-    ----------
-    ctl : PositionController
-    k_E : float
-        Barrier stiffness (N/m), >= 0.
-    k_f : float
-        Force-feedback gain ``H = k_f`` (m/N), >= 0.
-    x_E : float
-        Barrier location (m).
-    x_d : float
-        Desired position (m).
-    f_d : float
-        Desired contact force (N).
-    T : float or None
-        Sampling period (s), default the report's 10 ms; ``None`` for the continuous-time
-        controller of the report's analysis.
-    t_end : float
-        Duration (s), > 0; a whole number of periods (or of ``output_step`` with ``T=None``).
-    integrator : {"forward", "analog"}
-        How the sampled controller integrates ``x_i - x_e`` (see :func:`build_loop`);
-        ``"continuous"`` is accepted for ``"analog"``.
-    x0 : array_like, shape (4,), optional
-        Initial plant state ``[x_r, v_r, x_e, v_e]`` (m, m/s); default at rest at the origin.
-    output_step : float, optional
-        With ``T=None`` only: spacing of the reported instants (s), default 1 ms.
-    **options
-        The loop's further parts, :data:`forcepos.loop.LOOP_OPTIONS`: ``k_i`` (integral force
-        gain, m/(N s)), ``actuator_lag`` (s), ``delay`` (whole samples), ``f_res`` (N),
-        ``sensor`` (``"tip"``, ``"wrist"``), ``observer``; see :class:`forcepos.Loop`.
-        ``delay=d`` (needs ``T``; refused with ``T=None``): the command computed from the
-        samples at ``t_k`` is applied over ``[t_(k+d), t_(k+d+1))``, one state per sample.
-
-    Returns
-    -------
-    SimulationResult
-
-    Examples
-    --------
-    >>> from forcepos import paper, simulate
-    >>> run = simulate(paper.FIG14.controller(), **paper.FIG14)
-    >>> round(float(run.f_e[-1]), 2)   # eq. (20): k_E k_f f_d / (1 + k_E k_f) = 99.95 N
-    99.95
-    """
-    if T is not None and output_step is not None:
-        raise ValueError(
-            f"output_step applies to the continuous-time controller (T=None) only; with a "
-            f"sampling period the run is reported at its samples; got T = {T!r} s and "
-            f"output_step = {output_step!r} s"
-        )
-    step = 1e-3 if output_step is None else output_step
-    setting = {"k_E": k_E, "k_f": k_f, "x_E": x_E, "x_d": x_d, "f_d": f_d, "T": T}
-    check_loop_options(options)
-    loop = Loop(ctl, **setting, integrator=integrator, output_step=step, **options)
-    check_design_period(ctl, loop.T)
-    return simulate_loop(loop, t_end=t_end, x0=x0)
 
 
 #: Relative change of k_E by which :func:`event_horizon` probes a run (1e-12: far below any
@@ -258,8 +155,8 @@ def _first_difference(a: SimulationResult, b: SimulationResult) -> float:
     return math.inf
 
 
-def simulate_loop(loop: Loop, *, t_end: float, x0=None, initial=None) -> SimulationResult:
-    """Simulate any :class:`~forcepos.loop.Loop` exactly (see :func:`simulate` for the method).
+def simulate_loop(loop, *, t_end: float, x0=None, initial=None) -> SimulationResult:
+    """Simulate any :class:`~forcepos.loop.Loop` exactly (see :func:`forcepos.simulate` for the method).
 
     Parameters
     ----------
@@ -278,8 +175,8 @@ def simulate_loop(loop: Loop, *, t_end: float, x0=None, initial=None) -> Simulat
     -------
     SimulationResult
     """
-    if not isinstance(loop, Loop):
-        raise ValueError(f"loop must be a forcepos.Loop; got {type(loop).__name__}")
+    if not callable(getattr(loop, "hybrid", None)):
+        raise ArgumentTypeError(f"loop must be a forcepos.Loop; got {type(loop).__name__}")
     hybrid = loop.hybrid()
     n = check_duration(t_end, hybrid.period, len(hybrid.names))
     z, s, scale = initial_state(loop, x0, initial)
@@ -291,7 +188,17 @@ def simulate_loop(loop: Loop, *, t_end: float, x0=None, initial=None) -> Simulat
 
 def check_duration(t_end, step: float, d: int) -> int:
     """The number of samples (steps of ``step`` s) in ``t_end`` for a ``d``-component loop, or a
-    ValueError: not a whole number of steps, or more than fit in memory (:func:`max_samples`)."""
+    ValueError: not a whole number of steps, or more than fit in memory (:func:`max_samples`).
+
+    Parameters
+    ----------
+    t_end : float
+        Duration (s), > 0.
+    step : float
+        The sampling period or output step (s).
+    d : int
+        Components of the loop's state ``z`` (the constant 1 included).
+    """
     t_end = check_positive("t_end", t_end, "s")
     n_float = t_end / step
     cap = max_samples(d)
@@ -319,13 +226,22 @@ def _fraction(x: float) -> str:
     return repr(x)  # pragma: no cover - a whole number is accepted before
 
 
-def initial_state(loop: Loop, x0=None, initial=None) -> tuple:
+def initial_state(loop, x0=None, initial=None) -> tuple:
     """``(z, mode, scale)``: the loop's state ``z`` at t = 0 (positions from the loop's origin,
     the constant 1 last), its contact mode and the problem's length scale (m).
 
     ``x0`` is the plant's ``[x_r, v_r, x_e, v_e]`` (default at rest at the origin), ``initial``
     other states by name. The scale is the largest of 1 mm, the set-point offset
     ``|x_d - x_E| + k_f |f_d|`` and the initial distances from the barrier.
+
+    Parameters
+    ----------
+    loop : Loop
+        The loop to simulate.
+    x0 : array_like, shape (4,), optional
+        The plant's ``[x_r, v_r, x_e, v_e]`` at t = 0 (m, m/s); default at rest at the origin.
+    initial : mapping, optional
+        Initial values of other states by name (e.g. ``{"q": 0.01}``, m s).
     """
     hybrid = loop.hybrid()
     plant_states = loop.parts(contact=True)[0].states
@@ -366,6 +282,27 @@ def initial_states(names, offsets, barriers, x0, *, x_E, x_d, k_f, f_set, observ
     ``offsets`` (N, d) and ``barriers`` (N,) each loop's (:class:`~forcepos.loop.HybridLoop`),
     ``x0`` (N, 4) the plant's initial states; ``x_E``, ``x_d``, ``k_f`` and the force set
     points ``f_set`` (N,) give the scales; ``observer``: the estimates start at ``x0``.
+
+    Parameters
+    ----------
+    names : tuple of str
+        The components of ``z``, the plant's ``x_r, v_r, x_e, v_e`` first.
+    offsets : ndarray, shape (N, d)
+        Each loop's ``HybridLoop.offsets`` (m).
+    barriers : ndarray, shape (N,)
+        Each loop's ``HybridLoop.barrier`` (m).
+    x0 : ndarray, shape (N, 4)
+        The plant's initial states (m, m/s).
+    x_E : ndarray, shape (N,)
+        Barrier locations (m).
+    x_d : ndarray, shape (N,)
+        Desired positions (m).
+    k_f : ndarray, shape (N,)
+        Force-feedback gains (m/N).
+    f_set : ndarray, shape (N,)
+        Force set points ``max(f_d, f_res)`` (N).
+    observer : bool
+        Whether the loops have an observer (its estimates start at ``x0``).
     """
     N, d = np.shape(offsets)
     z = np.zeros((N, d))
@@ -384,8 +321,21 @@ def initial_states(names, offsets, barriers, x0, *, x_E, x_d, k_f, f_set, observ
     return z, mode, scale
 
 
-def assemble(loop: Loop, stepper: Stepper, out: dict, limit: float) -> SimulationResult:
-    """The :class:`SimulationResult` of a stepper's run (``out``, from :meth:`Stepper.run`)."""
+def assemble(loop, stepper: Stepper, out: dict, limit: float) -> SimulationResult:
+    """The :class:`SimulationResult` of a stepper's run (``out``, from :meth:`Stepper.run`).
+
+    Parameters
+    ----------
+    loop : Loop
+        The loop simulated.
+    stepper : Stepper
+        Its stepper (:class:`forcepos.simulation.stepper.Stepper`), whose tables give the dense
+        output.
+    out : dict
+        The run's output (:meth:`Stepper.run`).
+    limit : float
+        The divergence limit the run had (m from the barrier), for the message.
+    """
     hybrid = loop.hybrid()
     step, x_E = hybrid.period, loop.x_E
     d = len(hybrid.names)
@@ -455,7 +405,7 @@ def assemble(loop: Loop, stepper: Stepper, out: dict, limit: float) -> Simulatio
     )
 
 
-def _why(loop: Loop, mode: int) -> str:
+def _why(loop, mode: int) -> str:
     """The linear verdict of the loop the run was in when it stopped (free motion or contact)."""
     if mode == 0:
         v = loop_verdict(loop.free_motion())  # k_f stays: a wrist sensor closes the loop

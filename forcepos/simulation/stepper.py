@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from ..linalg import balance, expm_stack
-from . import kernel
+from . import jit, kernel
 from .kernel import TAYLOR_ORDER
 
 __all__ = [
@@ -52,6 +52,13 @@ def matrix_powers(M: np.ndarray, count: int) -> np.ndarray:
     """``[I, M, M^2, ..., M^(count-1)]`` by doubling (batched products, depth ``log2(count)``).
 
     ``M`` has shape (..., d, d), a stack of matrices; the result has shape (count, ..., d, d).
+
+    Parameters
+    ----------
+    M : ndarray, shape (..., d, d)
+        A stack of matrices.
+    count : int
+        Powers, >= 1.
     """
     d = M.shape[-1]
     out = np.empty((count, *M.shape))
@@ -71,6 +78,13 @@ def binary_grid(levels: np.ndarray, count: int) -> np.ndarray:
 
     Each matrix is a product of at most ``log2(count)`` of the directly exponentiated levels
     (``out[2^b + j] = out[j] levels[b]``), so rounding does not build up along the grid.
+
+    Parameters
+    ----------
+    levels : ndarray, shape (..., nb, d, d)
+        ``e^{G 2^b dt}`` for ``b = 0 .. nb-1``.
+    count : int
+        Grid points, at most ``2^nb``.
     """
     d = levels.shape[-1]
     out = np.empty((count, *levels.shape[:-3], d, d))  # levels: (..., nb, d, d)
@@ -87,7 +101,13 @@ def binary_grid(levels: np.ndarray, count: int) -> np.ndarray:
 def rounding_tolerance(h_scale):
     """The rounding level of the switching function ``x_e - x_E`` (m), ``64 eps`` times the
     problem's length scale ``h_scale`` (m; a number or an array): positions within it of the
-    barrier are on it."""
+    barrier are on it.
+
+    Parameters
+    ----------
+    h_scale : float or ndarray
+        The problem's length scale (m).
+    """
     return 64 * _EPS * h_scale
 
 
@@ -96,6 +116,13 @@ def switching_row(names: tuple, barrier: float) -> np.ndarray:
 
     ``barrier`` is the barrier's position in ``z`` (``HybridLoop.barrier``), 0 when positions
     are measured from the barrier; ``z``'s last component is the constant 1.
+
+    Parameters
+    ----------
+    names : tuple of str
+        The components of ``z``, the constant ``one`` last.
+    barrier : float
+        The barrier's position in ``z`` (m): ``HybridLoop.barrier``.
     """
     row = np.zeros(len(names))
     row[names.index("x_e")] = 1.0
@@ -117,6 +144,12 @@ class ModeTables:
     remainder factor of a whole sub-step)``; ``PJ[s, j] = (J S)^j`` for blocks of up to
     ``block[s]`` event-free samples. Memory:
     ``O(CHUNK d + (BLOCK + log2(nsub)) d^2)`` per mode, a few MB at most.
+
+    Parameters
+    ----------
+    **arrays
+        The tables by name (``nsub``, ``dts``, ``chunk``, ``J``, ``S``, ``E``, ``P``, ``hrow``,
+        ``floor``, ``powers``, ``rows``, ``rows_dt``, ``scal``, ``PJ``, ``block``), mode first.
     """
 
     def __init__(self, **arrays):
@@ -124,7 +157,13 @@ class ModeTables:
             setattr(self, name, value)
 
     def run(self, r: int) -> ModeTables:
-        """The tables of run ``r`` of tables built for several runs (views, no copies)."""
+        """The tables of run ``r`` of tables built for several runs (views, no copies).
+
+        Parameters
+        ----------
+        r : int
+            The run's index.
+        """
         return ModeTables(**{name: value[r] for name, value in vars(self).items()})
 
     def arguments(self) -> tuple:
@@ -150,7 +189,15 @@ class ModeTables:
 
 def substeps(balanced: tuple, period: float) -> int:
     """Sub-steps per sample of a mode whose :func:`balance` is ``balanced``: short enough that
-    ``||G_balanced|| dt <= 0.25``."""
+    ``||G_balanced|| dt <= 0.25``.
+
+    Parameters
+    ----------
+    balanced : tuple
+        ``(||G_balanced||_inf, scale)`` of the mode's flow (:func:`forcepos.linalg.balance`).
+    period : float
+        Sampling period (s).
+    """
     return max(1, math.ceil(balanced[0] * period / _SUBSTEP_NORM))
 
 
@@ -168,6 +215,24 @@ def build_tables(flows, jumps, period: float, hvec, i_h: int, h_tol, balanced=No
     is its degree-12 Taylor polynomial to rounding level with a rigorous remainder bound; each
     mode has its own (a stiff barrier makes the contact mode's sub-steps short, not the free
     mode's). ``h_tol`` (m) is the rounding tolerance of the switching function.
+
+    Parameters
+    ----------
+    flows : ndarray, shape (R, m, d, d) or (m, d, d)
+        Each run's flow per mode (1/s).
+    jumps : ndarray, the shape of flows
+        Each run's jump per mode.
+    period : float
+        Sampling period (s), or the output step.
+    hvec : ndarray, shape (R, d) or (d,)
+        The switching function's row (:func:`switching_row`).
+    i_h : int
+        Index of ``x_e`` in ``z``.
+    h_tol : float or ndarray, shape (R,)
+        Rounding tolerance of the switching function (m), :func:`rounding_tolerance`.
+    balanced : sequence, optional
+        ``balanced[r][s]``: :func:`forcepos.linalg.balance` of ``flows[r, s]``; computed when not
+        given.
     """
     K = TAYLOR_ORDER
     single = np.ndim(flows) == 3
@@ -304,6 +369,15 @@ class Stepper:
     sub-steps is :func:`forcepos.simulation.kernel.run`, compiled by numba when available.
     ``tables``: this loop's :class:`ModeTables` when already built (:func:`build_tables` for
     several runs at once); they are the same numbers either way.
+
+    Parameters
+    ----------
+    loop : HybridLoop
+        The loop to step (:meth:`forcepos.Loop.hybrid`).
+    h_scale : float
+        The problem's length scale (m), for the rounding tolerance and the divergence limit.
+    tables : ModeTables, optional
+        This loop's tables when already built (:func:`build_tables`).
     """
 
     def __init__(self, loop, h_scale: float, tables: ModeTables | None = None):
@@ -315,7 +389,16 @@ class Stepper:
         self.tables = tables
 
     def configure(self, loop, h_scale: float) -> None:
-        """Everything but the tables: the switching function, its tolerance, the indices."""
+        """Everything but the tables: the switching function, its tolerance, the indices.
+
+        Parameters
+        ----------
+        loop : HybridLoop
+            The loop to step (:meth:`forcepos.Loop.hybrid`).
+        h_scale : float
+            The problem's length scale (m): the switching function's rounding tolerance is 64 eps
+            times it.
+        """
         if loop.names[-1] != "one":  # pragma: no cover - Loop.hybrid always ends with it
             raise ValueError(f"the loop's last state must be the constant 'one'; got {loop.names}")
         self.period = loop.period
@@ -338,11 +421,28 @@ class Stepper:
         exceed ``limit`` (m), and after ``max_events`` contact events. ``compiled``: True waits
         for the compiled kernel, False runs it as plain Python, None (default) takes the compiled
         one if it is ready or the run is long. Returns a dict of arrays.
+
+        Parameters
+        ----------
+        z0 : ndarray, shape (d,)
+            The state before the jump at t = 0 (positions from the loop's origin, the constant 1
+            last).
+        s : int
+            The contact mode at t = 0 (0 free, 1 in contact).
+        n : int
+            Samples to step.
+        limit : float
+            The divergence limit (m): ``|x_r - x_E|`` or ``|x_e - x_E|`` beyond it stops the run.
+        max_events : int
+            Most contact events the run keeps before it stops.
+        compiled : bool or None
+            ``True`` waits for the compiled kernel, ``False`` runs it as plain Python, ``None``
+            takes the compiled one if ready or the run is long.
         """
         fn = None
         if compiled is not False:
             cells = n * int(self.tables.nsub.max())
-            fn = kernel.compiled(wait=compiled is True or cells > _PYTHON_CELLS)
+            fn = jit.compiled(wait=compiled is True or cells > _PYTHON_CELLS)
         if fn is None:
             fn = kernel.run
         d = len(z0)
@@ -373,7 +473,28 @@ class Stepper:
 
 def run_output(pre, post, sample_mode, n_done, status, mode, events, period) -> dict:
     """The kernel's outputs of one run as a dict (the samples done, the events up to the
-    last of them, whether it diverged or reached the event cap), or a RuntimeError."""
+    last of them, whether it diverged or reached the event cap), or a RuntimeError.
+
+    Parameters
+    ----------
+    pre : ndarray, shape (n+1, d)
+        States before the jump at each sample, as the kernel filled them.
+    post : ndarray, shape (n+1, d)
+        States after it.
+    sample_mode : ndarray of int8, shape (n+1,)
+        The contact mode at each sample.
+    n_done : int
+        Samples done.
+    status : int
+        What ended the run: :data:`~forcepos.simulation.kernel.COMPLETED`, ``DIVERGED``,
+        ``EVENT_CAP`` or ``CELL_CAP``.
+    mode : int
+        The contact mode at the end.
+    events : tuple of ndarray
+        ``(times (s), modes, states)`` of the contact events.
+    period : float
+        Sampling period (s).
+    """
     if status == kernel.CELL_CAP:
         raise RuntimeError(f"more than {kernel.MAX_EVENTS_PER_CELL} contact events in one sub-step")
     ev_t, ev_s, ev_z = events

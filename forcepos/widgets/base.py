@@ -12,12 +12,15 @@ from dataclasses import dataclass
 import ipywidgets as widgets
 import numpy as np
 
-from .. import paper, plots
-from .._checks import check_array_finite, check_plant
-from ..analysis import ForceGainBound, Verdict, force_gain_bound, stability
-from ..design import N_GAINS, PositionController, design_position_controller
-from ..loop import check_integrator
-from ..model import Plant
+from .. import plots
+from .._checks import check_array_finite
+from ..analysis import ForceGainBound, Verdict
+from ..controller import N_GAINS, PositionController
+from ..design import design_position_controller
+from ..options import check_integrator
+from ..plant import Plant, check_plant
+from ..shortcuts import force_gain_bound, stability
+from ..study import paper
 from .controls import (
     DELTA_RANGE,
     F_D_RANGE,
@@ -195,6 +198,11 @@ class Explorer:
         Duration of the last :meth:`update` without the canvas draw (ms).
     last_error : Exception or None
         The last unexpected exception a control change raised (shown in the readout, not raised).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant the explorer's controllers are designed for.
     """
 
     #: The class of :attr:`state` (a ``State`` with the explorer's own fields).
@@ -407,18 +415,18 @@ class Explorer:
 
         return self._designs.get(poles, compute)
 
-    def _bounds(self, poles, ctl, k_E, T, integrator="forward"):
+    def _bounds(self, poles, controller, k_E, T, integrator="forward"):
         """The continuous and (with ``T``) sampled bounds of ``k_f k_E``; cached.
 
         With ``integrator="analog"`` the sampled bound is a scan (a few tenths of a second,
         :func:`forcepos.force_gain_bound`), computed once per setting.
         """
-        bound = self._bound_memo.get((poles, k_E), lambda: force_gain_bound(ctl, k_E))
+        bound = self._bound_memo.get((poles, k_E), lambda: force_gain_bound(controller, k_E))
         sampled = None
         if T is not None:
             sampled = self._bound_memo.get(
                 (poles, k_E, T, integrator),
-                lambda: force_gain_bound(ctl, k_E, T=T, integrator=integrator),
+                lambda: force_gain_bound(controller, k_E, T=T, integrator=integrator),
             )
         return bound, sampled
 

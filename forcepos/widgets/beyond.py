@@ -7,19 +7,17 @@ from dataclasses import dataclass, field
 import ipywidgets as widgets
 import numpy as np
 
-from .. import extensions, paper, plots
+from .. import plots
 from .._checks import check_choice, check_integer
-from ..analysis import (
-    contact_equilibrium,
-    force_gain_bound,
-    free_equilibrium,
-    free_motion_force_bound,
-    integral_region,
-    loop_verdict,
-)
-from ..loop import SENSORS, Loop
-from ..model import Plant
-from ..simulation import SimulationResult, simulate_loop
+from ..analysis.equilibria import contact_equilibrium, free_equilibrium
+from ..analysis.verdict import loop_verdict
+from ..loop import Loop
+from ..options import SENSORS
+from ..plant import Plant
+from ..shortcuts import force_gain_bound, free_motion_force_bound, integral_region
+from ..simulation import SimulationResult
+from ..simulation.run import simulate_loop
+from ..study import beyond, paper
 from .base import Explorer, Memo, State
 from .controls import (
     check_range,
@@ -55,7 +53,7 @@ OBSERVER_RATIO_RANGE = (0.1, 10.0)
 #: costs about 100 times a 5 ms lag, too slow for a slider.)
 TAU_RANGE = (0.0, 0.02)
 #: The ``observer`` dropdown: none (every state measured) or one of
-#: :data:`forcepos.extensions.OBSERVER_MODELS`.
+#: :data:`forcepos.study.beyond.OBSERVER_MODELS`.
 OBSERVER_CHOICES = ("none", "switching", "contact model", "free-motion model")
 
 
@@ -75,7 +73,7 @@ def beyond_options(values, observer=None) -> dict:
     -------
     dict
         ``k_i`` (0 unless ``integral``), ``f_res``, ``sensor``, ``actuator_lag`` and, unless
-        ``observer`` is ``"none"``, the ``observer`` (:func:`forcepos.extensions.observer_for`).
+        ``observer`` is ``"none"``, the ``observer`` (:func:`forcepos.study.beyond.observer_for`).
     """
     options = {
         "k_i": float(values["k_i"]) if values["integral"] else 0.0,
@@ -87,7 +85,7 @@ def beyond_options(values, observer=None) -> dict:
     if model != "none":
         if observer is None:
             ratio = None if model == "free-motion model" else float(values["obs_k_E"])
-            observer = extensions.observer_for(
+            observer = beyond.observer_for(
                 model, float(values["obs_a"]), float(values["k_E"]), ratio=ratio
             )
         options["observer"] = observer
@@ -125,7 +123,7 @@ class BeyondExplorer(Explorer):
 
     Parameters
     ----------
-    scenario : forcepos.paper.Scenario
+    scenario : forcepos.study.paper.Scenario
         Start, barrier location, pole set, ``k_E``, ``k_f``, ``T``, ``f_d``, ``x_d`` and
         duration (default Fig. 14: pole set #2, pure force control from rest on the barrier).
     k_i : float
@@ -179,7 +177,7 @@ class BeyondExplorer(Explorer):
     ):
         super().__init__(plant)
         if not isinstance(scenario, paper.Scenario):
-            raise ValueError(f"scenario must be a forcepos.paper.Scenario; got {scenario!r}")
+            raise ValueError(f"scenario must be a forcepos.study.paper.Scenario; got {scenario!r}")
         self.base = scenario
         self.duration = (
             scenario.t_end if t_end is None else check_range("t_end", t_end, 0.1, 60.0, "s")
@@ -328,7 +326,7 @@ class BeyondExplorer(Explorer):
         """The options that shape the loop's bounds and region (not ``k_i``, ``f_res``)."""
         return {k: v for k, v in options.items() if k not in ("k_i", "f_res")}
 
-    def _bounds(self, poles, ctl, k_E, T, integrator="forward"):
+    def _bounds(self, poles, controller, k_E, T, integrator="forward"):
         """The continuous and sampled bounds of ``k_f k_E`` of the loop with the options."""
         options, key = self._options({**self.values(), "k_E": k_E})
         structure = self._structure(options)
@@ -337,7 +335,7 @@ class BeyondExplorer(Explorer):
 
         def at(Ts):
             how = {} if Ts is None else {"integrator": integrator}
-            return force_gain_bound(ctl, k_E, T=Ts, k_i=k_i, **how, **structure)
+            return force_gain_bound(controller, k_E, T=Ts, k_i=k_i, **how, **structure)
 
         bound = self._option_bounds.get((*skey, k_i, None), lambda: at(None))
         sampled = None
@@ -399,7 +397,7 @@ class BeyondExplorer(Explorer):
             r = simulate_loop(loop, t_end=t_end, x0=base.x0)
             n = len(r.t) - 1
             dense = r.dense(max(1, min(20, self.max_points // n)))
-            measured = extensions.measured_force_at(r, sensor=options["sensor"])
+            measured = beyond.measured_force_at(r, sensor=options["sensor"])
             return r, dense, measured
 
         st.run, st.dense, st.measured = self._runs.get(run_key, run)

@@ -9,11 +9,11 @@ from dataclasses import dataclass, field
 import ipywidgets as widgets
 import numpy as np
 
-from .. import paper, plots, tradeoff
-from ..analysis import force_gain_bound, stability
-from ..design import ControllerPeriodWarning
-from ..model import Plant
-from ..simulation import simulate
+from .. import plots, search
+from ..controller import ControllerPeriodWarning
+from ..plant import Plant
+from ..shortcuts import force_gain_bound, simulate, stability
+from ..study import paper
 from .base import Explorer, Memo, State
 from .controls import check_range, dropdown, linear_slider, log_slider, pole_text, sampling_text
 
@@ -50,7 +50,7 @@ class DigitalExplorer(Explorer):
     """The controller as it runs on a computer: trade-off map, best design for a spec, its responses.
 
     Three panels: the map of 2 % settling time (free-motion step) against the force-loop bound
-    ``max k_f k_E`` over the real pole family of :func:`forcepos.tradeoff.pole_family` (and,
+    ``max k_f k_E`` over the real pole family of :func:`forcepos.search.pole_family` (and,
     with ``complex pair`` ticked, the family whose two slowest poles are a pair of the chosen
     damping) at the current ``k_E``, ``T``, delay and design domain, with its Pareto front and
     the paper's two sets; the free-motion step of the chosen design (the highest bound on the
@@ -71,7 +71,7 @@ class DigitalExplorer(Explorer):
     settling_time : float
         The spec (s).
     domain : {"continuous", "discrete"}
-        How the designs are made (:func:`forcepos.tradeoff.design`).
+        How the designs are made (:func:`forcepos.search.design`).
     damping : float or None
         Damping of the complex family (``None``: real poles only).
     plant : Plant
@@ -82,7 +82,7 @@ class DigitalExplorer(Explorer):
     ``controls``: ``k_E``, ``k_f``, ``T``, ``continuous``, ``integrator``, ``delay``,
     ``settling`` (s), ``domain``, ``complex`` (checkbox) and ``damping``. ``state``: the maps
     (``tmap``, ``cmap``), the chosen ``poles``, ``ctl``, ``step`` (its
-    :class:`~forcepos.tradeoff.StepPerformance`), ``bound``, ``bound_sampled`` (with the delay),
+    :class:`~forcepos.search.StepPerformance`), ``bound``, ``bound_sampled`` (with the delay),
     ``verdict`` (in contact at ``k_f``) and ``run``.
     """
 
@@ -125,7 +125,7 @@ class DigitalExplorer(Explorer):
         c["domain"] = dropdown(
             "domain",
             [("continuous design", "continuous"), ("discrete design", "discrete")],
-            tradeoff.check_domain(domain),
+            search.check_domain(domain),
             "pole placement of the continuous loop (eqs. 7-10) or of the sampled loop",
         )
         c["complex"] = widgets.Checkbox(
@@ -204,7 +204,7 @@ class DigitalExplorer(Explorer):
 
         def compute():
             reuse = self._map_steps.get(steps)
-            tmap = tradeoff.tradeoff_map(
+            tmap = search.tradeoff_map(
                 self.plant, k_E, bandwidths=MAP_BANDWIDTHS, spreads=spreads, damping=damping,
                 T=T, delay=delay, integrator=integrator, domain=domain, reuse=reuse,
             )  # fmt: skip
@@ -241,7 +241,7 @@ class DigitalExplorer(Explorer):
             return st
         m, i = max(best, key=lambda mi: mi[0].g_max[mi[1]])
         st.poles = tuple(complex(p) for p in m.poles[i])
-        st.ctl = tradeoff.design(self.plant, m.poles[i], domain=st.domain, T=st.T)
+        st.ctl = search.design(self.plant, m.poles[i], domain=st.domain, T=st.T)
         st.step = self._steps.get((st.poles, *run_kw), lambda: self._step(st))
         st.bound = self._bound_memo.get(
             (st.poles, st.domain, st.T, st.k_E), lambda: self._continuous_bound(st)
@@ -273,8 +273,8 @@ class DigitalExplorer(Explorer):
             return force_gain_bound(st.ctl, st.k_E)
 
     def _step(self, st):
-        perf = tradeoff.step_performance(st.ctl, T=st.T, delay=st.delay, integrator=st.integrator)
-        t, y = tradeoff.step_response(st.ctl, T=st.T, delay=st.delay, integrator=st.integrator)
+        perf = search.step_performance(st.ctl, T=st.T, delay=st.delay, integrator=st.integrator)
+        t, y = search.step_response(st.ctl, T=st.T, delay=st.delay, integrator=st.integrator)
         return perf, t, y
 
     def _marks(self, st):
@@ -291,8 +291,8 @@ class DigitalExplorer(Explorer):
             kw = {"T": st.T, "integrator": st.integrator}
             if st.T is not None:
                 kw["delay"] = st.delay
-            perf = tradeoff.step_performance(ctl, **kw)
-            t, y = tradeoff.step_response(ctl, **kw)
+            perf = search.step_performance(ctl, **kw)
+            t, y = search.step_response(ctl, **kw)
             return perf, t, y, force_gain_bound(ctl, st.k_E, **kw).g_max
 
         return self._reference.get((s, st.k_E, st.T, st.delay, st.integrator), compute)

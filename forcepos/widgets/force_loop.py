@@ -7,10 +7,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import paper, plots
+from .. import plots
 from .._checks import check_positive
-from ..analysis import force_loop_poles, root_locus
-from ..model import Plant
+from ..plant import Plant
+from ..shortcuts import force_loop_poles, root_locus
+from ..study import paper
 from .base import Explorer, Memo, State
 from .controls import pole_text, sampling_text
 
@@ -119,7 +120,7 @@ class ForceLoopExplorer(Explorer):
         self._shown_rl_z = rl_z
         self._finish(state)
 
-    def _locus(self, poles, ctl, k_E, g, bound):
+    def _locus(self, poles, controller, k_E, g, bound):
         """The locus for display: up to ``root_locus``'s default end, or far enough to cover ``g``.
 
         The default end is :func:`forcepos.root_locus`'s (1.05 times the bound, or 1e4 when the
@@ -131,7 +132,7 @@ class ForceLoopExplorer(Explorer):
             hi = 2.0 ** math.ceil(math.log2(1.1 * g))
         return self._loci.get(
             (poles, k_E, hi),
-            lambda: root_locus(ctl, k_E, g_max=hi, bound=bound, rel_step=self.rel_step),
+            lambda: root_locus(controller, k_E, g_max=hi, bound=bound, rel_step=self.rel_step),
         )
 
     def _z_locus(self, st, T, integrator):

@@ -7,9 +7,10 @@ from dataclasses import dataclass
 import numpy as np
 from matplotlib.ticker import LogLocator
 
-from .. import paper, plots
-from ..analysis import gp_step_response, open_loop_poles
-from ..model import Plant
+from .. import plots
+from ..plant import Plant
+from ..shortcuts import gp_step_response, open_loop_poles
+from ..study import paper
 from .base import Explorer, Memo, State
 from .controls import K_E_RANGE, pole_text, sampling_text
 

@@ -7,10 +7,11 @@ from dataclasses import dataclass
 
 import ipywidgets as widgets
 
-from .. import paper, plots
+from .. import plots
 from .._checks import check_integer
-from ..analysis import stability
-from ..robustness import MonteCarloResult, format_force, monte_carlo
+from ..montecarlo import MonteCarloResult, format_force, monte_carlo
+from ..shortcuts import stability
+from ..study import paper
 from .base import Explorer, State
 from .controls import K_F_RANGE, check_range, dropdown, linear_slider, log_slider
 
@@ -52,7 +53,7 @@ class RobustnessExplorer(Explorer):
     Each setting runs ``n`` exact simulations of the report's combined scenario (Figs. 8-10:
     ``x_d = 0.202 m``, ``f_d = 0``, 10 ms) with ``k_E`` drawn log-uniformly in
     ``[k_E low, k_E high]`` and ``x_E`` uniformly in ``0.2 m +- spread``
-    (:func:`forcepos.robustness.monte_carlo`, seed ``seed``). Left: the final force error of
+    (:func:`forcepos.montecarlo.monte_carlo`, seed ``seed``). Left: the final force error of
     the runs that stopped bouncing, with its 5/50/95 % quantiles; right: the runs by ``k_E``,
     those still bouncing in the last second in red. The readout gives the probability of
     sustained bouncing with its Wilson 95 % interval, the quantiles with their order-statistic
@@ -84,7 +85,7 @@ class RobustnessExplorer(Explorer):
     -----
     See :class:`Explorer` for the attributes. ``controls``: ``pole_set``, ``k_f``,
     ``k_E_low``, ``k_E_high``, ``x_E_spread`` (mm), ``n``, ``t_end``. ``state.result`` is the
-    :class:`~forcepos.robustness.MonteCarloResult` shown. ``artists``: ``"force_error"``
+    :class:`~forcepos.montecarlo.MonteCarloResult` shown. ``artists``: ``"force_error"``
     (:class:`~forcepos.plots.ForceErrorArtists`) and ``"stiffness"``
     (:class:`~forcepos.plots.StiffnessArtists`). Readout spans: ``fp-p-bouncing``,
     ``fp-quantiles``, ``fp-unstable`` besides the common ones.

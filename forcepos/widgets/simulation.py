@@ -7,10 +7,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import paper, plots
+from .. import plots
 from .._checks import check_integer
-from ..model import Plant
-from ..simulation import SimulationResult, simulate
+from ..plant import Plant
+from ..shortcuts import simulate
+from ..simulation import SimulationResult
+from ..study import paper
 from .base import Explorer, Memo, State
 from .controls import T_END_RANGE, dropdown, linear_slider, sampling_text
 
@@ -38,7 +40,7 @@ def _scenario_of(scenario) -> paper.Scenario:
         if int(scenario) in paper.SCENARIOS:
             return paper.SCENARIOS[int(scenario)]
     raise ValueError(
-        "scenario must be a forcepos.paper.Scenario or a figure number in "
+        "scenario must be a forcepos.study.paper.Scenario or a figure number in "
         f"{sorted(paper.SCENARIOS)}; got {scenario!r}"
     )
 
@@ -55,7 +57,7 @@ class SimulationExplorer(Explorer):
 
     Parameters
     ----------
-    scenario : forcepos.paper.Scenario or int
+    scenario : forcepos.study.paper.Scenario or int
         E.g. ``paper.FIG8`` or ``8``; the ``scenario`` control loads the others.
     plant : Plant
     max_points : int

@@ -6,24 +6,25 @@ from collections.abc import Iterable, Mapping
 
 import numpy as np
 
-from . import paper
-from ._checks import check_positive
-from ._table import Table
-from .analysis import (
-    contact_equilibrium,
+from .._checks import check_positive
+from .._table import Table
+from ..analysis.equilibria import contact_equilibrium, free_drift, free_equilibrium
+from ..analysis.transfer import loop_poles
+from ..analysis.verdict import loop_verdict
+from ..loop import Loop
+from ..observer import design_observer
+from ..options import SCENARIO
+from ..parts import plant_part
+from ..shortcuts import (
     force_gain_bound,
-    free_drift,
-    free_equilibrium,
     free_motion_force_bound,
     integral_gain_bound,
     integral_region,
-    loop_poles,
-    loop_verdict,
+    simulate,
 )
-from .loop import Loop
-from .observer import design_observer
-from .parts import plant_part
-from .simulation import SimulationResult, simulate, simulate_loop
+from ..simulation import SimulationResult
+from ..simulation.run import simulate_loop
+from . import paper
 from .tables import small_text
 
 __all__ = [
@@ -71,7 +72,13 @@ ACTUATOR_LAGS = (0.0, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2)
 
 
 def observer_poles(a: float) -> np.ndarray:
-    """The study's observer poles for speed ``a`` (1/s): ``-a (1, 1.2, 1.4, 1.6)``."""
+    """The study's observer poles for speed ``a`` (1/s): ``-a (1, 1.2, 1.4, 1.6)``.
+
+    Parameters
+    ----------
+    a : float
+        The observer's speed (1/s), > 0.
+    """
     a = check_positive("a", a, "1/s")
     return -a * np.array(OBSERVER_SHAPE)
 
@@ -80,6 +87,21 @@ def observer_for(model: str, a: float, k_E: float, *, ratio: float | None = None
     """The observer of one of :data:`OBSERVER_MODELS` with poles :func:`observer_poles` ``(a)``.
 
     ``ratio`` overrides the model's stiffness factor (the model's ``k_E`` is ``ratio k_E``).
+
+    Parameters
+    ----------
+    model : str
+        One of :data:`OBSERVER_MODELS`: the observer's model (switching, or fixed at a multiple of
+        ``k_E``).
+    a : float
+        The observer's speed (1/s): poles :func:`observer_poles` ``(a)``.
+    k_E : float
+        Barrier stiffness (N/m).
+    ratio : float, optional
+        The model's stiffness factor instead of the model's own (the model's ``k_E`` is ``ratio
+        k_E``).
+    plant : Plant, optional
+        The plant; default the report's (:data:`forcepos.study.paper.PLANT`).
     """
     if model not in OBSERVER_MODELS:
         allowed = ", ".join(repr(m) for m in OBSERVER_MODELS)
@@ -92,8 +114,17 @@ def observer_for(model: str, a: float, k_E: float, *, ratio: float | None = None
 
 
 def scenario_loop(sc: paper.Scenario, **options) -> Loop:
-    """The loop of a section-5 scenario (its controller and set points) with further options."""
-    setting = {k: sc[k] for k in ("k_E", "k_f", "x_E", "x_d", "f_d", "T")}
+    """The loop of a section-5 scenario (its controller and set points) with further options.
+
+    Parameters
+    ----------
+    sc : Scenario
+        A section-5 scenario (:mod:`forcepos.study.paper`).
+    **options
+        Loop options (:data:`forcepos.options.LOOP_OPTIONS`) and other :class:`forcepos.Loop`
+        fields.
+    """
+    setting = {k: sc[k] for k in (*SCENARIO, "T")}
     return Loop(sc.controller(), **{**setting, **options})
 
 
@@ -104,6 +135,15 @@ def measured_force_at(run: SimulationResult, t=None, *, sensor: str = "wrist") -
     ``"wrist"``: the sensor's ``f_s = k_s (x_r - x_e) + c_s (v_r - v_e)``; ``"tip"``: ``f_e``.
     From the plant part's output rows (:func:`forcepos.parts.plant_part`) on the run's exact
     state.
+
+    Parameters
+    ----------
+    run : SimulationResult
+        A simulated run.
+    t : array_like, optional
+        Times (s) within the run; default its samples.
+    sensor : {"wrist", "tip"}
+        Which sensor reads the force.
     """
     if sensor == "tip":
         return run.f_e if t is None else run.f_e_at(t)
@@ -120,6 +160,15 @@ def inertia_force_at(run: SimulationResult, t, *, h: float = 1e-6) -> np.ndarray
     The dense output is the exact piecewise solution, so the difference is accurate to
     ``O(h^2)`` away from contact events and sample instants (where the acceleration's
     derivative jumps); ``h`` (s) is the step.
+
+    Parameters
+    ----------
+    run : SimulationResult
+        A simulated run.
+    t : array_like
+        Times (s) within the run, at least ``h`` from its ends.
+    h : float
+        Central-difference step (s).
     """
     t = np.asarray(t, dtype=float)
     v_plus = run.state_at(np.minimum(t + h, run.t_end))[:, 3]
@@ -133,6 +182,13 @@ def integral_bounds(T: float = paper.T, k_E_values: Iterable[float] = paper.K_E_
 
     Continuous and sampled at ``T`` (s), exact (:func:`forcepos.integral_region`,
     :func:`forcepos.integral_gain_bound`).
+
+    Parameters
+    ----------
+    T : float
+        Sampling period (s) of the sampled loops beside the continuous ones.
+    k_E_values : iterable of float
+        Barrier stiffnesses (N/m); default the report's :data:`forcepos.study.paper.K_E_VALUES`.
     """
     rows = []
     for s in paper.POLE_SETS:
@@ -197,7 +253,15 @@ def integral_force_error(cases: Mapping | None = None, t_end: float = 40.0) -> T
 
 
 def regions(T: float = paper.T, k_E_values: Iterable[float] = paper.K_E_VALUES) -> dict:
-    """The (k_f, k_i) regions of both pole sets: ``{title: {"continuous": r, "T = .. ms": r}}``."""
+    """The (k_f, k_i) regions of both pole sets: ``{title: {"continuous": r, "T = .. ms": r}}``.
+
+    Parameters
+    ----------
+    T : float
+        Sampling period (s) of the sampled loops beside the continuous ones.
+    k_E_values : iterable of float
+        Barrier stiffnesses (N/m); default the report's :data:`forcepos.study.paper.K_E_VALUES`.
+    """
     out = {}
     for s in paper.POLE_SETS:
         ctl = paper.controller(s)
@@ -284,6 +348,15 @@ def residual_force_cost(
     integral action, ramps it at ``k_i f_res``; the end effector follows with a lag
     (:func:`forcepos.free_drift`). Beside it, the run's error ``x_e - x_e(f_res = 0)`` just
     before its first contact (``x_d = x_E + delta`` from rest at the origin, as in Fig. 9).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario whose loop and run are measured; default Fig. 9.
+    f_res_values : iterable of float
+        Residual forces (N).
+    k_i_values : iterable of float
+        Integral force gains (m/(N s)); 0 is the report's ``H = k_f``.
     """
     rows = []
     base = {}
@@ -326,7 +399,13 @@ def residual_force_cost(
 
 # ----------------------------------------------------------------------------- the wrist sensor
 def wrist_bounds(T: float = paper.T) -> Table:
-    """The bounds of ``k_f k_E`` with the force measured at the tip and at the wrist."""
+    """The bounds of ``k_f k_E`` with the force measured at the tip and at the wrist.
+
+    Parameters
+    ----------
+    T : float
+        Sampling period (s) of the sampled loops beside the continuous ones.
+    """
     rows = []
     for s in paper.POLE_SETS:
         ctl = paper.controller(s)
@@ -361,7 +440,17 @@ def _pole_list(poles) -> str:
 
 
 def wrist_poles(k_E: float = 1e5, k_f: float = 0.02, T: float = paper.T) -> Table:
-    """The loop's poles in contact at ``k_f`` with the force measured at the tip and at the wrist."""
+    """The loop's poles in contact at ``k_f`` with the force measured at the tip and at the wrist.
+
+    Parameters
+    ----------
+    k_E : float
+        Barrier stiffness (N/m).
+    k_f : float
+        Force-feedback gain (m/N).
+    T : float
+        Sampling period (s) of the sampled loops beside the continuous ones.
+    """
     rows = []
     for s in paper.POLE_SETS:
         ctl = paper.controller(s)
@@ -395,7 +484,15 @@ def wrist_poles(k_E: float = 1e5, k_f: float = 0.02, T: float = paper.T) -> Tabl
 
 
 def wrist_free_motion(T: float = paper.T, k_f: float = 0.02) -> Table:
-    """The wrist sensor's force loop in free motion: its bound in ``k_f`` and the poles at ``k_f``."""
+    """The wrist sensor's force loop in free motion: its bound in ``k_f`` and the poles at ``k_f``.
+
+    Parameters
+    ----------
+    T : float
+        Sampling period (s) of the sampled loops beside the continuous ones.
+    k_f : float
+        Force-feedback gain (m/N) at which the free-motion poles are given.
+    """
     rows = []
     for s in paper.POLE_SETS:
         ctl = paper.controller(s)
@@ -430,6 +527,11 @@ def wrist_figures(
     Returns the table (contact events, peak contact force, peak inertia force in the wrist
     reading ``max |f_s - f_e|`` at the samples, ``x_e`` at the end) and the runs by
     ``(figure, sensor)``.
+
+    Parameters
+    ----------
+    scenarios : iterable of Scenario
+        The scenarios to run with both sensors; default Figs. 8 and 13.
     """
     rows, runs = [], {}
     for sc in scenarios:
@@ -475,6 +577,17 @@ def observer_bounds(
     For each observer speed ``a`` (poles :func:`observer_poles`) and model of
     :data:`OBSERVER_MODELS`: the continuous and sampled bounds of ``k_f k_E`` in contact and
     whether the loop is stable in free motion (continuous / sampled).
+
+    Parameters
+    ----------
+    pole_set : int
+        The report's pole set, 1 or 2.
+    speeds : iterable of float
+        Observer speeds ``a`` (1/s).
+    k_E : float
+        Barrier stiffness (N/m).
+    T : float
+        Sampling period (s) of the sampled loops beside the continuous ones.
     """
     ctl = paper.controller(pole_set)
     rows = [
@@ -529,6 +642,21 @@ def observer_mismatch(
     (separation); with the model's stiffness ``ratio k_E`` they are not: the largest distance
     from a pole of the loop to the nearest separated one (1/s; sampled: in the z-plane) and the
     largest real part (growth rate).
+
+    Parameters
+    ----------
+    pole_set : int
+        The report's pole set, 1 or 2.
+    a : float
+        The observer's speed (1/s).
+    k_E : float
+        Barrier stiffness (N/m).
+    k_f : float
+        Force-feedback gain (m/N).
+    ratios : iterable of float
+        The model's stiffness over the barrier's (0: the free-motion model).
+    T : float
+        Sampling period (s) of the sampled loops beside the continuous ones.
     """
     ctl = paper.controller(pole_set)
     rows = []
@@ -567,7 +695,17 @@ def observer_mismatch(
 def actuator_lag_bounds(
     taus: Iterable[float] = ACTUATOR_LAGS, k_E: float = 1e5, T: float = paper.T
 ) -> Table:
-    """The bounds of ``k_f k_E`` as the actuator lag ``tau`` grows, per pole set (exact)."""
+    """The bounds of ``k_f k_E`` as the actuator lag ``tau`` grows, per pole set (exact).
+
+    Parameters
+    ----------
+    taus : iterable of float
+        Actuator lags (s), 0 for none.
+    k_E : float
+        Barrier stiffness (N/m).
+    T : float
+        Sampling period (s) of the sampled loops beside the continuous ones.
+    """
     rows = []
     for s in paper.POLE_SETS:
         ctl = paper.controller(s)
@@ -587,7 +725,17 @@ def actuator_lag_bounds(
 
 
 def actuator_lag_curves(taus, k_E: float = 1e5, T: float = paper.T) -> dict:
-    """The bounds against the actuator lag, relative to none: ``{"set #s, where": [ratio, ...]}``."""
+    """The bounds against the actuator lag, relative to none: ``{"set #s, where": [ratio, ...]}``.
+
+    Parameters
+    ----------
+    taus : iterable of float
+        Actuator lags (s), 0 for none.
+    k_E : float
+        Barrier stiffness (N/m).
+    T : float
+        Sampling period (s) of the sampled loops beside the continuous ones.
+    """
     out = {}
     for s in paper.POLE_SETS:
         ctl = paper.controller(s)
@@ -600,7 +748,15 @@ def actuator_lag_curves(taus, k_E: float = 1e5, T: float = paper.T) -> dict:
 
 
 def findings(T: float = paper.T, k_E: float = 1e5) -> list[str]:
-    """The closing note's numbers, each computed here (notebook 06 prints them)."""
+    """The closing note's numbers, each computed here (notebook 06 prints them).
+
+    Parameters
+    ----------
+    T : float
+        Sampling period (s) of the sampled loops beside the continuous ones.
+    k_E : float
+        Barrier stiffness (N/m).
+    """
     out = []
     for s in paper.POLE_SETS:
         ctl = paper.controller(s)

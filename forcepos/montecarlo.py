@@ -1,49 +1,39 @@
-"""Robustness at scale: Monte Carlo runs of the force loop over uncertain barriers and gains, bouncing probabilities with confidence intervals."""
+"""Monte Carlo runs of the force loop over uncertain barriers and gains: bouncing probabilities and force-error quantiles with confidence intervals, bouncing maps."""
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
-from ._checks import check_controller, check_integer, check_real
+from ._checks import check_integer, check_real
 from ._table import Table
+from .controller import check_controller
+from .options import SCENARIO
 from .parallel import ChunkFailure, chunk_ranges, map_chunks
-from .simulation import simulate_batch
+from .shortcuts import simulate_batch
+from .statistics import QuantileEstimate, quantile_interval, wilson_interval
 
 __all__ = [
     "monte_carlo",
     "MonteCarloResult",
     "MonteCarloSummary",
     "MonteCarloFailure",
-    "QuantileEstimate",
     "bouncing_map",
     "BouncingMap",
-    "wilson_interval",
     "format_force",
-    "quantile_interval",
+    "chattering",
+    "estimate_text",
     "UNCERTAIN",
     "LOG_UNIFORM",
     "QUANTILES",
-    "CONFIDENCE",
-    "UNCERTAIN_BARRIER",
-    "REPORT_CASES",
-    "report_cases",
-    "best_poles_case",
-    "comparison_table",
-    "map_table",
-    "stiffness_split",
-    "chattering",
-    "estimate_text",
 ]
 
 #: The scenario parameters :func:`monte_carlo` can draw, in the order they are drawn.
-UNCERTAIN = ("k_E", "k_f", "x_E", "x_d", "f_d")
+UNCERTAIN = SCENARIO
 
 #: The parameters drawn log-uniformly (stiffness, gain: positive, spanning decades); the others
 #: (positions in m, the force in N) are drawn uniformly.
@@ -52,122 +42,9 @@ LOG_UNIFORM = ("k_E", "k_f")
 #: The force-error quantiles of :attr:`MonteCarloResult.summary`.
 QUANTILES = (0.05, 0.5, 0.95)
 
-#: The confidence level of every interval here.
-CONFIDENCE = 0.95
-
 #: Runs per chunk by default: enough to keep the compiled kernel busy, small enough for the
 #: progress bar to move and for a failed chunk to cost little.
 _DEFAULT_CHUNK = 100
-
-_SCENARIO_KEYS = ("k_E", "k_f", "x_E", "x_d", "f_d")
-
-
-# ----------------------------------------------------------------------------- intervals
-def wilson_interval(successes: int, trials: int, confidence: float = CONFIDENCE) -> tuple:
-    """Wilson score interval of a binomial probability.
-
-    The set of ``p`` that the score test does not reject: ``|k/n - p| <= z sqrt(p (1-p) / n)``,
-    solved for ``p`` (Wilson 1927). Close to nominal coverage even for ``k = 0`` or ``k = n``.
-
-    Parameters
-    ----------
-    successes : int
-        ``k``, 0 <= k <= n.
-    trials : int
-        ``n`` >= 1.
-    confidence : float
-        In (0, 1).
-
-    Returns
-    -------
-    (float, float)
-        Lower and upper bound of ``p``.
-    """
-    n = check_integer("trials", trials, minimum=1)
-    k = check_integer("successes", successes, minimum=0)
-    if k > n:
-        raise ValueError(f"successes must be <= trials = {n}; got {k}")
-    confidence = _check_confidence(confidence)
-    z = stats.norm.ppf(0.5 + confidence / 2)
-    p = k / n
-    denom = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z / denom * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-    return max(0.0, centre - half), min(1.0, centre + half)
-
-
-def quantile_interval(values, q: float, confidence: float = CONFIDENCE) -> tuple:
-    """A distribution-free confidence interval of the ``q`` quantile from order statistics.
-
-    With ``m`` sorted samples ``X_(1) <= ... <= X_(m)`` and ``B ~ Binomial(m, q)`` (how many
-    samples fall below the true quantile), ``[X_(l), X_(u)]`` covers it with probability
-    ``P(l <= B < u)`` for any continuous distribution. ``l`` is the largest index with
-    ``P(B < l) <= (1 - confidence)/2`` and ``u`` the smallest with ``P(B < u) >=
-    (1 + confidence)/2``, so the coverage is at least ``confidence``. Too few samples for an
-    end: that end is infinite.
-
-    Parameters
-    ----------
-    values : array_like, shape (m,)
-        Finite samples.
-    q : float
-        In (0, 1).
-    confidence : float
-        In (0, 1).
-
-    Returns
-    -------
-    (float, float)
-        ``(X_(l), X_(u))``, ``-inf`` / ``inf`` where ``m`` is too small.
-    """
-    x = np.sort(np.asarray(values, dtype=float))
-    if x.ndim != 1 or not np.all(np.isfinite(x)):
-        raise ValueError("values must be a 1-D array of finite numbers")
-    q = check_real("q", q)
-    if not 0 < q < 1:
-        raise ValueError(f"q must be in (0, 1); got {q!r}")
-    confidence = _check_confidence(confidence)
-    m = len(x)
-    if m == 0:
-        return -math.inf, math.inf
-    alpha = (1 - confidence) / 2
-    j = np.arange(m + 2)
-    below = stats.binom.cdf(j - 1, m, q)  # P(B < j) = P(B <= j - 1)
-    lows = np.flatnonzero(below <= alpha)
-    highs = np.flatnonzero(below >= 1 - alpha)
-    low, high = int(lows.max()), int(highs.min())
-    return (
-        float(x[low - 1]) if low >= 1 else -math.inf,
-        float(x[high - 1]) if high <= m else math.inf,
-    )
-
-
-def _check_confidence(confidence) -> float:
-    confidence = check_real("confidence", confidence)
-    if not 0 < confidence < 1:
-        raise ValueError(f"confidence must be in (0, 1); got {confidence!r}")
-    return confidence
-
-
-# ----------------------------------------------------------------------------- results
-@dataclass(frozen=True)
-class QuantileEstimate:
-    """A quantile of the final force error with its distribution-free confidence interval.
-
-    Attributes
-    ----------
-    q : float
-        The quantile's level (e.g. 0.05).
-    value : float
-        The sample quantile (N), ``numpy.quantile``'s linear interpolation; NaN without samples.
-    low, high : float
-        The order-statistic interval (N) of :func:`quantile_interval`.
-    """
-
-    q: float
-    value: float
-    low: float
-    high: float
 
 
 @dataclass(frozen=True)
@@ -227,7 +104,13 @@ class MonteCarloSummary:
         return f"{p} [{lo}, {hi}]"
 
     def quantile(self, q: float) -> QuantileEstimate:
-        """The force-error estimate at level ``q`` (one of :data:`QUANTILES`)."""
+        """The force-error estimate at level ``q`` (one of :data:`QUANTILES`).
+
+        Parameters
+        ----------
+        q : float
+            The level, one of :data:`QUANTILES`.
+        """
         for est in self.force_error:
             if est.q == q:
                 return est
@@ -263,7 +146,17 @@ def chattering(table: pd.DataFrame) -> np.ndarray:
 
 def estimate_text(x, exact: bool, fmt: str) -> str:
     """``x`` formatted with ``fmt``, with ``≈`` in front unless ``exact`` (nbval skips the digits
-    after a ``≈``: ``notebooks/nbval_sanitize.cfg``)."""
+    after a ``≈``: ``notebooks/nbval_sanitize.cfg``).
+
+    Parameters
+    ----------
+    x : float or int
+        The number.
+    exact : bool
+        Whether the number is reproducible on any machine (no ``≈``).
+    fmt : str
+        A format spec (``".3f"``, ``"d"``); ``""``: a force (N) by :func:`format_force`.
+    """
     text = format(x, fmt) if fmt else format_force(x)
     return text if exact else f"≈{text}"
 
@@ -370,6 +263,28 @@ class MonteCarloResult:
             self.table.iloc[:m].copy(), drawn=self.drawn, seed=self.seed, settings=self.settings
         )
 
+    def describe(self) -> str:
+        """Two lines: the runs (what was drawn, the seed, ``T`` in ms, ``t_end`` in s) and the
+        loops unstable in contact, then :meth:`MonteCarloSummary.describe` and the median final
+        force error (N) with its interval (``≈`` unless the counts are exact)."""
+        s = self.summary
+        T, t_end = self.settings.get("T"), self.settings.get("t_end")
+        how = "in continuous time" if T is None else f"at T = {T * 1e3:.3g} ms"
+        drawn = ", ".join(self.drawn) or "nothing"
+        head = (
+            f"{s.n} runs of {t_end:g} s {how} (drawn: {drawn}; seed {self.seed}): "
+            f"{s.unstable} loops unstable in contact, {s.settled} settled"
+        )
+        if not s.quiet:
+            return f"{head}\n{s.describe()}; no run without sustained bouncing"
+        median = s.quantile(0.5)
+        lo, hi = (estimate_text(x, s.exact, "") for x in (median.low, median.high))
+        return (
+            f"{head}\n{s.describe()}; median final force error "
+            f"{estimate_text(median.value, s.exact, '')} N ({lo} to {hi} N, over {s.quiet} runs "
+            "without sustained bouncing)"
+        )
+
     def __len__(self) -> int:
         return len(self.table)
 
@@ -396,6 +311,13 @@ def format_force(x: float) -> str:
 class MonteCarloFailure(ChunkFailure):
     """Chunks of a Monte Carlo failed twice; the finished runs are in :attr:`partial`.
 
+    Parameters
+    ----------
+    failure : ChunkFailure
+        The failure of :func:`forcepos.parallel.map_chunks`: its ``failed`` and ``results``.
+    runs, partial
+        As the attributes.
+
     Attributes
     ----------
     failed, results
@@ -415,9 +337,9 @@ class MonteCarloFailure(ChunkFailure):
 
 
 # ----------------------------------------------------------------------------- Monte Carlo
-def _run_chunk(ctl, columns: dict, common: dict) -> dict:
+def _run_chunk(controller, columns: dict, common: dict) -> dict:
     """One chunk of runs (a module-level function: pickled to processes and Dask workers)."""
-    batch = simulate_batch(ctl, **columns, **common)
+    batch = simulate_batch(controller, **columns, **common)
     return {k: np.asarray(v) for k, v in batch.summary().items()}
 
 
@@ -426,8 +348,8 @@ def _scenario_values(scenario) -> dict:
         return {}
     if not isinstance(scenario, Mapping):
         raise ValueError(
-            "scenario must be a forcepos.paper.Scenario, a mapping with keys "
-            f"{', '.join(_SCENARIO_KEYS)} (and T, t_end, x0), or None; got "
+            "scenario must be a forcepos.study.paper.Scenario, a mapping with keys "
+            f"{', '.join(SCENARIO)} (and T, t_end, x0), or None; got "
             f"{type(scenario).__name__}"
         )
     return {k: scenario[k] for k in scenario}
@@ -461,7 +383,7 @@ def _draw(rng: np.random.Generator, name: str, lo: float, hi: float, n: int) -> 
 
 
 def monte_carlo(
-    ctl,
+    controller,
     scenario=None,
     *,
     n: int,
@@ -495,8 +417,8 @@ def monte_carlo(
 
     Parameters
     ----------
-    ctl : PositionController
-    scenario : forcepos.paper.Scenario or mapping, optional
+    controller : PositionController
+    scenario : forcepos.study.paper.Scenario or mapping, optional
         The nominal ``k_E, k_f, x_E, x_d, f_d`` (and ``T``, ``t_end``, ``x0``), e.g.
         ``paper.FIG8``.
     n : int
@@ -510,7 +432,8 @@ def monte_carlo(
     f_d : None, float, (lo, hi) or array_like of shape (n,)
         Desired force (N).
     T : float, optional
-        Sampling period (s); default the scenario's (a scenario-less default: 0.01 s).
+        Sampling period (s); default the scenario's, or ``None`` (the continuous-time
+        controller) without one.
     t_end : float, optional
         Duration of each run (s); default the scenario's. Sustained bouncing is judged over
         its last second.
@@ -542,14 +465,14 @@ def monte_carlo(
 
     Examples
     --------
-    >>> from forcepos import paper
-    >>> from forcepos.robustness import monte_carlo
+    >>> from forcepos.study import paper
+    >>> from forcepos.montecarlo import monte_carlo
     >>> mc = monte_carlo(paper.controller(2), paper.FIG9, n=20, seed=1, k_E=(1e4, 1e6),
     ...                  t_end=3.0, progress=False)
     >>> mc.table.shape[0], mc.drawn
     (20, ('k_E',))
     """
-    check_controller(ctl)
+    check_controller(controller)
     n = check_integer("n", n, minimum=1)
     seed = check_integer("seed", seed, minimum=0)
     base = _scenario_values(scenario)
@@ -573,7 +496,7 @@ def monte_carlo(
     for name, value in options.items():
         if np.ndim(value) > 0:
             options[name] = _per_run(name, value, n)
-    T = base.get("T", 0.01) if T is None else T
+    T = base.get("T") if T is None else T
     t_end = base.get("t_end") if t_end is None else t_end
     if t_end is None:
         raise ValueError("t_end is needed: give it, or a scenario that has it")
@@ -589,7 +512,11 @@ def monte_carlo(
     ranges = chunk_ranges(n, chunk_size)
     # each chunk: the fixed values and its slice of the per-run ones
     chunks = [
-        (ctl, {**fixed, **{k: (v[a:b] if np.ndim(v) else v) for k, v in per_run.items()}}, common)
+        (
+            controller,
+            {**fixed, **{k: (v[a:b] if np.ndim(v) else v) for k, v in per_run.items()}},
+            common,
+        )
         for a, b in ranges
     ]
     settings = {"T": T, "t_end": t_end, "x0": x0, **fixed}
@@ -670,9 +597,22 @@ class BouncingMap:
     n: int
     result: MonteCarloResult
 
+    def describe(self) -> str:
+        """One line: the grid (m/N, N/m), the runs per cell, the range of the bouncing
+        probability and the cells whose loop is unstable in contact."""
+        F, E = self.p.shape
+        worst = np.unravel_index(int(np.argmax(self.p)), self.p.shape)
+        return (
+            f"P(sustained bouncing) on {F} x {E} cells (k_f {self.k_f.min():.4g} to "
+            f"{self.k_f.max():.4g} m/N, k_E {self.k_E.min():.4g} to {self.k_E.max():.4g} N/m), "
+            f"{self.n} runs each: {self.p.min():.3f} to {self.p.max():.3f} (highest at "
+            f"k_f = {self.k_f[worst[0]]:.4g} m/N, k_E = {self.k_E[worst[1]]:.4g} N/m); "
+            f"{int(np.count_nonzero(~self.stable))} cells unstable in contact"
+        )
+
 
 def bouncing_map(
-    ctl,
+    controller,
     scenario=None,
     *,
     k_f,
@@ -693,8 +633,8 @@ def bouncing_map(
 
     Parameters
     ----------
-    ctl : PositionController
-    scenario : forcepos.paper.Scenario or mapping, optional
+    controller : PositionController
+    scenario : forcepos.study.paper.Scenario or mapping, optional
     k_f : array_like, shape (F,)
         Force gains (m/N), > 0.
     k_E : array_like, shape (E,)
@@ -723,7 +663,7 @@ def bouncing_map(
     cell_f = np.repeat(np.arange(F), E * n)
     cell_E = np.tile(np.repeat(np.arange(E), n), F)
     result = monte_carlo(
-        ctl,
+        controller,
         scenario,
         n=F * E * n,
         seed=seed,
@@ -749,201 +689,3 @@ def bouncing_map(
         n=n,
         result=result,
     )
-
-
-# ----------------------------------------------------------------------------- the study's cases
-#: The uncertain barrier of notebook 08: stiffness (N/m, log-uniform) and location (m, uniform,
-#: the report's 0.2 m +- 1 mm).
-UNCERTAIN_BARRIER = {"k_E": (1e4, 1e7), "x_E": (0.199, 0.201)}
-
-#: The report's combined scenarios at its two force gains, both pole sets: label -> (pole set,
-#: scenario, k_f in m/N).
-REPORT_CASES = {
-    "set #1, k_f = 0.02 (Fig. 8)": (1, "FIG8", 0.02),
-    "set #2, k_f = 0.02 (Fig. 9)": (2, "FIG9", 0.02),
-    "set #1, k_f = 0.002 (Fig. 10)": (1, "FIG10", 0.002),
-    "set #2, k_f = 0.002": (2, "FIG9", 0.002),
-}
-
-
-@functools.lru_cache(maxsize=8)
-def report_cases(n: int = 150, seed: int = 8, t_end: float = 10.0) -> dict:
-    """The Monte Carlo of each of :data:`REPORT_CASES` over :data:`UNCERTAIN_BARRIER` (cached).
-
-    Parameters
-    ----------
-    n : int
-        Runs per case.
-    seed : int
-        The same seed for every case (the same barriers).
-    t_end : float
-        Length of each run (s); sustained bouncing is judged over its last second.
-
-    Returns
-    -------
-    dict of str -> MonteCarloResult
-    """
-    from . import paper
-
-    return {
-        label: monte_carlo(
-            paper.controller(pole_set),
-            getattr(paper, scenario),
-            n=n,
-            seed=seed,
-            k_f=k_f,
-            t_end=t_end,
-            progress=False,
-            **UNCERTAIN_BARRIER,
-        )
-        for label, (pole_set, scenario, k_f) in REPORT_CASES.items()
-    }
-
-
-def best_poles_case(
-    settling_time: float = 2.405,
-    n: int = 150,
-    seed: int = 8,
-    t_end: float = 10.0,
-    k_f: float = 0.02,
-) -> tuple:
-    """:func:`forcepos.tradeoff.best_poles`' design judged over :data:`UNCERTAIN_BARRIER`.
-
-    The design is the pole set with the highest force-loop bound at ``k_E`` = 100,000 N/m and
-    the report's ``T`` = 10 ms whose free-motion step settles within ``settling_time`` (s; the
-    default is pole set #2's, 2.405 s); its Monte Carlo is that of :func:`report_cases` (the
-    same barriers for the same ``n`` and ``seed``) on Fig. 9's scenario at force gain ``k_f``
-    (m/N).
-
-    Returns
-    -------
-    tuple
-        ``(design, {label: MonteCarloResult})``: the :class:`forcepos.tradeoff.BestDesign` and
-        one case, to add to :func:`report_cases`' for :func:`comparison_table`.
-    """
-    from . import paper
-    from .tradeoff import best_poles
-
-    design = best_poles(paper.PLANT, 1e5, settling_time=settling_time, T=paper.T)
-    label = f"best_poles, t_s <= {settling_time:g} s, k_f = {k_f:g}"
-    result = monte_carlo(
-        design.controller,
-        paper.FIG9,
-        n=n,
-        seed=seed,
-        k_f=k_f,
-        t_end=t_end,
-        progress=False,
-        **UNCERTAIN_BARRIER,
-    )
-    return design, {label: result}
-
-
-def comparison_table(results: Mapping, title: str = "") -> Table:
-    """Monte Carlo results side by side: bouncing probability and force-error quantiles, with CIs.
-
-    Parameters
-    ----------
-    results : mapping of str -> MonteCarloResult
-        Label -> result.
-    title : str
-
-    Returns
-    -------
-    Table
-        One row per result: runs, runs unstable in contact, P(sustained bouncing) with its
-        Wilson 95 % CI, the runs that stopped bouncing, and their final force error's 5, 50 and
-        95 % quantiles (N) with the order-statistic 95 % CIs.
-    """
-    rows = []
-    for label, result in results.items():
-        s = result.summary
-        ok = s.exact
-        quantiles = [
-            f"{estimate_text(e.value, ok, '')} [{estimate_text(e.low, ok, '')}, "
-            f"{estimate_text(e.high, ok, '')}]"
-            for e in s.force_error
-        ]
-        rows.append(
-            [
-                label,
-                s.n,
-                s.unstable,
-                s.p_text(),
-                estimate_text(s.quiet, ok, "d"),
-                *quantiles,
-            ]
-        )
-    header = [
-        "case",
-        "runs",
-        "unstable in contact",
-        "P(sustained bouncing) [95 % CI]",
-        "stopped bouncing",
-        *(f"force error {q:.0%} (N) [95 % CI]" for q in QUANTILES),
-    ]
-    return Table(header, rows, title=title)
-
-
-def map_table(bmap: BouncingMap, title: str = "") -> Table:
-    """A :class:`BouncingMap` as a table: one row per ``k_f``, one column per ``k_E``.
-
-    Each cell is the bouncing probability; ``*`` marks a loop unstable in contact.
-
-    Parameters
-    ----------
-    bmap : BouncingMap
-    title : str
-    """
-    header = ["k_f (m/N) \\ k_E (N/m)", *(f"{k:.3g}" for k in bmap.k_E)]
-    t = bmap.result.table
-    chatter = np.zeros(bmap.p.shape, dtype=bool)
-    np.logical_or.at(
-        chatter,
-        (t["cell_f"].to_numpy(), t["cell_E"].to_numpy()),
-        chattering(t),
-    )
-    rows = [
-        [
-            f"{kf:.3g}",
-            *(
-                estimate_text(p, not c, ".2f") + ("" if ok else "*")
-                for p, ok, c in zip(ps, stable, cs)
-            ),
-        ]
-        for kf, ps, stable, cs in zip(bmap.k_f, bmap.p, bmap.stable, chatter)
-    ]
-    return Table(header, rows, title=title)
-
-
-def stiffness_split(results: Mapping, k_E: float = 1e6, title: str = "") -> Table:
-    """The bouncing probability below and above a barrier stiffness, per result, with CIs.
-
-    Parameters
-    ----------
-    results : mapping of str -> MonteCarloResult
-    k_E : float
-        Where to split (N/m).
-    title : str
-    """
-    k_E = check_real("k_E", k_E)
-    rows = []
-    for label, result in results.items():
-        t = result.table
-        row = [label]
-        for part in (t[t["k_E"] <= k_E], t[t["k_E"] > k_E]):
-            k, m = int(part["bouncing"].sum()), len(part)
-            if m:
-                ok = not chattering(part).any()
-                lo, hi = wilson_interval(k, m)
-                p, lo, hi = (estimate_text(x, ok, ".3f") for x in (k / m, lo, hi))
-                row.append(f"{p} [{lo}, {hi}] ({estimate_text(k, ok, 'd')} of {m})")
-            else:
-                row.append("no runs")
-        rows.append(row)
-    header = [
-        "case",
-        f"P(bouncing), k_E <= {k_E:.3g} N/m [95 % CI]",
-        f"P(bouncing), k_E > {k_E:.3g} N/m [95 % CI]",
-    ]
-    return Table(header, rows, title=title)

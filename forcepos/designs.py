@@ -8,21 +8,15 @@ import warnings
 
 import numpy as np
 
-from .._assign import match_roots
-from .._checks import check_integer, check_plant
-from ..design import (
-    N_GAINS,
-    ControllerPeriodWarning,
-    PositionController,
-    check_design_period,
-    check_pole_sets,
-    design_gains,
-    design_position_controller,
-    poly_rows,
-)
-from ..envelope import BOUND_RTOL, ENVELOPE, check_envelope
-from ..loop import Loop, check_period
-from .bounds import force_gain_bound
+from ._assign import match_roots
+from ._checks import check_integer
+from .controller import N_GAINS, ControllerPeriodWarning, PositionController, check_design_period
+from .design import check_pole_sets, design_gains, design_position_controller, poly_rows
+from .envelope import BOUND_RTOL, ENVELOPE, check_envelope
+from .loop import Loop
+from .options import check_period
+from .plant import check_plant
+from .shortcuts import force_gain_bound
 
 __all__ = ["force_gain_bounds", "analog_gain_bound", "UNSTABLE_AT_ZERO"]
 

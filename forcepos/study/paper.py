@@ -7,16 +7,13 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from decimal import ROUND_DOWN, ROUND_HALF_UP, Decimal
 
-from ._table import Table
-from .analysis import (
-    ForceGainBound,
-    force_gain_bound,
-    force_loop_poles,
-    open_loop_poles,
-    root_locus,
-)
-from .design import PositionController, design_position_controller
-from .model import Plant
+from .._table import Table
+from ..analysis import ForceGainBound
+from ..controller import PositionController
+from ..design import design_position_controller
+from ..options import SCENARIO
+from ..plant import Plant
+from ..shortcuts import force_gain_bound, force_loop_poles, open_loop_poles, root_locus
 
 __all__ = [
     "COMPARED_DIGITS",
@@ -84,6 +81,11 @@ class Printed:
 
     ``decimals`` is the number of digits after the decimal point; an integer's trailing zeros are
     taken as not significant (``"27540"`` has ``decimals == -1``).
+
+    Attributes
+    ----------
+    text : str
+        The number as printed (``"-10.4"``, ``"27540"``).
     """
 
     text: str
@@ -107,11 +109,23 @@ class Printed:
         return Decimal(repr(float(x))).quantize(q, rounding=rounding)
 
     def rounded(self, x: float) -> float:
-        """``x`` rounded (half away from zero) to the printed precision."""
+        """``x`` rounded (half away from zero) to the printed precision.
+
+        Parameters
+        ----------
+        x : float
+            The computed number.
+        """
         return float(self._quantize(x, ROUND_HALF_UP))
 
     def truncated(self, x: float) -> float:
-        """``x`` truncated (towards zero) to the printed precision."""
+        """``x`` truncated (towards zero) to the printed precision.
+
+        Parameters
+        ----------
+        x : float
+            The computed number.
+        """
         return float(self._quantize(x, ROUND_DOWN))
 
     def how(self, x: float) -> str:
@@ -120,6 +134,11 @@ class Printed:
         One of ``"rounded"``, ``"truncated"``, ``"rounded or truncated"`` (both give the printed
         digits), ``"rounded twice"`` (only rounding first to one more digit and then to the
         printed one gives it, e.g. -2.1446 -> -2.145 -> -2.15) or ``"neither"``.
+
+        Parameters
+        ----------
+        x : float
+            The computed number.
         """
         printed = Decimal(self.text)
         r = self._quantize(x, ROUND_HALF_UP) == printed
@@ -135,7 +154,13 @@ class Printed:
         return "rounded twice" if twice == printed else "neither"
 
     def matches(self, x: float) -> bool:
-        """Whether ``x`` reproduces the printed digits (rounded once or twice, or truncated)."""
+        """Whether ``x`` reproduces the printed digits (rounded once or twice, or truncated).
+
+        Parameters
+        ----------
+        x : float
+            The computed number.
+        """
         return self.how(x) != "neither"
 
     def __str__(self) -> str:
@@ -148,14 +173,30 @@ def _p(*texts):
 
 @dataclass(frozen=True)
 class PrintedPole:
-    """A printed pole: real (``im is None``) or a conjugate pair ``re +- j im`` (1/s)."""
+    """A printed pole: real (``im is None``) or a conjugate pair ``re +- j im`` (1/s).
+
+    Attributes
+    ----------
+    re : Printed
+        The printed real part (1/s).
+    im : Printed or None
+        The printed imaginary part of a pair (1/s); ``None`` for a real pole.
+    """
 
     re: Printed
     im: Printed | None = None
 
     @classmethod
     def of(cls, re: str, im: str | None = None) -> PrintedPole:
-        """Build from the printed texts, e.g. ``PrintedPole.of("-10.4", "30.9")``."""
+        """Build from the printed texts, e.g. ``PrintedPole.of("-10.4", "30.9")``.
+
+        Parameters
+        ----------
+        re : str
+            The printed real part (1/s).
+        im : str, optional
+            The printed imaginary part of a pair (1/s).
+        """
         return cls(Printed(re), Printed(im) if im is not None else None)
 
     def __str__(self) -> str:
@@ -214,6 +255,11 @@ def controller(pole_set: int) -> PositionController:
 
     Designed once per pole set and then shared: a controller is immutable (a frozen dataclass
     with read-only arrays).
+
+    Parameters
+    ----------
+    pole_set : int
+        The report's pole set, 1 or 2.
     """
     if pole_set not in POLE_SETS:
         raise ValueError(f"pole_set must be 1 or 2; got {pole_set!r}")
@@ -233,6 +279,17 @@ def bound(
     The analog-integrator bound is a scan (a quarter of a second); the scenarios, the tables and
     the command line ask for the same few bounds again and again. A ``ForceGainBound`` is a
     frozen dataclass of floats, strings and tuples, so the cached one can be shared.
+
+    Parameters
+    ----------
+    pole_set : int
+        The report's pole set, 1 or 2.
+    k_E : float
+        Barrier stiffness (N/m).
+    T : float or None
+        Sampling period (s); ``None`` for the continuous-time loop.
+    integrator : {"forward", "analog"}
+        How the sampled controller runs its integral.
     """
     if pole_set not in POLE_SETS:
         raise ValueError(f"pole_set must be 1 or 2; got {pole_set!r}")
@@ -251,6 +308,31 @@ class Scenario(Mapping):
 
     ``simulate(FIG8.controller(), **FIG8)`` runs Fig. 8. The report does not print the time span
     of its plots; ``t_end = 5 s`` is this study's choice.
+
+    Attributes
+    ----------
+    figure : str
+        The figure's label (``"Fig. 8"``).
+    title : str
+        What the figure shows, for plots.
+    pole_set : int
+        The report's pole set, 1 or 2.
+    k_E : float
+        Barrier stiffness (N/m).
+    k_f : float
+        Force-feedback gain (m/N).
+    x_E : float
+        Barrier location (m).
+    x_d : float
+        Desired position (m).
+    f_d : float
+        Desired contact force (N).
+    T : float
+        Sampling period (s), the report's 10 ms.
+    t_end : float
+        Length of the run (s), this study's choice.
+    x0 : tuple or None
+        Initial plant state ``[x_r, v_r, x_e, v_e]`` (m, m/s); ``None``: at rest at 0.
     """
 
     figure: str
@@ -265,7 +347,7 @@ class Scenario(Mapping):
     t_end: float = 5.0
     x0: tuple | None = field(default=None)
 
-    _KEYS = ("k_E", "k_f", "x_E", "x_d", "f_d", "T", "t_end", "x0")
+    _KEYS = (*SCENARIO, "T", "t_end", "x0")
 
     def __getitem__(self, key):
         if key not in self._KEYS:
@@ -409,7 +491,17 @@ def _compare(quantity, printed: Printed, computed: float) -> Comparison:
 
 
 def pole_comparisons(label, printed_poles, computed):
-    """Match each printed pole to the nearest computed one (upper half-plane for pairs)."""
+    """Match each printed pole to the nearest computed one (upper half-plane for pairs).
+
+    Parameters
+    ----------
+    label : str
+        What the poles are, for the rows (``"set #1, k_E = 1e5"``).
+    printed_poles : sequence of PrintedPole
+        The poles as the report prints them (1/s).
+    computed : ndarray of complex
+        The computed poles (1/s).
+    """
     rows = []
     remaining = list(computed[computed.imag >= 0])
     for pp in printed_poles:
@@ -425,7 +517,13 @@ def pole_comparisons(label, printed_poles, computed):
 
 
 def compare_gains(pole_set: int) -> list[Comparison]:
-    """Printed gains ``k1 .. k5`` of a pole set beside the designed ones."""
+    """Printed gains ``k1 .. k5`` of a pole set beside the designed ones.
+
+    Parameters
+    ----------
+    pole_set : int
+        The report's pole set, 1 or 2.
+    """
     ctl = controller(pole_set)
     units = ("N/m", "N s/m", "N/m", "N s/m", "N/(m s)")
     return [
@@ -435,7 +533,13 @@ def compare_gains(pole_set: int) -> list[Comparison]:
 
 
 def compare_tables(pole_set: int) -> list[Comparison]:
-    """The table of a pole set: poles of ``Go(s)`` and max ``k_f k_E`` per ``k_E``."""
+    """The table of a pole set: poles of ``Go(s)`` and max ``k_f k_E`` per ``k_E``.
+
+    Parameters
+    ----------
+    pole_set : int
+        The report's pole set, 1 or 2.
+    """
     ctl = controller(pole_set)
     rows = []
     for k_E in K_E_VALUES:
@@ -538,19 +642,33 @@ def scenario_stability() -> tuple[ScenarioStability, ...]:
             g=sc.g,
             g_max=bound(sc.pole_set, sc.k_E).g_max,
             g_max_sampled=bound(sc.pole_set, sc.k_E, sc.T).g_max,
-            g_max_analog=bound(sc.pole_set, sc.k_E, sc.T, "continuous").g_max,
+            g_max_analog=bound(sc.pole_set, sc.k_E, sc.T, "analog").g_max,
         )
         for sc in SCENARIOS.values()
     )
 
 
 def stable_sampled(sc: Scenario) -> bool:
-    """:attr:`ScenarioStability.stable_sampled` of ``sc`` without the analog-integrator scan."""
+    """:attr:`ScenarioStability.stable_sampled` of ``sc`` without the analog-integrator scan.
+
+    Parameters
+    ----------
+    sc : Scenario
+        A figure of section 5.
+    """
     return sc.g < bound(sc.pole_set, sc.k_E, sc.T).g_max
 
 
 def comparison_table(rows: list[Comparison], title: str = "") -> Table:
-    """``paper | computed | difference | printed`` for notebooks and terminals."""
+    """``paper | computed | difference | printed`` for notebooks and terminals.
+
+    Parameters
+    ----------
+    rows : list of Comparison
+        The comparisons (:func:`compare_gains`, :func:`compare_tables`, ...).
+    title : str
+        A title above the table.
+    """
 
     def fmt(c: Comparison):
         decimals = max(0, c.paper.decimals + 2)
@@ -576,6 +694,13 @@ def root_loci(pole_set: int, k_f: float = 0.02):
     Each locus runs over the printed range of ``k_f k_E`` where the report gives one (Figs. 6c,
     7a), else to 1.05 times the bound. Returns ``(figure label, k_E, RootLocus, closed-loop poles
     at k_f)`` per ``k_E``; ``k_f`` defaults to the simulations' 0.02 m/N.
+
+    Parameters
+    ----------
+    pole_set : int
+        The report's pole set, 1 or 2.
+    k_f : float
+        Force-feedback gain (m/N) of the closed-loop poles marked.
     """
     ctl = controller(pole_set)
     out = []

@@ -7,15 +7,28 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ._checks import check_instance
 from ._poly import pmul, psub
 from .envelope import check_envelope
-from .linalg import expm
+from .statespace import plant_statespace
 
-__all__ = ["Plant", "PlantPolynomials", "Mode"]
+__all__ = ["Plant", "PlantPolynomials", "Mode", "check_plant"]
 
 
 class Mode(NamedTuple):
-    """One mode of the plant: an eigenvalue and what it means physically."""
+    """One mode of the plant: an eigenvalue and what it means physically.
+
+    Attributes
+    ----------
+    eigenvalue : complex
+        The eigenvalue (1/s); for a pair, the one with positive imaginary part.
+    omega_n : float
+        Natural frequency ``|eigenvalue|`` (rad/s).
+    zeta : float
+        Damping ratio ``-Re / |eigenvalue|`` (1 for real modes, 0 for the rigid-body mode).
+    kind : str
+        ``"rigid body"``, ``"real"`` or ``"oscillatory"``.
+    """
 
     eigenvalue: complex
     """The eigenvalue (1/s); for a pair, the one with positive imaginary part."""
@@ -26,6 +39,16 @@ class Mode(NamedTuple):
     kind: str
     """``"rigid body"``, ``"real"`` or ``"oscillatory"``."""
 
+    def describe(self) -> str:
+        """One line, e.g. ``oscillatory mode s = -3.11 +- 226.9j 1/s: omega_n = 226.9 rad/s,
+        zeta = 0.0137``."""
+        p = complex(self.eigenvalue)
+        pole = f"{p.real:.4g} +- {abs(p.imag):.4g}j" if p.imag else f"{p.real:.4g}"
+        return (
+            f"{self.kind} mode s = {pole} 1/s: omega_n = {self.omega_n:.4g} rad/s, "
+            f"zeta = {self.zeta:.3g}"
+        )
+
 
 class PlantPolynomials(NamedTuple):
     """Polynomials of the plant's transfer functions, highest power first (``numpy.polyval`` order).
@@ -33,6 +56,17 @@ class PlantPolynomials(NamedTuple):
     With ``det = a_r * a_e - n**2`` (which equals ``m_r * m_e * det(sI - A)``):
     ``X_r/U = a_e/det``, ``X_e/U = n/det`` and ``X_e/F = a_r/det`` for a force ``F`` on the end
     effector (the barrier's ``k_E x_E`` enters this way, eq. 5).
+
+    Attributes
+    ----------
+    a_r : ndarray
+        ``m_r s^2 + (c_r + c_s) s + k_s`` (N/m): the robot side of the coupled equations (eqs. 1-6).
+    a_e : ndarray
+        ``m_e s^2 + c_s s + k_s + k_E`` (N/m): the end-effector side, barrier included.
+    n : ndarray
+        ``c_s s + k_s`` (N/m): the sensor coupling.
+    det : ndarray
+        ``a_r a_e - n^2`` (N^2/m^2): ``m_r m_e`` times the characteristic polynomial of ``A``.
     """
 
     a_r: np.ndarray
@@ -87,11 +121,30 @@ class Plant:
             object.__setattr__(self, name, check_envelope(name, getattr(self, name)))
 
     # ----------------------------------------------------------------- state space, eqs. (1)-(6)
-    def A(self, k_E: float = 0.0) -> np.ndarray:
-        """State matrix ``A`` of eq. (1) with barrier stiffness ``k_E`` (N/m) acting, shape (4, 4).
+    def A(self, k_E=0.0) -> np.ndarray:
+        """State matrix ``A`` of eq. (1) with barrier stiffness ``k_E`` (N/m) acting.
 
         ``A(0)`` is ``A_u`` (unconstrained motion, eq. 3); ``A(k_E)`` is ``A_c`` (eq. 5).
+
+        Parameters
+        ----------
+        k_E : float or array_like of shape (N,)
+            Barrier stiffness (N/m), inside the validity envelope.
+
+        Returns
+        -------
+        ndarray, shape (4, 4), or (N, 4, 4) for N stiffnesses
+            Only ``A[3, 2] = -(k_s + k_E)/m_e`` depends on ``k_E``; each matrix of a stack is
+            the one of its own stiffness, to the last bit.
         """
+        if np.ndim(k_E) == 1:
+            k = np.asarray(k_E, dtype=float)
+            if k.size:
+                for value in (k.min(), k.max()):  # the envelope's ranges are intervals
+                    check_envelope("k_E", float(value))
+            A = np.broadcast_to(self.A(0.0), (len(k), 4, 4)).copy()
+            A[:, 3, 2] = -(self.k_s + k) / self.m_e
+            return A
         k_E = check_envelope("k_E", k_E)
         m_r, m_e, c_r, c_s, k_s = self.m_r, self.m_e, self.c_r, self.c_s, self.k_s
         return np.array(
@@ -109,7 +162,13 @@ class Plant:
         return self.A(0.0)
 
     def A_c(self, k_E: float) -> np.ndarray:
-        """State matrix of constrained motion ``A_c = A(k_E)``, eq. (5), shape (4, 4)."""
+        """State matrix of constrained motion ``A_c = A(k_E)``, eq. (5), shape (4, 4).
+
+        Parameters
+        ----------
+        k_E : float
+            Barrier stiffness (N/m) acting in contact, >= 0.
+        """
         return self.A(k_E)
 
     @property
@@ -130,32 +189,24 @@ class Plant:
         """
         return np.array([[0.0], [0.0], [0.0], [1.0 / self.m_e]])
 
-    # ------------------------------------------------- integral-augmented system, eqs. (7), (11)
-    def A_z(self, k_E: float = 0.0) -> np.ndarray:
-        """Augmented state matrix ``[[A, 0], [C^T, 0]]`` of eqs. (7)/(11), shape (5, 5).
+    def to_statespace(self, k_E: float = 0.0):
+        """The plant in one contact mode as a labelled ``control.StateSpace`` (eqs. 1-6).
 
-        The fifth state is ``z5 = integral of x_e dt`` (m s). ``A_z(0)`` is ``A_uz``;
-        ``A_z(k_E)`` is ``A_cz``.
+        States ``x_r, v_r, x_e, v_e`` (m, m/s); inputs the actuator force ``u`` (N) and the
+        barrier location ``x_E`` (m, acting through ``D k_E x_E``, eq. 5); outputs the states,
+        the contact force ``f_e`` (N) and the sensor force ``f_s`` (N). See
+        :func:`forcepos.statespace.plant_statespace`.
+
+        Parameters
+        ----------
+        k_E : float
+            Barrier stiffness acting (N/m): the plant in contact with it, or 0 for free motion.
+
+        Returns
+        -------
+        control.StateSpace
         """
-        out = np.zeros((5, 5))
-        out[:4, :4] = self.A(k_E)
-        out[4, :4] = self.C[0]
-        return out
-
-    @property
-    def B_z(self) -> np.ndarray:
-        """Augmented input matrix ``[B; 0]`` of eq. (7), shape (5, 1)."""
-        return np.vstack([self.B, [[0.0]]])
-
-    @property
-    def C_z(self) -> np.ndarray:
-        """Augmented output matrix ``C_z^T = [0, 0, 1, 0, 0]`` of eq. (8), shape (1, 5)."""
-        return np.array([[0.0, 0.0, 1.0, 0.0, 0.0]])
-
-    @property
-    def D_z(self) -> np.ndarray:
-        """Augmented barrier input matrix ``[D; 0]`` of eq. (11), shape (5, 1)."""
-        return np.vstack([self.D, [[0.0]]])
+        return plant_statespace(self, check_envelope("k_E", k_E))
 
     # ------------------------------------------------------------------ transfer polynomials
     def polynomials(self, k_E: float = 0.0) -> PlantPolynomials:
@@ -163,6 +214,11 @@ class Plant:
 
         Built from the physical parameters (no matrix inversion), so the analysis keeps exact
         structural zeros, e.g. the constant term of ``s * det``.
+
+        Parameters
+        ----------
+        k_E : float
+            Barrier stiffness (N/m), >= 0, inside the validity envelope.
 
         Returns
         -------
@@ -181,31 +237,14 @@ class Plant:
 
         Without the barrier one eigenvalue is 0 (the free rigid-body mode); the oscillatory pair
         is the end effector ringing on the sensor spring (and, in contact, on the barrier).
+
+        Parameters
+        ----------
+        k_E : float
+            Barrier stiffness (N/m), >= 0, inside the validity envelope.
         """
         eig = np.linalg.eigvals(self.A(k_E))
         return eig[np.lexsort((eig.real, eig.imag))]
-
-    def zoh(self, k_E: float, T: float):
-        """Exact zero-order-hold discretization of the plant in one mode over a period ``T`` (s).
-
-        For ``x' = A(k_E) x + B u + D w`` with ``u`` and ``w`` held constant over ``[0, T]``
-        (in contact ``w = k_E x_E``, eq. 5)::
-
-            x(T) = Phi x(0) + Gamma u + Gamma_D w,  [Phi, Gamma, Gamma_D] = expm([[A, B, D], [0, 0, 0]] T)
-
-        Returns
-        -------
-        Phi : ndarray, shape (4, 4)
-        Gamma : ndarray, shape (4, 1)
-        Gamma_D : ndarray, shape (4, 1)
-        """
-        T = check_envelope("T", T)
-        M = np.zeros((6, 6))
-        M[:4, :4] = self.A(k_E)
-        M[:4, 4:5] = self.B
-        M[:4, 5:6] = self.D
-        E = expm(M * T)
-        return E[:4, :4], E[:4, 4:5], E[:4, 5:6]
 
     def modes(self, k_E: float = 0.0) -> list[Mode]:
         """The plant's modes for barrier stiffness ``k_E`` (N/m), slowest first.
@@ -213,6 +252,11 @@ class Plant:
         Free (``k_E = 0``): the rigid-body mode (eigenvalue 0), a real robot-damping mode and the
         end effector ringing on the sensor spring. In contact the rigid-body mode becomes a real
         mode and the ringing stiffens with the barrier, ``omega_n ~ sqrt((k_s + k_E)/m_e)``.
+
+        Parameters
+        ----------
+        k_E : float
+            Barrier stiffness (N/m), >= 0, inside the validity envelope.
         """
         out = []
         for e in self.eigenvalues(k_E):
@@ -294,3 +338,23 @@ def _stiffnesses(k_E) -> np.ndarray:
     if not np.all(np.isfinite(k)) or np.any(k < 0):
         raise ValueError(f"k_E must be finite and >= 0 N/m; got {k_E!r}")
     return k
+
+
+def check_plant(plant, name: str = "plant"):
+    """``plant`` if it is a :class:`Plant`, else an :class:`~forcepos._checks.ArgumentTypeError`
+    (a TypeError and a ValueError) naming the argument and what is accepted.
+
+    Parameters
+    ----------
+    plant : object
+        The value to check.
+    name : str
+        The argument's name, for the error message.
+    """
+    return check_instance(
+        name,
+        plant,
+        Plant,
+        "a forcepos.Plant (the two-mass model of eqs. 1-6: "
+        "forcepos.Plant(m_r=..., m_e=..., c_r=..., c_s=..., k_s=...))",
+    )

@@ -6,9 +6,10 @@ import functools
 
 import numpy as np
 
-from . import paper, sampling, tradeoff
-from ._table import Table
-from .analysis import force_gain_bound
+from .. import sampling, search
+from .._table import Table
+from ..shortcuts import force_gain_bound
+from . import paper
 
 __all__ = [
     "K_E",
@@ -17,6 +18,10 @@ __all__ = [
     "RANDOM_SEED",
     "U_MAX",
     "sweeps",
+    "period_limit",
+    "period_limits",
+    "confirm",
+    "delay_cost",
     "limits",
     "run_checks",
     "period_table",
@@ -43,7 +48,13 @@ U_MAX = 150.0
 
 def sig3(x: float) -> str:
     """``x`` to 3 significant digits, written out (``19975.7`` -> ``"20,000"``): for the numbers
-    a local search ends on, whose further digits follow the rounding of the machine."""
+    a local search ends on, whose further digits follow the rounding of the machine.
+
+    Parameters
+    ----------
+    x : float
+        The number.
+    """
     return f"{float(f'{x:.3g}'):,.0f}" if abs(x) >= 100 else f"{x:.3g}"
 
 
@@ -51,29 +62,102 @@ def sig3(x: float) -> str:
 def sweeps(analog_every: int = 6) -> tuple:
     """The bound against ``T`` for both pole sets and k_E = 1e3, 1e4, 1e5 N/m: forward sums on
     :data:`forcepos.sampling.PERIODS`, analog integrators on every ``analog_every``-th period
-    (each is a scan of about a second)."""
-    out = [sampling.bound_against_period(s, k) for s in (1, 2) for k in paper.K_E_VALUES]
+    (each is a scan of about a second).
+
+    Parameters
+    ----------
+    analog_every : int
+        The analog integrator's bound on every ``analog_every``-th period only.
+    """
+    out = [sweep(s, k) for s in (1, 2) for k in paper.K_E_VALUES]
     fewer = sampling.PERIODS[::analog_every]
-    out += [
-        sampling.bound_against_period(s, k, fewer, "analog")
-        for s in (1, 2)
-        for k in paper.K_E_VALUES
-    ]
+    out += [sweep(s, k, fewer, "analog") for s in (1, 2) for k in paper.K_E_VALUES]
     return tuple(out)
+
+
+def sweep(pole_set, k_E, periods=sampling.PERIODS, integrator="forward"):
+    controller = paper.controller(pole_set)
+    label = f"set #{pole_set}"
+    return sampling.bound_against_period(controller, k_E, periods, integrator, label=label)
+
+
+def period_limit(sc: paper.Scenario, integrator: str = "forward") -> sampling.PeriodLimit:
+    """:func:`forcepos.sampling.stabilizing_period` of one figure of section 5, at its own
+    ``T``.
+
+    Parameters
+    ----------
+    sc : Scenario
+        A figure of section 5 (:data:`forcepos.study.paper.SCENARIOS`).
+    integrator : {"forward", "analog"}
+        How the sampled controller runs its integral.
+    """
+    return sampling.stabilizing_period(
+        sc.controller(), sc.k_E, sc.k_f, T=sc.T, integrator=integrator, label=sc.figure
+    )
+
+
+def period_limits(integrator: str = "forward") -> tuple:
+    """:func:`period_limit` of each figure of section 5 (Figs. 8-15).
+
+    Parameters
+    ----------
+    integrator : {"forward", "analog"}
+        How the sampled controller runs its integral.
+    """
+    return tuple(period_limit(sc, integrator) for sc in paper.SCENARIOS.values())
+
+
+def confirm(sc: paper.Scenario, T: float, t_end: float = 20.0) -> sampling.RunCheck:
+    """A ``t_end`` s run of one figure at ``T`` against the bound's verdict.
+
+    Parameters
+    ----------
+    sc : Scenario
+        A figure of section 5 (:data:`forcepos.study.paper.SCENARIOS`).
+    T : float
+        Sampling period (s).
+    t_end : float
+        Length of the run (s).
+    """
+    return sampling.confirm(sc.controller(), sc, T, t_end=t_end, label=sc.figure)
+
+
+def delay_cost(pole_set: int, k_E: float, T: float = paper.T, delays=(0, 1, 2)):
+    """:func:`forcepos.sampling.delay_cost` of one of the report's pole sets.
+
+    Parameters
+    ----------
+    pole_set : int
+        The report's pole set, 1 or 2.
+    k_E : float
+        Barrier stiffness (N/m).
+    T : float
+        Sampling period (s), default the report's 10 ms.
+    delays : sequence of int
+        Samples of delay, starting with 0.
+    """
+    return sampling.delay_cost(paper.controller(pole_set), k_E, T, delays, label=f"set #{pole_set}")
 
 
 @functools.cache
 def limits() -> tuple:
     """``(PeriodLimit, pole_set, k_E)`` of each figure of section 5 (forward sum)."""
-    return tuple(
-        (sampling.stabilizing_period(sc), sc.pole_set, sc.k_E) for sc in paper.SCENARIOS.values()
-    )
+    return tuple((period_limit(sc), sc.pole_set, sc.k_E) for sc in paper.SCENARIOS.values())
 
 
 @functools.cache
 def run_checks(T: float = paper.T, t_end: float = 10.0) -> tuple:
-    """A ``t_end`` s run of each figure at ``T`` against the bound's verdict."""
-    return tuple(sampling.confirm(sc, T, t_end=t_end) for sc in paper.SCENARIOS.values())
+    """A ``t_end`` s run of each figure at ``T`` against the bound's verdict.
+
+    Parameters
+    ----------
+    T : float
+        Sampling period (s), default the report's 10 ms.
+    t_end : float
+        Length of each run (s).
+    """
+    return tuple(confirm(sc, T, t_end) for sc in paper.SCENARIOS.values())
 
 
 def period_table() -> Table:
@@ -83,7 +167,7 @@ def period_table() -> Table:
     for lim, s, k_E in limits():
         rows.append(
             [
-                lim.figure,
+                lim.label,
                 f"#{s}",
                 f"{k_E:,.0f}",
                 f"{lim.g:g}",
@@ -106,7 +190,7 @@ def run_table() -> Table:
     """The runs that confirm the verdicts at 10 ms."""
     rows = [
         [
-            c.figure,
+            c.label,
             f"{c.T * 1e3:g}",
             "stable" if c.stable else "unstable",
             "settles" if c.settled else "keeps bouncing",
@@ -123,11 +207,17 @@ def run_table() -> Table:
 
 
 def delay_table(T: float = paper.T) -> Table:
-    """The sampled bound with 0, 1 and 2 samples of delay, both pole sets, the three k_E."""
+    """The sampled bound with 0, 1 and 2 samples of delay, both pole sets, the three k_E.
+
+    Parameters
+    ----------
+    T : float
+        Sampling period (s), default the report's 10 ms.
+    """
     rows = []
     for s in (1, 2):
         for k_E in paper.K_E_VALUES:
-            cost = sampling.delay_cost(s, k_E, T, (0, 1, 2))
+            cost = delay_cost(s, k_E, T, (0, 1, 2))
             rows.append(
                 [f"#{s}", f"{k_E:,.0f}"]
                 + [f"{g:.6g}" if g > 0 else "0 (Go unstable)" for g in cost.g_max]
@@ -142,19 +232,31 @@ def delay_table(T: float = paper.T) -> Table:
 
 @functools.cache
 def designs(T: float = paper.T) -> dict:
-    """``(pole_set, domain) -> (controller, StepPerformance, {k_E: g_max})`` at ``T``."""
+    """``(pole_set, domain) -> (controller, StepPerformance, {k_E: g_max})`` at ``T``.
+
+    Parameters
+    ----------
+    T : float
+        Sampling period (s), default the report's 10 ms.
+    """
     out = {}
     for s in (1, 2):
-        for domain in tradeoff.DESIGNS:
-            ctl = tradeoff.design(paper.PLANT, paper.POLE_SETS[s], domain=domain, T=T)
-            perf = tradeoff.step_performance(ctl, T=T)
+        for domain in search.DESIGNS:
+            ctl = search.design(paper.PLANT, paper.POLE_SETS[s], domain=domain, T=T)
+            perf = search.step_performance(ctl, T=T)
             g = {k: force_gain_bound(ctl, k, T=T).g_max for k in paper.K_E_VALUES}
             out[s, domain] = ctl, perf, g
     return out
 
 
 def design_table(T: float = paper.T) -> Table:
-    """Continuous against discrete design of each pole set, as run at ``T``: free motion, contact."""
+    """Continuous against discrete design of each pole set, as run at ``T``: free motion, contact.
+
+    Parameters
+    ----------
+    T : float
+        Sampling period (s), default the report's 10 ms.
+    """
     rows = []
     for (s, domain), (_, perf, g) in designs(T).items():
         rows.append(
@@ -162,7 +264,7 @@ def design_table(T: float = paper.T) -> Table:
              f"{perf.peak_force:.4g}"]
             + [f"{g[k]:.6g}" if g[k] > 0 else "0 (Go unstable)" for k in paper.K_E_VALUES]
         )  # fmt: skip
-    cont = {s: tradeoff.step_performance(paper.controller(s)).settling_time for s in (1, 2)}
+    cont = {s: search.step_performance(paper.controller(s)).settling_time for s in (1, 2)}
     return Table(
         ["set", "design", "t_s (s)", "overshoot (%)", "peak |u| (N)"]
         + [f"bound, k_E = {k:,.0f}" for k in paper.K_E_VALUES],
@@ -175,12 +277,18 @@ def design_table(T: float = paper.T) -> Table:
 @functools.cache
 def domain_contest(T: float = paper.T) -> dict:
     """``(pole_set, domain) -> BestDesign``: best_poles designed each way, at each paper set's
-    own settling time and overshoot at ``T``."""
+    own settling time and overshoot at ``T``.
+
+    Parameters
+    ----------
+    T : float
+        Sampling period (s), default the report's 10 ms.
+    """
     out = {}
     for s in (1, 2):
-        perf = tradeoff.step_performance(paper.controller(s), T=T)
-        for domain in tradeoff.DESIGNS:
-            out[s, domain] = tradeoff.best_poles(
+        perf = search.step_performance(paper.controller(s), T=T)
+        for domain in search.DESIGNS:
+            out[s, domain] = search.best_poles(
                 paper.PLANT, K_E, settling_time=perf.settling_time, overshoot=perf.overshoot,
                 T=T, domain=domain,
             )  # fmt: skip
@@ -188,7 +296,13 @@ def domain_contest(T: float = paper.T) -> dict:
 
 
 def domain_table(T: float = paper.T) -> Table:
-    """The best pole set of each design domain at the paper's settling times (3 digits)."""
+    """The best pole set of each design domain at the paper's settling times (3 digits).
+
+    Parameters
+    ----------
+    T : float
+        Sampling period (s), default the report's 10 ms.
+    """
     rows = []
     for (s, domain), best in domain_contest(T).items():
         poles = ", ".join(f"{p.real:.3g}" for p in best.poles)
@@ -196,7 +310,7 @@ def domain_table(T: float = paper.T) -> Table:
             [f"#{s}", f"{best.spec['settling_time']:.4g}", domain, sig3(best.g_max), poles,
              f"{best.candidate.step.peak_force:.3g}"]
         )  # fmt: skip
-    lo, hi = tradeoff.SEARCH_RANGE
+    lo, hi = search.SEARCH_RANGE
     return Table(
         ["spec: set", "t_s <= (s)", "design", "best bound", "its poles (1/s)", "peak |u| (N)"],
         rows,
@@ -207,9 +321,17 @@ def domain_table(T: float = paper.T) -> Table:
 
 @functools.cache
 def maps(T: float = paper.T, delay: int = 0) -> tuple:
-    """The real-pole map and a complex-pair map (damping 0.7) at :data:`K_E`, ``T``, delay."""
-    real = tradeoff.tradeoff_map(paper.PLANT, K_E, T=T, delay=delay)
-    pair = tradeoff.tradeoff_map(
+    """The real-pole map and a complex-pair map (damping 0.7) at :data:`K_E`, ``T``, delay.
+
+    Parameters
+    ----------
+    T : float
+        Sampling period (s), default the report's 10 ms.
+    delay : int
+        Samples of delay.
+    """
+    real = search.tradeoff_map(paper.PLANT, K_E, T=T, delay=delay)
+    pair = search.tradeoff_map(
         paper.PLANT, K_E, T=T, delay=delay, damping=0.7, spreads=np.geomspace(1.5, 30.0, 4)
     )
     return real, pair
@@ -217,19 +339,31 @@ def maps(T: float = paper.T, delay: int = 0) -> tuple:
 
 @functools.cache
 def contest(T: float = paper.T) -> dict:
-    """Per pole set: its step at ``T``, its bound, random search and best_poles at its spec."""
+    """Per pole set: its step at ``T``, its bound, random search and best_poles at its spec.
+
+    Parameters
+    ----------
+    T : float
+        Sampling period (s), default the report's 10 ms.
+    """
     out = {}
     for s in (1, 2):
-        perf = tradeoff.step_performance(paper.controller(s), T=T)
+        perf = search.step_performance(paper.controller(s), T=T)
         spec = {"settling_time": perf.settling_time, "overshoot": perf.overshoot, "T": T}
-        rand = tradeoff.random_search(paper.PLANT, K_E, RANDOM_DRAWS, RANDOM_SEED, **spec)
-        best = tradeoff.best_poles(paper.PLANT, K_E, **spec)
+        rand = search.random_search(paper.PLANT, K_E, RANDOM_DRAWS, RANDOM_SEED, **spec)
+        best = search.best_poles(paper.PLANT, K_E, **spec)
         out[s] = perf, paper.bound(s, K_E, T).g_max, rand, best
     return out
 
 
 def contest_table(T: float = paper.T) -> Table:
-    """best_poles against the paper's set and random search, at each set's own settling time."""
+    """best_poles against the paper's set and random search, at each set's own settling time.
+
+    Parameters
+    ----------
+    T : float
+        Sampling period (s), default the report's 10 ms.
+    """
     rows = []
     for s, (perf, g, rand, best) in contest(T).items():
         # best_poles ends where a local search stops: 3 digits (the last ones follow rounding)
@@ -249,7 +383,13 @@ def contest_table(T: float = paper.T) -> Table:
 
 
 def front_table(T: float = paper.T) -> Table:
-    """The Pareto front of the real map with and without the actuator limit :data:`U_MAX`."""
+    """The Pareto front of the real map with and without the actuator limit :data:`U_MAX`.
+
+    Parameters
+    ----------
+    T : float
+        Sampling period (s), default the report's 10 ms.
+    """
     real, _ = maps(T)
     rows = []
     for label, u_max in (("no limit", None), (f"|u| <= {U_MAX:g} N", U_MAX)):

@@ -5,12 +5,13 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 
+from .._table import Table
+from ..analysis import impact, steady_state
+from ..plant import Plant
+from ..shortcuts import force_loop_margins, simulate
+from ..simulation import SimulationResult, event_horizon
 from . import paper
-from ._table import Table
-from .analysis import force_loop_margins, impact, steady_state
-from .model import Plant
 from .paper import Scenario
-from .simulation import SimulationResult, event_horizon, simulate
 
 __all__ = [
     "parameters",
@@ -40,6 +41,15 @@ def small_text(x: float, floor: float, fmt: str = ".2g") -> str:
     For residues that are rounding (a placement error of 2e-12, the poles of a matched observer
     off the separated ones by 8e-10 1/s): their digits differ between two CPUs, the bound
     does not.
+
+    Parameters
+    ----------
+    x : float
+        The number.
+    floor : float
+        Below it (in absolute value) the number is rounding.
+    fmt : str
+        Its format above the floor.
     """
     return f"< {floor:.0e}" if abs(x) < floor else format(x, fmt)
 
@@ -52,12 +62,25 @@ def reproducible(run: SimulationResult) -> bool:
     rounding, so they differ between two CPUs' arithmetic: the tables quote them with ``≈``
     and fewer digits (and nbval, comparing saved notebooks on another machine, skips the
     digits after a ``≈``: ``notebooks/nbval_sanitize.cfg``).
+
+    Parameters
+    ----------
+    run : SimulationResult
+        A simulated run.
     """
     return not math.isfinite(event_horizon(run))
 
 
 def count_text(n: int, exact: bool) -> str:
-    """An event count: all digits, or ``"≈900"`` (two significant figures) if not ``exact``."""
+    """An event count: all digits, or ``"≈900"`` (two significant figures) if not ``exact``.
+
+    Parameters
+    ----------
+    n : int
+        The count.
+    exact : bool
+        Whether the number is reproducible on any machine (else quoted with ``≈``).
+    """
     if exact or n < 100:
         return str(n) if exact else f"≈{n}"
     unit = 10 ** (math.floor(math.log10(n)) - 1)
@@ -66,7 +89,17 @@ def count_text(n: int, exact: bool) -> str:
 
 def instant_text(t: float, exact: bool, digits: int = 3) -> str:
     """An instant (s): ``digits`` decimals, or one decimal with ``≈`` (``"≈31.6"``) if not
-    ``exact``; ``"-"`` for none (``nan``)."""
+    ``exact``; ``"-"`` for none (``nan``).
+
+    Parameters
+    ----------
+    t : float
+        The instant (s), ``nan`` for none.
+    exact : bool
+        Whether the number is reproducible on any machine (else quoted with ``≈``).
+    digits : int
+        Decimals when exact.
+    """
     if not math.isfinite(t):
         return "-"
     return f"{t:.{digits}f}" if exact else f"≈{t:.1f}"
@@ -74,14 +107,30 @@ def instant_text(t: float, exact: bool, digits: int = 3) -> str:
 
 def quantity_text(x: float, exact: bool, digits: int = 3) -> str:
     """A rate or a period: ``digits`` decimals, or two significant figures with ``≈``
-    (``"≈16"``, ``"≈0.62"``) if not ``exact``; ``"-"`` for none (``nan``)."""
+    (``"≈16"``, ``"≈0.62"``) if not ``exact``; ``"-"`` for none (``nan``).
+
+    Parameters
+    ----------
+    x : float
+        The rate (1/s) or period (s), ``nan`` for none.
+    exact : bool
+        Whether the number is reproducible on any machine (else quoted with ``≈``).
+    digits : int
+        Decimals when exact.
+    """
     if not math.isfinite(x):
         return "-"
     return f"{x:.{digits}f}" if exact else f"≈{x:.2g}"
 
 
 def parameters(plant: Plant = paper.PLANT) -> Table:
-    """The plant's parameters with their meaning and SI units (section 5)."""
+    """The plant's parameters with their meaning and SI units (section 5).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant; default the report's.
+    """
     rows = [
         ["m_r", "robot + actuator inertia", plant.m_r, "kg"],
         ["c_r", "robot + actuator damping", plant.c_r, "N s/m"],
@@ -98,7 +147,15 @@ def parameters(plant: Plant = paper.PLANT) -> Table:
 def modes(
     plant: Plant = paper.PLANT, k_E_values: Iterable[float] = (0.0, *paper.K_E_VALUES)
 ) -> Table:
-    """The plant's modes (eigenvalues of ``A(k_E)``, eq. 1) for each barrier stiffness."""
+    """The plant's modes (eigenvalues of ``A(k_E)``, eq. 1) for each barrier stiffness.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant; default the report's.
+    k_E_values : iterable of float
+        Barrier stiffnesses (N/m).
+    """
     return Table(
         ["k_E (N/m)", "mode", "eigenvalue (1/s)", "omega_n (rad/s)", "zeta"],
         [
@@ -133,13 +190,18 @@ def sampled_bounds(T: float = paper.T) -> Table:
 
     Both integrals of the sampled controller: SPEC's forward-rectangle sum (exact bound) and an
     analog integrator inside the sampled loop (scan and Brent's method).
+
+    Parameters
+    ----------
+    T : float
+        Sampling period (s).
     """
     rows = []
     for s in paper.POLE_SETS:
         for k_E in paper.K_E_VALUES:
             g = paper.bound(s, k_E).g_max
             gs = paper.bound(s, k_E, T).g_max
-            ga = paper.bound(s, k_E, T, "continuous").g_max
+            ga = paper.bound(s, k_E, T, "analog").g_max
             rows.append(
                 [f"#{s}", f"{k_E:,.0f}", f"{g:.2f}", f"{gs:.2f}", f"{gs / g - 1:+.1%}", f"{ga:.2f}"]
             )
@@ -226,6 +288,13 @@ def steady_states(figures: Iterable[Scenario], t_end: float = 40.0) -> Table:
     sampled does not settle: the range of its contact force over the last 10 s is shown instead,
     to one significant figure (Fig. 8's bouncing is chaotic: its peak force moves by a few per
     cent when the start moves by 1e-15 m, so further digits would report rounding).
+
+    Parameters
+    ----------
+    figures : iterable of Scenario
+        Figures of section 5.
+    t_end : float
+        Length of each run (s).
     """
     printed = {
         paper.FIG14.figure: paper.TEXT[
@@ -280,6 +349,11 @@ def controllers_compared(results: Mapping[str, SimulationResult]) -> Table:
 
     Counts, instants and periods of a run whose late events depend on rounding (not
     :func:`reproducible`) are quoted rounded, with ``≈``.
+
+    Parameters
+    ----------
+    results : mapping of str -> SimulationResult
+        Controller label -> its run of the set-up.
     """
     rows = []
     for name, run in results.items():
@@ -319,6 +393,13 @@ def margins(figures: Iterable[Scenario] | None = None, T: float = paper.T) -> Ta
     frequency); the phase margin is at the gain crossover (``|L| = 1``), also exact
     (:func:`forcepos.force_loop_margins`). The sampled loop is SPEC's forward-rectangle
     controller.
+
+    Parameters
+    ----------
+    figures : iterable of Scenario, optional
+        Figures of section 5; default all of them.
+    T : float
+        Sampling period (s) of the sampled loop.
     """
     figures = list(paper.SCENARIOS.values()) if figures is None else list(figures)
     rows = []

@@ -3,30 +3,22 @@
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq, minimize
+from scipy.optimize import minimize
 
-from ._checks import (
-    check_choice,
-    check_controller,
-    check_integer,
-    check_nonnegative,
-    check_plant,
-    check_positive,
-)
-from .analysis import (
-    UNSTABLE_AT_ZERO,
-    BoundPrecisionError,
-    force_gain_bound,
-    force_gain_bounds,
-    stability,
-)
-from .design import PositionController, design_position_controller
-from .loop import Loop, check_period, flow_map
+from ._checks import check_choice, check_integer, check_nonnegative, check_positive
+from .analysis import BoundPrecisionError
+from .analysis.response import BAND, STEP, StepPerformance
+from .analysis.verdict import period_text, rate_text
+from .controller import PositionController, complex_text
+from .design import design_position_controller
+from .designs import UNSTABLE_AT_ZERO, force_gain_bounds
+from .options import check_period
+from .plant import check_plant
+from .shortcuts import force_gain_bound, stability, step_performance, step_response
 
 __all__ = [
     "BAND",
@@ -49,39 +41,27 @@ __all__ = [
     "SearchResult",
     "verify_step",
     "StepCheck",
+    "poles_text",
 ]
 
-#: The settling band: ``|x_e - x_d| <= BAND |x_d|`` from the settling time on (2 %).
-BAND = 0.02
-
-#: The report's free-motion step (m): ``x_d = 0.202`` m from rest at the origin (section 5).
-STEP = 0.202
 
 #: How a position controller is designed: pole placement of the continuous-time loop
 #: (eqs. 7-10, the report's) or of the sampled loop (eigenvalues at ``exp(p T)``).
 DESIGNS = ("continuous", "discrete")
 
-#: Accuracy (s) to which the settling time is located inside a grid interval.
-SETTLING_XTOL = 1e-9
 
 #: Pole magnitudes (1/s) the searches draw from.
 SEARCH_RANGE = (0.3, 300.0)
 
-_GRID_PER_MODE = 0.2  # grid spacing times the fastest mode's magnitude
-_MAX_SUBSTEPS = 64  # grid points per sample, at most
-_HORIZON_DECAYS = 18.0  # horizon in time constants of the slowest mode (e^-18 = 1.5e-8)
-_HORIZON_TRIES = 4  # doublings of the horizon when the response is not settled inside it
-_MAX_GRID = 400_000  # grid points of one response, at most
-_SUBGRID = 64  # sub-grid of a peak's refinement
-
-
-# ----------------------------------------------------------------------------- design
-def _supports_discrete() -> bool:
-    return "T" in inspect.signature(design_position_controller).parameters
-
 
 def check_domain(domain) -> str:
-    """``domain`` if it is one of :data:`DESIGNS`, else a ValueError naming it."""
+    """``domain`` if it is one of :data:`DESIGNS`, else a ValueError naming it.
+
+    Parameters
+    ----------
+    domain : str
+        How the controller is designed, one of :data:`DESIGNS`.
+    """
     return check_choice("domain", domain, DESIGNS)
 
 
@@ -102,293 +82,14 @@ def design(plant, poles, *, domain: str = "continuous", T: float | None = None):
     Raises
     ------
     ValueError
-        For poles without a design, ``domain="discrete"`` without ``T``, or a core without the
-        discrete design.
+        For poles without a design, or ``domain="discrete"`` without ``T``.
     """
     domain = check_domain(domain)
     if domain == "continuous":
         return design_position_controller(plant, poles)
     if T is None:
         raise ValueError("domain='discrete' needs the sampling period T (s); got T=None")
-    if not _supports_discrete():
-        raise ValueError(
-            "domain='discrete' needs design_position_controller(plant, poles, T=...), which "
-            "this forcepos does not have yet"
-        )
     return design_position_controller(plant, poles, T=T)
-
-
-# ----------------------------------------------------------------------------- step response
-@dataclass(frozen=True)
-class StepPerformance:
-    """Free-motion step performance of a position controller as it runs.
-
-    Attributes
-    ----------
-    settling_time : float
-        Last instant (s) at which ``|x_e - x_d| = BAND x_d`` after a step of ``x_d`` from rest
-        (2 % settling), located to :data:`SETTLING_XTOL`; ``inf`` for a loop unstable in free
-        motion.
-    overshoot : float
-        ``max(x_e) / x_d - 1`` (dimensionless, 0 if ``x_e`` never passes ``x_d``).
-    peak_force : float
-        Largest ``|u|`` (N) in the report's step ``x_d = STEP`` = 0.202 m: over the sample
-        instants for a sampled controller (the held value), over time for a continuous one.
-    peak_time : float
-        When ``x_e`` is largest (s).
-    T : float or None
-        Sampling period (s), ``None`` for the continuous-time controller.
-    delay : int
-        Samples of delay.
-    integrator : str
-    stable : bool
-        Whether the free-motion loop is stable.
-    decay_rate : float
-        Slowest decay rate of the free-motion loop (1/s): ``-max Re(s)``, or ``-ln(rho)/T``.
-    """
-
-    settling_time: float
-    overshoot: float
-    peak_force: float
-    peak_time: float
-    T: float | None
-    delay: int
-    integrator: str
-    stable: bool
-    decay_rate: float
-
-    def describe(self) -> str:
-        """E.g. ``settling 1.23 s (2 %), overshoot 0.5 %, peak |u| 61.2 N``."""
-        if not self.stable:
-            return f"unstable in free motion (growth rate {-self.decay_rate:+.3g} 1/s)"
-        return (
-            f"settling {self.settling_time:.4g} s (2 %), overshoot {100 * self.overshoot:.3g} %, "
-            f"peak |u| {self.peak_force:.4g} N for the {STEP} m step"
-        )
-
-
-def _free_loop(ctl, T, delay, integrator):
-    return Loop(ctl, k_E=0.0, x_d=1.0, T=T, integrator=integrator, delay=delay)
-
-
-def _decay_rate(loop) -> float:
-    if loop.T is None:
-        return -float(np.max(np.linalg.eigvals(loop.closed_loop_matrix(contact=False)).real))
-    rho = float(np.max(np.abs(np.linalg.eigvals(loop.sample_matrix(contact=False)))))
-    return -math.log(rho) / loop.T if rho > 0 else math.inf
-
-
-@dataclass
-class _Grid:
-    """The unit step on a grid: post-jump states ``Z[i]`` at ``t[i]``, flow ``G`` between."""
-
-    t: np.ndarray
-    Z: np.ndarray
-    G: np.ndarray
-    h: float
-    x_e: np.ndarray
-    u_rows: np.ndarray = field(default=None)
-
-
-def _powers(P: np.ndarray, n: int) -> np.ndarray:
-    """``P^0 .. P^(n-1)``, shape ``(n, d, d)``."""
-    out = np.empty((n, *P.shape))
-    out[0] = np.eye(len(P))
-    for k in range(1, n):
-        out[k] = P @ out[k - 1]
-    return out
-
-
-def _states(P: np.ndarray, z0: np.ndarray, n: int) -> np.ndarray:
-    """``P^k z0`` for ``k < n`` (rows), by blocks of 64 powers."""
-    b = min(64, n)
-    Pb = _powers(P, b)
-    step = Pb[-1] @ P
-    blocks = -(-n // b)
-    heads = np.empty((blocks, len(z0)))
-    heads[0] = z0
-    for a in range(1, blocks):
-        heads[a] = step @ heads[a - 1]
-    Z = (heads @ Pb.reshape(-1, len(z0)).T).reshape(-1, len(z0))  # Z[a b + j] = Pb[j] heads[a]
-    return Z[:n]
-
-
-def _grid(loop, horizon: float) -> _Grid:
-    hy = loop.hybrid()
-    G, J = hy.flow[0], hy.jump[0]
-    d = len(G)
-    fastest = float(np.max(np.abs(np.linalg.eigvals(G))))
-    h = _GRID_PER_MODE / max(fastest, 1e-12)
-    if loop.T is None:
-        m = 32
-        period = m * h
-    else:
-        period = loop.T
-        m = int(min(_MAX_SUBSTEPS, max(2, math.ceil(period / h))))
-        h = period / m
-    n_samples = int(min(math.ceil(horizon / period) + 1, _MAX_GRID // m + 1))
-    Eh = flow_map(G, h)
-    E = flow_map(G, period)
-    z0 = -np.asarray(hy.offsets, dtype=float)
-    z0[hy.index("one")] = 1.0
-    post = _states(J @ E, J @ z0, n_samples)  # post-jump states at the samples
-    sub = _powers(Eh, m)
-    Z = (post @ sub.reshape(-1, d).T).reshape(-1, d)  # Z[n m + j] = sub[j] post[n]
-    t = (np.arange(n_samples)[:, None] * period + np.arange(m)[None, :] * h).ravel()
-    grid = _Grid(t=t, Z=Z, G=G, h=h, x_e=Z[:, hy.index("x_e")])
-    row = hy.signals["u"][0]
-    if loop.T is None:
-        grid.u_rows = Z @ row
-    else:  # the command computed at each sample from the state before the jump
-        pre = np.vstack([z0, post[:-1] @ E.T])
-        grid.u_rows = pre @ row
-    return grid
-
-
-def _refine_settling(grid: _Grid, i: int, ie: int) -> float:
-    """Where ``|x_e - 1| = BAND`` inside ``[t_i, t_i + h]`` (brentq on the exact flow)."""
-    z = grid.Z[i]
-
-    def excess(tau):
-        return abs(flow_map(grid.G, tau)[ie] @ z - 1.0) - BAND
-
-    if excess(grid.h) >= 0.0:  # the next grid point is a sample: it counts as inside
-        return float(grid.t[i] + grid.h)
-    return float(grid.t[i] + brentq(excess, 0.0, grid.h, xtol=SETTLING_XTOL))
-
-
-def _refine_peak(grid: _Grid, i: int, row) -> tuple[float, float]:
-    """Largest ``row @ z`` near grid point ``i``: the two neighbouring intervals on a 64-point
-    sub-grid of their exact flow, then the vertex of the parabola through the best three."""
-    fine = _powers(flow_map(grid.G, grid.h / _SUBGRID), _SUBGRID + 1)
-    best = (float(grid.Z[i] @ row), float(grid.t[i]))
-    for j in (i - 1, i):
-        if j < 0 or j + 1 >= len(grid.t):
-            continue
-        y = np.einsum("k,nkl,l->n", row, fine, grid.Z[j])
-        k = int(np.clip(np.argmax(y), 1, _SUBGRID - 1))
-        y0, y1, y2 = y[k - 1 : k + 2]
-        curv = y0 - 2 * y1 + y2
-        shift = 0.5 * (y0 - y2) / curv if curv < 0 else 0.0
-        shift = float(np.clip(shift, -1.0, 1.0))
-        peak = y1 - 0.25 * (y0 - y2) * shift
-        if peak > best[0]:
-            best = (float(peak), float(grid.t[j] + (k + shift) * grid.h / _SUBGRID))
-    return best
-
-
-def step_performance(
-    ctl, *, T: float | None = None, delay: int = 0, integrator: str = "forward"
-) -> StepPerformance:
-    """Free-motion step performance of ``ctl`` as implemented: settling, overshoot, peak force.
-
-    The loop of Fig. 3 (:class:`forcepos.Loop` with no barrier, ``x_d`` a unit step at
-    ``t = 0`` from rest) is stepped exactly: its post-jump states at the samples by powers of
-    the sample map, the states between them by the exact flow on a grid of spacing at most
-    0.2 over the fastest mode's magnitude (at most 64 points per sample). The last grid interval
-    where ``|x_e - 1| >= BAND`` is refined by Brent's method on the exact flow to
-    :data:`SETTLING_XTOL`; the overshoot and the continuous controller's peak force are refined
-    on a 64-point sub-grid of the exact flow and a parabola. An excursion out of the band and back inside one grid interval
-    would be missed. The horizon is 18 time constants of the slowest mode, doubled up to four
-    times until the last fifth stays inside the band.
-
-    Parameters
-    ----------
-    ctl : PositionController
-    T : float or None
-        Sampling period (s); ``None`` for the continuous-time controller.
-    delay : int
-        Whole samples between reading the state and applying the command (with ``T``).
-    integrator : {"forward", "analog"}
-        How the sampled controller forms the integral of eq. (9).
-
-    Returns
-    -------
-    StepPerformance
-    """
-    check_controller(ctl)
-    T, integrator = check_period(T, integrator)
-    delay = check_integer("delay", delay)
-    loop = _free_loop(ctl, T, delay, integrator)
-    rate = _decay_rate(loop)
-    if not rate > 0.0:
-        inf = math.inf
-        return StepPerformance(inf, inf, inf, inf, T, delay, integrator, False, rate)
-    horizon = _HORIZON_DECAYS / rate
-    ie = loop.hybrid().index("x_e")
-    for _ in range(_HORIZON_TRIES + 1):
-        grid = _grid(loop, horizon)
-        outside = np.flatnonzero(np.abs(grid.x_e - 1.0) >= BAND)
-        tail = int(np.searchsorted(grid.t, 0.8 * grid.t[-1]))
-        if outside.size and outside[-1] < tail:
-            break
-        horizon *= 2.0
-    else:
-        raise ValueError(
-            f"the step response of this controller does not settle within {horizon:.3g} s "
-            f"(slowest decay rate {rate:.3g} 1/s): too slow for the grid of {_MAX_GRID} points"
-        )
-    settling = _refine_settling(grid, int(outside[-1]), ie)
-    i_max = int(np.argmax(grid.x_e))
-    row_x = np.zeros(grid.Z.shape[1])
-    row_x[ie] = 1.0
-    peak_x, peak_t = float(grid.x_e[i_max]), float(grid.t[i_max])
-    if peak_x > 1.0 - BAND:  # the maximum may pass x_d: locate it
-        peak_x, peak_t = _refine_peak(grid, i_max, row_x)
-    u = grid.u_rows
-    if T is None:
-        row = loop.hybrid().signals["u"][0]
-        i_u = int(np.argmax(np.abs(u)))
-        sign = 1.0 if u[i_u] >= 0 else -1.0
-        peak_u = abs(_refine_peak(grid, i_u, sign * row)[0])
-    else:
-        peak_u = float(np.max(np.abs(u)))
-    return StepPerformance(
-        settling_time=settling,
-        overshoot=max(0.0, peak_x - 1.0),
-        peak_force=STEP * peak_u,
-        peak_time=peak_t,
-        T=T,
-        delay=delay,
-        integrator=integrator,
-        stable=True,
-        decay_rate=rate,
-    )
-
-
-def step_response(
-    ctl, *, T: float | None = None, delay: int = 0, integrator: str = "forward", t_end=None
-):
-    """The free-motion unit step of ``ctl`` as it runs, on the grid of :func:`step_performance`.
-
-    Parameters
-    ----------
-    ctl : PositionController
-    T, delay, integrator
-        How the controller runs (see :func:`step_performance`).
-    t_end : float, optional
-        Length (s); default 18 time constants of the slowest mode (at most 1000 s).
-
-    Returns
-    -------
-    t : ndarray
-        Times (s).
-    x_e : ndarray
-        End-effector position per unit of ``x_d`` (m/m); ``nan`` for a loop unstable in free
-        motion.
-    """
-    check_controller(ctl)
-    T, integrator = check_period(T, integrator)
-    delay = check_integer("delay", delay)
-    loop = _free_loop(ctl, T, delay, integrator)
-    rate = _decay_rate(loop)
-    if t_end is None:
-        t_end = min(1e3, _HORIZON_DECAYS / rate) if rate > 0 else 5.0
-    t_end = check_positive("t_end", t_end, "s")
-    grid = _grid(loop, t_end)
-    keep = grid.t <= t_end
-    x_e = grid.x_e[keep] if rate > 0 else np.full(np.count_nonzero(keep), math.nan)
-    return grid.t[keep], x_e
 
 
 # ----------------------------------------------------------------------------- pole families
@@ -459,7 +160,17 @@ class Candidate:
     error: str | None = None
 
     def meets(self, settling_time=None, overshoot=None, u_max=None) -> bool:
-        """Whether the step meets the spec (``None`` for no constraint) and the loop is stable in contact at ``g = 0``."""
+        """Whether the step meets the spec (``None`` for no constraint) and the loop is stable in contact at ``g = 0``.
+
+        Parameters
+        ----------
+        settling_time : float, optional
+            Largest 2 % settling time allowed (s); ``None``: no limit.
+        overshoot : float, optional
+            Largest overshoot allowed (dimensionless, 0.05 is 5 %); ``None``: no limit.
+        u_max : float, optional
+            Largest peak ``|u|`` allowed in the 0.202 m step (N); ``None``: no limit.
+        """
         s = self.step
         if s is None or not s.stable:
             return False
@@ -468,10 +179,30 @@ class Candidate:
         ok = ok and (u_max is None or s.peak_force <= u_max)
         return bool(ok)
 
+    def describe(self) -> str:
+        """One line: the poles (1/s), then the step (:meth:`StepPerformance.describe`) and the
+        bound, or why there is none."""
+        poles = f"poles {poles_text(self.poles)} 1/s"
+        if self.step is None:
+            return f"{poles}: {self.error or 'no step'}"
+        bound = "bound not computed" if math.isnan(self.g_max) else f"max k_f k_E {self.g_max:.6g}"
+        return f"{poles}: {self.step.describe()}; {bound}"
 
-def _bound(ctl, k_E, T, delay, integrator) -> float:
+
+def poles_text(poles) -> str:
+    """Poles for a readout, e.g. ``-2, -4, -20, -25, -30`` or ``-3+4j, -3-4j, -20``.
+
+    Parameters
+    ----------
+    poles : array_like
+        Poles (1/s), real or complex.
+    """
+    return ", ".join(complex_text(p) for p in np.atleast_1d(poles))
+
+
+def _bound(controller, k_E, T, delay, integrator) -> float:
     try:
-        return force_gain_bound(ctl, k_E, T=T, integrator=integrator, delay=delay).g_max
+        return force_gain_bound(controller, k_E, T=T, integrator=integrator, delay=delay).g_max
     except BoundPrecisionError:
         return math.nan
 
@@ -618,7 +349,15 @@ class TradeoffMap:
     domain: str
 
     def feasible(self, overshoot=None, u_max=None) -> np.ndarray:
-        """Mask of the sets with a finite settling time, a positive bound and the given limits."""
+        """Mask of the sets with a finite settling time, a positive bound and the given limits.
+
+        Parameters
+        ----------
+        overshoot : float, optional
+            Largest overshoot allowed (dimensionless, 0.05 is 5 %); ``None``: no limit.
+        u_max : float, optional
+            Largest peak ``|u|`` allowed in the 0.202 m step (N); ``None``: no limit.
+        """
         ok = np.isfinite(self.settling_time) & (np.nan_to_num(self.g_max) > 0)
         if overshoot is not None:
             ok &= self.overshoot <= overshoot + 1e-12
@@ -646,11 +385,42 @@ class TradeoffMap:
         return np.array(front, dtype=int)
 
     def best(self, settling_time, overshoot=None, u_max=None) -> int | None:
-        """Index of the highest bound with settling time <= ``settling_time`` (s), or ``None``."""
+        """Index of the highest bound with settling time <= ``settling_time`` (s), or ``None``.
+
+        Parameters
+        ----------
+        settling_time : float
+            Largest 2 % settling time allowed (s).
+        overshoot : float, optional
+            Largest overshoot allowed (dimensionless, 0.05 is 5 %); ``None``: no limit.
+        u_max : float, optional
+            Largest peak ``|u|`` allowed in the 0.202 m step (N); ``None``: no limit.
+        """
         ok = self.feasible(overshoot, u_max) & (self.settling_time <= settling_time)
         if not ok.any():
             return None
         return int(np.flatnonzero(ok)[np.argmax(self.g_max[ok])])
+
+    def describe(self) -> str:
+        """Two lines: the family (bandwidths in 1/s, spreads, damping), ``k_E`` (N/m) and how
+        the controller runs; then how many sets have a design, their settling times (s) and
+        the largest bound."""
+        family = "five real poles" if self.damping is None else f"damping {self.damping:g}"
+        ok = self.feasible()
+        how = period_text(self.T) + (f", delay {self.delay}" if self.delay else "")
+        head = (
+            f"{len(self.poles)} pole sets ({family}; bandwidth {np.min(self.bandwidth):.4g} to "
+            f"{np.max(self.bandwidth):.4g} 1/s, spread {np.min(self.spread):.4g} to "
+            f"{np.max(self.spread):.4g}) at k_E = {self.k_E:.6g} N/m ({how}, {self.domain} "
+            "design)"
+        )
+        if not ok.any():
+            return f"{head}\nno set settles with a positive bound"
+        return (
+            f"{head}\n{int(ok.sum())} settle with a positive bound: settling "
+            f"{np.min(self.settling_time[ok]):.4g} to {np.max(self.settling_time[ok]):.4g} s, "
+            f"max k_f k_E up to {np.max(self.g_max[ok]):.6g}"
+        )
 
 
 def tradeoff_map(
@@ -755,6 +525,16 @@ class SearchResult:
     best: Candidate | None
     seed: int
 
+    def describe(self) -> str:
+        """Two lines: the draws, how many are feasible; the best (:meth:`Candidate.describe`)."""
+        head = (
+            f"random search (seed {self.seed}): {len(self.poles)} draws, "
+            f"{int(np.count_nonzero(self.feasible))} feasible"
+        )
+        if self.best is None:
+            return f"{head}; none meets the spec with a positive bound"
+        return f"{head}; best:\n{self.best.describe()}"
+
 
 def _check_spec(settling_time, overshoot, u_max):
     if settling_time is not None:
@@ -834,37 +614,75 @@ class StepCheck:
         Largest simulated ``|u|`` (N) in the 0.202 m step.
     stable_below_bound : bool
         :func:`forcepos.stability` in contact at ``0.999 g_max``.
+    growth_rate : float
+        That verdict's growth rate (1/s); ``nan`` when not given.
     """
 
     settling_time: float
     overshoot: float
     peak_force: float
     stable_below_bound: bool
+    growth_rate: float = field(default=math.nan, repr=False)
+
+    def describe(self) -> str:
+        """One line, e.g. ``simulated step: settling 1.23 s (2 %), overshoot 0.5 %, peak |u|
+        61.2 N; in contact at 0.999 max k_f k_E stable (growth rate -0.00021 1/s)``."""
+        word = "stable" if self.stable_below_bound else "unstable"
+        rate = (
+            "" if math.isnan(self.growth_rate) else f" (growth rate {rate_text(self.growth_rate)})"
+        )
+        return (
+            f"simulated step: settling {self.settling_time:.4g} s (2 %), overshoot "
+            f"{100 * self.overshoot:.3g} %, peak |u| {self.peak_force:.4g} N; in contact at "
+            f"0.999 max k_f k_E {word}{rate}"
+        )
 
 
-def verify_step(ctl, k_E: float, g_max: float, *, T=None, delay=0, integrator="forward", t_end):
+def verify_step(
+    controller, k_E: float, g_max: float, *, T=None, delay=0, integrator="forward", t_end
+):
     """Simulate the 0.202 m free-motion step (barrier out of reach) and the contact verdict.
 
     The run is :func:`forcepos.simulate` (the exact hybrid stepper), read at 200 points per
     sample (continuous: every 0.1 ms); see :class:`StepCheck`.
+
+    Parameters
+    ----------
+    controller : PositionController
+        The design to check.
+    k_E : float
+        Barrier stiffness (N/m) of the contact verdict.
+    g_max : float
+        Its bound ``max k_f k_E``: the verdict is at ``0.999 g_max``.
+    T : float or None
+        Sampling period (s); ``None`` for the continuous-time controller.
+    delay : int
+        Samples of delay.
+    integrator : {"forward", "analog"}
+        How a sampled controller runs its integral.
+    t_end : float
+        Length of the simulated step (s), rounded up to whole samples.
     """
-    from .simulation import simulate
+    from .shortcuts import simulate
 
     step = 1e-3 if T is None else T  # t_end is a whole number of samples (output steps)
     t_end = math.ceil(t_end / step - 1e-9) * step
     run = simulate(
-        ctl, k_E=k_E, k_f=0.0, x_E=1e3, x_d=STEP, f_d=0.0, T=T, delay=delay,
+        controller, k_E=k_E, k_f=0.0, x_E=1e3, x_d=STEP, f_d=0.0, T=T, delay=delay,
         integrator=integrator, t_end=t_end,
     )  # fmt: skip
     t, x_e, _ = run.dense(200 if T is not None else 10)
     x_e = x_e / STEP
     out = np.flatnonzero(np.abs(x_e - 1.0) >= BAND)
-    verdict = stability(ctl, k_E, 0.999 * g_max / k_E, T=T, integrator=integrator, delay=delay)
+    verdict = stability(
+        controller, k_E, 0.999 * g_max / k_E, T=T, integrator=integrator, delay=delay
+    )
     return StepCheck(
         settling_time=float(t[out[-1]]) if out.size else 0.0,
         overshoot=max(0.0, float(np.max(x_e)) - 1.0),
         peak_force=float(np.max(np.abs(run.u))),
         stable_below_bound=verdict.stable,
+        growth_rate=verdict.growth_rate,
     )
 
 
@@ -903,6 +721,22 @@ class BestDesign:
     def g_max(self) -> float:
         """Its bound ``max k_f k_E``."""
         return self.candidate.g_max
+
+    def describe(self) -> str:
+        """Three lines: the spec (s, %, N) and the pole sets evaluated; the best
+        (:meth:`Candidate.describe`); its independent check (:meth:`StepCheck.describe`)."""
+        spec = self.spec
+        asked = []
+        if spec.get("settling_time") is not None:
+            asked.append(f"settling <= {spec['settling_time']:g} s")
+        if spec.get("overshoot") is not None:
+            asked.append(f"overshoot <= {100 * spec['overshoot']:g} %")
+        if spec.get("u_max") is not None:
+            asked.append(f"peak |u| <= {spec['u_max']:g} N")
+        return (
+            f"best of {self.evaluations} pole sets for {', '.join(asked) or 'no spec'}:\n"
+            f"{self.candidate.describe()}\n{self.check.describe()}"
+        )
 
 
 def _penalty(c: Candidate, spec) -> float:

@@ -8,22 +8,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import digital, extensions, paper, robustness, sampling
-from ._table import Table
-from .analysis import (
-    bouncing,
-    critical_pair,
-    first_impact,
-    force_gain_bound,
-    force_loop_margins,
-    force_loop_poles,
-    root_locus,
-    sampling_phase_lag,
-)
-from .analysis.impact import first_contact_loss
-from .design import PositionController
-from .loop import Loop
-from .simulation import simulate
+from .._table import Table
+from ..analysis import bouncing, critical_pair, first_impact, sampling_phase_lag
+from ..analysis.impact import first_contact_loss
+from ..controller import PositionController
+from ..loop import Loop
+from ..montecarlo import estimate_text
+from ..shortcuts import force_gain_bound, force_loop_margins, force_loop_poles, root_locus, simulate
+from . import beyond, digital, paper, robustness
 from .tables import count_text, instant_text, quantity_text, reproducible
 
 __all__ = ["Finding", "SECTIONS", "findings", "table", "advice", "HORIZON"]
@@ -255,10 +247,7 @@ def _robustness() -> list[Finding]:
 
     def q(label):
         ok = s[label].exact
-        return (
-            ", ".join(robustness.estimate_text(e.value, ok, "") for e in s[label].force_error)
-            + " N"
-        )
+        return ", ".join(estimate_text(e.value, ok, "") for e in s[label].force_error) + " N"
 
     n = s[label1].n
     t_end = cases[label1].settings["t_end"]
@@ -294,10 +283,10 @@ def _robustness() -> list[Finding]:
 
 
 def _digital() -> list[Finding]:
-    lims = {lim.figure: lim for lim, _, _ in digital.limits()}
+    lims = {lim.label: lim for lim, _, _ in digital.limits()}
     checks = digital.run_checks()
-    d1 = sampling.delay_cost(1, 1e5, paper.T, (0, 1))
-    d2 = sampling.delay_cost(2, 1e5, paper.T, (0, 1))
+    d1 = digital.delay_cost(1, 1e5, paper.T, (0, 1))
+    d2 = digital.delay_cost(2, 1e5, paper.T, (0, 1))
     des = digital.designs()
     dom = digital.domain_contest()
     contest = digital.contest()
@@ -354,7 +343,7 @@ def _digital() -> list[Finding]:
 #: The findings by notebook: ``key -> (title, function returning the findings)``. A notebook
 #: of the series adds its entry here; :func:`table` shows one, the findings page all.
 def _beyond() -> list[Finding]:
-    lines = extensions.findings()
+    lines = beyond.findings()
     integral, (wrist1, lag1, wrist2, lag2) = lines[:2], lines[2:6]
     return [
         Finding(
