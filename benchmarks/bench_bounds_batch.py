@@ -6,7 +6,7 @@ continuous, >= 2,000 designs/s sampled at 10 ms).
 single-design path also settles quickly), against the baseline measured in the same run: the
 loop of single designs, ``force_gain_bound(design_position_controller(plant, p), k_E, ...)``,
 over the first 200 of the same pole sets. Medians of several repeats; the two agree to 1e-9
-(``tests/test_batch_bounds.py``), the largest difference is printed.
+(``tests/test_designs.py``), the largest difference is printed.
 
 Run: python benchmarks/bench_bounds_batch.py
 """

@@ -2,7 +2,7 @@
 
 Drives the stand-in explorer (tests/data/explorer_fixture.ipynb: k_f and pole sliders, the
 readout contract, an ipympl figure of the force-loop poles) in Debian's Chromium through
-Playwright, exactly as tests/test_browser.py does, and prints from one run, each as the median
+Playwright, exactly as tests/report/test_browser.py does, and prints from one run, each as the median
 over the presses (time from the browser's keydown event to the canvas showing new pixels, both
 on the page's performance.now() clock):
 

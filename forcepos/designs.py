@@ -50,7 +50,7 @@ def force_gain_bounds(
 
     Row ``i`` is ``force_gain_bound(design_position_controller(plant, poles[i],
     T=design_period), k_E, T=T, delay=delay, integrator=integrator).g_max`` (to rounding:
-    ``tests/test_batch_bounds.py`` checks 1e-9 relative), computed for all rows at once from the
+    ``tests/test_designs.py`` checks 1e-9 relative), computed for all rows at once from the
     loop's structure:
 
     - the gains by the design's coefficient matching, one factorization for every row

@@ -193,3 +193,15 @@ def test_no_module_imports_another_modules_underscore_names():
                     if a.name.startswith("_") and not a.name.endswith("__")  # __version__
                 ]
                 assert not private, f"{module} imports {private} from {node.module}"
+
+
+def test_the_tests_mirror_the_package():
+    # Each test subdirectory is a subpackage of forcepos, and each test basename is unique
+    # (pytest imports them by basename).
+    tests = Path(__file__).resolve().parent
+    subpackages = {p.parent.name for p in PACKAGE.glob("*/__init__.py")}
+    directories = {p.name for p in tests.iterdir() if p.is_dir() and any(p.glob("test_*.py"))}
+    assert directories <= subpackages, directories - subpackages
+    assert {"analysis", "simulation", "study", "widgets", "plots", "report"} <= directories
+    names = [p.name for p in tests.rglob("test_*.py")]
+    assert len(names) == len(set(names)), sorted(n for n in names if names.count(n) > 1)

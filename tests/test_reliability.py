@@ -7,7 +7,7 @@ sample-to-sample matrix written from SPEC's equations, with its exponential in e
 precision from tests/reference.py; exact rational arithmetic for the steady states).
 
 The simulation's own items of issue 10 (bounded memory for stiff contact, the stiff runs
-against the references, the far barrier) are tested in tests/test_simulation.py; the
+against the references, the far barrier) are tested in tests/simulation/test_simulation.py; the
 "(50 steps)" message and ``state_at`` taking strings are rows here.
 """
 
@@ -411,7 +411,7 @@ def test_report_refuses_bad_options_before_any_notebook_runs(tmp_path, capsys, a
 
 
 def test_a_non_integer_timeout_is_accepted():
-    # it failed every notebook with a TraitError; running one is tests/test_report.py's
+    # it failed every notebook with a TraitError; running one is tests/report/test_report.py's
     args = cli.build_parser().parse_args(["report", "--timeout", "1.5"])
     assert args.timeout == 1.5
 

@@ -42,7 +42,7 @@ def bytes_per_sample(d: int) -> int:
 
     The stepper's states before and after each jump, the dense output's segments while they are
     sorted, the result's states and signals: at most ``6 d + 8`` floats (measured by the memory
-    test, tests/test_simulation.py).
+    test, tests/simulation/test_simulation.py).
 
     Parameters
     ----------

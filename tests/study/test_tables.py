@@ -226,7 +226,7 @@ def test_every_notebook_of_the_series_has_its_findings_on_the_findings_page():
 
     from forcepos.study import findings
 
-    notebooks = Path(__file__).resolve().parents[1] / "notebooks"
+    notebooks = Path(__file__).resolve().parents[2] / "notebooks"
     series = sorted(p.name[:2] for p in notebooks.glob("0[0-8]_*.ipynb"))
     assert series and list(findings.SECTIONS) == series
     page = json.loads((notebooks / "09_findings.ipynb").read_text())

@@ -54,11 +54,11 @@ SPECS = {
 #: does not fit, with the reason; their readouts are checked against the core elsewhere.
 NOT_DRIVEN = {
     # no pole sliders: it chooses its design from the trade-off map; the readout, map, step and
-    # run panels are recomputed from the core in tests/test_digital_widgets.py
+    # run panels are recomputed from the core in tests/widgets/test_digital_widgets.py
     "07_digital_controller",
     # sliders that act on release, no pole sliders, a readout bound taken at the stiffest
     # barrier; its histograms and readout are recomputed from the core in
-    # tests/test_robustness_widgets.py
+    # tests/widgets/test_robustness_widgets.py
     "08_robustness",
 }
 
@@ -68,7 +68,7 @@ NOT_DRIVEN = {
 #: run-length and delta sliders and the integrator choice where the explorer has them.
 #: Notebook 08's RobustnessExplorer is not driven: its sliders update on release (each move is a
 #: Monte Carlo of seconds), it has no pole sliders, and its readout's bound is at the stiffest
-#: barrier of its k_E range (tests/test_robustness_widgets.py checks it against the core).
+#: barrier of its k_E range (tests/widgets/test_robustness_widgets.py checks it against the core).
 EXPLORERS = [
     ExplorerSpec.of(nb, **SPECS.get(nb.stem, {}))
     for nb in NOTEBOOKS

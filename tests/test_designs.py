@@ -2,7 +2,7 @@
 
 The oracle is the single-design path, ``force_gain_bound(design_position_controller(plant, p),
 k_E, T=..., delay=...)``, itself tested against the report's tables and against hand-written
-loops (tests/test_analysis.py, tests/test_delay.py), on random pole sets.
+loops (tests/analysis/test_analysis.py, tests/analysis/test_delay.py), on random pole sets.
 """
 
 import numpy as np

@@ -20,7 +20,7 @@ import forcepos
 from forcepos import cli, report
 from forcepos.study import paper
 
-FIXTURE = Path(__file__).parent / "data" / "explorer_fixture.ipynb"
+FIXTURE = Path(__file__).resolve().parents[1] / "data" / "explorer_fixture.ipynb"
 FIXTURE_SUMMARY = (
     "max k_f k_E for pole set #1 at k_E = 100,000 N/m is 2041.34 (paper: 2041, reproduced); "
     "sampled at 10 ms it drops to 1386.12."
