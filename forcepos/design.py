@@ -11,6 +11,7 @@ import numpy as np
 from ._assign import match_roots
 from ._checks import check_array_finite
 from ._poly import pad_to
+from .analysis.roots import poly_rows
 from .controller import N_GAINS, PositionController, complex_text
 from .envelope import ENVELOPE, check_envelope
 from .loop import Loop
@@ -305,23 +306,6 @@ def design_position_controller(plant: Plant, poles, T: float | None = None) -> P
         A_cl, np.asarray(requested, complex), lambda: np.linalg.cond(Ms), rounding
     )
     return replace(ctl, placement_error=error)
-
-
-def poly_rows(roots) -> np.ndarray:
-    """``numpy.poly`` of each row of ``roots`` (shape ``(N, n)``): the monic polynomials with
-    those roots, shape ``(N, n + 1)``, highest power first (complex if the roots are).
-
-    Parameters
-    ----------
-    roots : array_like, shape (N, n)
-        The roots of each polynomial, one row each.
-    """
-    roots = np.asarray(roots)
-    out = np.zeros((roots.shape[0], roots.shape[1] + 1), dtype=roots.dtype)
-    out[:, 0] = 1.0
-    for j in range(roots.shape[1]):  # multiply by (s - r_j)
-        out[:, 1 : j + 2] = out[:, 1 : j + 2] - roots[:, j : j + 1] * out[:, : j + 1]
-    return out
 
 
 def _gains_of(plant: Plant, requested: np.ndarray, T):

@@ -10,6 +10,14 @@ import numpy as np
 
 from ._assign import match_roots
 from ._checks import check_integer
+from .analysis.bounds import (
+    axis_crossings_batch,
+    polish_crossings,
+    root_margin,
+    spectral_radius,
+    unit_circle_crossings_batch,
+)
+from .analysis.roots import companion_roots, eigenvalues
 from .controller import N_GAINS, ControllerPeriodWarning, PositionController, check_design_period
 from .design import check_pole_sets, design_gains, design_position_controller, poly_rows
 from .envelope import BOUND_RTOL, ENVELOPE, check_envelope
@@ -261,7 +269,7 @@ def _designs(plant, poles, k_E, design_period=None):
     else:
         target = np.expm1(p[ok] * Tp) / Tp
         matrices = (_combine(_free_sample_terms(plant, Tp), gains[ok]) - np.eye(N_GAINS)) / Tp
-    eig = np.linalg.eigvals(matrices)
+    eig = eigenvalues(matrices)
     best, _ = match_roots(target, eig)
     eig = np.take_along_axis(eig, best, axis=1)
     deviation = np.max(np.abs(eig - target) / np.maximum(1.0, np.abs(target)), axis=1)
@@ -269,93 +277,7 @@ def _designs(plant, poles, k_E, design_period=None):
     return gains, ok
 
 
-# ----------------------------------------------------------------------------- roots, crossings
-def _roots(polys: np.ndarray) -> np.ndarray:
-    """Roots of each row of ``polys`` (nonzero leading coefficient), by the companion matrices'
-    eigenvalues, as :func:`numpy.roots`."""
-    n = polys.shape[1] - 1
-    C = np.zeros((len(polys), n, n), dtype=polys.dtype)
-    C[:, 0, :] = -polys[:, 1:] / polys[:, :1]
-    C[:, np.arange(1, n), np.arange(n - 1)] = 1.0
-    return np.linalg.eigvals(C)
-
-
-def _polyval(polys: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Each row's polynomial at the points ``x[row, :]`` (Horner)."""
-    out = np.zeros(x.shape, dtype=np.result_type(polys, x))
-    for j in range(polys.shape[1]):
-        out = out * x + polys[:, j : j + 1]
-    return out
-
-
-def _derivative(polys: np.ndarray) -> np.ndarray:
-    n = polys.shape[1] - 1
-    return polys[:, :-1] * np.arange(n, 0, -1)
-
-
-def _axis_crossings(P: np.ndarray, N: np.ndarray):
-    """``(g, w)`` of shape ``(N, m)``: where each row's ``P(s) + g N(s)`` has a root ``s = jw``,
-    ``w > 0`` (NaN where none), refined by Newton's method; and ``g = -P(0)/N(0)`` (``s = 0``).
-
-    :func:`forcepos.analysis.bounds.axis_crossings` for many rows: ``Im(P(jw) conj N(jw))`` is
-    odd in ``w``, so its positive roots are the square roots of a polynomial in ``w^2``.
-    """
-    n = P.shape[1] - 1
-    powers = 1j ** np.arange(n, -1, -1)
-    Pw, Nw = P * powers, np.conj(N * powers)
-    im = np.zeros((len(P), 2 * n + 1))
-    for j in range(n + 1):  # the product's imaginary part, coefficient by coefficient
-        im[:, j : j + n + 1] += (Pw[:, j : j + 1] * Nw).imag
-    q = im[:, 1::2]  # the odd powers w^(2n-1) .. w^1: q(w^2) w
-    q = np.where(np.abs(q) <= 1e-15 * np.max(np.abs(q), axis=1, keepdims=True), 0.0, q)
-    # each row's leading zeros moved to the end: times v^k, roots at w = 0, which do not count
-    lead = np.argmax(q != 0.0, axis=1)
-    lead_zero = ~np.any(q != 0.0, axis=1)  # no polynomial at all: left to the single design
-    columns = np.arange(q.shape[1])[None, :] + lead[:, None]
-    q = np.where(
-        columns < q.shape[1],
-        np.take_along_axis(q, np.minimum(columns, q.shape[1] - 1), axis=1),
-        0.0,
-    )
-    q = q[:, : q.shape[1] - int(lead.min())] if q.shape[1] > 1 else q
-    q[lead_zero] = 1.0  # placeholders
-    if q.shape[1] > 1:
-        w = np.sqrt(_roots(q).astype(complex))
-        real = (np.abs(w.imag) <= 1e-6 * np.maximum(1.0, np.abs(w))) & (w.real > 0)
-        w = np.where(real & ~lead_zero[:, None], w.real, np.nan)
-        g, w = _newton_crossings(P, N, w)
-    else:
-        g = w = np.full((len(P), 0), np.nan)
-    N0 = N[:, -1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        g0 = np.where(N0 != 0.0, -P[:, -1] / N0, np.nan)
-    return np.column_stack([g, g0]), np.column_stack([w, np.zeros(len(P))]), lead_zero
-
-
-def _newton_crossings(P, N, w, steps=10):
-    """:func:`forcepos.analysis.bounds._newton_crossing` on every candidate at once."""
-    dP, dN = _derivative(P), _derivative(N)
-    with np.errstate(all="ignore"):
-        s = 1j * w
-        g = -(_polyval(P, s) / _polyval(N, s)).real
-        for _ in range(steps):
-            s = 1j * w
-            Ns = _polyval(N, s)
-            F = _polyval(P, s) + g * Ns
-            dF = 1j * (_polyval(dP, s) + g * _polyval(dN, s))
-            det = dF.real * Ns.imag - Ns.real * dF.imag
-            dw = (F.real * Ns.imag - Ns.real * F.imag) / det
-            dg = (dF.real * F.imag - F.real * dF.imag) / det
-            w, g = w - dw, g - dg
-        s = 1j * w
-        residual = np.abs(_polyval(P, s) + g * _polyval(N, s))
-        size = np.abs(_polyval(np.abs(P), np.abs(w))) + np.abs(g) * np.abs(
-            _polyval(np.abs(N), np.abs(w))
-        )
-        good = np.isfinite(w) & np.isfinite(g) & (w >= 0) & (residual <= 1e-8 * size)
-    return np.where(good, g, np.nan), np.where(good, w, np.nan)
-
-
+# ----------------------------------------------------------------------------- crossings
 def _first_crossing(g):
     """Index and value of each row's smallest positive finite candidate (``inf`` if none)."""
     c = np.where(np.isfinite(g) & (g > 0.0), g, np.inf)
@@ -374,13 +296,12 @@ def _continuous(plant, gains, k_E, T, delay):
     N = N[:, lead:]
 
     def margin(g, rows=slice(None)):
-        r = _roots(P[rows] + g[:, None] * N[rows])
-        return np.max(r.real, axis=1) / np.maximum(1.0, np.max(np.abs(r), axis=1))
+        return root_margin(companion_roots(P[rows] + g[:, None] * N[rows]))
 
     margin0 = margin(np.zeros(len(P)))
     first, unsure, live = _unsettled(margin0)
     if live.size:  # the crossings of the loops stable at g = 0 only
-        cand, _, unsure[live] = _axis_crossings(P[live], N[live])
+        cand, _, unsure[live] = axis_crossings_batch(P[live], N[live])
         first[live] = _first_crossing(cand)[1]
     return _settle(first, margin0, unsure, margin)
 
@@ -397,62 +318,28 @@ def _sampled(plant, gains, k_E, T, delay):
     M0_terms, dM_terms = _sample_terms(plant, k_E, T, delay)
     M0, dM = _combine(M0_terms, gains), _combine(dM_terms, gains)
 
-    def radius(g, rows=slice(None)):
-        return np.max(np.abs(np.linalg.eigvals(M0[rows] + g[:, None, None] * dM[rows])), axis=1)
+    def margin(g, rows=slice(None)):
+        return spectral_radius(M0[rows] + g[:, None, None] * dM[rows]) - 1.0
 
-    margin0 = radius(np.zeros(len(M0))) - 1.0
+    margin0 = margin(np.zeros(len(M0)))
     first, unsure, live = _unsettled(margin0)
     if live.size:  # the crossings of the loops stable at g = 0 only
         first[live], unsure[live] = _unit_circle_crossing(M0[live], dM[live], T)
-    return _settle(first, margin0, unsure, lambda g, rows: radius(g, rows) - 1.0)
+    return _settle(first, margin0, unsure, margin)
 
 
 def _unit_circle_crossing(M0, dM, T):
-    """Each row's first positive ``g`` where ``M0 + g dM`` has an eigenvalue on the unit circle,
-    polished on that eigenvalue (``inf`` if none), and whether its polynomial was unsure.
-
-    :func:`forcepos.analysis.bounds.unit_circle_crossings` for many rows: the Tustin
-    polynomials of ``M0`` and ``M0 + dM`` (:func:`~forcepos.analysis.bounds.tustin_polynomial`)
-    and ``z = -1`` where ``det(I + M(g)) = 0``.
-    """
-    eye = np.eye(M0.shape[1])
-    Q, dets = [], []
-    for M in (M0, M0 + dM):
-        W = np.linalg.solve(eye + M, M - eye) * (2.0 / T)
-        det = np.linalg.det(eye + M)
-        Q.append(poly_rows(np.linalg.eigvals(W)).real * det[:, None])
-        dets.append(det)
-    cand, w, unsure = _axis_crossings(Q[0], Q[1] - Q[0])
-    theta = 2.0 * np.arctan(w * T / 2.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        g_pi = np.where(dets[1] != dets[0], -dets[0] / (dets[1] - dets[0]), np.nan)
-    cand = np.column_stack([cand, g_pi])
-    theta = np.column_stack([theta, np.full(len(M0), math.pi)])
+    """Each row's first positive ``g`` where ``M0 + g dM`` has an eigenvalue on the unit circle
+    (:func:`~forcepos.analysis.bounds.unit_circle_crossings_batch`), polished on that eigenvalue
+    (:func:`~forcepos.analysis.bounds.polish_crossings`; ``inf`` if none), and whether its
+    polynomial was unsure."""
+    cand, theta, unsure = unit_circle_crossings_batch(M0, M0 + dM, T)
     j, first = _first_crossing(cand)
     rows = np.flatnonzero(np.isfinite(first))
     if rows.size:
-        first[rows] = _polish(M0[rows], dM[rows], first[rows], np.exp(1j * theta[rows, j[rows]]))
+        near = np.exp(1j * theta[rows, j[rows]])
+        first[rows] = polish_crossings(M0[rows], dM[rows], first[rows], near)
     return first, unsure
-
-
-def _polish(M0, dM, g, near, steps=3):
-    """Newton's method on ``log|lam(g)| = 0`` for the eigenvalue of ``M0 + g dM`` nearest
-    ``near``, every row at once (:func:`forcepos.analysis.bounds._polish_on_eigenvalue`):
-    ``d lam/dg = u^H dM v`` with the left eigenvectors ``u^H`` the rows of ``V^-1``."""
-    rows = np.arange(len(g))
-    start = g.copy()
-    with np.errstate(all="ignore"):
-        for _ in range(steps):
-            lam, V = np.linalg.eig(M0 + g[:, None, None] * dM)
-            k = np.argmin(np.abs(lam - near[:, None]), axis=1)
-            v = V[rows, :, k]
-            u = np.linalg.solve(V, np.broadcast_to(np.eye(V.shape[1]), V.shape))[rows, k, :]
-            slope = (np.einsum("ri,rij,rj->r", u, dM, v) / lam[rows, k]).real
-            step = np.log(np.abs(lam[rows, k])) / slope
-            good = np.isfinite(step) & (slope != 0.0)
-            g = np.where(good, g - step, g)
-            near = lam[rows, k]
-    return np.where(np.isfinite(g) & (g > 0), g, start)
 
 
 def _settle(first, margin0, unsure, margin):

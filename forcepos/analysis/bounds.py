@@ -9,17 +9,22 @@ import numpy as np
 from scipy.linalg.lapack import dgebal, dgeev
 from scipy.optimize import brentq
 
-from .._poly import horner, padd, pmul, strip
+from .._poly import horner, padd
 from ..envelope import BOUND_RTOL
-from .roots import jw_poly
+from .roots import companion_roots, eigenvalues, poly_roots, poly_rows
 from .verdict import loop_verdict
 
 __all__ = [
     "ForceGainBound",
     "loop_gain_bound",
     "axis_crossings",
+    "axis_crossings_batch",
     "unit_circle_crossings",
+    "unit_circle_crossings_batch",
     "tustin_polynomial",
+    "tustin_polynomials",
+    "polish_crossings",
+    "root_margin",
     "stable_intervals",
     "affine_crossings",
     "first_stable_interval",
@@ -44,31 +49,40 @@ class BoundPrecisionError(ValueError):
     """
 
 
-def _eigenvalues(M: np.ndarray) -> np.ndarray:
-    """Eigenvalues of a small real matrix (LAPACK ``dgeev``, balanced, as ``numpy.linalg.eigvals``)."""
-    wr, wi, _, _, info = dgeev(M, compute_vl=0, compute_vr=0)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"the eigenvalue iteration did not converge (info {info})")
-    return wr + 1j * wi
+def spectral_radius(M) -> float | np.ndarray:
+    """Largest ``|z|`` over the eigenvalues of ``M``: the sampled loop is stable iff it is < 1.
+
+    Parameters
+    ----------
+    M : array_like, shape (n, n) or (N, n, n)
+        A sample-to-sample matrix, or a stack of them.
+
+    Returns
+    -------
+    float or ndarray of shape (N,)
+        The spectral radius (of each matrix), dimensionless.
+    """
+    r = np.max(np.abs(eigenvalues(M)), axis=-1)
+    return float(r) if np.ndim(r) == 0 else r
 
 
-def _poly_roots(poly: np.ndarray) -> np.ndarray:
-    """``numpy.roots(poly)`` (the balanced companion matrix's eigenvalues), without its overhead."""
-    poly = strip(np.asarray(poly, dtype=float))
-    nonzero = np.flatnonzero(poly)
-    zeros = len(poly) - 1 - nonzero[-1] if nonzero.size else 0
-    poly = poly[: len(poly) - zeros]
-    n = len(poly) - 1
-    if n < 1:
-        return np.zeros(zeros, dtype=complex)
-    C = np.eye(n, k=-1)
-    C[0] = -poly[1:] / poly[0]
-    return np.concatenate([_eigenvalues(C), np.zeros(zeros, dtype=complex)])
+def root_margin(r) -> float | np.ndarray:
+    """The continuous loop's stability margin from its roots: the largest real part over the
+    largest root (at least 1 1/s); ``< 0`` means stable.
 
+    Parameters
+    ----------
+    r : array_like, shape (n,) or (N, n)
+        The roots (1/s) of a characteristic polynomial, or of each row of a stack.
 
-def spectral_radius(M: np.ndarray) -> float:
-    """Largest ``|z|`` over the eigenvalues of ``M``: the sampled loop is stable iff it is < 1."""
-    return float(np.max(np.abs(_eigenvalues(M))))
+    Returns
+    -------
+    float or ndarray of shape (N,)
+        ``max Re r / max(1, max |r|)`` (of each row), dimensionless.
+    """
+    r = np.asarray(r)
+    m = np.max(r.real, axis=-1) / np.maximum(1.0, np.max(np.abs(r), axis=-1))
+    return float(m) if np.ndim(m) == 0 else m
 
 
 def _eigentriple(M: np.ndarray, near: complex | None):
@@ -90,110 +104,208 @@ def _eigentriple(M: np.ndarray, near: complex | None):
     return complex(lam[j]), u, v
 
 
-def _polish_on_eigenvalue(matrix_at, dM, g: float, near: complex, steps: int = 8):
-    """Newton's method on ``log|lam(g)| = 0`` for the eigenvalue of ``M(g) = matrix_at(g)``
-    nearest ``near``, with ``dM = dM/dg``: ``d lam/dg = u^H dM v / (u^H v)`` (left and right
-    eigenvectors), so ``d log|lam|/dg = Re(lam'/lam)``. Returns the polished ``g``, or the
-    starting one when Newton does not converge (the certification then judges it).
+# ----------------------------------------------------------------------------- the crossings
+# One algorithm for one loop and for a batch of loops: every function below works on stacks
+# (rows); the bound of one loop is a batch of one.
 
-    This puts the bound where the matrix's own eigenvalue crosses the unit circle, to rounding
-    level: the candidates of the Tustin polynomial are good to its coefficients' accuracy only
-    (about 1e-6 relative at ``k_E = 1e10`` N/m, none at all at ``k_E = 1e16``).
+
+def _polyval_rows(polys: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Each row's polynomial (highest power first) at the points ``x[row, :]`` (Horner)."""
+    out = np.zeros(x.shape, dtype=np.result_type(polys, x))
+    for j in range(polys.shape[1]):
+        out = out * x + polys[:, j : j + 1]
+    return out
+
+
+def _derivative_rows(polys: np.ndarray) -> np.ndarray:
+    n = polys.shape[1] - 1
+    return polys[:, :-1] * np.arange(n, 0, -1)
+
+
+def _jw_parts(P: np.ndarray):
+    """``(r, i)``, lowest power first in ``v = w^2``: ``P(jw) = r(w^2) + j w i(w^2)`` for each
+    row of real ``P`` (highest power first), in real arithmetic (no rounding residue of ``j^k``)."""
+    c = P[:, ::-1]
+    r, i = c[:, 0::2].copy(), c[:, 1::2].copy()
+    r[:, 1::2] *= -1.0
+    i[:, 1::2] *= -1.0
+    return r, i
+
+
+def _convolve_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-by-row products of polynomials (any power order, the same for both)."""
+    out = np.zeros((len(a), max(a.shape[1] + b.shape[1] - 1, 0)))
+    for j in range(b.shape[1]):
+        out[:, j : j + a.shape[1]] += a * b[:, j : j + 1]
+    return out
+
+
+def _crossing_polynomial(P: np.ndarray, N: np.ndarray) -> np.ndarray:
+    """``q(v)``, highest power first: ``Im(P(jw) conj N(jw)) = w q(w^2)`` for each row.
+
+    The imaginary part is odd in ``w`` for real ``P``, ``N``; formed from the real and imaginary
+    parts of ``P(jw)`` and ``N(jw)`` it has no even powers to round, and a coefficient is set to
+    0 only where it is below the rounding of the products that form it.
     """
-    g0, lam_prev = g, near
-    for _ in range(steps):
-        lam, u, v = _eigentriple(matrix_at(g), lam_prev)
-        denom = np.vdot(u, v)
-        slope = (np.vdot(u, dM @ v) / denom / lam).real if denom != 0 else 0.0
-        f = math.log(abs(lam))
-        if not (math.isfinite(slope) and slope != 0.0):
-            return g0
-        step = f / slope
-        g, lam_prev = g - step, lam
-        if not math.isfinite(g) or g <= 0.0:
-            return g0
-        if abs(step) <= 1e-9 * abs(g):  # quadratic convergence: g is now good to rounding
-            break
-    return g
+    rP, iP = _jw_parts(P)
+    rN, iN = _jw_parts(N)
+    q = _convolve_rows(iP, rN) - _convolve_rows(rP, iN)
+    size = _convolve_rows(np.abs(iP), np.abs(rN)) + _convolve_rows(np.abs(rP), np.abs(iN))
+    q = np.where(np.abs(q) <= 4.0 * _EPS * size, 0.0, q)
+    return q[:, ::-1]
+
+
+def axis_crossings_batch(P, N, *, unit: float = 1.0):
+    """Every row's ``(g, w)`` where ``P(s) + g N(s)`` has a root ``s = j w``: :func:`axis_crossings`
+    for a stack of polynomials.
+
+    ``g = -P(jw)/N(jw)`` must be real, i.e. ``Im(P(jw) conj N(jw)) = w q(w^2) = 0``: the positive
+    real roots ``v`` of ``q`` (:func:`~forcepos.analysis.roots.companion_roots`) give the
+    candidate frequencies ``w = sqrt(v)``. Their coefficients span many decades, so the roots are
+    only good to about 1e-7; each candidate is refined by Newton's method on
+    ``P(jw) + g N(jw) = 0`` itself (two real equations in ``w`` and ``g``), to rounding level.
+    The last column is ``s = 0``, ``g = -P(0)/N(0)``.
+
+    Parameters
+    ----------
+    P : array_like, shape (R, n + 1)
+        One polynomial per row, highest power first.
+    N : array_like, shape (R, m + 1)
+        The gain's polynomial of each row, highest power first (padded to ``P``'s width).
+    unit : float
+        One rad/s in the unit of ``w`` (``T/2`` for the Tustin variable ``nu = wT/2``): a root
+        ``v`` counts as real when ``|Im w| <= 1e-6 max(unit, |w|)``.
+
+    Returns
+    -------
+    g : ndarray, shape (R, k)
+        The crossing gains (NaN where a column has none); the last column ``s = 0``.
+    w : ndarray, shape (R, k)
+        Their frequencies ``w >= 0`` (in the unit of ``P``'s variable).
+    unsure : ndarray of bool, shape (R,)
+        Rows whose crossing polynomial is identically zero (no candidate but ``s = 0``).
+    """
+    P, N = np.atleast_2d(np.asarray(P, dtype=float)), np.atleast_2d(np.asarray(N, dtype=float))
+    width = max(P.shape[1], N.shape[1])
+    P = np.pad(P, ((0, 0), (width - P.shape[1], 0)))
+    N = np.pad(N, ((0, 0), (width - N.shape[1], 0)))
+    q = _crossing_polynomial(P, N)
+    nonzero = q != 0.0
+    unsure = ~np.any(nonzero, axis=1)
+    lead = np.where(unsure, 0, np.argmax(nonzero, axis=1))
+    tail = q.shape[1] - 1 - np.where(unsure, q.shape[1] - 1, np.argmax(nonzero[:, ::-1], axis=1))
+    # each row's leading zeros moved to the end (roots at w = 0, which do not count); the roots
+    # at w = 0 every row has dropped
+    columns = np.arange(q.shape[1])[None, :] + lead[:, None]
+    q = np.where(
+        columns < q.shape[1], np.take_along_axis(q, np.minimum(columns, q.shape[1] - 1), axis=1), 0
+    )
+    keep = q.shape[1] - int(np.min(lead + (q.shape[1] - 1 - tail)))
+    q = q[:, : max(keep, 1)]
+    q[unsure] = 1.0  # placeholders
+    if q.shape[1] > 1:
+        w = np.sqrt(companion_roots(q).astype(complex))
+        real = (np.abs(w.imag) <= 1e-6 * np.maximum(unit, np.abs(w))) & (w.real > 0)
+        w = np.where(real & ~unsure[:, None], w.real, np.nan)
+        g, w = _newton_crossings(P, N, w)
+    else:
+        g = w = np.full((len(P), 0), np.nan)
+    N0 = N[:, -1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g0 = np.where(N0 != 0.0, -P[:, -1] / N0, np.nan)
+    return np.column_stack([g, g0]), np.column_stack([w, np.zeros(len(P))]), unsure
+
+
+def _newton_crossings(P, N, w, steps=10):
+    """Refine every candidate ``(g, w)`` of ``P(jw) + g N(jw) = 0`` by Newton's method (each
+    until its step is at rounding level); NaN where it does not converge."""
+    dP, dN = _derivative_rows(P), _derivative_rows(N)
+    active = np.isfinite(w)
+    with np.errstate(all="ignore"):
+        s = 1j * w
+        g = -(_polyval_rows(P, s) / _polyval_rows(N, s)).real
+        for _ in range(steps):
+            if not active.any():
+                break
+            s = 1j * w
+            Ns = _polyval_rows(N, s)
+            F = _polyval_rows(P, s) + g * Ns
+            dF = 1j * (_polyval_rows(dP, s) + g * _polyval_rows(dN, s))
+            # Newton step for [Re F, Im F] = 0 in (w, g): J = [[Re dF/dw, Re N], [Im dF/dw, Im N]]
+            det = dF.real * Ns.imag - Ns.real * dF.imag
+            active &= det != 0.0
+            dw = (F.real * Ns.imag - Ns.real * F.imag) / det
+            dg = (dF.real * F.imag - F.real * dF.imag) / det
+            w = np.where(active, w - dw, w)
+            g = np.where(active, g - dg, g)
+            active &= ~(
+                (np.abs(dw) <= 1e-14 * np.maximum(1.0, np.abs(w)))
+                & (np.abs(dg) <= 1e-14 * np.maximum(1.0, np.abs(g)))
+            )
+        s = 1j * w
+        residual = np.abs(_polyval_rows(P, s) + g * _polyval_rows(N, s))
+        size = np.abs(_polyval_rows(np.abs(P), np.abs(w))) + np.abs(g) * np.abs(
+            _polyval_rows(np.abs(N), np.abs(w))
+        )
+        good = np.isfinite(w) & np.isfinite(g) & (w >= 0) & (residual <= 1e-8 * size)
+    return np.where(good, g, np.nan), np.where(good, w, np.nan)
 
 
 def axis_crossings(P: np.ndarray, N: np.ndarray):
     """All ``(g, omega)``, ``omega >= 0``, where ``P(s) + g N(s)`` has a root at ``s = j omega``.
 
-    ``g = -P(j w)/N(j w)`` must be real, i.e. ``Im(P(j w) conj(N(j w))) = 0``: a real polynomial
-    in ``w`` whose non-negative real roots are the candidate crossing frequencies. Its
-    coefficients span many decades, so its roots are only good to about 1e-7; each candidate is
-    then refined by Newton's method on ``P(j w) + g N(j w) = 0`` itself (two real equations in
-    ``w`` and ``g``), which converges to rounding level. ``s = 0`` gives ``g = -P(0)/N(0)``.
+    :func:`axis_crossings_batch` of one row: the real roots of ``Im(P(jw) conj N(jw)) = 0``,
+    each refined by Newton's method on ``P(jw) + g N(jw) = 0``; ``s = 0`` gives
+    ``g = -P(0)/N(0)``.
+
+    Parameters
+    ----------
+    P : array_like
+        Coefficients in ``s``, highest power first.
+    N : array_like
+        Coefficients of the gain's polynomial in ``s``, highest power first.
+
+    Returns
+    -------
+    list of (float, float)
+        ``(g, omega)`` of each crossing (omega in rad/s, or in the unit of the variable).
     """
-    Pw, Nw = jw_poly(P), jw_poly(N)
-    im = pmul(Pw, np.conj(Nw)).imag
-    im = strip(np.where(np.abs(im) <= 1e-15 * np.max(np.abs(im), initial=0), 0.0, im))
-    out = []
-    if im.size > 1:
-        dP, dN = np.polyder(P), np.polyder(N)
-        for w in _poly_roots(im):
-            if abs(w.imag) <= 1e-6 * max(1.0, abs(w)) and w.real > 0:
-                crossing = _newton_crossing(P, N, dP, dN, w.real)
-                if crossing is not None:
-                    out.append(crossing)
-    N0 = np.polyval(N, 0.0)
-    if N0 != 0:
-        out.append((float(-np.polyval(P, 0.0) / N0), 0.0))
-    return out
+    g, w, _ = axis_crossings_batch(np.ravel(P)[None], np.ravel(N)[None])
+    ok = np.isfinite(g[0])
+    return [(float(a), float(b)) for a, b in zip(g[0][ok], w[0][ok])]
 
 
-def _newton_crossing(P, N, dP, dN, w, steps=10):
-    """Refine a crossing ``(g, w)`` of ``P(jw) + g N(jw) = 0``; ``None`` if it does not converge."""
-    P, N, dP, dN = (list(map(float, c)) for c in (P, N, dP, dN))
-    s = 1j * w
-    Ns = horner(N, s)
-    if Ns == 0:
-        return None
-    g = -(horner(P, s) / Ns).real
-    for _ in range(steps):
-        s = 1j * w
-        Ns = horner(N, s)
-        F = horner(P, s) + g * Ns
-        dFdw = 1j * (horner(dP, s) + g * horner(dN, s))
-        det = dFdw.real * Ns.imag - Ns.real * dFdw.imag
-        if det == 0:
-            break
-        # Newton step for [Re F, Im F] = 0 in (w, g): J = [[Re dF/dw, Re N], [Im dF/dw, Im N]].
-        dw = (F.real * Ns.imag - Ns.real * F.imag) / det
-        dg = (dFdw.real * F.imag - F.real * dFdw.imag) / det
-        w, g = w - dw, g - dg
-        if abs(dw) <= 1e-14 * max(1.0, abs(w)) and abs(dg) <= 1e-14 * max(1.0, abs(g)):
-            break
-    s = 1j * w
-    residual = abs(horner(P, s) + g * horner(N, s))
-    size = abs(horner([abs(c) for c in P], abs(w))) + abs(g) * abs(
-        horner([abs(c) for c in N], abs(w))
-    )
-    if not (math.isfinite(w) and math.isfinite(g)) or w < 0 or residual > 1e-8 * size:
-        return None
-    return float(g), float(w)
+def tustin_polynomials(M, scale: float = 1.0) -> np.ndarray:
+    """``det(I + M) det(nu I - W)``, ``W = scale (I + M)^-1 (M - I)``, for each matrix of a stack.
 
+    Under the Tustin map ``z = (1 + nu/scale)/(1 - nu/scale)``, ``det(zI - M)`` is this
+    polynomial in ``nu`` over ``(scale (1 - nu/scale))^n``: the unit circle of ``z`` is the
+    imaginary axis of ``nu``. With ``scale = 1`` the variable is ``nu = tan(theta/2)``, whose
+    polynomial keeps finite coefficients whatever the sampling period and the number of states
+    (a delay of ``d`` samples adds ``d`` roots near ``nu = -1``); ``scale = 2/T`` gives the
+    frequency-like ``w = (2/T) tan(theta/2)`` (rad/s). Built from the eigenvalues of ``W`` (close
+    to ``s T/2`` for the slow poles) rather than from those of ``M`` (clustered near ``z = 1`` for
+    small ``T``, where the z-domain coefficients lose every digit).
 
-def unit_circle_crossings(M0: np.ndarray, M1: np.ndarray, T: float):
-    """All ``(g, theta)`` where ``M(g) = M0 + g (M1 - M0)`` has an eigenvalue ``exp(j theta)``.
+    Parameters
+    ----------
+    M : array_like, shape (n, n) or (N, n, n)
+        Sample-to-sample matrices.
+    scale : float
+        The variable's scale (``2/T`` for ``w`` in rad/s).
 
-    ``M(g)`` is affine in ``g`` with a rank-one term, so ``det(zI - M(g))`` is affine in ``g``. The
-    Tustin map ``z = (1 + wT/2)/(1 - wT/2)`` takes the unit circle to the imaginary axis of ``w``
-    and gives ``det(zI - M) ~ Q(w) = det(I + M) det(wI - W)``, ``W = (2/T)(I + M)^-1 (M - I)``:
-    again ``Q_0(w) + g (Q_1(w) - Q_0(w))``. The polynomials are built from the eigenvalues of
-    ``W`` (close to the s-plane poles) rather than from those of ``M`` (clustered near ``z = 1``
-    for small ``T``, where the z-domain coefficients lose every digit). ``z = -1`` (``w = inf``)
-    is where ``det(I + M(g)) = 0``.
+    Returns
+    -------
+    ndarray, shape (n + 1,) or (N, n + 1)
+        The coefficients, highest power first.
     """
-    eye = np.eye(len(M0))
-    Q0 = tustin_polynomial(M0, T)
-    dQ = tustin_polynomial(M1, T) - Q0
-    d0, d1 = np.linalg.det(eye + M0), np.linalg.det(eye + M1)
-    crossings = [(g, 2.0 * math.atan(nu * T / 2.0)) for g, nu in axis_crossings(Q0, dQ)]
-    if d1 != d0:
-        crossings.append((float(-d0 / (d1 - d0)), math.pi))
-    return crossings
+    M = np.asarray(M, dtype=float)
+    one = M.ndim == 2
+    M = M[None] if one else M
+    eye = np.eye(M.shape[-1])
+    W = np.linalg.solve(eye + M, M - eye) * scale
+    out = poly_rows(eigenvalues(W)).real * np.linalg.det(eye + M)[:, None]
+    return out[0] if one else out
 
 
 def tustin_polynomial(M: np.ndarray, T: float) -> np.ndarray:
@@ -201,12 +313,137 @@ def tustin_polynomial(M: np.ndarray, T: float) -> np.ndarray:
 
     Under the Tustin map ``z = (1 + wT/2)/(1 - wT/2)``,
     ``det(zI - M) = (T/2)^n Q(w) / (1 - wT/2)^n``: the unit circle of ``z`` is the imaginary axis
-    of ``w``. Built from the eigenvalues of ``W`` (see :func:`unit_circle_crossings`); highest
-    power first.
+    of ``w``. :func:`tustin_polynomials` with ``scale = 2/T``; highest power first.
+
+    Parameters
+    ----------
+    M : ndarray, shape (n, n)
+        A sample-to-sample matrix.
+    T : float
+        The sampling period (s).
     """
-    eye = np.eye(len(M))
-    W = np.linalg.solve(eye + M, M - eye) * (2.0 / T)
-    return np.linalg.det(eye + M) * np.poly(_eigenvalues(W)).real
+    return tustin_polynomials(M, 2.0 / T)
+
+
+def unit_circle_crossings_batch(M0, M1, T: float):
+    """Every row's ``(g, theta)`` where ``M(g) = M0 + g (M1 - M0)`` has an eigenvalue
+    ``exp(j theta)``: :func:`unit_circle_crossings` for a stack of matrices.
+
+    ``M(g)`` is affine in ``g`` with a rank-one term, so ``det(zI - M(g))`` is affine in ``g``,
+    and so is its Tustin polynomial in ``nu = tan(theta/2)`` (:func:`tustin_polynomials`):
+    ``Q_0(nu) + g (Q_1(nu) - Q_0(nu))``, whose imaginary-axis crossings
+    (:func:`axis_crossings_batch`) are the unit-circle crossings. ``z = -1`` (``nu = inf``, the
+    last column) is where ``det(I + M(g)) = 0``.
+
+    Parameters
+    ----------
+    M0, M1 : array_like, shape (R, n, n)
+        The sample matrices at ``g = 0`` and ``g = 1`` of each row.
+    T : float
+        The sampling period (s).
+
+    Returns
+    -------
+    g : ndarray, shape (R, k)
+        The crossing gains (NaN where a column has none).
+    theta : ndarray, shape (R, k)
+        The angles (rad) of the crossing eigenvalues.
+    unsure : ndarray of bool, shape (R,)
+        Rows whose crossing polynomial is identically zero.
+    """
+    M0, M1 = np.asarray(M0, dtype=float), np.asarray(M1, dtype=float)
+    eye = np.eye(M0.shape[-1])
+    Q0, Q1 = tustin_polynomials(M0), tustin_polynomials(M1)
+    d0, d1 = np.linalg.det(eye + M0), np.linalg.det(eye + M1)
+    g, nu, unsure = axis_crossings_batch(Q0, Q1 - Q0, unit=T / 2.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g_pi = np.where(d1 != d0, -d0 / (d1 - d0), np.nan)
+    theta = np.column_stack([2.0 * np.arctan(nu), np.full(len(M0), math.pi)])
+    return np.column_stack([g, g_pi]), theta, unsure
+
+
+def unit_circle_crossings(M0: np.ndarray, M1: np.ndarray, T: float):
+    """All ``(g, theta)`` where ``M(g) = M0 + g (M1 - M0)`` has an eigenvalue ``exp(j theta)``.
+
+    :func:`unit_circle_crossings_batch` of one row: the Tustin map takes the unit circle of
+    ``z`` to the imaginary axis of ``nu = tan(theta/2)``, where the crossings are those of
+    :func:`axis_crossings`; ``z = -1`` is where ``det(I + M(g)) = 0``.
+
+    Parameters
+    ----------
+    M0 : ndarray, shape (n, n)
+        The sample matrix at ``g = 0``.
+    M1 : ndarray, shape (n, n)
+        The sample matrix at ``g = 1``.
+    T : float
+        The sampling period (s).
+
+    Returns
+    -------
+    list of (float, float)
+        ``(g, theta)`` of each crossing (theta in rad).
+    """
+    g, theta, _ = unit_circle_crossings_batch(M0[None], M1[None], T)
+    ok = np.isfinite(g[0])
+    return [(float(a), float(b)) for a, b in zip(g[0][ok], theta[0][ok])]
+
+
+def polish_crossings(M0, dM, g, near, *, steps: int = 8) -> np.ndarray:
+    """Newton's method on ``log|lam(g)| = 0`` for the eigenvalue of ``M0 + g dM`` nearest
+    ``near``, for every row at once.
+
+    ``d lam/dg = u^H dM v / (u^H v)`` (left eigenvectors ``u^H`` the rows of ``V^-1``), so
+    ``d log|lam|/dg = Re(lam'/lam)``; each row stops when its step is below 1e-9 of ``g``
+    (quadratic convergence: ``g`` is then good to rounding). This puts the bound where the
+    matrix's own eigenvalue crosses the unit circle, to rounding level: the candidates of the
+    Tustin polynomial are good to its coefficients' accuracy only (about 1e-6 relative at
+    ``k_E = 1e10`` N/m). A row whose iteration fails (a step that is not finite, or leaves ``g > 0``) keeps its
+    starting ``g`` (the
+    certification then judges it).
+
+    Parameters
+    ----------
+    M0 : array_like, shape (R, n, n) or (n, n)
+        The sample matrices at ``g = 0`` (one for all rows, or one per row).
+    dM : array_like, shape (R, n, n) or (n, n)
+        ``dM/dg``, likewise.
+    g : array_like, shape (R,)
+        The starting gains.
+    near : array_like of complex, shape (R,)
+        Where each row's crossing eigenvalue starts (``exp(j theta)`` of the candidate).
+    steps : int
+        Most Newton steps per row.
+
+    Returns
+    -------
+    ndarray, shape (R,)
+        The polished gains.
+    """
+    g = np.array(g, dtype=float)
+    near = np.array(near, dtype=complex)
+    M0 = np.broadcast_to(M0, (len(g),) + np.shape(M0)[-2:])
+    dM = np.broadcast_to(dM, (len(g),) + np.shape(dM)[-2:])
+    start = g.copy()
+    active = np.isfinite(g)
+    with np.errstate(all="ignore"):
+        for _ in range(steps):
+            idx = np.flatnonzero(active)
+            if not idx.size:
+                break
+            lam, V = np.linalg.eig(M0[idx] + g[idx, None, None] * dM[idx])
+            rows = np.arange(len(idx))
+            k = np.argmin(np.abs(lam - near[idx, None]), axis=1)
+            v = V[rows, :, k]
+            u = np.linalg.solve(V, np.broadcast_to(np.eye(V.shape[1]), V.shape))[rows, k, :]
+            lam = lam[rows, k]
+            slope = (np.einsum("ri,rij,rj->r", u, dM[idx], v) / lam).real
+            step = np.log(np.abs(lam)) / slope
+            new = g[idx] - step
+            bad = ~(np.isfinite(step) & (slope != 0.0) & np.isfinite(new) & (new > 0.0))
+            g[idx] = np.where(bad, start[idx], new)
+            near[idx] = lam
+            active[idx] = ~bad & ~(np.abs(step) <= 1e-9 * np.abs(new))
+    return g
 
 
 @dataclass(frozen=True)
@@ -340,8 +577,7 @@ def affine_crossings(a, b, T: float | None = None):
     if T is None:
 
         def margin(p):
-            r = _poly_roots(padd(a, p * b))
-            return float(np.max(r.real)) / max(1.0, float(np.max(np.abs(r))))
+            return root_margin(poly_roots(padd(a, p * b)))
 
         return axis_crossings(a, b), margin, lambda w: w
     step = b - a
@@ -417,9 +653,9 @@ def loop_gain_bound(loop) -> ForceGainBound:
 
         def margin(g):
             Q = padd(P, g * N)
-            r = _poly_roots(Q)
+            r = poly_roots(Q)
             last.update(g=g, Q=Q, r=r)
-            return float(np.max(r.real)) / max(1.0, float(np.max(np.abs(r))))
+            return root_margin(r)
 
         bound = _bound_from_crossings(
             axis_crossings(P, N),
@@ -474,23 +710,24 @@ def _flow_size(loop) -> float:
     """``max |lambda| T`` over the eigenvalues of the loop's contact flow: how far the matrix
     exponential of one sample reaches (its rounding error grows with it)."""
     G = loop.flow_matrix(contact=True)
-    return float(np.max(np.abs(_eigenvalues(G[:-1, :-1])), initial=0.0)) * loop.T
+    return float(np.max(np.abs(eigenvalues(G[:-1, :-1])), initial=0.0)) * loop.T
 
 
 def _polished(bound: ForceGainBound, crossings, matrix_at, dM, rho) -> ForceGainBound:
     """``bound`` with every finite end of its stable intervals polished on the eigenvalue of
-    ``M(g)`` that crosses the unit circle there (:func:`_polish_on_eigenvalue`).
+    ``M(g)`` that crosses the unit circle there (:func:`polish_crossings`).
 
     The forward-rectangle loop cannot stay stable as ``g -> inf`` (``M(g)`` is affine in ``g``
     with a rank-one term, so one eigenvalue grows like ``g``): an unbounded last interval means
     the polynomial missed its crossing, which is then bracketed on the spectral radius itself.
     """
     wanted = {end for interval in bound.intervals for end in interval}
-    ends = {
-        g: _polish_on_eigenvalue(matrix_at, dM, g, complex(math.cos(theta), math.sin(theta)))
-        for g, theta in crossings
-        if g in wanted and g > 0 and math.isfinite(g)
-    }
+    chosen = [(g, t) for g, t in crossings if g in wanted and g > 0 and math.isfinite(g)]
+    M0 = matrix_at(0.0)
+    ends = {}
+    if chosen:
+        g, theta = np.array(chosen).T
+        ends = dict(zip(g.tolist(), polish_crossings(M0, dM, g, np.exp(1j * theta)).tolist()))
     intervals = [(ends.get(lo, lo), ends.get(hi, hi)) for lo, hi in bound.intervals]
     if intervals and math.isinf(intervals[-1][1]) and np.any(dM):
         lo = intervals[-1][0]
@@ -499,14 +736,15 @@ def _polished(bound: ForceGainBound, crossings, matrix_at, dM, rho) -> ForceGain
             a, b = b, 10.0 * b
         if rho(b) > 1.0 and rho(a) < 1.0:
             hi = float(brentq(lambda x: rho(x) - 1.0, a, b, xtol=1e-14 * b, rtol=1e-15))
-            z = _eigenvalues(matrix_at(hi))
-            intervals[-1] = (lo, _polish_on_eigenvalue(matrix_at, dM, hi, z[np.argmax(np.abs(z))]))
+            z = eigenvalues(matrix_at(hi))
+            top = z[np.argmax(np.abs(z))]
+            intervals[-1] = (lo, float(polish_crossings(M0, dM, [hi], [top])[0]))
     intervals = tuple(intervals)
     g_max, omega = bound.g_max, bound.omega
     if bound.stable_at_zero and intervals and intervals[0][0] == 0.0:
         g_max = intervals[0][1]
         if math.isfinite(g_max):
-            z = _eigenvalues(matrix_at(g_max))
+            z = eigenvalues(matrix_at(g_max))
             omega = float(abs(np.angle(z[np.argmax(np.abs(z))])) / bound.T)
     return replace(bound, g_max=float(g_max), omega=float(omega), intervals=intervals)
 
@@ -591,7 +829,7 @@ def _continuous_noise(P, N, last=None):
             Q, r = last["Q"], last["r"]
         else:
             Q = padd(P, g * N)
-            r = _poly_roots(Q)
+            r = poly_roots(Q)
         s = r[np.argmax(r.real)]
         dQ = abs(horner(list(map(float, np.polyder(Q))), s))
         size = horner([abs(float(c)) for c in Q], abs(s))
@@ -615,7 +853,7 @@ def _scan_bound(rho, loop):
         crossings.append((g, g))  # the crossing's angle is needed at the bound only
 
     def omega_at(g):  # the angle of the critical eigenvalue at the crossing g, over T
-        z = np.linalg.eigvals(loop.sample_matrix_at(g))
+        z = eigenvalues(loop.sample_matrix_at(g))
         return float(abs(np.angle(z[np.argmax(np.abs(z))])) / T)
 
     return _bound_from_crossings(
