@@ -59,7 +59,8 @@ def force_gain_bounds(
     Row ``i`` is ``force_gain_bound(design_position_controller(plant, poles[i],
     T=design_period), k_E, T=T, delay=delay, integrator=integrator).g_max`` (to rounding:
     ``tests/test_batch_bounds.py`` checks 1e-9 relative), computed for all rows at once from the
-    loop's structure:
+    loop's structure, by the single bound's own functions on stacks
+    (:mod:`forcepos.analysis.bounds`; the single bound is a batch of one):
 
     - the gains by the design's coefficient matching, one factorization for every row
       (:func:`forcepos.design.design_gains`), verified on the free-motion closed-loop matrix
@@ -68,12 +69,14 @@ def force_gain_bounds(
       :data:`~forcepos.design.PLACEMENT_RTOL`);
     - continuous time (``T=None``): the force loop's ``P(s) + g N(s)``, affine in the gains
       (:meth:`forcepos.Loop.polynomials` at the unit gain vectors), its imaginary-axis crossings
-      (``Im P(jw) conj N(jw) = 0``, an odd polynomial in ``w``: roots in ``w^2``) refined by
-      Newton's method on ``P(jw) + g N(jw) = 0``, as :func:`~forcepos.analysis.force_gain_bound`;
+      refined by Newton's method
+      (:func:`~forcepos.analysis.bounds.axis_crossings_batch`);
     - sampled, forward rectangle: ``M(g) = M0 + g dM`` with ``M0`` and ``dM`` affine in the
       gains (:meth:`forcepos.Loop.sample_matrix_at`, :meth:`~forcepos.Loop.sample_matrix_slope`
       at the unit gain vectors, any ``delay``); the unit-circle crossings by the Tustin
-      polynomials, each polished by Newton's method on the eigenvalue that crosses;
+      polynomials (:func:`~forcepos.analysis.bounds.unit_circle_crossings_batch`), each polished
+      by Newton's method on the eigenvalue that crosses
+      (:func:`~forcepos.analysis.bounds.polish_crossings`);
     - each bound certified: stable at ``g_max (1 - BOUND_RTOL)``, unstable at
       ``g_max (1 + BOUND_RTOL)`` by the loop's eigenvalues, clear of rounding.
 
@@ -87,6 +90,7 @@ def force_gain_bounds(
     Parameters
     ----------
     plant : Plant
+        The plant the designs are for.
     poles : array_like, shape (N, 5)
         One pole set per row (1/s): real, or complex dtype with conjugate pairs.
     k_E : float
@@ -153,7 +157,26 @@ def force_gain_bounds(
 
 def analog_gain_bound(plant, poles, k_E: float, *, reasons: bool = False):
     """:func:`force_gain_bounds` of the continuous-time controller (``T=None``): the tables'
-    "max k_f k_E" of many designs."""
+    "max k_f k_E" of many designs.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant the designs are for.
+    poles : array_like, shape (N, 5)
+        One pole set per row (1/s): real, or complex dtype with conjugate pairs.
+    k_E : float
+        Barrier stiffness (N/m).
+    reasons : bool
+        Also return why each row's bound is what it is.
+
+    Returns
+    -------
+    g_max : ndarray, shape (N,)
+        ``max k_f k_E`` (dimensionless) of each design, as :func:`force_gain_bounds`.
+    reason : ndarray of str, shape (N,)
+        Only with ``reasons=True``, as :func:`force_gain_bounds`.
+    """
     return force_gain_bounds(plant, poles, k_E, reasons=reasons)
 
 

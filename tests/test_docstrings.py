@@ -161,20 +161,6 @@ def _callables():
 
 CALLABLES = _callables()
 
-#: Callables of the two modules another change is rewriting now (the batched bounds' algorithm):
-#: their docstrings are documented there, not here, to keep the two changes apart.
-PENDING = {
-    "forcepos.analysis.bounds.loop_gain_bound",
-    "forcepos.analysis.bounds.axis_crossings",
-    "forcepos.analysis.bounds.unit_circle_crossings",
-    "forcepos.analysis.bounds.tustin_polynomial",
-    "forcepos.analysis.bounds.stable_intervals",
-    "forcepos.analysis.bounds.affine_crossings",
-    "forcepos.analysis.bounds.first_stable_interval",
-    "forcepos.analysis.bounds.spectral_radius",
-    "forcepos.designs.analog_gain_bound",
-}
-
 
 def test_parser_reads_numpydoc_sections():
     doc = """First line.
@@ -212,10 +198,7 @@ def test_the_walk_covers_the_library():
 
 
 def _case(where, params, names):
-    marks = ()
-    if where in PENDING:
-        marks = pytest.mark.xfail(reason="documented by the change rewriting it", strict=False)
-    return pytest.param(where, params, names, id=where, marks=marks)
+    return pytest.param(where, params, names, id=where)
 
 
 @pytest.mark.parametrize("where, params, names", [_case(*c) for c in CALLABLES])

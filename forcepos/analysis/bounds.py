@@ -532,6 +532,19 @@ def stable_intervals(cands, margin_fn):
 
     ``margin_fn(g) < 0`` means stable. Neighbouring stable intervals are merged when the loop is
     clearly stable at the candidate between them (a spurious candidate, not a crossing).
+
+    Parameters
+    ----------
+    cands : iterable of float
+        Candidate crossing gains (dimensionless, any order; non-positive and non-finite ones
+        are ignored).
+    margin_fn : callable
+        ``margin_fn(g)``: the loop's stability margin at gain ``g``, negative when stable.
+
+    Returns
+    -------
+    tuple of (float, float)
+        The stable open intervals ``(lo, hi)``, increasing; ``hi`` may be ``inf``.
     """
     pts = sorted({0.0, *[g for g in cands if g > 0 and math.isfinite(g)]})
     intervals = []
@@ -564,6 +577,16 @@ def affine_crossings(a, b, T: float | None = None):
     and certifies on top of this; the other gains' bounds (``k_i``, the wrist sensor's ``k_f``
     in free motion) use it as is.
 
+    Parameters
+    ----------
+    a : ndarray
+        Continuous: the characteristic polynomial at ``p = 0`` (highest power first). Sampled:
+        the sample matrix at ``p = 0``, shape (n, n).
+    b : ndarray
+        Continuous: the polynomial multiplying ``p``. Sampled: the sample matrix at ``p = 1``.
+    T : float or None
+        The sampling period (s); ``None`` for the continuous loop.
+
     Returns
     -------
     crossings : list of (float, float)
@@ -594,6 +617,15 @@ def first_stable_interval(crossings, margin_fn, to_omega):
     ``intervals`` are all stable open intervals (:func:`stable_intervals`); ``sup`` is the upper
     end of the one starting at 0 (0 if none does, ``inf`` if unbounded) and ``omega`` the
     frequency of the crossing there (``nan`` if none).
+
+    Parameters
+    ----------
+    crossings : list of (float, float)
+        ``(p, angle)`` of each candidate crossing, as :func:`affine_crossings` returns them.
+    margin_fn : callable
+        ``margin_fn(p)``: the stability margin at gain ``p``, negative when stable.
+    to_omega : callable
+        The crossing frequency (rad/s) from a crossing's angle.
     """
     intervals = stable_intervals([p for p, _ in crossings], margin_fn)
     sup, omega = 0.0, math.nan
@@ -622,7 +654,35 @@ def _bound_from_crossings(crossings, margin_fn, k_E, T, integrator, method, to_o
 
 
 def loop_gain_bound(loop) -> ForceGainBound:
-    """:func:`force_gain_bound` of a :class:`~forcepos.loop.Loop` (its own ``k_f`` is ignored)."""
+    """:func:`~forcepos.force_gain_bound` of a :class:`~forcepos.loop.Loop` (its own ``k_f`` is
+    ignored): the exact bound in ``g = k_f k_E`` (eqs. 16-18, the tables' "max k_f k_E").
+
+    Continuous time: the imaginary-axis crossings of ``P(s) + g N(s)``
+    (:func:`axis_crossings`). Sampled with the forward-rectangle integrator: the unit-circle
+    crossings of ``M(g) = M0 + g dM`` (:func:`unit_circle_crossings`, any ``delay``), each
+    polished on the eigenvalue that crosses (:func:`polish_crossings`). With an analog
+    integrator (``g`` inside the exponential): a scan of the spectral radius refined by Brent's
+    method to :data:`SCAN_RTOL`. Every bound is certified on the loop's own eigenvalues
+    (:attr:`ForceGainBound.rtol`). These are the functions
+    :func:`forcepos.designs.force_gain_bounds` runs on many designs at once.
+
+    Parameters
+    ----------
+    loop : Loop
+        The closed loop: its plant, controller and parts, ``k_E`` (N/m), ``T`` (s, or ``None``
+        for continuous time), integrator and ``delay`` (samples).
+
+    Returns
+    -------
+    ForceGainBound
+
+    Raises
+    ------
+    BoundPrecisionError
+        If the bound cannot be certified (outside the validity envelope).
+    ValueError
+        For ``k_E = 0`` with the wrist sensor (no ``g`` parameterizes that loop).
+    """
     k_E, T = loop.k_E, loop.T
     integrator = None if T is None else loop.integrator
     if k_E == 0.0 and loop.sensor == "wrist":

@@ -13,7 +13,7 @@ from .._checks import check_integer, check_positive
 from .._poly import pmul, psub, strip
 from .bounds import ForceGainBound, loop_gain_bound
 from .margins import rank_one_factors
-from .roots import polished
+from .roots import companion_roots, eigenvalues, polished, poly_roots
 
 __all__ = [
     "RootLocus",
@@ -167,7 +167,7 @@ class RootLocus:
 
 
 def batched_roots(P, N, gains):
-    """Roots of ``P + g N`` for many ``g`` at once, from balanced companion matrices.
+    """Roots of ``P + g N`` for many ``g`` at once (:func:`~forcepos.analysis.roots.companion_roots`).
 
     Parameters
     ----------
@@ -178,13 +178,8 @@ def batched_roots(P, N, gains):
     gains : ndarray, shape (n,)
         The gains ``g``.
     """
-    n = len(P) - 1
     Nf = np.concatenate([np.zeros(len(P) - len(N)), N])
-    coeffs = P[None, :] + gains[:, None] * Nf[None, :]
-    comp = np.zeros((len(gains), n, n))
-    comp[:, 0, :] = -coeffs[:, 1:] / coeffs[:, :1]
-    comp[:, np.arange(1, n), np.arange(n - 1)] = 1.0
-    return np.linalg.eigvals(comp)
+    return companion_roots(P[None, :] + gains[:, None] * Nf[None, :])
 
 
 def loop_root_locus(
@@ -245,7 +240,7 @@ def _s_plane_locus(loop, g_max, rel_step, max_points, bound) -> RootLocus:
 
     # Breakaway points: real roots of P'N - PN' = 0 with a real gain in range.
     dP, dN = np.polyder(P), np.polyder(N)
-    cand = np.roots(psub(pmul(dP, N), pmul(P, dN)))
+    cand = poly_roots(psub(pmul(dP, N), pmul(P, dN)))
     brk, brk_g = [], []
     for s in cand:
         if abs(s.imag) <= 1e-9 * max(1.0, abs(s)):
@@ -253,7 +248,7 @@ def _s_plane_locus(loop, g_max, rel_step, max_points, bound) -> RootLocus:
             if 0 < g <= g_max:
                 brk.append(s.real)
                 brk_g.append(g)
-    raw_poles = np.roots(P)  # the roots open_loop_poles gives, without solving P again
+    raw_poles = poly_roots(P)  # the roots open_loop_poles gives, without solving P again
     floor = 1e-9 * max(1.0, float(np.max(np.abs(raw_poles))))
     gains, roots = refine_branches(
         lambda g: batched_roots(P, N, g),
@@ -266,7 +261,7 @@ def _s_plane_locus(loop, g_max, rel_step, max_points, bound) -> RootLocus:
         gains=gains,
         roots=roots,
         poles=polished(P, raw_poles),  # open_loop_poles(ctl, k_E), without solving P again
-        zeros=np.roots(strip(N)),
+        zeros=poly_roots(N),
         bound=bound,
         breakaway=np.array(brk),
         k_E=loop.k_E,
@@ -280,7 +275,7 @@ def _z_plane_locus(loop, g_max, rel_step, max_points, bound) -> RootLocus:
         dM = M1 - M0
 
         def solve(g):
-            return np.linalg.eigvals(M0[None] + g[:, None, None] * dM[None])
+            return eigenvalues(M0[None] + g[:, None, None] * dM[None])
 
         b, c = rank_one_factors(M0, M1)
         zeros = transmission_zeros(M0, b, c)
@@ -292,7 +287,7 @@ def _z_plane_locus(loop, g_max, rel_step, max_points, bound) -> RootLocus:
         M0 = loop.sample_matrix_at(0.0)
 
         def solve(g):
-            return np.linalg.eigvals(np.array([loop.sample_matrix_at(x) for x in g]))
+            return eigenvalues(np.array([loop.sample_matrix_at(x) for x in g]))
 
         zeros, sign = np.empty(0, complex), 1.0
     gains, roots = refine_branches(
@@ -302,7 +297,7 @@ def _z_plane_locus(loop, g_max, rel_step, max_points, bound) -> RootLocus:
         rel_step=rel_step,
         max_points=max_points,
     )
-    poles = np.linalg.eigvals(M0)
+    poles = eigenvalues(M0)
     return RootLocus(
         gains=gains,
         roots=roots,

@@ -9,7 +9,7 @@ import numpy as np
 
 from .._poly import padd, strip
 from .bounds import ForceGainBound, loop_gain_bound, tustin_polynomial
-from .roots import jw_poly
+from .roots import jw_poly, poly_roots
 
 __all__ = [
     "OpenLoop",
@@ -155,7 +155,7 @@ class OpenLoop:
         )
         mag = strip(np.where(np.abs(mag) <= 1e-15 * np.max(np.abs(mag)), 0.0, mag))
         out = []
-        for r in np.roots(mag) if mag.size > 1 else ():
+        for r in poly_roots(mag) if mag.size > 1 else ():
             if abs(r.imag) > 1e-6 * max(1.0, abs(r)) or r.real <= 0:
                 continue
             w = r.real if self.T is None else 2.0 / self.T * math.atan(r.real * self.T / 2.0)
