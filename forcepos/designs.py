@@ -161,14 +161,9 @@ def analog_gain_bound(plant, poles, k_E: float, *, reasons: bool = False):
 
     Parameters
     ----------
-    plant : Plant
-        The plant the designs are for.
-    poles : array_like, shape (N, 5)
-        One pole set per row (1/s): real, or complex dtype with conjugate pairs.
-    k_E : float
-        Barrier stiffness (N/m).
-    reasons : bool
-        Also return why each row's bound is what it is.
+    plant, poles, k_E, reasons
+        As :func:`force_gain_bounds`: the plant, the pole sets (shape ``(N, 5)``, 1/s), the
+        barrier stiffness (N/m), and whether to return the reasons too.
 
     Returns
     -------
