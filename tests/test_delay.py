@@ -17,30 +17,33 @@ from forcepos.study import paper
 T = paper.T  # 10 ms, section 5
 
 
-def zoh(plant, k_E, x_E=0.0):
+def zoh(plant, k_E, x_E=0.0, period=T):
     """``(Phi, Gamma, c)``: ``x[k+1] = Phi x[k] + Gamma u[k] + c`` for a held ``u`` in a contact
     mode (``k_E = 0``: free motion), from ``expm([[A, B, D k_E x_E], [0, 0, 0], [0, 0, 0]] T)``."""
     F = np.zeros((6, 6))
     F[:4, :4] = spec_A(plant, k_E)
     F[1, 4] = 1.0 / plant.m_r  # B
     F[3, 5] = k_E * x_E / plant.m_e  # D k_E x_E
-    E = expm(F * T)
+    E = expm(F * period)
     return E[:4, :4], E[:4, 4], E[:4, 5]
 
 
-def delayed_sample_matrix(ctl, k_E, g):
-    """The delayed loop's sample matrix in permanent contact, state ``[x, q, u_next]`` by hand
-    (set points and ``x_E`` zero, so ``x_i = -g x_e``): ``x+ = Phi x + Gamma u_next``,
-    ``q+ = q - T (1 + g) x_e``, ``u_next+ = k5 q - k_1..4 x``."""
-    Phi, Gamma, _ = zoh(ctl.plant, k_E)
+def delayed_sample_matrix(ctl, k_E, g, delay=1, period=T):
+    """The delayed loop's sample matrix in permanent contact, state ``[x, q, p_1 .. p_d]`` by
+    hand (set points and ``x_E`` zero, so ``x_i = -g x_e``; ``p_i`` the command applied ``i``
+    samples from now): ``x+ = Phi x + Gamma p_1``, ``q+ = q - T (1 + g) x_e``,
+    ``p_i+ = p_(i+1)``, ``p_d+ = k5 q - k_1..4 x`` (for one sample, ``p_1`` is ``u_next``)."""
+    Phi, Gamma, _ = zoh(ctl.plant, k_E, period=period)
     k = np.asarray(ctl.gains)
-    M = np.zeros((6, 6))
+    n = 5 + delay
+    M = np.zeros((n, n))
     M[:4, :4] = Phi
     M[:4, 5] = Gamma
-    M[4, 2] = -T * (1.0 + g)
+    M[4, 2] = -period * (1.0 + g)
     M[4, 4] = 1.0
-    M[5, :4] = -k[:4]
-    M[5, 4] = k[4]
+    M[np.arange(5, n - 1), np.arange(6, n)] = 1.0  # the command moves one sample closer
+    M[n - 1, :4] = -k[:4]
+    M[n - 1, 4] = k[4]
     return M
 
 
@@ -137,3 +140,51 @@ def test_a_delay_without_a_sampling_period_is_refused():
         forcepos.force_loop_poles(ctl, 1e5, 0.02, delay=1)
     with pytest.raises(ValueError, match=msg):
         forcepos.simulate(ctl, **{**paper.FIG8, "T": None}, delay=1)
+
+
+# Long delays inside the envelope (delay <= 100 samples, T >= 10 us): the sample matrix has
+# 5 + delay states and its characteristic polynomial in z degree 5 + delay, whose coefficients
+# overflowed (LinAlgError from LAPACK before the Tustin variable was nu = tan(theta/2)).
+LONG_DELAYS = [
+    # (pole set, k_E (N/m), T (s), delay (samples))
+    (1, 1e5, 1e-3, 50),
+    (2, 1e5, 1e-3, 50),
+    (1, 1e5, 1e-5, 30),
+    (2, 1e5, 1e-5, 30),
+    (1, 1e3, 1e-5, 40),
+    (2, 1e5, 1e-5, 100),
+    (1, 1e10, 1e-5, 100),
+    (1, 1e5, 0.01, 100),
+    (2, 1e6, 1.0, 100),
+]
+
+
+@pytest.mark.parametrize(
+    "pole_set, k_E, period, delay",
+    LONG_DELAYS,
+    ids=[f"set{c[0]}-kE{c[1]:g}-T{c[2]:g}-d{c[3]}" for c in LONG_DELAYS],
+)
+def test_bounds_with_long_delays_are_where_the_hand_written_loop_changes_stability(
+    pole_set, k_E, period, delay
+):
+    ctl = paper.controller(pole_set)
+    bound = forcepos.force_gain_bound(ctl, k_E, T=period, delay=delay)
+    g = bound.g_max
+    assert np.isfinite(g) and g >= 0.0
+
+    def rho(gain):
+        return radius(delayed_sample_matrix(ctl, k_E, gain, delay=delay, period=period))
+
+    if bound.stable_at_zero:
+        assert 0.0 < g < np.inf
+        assert rho(0.999 * g) < 1.0 < rho(1.001 * g)
+        # stable all the way from 0 to the bound
+        assert all(rho(x) < 1.0 for x in np.geomspace(1e-6 * g, 0.99 * g, 8))
+    else:
+        # unstable already at k_f = 0: the position loop cannot wait that long
+        assert g == 0.0 and rho(0.0) > 1.0
+        windows = bound.intervals
+        for x in np.geomspace(1e-3, 1e6, 10):
+            inside = any(lo < x < hi for lo, hi in windows)
+            assert (rho(x) < 1.0) == inside
+    assert bound.stable_at_zero == forcepos.stability(ctl, k_E, 0.0, T=period, delay=delay).stable

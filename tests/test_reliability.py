@@ -286,8 +286,12 @@ def test_a_bound_that_cannot_be_certified_is_refused_not_returned():
     plant = Plant(m_r=5819.149, m_e=128.961, c_r=97.866, c_s=0.0, k_s=0.0011158)
     c = design_position_controller(plant, [-0.011107, -0.17092, -0.0023698, -0.080513, -2.3376])
     with pytest.raises(bounds.BoundPrecisionError, match="cannot be (certified|decided)"):
-        forcepos.force_gain_bound(c, 1.986e8, T=0.3937)
+        forcepos.force_gain_bound(c, 1.986e8, T=1e-3)
     assert issubclass(bounds.BoundPrecisionError, ValueError)
+    # At T = 0.3937 s the draw was refused for a spurious candidate crossing of the Tustin
+    # polynomial (at k_f k_E = 6.5e4, margin -2.1e-11 on both sides); its crossing polynomial
+    # formed in real arithmetic has none, and the bound is right by the extended-precision matrix.
+    assert_bound_is_right(c, 1.986e8, 0.3937, forcepos.force_gain_bound(c, 1.986e8, T=0.3937))
 
 
 @pytest.mark.parametrize("k_E", [1e5, 1e8, 1e10])

@@ -527,11 +527,12 @@ class ForceGainBound:
         )
 
 
-def stable_intervals(cands, margin_fn):
+def stable_intervals(cands, margin_fn, clear=None):
     """Stable open intervals of ``g >= 0`` between sorted candidate crossings.
 
     ``margin_fn(g) < 0`` means stable. Neighbouring stable intervals are merged when the loop is
-    clearly stable at the candidate between them (a spurious candidate, not a crossing).
+    clearly stable at the candidate between them (a spurious candidate, not a crossing): its
+    margin below ``-clear(g)``.
 
     Parameters
     ----------
@@ -540,6 +541,9 @@ def stable_intervals(cands, margin_fn):
         are ignored).
     margin_fn : callable
         ``margin_fn(g)``: the loop's stability margin at gain ``g``, negative when stable.
+    clear : callable, optional
+        ``clear(g)``: the margin's rounding error at ``g`` (default: 1e-9 everywhere). A loop
+        sampled fast sits within 1e-11 of the unit circle at small ``g``, yet clear of rounding.
 
     Returns
     -------
@@ -551,7 +555,8 @@ def stable_intervals(cands, margin_fn):
     for lo, hi in zip(pts, pts[1:] + [math.inf]):
         mid = 2.0 * lo + 1.0 if math.isinf(hi) else 0.5 * (lo + hi)
         if margin_fn(mid) < 0:
-            if intervals and intervals[-1][1] == lo and margin_fn(lo) < -_CLEAR_MARGIN:
+            level = _CLEAR_MARGIN if clear is None else clear(lo)
+            if intervals and intervals[-1][1] == lo and margin_fn(lo) < -level:
                 intervals[-1] = (intervals[-1][0], hi)
             else:
                 intervals.append((lo, hi))
@@ -611,7 +616,7 @@ def affine_crossings(a, b, T: float | None = None):
     return unit_circle_crossings(a, b, T), margin, lambda theta: theta / T
 
 
-def first_stable_interval(crossings, margin_fn, to_omega):
+def first_stable_interval(crossings, margin_fn, to_omega, clear=None):
     """``(sup, omega, intervals)``: the stable interval of the gain that starts at 0.
 
     ``intervals`` are all stable open intervals (:func:`stable_intervals`); ``sup`` is the upper
@@ -626,8 +631,10 @@ def first_stable_interval(crossings, margin_fn, to_omega):
         ``margin_fn(p)``: the stability margin at gain ``p``, negative when stable.
     to_omega : callable
         The crossing frequency (rad/s) from a crossing's angle.
+    clear : callable, optional
+        The margin's rounding error, as :func:`stable_intervals`.
     """
-    intervals = stable_intervals([p for p, _ in crossings], margin_fn)
+    intervals = stable_intervals([p for p, _ in crossings], margin_fn, clear)
     sup, omega = 0.0, math.nan
     if intervals and intervals[0][0] == 0.0:
         sup = intervals[0][1]
@@ -636,9 +643,9 @@ def first_stable_interval(crossings, margin_fn, to_omega):
     return float(sup), float(omega), intervals
 
 
-def _bound_from_crossings(crossings, margin_fn, k_E, T, integrator, method, to_omega):
+def _bound_from_crossings(crossings, margin_fn, k_E, T, integrator, method, to_omega, clear=None):
     stable0 = margin_fn(0.0) < 0
-    g_max, omega, intervals = first_stable_interval(crossings, margin_fn, to_omega)
+    g_max, omega, intervals = first_stable_interval(crossings, margin_fn, to_omega, clear)
     if not stable0:
         g_max, omega = 0.0, math.nan
     return ForceGainBound(
@@ -744,6 +751,7 @@ def loop_gain_bound(loop) -> ForceGainBound:
             return spectral_radius(matrix_at(g))
 
         crossings = unit_circle_crossings(M0, M0 + dM, T)
+        noise = _sampled_noise(matrix_at, _flow_size(loop))
         bound = _bound_from_crossings(
             crossings,
             lambda g: rho(g) - 1.0,
@@ -753,9 +761,9 @@ def loop_gain_bound(loop) -> ForceGainBound:
             "exact: unit-circle crossings of det(zI - M0 + g T e5 c^T) (Tustin map), each "
             "polished by Newton's method on the eigenvalue of M(g) that crosses",
             lambda theta: theta / T,
+            lambda g: min(_CLEAR_MARGIN, noise(g)),  # spurious candidates of a fast-sampled loop
         )
         bound = _polished(bound, crossings, matrix_at, dM, rho)
-        noise = _sampled_noise(matrix_at, _flow_size(loop))
         return _certified(bound, lambda g: rho(g) - 1.0, noise, "spectral radius of M(g)")
 
     def rho(g):
