@@ -187,8 +187,10 @@ def axis_crossings_batch(P, N, *, unit: float = 1.0):
     """
     P, N = np.atleast_2d(np.asarray(P, dtype=float)), np.atleast_2d(np.asarray(N, dtype=float))
     width = max(P.shape[1], N.shape[1])
-    P = np.pad(P, ((0, 0), (width - P.shape[1], 0)))
-    N = np.pad(N, ((0, 0), (width - N.shape[1], 0)))
+    if P.shape[1] < width:
+        P = np.concatenate([np.zeros((len(P), width - P.shape[1])), P], axis=1)
+    if N.shape[1] < width:
+        N = np.concatenate([np.zeros((len(N), width - N.shape[1])), N], axis=1)
     q = _crossing_polynomial(P, N)
     nonzero = q != 0.0
     unsure = ~np.any(nonzero, axis=1)
@@ -219,18 +221,31 @@ def axis_crossings_batch(P, N, *, unit: float = 1.0):
 def _newton_crossings(P, N, w, steps=10):
     """Refine every candidate ``(g, w)`` of ``P(jw) + g N(jw) = 0`` by Newton's method (each
     until its step is at rounding level); NaN where it does not converge."""
-    dP, dN = _derivative_rows(P), _derivative_rows(N)
+    g_out, w_out = np.full(w.shape, np.nan), np.full(w.shape, np.nan)
+    cols = np.flatnonzero(np.any(np.isfinite(w), axis=0))  # the columns with a candidate
+    if not cols.size:
+        return g_out, w_out
+    w = w[:, cols]
+    R, n = P.shape
+    # P, N, P', N' evaluated by one Horner pass: rows [P; N; P'; N'], each point set repeated
+    stack = np.zeros((4 * R, n))
+    stack[:R], stack[R : 2 * R] = P, N
+    stack[2 * R : 3 * R, 1:], stack[3 * R :, 1:] = _derivative_rows(P), _derivative_rows(N)
+
+    def values(s):
+        v = _polyval_rows(stack, np.tile(s, (4, 1)))
+        return v[:R], v[R : 2 * R], v[2 * R : 3 * R], v[3 * R :]
+
     active = np.isfinite(w)
     with np.errstate(all="ignore"):
-        s = 1j * w
-        g = -(_polyval_rows(P, s) / _polyval_rows(N, s)).real
+        Ps, Ns, _, _ = values(1j * w)
+        g = -(Ps / Ns).real
         for _ in range(steps):
             if not active.any():
                 break
-            s = 1j * w
-            Ns = _polyval_rows(N, s)
-            F = _polyval_rows(P, s) + g * Ns
-            dF = 1j * (_polyval_rows(dP, s) + g * _polyval_rows(dN, s))
+            Ps, Ns, dPs, dNs = values(1j * w)
+            F = Ps + g * Ns
+            dF = 1j * (dPs + g * dNs)
             # Newton step for [Re F, Im F] = 0 in (w, g): J = [[Re dF/dw, Re N], [Im dF/dw, Im N]]
             det = dF.real * Ns.imag - Ns.real * dF.imag
             active &= det != 0.0
@@ -242,13 +257,14 @@ def _newton_crossings(P, N, w, steps=10):
                 (np.abs(dw) <= 1e-14 * np.maximum(1.0, np.abs(w)))
                 & (np.abs(dg) <= 1e-14 * np.maximum(1.0, np.abs(g)))
             )
-        s = 1j * w
-        residual = np.abs(_polyval_rows(P, s) + g * _polyval_rows(N, s))
-        size = np.abs(_polyval_rows(np.abs(P), np.abs(w))) + np.abs(g) * np.abs(
-            _polyval_rows(np.abs(N), np.abs(w))
-        )
+        Ps, Ns, _, _ = values(1j * w)
+        residual = np.abs(Ps + g * Ns)
+        sizes = _polyval_rows(np.abs(stack[: 2 * R]), np.tile(np.abs(w), (2, 1)))
+        size = np.abs(sizes[:R]) + np.abs(g) * np.abs(sizes[R:])
         good = np.isfinite(w) & np.isfinite(g) & (w >= 0) & (residual <= 1e-8 * size)
-    return np.where(good, g, np.nan), np.where(good, w, np.nan)
+    g_out[:, cols] = np.where(good, g, np.nan)
+    w_out[:, cols] = np.where(good, w, np.nan)
+    return g_out, w_out
 
 
 def axis_crossings(P: np.ndarray, N: np.ndarray):
