@@ -12,6 +12,7 @@ from reference import spec_A
 from scipy.linalg import expm
 
 import forcepos
+from forcepos.designs import force_gain_bounds
 from forcepos.study import paper
 
 T = paper.T  # 10 ms, section 5
@@ -188,3 +189,16 @@ def test_bounds_with_long_delays_are_where_the_hand_written_loop_changes_stabili
             inside = any(lo < x < hi for lo, hi in windows)
             assert (rho(x) < 1.0) == inside
     assert bound.stable_at_zero == forcepos.stability(ctl, k_E, 0.0, T=period, delay=delay).stable
+
+
+@pytest.mark.parametrize("period, delay", [(1e-3, 50), (1e-5, 30)])
+def test_batched_bounds_with_long_delays_are_the_hand_checked_single_ones(period, delay):
+    # the batch runs the single bound's functions on stacks
+    poles = np.array([paper.POLE_SETS[1], paper.POLE_SETS[2]])
+    g = force_gain_bounds(paper.PLANT, poles, 1e5, T=period, delay=delay)
+    single = [
+        forcepos.force_gain_bound(paper.controller(s), 1e5, T=period, delay=delay).g_max
+        for s in (1, 2)
+    ]
+    np.testing.assert_allclose(g, single, rtol=1e-9, atol=0.0)
+    assert g[0] > 0.0
