@@ -21,7 +21,8 @@ Nothing here builds a loop of its own or imports :mod:`forcepos.loop`:
 - :mod:`~forcepos.analysis.equilibria`: rest states with integral action and a residual force,
   the off-barrier equilibrium, the free-space drift (section IV);
 - :mod:`~forcepos.analysis.sensor`: the wrist sensor's free-motion bound in ``k_f``;
-- :mod:`~forcepos.analysis.roots`: roots of real polynomials, polished.
+- :mod:`~forcepos.analysis.roots`: the one root finder: eigenvalues and companion-matrix roots
+  of (stacks of) real matrices and polynomials, polished.
 """
 
 from .bounds import SCAN_RTOL, BoundPrecisionError, ForceGainBound
