@@ -547,11 +547,12 @@ def test_a_far_barrier_costs_no_digits():
 def test_the_python_fallback_is_the_compiled_kernel(monkeypatch):
     # Before numba has compiled the kernel (or without numba) the same functions run as plain
     # Python: the same numbers, to the last bit.
-    from forcepos.simulation import kernel
+    from forcepos.simulation import jit
 
     sc = paper.FIG9
+    assert jit.compiled(wait=True) is not None  # numba is a dependency: the kernel compiles
     compiled = simulate(sc.controller(), **{**sc, "t_end": 3.0})
-    monkeypatch.setattr(kernel, "compiled", lambda wait=True: None)
+    monkeypatch.setattr(jit, "compiled", lambda wait=True: None)
     plain = simulate(sc.controller(), **{**sc, "t_end": 3.0})
     np.testing.assert_array_equal(plain.states, compiled.states)
     np.testing.assert_array_equal(plain.contact_times, compiled.contact_times)
