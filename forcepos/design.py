@@ -32,11 +32,13 @@ __all__ = [
 ]
 
 
-#: Floor of the placement check's tolerances (relative to ``max(1, |p|)``). The check is on the
-#: state matrix ``A_cl = A_uz - B_z k^T``, independent of the polynomial algebra of the design:
-#: each eigenvalue must lie within ``max(PLACEMENT_RTOL, 10 * spread)`` of its requested pole, and
-#: the mean of each cluster of close poles (within 10 % of each other) within the same bound for
-#: the cluster mean. ``spread`` is how far the eigenvalues (or the cluster mean) move when
+#: Floor of the placement check's tolerances, relative to each requested pole's own magnitude
+#: ``|p|`` (never absolute: a pole at -1e-3 1/s is checked to 1e-11 1/s, not to 1e-8). The check
+#: is on the state matrix ``A_cl = A_uz - B_z k^T``, independent of the polynomial algebra of the
+#: design: each eigenvalue must lie within ``|p| max(PLACEMENT_RTOL, 10 * spread / |p|)`` of its
+#: requested pole, and the mean of each cluster of close poles (within 10 % of each other) within
+#: the same bound for the cluster mean; and every eigenvalue must be stable by more than 10 times
+#: its own spread (left of the imaginary axis; inside the unit circle for a discrete design). ``spread`` is how far the eigenvalues (or the cluster mean) move when
 #: ``A_cl`` is perturbed at its rounding level, ``16 eps ||A_cl||_F``, measured on a few random
 #: perturbations (statistical condition estimation, Kenney and Laub 1994). A pole of
 #: multiplicity ``m`` moves like the ``m``-th root of a perturbation (five repeated poles are only
@@ -302,7 +304,7 @@ def design_position_controller(plant: Plant, poles, T: float | None = None) -> P
         A_cl = (M - np.eye(N_GAINS)) / T
         rounding = 16 * np.finfo(float).eps * np.linalg.norm(M) / T
     error = _verify_placement(
-        A_cl, np.asarray(requested, complex), lambda: np.linalg.cond(Ms), rounding
+        A_cl, np.asarray(requested, complex), lambda: np.linalg.cond(Ms), rounding, T
     )
     return replace(ctl, placement_error=error)
 
@@ -435,17 +437,41 @@ def _refuse_ill_conditioned(why: str):
     )
 
 
-def _verify_placement(A_cl: np.ndarray, poles: np.ndarray, cond, rounding: float = 0.0) -> float:
+def _certify_stable(eig: np.ndarray, spread: np.ndarray, T: float | None) -> None:
+    """Refuse a placement whose eigenvalues ``eig`` (of ``A_cl``, or of its delta form with
+    ``T``) are not stable by more than :data:`_SAFETY` times how far rounding moves them."""
+    reach = _SAFETY * spread
+    if T is None:
+        margin = eig.real + reach  # must be < 0: left of the imaginary axis
+        where = "real part not below 0 by more than rounding moves it"
+    else:
+        margin = np.abs(1.0 + T * eig) + T * reach - 1.0  # |z| < 1 with z = 1 + T w
+        where = "|z| not below 1 by more than rounding moves it"
+    if np.all(margin < 0.0):
+        return
+    bad = int(np.argmax(margin))
+    z = "" if T is None else f" (z = {complex_text(1.0 + T * eig[bad])})"
+    raise ValueError(
+        f"poles: the placement cannot be verified stable: the closed-loop eigenvalue "
+        f"{complex_text(eig[bad])} 1/s{z} of the gains found has its {where} ({reach[bad]:.3g} "
+        "1/s); choose poles of less extreme magnitude or spread"
+    )
+
+
+def _verify_placement(
+    A_cl: np.ndarray, poles: np.ndarray, cond, rounding: float = 0.0, T: float | None = None
+) -> float:
     """Check the free-motion closed-loop matrix against the requested poles; return the largest
-    eigenvalue error (relative). See :data:`PLACEMENT_RTOL` for the tolerance. ``cond()`` gives the
-    condition number of the gain equations, for the message of a failed placement. ``rounding``:
-    the rounding level of ``A_cl``'s entries when it exceeds ``16 eps ||A_cl||`` (the delta form
-    ``(M - I)/T`` of a sample matrix carries ``M``'s rounding over ``T``).
+    eigenvalue error (relative to each pole). See :data:`PLACEMENT_RTOL` for the tolerance.
+    ``cond()`` gives the condition number of the gain equations, for the message of a failed
+    placement. ``rounding``: the rounding level of ``A_cl``'s entries when it exceeds
+    ``16 eps ||A_cl||`` (the delta form ``(M - I)/T`` of a sample matrix carries ``M``'s rounding
+    over ``T``). ``T``: ``A_cl`` is that delta form, stable where ``|1 + T w| < 1``.
     """
     eig = np.linalg.eigvals(A_cl)
     best, _ = match_roots(poles, eig)
     requested, eig = poles, eig[best]
-    scale = np.maximum(1.0, np.abs(requested))
+    scale = np.abs(requested)  # each pole's own size: >= 1e-3 1/s inside the envelope
     deviation = np.abs(requested - eig) / scale
     # Statistical condition estimate: perturb at the rounding level, see how far things move.
     level = max(16 * np.finfo(float).eps * np.linalg.norm(A_cl), rounding)
@@ -466,7 +492,7 @@ def _verify_placement(A_cl: np.ndarray, poles: np.ndarray, cond, rounding: float
         mean_req = np.add.reduceat(requested[order], starts) / counts
         mean_eig = np.add.reduceat(eig[order], starts) / counts
         mean_probe = np.add.reduceat(probes[:, order], starts, axis=1) / counts
-    mean_scale = np.maximum(1.0, np.abs(mean_req))
+    mean_scale = np.abs(mean_req)
     mean_deviation = np.abs(mean_req - mean_eig) / mean_scale
     mean_spread = np.max(np.abs(mean_probe - mean_eig[None, :]), axis=0)
     mean_tolerance = np.maximum(PLACEMENT_RTOL, _SAFETY * mean_spread / mean_scale)
@@ -486,6 +512,7 @@ def _verify_placement(A_cl: np.ndarray, poles: np.ndarray, cond, rounding: float
             f"{MAX_MEMBER_RTOL:g} a member of a cluster of close poles may (rounding moves such "
             "poles like a root of its perturbation)"
         )
+    _certify_stable(eig, spread, T)
     worst = int(np.argmax(deviation / tolerance))
     worst_mean = int(np.argmax(mean_deviation / mean_tolerance))
     if (

@@ -64,7 +64,7 @@ def clusters(poles, rtol=0.1):
         near = [
             g
             for g in groups
-            if any(abs(p - poles[j]) <= rtol * max(1, abs(p), abs(poles[j])) for j in g)
+            if any(abs(p - poles[j]) <= rtol * max(abs(p), abs(poles[j])) for j in g)
         ]
         merged = [i] + [j for g in near for j in g]
         groups = [g for g in groups if g not in near] + [merged]
@@ -84,7 +84,7 @@ def test_placed_poles_match(plant, poles):
     poles = np.asarray(poles, complex)
     rows, cols = linear_sum_assignment(np.abs(poles[:, None] - eig[None, :]))
     poles, eig = poles[rows], eig[cols]
-    scale = np.maximum(1.0, np.abs(poles))
+    scale = np.abs(poles)  # relative to each pole, never absolute
     assert ctl.placement_error == pytest.approx(
         np.max(np.abs(eig - poles) / scale), rel=1e-6, abs=1e-15
     )
@@ -97,7 +97,7 @@ def test_placed_poles_match(plant, poles):
             # per cent under rounding), but the cluster's mean is well conditioned.
             assert np.all(np.abs(eig[g] - poles[g]) <= 0.1 * scale[g])
             mean = poles[g].mean()
-            assert abs(eig[g].mean() - mean) <= 1e-3 * max(1.0, abs(mean))
+            assert abs(eig[g].mean() - mean) <= 1e-3 * abs(mean)
 
 
 @SETTINGS
