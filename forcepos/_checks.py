@@ -15,6 +15,7 @@ __all__ = [
     "check_array_finite",
     "check_integer",
     "check_instance",
+    "check_interface",
     "ArgumentTypeError",
 ]
 
@@ -98,7 +99,13 @@ def _is_number(value, complex_ok: bool) -> bool:
 
 
 def check_array_finite(
-    name: str, values, shape=None, *, complex_ok: bool = False, what: str | None = None
+    name: str,
+    values,
+    shape=None,
+    *,
+    complex_ok: bool = False,
+    what: str | None = None,
+    finite: bool = True,
 ) -> np.ndarray:
     """Return ``values`` as a float array of the given shape with finite entries.
 
@@ -106,7 +113,8 @@ def check_array_finite(
     strings, no bools and no complex numbers, unless ``complex_ok`` (documented where used: the
     poles of a design), which gives a complex array when an entry is complex. ``shape``
     (optional) is the required shape; ``what`` (optional) says what the entries are, for the
-    message (default ``"finite real numbers"``).
+    message (default ``"finite real numbers"``). ``finite=False`` leaves the finiteness of
+    the entries to the caller (which names the entry that is not).
     """
     what = what or ("finite real or complex numbers" if complex_ok else "finite real numbers")
     if isinstance(values, np.ndarray) and values.dtype.kind in ("iufc" if complex_ok else "iuf"):
@@ -141,17 +149,20 @@ def check_array_finite(
     arr = np.asarray(arr, dtype=complex if arr.dtype.kind == "c" else float)
     if shape is not None and arr.shape != tuple(shape):
         raise ValueError(f"{name} must have shape {tuple(shape)}; got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if finite and not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must contain only finite numbers; got {_short(arr.tolist())}")
     return arr
 
 
-def check_integer(name: str, value, *, minimum: int = 0) -> int:
-    """Return ``value`` as an int if it is an integer (not a bool; a 0-d array of one) >= ``minimum``."""
+def check_integer(name: str, value, *, minimum: int = 0, maximum: int | None = None) -> int:
+    """Return ``value`` as an int if it is an integer (not a bool; a 0-d array of one) >= ``minimum``
+    (and <= ``maximum`` if given)."""
     if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iu":
         value = value[()]
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
+        raise ValueError(f"{name} must be an integer >= {minimum}; got {_short(value)}")
+    if maximum is not None and value > maximum:
+        raise ValueError(f"{name} must be an integer from {minimum} to {maximum:,}; got {value:,}")
     return int(value)
 
 
@@ -173,3 +184,17 @@ def check_instance(name: str, value, cls, accepted: str):
     if module == "control":
         got = f"control.{got}"
     raise ArgumentTypeError(f"{name} must be {accepted}; got {got} ({_short(value)})")
+
+
+def check_interface(name: str, value, attributes, accepted: str):
+    """Return ``value`` if it has every one of ``attributes``, else raise :class:`ArgumentTypeError`.
+
+    For an argument whose class a module may not import (the analysis takes a loop without
+    importing :mod:`forcepos.loop`): the message names the argument, what was received and what
+    is ``accepted``, as :func:`check_instance` does.
+    """
+    if all(hasattr(value, a) for a in attributes):
+        return value
+    raise ArgumentTypeError(
+        f"{name} must be {accepted}; got {type(value).__name__} ({_short(value)})"
+    )

@@ -214,7 +214,9 @@ def _execute(paths) -> int:
 
     try:
         paths = paths or _report.require_notebooks(Path("notebooks"))
-    except FileNotFoundError as exc:
+        for path in paths:  # each is saved in place: refused before any runs if it cannot be
+            _report.check_writable(path)
+    except (FileNotFoundError, argparse.ArgumentTypeError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     outcomes = _report.each_with_progress(
@@ -275,13 +277,13 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run each notebook top to bottom in a fresh kernel and save it with its "
         "outputs, without widget state or execution timestamps. Re-run this whenever the core "
         "changes what the notebooks show; python -m pytest then checks the saved outputs. "
-        "A path that is not a readable notebook is refused before any notebook runs (exit "
-        "status 2); a notebook that fails is left unchanged and the others still run (exit "
+        "A path that is not a readable notebook, or one this process cannot write, is refused "
+        "before any notebook runs (exit status 2); a notebook that fails is left unchanged and the others still run (exit "
         "status 1).",
     )
     execute.add_argument(
         "notebooks",
-        type=_report.notebook_file,
+        type=_report.writable_notebook_file,
         nargs="*",
         metavar="NOTEBOOK",
         help="notebooks to execute (default: notebooks/[0-9]*.ipynb)",

@@ -55,16 +55,15 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from . import statespace
-from ._checks import check_instance, check_integer, check_nonnegative, check_positive
+from ._checks import check_instance, check_nonnegative, check_positive
 from .analysis import equilibria, integral, locus, margins, response, sensor, transfer
 from .analysis.bounds import ForceGainBound, loop_gain_bound
 from .analysis.verdict import Verdict, loop_verdict
 from .controller import check_controller, complex_text
-from .envelope import check_envelope
 from .hybrid import HybridLoop, position_origins
 from .linalg import balance, expm_stack, flow_map
 from .observer import Observer
-from .options import SENSOR_SIGNALS, check_period, check_sensor
+from .options import SENSOR_SIGNALS, check_delay, check_period, check_setting
 from .parts import (
     ESTIMATES,
     FORCE_CONTROLLER,
@@ -160,27 +159,18 @@ class Loop:
         check_controller(self.controller)
         set_ = functools.partial(object.__setattr__, self)
         # every number inside the validity envelope (forcepos.envelope), or a ValueError saying why
-        for name in ("k_E", "k_f", "x_E", "x_d", "f_d", "k_i", "actuator_lag"):
-            quantity = "position" if name in ("x_E", "x_d") else name
-            set_(name, check_envelope(quantity, getattr(self, name), name=name))
+        for name in ("k_E", "k_f", "x_E", "x_d", "f_d", "k_i", "actuator_lag", "f_res", "sensor"):
+            set_(name, check_setting(name, getattr(self, name)))
         T, integrator = check_period(self.T, self.integrator)
         set_("T", T)
         set_("integrator", integrator)
-        set_("delay", check_integer("delay", self.delay))
-        check_envelope("delay", self.delay)
-        set_("f_res", check_nonnegative("f_res", self.f_res, "N"))
-        check_envelope("f_d", self.f_res, name="f_res")
-        check_sensor(self.sensor)
+        set_("delay", check_delay(self.delay, T))
         if self.observer is not None:
             check_instance(
                 "observer",
                 self.observer,
                 Observer,
                 "None or a forcepos.Observer (make one with forcepos.design_observer)",
-            )
-        if self.delay and T is None:
-            raise ValueError(
-                f"delay = {self.delay} samples applies to a sampled controller only; give T"
             )
         if T is None:
             set_("output_step", check_positive("output_step", self.output_step, "s"))

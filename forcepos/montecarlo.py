@@ -12,9 +12,11 @@ import pandas as pd
 from ._checks import check_integer, check_real
 from ._table import Table
 from .controller import check_controller
-from .options import SCENARIO
+from .loop import Loop
+from .options import SCENARIO, check_loop_options, check_period, check_setting, check_settings
 from .parallel import ChunkFailure, chunk_ranges, map_chunks
 from .shortcuts import simulate_batch
+from .simulation.batch import check_batch, max_batch_runs
 from .statistics import QuantileEstimate, quantile_interval, wilson_interval
 
 __all__ = [
@@ -30,6 +32,7 @@ __all__ = [
     "UNCERTAIN",
     "LOG_UNIFORM",
     "QUANTILES",
+    "MAX_RUNS",
 ]
 
 #: The scenario parameters :func:`monte_carlo` can draw, in the order they are drawn.
@@ -45,6 +48,10 @@ QUANTILES = (0.05, 0.5, 0.95)
 #: Runs per chunk by default: enough to keep the compiled kernel busy, small enough for the
 #: progress bar to move and for a failed chunk to cost little.
 _DEFAULT_CHUNK = 100
+
+#: Most runs one Monte Carlo tabulates: its table holds some twenty numbers per run in memory
+#: (about 1.6 GB at this size); more runs are several Monte Carlos (other seeds).
+MAX_RUNS = 10_000_000
 
 
 @dataclass(frozen=True)
@@ -371,6 +378,8 @@ def _check_range(name: str, value) -> tuple:
             f"{name} range must have positive bounds ({unit}, drawn log-uniformly); got "
             f"({lo!r}, {hi!r})"
         )
+    for which, v in (("lo", lo), ("hi", hi)):  # the envelope, as for a value of one run
+        check_setting(name, v, label=f"{name} range {which}")
     return lo, hi
 
 
@@ -378,8 +387,10 @@ def _draw(rng: np.random.Generator, name: str, lo: float, hi: float, n: int) -> 
     """``n`` draws of ``name`` in ``[lo, hi]``: log-uniform for :data:`LOG_UNIFORM`, else uniform."""
     u = rng.random(n)
     if name in LOG_UNIFORM:
-        return lo * (hi / lo) ** u  # log-uniform: log x uniform in [log lo, log hi]
-    return lo + (hi - lo) * u
+        x = lo * (hi / lo) ** u  # log-uniform: log x uniform in [log lo, log hi]
+    else:
+        x = lo + (hi - lo) * u
+    return np.clip(x, lo, hi)  # rounding never takes a draw outside the range
 
 
 def monte_carlo(
@@ -473,8 +484,9 @@ def monte_carlo(
     (20, ('k_E',))
     """
     check_controller(controller)
-    n = check_integer("n", n, minimum=1)
+    n = check_integer("n", n, minimum=1, maximum=MAX_RUNS)
     seed = check_integer("seed", seed, minimum=0)
+    check_loop_options(options)
     base = _scenario_values(scenario)
     given = {"k_E": k_E, "k_f": k_f, "x_E": x_E, "x_d": x_d, "f_d": f_d}
     # one stream per parameter (SeedSequence spawn): the draws of n runs are the first n of any
@@ -490,23 +502,36 @@ def monte_carlo(
             columns[name] = _draw(np.random.default_rng(streams[name]), name, lo, hi, n)
             drawn.append(name)
         elif np.ndim(value) == 0:
-            columns[name] = check_real(name, value)
+            columns[name] = check_setting(name, value)
         else:
             columns[name] = _per_run(name, value, n)
     for name, value in options.items():
-        if np.ndim(value) > 0:
+        if np.ndim(value) > 0 and not isinstance(value, str):
             options[name] = _per_run(name, value, n)
     T = base.get("T") if T is None else T
+    T, _ = check_period(T)
     t_end = base.get("t_end") if t_end is None else t_end
     if t_end is None:
         raise ValueError("t_end is needed: give it, or a scenario that has it")
     x0 = base.get("x0") if x0 is None else x0
+    # everything the chunks' batches check, checked here for every run before the first chunk
+    _, _, _, x0_checked, first, samples = check_batch(
+        Loop(controller, k_E=0.0, T=T), t_end=t_end, x0=x0, **columns, **options
+    )
+    x0 = x0 if x0 is None else x0_checked
     common = {"T": T, "t_end": t_end, "x0": x0}
     if executor is not None:
         common["workers"] = 1
-    chunk_size = (
-        _DEFAULT_CHUNK if chunk_size is None else check_integer("chunk_size", chunk_size, minimum=1)
-    )
+    most = max_batch_runs(samples, len(first.hybrid().names))  # runs one batch holds in memory
+    if chunk_size is None:
+        chunk_size = min(_DEFAULT_CHUNK, most)
+    else:
+        chunk_size = check_integer("chunk_size", chunk_size, minimum=1)
+        if chunk_size > most:
+            raise ValueError(
+                f"chunk_size = {chunk_size} runs of {samples} samples do not fit in one batch's "
+                f"memory; at most {most} per chunk here"
+            )
     per_run = {**{k: v for k, v in columns.items() if np.ndim(v)}, **options}
     fixed = {k: v for k, v in columns.items() if not np.ndim(v)}
     ranges = chunk_ranges(n, chunk_size)
@@ -552,12 +577,17 @@ def monte_carlo(
 
 
 def _per_run(name: str, value, n: int) -> np.ndarray:
-    arr = np.asarray(value)
-    if arr.ndim != 1:
+    """One value per run, each checked as a run checks it (:func:`forcepos.options.check_settings`)."""
+    try:
+        shape = np.shape(value)
+    except ValueError:  # ragged nested sequences
+        shape = "ragged"
+    if len(shape) != 1 or shape == "ragged":
         raise ValueError(
             f"{name} must be a number, a range (lo, hi) or an array of shape (n,); got shape "
-            f"{arr.shape}"
+            f"{shape}"
         )
+    arr = np.asarray(check_settings(name, value))
     if len(arr) != n:
         raise ValueError(
             f"{name} has {len(arr)} values, but n = {n}: give one value per run (or a range "

@@ -39,7 +39,7 @@ import math
 import os
 from dataclasses import dataclass
 
-from ._checks import check_integer
+from ._checks import ArgumentTypeError, check_integer
 
 __all__ = ["ChunkFailure", "map_chunks", "chunk_ranges", "resolve_executor"]
 
@@ -175,11 +175,18 @@ def map_chunks(fn, chunks, *, executor=None, progress=True, desc="", sizes=None,
         """The chunk's future; a submission that raises (a shut-down pool, a lost scheduler)
         is a failed attempt of that chunk, like a chunk that raises."""
         try:
-            return pool.submit(fn, *chunks[i])
+            future = pool.submit(fn, *chunks[i])
         except Exception as err:  # noqa: BLE001 - retried, then reported by index
             failed_submission = concurrent.futures.Future()
             failed_submission.set_exception(err)
             return failed_submission
+        if not isinstance(pool, _Local) and not isinstance(future, concurrent.futures.Future):
+            raise ArgumentTypeError(
+                f"executor must be a concurrent.futures.Executor: its submit must return a "
+                f"concurrent.futures.Future; {type(pool).__name__}.submit returned "
+                f"{type(future).__name__}"
+            )
+        return future
 
     try:
         attempts = dict.fromkeys(range(len(chunks)), 0)

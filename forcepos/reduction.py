@@ -9,6 +9,7 @@ import numpy as np
 
 from ._checks import check_array_finite, check_nonnegative
 from ._poly import pad_to, padd, pmul, psub, strip
+from .options import check_loop
 from .parts import COMMAND, FORCE_CONTROLLER, N_GAINS, ONE, Part, plant_part, position_part
 from .plant import check_plant
 from .wiring import interconnect, transfer_polynomials
@@ -84,6 +85,7 @@ def loop_polynomials(loop) -> LoopPolynomials:
         The loop (:class:`forcepos.Loop`); a sampled loop's polynomials are its continuous-time
         loop's.
     """
+    check_loop(loop)
     if loop.T is not None and loop.observer is not None:
         loop = replace(loop, T=None, integrator="forward", delay=0)
     plant_p, *others = loop.parts(contact=True)

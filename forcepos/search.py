@@ -16,9 +16,13 @@ from .analysis.verdict import period_text, rate_text
 from .controller import PositionController, complex_text
 from .design import design_position_controller
 from .designs import UNSTABLE_AT_ZERO, force_gain_bounds
-from .options import check_period
+from .envelope import ENVELOPE
+from .loop import Loop
+from .options import check_delay, check_period
 from .plant import check_plant
 from .shortcuts import force_gain_bound, stability, step_performance, step_response
+from .simulation.result import DENSE_BUDGET, DENSE_BYTES_PER_POINT
+from .simulation.run import max_samples
 
 __all__ = [
     "BAND",
@@ -643,8 +647,9 @@ def verify_step(
 ):
     """Simulate the 0.202 m free-motion step (barrier out of reach) and the contact verdict.
 
-    The run is :func:`forcepos.simulate` (the exact hybrid stepper), read at 200 points per
-    sample (continuous: every 0.1 ms); see :class:`StepCheck`.
+    The run is :meth:`forcepos.Loop.simulate` (the exact hybrid stepper), read at 200 points
+    per sample (continuous: every 0.1 ms; fewer on a run too long for that); see
+    :class:`StepCheck`.
 
     Parameters
     ----------
@@ -661,17 +666,25 @@ def verify_step(
     integrator : {"forward", "analog"}
         How a sampled controller runs its integral.
     t_end : float
-        Length of the simulated step (s), rounded up to whole samples.
+        Length of the simulated step (s), rounded up to whole samples; at most the samples one
+        run holds in memory (:func:`forcepos.simulation.run.max_samples`), read at fewer
+        points per sample where 200 would exceed the dense output's budget.
     """
-    from .shortcuts import simulate
-
-    step = 1e-3 if T is None else T  # t_end is a whole number of samples (output steps)
-    t_end = math.ceil(t_end / step - 1e-9) * step
-    run = simulate(
+    loop = Loop(
         controller, k_E=k_E, k_f=0.0, x_E=1e3, x_d=STEP, f_d=0.0, T=T, delay=delay,
-        integrator=integrator, t_end=t_end,
+        integrator=integrator,
     )  # fmt: skip
-    t, x_e, _ = run.dense(200 if T is not None else 10)
+    hybrid = loop.hybrid()
+    step = hybrid.period  # t_end is a whole number of samples (output steps)
+    # the run's own size: at most the samples a run holds in memory (and the envelope's t_end)
+    most = min(max_samples(len(hybrid.names)), int(ENVELOPE["t_end"].hi / step))
+    samples = min(most, max(1, math.ceil(t_end / step - 1e-9)))
+    run = loop.simulate(samples * step)
+    # points per sample: 200 (continuous: 10), fewer on a long run, within the dense budget
+    per_sample = max(
+        1, min(200 if T is not None else 10, DENSE_BUDGET // DENSE_BYTES_PER_POINT // (2 * samples))
+    )
+    t, x_e, _ = run.dense(per_sample)
     x_e = x_e / STEP
     out = np.flatnonzero(np.abs(x_e - 1.0) >= BAND)
     verdict = stability(
@@ -817,8 +830,10 @@ def best_poles(
     k_E = check_positive("k_E", k_E, "N/m")
     spec = _check_spec(settling_time, overshoot, u_max)
     T, integrator = check_period(T, integrator)
-    delay = check_integer("delay", delay)
+    delay = check_delay(delay, T)
     seed = check_integer("seed", seed)
+    starts = check_integer("starts", starts, minimum=1)
+    iterations = check_integer("iterations", iterations, minimum=1)
     domain = check_domain(domain)
     kw = dict(T=T, delay=delay, integrator=integrator, domain=domain)
     lo, hi = SEARCH_RANGE

@@ -8,6 +8,7 @@ import control
 import numpy as np
 
 from .linalg import flow_map
+from .options import check_loop
 
 __all__ = ["LOOP_INPUTS", "DEFAULT_OUTPUTS", "loop_statespace", "plant_statespace"]
 
@@ -81,6 +82,7 @@ def loop_statespace(loop, inputs=None, outputs=None, *, contact: bool = True):
     -------
     control.StateSpace
     """
+    check_loop(loop)
     inputs = _names("inputs", inputs, LOOP_INPUTS, LOOP_INPUTS)
     states = loop.state_names()
     available = tuple(dict.fromkeys((*loop.signal_names()[1:], *states)))

@@ -301,7 +301,7 @@ def test_bad_parts_are_refused(ctl):
         loop.with_part("lag", on="u")
     with pytest.raises(ValueError, match="delay = 1 samples applies to a sampled controller only"):
         Loop(ctl, k_E=1e5, delay=1)
-    with pytest.raises(ValueError, match="delay must be an integer >= 0"):
+    with pytest.raises(ValueError, match="delay must be >= 0 samples"):
         Loop(ctl, k_E=1e5, T=T, delay=-1)
     with pytest.raises(ValueError, match="tau must be > 0 s"):
         parts.first_order_lag(0.0, "u", "u_a")

@@ -489,7 +489,9 @@ def test_the_sampled_bound_agrees_with_the_spectral_radius_over_the_envelope(pla
     try:
         c = design_position_controller(plant, poles)
     except ValueError as err:  # the design's refusals inside the envelope, with their reasons
-        assert re.search("too ill-conditioned to verify|the placement failed", str(err)), str(err)
+        assert re.search(
+            "too ill-conditioned to verify|the placement failed|cannot be verified stable", str(err)
+        ), str(err)
         event("design refused")
         return
     try:

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..linalg import flow_map
+from ..options import check_loop
 
 __all__ = [
     "Equilibrium",
@@ -141,6 +142,7 @@ def contact_equilibrium(loop) -> Equilibrium:
     loop : Loop
         The loop (any parts, continuous or sampled) at its own gains and set points.
     """
+    check_loop(loop)
     K, c = _operator(loop, True)
     return _equilibrium(loop, True, _solve(K, c, "in contact"))
 
@@ -165,6 +167,7 @@ def free_equilibrium(loop, *, w: float = 0.0) -> Equilibrium:
     w : float
         The integral force state held (N s); ignored without integral action.
     """
+    check_loop(loop)
     K, c = _operator(loop, False)
     names = loop.hybrid().names
     if _W in names:
@@ -256,6 +259,7 @@ def free_drift(loop) -> FreeDrift:
         The loop at its own gains and set points; its force set point ``max(f_d, f_res)``
         (N) drives the drift.
     """
+    check_loop(loop)
     K, c = _operator(loop, False)
     hybrid = loop.hybrid()
     names = hybrid.names

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq
 
+from ..options import check_loop
 from .transfer import loop_poles
 from .verdict import rate_text
 
@@ -317,6 +318,7 @@ def critical_pair(loop) -> CriticalPair:
     loop : Loop
         The loop in permanent contact, at its own ``k_f`` and ``T``.
     """
+    check_loop(loop)
     p = loop_poles(loop)
     if loop.T is None:
         rate, omega = p.real, np.abs(p.imag)

@@ -8,8 +8,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
-from .._checks import check_choice
+from .._checks import check_choice, check_integer
 from .._poly import horner, padd
+from ..options import check_loop
 from .bounds import affine_crossings, first_stable_interval, loop_gain_bound, tustin_polynomial
 from .verdict import period_text
 
@@ -23,12 +24,17 @@ __all__ = [
     "IntegralRegion",
     "loop_integral_region",
     "REGION_POINTS",
+    "MAX_REGION_POINTS",
     "EDGE_RTOL",
 ]
 
 #: Boundary points of an :class:`IntegralRegion` (each on the boundary to rounding level; the
 #: spacing is refined where the boundary turns).
 REGION_POINTS = 240
+
+#: Most edge points :func:`loop_integral_region` computes (each costs a bound with
+#: ``method="bounds"``).
+MAX_REGION_POINTS = 100_000
 
 
 # ----------------------------------------------------------------------------- the gain plane
@@ -61,6 +67,7 @@ def gain_plane_polynomials(loop):
     loop : Loop
         A continuous-time loop with ``k_E > 0``; its ``k_f``, ``k_i`` are not used.
     """
+    check_loop(loop)
     _check_plane_loop(loop)
     if loop.k_f or loop.k_i:  # the loop without w (its polynomials are cached on it)
         loop = replace(loop, k_f=0.0, k_i=0.0)
@@ -83,6 +90,7 @@ def gain_plane_matrices(loop):
         A sampled loop (forward-rectangle controller) with ``k_E > 0``; its ``k_f``, ``k_i`` are not
         used.
     """
+    check_loop(loop)
     _check_plane_loop(loop)
     if loop.T is None:
         raise ValueError("gain_plane_matrices is the sampled loop's: give a sampling period T")
@@ -144,6 +152,7 @@ def loop_integral_bound(loop) -> IntegralBound:
     loop : Loop
         The loop at its ``k_f``, continuous or sampled (forward-rectangle), ``k_E > 0``.
     """
+    check_loop(loop)
     return gain_plane(loop).bound_at(loop.k_f)
 
 
@@ -217,6 +226,7 @@ def gain_plane(loop) -> GainPlane:
     loop : Loop
         The loop, continuous or sampled (forward-rectangle), ``k_E > 0``.
     """
+    check_loop(loop)
     _check_plane_loop(loop)
     if loop.T is None:
         return GainPlane(loop.k_E, None, gain_plane_polynomials(loop))
@@ -317,9 +327,10 @@ def loop_integral_region(
         The edge from the D-decomposition curve (checked at its top), or from the bound at each of
         ``points`` values of ``k_f``.
     """
+    check_loop(loop)
     _check_plane_loop(loop)
     check_choice("method", method, ("curve", "bounds"))
-    points = max(16, int(points))
+    points = check_integer("points", points, minimum=16, maximum=MAX_REGION_POINTS)
     loop = replace(loop, k_f=0.0, k_i=0.0)
     k_E, T = loop.k_E, loop.T
     start = loop_gain_bound(loop)  # the k_i = 0 loop: where the edge meets k_i = 0

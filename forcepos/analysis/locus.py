@@ -11,6 +11,7 @@ from scipy.linalg import eigvals
 from .._assign import match_roots
 from .._checks import check_integer, check_positive
 from .._poly import pmul, psub, strip
+from ..options import check_loop
 from .bounds import ForceGainBound, loop_gain_bound
 from .margins import rank_one_factors
 from .roots import polished
@@ -221,6 +222,7 @@ def loop_root_locus(
     bound : ForceGainBound, optional
         The loop's bound (same ``k_E`` and ``T``), if already computed.
     """
+    check_loop(loop)
     k_E = check_positive("k_E", loop.k_E, "N/m (at k_E = 0 there is no force loop, hence no locus)")
     max_points = check_integer("max_points", max_points, minimum=2)
     if bound is None:

@@ -8,6 +8,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .._poly import padd, strip
+from ..options import check_loop
 from .bounds import ForceGainBound, loop_gain_bound, tustin_polynomial
 from .roots import jw_poly
 
@@ -191,6 +192,7 @@ def open_loop(loop) -> OpenLoop:
     loop : Loop
         The loop in contact: continuous, or sampled with ``integrator="forward"``.
     """
+    check_loop(loop)
     g = loop.k_f * loop.k_E
     if loop.T is None:
         poly = loop.polynomials()
@@ -272,6 +274,7 @@ def loop_margins(loop, *, bound: ForceGainBound | None = None) -> LoopMargins:
     bound : ForceGainBound, optional
         :func:`forcepos.analysis.loop_gain_bound` of the loop, if already computed.
     """
+    check_loop(loop)
     ol = open_loop(loop)
     if bound is None:
         bound = loop_gain_bound(loop)
@@ -367,6 +370,7 @@ def loop_frequency_response(loop, omega=None) -> FrequencyResponse:
     omega : array_like, optional
         Frequencies (rad/s); default :func:`default_frequencies`.
     """
+    check_loop(loop)
     m = loop_margins(loop)
     omega = default_frequencies(loop.T) if omega is None else np.asarray(omega, dtype=float)
     special = [w for w in (m.phase_crossover, *[c[0] for c in m.crossovers]) if math.isfinite(w)]
@@ -397,6 +401,7 @@ def sampling_phase_lag(loop, omega=None):
     lag : ndarray
         ``angle(L_sampled / L_continuous)`` (degrees).
     """
+    check_loop(loop)
     if loop.T is None:
         raise ValueError("sampling_phase_lag needs a sampled loop: give a sampling period T")
     omega = default_frequencies(loop.T) if omega is None else np.asarray(omega, dtype=float)

@@ -11,6 +11,7 @@ from scipy.optimize import brentq
 from .._checks import check_integer, check_positive
 from ..envelope import check_envelope
 from ..linalg import flow_map
+from ..options import check_loop
 
 __all__ = [
     "BAND",
@@ -38,6 +39,7 @@ def step_loop(loop):
     loop : Loop
         Any loop: its controller, parts and implementation are kept.
     """
+    check_loop(loop)
     return replace(loop, k_E=0.0, x_E=0.0, x_d=1.0, f_d=0.0, f_res=0.0)
 
 
@@ -249,6 +251,7 @@ def step_performance(loop) -> StepPerformance:
     -------
     StepPerformance
     """
+    check_loop(loop)
     T, delay, integrator = loop.T, loop.delay, loop.integrator
     rate = _decay_rate(loop)
     if not rate > 0.0:
@@ -322,6 +325,7 @@ def step_response(loop, t_end=None, *, n: int | None = None):
         End-effector position per unit of ``x_d`` (m/m); ``nan`` for a loop unstable in free
         motion.
     """
+    check_loop(loop)
     if n is not None:
         return _uniform(loop, t_end, n)
     rate = _decay_rate(loop)

@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass, replace
 
 from .._poly import psub
+from ..options import check_loop
 from .bounds import affine_crossings, first_stable_interval
 
 __all__ = [
@@ -70,6 +71,7 @@ def loop_free_motion_bound(loop) -> FreeMotionBound:
         The loop; its ``k_E`` and ``k_f`` are not used (continuous, or sampled with
         ``integrator="forward"``).
     """
+    check_loop(loop)
     T = loop.T
     if T is not None and loop.integrator != "forward":
         raise ValueError(

@@ -8,6 +8,7 @@ import control
 import numpy as np
 
 from .._poly import padd, strip
+from ..options import check_loop
 from .roots import roots
 
 __all__ = ["go", "g_e", "gl", "position_poles", "loop_poles"]
@@ -30,6 +31,7 @@ def go(loop) -> control.TransferFunction:
     loop : Loop
         The loop in contact with its barrier (``k_E`` N/m); its ``k_f`` is not used.
     """
+    check_loop(loop)
     poly = loop.polynomials()
     return _tf(poly.go_num, poly.P_position)
 
@@ -43,6 +45,7 @@ def g_e(loop) -> control.TransferFunction:
     loop : Loop
         The loop in contact with its barrier (``k_E`` N/m).
     """
+    check_loop(loop)
     poly = loop.polynomials()
     return _tf(loop.k_E * poly.ge_num, poly.P_position)
 
@@ -58,6 +61,7 @@ def gl(loop) -> control.TransferFunction:
     loop : Loop
         The loop; its barrier stiffness ``k_E`` (N/m) scales the path.
     """
+    check_loop(loop)
     free = replace(loop, k_E=0.0).polynomials()
     return _tf(loop.k_E * free.ge_num, free.P_position)
 
@@ -72,6 +76,7 @@ def position_poles(loop) -> np.ndarray:
     loop : Loop
         The loop in contact (continuous-time polynomials); its ``k_f`` is not used.
     """
+    check_loop(loop)
     return roots(loop.polynomials().P_position)
 
 
@@ -85,6 +90,7 @@ def loop_poles(loop) -> np.ndarray:
     loop : Loop
         The loop in permanent contact, at its own ``k_f`` and ``T``.
     """
+    check_loop(loop)
     if loop.T is None:
         poly = loop.polynomials()
         return roots(padd(poly.P, loop.k_f * loop.k_E * poly.N))

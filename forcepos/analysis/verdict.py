@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..options import check_loop
 from .transfer import loop_poles
 
 __all__ = [
@@ -107,6 +108,7 @@ def loop_verdict(loop) -> Verdict:
     loop : Loop
         The loop in permanent contact, at its own ``k_f`` and ``T``.
     """
+    check_loop(loop)
     poles = loop_poles(loop)
     if loop.T is None:
         rate = float(np.max(poles.real))

@@ -71,12 +71,14 @@ from .api import API_DIRECTORY, ApiResult, build_api, public_modules
 from .build import ReportResults, build_report, each_with_progress
 from .cli import (
     add_arguments,
+    check_writable,
     main,
     notebook_directory,
     notebook_file,
     output_directory,
     parse_seconds,
     run,
+    writable_notebook_file,
 )
 from .execute import NotebookResult, ReportError, execute_notebook, save_executed
 from .html import export_html
@@ -120,6 +122,8 @@ __all__ = [
     "output_directory",
     "notebook_directory",
     "notebook_file",
+    "writable_notebook_file",
+    "check_writable",
     "tex_to_html",
     "NOTEBOOK_GLOB",
     "SUMMARY_PREFIX",

@@ -17,6 +17,8 @@ __all__ = [
     "output_directory",
     "notebook_directory",
     "notebook_file",
+    "writable_notebook_file",
+    "check_writable",
     "add_arguments",
     "run",
     "main",
@@ -31,7 +33,7 @@ def parse_seconds(text: str, *, zero_means_none: bool = False) -> float | None:
     text : str
         The command-line value.
     zero_means_none : bool
-        0 or less (or ``inf``) means no limit: ``None``.
+        0 means no limit: ``None`` (a negative number or ``inf`` is refused all the same).
 
     Returns
     -------
@@ -47,7 +49,7 @@ def parse_seconds(text: str, *, zero_means_none: bool = False) -> float | None:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
-    if zero_means_none and (value <= 0 or value == float("inf")):
+    if zero_means_none and value == 0:
         return None
     if not 0 < value < float("inf"):  # NaN too
         none = " (or 0 for no limit)" if zero_means_none else ""
@@ -135,6 +137,48 @@ def notebook_directory(text: str) -> Path:
     path = _directory(text)
     if path.exists() and not path.is_dir():
         raise argparse.ArgumentTypeError(f"{text!r} is not a directory")
+    return path
+
+
+def writable_notebook_file(text: str) -> Path:
+    """An argparse ``type``: :func:`notebook_file` that this process can also write (``execute``
+    saves the notebook in place, so a read-only one is refused before any notebook runs).
+
+    Parameters
+    ----------
+    text : str
+        The command-line value.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        As :func:`notebook_file`, and for a file this process may not write.
+    """
+    return check_writable(notebook_file(text))
+
+
+def check_writable(path) -> Path:
+    """``path`` if this process may write it, else :class:`argparse.ArgumentTypeError` (a
+    notebook ``execute`` would run and then fail to save in place).
+
+    Parameters
+    ----------
+    path : path
+        An existing file.
+
+    Returns
+    -------
+    Path
+    """
+    path = Path(path)
+    if not os.access(path, os.W_OK):
+        raise argparse.ArgumentTypeError(
+            f"cannot write {str(path)!r} (permission denied): execute saves the notebook in place"
+        )
     return path
 
 

@@ -10,11 +10,18 @@ from dataclasses import replace
 
 import numpy as np
 
-from .._checks import check_array_finite, check_integer, check_real
+from .._checks import check_integer, check_real
 from ..analysis import steady_force
 from ..analysis.verdict import loop_verdict, rate_text
 from ..linalg import balance
-from ..options import SCENARIO, check_loop_options
+from ..options import (
+    CHOICES,
+    SCENARIO,
+    check_loop,
+    check_loop_options,
+    check_plant_state,
+    check_settings,
+)
 from . import jit, kernel
 from .family import family_of_loops, loop_family
 from .result import SimulationResult
@@ -38,7 +45,7 @@ from .stepper import (
     substeps,
 )
 
-__all__ = ["simulate_batch_loop", "BatchResult", "SETTLE_WINDOW"]
+__all__ = ["simulate_batch_loop", "check_batch", "max_batch_runs", "BatchResult", "SETTLE_WINDOW"]
 
 _SLICE_BYTES = 32 * 1024**2  # tables built at once for the runs of one slice
 _SLICE_RUNS = 256  # most runs in one slice
@@ -86,15 +93,10 @@ def simulate_batch_loop(
     -------
     BatchResult
     """
-    check_loop_options(options)
-    values = {"k_E": k_E, "k_f": k_f, "x_E": x_E, "x_d": x_d, "f_d": f_d, **options}
-    columns, N = _broadcast(values)
-    if x0 is not None:
-        x0 = np.asarray(x0, dtype=float) if not _is_bool_array(x0) else x0
-        if np.ndim(x0) == 2:
-            x0 = check_array_finite("x0", x0, shape=(N, 4))
-        else:
-            x0 = check_array_finite("x0", x0, shape=(4,))
+    plan = check_batch(
+        template, t_end=t_end, x0=x0, k_E=k_E, k_f=k_f, x_E=x_E, x_d=x_d, f_d=f_d, **options
+    )
+    template, columns, N, x0, first, n = plan
     workers = (
         min(4, os.cpu_count() or 1)
         if workers is None
@@ -102,22 +104,16 @@ def simulate_batch_loop(
     )
     option_names = [name for name in columns if name not in SCENARIO]
     varying = [name for name in option_names if np.any(columns[name] != columns[name][0])]
-
-    def make_loop(setting):
-        if "delay" in setting:
-            setting = {**setting, "delay": int(setting["delay"])}
-        return replace(template, **setting)
-
     fixed = {name: float(columns[name][0]) for name in option_names if name not in varying}
-    runs = _RunLoops(make_loop, columns, N)
-    first = runs[0]  # checks the options (and run 0's values)
+    runs = _RunLoops(functools.partial(_run_loop, template), columns, N)
     names = first.hybrid().names
     d = len(names)
     period = first.hybrid().period
-    n = check_duration(t_end, period, d)
+    runs.built[0] = first
+    make_loop = runs.make
     need = N * (n + 1) * bytes_per_sample(d)
     if need > MEMORY_BUDGET:
-        most = max(1, MEMORY_BUDGET // ((n + 1) * bytes_per_sample(d)))
+        most = max_batch_runs(n, d)
         raise ValueError(
             f"{N} runs of {n} samples need about {need / 2**30:.3g} GiB, more than "
             f"{MEMORY_BUDGET / 2**30:g} GiB; at most {most} runs of this length per batch "
@@ -256,6 +252,85 @@ def simulate_batch_loop(
     )
 
 
+def _run_loop(template, setting: dict):
+    """The loop of one run: ``template`` with its values (``delay`` as a whole number)."""
+    if "delay" in setting:
+        setting = {**setting, "delay": int(setting["delay"])}
+    return replace(template, **setting)
+
+
+def check_batch(template, *, t_end, x0=None, **values) -> tuple:
+    """Every argument of :func:`simulate_batch_loop` checked before any run is stepped, as the
+    runs would check them (one rule, :func:`forcepos.options.check_settings`: the validity
+    envelope on every value of every run, bools and strings refused in arrays, whole numbers
+    of samples for ``delay``, ``sensor`` and ``observer`` one value for the batch; ``x0``
+    inside the envelope; ``t_end`` a whole number of periods inside the envelope and within
+    a run's memory; every run with the same states).
+
+    Parameters
+    ----------
+    template : Loop
+        The loop every run shares but for ``values``.
+    t_end : float
+        Duration (s) of every run.
+    x0 : array_like, shape (4,) or (N, 4), optional
+        Initial plant state(s) (m, m/s).
+    **values
+        ``k_E``, ``k_f``, ``x_E``, ``x_d``, ``f_d`` and loop options
+        (:data:`forcepos.options.LOOP_OPTIONS`): one value, or one per run.
+
+    Returns
+    -------
+    tuple
+        ``(template, columns, N, x0, first, n)``: the template with the choices set, every
+        numeric value as a float array of shape (N,), the number of runs, ``x0`` as a float
+        array (or None), run 0's loop and the samples of each run.
+    """
+    template = check_loop(template)
+    check_loop_options({k: v for k, v in values.items() if k not in SCENARIO})
+    choices = {k: check_settings(k, values.pop(k)) for k in CHOICES if k in values}
+    if choices:
+        template = replace(template, **choices)
+    columns, N = _broadcast(values)
+    if x0 is not None:
+        x0 = check_plant_state("x0", x0, shape=(N, 4) if np.ndim(x0) == 2 else (4,))
+    first = _run_loop(template, {k: float(c[0]) for k, c in columns.items()})
+    # the options that add states: every run must have the same (one structure per batch)
+    structure = [
+        columns[name] if name == "delay" else columns[name] != 0.0
+        for name in ("delay", "k_i", "actuator_lag")
+        if name in columns
+    ]
+    differ = np.zeros(N, dtype=bool)
+    for key in structure:
+        differ |= key != key[0]
+    for i in np.flatnonzero(differ)[:1]:
+        other = _run_loop(template, {k: float(c[i]) for k, c in columns.items()})
+        raise ValueError(
+            f"every run must have the same states; run 0 has {first.hybrid().names[:-1]}, run "
+            f"{i} has {other.hybrid().names[:-1]}: simulate runs with different parts in "
+            "separate batches"
+        )
+    hybrid = first.hybrid()
+    n = check_duration(t_end, hybrid.period, len(hybrid.names))
+    return template, columns, N, x0, first, n
+
+
+def max_batch_runs(n: int, d: int) -> int:
+    """Most runs of ``n`` samples of a ``d``-component loop one batch may step within
+    :data:`~forcepos.simulation.run.MEMORY_BUDGET` (at least 1: one run always fits,
+    :func:`~forcepos.simulation.run.check_duration`).
+
+    Parameters
+    ----------
+    n : int
+        Samples of each run.
+    d : int
+        Components of the loop's state ``z`` (the constant 1 included).
+    """
+    return max(1, MEMORY_BUDGET // ((int(n) + 1) * bytes_per_sample(d)))
+
+
 class _RunLoops:
     """The runs' :class:`~forcepos.loop.Loop` objects, each built when first asked for."""
 
@@ -264,6 +339,10 @@ class _RunLoops:
         self._columns = columns
         self._N = N
         self.built: dict = {}
+
+    def make(self, setting: dict):
+        """The loop of ``setting`` (a run's values)."""
+        return self._make(setting)
 
     def __len__(self) -> int:
         return self._N
@@ -277,31 +356,14 @@ class _RunLoops:
         return (self[i] for i in range(self._N))
 
 
-def _is_bool_array(value) -> bool:
-    return np.asarray(value).dtype == bool
-
-
 def _broadcast(values: dict) -> tuple[dict, int]:
     """Each parameter as a float array of the common length N (scalars repeated), or a
-    ValueError naming the parameter: not a number, not finite, not 1-D, or another length."""
+    ValueError naming the parameter (:func:`forcepos.options.check_settings`: not a number,
+    not finite, outside the validity envelope, not 1-D), or the lengths that differ."""
     lengths = {}
     arrays = {}
     for name, value in values.items():
-        arr = np.asarray(value)
-        if arr.dtype == bool or arr.dtype.kind not in "iuf":
-            raise ValueError(
-                f"{name} must be a finite real number or a 1-D array of them; got {value!r}"
-            )
-        if arr.ndim > 1:
-            raise ValueError(
-                f"{name} must be a number or an array of shape (N,); got shape {arr.shape}"
-            )
-        arr = arr.astype(float)
-        bad = np.flatnonzero(~np.isfinite(np.atleast_1d(arr)))
-        if len(bad):
-            where = f"{name}[{bad[0]}]" if arr.ndim else name
-            value = float(np.atleast_1d(arr)[bad[0]])
-            raise ValueError(f"{where} must be a finite real number; got {value!r}")
+        arr = np.asarray(check_settings(name, value), dtype=float)
         if arr.ndim == 1:
             lengths[name] = len(arr)
         arrays[name] = arr

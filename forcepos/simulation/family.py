@@ -6,14 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..envelope import ENVELOPE
 from ..hybrid import position_origins
-from ..options import SCENARIO
+from ..options import SCENARIO, check_settings
 
 __all__ = ["LoopFamily", "loop_family", "family_of_loops"]
-
-
-_QUANTITY = {"k_E": "k_E", "k_f": "k_f", "x_E": "position", "x_d": "position", "f_d": "f_d"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,7 +65,7 @@ def loop_family(template, make_loop, scenario: dict) -> LoopFamily:
         ``k_E`` (N/m), ``k_f`` (m/N), ``x_E``, ``x_d`` (m), ``f_d`` (N) of each run.
     """
     columns = {name: np.asarray(scenario[name], dtype=float) for name in SCENARIO}
-    _check_runs(make_loop, columns)
+    _check_runs(columns)
     if template.observer is not None:
         N = len(columns["k_E"])
         return family_of_loops(
@@ -124,13 +120,8 @@ def _scalars(loop) -> dict:
     return {name: getattr(loop, name) for name in SCENARIO}
 
 
-def _check_runs(make_loop, columns: dict) -> None:
-    """Every run's values inside the validity envelope; else the error the loop of the first
-    run outside it raises (as building the runs' loops in order would)."""
-    bad = np.zeros(len(columns["k_E"]), dtype=bool)
+def _check_runs(columns: dict) -> None:
+    """Every run's values inside the validity envelope (:func:`forcepos.options.check_settings`,
+    naming the first run outside it)."""
     for name, values in columns.items():
-        rng = ENVELOPE[_QUANTITY[name]]
-        above = values > rng.lo if rng.open else values >= rng.lo
-        bad |= ~((above & (values <= rng.hi)) | (rng.zero & (values == 0.0)))
-    for i in np.flatnonzero(bad)[:1]:
-        make_loop({name: float(columns[name][i]) for name in SCENARIO})  # raises
+        check_settings(name, values)

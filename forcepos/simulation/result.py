@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._checks import check_integer
 from ..analysis import SteadyState, Verdict, steady_state
 from ..analysis.verdict import loop_verdict
 from ..hybrid import HybridLoop
@@ -269,14 +270,7 @@ class SimulationResult:
         f_e : ndarray
             Contact force (N).
         """
-        if (
-            isinstance(points_per_sample, bool)
-            or not isinstance(points_per_sample, (int, np.integer))
-            or points_per_sample < 1
-        ):
-            raise ValueError(
-                f"points_per_sample must be an integer >= 1; got {points_per_sample!r}"
-            )
+        points_per_sample = check_integer("points_per_sample", points_per_sample, minimum=1)
         n = len(self.t) - 1
         points = n * points_per_sample + 1 + len(self.contact_times)
         if points * DENSE_BYTES_PER_POINT > DENSE_BUDGET:

@@ -8,8 +8,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from .._checks import ArgumentTypeError, check_array_finite, check_positive, check_real
+from .._checks import check_positive, check_real
 from ..analysis.verdict import loop_verdict
+from ..envelope import check_envelope
+from ..options import check_loop, check_plant_state
 from ..parts import ESTIMATES
 from .result import SimulationResult
 from .stepper import Stepper
@@ -175,9 +177,7 @@ def simulate_loop(loop, *, t_end: float, x0=None, initial=None) -> SimulationRes
     -------
     SimulationResult
     """
-    if not callable(getattr(loop, "hybrid", None)):
-        raise ArgumentTypeError(f"loop must be a forcepos.Loop; got {type(loop).__name__}")
-    hybrid = loop.hybrid()
+    hybrid = check_loop(loop).hybrid()
     n = check_duration(t_end, hybrid.period, len(hybrid.names))
     z, s, scale = initial_state(loop, x0, initial)
     stepper = Stepper(hybrid, scale)
@@ -199,14 +199,15 @@ def check_duration(t_end, step: float, d: int) -> int:
     d : int
         Components of the loop's state ``z`` (the constant 1 included).
     """
-    t_end = check_positive("t_end", t_end, "s")
+    t_end = check_envelope("t_end", t_end)
     n_float = t_end / step
     cap = max_samples(d)
-    if n_float > cap:
+    if n_float > cap + 0.5:  # more than the cap once rounded to whole samples
+        needs = f"{round(n_float):,}" if n_float < 1e15 else f"{n_float:.3g}"
         raise ValueError(
-            f"t_end = {t_end:g} s with a step of {step:g} s needs {n_float:.3g} samples; at most "
-            f"{cap:.3g} fit in memory ({MEMORY_BUDGET / 2**30:g} GiB for a loop of {d} "
-            "components)"
+            f"t_end = {t_end:.10g} s with a step of {step:g} s needs {needs} samples; at most "
+            f"{cap:,} fit in memory ({MEMORY_BUDGET / 2**30:g} GiB for a loop of {d} "
+            f"components): at most t_end = {cap * step:.10g} s at this step"
         )
     n = int(round(n_float))
     if n < 1 or abs(n * step - t_end) > 1e-9 * t_end:
@@ -245,11 +246,7 @@ def initial_state(loop, x0=None, initial=None) -> tuple:
     """
     hybrid = loop.hybrid()
     plant_states = loop.parts(contact=True)[0].states
-    x0 = (
-        np.zeros(len(plant_states))
-        if x0 is None
-        else check_array_finite("x0", x0, shape=(len(plant_states),))
-    )
+    x0 = np.zeros(len(plant_states)) if x0 is None else check_plant_state("x0", x0)
     z = np.zeros(len(hybrid.names))
     z[: len(x0)] = x0 - hybrid.offsets[: len(x0)]  # positions from the loop's origin
     if loop.observer is not None:  # the estimates start at the true state

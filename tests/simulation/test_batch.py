@@ -259,9 +259,14 @@ BASE = {"k_E": 1e5, "k_f": 0.02, "x_E": 0.2, "x_d": 0.202, "f_d": 0.0, "T": 0.01
             {"k_E": [[1e5]]},
             "k_E must be a number or an array of shape \\(N,\\); got shape \\(1, 1\\)",
         ),
-        ({"k_E": ["1e5"]}, "k_E must be a finite real number or a 1-D array of them"),
-        ({"k_E": [True, False]}, "k_E must be a finite real number or a 1-D array of them"),
-        ({"k_E": [1e5, -1.0]}, "k_E must be >= 0 N/m; got -1.0"),
+        (
+            {"k_E": ["1e5"]},
+            "k_E must be an array of finite real numbers; got .* \\(holding '1e5'\\)",
+        ),
+        ({"k_E": [True, False]}, "k_E must be an array of finite real numbers; got .*holding True"),
+        ({"k_E": [1e5, True]}, "k_E must be an array of finite real numbers; got .*holding True"),
+        ({"delay": [1.5, 1.0]}, "delay\\[0\\] must be a whole number of samples"),
+        ({"k_E": [1e5, -1.0]}, "k_E\\[1\\] must be >= 0 N/m; got -1.0"),
         ({"t_end": 0.015}, "t_end must be a whole number of steps of 0.01 s"),
         ({"x0": np.zeros((3, 4)), "k_E": [1e4, 1e5]}, "x0 must have shape \\(2, 4\\)"),
         (

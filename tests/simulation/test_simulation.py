@@ -363,7 +363,12 @@ def test_starting_on_the_surface_and_leaving_matches_the_reference():
         ({"T": -0.01}, "T must be > 0 s"),
         ({"t_end": 0.0}, "t_end must be > 0 s"),
         ({"t_end": -1.0}, "t_end must be > 0 s"),
-        ({"t_end": 1e9}, "needs 1e\\+11 samples; at most 4e\\+06 fit in memory \\(2 GiB"),
+        (
+            {"t_end": 1e9},
+            "t_end = 1e\\+09 s is outside the validity envelope \\(t_end: > 0 .. 1e\\+06 s\\)",
+        ),
+        ({"t_end": 1e5}, "needs 10,000,000 samples; at most 4,000,000 fit in memory \\(2 GiB"),
+        ({"x0": [0, 0, 1e12, 0]}, "x0\\[2\\] = 1e\\+12 m is outside the validity envelope"),
         ({"t_end": 0.015}, "t_end must be a whole number of steps of 0.01 s"),
         ({"t_end": 0.505}, "got t_end = 0.505 s \\(50.5 steps\\)"),
         ({"t_end": 0.50000001}, "got t_end = 5.0000001e-01 s|\\(50.000001 steps\\)"),
