@@ -547,7 +547,8 @@ def integral_region(
     integrator : {"forward"}
         Only the forward-rectangle sampled loop has the closed form.
     points : int
-        Number of edge points (at least 16).
+        Number of edge points: an integer from 16 to 100,000
+        (:data:`forcepos.analysis.integral.MAX_REGION_POINTS`).
     **options
         The loop's further parts (:data:`forcepos.options.LOOP_OPTIONS`; ``k_i`` is ignored).
     """

@@ -6,11 +6,17 @@ says why), or the correct value from an independent computation written here (ei
 sample-to-sample matrix written from SPEC's equations, with its exponential in extended
 precision from tests/reference.py; exact rational arithmetic for the steady states).
 
+Issue 20 (reliability, second pass) is the table ISSUE_20 below: each input it lists with the
+expected error type and message, or a check of the value; and a property test that every design
+accepted over the envelope (slow poles included) is stable, by the exact characteristic
+polynomial of its gains, with its poles within the design's stated tolerances.
+
 The simulation's own items of issue 10 (bounded memory for stiff contact, the stiff runs
 against the references, the far barrier) are tested in tests/simulation/test_simulation.py; the
 "(50 steps)" message and ``state_at`` taking strings are rows here.
 """
 
+import concurrent.futures
 import dataclasses
 import math
 import re
@@ -21,8 +27,11 @@ import pytest
 from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
 from reference import LD, A_cl, expm_extended
+from scipy.optimize import linear_sum_assignment
 
 import forcepos
+import forcepos.montecarlo
+import forcepos.search
 from forcepos import Plant, cli, design_position_controller, envelope
 from forcepos.analysis import bounds
 from forcepos.analysis.verdict import Verdict
@@ -508,3 +517,567 @@ def test_the_sampled_bound_agrees_with_the_spectral_radius_over_the_envelope(pla
     event(f"bound checked, certified to {b.rtol:g}")
     assert math.isfinite(b.g_max)  # M(g) is affine in g, rank one: never stable for every g
     assert_bound_is_right(c, k_E, T, b)
+
+
+# ============================================================================= issue 20
+# "Reliability, second pass": every input the issue lists, one row each: the call and either
+# the error (type and the words its message must hold) or a check of the value against a
+# computation written here (the per-run simulation a batch must equal, the continuous step
+# response from the matrices of eqs. 10-11, the 0-d rule). The bounds with delay are
+# tests/analysis/test_delay.py's.
+class Raises:
+    """The row's call must raise ``kind`` with a message matching ``match`` (a regex)."""
+
+    def __init__(self, kind, match):
+        self.kind, self.match = kind, match
+
+    def __repr__(self):
+        return f"Raises({self.kind.__name__}, {self.match!r})"
+
+
+B20 = dict(k_E=1e5, k_f=0.02, x_E=0.2, x_d=0.202, f_d=0.0, T=0.01)  # Fig. 9's scenario
+
+
+class _Counting(concurrent.futures.Executor):
+    """A thread pool that counts its submissions (monte_carlo must check before the first)."""
+
+    def __init__(self):
+        self.submitted = 0
+        self._pool = concurrent.futures.ThreadPoolExecutor(1)
+
+    def submit(self, fn, *args, **kwargs):
+        self.submitted += 1
+        return self._pool.submit(fn, *args, **kwargs)
+
+
+class _NoFuture(concurrent.futures.Executor):
+    def submit(self, fn, *args, **kwargs):
+        return None
+
+
+def _mc(**kw):
+    """monte_carlo over Fig. 9 with a counting executor; the error must come before any chunk."""
+    from forcepos.montecarlo import monte_carlo
+
+    pool = _Counting()
+    try:
+        return monte_carlo(
+            paper.controller(1), paper.FIG9, seed=1, progress=False, executor=pool, **kw
+        )
+    finally:
+        assert pool.submitted == 0 or "n" not in kw or kw["n"] <= 10, pool.submitted
+
+
+def _batch_equals_runs(k_Es, **options):
+    """simulate_batch with loop options given once for the batch: each run as the same run
+    alone (forcepos.simulate with the same options), sample by sample."""
+
+    def check(c):
+        batch = forcepos.simulate_batch(c, **{**B20, "k_E": k_Es}, t_end=1.0, **options)
+        for i, k_E in enumerate(k_Es):
+            alone = forcepos.simulate(c, **{**B20, "k_E": k_E}, t_end=1.0, **options)
+            assert np.allclose(batch[i].x_e, alone.x_e, rtol=0, atol=1e-12), i
+            assert np.allclose(batch[i].f_e, alone.f_e, rtol=1e-9, atol=1e-9), i
+        return True
+
+    return check
+
+
+def _observer():
+    return forcepos.design_observer(Plant(), [-50, -60, -70, -80])
+
+
+def _not_refused_for_samples_it_rounds_to():
+    def check(c):
+        with pytest.raises(ValueError) as e:
+            forcepos.simulate(c, **B20, t_end=40000.01)
+        text = str(e.value)  # 4,000,001 samples: one over the 4,000,000 a run holds, said so
+        assert "needs 4e+06 samples; at most 4e+06" not in text
+        assert "needs 4,000,001 samples; at most 4,000,000" in text, text
+        assert "at most t_end = 40000 s at this step" in text, text
+        return True
+
+    return check
+
+
+def _mc_with_options(**options):
+    def check(c):
+        res = _mc(n=6, k_E=(5e4, 2e5), **options)
+        t = res.table
+        batch = forcepos.simulate_batch(
+            c, **{**B20, "k_E": t["k_E"].to_numpy()}, t_end=paper.FIG9["t_end"], **options
+        ).summary()
+        assert np.array_equal(t["bouncing"].to_numpy(), np.asarray(batch["bouncing"]))
+        return len(t) == 6
+
+    return check
+
+
+def _dense_0d(c):
+    run = forcepos.simulate(c, **B20, t_end=0.5)
+    t0, x0, f0 = run.dense(np.array(20))
+    t1, x1, f1 = run.dense(20)
+    return len(t0) == 50 * 20 + 1 + len(run.contact_times) and np.array_equal(x0, x1)
+
+
+LOOP_FUNCTIONS = [
+    ("analysis.verdict", "loop_verdict"),
+    ("analysis.transfer", "loop_poles"),
+    ("analysis.transfer", "go"),
+    ("analysis.transfer", "position_poles"),
+    ("analysis.equilibria", "contact_equilibrium"),
+    ("analysis.equilibria", "free_equilibrium"),
+    ("analysis.equilibria", "free_drift"),
+    ("analysis.integral", "loop_integral_region"),
+    ("analysis.integral", "loop_integral_bound"),
+    ("analysis.locus", "loop_root_locus"),
+    ("analysis.margins", "loop_margins"),
+    ("analysis.margins", "loop_frequency_response"),
+    ("analysis.sensor", "loop_free_motion_bound"),
+    ("analysis.impact", "critical_pair"),
+    ("analysis.response", "step_performance"),
+    ("analysis.response", "step_response"),
+    ("reduction", "loop_polynomials"),
+    ("statespace", "loop_statespace"),
+    ("simulation.run", "simulate_loop"),
+]
+
+
+def _loop_function(module, name, bad):
+    import importlib
+
+    f = getattr(importlib.import_module(f"forcepos.{module}"), name)
+    return (lambda c: f(bad, t_end=1.0)) if name == "simulate_loop" else (lambda c: f(bad))
+
+
+NOT_A_LOOP = Raises(
+    TypeError, r"loop must be a forcepos.Loop \(make one with .*\); got (str|NoneType)"
+)
+
+ISSUE_20 = [
+    # a design whose requested poles are stable came back unstable: now refused with the reason
+    pytest.param(
+        lambda c: design_position_controller(Plant(), [-1e-3] * 5),
+        Raises(
+            ValueError,
+            "poles: the placement (is too ill-conditioned to verify|cannot be verified stable)",
+        ),
+        id="design-five-slow-poles",
+    ),
+    pytest.param(
+        lambda c: design_position_controller(Plant(), [-1e-3, -1e-3, -2e-3, -2e-3, -3e-3]),
+        Raises(
+            ValueError,
+            "poles: the placement (is too ill-conditioned to verify|cannot be verified stable)",
+        ),
+        id="design-slow-pairs",
+    ),
+    # the envelope on t_end and x0 in simulate and simulate_batch
+    pytest.param(
+        lambda c: forcepos.simulate(c, **B20, t_end=2e6),
+        Raises(
+            ValueError,
+            r"t_end = 2e\+06 s is outside the validity envelope \(t_end: > 0 .. 1e\+06 s\)",
+        ),
+        id="simulate-t_end-2e6",
+    ),
+    pytest.param(
+        lambda c: forcepos.simulate(c, **B20, t_end=3.9e6),
+        Raises(ValueError, r"t_end = 3.9e\+06 s is outside the validity envelope"),
+        id="simulate-t_end-3.9e6",
+    ),
+    pytest.param(
+        lambda c: forcepos.simulate_batch(c, **{**B20, "k_E": [1e5, 2e5]}, t_end=2e6),
+        Raises(ValueError, r"t_end = 2e\+06 s is outside the validity envelope"),
+        id="batch-t_end-2e6",
+    ),
+    pytest.param(
+        lambda c: forcepos.simulate_batch(c, **B20, t_end=3.9e6),
+        Raises(ValueError, r"t_end = 3.9e\+06 s is outside the validity envelope"),
+        id="batch-t_end-3.9e6",
+    ),
+    pytest.param(
+        lambda c: forcepos.simulate(c, **B20, t_end=1.0, x0=[0, 0, 1e12, 0]),
+        Raises(ValueError, r"x0\[2\] = 1e\+12 m is outside the validity envelope"),
+        id="simulate-x0-far",
+    ),
+    pytest.param(
+        lambda c: forcepos.simulate(c, **B20, t_end=1.0, x0=[0, 1e7, 0, 0]),
+        Raises(ValueError, r"x0\[1\] = 1e\+07 m/s is outside the validity envelope"),
+        id="simulate-x0-fast",
+    ),
+    pytest.param(
+        lambda c: forcepos.simulate_batch(c, **B20, t_end=1.0, x0=[0, 0, 1e12, 0]),
+        Raises(ValueError, r"x0\[2\] = 1e\+12 m is outside the validity envelope"),
+        id="batch-x0-far",
+    ),
+    pytest.param(
+        lambda c: forcepos.simulate_batch(
+            c, **{**B20, "k_E": [1e5, 2e5]}, t_end=1.0, x0=[[0, 0, 0, 0], [0, 0, 1e12, 0]]
+        ),
+        Raises(ValueError, r"x0\[1, 2\] = 1e\+12 m is outside the validity envelope"),
+        id="batch-x0-per-run-far",
+    ),
+    pytest.param(
+        _not_refused_for_samples_it_rounds_to(), None, id="t_end-40000.01-said-in-whole-samples"
+    ),
+    # simulate_batch's arrays: bools and strings refused, whole delays, options per batch
+    pytest.param(
+        lambda c: forcepos.simulate_batch(c, **{**B20, "k_E": [1e5, True]}, t_end=1.0),
+        Raises(ValueError, r"k_E must be an array of finite real numbers; got .*holding True"),
+        id="batch-k_E-with-a-bool",
+    ),
+    pytest.param(
+        lambda c: forcepos.simulate_batch(c, **{**B20, "k_f": [0.02, "0.01"]}, t_end=1.0),
+        Raises(ValueError, r"k_f must be an array of finite real numbers; got .*holding '0.01'"),
+        id="batch-k_f-with-a-string",
+    ),
+    pytest.param(
+        lambda c: forcepos.simulate_batch(c, **B20, t_end=1.0, delay=[1.5, 1.0]),
+        Raises(
+            ValueError,
+            r"delay\[0\] must be a whole number of samples \(0 .. 100 samples\); got 1.5",
+        ),
+        id="batch-delay-fractional",
+    ),
+    pytest.param(
+        lambda c: forcepos.simulate_batch(c, **B20, t_end=1.0, delay=[1.0, True]),
+        Raises(ValueError, r"delay must be an array of finite real numbers; got .*holding True"),
+        id="batch-delay-with-a-bool",
+    ),
+    pytest.param(
+        lambda c: forcepos.simulate_batch(c, **B20, t_end=1.0, delay=[1, 101]),
+        Raises(ValueError, r"delay\[1\] = 101 samples is outside the validity envelope"),
+        id="batch-delay-beyond-the-envelope",
+    ),
+    pytest.param(
+        lambda c: forcepos.simulate_batch(c, **B20, t_end=1.0, sensor=["tip", "wrist"]),
+        Raises(ValueError, "sensor takes one value for every run of a batch"),
+        id="batch-sensor-per-run",
+    ),
+    pytest.param(_batch_equals_runs([1e5, 2e5], sensor="wrist"), None, id="batch-wrist"),
+    pytest.param(_batch_equals_runs([1e5, 2e5], sensor="tip"), None, id="batch-tip"),
+    pytest.param(
+        lambda c: _batch_equals_runs([1e5, 2e5], observer=_observer())(c), None, id="batch-observer"
+    ),
+    pytest.param(_mc_with_options(sensor="wrist"), None, id="monte-carlo-wrist"),
+    # every loop_* function given "x" or None: a TypeError saying what it takes
+    *[
+        pytest.param(_loop_function(m, f, bad), NOT_A_LOOP, id=f"{f}({bad!r})")
+        for m, f in LOOP_FUNCTIONS
+        for bad in ("x", None)
+    ],
+    *[
+        pytest.param(
+            _loop_function("analysis.bounds", "loop_gain_bound", bad),
+            NOT_A_LOOP,
+            id=f"loop_gain_bound({bad!r})",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="analysis/bounds.py is rewritten by the bounds change: its "
+                "loop_gain_bound must start with forcepos.options.check_loop(loop)",
+            ),
+        )
+        for bad in ("x", None)
+    ],
+    # smaller
+    *[
+        pytest.param(
+            lambda c, p=p: forcepos.integral_region(c, 1e5, points=p),
+            Raises(ValueError, f"points must be an integer >= 16; got {p!r}"),
+            id=f"integral_region-points-{p!r}",
+        )
+        for p in (0, -5, 2.5, True)
+    ],
+    pytest.param(
+        lambda c: forcepos.search.best_poles(Plant(), 1e5, settling_time=1.15, starts=0),
+        Raises(ValueError, "starts must be an integer >= 1; got 0"),
+        id="best_poles-starts-0",
+    ),
+    pytest.param(
+        lambda c: forcepos.search.best_poles(Plant(), 1e5, settling_time=1.15, iterations=-1),
+        Raises(ValueError, "iterations must be an integer >= 1; got -1"),
+        id="best_poles-iterations--1",
+    ),
+    pytest.param(
+        lambda c: forcepos.search.best_poles(Plant(), 1e5, settling_time=1.15, delay=1),
+        Raises(ValueError, "delay = 1 samples applies to a sampled controller only; give T"),
+        id="best_poles-delay-without-T",
+    ),
+    pytest.param(_dense_0d, None, id="dense-0-d-array"),
+    # monte_carlo: everything checked before the first chunk is sent
+    pytest.param(
+        lambda c: _mc(n=100_000, t_end=-1.0),
+        Raises(ValueError, "t_end must be > 0 s; got -1.0"),
+        id="monte-carlo-t_end",
+    ),
+    pytest.param(
+        lambda c: _mc(n=100_000, t_end=2e6),
+        Raises(ValueError, r"t_end = 2e\+06 s is outside the validity envelope"),
+        id="monte-carlo-t_end-beyond",
+    ),
+    pytest.param(
+        lambda c: _mc(n=100_000, T=1e-7),
+        Raises(ValueError, r"T = 1e-07 s is outside the validity envelope"),
+        id="monte-carlo-T",
+    ),
+    pytest.param(
+        lambda c: _mc(n=100_000, x0=[0, 0, 1e12, 0]),
+        Raises(ValueError, r"x0\[2\] = 1e\+12 m is outside the validity envelope"),
+        id="monte-carlo-x0",
+    ),
+    pytest.param(
+        lambda c: _mc(n=100_000, sensor="elbow"),
+        Raises(ValueError, "sensor must be one of 'tip', 'wrist'; got 'elbow'"),
+        id="monte-carlo-sensor",
+    ),
+    pytest.param(
+        lambda c: _mc(n=100_000, delay=1.5),
+        Raises(ValueError, r"delay must be a whole number of samples"),
+        id="monte-carlo-delay",
+    ),
+    pytest.param(
+        lambda c: _mc(n=100_000, elbow=1.0),
+        Raises(ValueError, "elbow"),
+        id="monte-carlo-unknown-option",
+    ),
+    pytest.param(
+        lambda c: _mc(n=100_000, k_E=(1e5, 1e12)),
+        Raises(ValueError, r"k_E range hi = 1e\+12 N/m is outside the validity envelope"),
+        id="monte-carlo-k_E-range",
+    ),
+    pytest.param(
+        lambda c: _mc(n=100_000, k_f=np.r_[np.full(99_999, 0.02), -1.0]),
+        Raises(ValueError, r"k_f\[99999\] must be >= 0 m/N; got -1.0"),
+        id="monte-carlo-k_f-last-run",
+    ),
+    pytest.param(
+        lambda c: _mc(n=10**20),
+        Raises(
+            ValueError, "n must be an integer from 1 to 10,000,000; got 100,000,000,000,000,000,000"
+        ),
+        id="monte-carlo-n-1e20",
+    ),
+    pytest.param(
+        lambda c: forcepos.montecarlo.monte_carlo(
+            c, paper.FIG9, n=4, seed=0, executor=_NoFuture(), progress=False
+        ),
+        Raises(
+            TypeError,
+            "its submit must return a concurrent.futures.Future; _NoFuture.submit returned NoneType",
+        ),
+        id="monte-carlo-executor-without-futures",
+    ),
+]
+
+
+@pytest.mark.parametrize("call, expected", ISSUE_20)
+def test_issue_20_inputs(ctl, call, expected):
+    if isinstance(expected, Raises):
+        with pytest.raises(expected.kind, match=expected.match):
+            call(ctl)
+    else:
+        assert call(ctl) is True or call(ctl)
+
+
+def _settling_of_the_continuous_step(c):
+    """The 2 % settling time (s) of the free-motion step, from A_cl = A_uz - B_z k^T (eqs.
+    10-11) written here: x_d enters the integral state's row, the output is x_e."""
+    from scipy.signal import StateSpace, step
+
+    A = A_cl(c, 0.0)
+    Bv = np.zeros((5, 1))
+    Bv[4, 0] = -1.0  # z5 = integral of x_e - x_d (eq. 7): x_d enters with -1
+    C = np.array([[0.0, 0.0, 1.0, 0.0, 0.0]])
+    t = np.linspace(0.0, 4.0, 400_001)
+    _, y = step(StateSpace(A, Bv, C, np.zeros((1, 1))), T=t)
+    out = np.flatnonzero(np.abs(y - 1.0) >= 0.02)
+    return t[out[-1]]
+
+
+def test_verify_step_sizes_its_dense_output_from_the_run():
+    # best_poles(Plant(), 1e5, settling_time=1.15, T=1e-5) failed inside verify_step: 272,500
+    # samples read at 200 points each asked for 5.45e7 points of dense output
+    from forcepos.search import verify_step
+
+    c = design_position_controller(Plant(), [-300, -10.0503, -7.48898, -7.45439, -7.3833])
+    b = forcepos.force_gain_bound(c, 1e5, T=1e-5)
+    check = verify_step(c, 1e5, b.g_max, T=1e-5, t_end=2.725)
+    assert check.stable_below_bound
+    # at T = 10 us the sampled step is the continuous one to about T
+    assert check.settling_time == pytest.approx(_settling_of_the_continuous_step(c), abs=1e-4)
+
+
+@pytest.mark.slow
+def test_best_poles_at_the_shortest_period_completes():
+    r = forcepos.search.best_poles(Plant(), 1e5, settling_time=1.15, T=1e-5)
+    assert r.check.settling_time <= 1.15 * (1 + 1e-3) and r.check.stable_below_bound
+    assert r.check.settling_time == pytest.approx(
+        _settling_of_the_continuous_step(r.controller), abs=1e-4
+    )
+
+
+@pytest.mark.parametrize("timeout", ["-1", "-0.5", "inf", "-inf"])
+def test_report_timeout_below_zero_is_refused_as_the_help_says(tmp_path, capsys, timeout):
+    help_text = cli.build_parser()._subparsers._group_actions[0].choices["report"].format_help()
+    assert "0 for none" in " ".join(help_text.split())
+    nbs = _broken_notebooks(tmp_path)
+    status, out, err = _main(capsys, "report", "--notebooks", str(nbs), f"--timeout={timeout}")
+    assert status == 2 and "[1/2]" not in out + err
+    assert "must be a finite number > 0 (or 0 for no limit)" in err, err
+    assert cli.build_parser().parse_args(["report", "--timeout", "0"]).timeout is None
+
+
+def test_execute_refuses_a_notebook_it_cannot_write_before_running_any(tmp_path, capsys):
+    import json
+    import os
+    import stat
+
+    nb = tmp_path / "01_ok.ipynb"
+    nb.write_text(json.dumps({"cells": [], "metadata": {}, "nbformat": 4, "nbformat_minor": 5}))
+    before = nb.read_bytes()
+    nb.chmod(stat.S_IRUSR)
+    other = tmp_path / "02_ok.ipynb"
+    other.write_bytes(before)
+    try:
+        if os.geteuid() == 0:  # root writes any mode: make the file refuse updates instead
+            pytest.importorskip("fcntl")
+            from forcepos.report import cli as report_cli
+
+            real_open = open
+
+            def refusing_open(path, mode="r", *a, **k):
+                if str(path) == str(nb) and mode != "r":
+                    raise PermissionError(13, "Permission denied", str(path))
+                return real_open(path, mode, *a, **k)
+
+            report_cli.open = refusing_open
+        status, out, err = _main(capsys, "execute", str(other), str(nb))
+    finally:
+        nb.chmod(stat.S_IRUSR | stat.S_IWUSR)
+        from forcepos.report import cli as report_cli
+
+        report_cli.__dict__.pop("open", None)
+    assert status == 2 and "Traceback" not in err
+    assert f"cannot write '{nb}' (Permission denied)" in err, err
+    assert "[1/2]" not in out + err  # nothing ran: the other notebook is not executed either
+    assert nb.read_bytes() == before and other.read_bytes() == before
+
+
+# ----------------------------------------------------------------------------- property: designs
+def _hurwitz(coefficients) -> bool:
+    """Whether every root of the real polynomial (highest power first, exact Fractions) has a
+    negative real part: the Routh array in exact arithmetic (a zero in the first column is
+    not strictly stable)."""
+    a = [Fraction(x) for x in coefficients]
+    if a[0] < 0:
+        a = [-x for x in a]
+    rows = [a[0::2], a[1::2]]
+    n = len(a) - 1
+    while len(rows) < n + 1:
+        r0, r1 = rows[-2], rows[-1]
+        if not r1 or r1[0] == 0:
+            return False
+        r1 = r1 + [Fraction(0)] * (len(r0) - len(r1))
+        nxt = [(r1[0] * r0[j + 1] - r0[0] * r1[j + 1]) / r1[0] for j in range(len(r0) - 1)]
+        rows.append(nxt or [Fraction(0)])
+    return all(r and r[0] > 0 for r in rows)
+
+
+def _exact_characteristic_polynomial(M):
+    """det(sI - M) of the float matrix M, exactly (Faddeev-LeVerrier in Fractions)."""
+    n = len(M)
+    A = [[Fraction(float(M[i][j])) for j in range(n)] for i in range(n)]
+    c = [Fraction(1)]
+    Mk = [[Fraction(0)] * n for _ in range(n)]
+    for k in range(1, n + 1):
+        Mk = [
+            [sum(A[i][m] * Mk[m][j] for m in range(n)) + (c[-1] if i == j else 0) for j in range(n)]
+            for i in range(n)
+        ]
+        AM = [[sum(A[i][m] * Mk[m][j] for m in range(n)) for j in range(n)] for i in range(n)]
+        c.append(-sum(AM[i][i] for i in range(n)) / k)
+    return c
+
+
+def _closed_loop_matrix(c):
+    """A_uz - B_z k^T (eqs. 10-11), state [x_r, v_r, x_e, v_e, q], from the plant's A(0), B and
+    the gains: u = k5 q - k1 x_r - k2 v_r - k3 x_e - k4 v_e, q' = -x_e."""
+    p = c.plant
+    k = np.asarray(c.gains, dtype=float)
+    M = np.zeros((5, 5))
+    M[:4, :4] = p.A(0.0) - np.outer(p.B[:, 0], k[:4])
+    M[:4, 4] = p.B[:, 0] * k[4]
+    M[4, 2] = -1.0
+    return M
+
+
+@st.composite
+def envelope_pole_sets(draw):
+    """Five poles over the envelope's magnitudes (1e-3 .. 1e5 1/s), slow ones included: real,
+    complex pairs, and clusters (a pole repeated, or poles within a few per cent)."""
+    kind = draw(st.sampled_from(["spread", "slow", "cluster", "pairs"]))
+    if kind == "slow":
+        base = draw(log_uniform(1e-3, 1e-1))
+        return [-base * draw(log_uniform(1.0, 30.0)) for _ in range(5)]
+    if kind == "cluster":
+        base = draw(log_uniform(1e-3, 1e4))
+        return [-base * (1 + draw(st.floats(0.0, 0.05))) for _ in range(5)]
+    if kind == "pairs":
+        w, zeta = draw(log_uniform(1e-3, 1e4)), draw(st.floats(0.05, 0.99))
+        pair = [complex(-zeta * w, w * math.sqrt(1 - zeta**2))]
+        pair.append(pair[0].conjugate())
+        return pair + [-draw(log_uniform(1e-3, 1e5)) for _ in range(3)]
+    return [-draw(log_uniform(1e-3, 1e5)) for _ in range(5)]
+
+
+def _groups(poles, rtol=0.1):
+    groups = []
+    for i, p in enumerate(poles):
+        near = [
+            g
+            for g in groups
+            if any(abs(p - poles[j]) <= rtol * max(abs(p), abs(poles[j])) for j in g)
+        ]
+        groups = [g for g in groups if g not in near] + [[i] + [j for g in near for j in g]]
+    return groups
+
+
+@settings(
+    max_examples=500,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+@given(envelope_plants, envelope_pole_sets())
+@example(Plant(), [-1e-3] * 5)  # the issue's: accepted before, unstable
+@example(Plant(), [-1e-3, -1e-3, -2e-3, -2e-3, -3e-3])
+@example(Plant(), list(SET1))
+def test_every_accepted_design_is_stable_with_its_poles_placed(plant, poles):
+    from forcepos.design import MAX_MEMBER_RTOL, MAX_VERIFIABLE_RTOL
+
+    try:
+        c = design_position_controller(plant, poles)
+    except ValueError as err:  # refused, with its reason
+        assert re.search(
+            "too ill-conditioned to verify|the placement failed|cannot be verified stable", str(err)
+        ), str(err)
+        event("refused")
+        return
+    event("accepted")
+    M = _closed_loop_matrix(c)
+    # stable: the exact characteristic polynomial of the returned gains (Routh, in Fractions)
+    assert _hurwitz(_exact_characteristic_polynomial(M)), (plant, poles, c.gains)
+    eig = np.linalg.eigvals(M)
+    assert np.all(eig.real < 0)
+    requested = np.asarray(poles, dtype=complex)
+    rows, cols = linear_sum_assignment(np.abs(requested[:, None] - eig[None, :]))
+    requested, eig = requested[rows], eig[cols]
+    scale = np.abs(requested)  # relative to each pole
+    for g in _groups(list(requested)):
+        if len(g) == 1:  # an isolated pole: within the verifiable tolerance, relative
+            assert abs(eig[g[0]] - requested[g[0]]) <= MAX_VERIFIABLE_RTOL * scale[g[0]]
+        else:  # a cluster: each member within MAX_MEMBER_RTOL, the mean within the tolerance
+            assert np.all(np.abs(eig[g] - requested[g]) <= MAX_MEMBER_RTOL * scale[g])
+            mean = requested[g].mean()
+            assert abs(eig[g].mean() - mean) <= MAX_VERIFIABLE_RTOL * abs(mean)

@@ -322,7 +322,8 @@ def loop_integral_region(
     loop : Loop
         The loop, continuous or sampled (forward-rectangle), ``k_E > 0``.
     points : int
-        Number of edge points (at least 16).
+        Number of edge points: an integer from 16 to 100,000
+        (:data:`forcepos.analysis.integral.MAX_REGION_POINTS`).
     method : {"curve", "bounds"}
         The edge from the D-decomposition curve (checked at its top), or from the bound at each of
         ``points`` values of ``k_f``.

@@ -175,10 +175,14 @@ def check_writable(path) -> Path:
     Path
     """
     path = Path(path)
-    if not os.access(path, os.W_OK):
+    try:  # opened for update and closed at once: nothing is written, the file is unchanged
+        with open(path, "r+b"):
+            pass
+    except OSError as err:
+        why = err.strerror or type(err).__name__
         raise argparse.ArgumentTypeError(
-            f"cannot write {str(path)!r} (permission denied): execute saves the notebook in place"
-        )
+            f"cannot write {str(path)!r} ({why}): execute saves the notebook in place"
+        ) from None
     return path
 
 
