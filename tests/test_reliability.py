@@ -871,6 +871,30 @@ ISSUE_20 = [
 ]
 
 
+ISSUE_20 += [  # found by a fresh pass over the public API after the fixes above
+    pytest.param(
+        lambda c: forcepos.force_loop_frequency_response(c, 1e5, 0.02, omega="abc"),
+        Raises(ValueError, "omega must be an array of finite frequencies \\(rad/s\\)"),
+        id="frequency-response-omega-string",
+    ),
+    pytest.param(
+        lambda c: forcepos.force_loop_frequency_response(c, 1e5, 0.02, omega=[-1.0, 1.0]),
+        Raises(ValueError, "omega must be a 1-D array of frequencies > 0 rad/s; .*holding -1.0"),
+        id="frequency-response-omega-negative",
+    ),
+    pytest.param(
+        lambda c: forcepos.force_loop_frequency_response(c, 1e5, 0.02, omega=[np.nan]),
+        Raises(ValueError, "omega must contain only finite numbers"),
+        id="frequency-response-omega-nan",
+    ),
+    pytest.param(
+        lambda c: forcepos.simulate_batch(c, **B20, t_end=1.0, k_i=[0.0, 0.1]),
+        Raises(ValueError, "k_i = 0 in run 0 but 0.1 in run 1: every run of a batch must have"),
+        id="batch-k_i-adds-a-state-in-one-run",
+    ),
+]
+
+
 @pytest.mark.parametrize("call, expected", ISSUE_20)
 def test_issue_20_inputs(ctl, call, expected):
     if isinstance(expected, Raises):

@@ -7,6 +7,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .._checks import check_array_finite
 from .._poly import padd, strip
 from ..options import check_loop
 from .bounds import ForceGainBound, loop_gain_bound, tustin_polynomial
@@ -372,10 +373,24 @@ def loop_frequency_response(loop, omega=None) -> FrequencyResponse:
     """
     check_loop(loop)
     m = loop_margins(loop)
-    omega = default_frequencies(loop.T) if omega is None else np.asarray(omega, dtype=float)
+    omega = _frequencies(omega, loop.T)
     special = [w for w in (m.phase_crossover, *[c[0] for c in m.crossovers]) if math.isfinite(w)]
     omega = np.unique(np.concatenate([omega, special]))
     return FrequencyResponse(omega=omega, response=open_loop(loop)(omega), margins=m, T=loop.T)
+
+
+def _frequencies(omega, T) -> np.ndarray:
+    """``omega`` as a 1-D float array of frequencies > 0 (rad/s), or :func:`default_frequencies`
+    of ``T`` when None; else a ValueError naming ``omega``."""
+    if omega is None:
+        return default_frequencies(T)
+    w = np.atleast_1d(check_array_finite("omega", omega, what="finite frequencies (rad/s)"))
+    if w.ndim != 1 or not np.all(w > 0.0):
+        raise ValueError(
+            f"omega must be a 1-D array of frequencies > 0 rad/s; got shape {w.shape}"
+            + (f", holding {float(w[w <= 0.0].flat[0])!r}" if np.any(w <= 0.0) else "")
+        )
+    return w
 
 
 def sampling_phase_lag(loop, omega=None):
@@ -404,7 +419,7 @@ def sampling_phase_lag(loop, omega=None):
     check_loop(loop)
     if loop.T is None:
         raise ValueError("sampling_phase_lag needs a sampled loop: give a sampling period T")
-    omega = default_frequencies(loop.T) if omega is None else np.asarray(omega, dtype=float)
+    omega = _frequencies(omega, loop.T)
     sampled = open_loop(loop).per_unit_gain(omega)
     continuous = open_loop(replace(loop, T=None, delay=0)).per_unit_gain(omega)
     return omega, np.degrees(np.angle(sampled / continuous))

@@ -296,20 +296,27 @@ def check_batch(template, *, t_end, x0=None, **values) -> tuple:
         x0 = check_plant_state("x0", x0, shape=(N, 4) if np.ndim(x0) == 2 else (4,))
     first = _run_loop(template, {k: float(c[0]) for k, c in columns.items()})
     # the options that add states: every run must have the same (one structure per batch)
-    structure = [
-        columns[name] if name == "delay" else columns[name] != 0.0
+    structure = {
+        name: columns[name] if name == "delay" else columns[name] != 0.0
         for name in ("delay", "k_i", "actuator_lag")
         if name in columns
-    ]
+    }
     differ = np.zeros(N, dtype=bool)
-    for key in structure:
+    for key in structure.values():
         differ |= key != key[0]
     for i in np.flatnonzero(differ)[:1]:
         other = _run_loop(template, {k: float(c[i]) for k, c in columns.items()})
+        name = next(k for k, key in structure.items() if key[i] != key[0])
+        why = (
+            "each sample of delay is a state"
+            if name == "delay"
+            else f"a nonzero {name} adds states"
+        )
         raise ValueError(
-            f"every run must have the same states; run 0 has {first.hybrid().names[:-1]}, run "
-            f"{i} has {other.hybrid().names[:-1]}: simulate runs with different parts in "
-            "separate batches"
+            f"{name} = {columns[name][0]:g} in run 0 but {columns[name][i]:g} in run {i}: every "
+            f"run of a batch must have the same states; run 0 has {first.hybrid().names[:-1]}, "
+            f"run {i} has {other.hybrid().names[:-1]} ({why}): simulate "
+            "runs with different parts in separate batches"
         )
     hybrid = first.hybrid()
     n = check_duration(t_end, hybrid.period, len(hybrid.names))

@@ -271,7 +271,8 @@ BASE = {"k_E": 1e5, "k_f": 0.02, "x_E": 0.2, "x_d": 0.202, "f_d": 0.0, "T": 0.01
         ({"x0": np.zeros((3, 4)), "k_E": [1e4, 1e5]}, "x0 must have shape \\(2, 4\\)"),
         (
             {"actuator_lag": [0.0, 0.01]},
-            "every run must have the same states; run 0 has .*, run 1 has .*u_a",
+            "actuator_lag = 0 in run 0 but .* in run 1: every run of a batch must have the same "
+            "states; run 0 has .*, run 1 has .*u_a",
         ),
         ({"workers": 0}, "workers must be"),
         ({"gain": 1.0}, "unknown loop option 'gain'"),
