@@ -21,7 +21,6 @@ from .loop import Loop
 from .options import check_delay, check_period
 from .plant import check_plant
 from .shortcuts import force_gain_bound, stability, step_performance, step_response
-from .simulation.result import DENSE_BUDGET, DENSE_BYTES_PER_POINT
 from .simulation.run import max_samples
 
 __all__ = [
@@ -681,10 +680,7 @@ def verify_step(
     samples = min(most, max(1, math.ceil(t_end / step - 1e-9)))
     run = loop.simulate(samples * step)
     # points per sample: 200 (continuous: 10), fewer on a long run, within the dense budget
-    per_sample = max(
-        1, min(200 if T is not None else 10, DENSE_BUDGET // DENSE_BYTES_PER_POINT // (2 * samples))
-    )
-    t, x_e, _ = run.dense(per_sample)
+    t, x_e, _ = run.dense(run.dense_points_per_sample(200 if T is not None else 10))
     x_e = x_e / STEP
     out = np.flatnonzero(np.abs(x_e - 1.0) >= BAND)
     verdict = stability(

@@ -871,7 +871,25 @@ ISSUE_20 = [
 ]
 
 
+def _long_run_sizes_its_dense_output(c):
+    # 450,000 samples at 20 points each would be 9e6 points, over the 512 MiB of dense output:
+    # dense() (and first_contact_loss, which calls it) read it at fewer points per sample
+    from forcepos.analysis.impact import first_contact_loss
+
+    run = forcepos.simulate(c, **B20, t_end=4500.0)
+    n, events = 450_000, len(run.contact_times)
+    fit = (512 * 1024**2 // 64 - 1 - events) // n  # DENSE_BUDGET / DENSE_BYTES_PER_POINT
+    assert run.dense_points_per_sample() == min(20, fit) < 20
+    with pytest.raises(ValueError, match=f"at most {fit} per sample here"):
+        run.dense(20)
+    t, _, _ = run.dense()
+    assert len(t) == n * fit + 1 + events
+    first_break = run.contact_times[list(run.contact_kinds).index("break")]
+    return bool(first_contact_loss(run).time == first_break)
+
+
 ISSUE_20 += [  # found by a fresh pass over the public API after the fixes above
+    pytest.param(_long_run_sizes_its_dense_output, None, id="dense-sizes-itself-on-a-long-run"),
     pytest.param(
         lambda c: forcepos.force_loop_frequency_response(c, 1e5, 0.02, omega="abc"),
         Raises(ValueError, "omega must be an array of finite frequencies \\(rad/s\\)"),
@@ -901,7 +919,7 @@ def test_issue_20_inputs(ctl, call, expected):
         with pytest.raises(expected.kind, match=expected.match):
             call(ctl)
     else:
-        assert call(ctl) is True or call(ctl)
+        assert call(ctl) is True  # each check returns True once its asserts hold
 
 
 def _settling_of_the_continuous_step(c):

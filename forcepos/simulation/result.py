@@ -250,16 +250,19 @@ class SimulationResult:
         """
         return self.k_E * np.maximum(self.x_e_at(t) - self.x_E, 0.0)
 
-    def dense(self, points_per_sample: int = 20):
+    def dense(self, points_per_sample: int | None = None):
         """A fine time grid with every contact instant included, for plots.
 
-        Refused (ValueError) when the points would take more than :data:`DENSE_BUDGET`
-        (:data:`DENSE_BYTES_PER_POINT` each).
+        Given ``points_per_sample``, refused (ValueError) when the points would take more than
+        :data:`DENSE_BUDGET` (:data:`DENSE_BYTES_PER_POINT` each); by default the grid sizes
+        itself from the run: 20 points per sample, fewer on a run too long for that budget
+        (:meth:`dense_points_per_sample`), so that no caller meets a limit it did not set.
 
         Parameters
         ----------
-        points_per_sample : int
-            Grid points per sample (per output step with ``T=None``), >= 1.
+        points_per_sample : int, optional
+            Grid points per sample (per output step with ``T=None``), >= 1; default
+            ``self.dense_points_per_sample(20)``.
 
         Returns
         -------
@@ -270,6 +273,8 @@ class SimulationResult:
         f_e : ndarray
             Contact force (N).
         """
+        if points_per_sample is None:
+            points_per_sample = self.dense_points_per_sample(20)
         points_per_sample = check_integer("points_per_sample", points_per_sample, minimum=1)
         n = len(self.t) - 1
         points = n * points_per_sample + 1 + len(self.contact_times)
@@ -284,6 +289,20 @@ class SimulationResult:
         t = np.union1d(grid, self.contact_times)
         x_e = self.x_e_at(t)
         return t, x_e, self.k_E * np.maximum(x_e - self.x_E, 0.0)
+
+    def dense_points_per_sample(self, most: int = 20) -> int:
+        """The most grid points per sample, up to ``most``, that :meth:`dense` can give this run
+        within :data:`DENSE_BUDGET` (at least 1).
+
+        Parameters
+        ----------
+        most : int
+            The points per sample wanted (>= 1).
+        """
+        most = check_integer("most", most, minimum=1)
+        n = max(1, len(self.t) - 1)
+        fit = (DENSE_BUDGET // DENSE_BYTES_PER_POINT - 1 - len(self.contact_times)) // n
+        return max(1, min(most, fit))
 
     @property
     def expected(self) -> SteadyState:
