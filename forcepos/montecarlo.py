@@ -13,7 +13,14 @@ from ._checks import check_integer, check_real
 from ._table import Table
 from .controller import check_controller
 from .loop import Loop
-from .options import SCENARIO, check_loop_options, check_period, check_setting, check_settings
+from .options import (
+    SCENARIO,
+    check_loop_options,
+    check_period,
+    check_plant_state,
+    check_setting,
+    check_settings,
+)
 from .parallel import ChunkFailure, chunk_ranges, map_chunks
 from .shortcuts import simulate_batch
 from .simulation.batch import check_batch, max_batch_runs
@@ -514,6 +521,8 @@ def monte_carlo(
     if t_end is None:
         raise ValueError("t_end is needed: give it, or a scenario that has it")
     x0 = base.get("x0") if x0 is None else x0
+    if x0 is not None:  # one initial state for every run
+        x0 = check_plant_state("x0", x0)
     # everything the chunks' batches check, checked here for every run before the first chunk
     _, _, _, x0_checked, first, samples = check_batch(
         Loop(controller, k_E=0.0, T=T), t_end=t_end, x0=x0, **columns, **options

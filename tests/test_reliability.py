@@ -891,6 +891,19 @@ def _long_run_sizes_its_dense_output(c):
 ISSUE_20 += [  # found by a fresh pass over the public API after the fixes above
     pytest.param(_long_run_sizes_its_dense_output, None, id="dense-sizes-itself-on-a-long-run"),
     pytest.param(
+        lambda c: forcepos.Loop(c, **B20).simulate(1.0, initial="x"),
+        Raises(
+            TypeError,
+            r"initial must be None or a mapping \{state name: value\} .*\(q, u\); got str",
+        ),
+        id="simulate-initial-not-a-mapping",
+    ),
+    pytest.param(
+        lambda c: _mc(n=3, x0=np.zeros((3, 4))),
+        Raises(ValueError, r"x0 must have shape \(4,\); got shape \(3, 4\)"),
+        id="monte-carlo-x0-one-state-for-every-run",
+    ),
+    pytest.param(
         lambda c: forcepos.force_loop_frequency_response(c, 1e5, 0.02, omega="abc"),
         Raises(ValueError, "omega must be an array of finite frequencies \\(rad/s\\)"),
         id="frequency-response-omega-string",

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import math
 import weakref
+from collections.abc import Mapping
 from dataclasses import replace
 
 import numpy as np
 
-from .._checks import check_positive, check_real
+from .._checks import ArgumentTypeError, check_positive, check_real
 from ..analysis.verdict import loop_verdict
 from ..envelope import check_envelope
 from ..options import check_loop, check_plant_state
@@ -252,6 +253,12 @@ def initial_state(loop, x0=None, initial=None) -> tuple:
     if loop.observer is not None:  # the estimates start at the true state
         for name, value in zip(ESTIMATES, x0):
             z[hybrid.index(name)] = value - hybrid.offsets[hybrid.index(name)]
+    if initial is not None and not isinstance(initial, Mapping):
+        raise ArgumentTypeError(
+            "initial must be None or a mapping {state name: value} of the loop's states besides "
+            f"the plant's ({', '.join(hybrid.names[len(x0) : -1])}); got "
+            f"{type(initial).__name__}"
+        )
     for name, value in dict(initial or {}).items():
         if name not in hybrid.names[len(x0) : -1]:
             others = ", ".join(hybrid.names[len(x0) : -1])
