@@ -132,7 +132,16 @@ ENVELOPE = {
             "matrix so close to the identity that its eigenvalues lose the digits of the "
             "loop's dynamics",
         ),
-        _r("t_end", 0.0, 1e6, "s", "runs up to about 11.6 days of simulated time", open=True),
+        _r(
+            "t_end",
+            0.0,
+            1e6,
+            "s",
+            "runs up to about 11.6 days of simulated time, and of at most the samples a run "
+            "holds in memory (t_end / T up to 4,000,000 for the report's loop, fewer for loops "
+            "with more states: forcepos.simulation.run.max_samples)",
+            open=True,
+        ),
         _r(
             "position",
             -1e4,
