@@ -7,7 +7,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .._checks import check_array_finite
 from .._poly import padd, strip
+from ..options import check_loop
 from .bounds import ForceGainBound, loop_gain_bound, tustin_polynomial
 from .roots import jw_poly, poly_roots
 
@@ -191,6 +193,7 @@ def open_loop(loop) -> OpenLoop:
     loop : Loop
         The loop in contact: continuous, or sampled with ``integrator="forward"``.
     """
+    check_loop(loop)
     g = loop.k_f * loop.k_E
     if loop.T is None:
         poly = loop.polynomials()
@@ -272,6 +275,7 @@ def loop_margins(loop, *, bound: ForceGainBound | None = None) -> LoopMargins:
     bound : ForceGainBound, optional
         :func:`forcepos.analysis.loop_gain_bound` of the loop, if already computed.
     """
+    check_loop(loop)
     ol = open_loop(loop)
     if bound is None:
         bound = loop_gain_bound(loop)
@@ -367,11 +371,26 @@ def loop_frequency_response(loop, omega=None) -> FrequencyResponse:
     omega : array_like, optional
         Frequencies (rad/s); default :func:`default_frequencies`.
     """
+    check_loop(loop)
     m = loop_margins(loop)
-    omega = default_frequencies(loop.T) if omega is None else np.asarray(omega, dtype=float)
+    omega = _frequencies(omega, loop.T)
     special = [w for w in (m.phase_crossover, *[c[0] for c in m.crossovers]) if math.isfinite(w)]
     omega = np.unique(np.concatenate([omega, special]))
     return FrequencyResponse(omega=omega, response=open_loop(loop)(omega), margins=m, T=loop.T)
+
+
+def _frequencies(omega, T) -> np.ndarray:
+    """``omega`` as a 1-D float array of frequencies > 0 (rad/s), or :func:`default_frequencies`
+    of ``T`` when None; else a ValueError naming ``omega``."""
+    if omega is None:
+        return default_frequencies(T)
+    w = np.atleast_1d(check_array_finite("omega", omega, what="finite frequencies (rad/s)"))
+    if w.ndim != 1 or not np.all(w > 0.0):
+        raise ValueError(
+            f"omega must be a 1-D array of frequencies > 0 rad/s; got shape {w.shape}"
+            + (f", holding {float(w[w <= 0.0].flat[0])!r}" if np.any(w <= 0.0) else "")
+        )
+    return w
 
 
 def sampling_phase_lag(loop, omega=None):
@@ -397,9 +416,10 @@ def sampling_phase_lag(loop, omega=None):
     lag : ndarray
         ``angle(L_sampled / L_continuous)`` (degrees).
     """
+    check_loop(loop)
     if loop.T is None:
         raise ValueError("sampling_phase_lag needs a sampled loop: give a sampling period T")
-    omega = default_frequencies(loop.T) if omega is None else np.asarray(omega, dtype=float)
+    omega = _frequencies(omega, loop.T)
     sampled = open_loop(loop).per_unit_gain(omega)
     continuous = open_loop(replace(loop, T=None, delay=0)).per_unit_gain(omega)
     return omega, np.degrees(np.angle(sampled / continuous))
