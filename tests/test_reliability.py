@@ -776,11 +776,6 @@ ISSUE_20 = [
             _loop_function("analysis.bounds", "loop_gain_bound", bad),
             NOT_A_LOOP,
             id=f"loop_gain_bound({bad!r})",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="analysis/bounds.py is rewritten by the bounds change: its "
-                "loop_gain_bound must start with forcepos.options.check_loop(loop)",
-            ),
         )
         for bad in ("x", None)
     ],

@@ -11,6 +11,7 @@ from scipy.optimize import brentq
 
 from .._poly import horner, padd
 from ..envelope import BOUND_RTOL
+from ..options import check_loop
 from .roots import companion_roots, eigenvalues, poly_roots, poly_rows
 from .verdict import loop_verdict
 
@@ -706,6 +707,7 @@ def loop_gain_bound(loop) -> ForceGainBound:
     ValueError
         For ``k_E = 0`` with the wrist sensor (no ``g`` parameterizes that loop).
     """
+    check_loop(loop)
     k_E, T = loop.k_E, loop.T
     integrator = None if T is None else loop.integrator
     if k_E == 0.0 and loop.sensor == "wrist":
