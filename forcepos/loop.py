@@ -56,7 +56,7 @@ import numpy as np
 
 from . import statespace
 from ._checks import check_instance, check_integer, check_nonnegative, check_positive
-from .analysis import equilibria, integral, locus, margins, response, sensor, transfer
+from .analysis import equilibria, integral, locus, margins, response, robust, sensor, transfer
 from .analysis.bounds import ForceGainBound, loop_gain_bound
 from .analysis.verdict import Verdict, loop_verdict
 from .controller import check_controller, complex_text
@@ -726,6 +726,31 @@ class Loop:
         continuous or sampled as the loop is (its own ``k_f`` is ignored); see
         :func:`forcepos.force_gain_bound` for the method."""
         return loop_gain_bound(self)
+
+    def robust_gain_bound(self, k_E) -> robust.RobustBound:
+        """The largest ``k_f`` (m/N) stable for every barrier stiffness in ``k_E = (lo, hi)``
+        N/m, this loop otherwise (its own ``k_E`` and ``k_f`` are ignored); see
+        :func:`forcepos.analysis.robust.loop_robust_bound`.
+
+        Parameters
+        ----------
+        k_E : tuple of float
+            ``(lo, hi)``, barrier stiffnesses (N/m), ``0 < lo <= hi``.
+        """
+        return robust.loop_robust_bound(self, k_E)
+
+    def stable_region(self, k_E, *, points: int = 200) -> robust.StableRegion:
+        """The stable ``k_f`` intervals (m/N) for ``points`` barrier stiffnesses log-spaced over
+        ``k_E = (lo, hi)`` N/m (:func:`forcepos.analysis.robust.loop_stable_region`).
+
+        Parameters
+        ----------
+        k_E : tuple of float
+            ``(lo, hi)``, barrier stiffnesses (N/m), ``0 < lo <= hi``.
+        points : int
+            Number of barrier stiffnesses, >= 2.
+        """
+        return robust.loop_stable_region(self, k_E, points=points)
 
     def root_locus(
         self,

@@ -19,6 +19,7 @@ from .analysis.integral import REGION_POINTS, IntegralBound, IntegralRegion
 from .analysis.locus import RootLocus
 from .analysis.margins import FrequencyResponse, LoopMargins
 from .analysis.response import StepPerformance
+from .analysis.robust import RobustBound, StableRegion, check_k_E_range
 from .analysis.sensor import FreeMotionBound
 from .analysis.steady import check_gains
 from .analysis.verdict import Verdict
@@ -39,6 +40,8 @@ __all__ = [
     "sampled_loop_matrix",
     "force_gain_bound",
     "max_force_gain",
+    "robust_gain_bound",
+    "stable_region",
     "stability",
     "root_locus",
     "force_loop_margins",
@@ -311,6 +314,100 @@ def force_gain_bound(
         the envelope's corners (:data:`forcepos.envelope.CORNERS`).
     """
     return _loop(controller, k_E, T=T, integrator=integrator, **options).gain_bound()
+
+
+def robust_gain_bound(
+    controller,
+    k_E,
+    *,
+    T: float | None = None,
+    delay: int = 0,
+    integrator: str = "forward",
+    **options,
+) -> RobustBound:
+    """The largest force gain ``k_f`` (m/N) stable for **every** barrier stiffness in ``k_E = (lo, hi)``.
+
+    Not only at grid points: continuous time (``T=None``) exactly, from the boundary of the
+    stable region ``p(jw; k_E, k_f) = 0`` in ``(k_E, k_f)`` and certified by exact edge tests;
+    sampled, from single bounds on a log grid of ``k_E`` refined at each local minimum and
+    checked on a finer grid (the tolerance stated in :attr:`RobustBound.method` and
+    :attr:`RobustBound.rtol`). See :func:`forcepos.analysis.robust.loop_robust_bound`.
+
+    Parameters
+    ----------
+    controller : PositionController
+        The position controller (eq. 9) with its plant.
+    k_E : tuple of float
+        ``(lo, hi)``: barrier stiffnesses (N/m), ``0 < lo <= hi <= 1e10``; ``lo == hi`` is the
+        single bound :func:`force_gain_bound`.
+    T : float or None
+        Sampling period (s), ``None`` for the continuous-time controller.
+    delay : int
+        Whole samples between reading the plant and applying the command (needs ``T``).
+    integrator : {"forward", "analog"}
+        Only with ``T``: how the controller integrates ``x_i - x_e``.
+    **options
+        The loop's further parts, :data:`forcepos.options.LOOP_OPTIONS` (``k_i`` m/(N s),
+        ``actuator_lag`` s, ``f_res`` N, ``sensor``, ``observer``); see :class:`forcepos.Loop`.
+
+    Returns
+    -------
+    RobustBound
+        ``k_f`` (m/N, 0.0 when ``Go`` is unstable somewhere in the range), ``k_E_worst``
+        (N/m), ``reason``, ``method``, ``rtol`` and ``describe()``.
+
+    Raises
+    ------
+    ValueError
+        For a bad range (``lo > hi``, ``lo <= 0``, ``hi`` outside the validity envelope) or an
+        argument outside the envelope, naming the argument, the value and what is allowed.
+    """
+    lo, hi = check_k_E_range(k_E)
+    loop = _loop(controller, lo, T=T, integrator=integrator, delay=delay, **options)
+    return loop.robust_gain_bound((lo, hi))
+
+
+def stable_region(
+    controller,
+    k_E,
+    *,
+    T: float | None = None,
+    delay: int = 0,
+    integrator: str = "forward",
+    points: int = 200,
+    **options,
+) -> StableRegion:
+    """The stable ``k_f`` intervals (m/N) of the loop in contact for barrier stiffnesses over ``k_E = (lo, hi)``, as curves.
+
+    ``points`` barrier stiffnesses log-spaced over the range, each with its exact stable
+    intervals (:attr:`forcepos.ForceGainBound.intervals`) in ``k_f`` and in ``g = k_f k_E``, for
+    drawing (:class:`~forcepos.analysis.robust.StableRegion`).
+
+    Parameters
+    ----------
+    controller : PositionController
+        The position controller (eq. 9) with its plant.
+    k_E : tuple of float
+        ``(lo, hi)``: barrier stiffnesses (N/m), ``0 < lo <= hi <= 1e10``.
+    T : float or None
+        Sampling period (s), ``None`` for the continuous-time controller.
+    delay : int
+        Whole samples between reading the plant and applying the command (needs ``T``).
+    integrator : {"forward", "analog"}
+        Only with ``T``: how the controller integrates ``x_i - x_e``.
+    points : int
+        Number of barrier stiffnesses, >= 2.
+    **options
+        The loop's further parts, :data:`forcepos.options.LOOP_OPTIONS`; see
+        :class:`forcepos.Loop`.
+
+    Returns
+    -------
+    StableRegion
+    """
+    lo, hi = check_k_E_range(k_E)
+    loop = _loop(controller, lo, T=T, integrator=integrator, delay=delay, **options)
+    return loop.stable_region((lo, hi), points=points)
 
 
 def max_force_gain(

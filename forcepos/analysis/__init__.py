@@ -21,6 +21,8 @@ Nothing here builds a loop of its own or imports :mod:`forcepos.loop`:
 - :mod:`~forcepos.analysis.equilibria`: rest states with integral action and a residual force,
   the off-barrier equilibrium, the free-space drift (section IV);
 - :mod:`~forcepos.analysis.sensor`: the wrist sensor's free-motion bound in ``k_f``;
+- :mod:`~forcepos.analysis.robust`: the largest ``k_f`` stable for every ``k_E`` of a range
+  (exact in continuous time), and the stable region in ``(k_E, k_f)`` as curves;
 - :mod:`~forcepos.analysis.roots`: roots of real polynomials, polished.
 """
 
@@ -30,6 +32,7 @@ from .impact import Bouncing, CriticalPair, Impact, bouncing, critical_pair, fir
 from .integral import IntegralBound, IntegralRegion
 from .locus import Asymptotes, RootLocus
 from .margins import FrequencyResponse, LoopMargins, sampling_phase_lag
+from .robust import RobustBound, StableRegion
 from .sensor import FreeMotionBound
 from .steady import SteadyState, steady_force, steady_state
 from .verdict import Verdict
@@ -39,6 +42,8 @@ __all__ = [
     "BoundPrecisionError",
     "SCAN_RTOL",
     "Verdict",
+    "RobustBound",
+    "StableRegion",
     "RootLocus",
     "Asymptotes",
     "LoopMargins",
