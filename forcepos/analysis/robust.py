@@ -55,6 +55,9 @@ _OMEGA_POINTS = 4000
 #: Decades of ``w`` the grid spans below the largest frequency a boundary point can have.
 _OMEGA_DECADES = 9.0
 
+#: What a branch's k_f is taken to be off its valid part, for Brent's method (finite).
+_OFF = 1e150
+
 #: Relative accuracy to which the coefficients of ``P`` and ``M`` must be affine in ``k_E``.
 _AFFINE_RTOL = 1e-8
 
@@ -641,19 +644,20 @@ def _refine_branch(curve: _Curve, sign: int, wa: float, wb: float, lo: float, hi
     """The least ``k_f`` on one branch of the boundary between scaled ``wa`` and ``wb``
     (bounded Brent in ``log w`` to 1e-12 relative)."""
 
-    def f_of(x):
+    def f_of(x):  # off the branch's valid part: a large finite value (Brent's arithmetic)
         w = math.exp(x)
         k = float(curve.branch(w, sign))
         if not (math.isfinite(k) and lo <= k <= hi):
-            return math.inf
+            return _OFF
         f, _ = curve.k_f(w, k)
-        return float(f) if f > 0 else math.inf
+        return float(f) if f > 0 and math.isfinite(f) else _OFF
 
     r = minimize_scalar(
         f_of, bounds=(math.log(wa), math.log(wb)), method="bounded", options={"xatol": 1e-12}
     )
     w = math.exp(r.x)
-    return (float(r.fun), float(curve.branch(w, sign)), w * curve.aff.scale, "branch")
+    f = float(r.fun) if r.fun < _OFF else math.inf
+    return (f, float(curve.branch(w, sign)), w * curve.aff.scale, "branch")
 
 
 def _refine_in_k(bound, k: float, lo: float, hi: float, width: float = 0.05):
