@@ -27,7 +27,7 @@ from numpy.polynomial import polynomial as npoly
 from scipy.optimize import brentq, minimize_scalar
 
 from .._checks import check_integer, check_real
-from ..envelope import BOUND_RTOL, check_envelope
+from ..envelope import BOUND_RTOL, ENVELOPE, check_envelope
 from .bounds import BoundPrecisionError
 
 __all__ = [
@@ -489,35 +489,35 @@ def _continuous(loop, lo: float, hi: float, rtol: float):
     for k in (lo, hi):
         b = bound(k)
         cands.append((b.k_f_max, k, b.omega, "edge"))
-    f_up = min(c[0] for c in cands)
+    # the boundary points that matter have k_f below the edges' bounds (or the envelope's k_f)
+    f_up = min(min(c[0] for c in cands), ENVELOPE["k_f"].hi)
     curve = _Curve(aff)
-    if math.isfinite(f_up):
-        w_max = _w_max(aff, lo, hi, f_up)
-        w = np.geomspace(w_max * 10.0**-_OMEGA_DECADES, w_max, _OMEGA_POINTS)
-        for sign in (1, -1):
-            k = curve.branch(w, sign)
-            f, res = curve.k_f(w, k)
-            ok = np.isfinite(k) & (k >= lo) & (k <= hi) & np.isfinite(f) & (f > 0) & (res < 1e-6)
-            if not ok.any():
-                continue
-            j = np.flatnonzero(ok)
-            i = j[np.argmin(f[j])]
-            cands.append((float(f[i]), float(k[i]), float(w[i] * aff.scale), "grid"))
-            # interior local minima along the branch, refined by bounded Brent in w
-            for i in np.flatnonzero(ok[1:-1] & ok[:-2] & ok[2:]) + 1:
-                if f[i] <= f[i - 1] and f[i] <= f[i + 1]:
-                    cands.append(_refine_branch(curve, sign, w[i - 1], w[i + 1], lo, hi))
-        # folds: where the quadratic in k_E has a double root (the discriminant's real roots)
-        for u in _positive_real_roots(curve.disc):
-            wf = math.sqrt(u)
-            q0, q1, q2 = curve.quadratic(wf)
-            if q2 == 0:
-                continue
-            k = -q1 / (2 * q2)
-            if lo <= k <= hi:
-                f, res = curve.k_f(wf, k)
-                if f > 0 and res < 1e-6:
-                    cands.append((float(f), float(k), wf * aff.scale, "fold"))
+    w_max = _w_max(aff, lo, hi, f_up)
+    w = np.geomspace(w_max * 10.0**-_OMEGA_DECADES, w_max, _OMEGA_POINTS)
+    for sign in (1, -1):
+        k = curve.branch(w, sign)
+        f, res = curve.k_f(w, k)
+        ok = np.isfinite(k) & (k >= lo) & (k <= hi) & np.isfinite(f) & (f > 0) & (res < 1e-6)
+        if not ok.any():
+            continue
+        j = np.flatnonzero(ok)
+        i = j[np.argmin(f[j])]
+        cands.append((float(f[i]), float(k[i]), float(w[i] * aff.scale), "grid"))
+        # interior local minima along the branch, refined by bounded Brent in w
+        for i in np.flatnonzero(ok[1:-1] & ok[:-2] & ok[2:]) + 1:
+            if f[i] <= f[i - 1] and f[i] <= f[i + 1]:
+                cands.append(_refine_branch(curve, sign, w[i - 1], w[i + 1], lo, hi))
+    # folds: where the quadratic in k_E has a double root (the discriminant's real roots)
+    for u in _positive_real_roots(curve.disc):
+        wf = math.sqrt(u)
+        q0, q1, q2 = curve.quadratic(wf)
+        if q2 == 0:
+            continue
+        k = -q1 / (2 * q2)
+        if lo <= k <= hi:
+            f, res = curve.k_f(wf, k)
+            if f > 0 and res < 1e-6:
+                cands.append((float(f), float(k), wf * aff.scale, "fold"))
     cands = [c for c in cands if np.isfinite(c[0])]
     if not cands:
         return dict(
@@ -876,6 +876,9 @@ def loop_robust_bound(loop, k_E, *, rtol: float = ROBUST_RTOL) -> RobustBound:
     (:attr:`RobustBound.method` says the step). ``Go``'s stability is read at the grid points,
     an unstable stretch's ends refined by bisection. The contact mode
     ``sqrt((k_s + k_E)/m_e)`` reaching ``pi/T`` at or below ``hi`` is flagged in the reason.
+    One call costs about 100-200 single bounds: a few tenths of a second with the
+    forward-rectangle integrator; with ``integrator="analog"`` each single bound is itself a
+    scan (seconds), so the search takes minutes.
 
     Parameters
     ----------
