@@ -745,7 +745,7 @@ def _sampled(loop, lo: float, hi: float, rtol: float):
             lambda x: k_f_of(math.exp(x)),
             bounds=(math.log(grid[i - 1]), math.log(grid[i + 1])),
             method="bounded",
-            options={"xatol": 1e-9},
+            options={"xatol": 1e-6},
         )
         cands.append((float(r.fun), math.exp(r.x)))
     f_star, k_w = min(cands)
@@ -759,14 +759,14 @@ def _sampled(loop, lo: float, hi: float, rtol: float):
             lambda x: k_f_of(math.exp(x)),
             bounds=(math.log(fine[max(i - 1, 0)]), math.log(fine[min(i + 1, 24)])),
             method="bounded",
-            options={"xatol": 1e-9},
+            options={"xatol": 1e-6},
         )
         f_star, k_w = min((float(r.fun), math.exp(r.x)), (fine_values[i], fine[i]))
     b = bound(k_w)
     method = (
         f"sampled: single bounds on a {n}-point log grid of k_E over [{lo:g}, {hi:g}] N/m "
         f"({SAMPLED_GRID_PER_DECADE} a decade), {len(minima)} local minim(a) refined by bounded "
-        f"Brent to 1e-9 in ln k_E, checked on a 25-point grid around the least (each single "
+        f"Brent to 1e-6 in ln k_E (k_f to about 1e-12), checked on a 25-point grid around the least (each single "
         f"bound certified to {BOUND_RTOL:g}); a dip narrower than the grid step "
         f"({math.log10(grid[1] / grid[0]):.3g} decades) away from the minima could be missed"
     )
@@ -868,7 +868,7 @@ def loop_robust_bound(loop, k_E, *, rtol: float = ROBUST_RTOL) -> RobustBound:
 
     Sampled (``T`` given): ``k_E`` enters a matrix exponential, so nothing is affine. The
     single bounds on a log grid (:data:`SAMPLED_GRID_PER_DECADE` a decade, at least 16 points,
-    both ends included); each local minimum refined by bounded Brent in ``ln k_E`` (to 1e-9);
+    both ends included); each local minimum refined by bounded Brent in ``ln k_E`` (to 1e-6, so ``k_f`` to about 1e-12 relative at a smooth minimum);
     checked on a 25-point grid over the two grid steps around the least (a lower value there is
     refined again). What is checked: the single bound (itself certified to
     :data:`~forcepos.envelope.BOUND_RTOL`) at every grid point and the finer points; between
