@@ -936,7 +936,11 @@ def loop_robust_bound(loop, k_E, *, rtol: float = ROBUST_RTOL) -> RobustBound:
                 else f"is above pi/T = {math.pi / T:.6g} rad/s on the whole range"
             )
             fields["reason"] += f"; the contact mode sqrt((k_s + k_E)/m_e) {where}"
-    return RobustBound(k_E_range=(lo, hi), T=T, contact_mode_k_E=mode_k, rtol=rtol, **fields)
+    for name in ("k_f", "k_E_worst", "omega"):
+        fields[name] = float(fields[name])
+    if fields["unstable_k_E"] is not None:
+        fields["unstable_k_E"] = tuple(float(x) for x in fields["unstable_k_E"])
+    return RobustBound(k_E_range=(lo, hi), T=T, contact_mode_k_E=mode_k, rtol=float(rtol), **fields)
 
 
 def loop_stable_region(loop, k_E, *, points: int = 200) -> StableRegion:
