@@ -245,7 +245,8 @@ def affine_polynomials(loop, lo: float, hi: float) -> AffineLoop:
     loop : Loop
         The loop (its ``k_E`` and ``k_f`` are ignored).
     lo, hi : float
-        The range of barrier stiffness (N/m), ``0 < lo < hi``.
+        The range of barrier stiffness (N/m), ``0 < lo < hi``; a range narrower than a factor
+        2 is widened to ``(lo, 2 lo)`` for the fit.
 
     Raises
     ------
@@ -253,6 +254,9 @@ def affine_polynomials(loop, lo: float, hi: float) -> AffineLoop:
         If the loop's polynomials are not affine in ``k_E`` (a part whose matrices depend on
         ``k_E`` other than through the plant's row).
     """
+    # two well-separated barriers define the form (a narrow range would cancel digits)
+    if hi < 2.0 * lo:
+        hi = 2.0 * lo if 2.0 * lo <= ENVELOPE["k_E"].hi else 0.5 * lo
     ks = (lo, hi, math.sqrt(lo * hi), 0.5 * (lo + hi))
     Ps, Ms = [], []
     for k in ks:
