@@ -10,7 +10,7 @@ import numpy as np
 
 from ._assign import match_roots
 from ._checks import check_integer
-from .analysis.bounds import (
+from .analysis.crossings import (
     axis_crossings_batch,
     polish_crossings,
     root_margin,
@@ -70,13 +70,13 @@ def force_gain_bounds(
     - continuous time (``T=None``): the force loop's ``P(s) + g N(s)``, affine in the gains
       (:meth:`forcepos.Loop.polynomials` at the unit gain vectors), its imaginary-axis crossings
       refined by Newton's method
-      (:func:`~forcepos.analysis.bounds.axis_crossings_batch`);
+      (:func:`~forcepos.analysis.crossings.axis_crossings_batch`);
     - sampled, forward rectangle: ``M(g) = M0 + g dM`` with ``M0`` and ``dM`` affine in the
       gains (:meth:`forcepos.Loop.sample_matrix_at`, :meth:`~forcepos.Loop.sample_matrix_slope`
       at the unit gain vectors, any ``delay``); the unit-circle crossings by the Tustin
-      polynomials (:func:`~forcepos.analysis.bounds.unit_circle_crossings_batch`), each polished
+      polynomials (:func:`~forcepos.analysis.crossings.unit_circle_crossings_batch`), each polished
       by Newton's method on the eigenvalue that crosses
-      (:func:`~forcepos.analysis.bounds.polish_crossings`);
+      (:func:`~forcepos.analysis.crossings.polish_crossings`);
     - each bound certified: stable at ``g_max (1 - BOUND_RTOL)``, unstable at
       ``g_max (1 + BOUND_RTOL)`` by the loop's eigenvalues, clear of rounding.
 
@@ -348,8 +348,8 @@ def _sampled(plant, gains, k_E, T, delay):
 
 def _unit_circle_crossing(M0, dM, T):
     """Each row's first positive ``g`` where ``M0 + g dM`` has an eigenvalue on the unit circle
-    (:func:`~forcepos.analysis.bounds.unit_circle_crossings_batch`), polished on that eigenvalue
-    (:func:`~forcepos.analysis.bounds.polish_crossings`; ``inf`` if none), and whether its
+    (:func:`~forcepos.analysis.crossings.unit_circle_crossings_batch`), polished on that eigenvalue
+    (:func:`~forcepos.analysis.crossings.polish_crossings`; ``inf`` if none), and whether its
     polynomial was unsure."""
     cand, theta, unsure = unit_circle_crossings_batch(M0, M0 + dM, T)
     j, first = _first_crossing(cand)

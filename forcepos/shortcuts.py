@@ -599,7 +599,7 @@ def integral_gain_bound(
     (:func:`gain_plane_polynomials`), and the sampled loop's matrix affine in ``h`` with a
     rank-one term (:func:`gain_plane_matrices`): the bound is the first crossing of the
     imaginary axis (continuous) or of the unit circle (sampled), found as the k_f bound is
-    (:func:`forcepos.analysis.bounds.axis_crossings`, :func:`~forcepos.analysis.bounds.unit_circle_crossings`).
+    (:func:`forcepos.analysis.crossings.axis_crossings`, :func:`~forcepos.analysis.crossings.unit_circle_crossings`).
 
     Parameters
     ----------
@@ -667,8 +667,8 @@ def free_motion_force_bound(
     The free-motion loop's characteristic polynomial is affine in ``k_f`` (``k_f`` enters once,
     through ``x_i``), and the sampled loop's matrix affine in ``k_f`` with a rank-one term: the
     bound is the first crossing of the imaginary axis or of the unit circle, found as the
-    tables' bound in ``k_f k_E`` is (:func:`forcepos.analysis.bounds.axis_crossings`,
-    :func:`~forcepos.analysis.bounds.unit_circle_crossings`).
+    tables' bound in ``k_f k_E`` is (:func:`forcepos.analysis.crossings.axis_crossings`,
+    :func:`~forcepos.analysis.crossings.unit_circle_crossings`).
 
     Parameters
     ----------

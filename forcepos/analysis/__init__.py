@@ -8,7 +8,9 @@ Nothing here builds a loop of its own or imports :mod:`forcepos.loop`:
 - :mod:`~forcepos.analysis.transfer`: ``Go``, ``G_E``, ``Gl`` and the poles of the position and
   force loops, continuous and sampled;
 - :mod:`~forcepos.analysis.bounds`: the exact bounds in ``k_f k_E`` (the tables' "max k_f k_E"),
-  continuous and sampled;
+  continuous and sampled, certified on the loop's own eigenvalues;
+- :mod:`~forcepos.analysis.crossings`: where a loop affine in one gain crosses the stability
+  boundary (imaginary axis, unit circle), on stacks of loops;
 - :mod:`~forcepos.analysis.verdict`: stability verdicts for readouts;
 - :mod:`~forcepos.analysis.locus`: root loci (Figs. 6, 7), s-plane and sampled z-plane;
 - :mod:`~forcepos.analysis.margins`: the open loop ``k_f k_E Go`` cut at ``k_f``, its frequency

@@ -11,7 +11,8 @@ from scipy.optimize import brentq, minimize_scalar
 from .._checks import check_choice, check_integer
 from .._poly import horner, padd
 from ..options import check_loop
-from .bounds import affine_crossings, first_stable_interval, loop_gain_bound, tustin_polynomial
+from .bounds import affine_crossings, first_stable_interval, loop_gain_bound
+from .crossings import tustin_polynomial
 from .verdict import period_text
 
 __all__ = [
@@ -420,7 +421,7 @@ def _plane_curve(plane, start):
 
     Continuous: ``nu = omega`` and the characteristic polynomial at ``s = j omega``. Sampled: the
     Tustin variable, ``z = (1 + j nu T/2)/(1 - j nu T/2)``, on the Tustin polynomials of
-    ``M0``, ``M0 + M_g``, ``M0 + M_h`` (:func:`~forcepos.analysis.bounds.tustin_polynomial`).
+    ``M0``, ``M0 + M_g``, ``M0 + M_h`` (:func:`~forcepos.analysis.crossings.tustin_polynomial`).
     """
     T = plane.T
     if T is None:

@@ -10,7 +10,8 @@ import numpy as np
 from .._checks import check_array_finite
 from .._poly import padd, strip
 from ..options import check_loop
-from .bounds import ForceGainBound, loop_gain_bound, tustin_polynomial
+from .bounds import ForceGainBound, loop_gain_bound
+from .crossings import tustin_polynomial
 from .roots import jw_poly, poly_roots
 
 __all__ = [

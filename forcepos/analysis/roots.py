@@ -8,6 +8,7 @@ from scipy.linalg.lapack import dgeev
 from .._poly import strip
 
 __all__ = [
+    "eigentriple",
     "eigenvalues",
     "companion_roots",
     "poly_roots",
@@ -165,3 +166,30 @@ def jw_poly(poly: np.ndarray) -> np.ndarray:
     """
     n = len(poly) - 1
     return np.asarray(poly, complex) * (1j ** np.arange(n, -1, -1))
+
+
+def eigentriple(M: np.ndarray, near: complex | None):
+    """``(lam, u, v)``: the eigenvalue of ``M`` nearest ``near`` (``None``: nearest the unit
+    circle) with its left and right eigenvectors (``u^H M = lam u^H``, ``M v = lam v``), from
+    one ``dgeev``.
+
+    Parameters
+    ----------
+    M : ndarray
+        A real square matrix.
+    near : complex or None
+        Where to look for the eigenvalue; ``None``: the one nearest the unit circle.
+    """
+    wr, wi, vl, vr, info = dgeev(M, compute_vl=1, compute_vr=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"the eigenvalue iteration did not converge (info {info})")
+    lam = wr + 1j * wi
+    distance = np.abs(np.abs(lam) - 1.0) if near is None else np.abs(lam - near)
+    j = int(np.argmin(distance))
+    if wi[j] == 0.0:
+        return complex(lam[j]), vl[:, j].astype(complex), vr[:, j].astype(complex)
+    k = j if wi[j] > 0 else j - 1  # LAPACK stores a pair as (re, im) columns at k, k + 1
+    sign = 1.0 if wi[j] > 0 else -1.0
+    u = vl[:, k] + sign * 1j * vl[:, k + 1]
+    v = vr[:, k] + sign * 1j * vr[:, k + 1]
+    return complex(lam[j]), u, v
