@@ -51,15 +51,31 @@ def assert_shows(ex, mc):
     np.testing.assert_array_equal(bouncing, np.histogram(t.loc[t["bouncing"], "k_E"], edges)[0])
     assert counts.sum() == len(t)
     fe = ex.artists["force_error"]
-    quiet = t.loc[t["completed"] & ~t["bouncing"], "final_force_error"] * 1e3
+    # the force error is of the runs stable in contact that stopped bouncing: an unstable loop's
+    # last sample is no steady error (issue: "stopped" runs unstable in contact made the bars)
+    settled = t["completed"] & ~t["bouncing"] & t["stable"]
+    quiet = t.loc[settled, "final_force_error"].to_numpy() * 1e3
     values, edges = fe.bars.get_data().values, fe.bars.get_data().edges
     np.testing.assert_array_equal(values, np.histogram(quiet, edges)[0])
-    for est in mc.summary.force_error:
-        line = fe.quantiles[est.q]
-        if np.isfinite(est.value):
-            assert line.get_xdata()[0] == pytest.approx(est.value * 1e3, rel=1e-12)
-    assert span(ex, "fp-p-bouncing") == mc.summary.describe()
-    assert span(ex, "fp-unstable") == f"{mc.summary.unstable} of {len(t)} runs"
+    shown = span(ex, "fp-quantiles")
+    assert " N " not in shown + " " and " N)" not in shown  # one unit: mN, as on the axis
+    exact = not ((t["contact_count"] > 0) & ~t["diverged"]).any()
+    approx = "" if exact else "≈"
+    for q in (0.05, 0.5, 0.95):
+        line = fe.quantiles[q]
+        if len(quiet):
+            value = np.quantile(quiet, q)
+            assert line.get_xdata()[0] == pytest.approx(value, rel=1e-12)
+            assert f"{q:.0%}: {approx}{round(value, 3) + 0.0:.2g} mN" in shown
+        else:
+            assert not line.get_visible()
+    if not len(quiet):
+        assert shown == "none: no run is stable in contact and stopped bouncing"
+    assert "inf" not in shown
+    k, n = int(t["bouncing"].sum()), len(t)
+    assert f"{approx}{k} of {n} runs)" in span(ex, "fp-p-bouncing")
+    assert f"= {approx}{k / n:.3f} (95 % CI" in span(ex, "fp-p-bouncing")
+    assert span(ex, "fp-unstable") == f"{int((~t['stable']).sum())} of {len(t)} runs"
 
 
 @pytest.fixture(scope="module")
@@ -117,15 +133,18 @@ def test_fewer_runs_come_from_the_cache(ex, monkeypatch):
     assert_shows(ex, mc)
 
 
-def test_a_reversed_range_is_a_verdict_and_the_explorer_recovers():
+def test_a_reversed_range_is_swapped_in_words_and_the_explorer_recovers():
     e = RobustnessExplorer(k_E_range=(1e4, 1e5), **SMALL)
     e.auto_draw = False
     e.controls["k_E_low"].value = 1e6
     assert e.last_error is None
-    assert "k_E range must have lo <= hi" in span(e, "fp-verdict")
-    assert all(a.get_alpha() == plots.STALE_ALPHA for a in (e.artists["stiffness"].runs,))
+    assert span(e, "fp-k-E-range") == (
+        "k_E low is above k_E high: the runs draw k_E in [1e+05, 1e+06] N/m"
+    )
+    assert e.state.k_E_range == pytest.approx((1e5, 1e6), rel=1e-12)
+    assert_shows(e, reference(1, 0.02, e.controls["k_E_high"].value, 1e6, 1e-3, 20))
     e.controls["k_E_high"].value = 1e7
-    assert e.artists["stiffness"].runs.get_alpha() is None
+    assert "fp-k-E-range" not in e.readout.value
     assert_shows(e, reference(1, 0.02, 1e6, 1e7, 1e-3, 20))
 
 

@@ -551,9 +551,27 @@ def test_simulation_explorer_draws_fig8(sim):
     assert len(dense[0]) >= 5001  # 10 points per 10 ms sample, plus the contact instants
     assert_run_drawn(ex, run, dense)
     assert span(ex, "fp-run") == "completed: 5 s, 52 contact events"
-    assert "x_e = 200.001 mm (on the barrier), f_e = 0.09995 N" in span(ex, "fp-steady-state")
+    # Fig. 8's loop is unstable in contact (spectral radius 1.0045 at T = 10 ms): eqs. (19)-(24)
+    # give a rest it never reaches, so the readout gives none, and the figure draws none
+    verdict = forcepos.stability(ctl, 1e5, 0.02, T=0.01)
+    assert not verdict.stable
+    assert span(ex, "fp-steady-state") == f"none: the loop in contact is {verdict.message}"
+    assert not ex.artists.x_ss.get_visible() and not ex.artists.f_ss.get_visible()
     assert ex.controls["scenario"].value == 8
     assert ex.artists.u.get_drawstyle() == "steps-post"
+
+
+def test_simulation_explorer_gives_the_steady_state_of_a_stable_loop():
+    """k_f = 0.002 m/N (below set #1's sampled bound 0.0139 m/N): eqs. (19)-(24) with f_d = 0
+    give f_e = delta / (k_f + 1/k_E) = 0.002 / 0.00201 = 0.995025 N, x_e = x_E + f_e / k_E."""
+    ex = widgets.SimulationExplorer(scenario=paper.FIG8)
+    ex.auto_draw = False
+    ex.controls["k_f"].value = 0.002
+    f_e = 0.002 / (0.002 + 1e-5)
+    text = span(ex, "fp-steady-state")
+    assert f"x_e = {(0.2 + f_e / 1e5) * 1e3:.6g} mm (on the barrier), f_e = {f_e:.6g} N" in text
+    assert ex.artists.x_ss.get_visible()
+    ex.close()
 
 
 def test_simulation_explorer_follows_every_control(sim):

@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import plots
 from .._checks import check_array_finite
-from ..analysis import ForceGainBound, Verdict
+from ..analysis import BoundPrecisionError, ForceGainBound, Verdict
 from ..controller import N_GAINS, PositionController
 from ..design import design_position_controller
 from ..options import check_integrator
@@ -30,16 +30,18 @@ from .controls import (
     PAIR_DAMPING_RANGE,
     POLE_RANGE,
     T_RANGE,
+    bound_note,
     check_range,
     control_key,
     control_label,
     dropdown,
     linear_slider,
     log_slider,
+    loop_text,
     readout_html,
 )
 
-__all__ = ["Explorer", "State", "Memo"]
+__all__ = ["Explorer", "State", "Memo", "UncertifiedBound", "certified_bound"]
 
 _PRESETS = [("set #1", 1), ("set #2", 2), ("custom", "custom")]
 #: What a pole_set that is neither a preset's number nor N_GAINS poles in the sliders' range gets.
@@ -81,6 +83,61 @@ class Memo:
         if len(self._data) > self.size:
             self._data.popitem(last=False)
         return value
+
+
+@dataclass(frozen=True)
+class UncertifiedBound:
+    """What a readout shows where the core refuses a bound rounding cannot certify.
+
+    :func:`forcepos.force_gain_bound` raises :class:`~forcepos.BoundPrecisionError` rather than
+    give a bound that may be wrong; an explorer's slider can reach such a setting, and shows
+    this instead (``g_max`` is ``nan``: the readout's number is ``n/a``).
+
+    Attributes
+    ----------
+    k_E : float
+        Barrier stiffness (N/m).
+    T : float or None
+        Sampling period (s), ``None`` for the continuous loop.
+    reason : str
+        The core's message.
+    """
+
+    k_E: float
+    T: float | None
+    reason: str
+    g_max: float = math.nan
+    omega: float = math.nan
+    stable_at_zero: bool = True
+    intervals: tuple = ()
+
+    def describe(self) -> str:
+        """One line for a readout: no bound, and why."""
+        where = "continuous" if self.T is None else f"sampled, T = {self.T * 1e3:.3g} ms"
+        return (
+            f"max k_f k_E not certified ({where}, k_E = {self.k_E:,.0f} N/m): near the crossing "
+            "the loop's eigenvalues move by less than their rounding error at this setting; "
+            "the verdict at this k_f stands"
+        )
+
+
+def certified_bound(compute, k_E: float, T):
+    """``compute()`` (a :class:`~forcepos.ForceGainBound`), or an :class:`UncertifiedBound`
+    where the core cannot certify it.
+
+    Parameters
+    ----------
+    compute : callable
+        Computes the bound, without arguments.
+    k_E : float
+        Barrier stiffness (N/m), for the message.
+    T : float or None
+        Sampling period (s), for the message.
+    """
+    try:
+        return compute()
+    except BoundPrecisionError as err:
+        return UncertifiedBound(k_E, T, str(err))
 
 
 def _check_pole_set(pole_set):
@@ -421,12 +478,17 @@ class Explorer:
         With ``integrator="analog"`` the sampled bound is a scan (a few tenths of a second,
         :func:`forcepos.force_gain_bound`), computed once per setting.
         """
-        bound = self._bound_memo.get((poles, k_E), lambda: force_gain_bound(controller, k_E))
+        bound = self._bound_memo.get(
+            (poles, k_E),
+            lambda: certified_bound(lambda: force_gain_bound(controller, k_E), k_E, None),
+        )
         sampled = None
         if T is not None:
             sampled = self._bound_memo.get(
                 (poles, k_E, T, integrator),
-                lambda: force_gain_bound(controller, k_E, T=T, integrator=integrator),
+                lambda: certified_bound(
+                    lambda: force_gain_bound(controller, k_E, T=T, integrator=integrator), k_E, T
+                ),
             )
         return bound, sampled
 
@@ -624,16 +686,23 @@ class Explorer:
             st.verdict.message,
             ok=st.verdict.stable if colour else None,
             rows=rows,
+            notes=(bound_note(st.bound), bound_note(sampled)),
+            subject=self._verdict_subject(st),
         )
+
+    def _verdict_subject(self, st: State) -> str:
+        """What the readout's verdict is for: the loop in contact at this ``k_E`` and ``k_f``."""
+        return loop_text(st.k_E, st.k_f, st.T, st.integrator)
 
     @staticmethod
     def _bound_rows(st: State):
-        rows = [("bound, continuous", st.bound.describe(), "fp-bound")]
+        at = f"at k_E = {st.k_E:,.0f} N/m"
+        rows = [(f"bound {at}, continuous", st.bound.describe(), "fp-bound")]
         if st.bound_sampled is not None:
             how = "" if st.integrator == "forward" else f", {st.integrator} integrator"
             rows.append(
                 (
-                    f"bound, T = {st.T * 1e3:.4g} ms{how}",
+                    f"bound {at}, T = {st.T * 1e3:.4g} ms{how}",
                     st.bound_sampled.describe(),
                     "fp-bound-sampled",
                 )

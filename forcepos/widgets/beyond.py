@@ -9,6 +9,7 @@ import numpy as np
 
 from .. import plots
 from .._checks import check_choice, check_integer
+from ..analysis import BoundPrecisionError
 from ..analysis.equilibria import contact_equilibrium, free_equilibrium
 from ..analysis.verdict import loop_verdict
 from ..loop import Loop
@@ -18,13 +19,14 @@ from ..shortcuts import force_gain_bound, free_motion_force_bound, integral_regi
 from ..simulation import SimulationResult
 from ..simulation.run import simulate_loop
 from ..study import beyond, paper
-from .base import Explorer, Memo, State
+from .base import Explorer, Memo, State, certified_bound
 from .controls import (
     check_range,
     control_label,
     dropdown,
     linear_slider,
     log_slider,
+    run_length,
     sampling_text,
 )
 
@@ -101,6 +103,7 @@ class _BeyondState(State):
     region: object = None
     region_sampled: object = None
     k_i_bound: object = None
+    region_error: str | None = None
     free_bound: object = None
     run: SimulationResult | None = None
     dense: tuple | None = field(default=None, repr=False)
@@ -335,7 +338,11 @@ class BeyondExplorer(Explorer):
 
         def at(Ts):
             how = {} if Ts is None else {"integrator": integrator}
-            return force_gain_bound(controller, k_E, T=Ts, k_i=k_i, **how, **structure)
+            return certified_bound(
+                lambda: force_gain_bound(controller, k_E, T=Ts, k_i=k_i, **how, **structure),
+                k_E,
+                Ts,
+            )
 
         bound = self._option_bounds.get((*skey, k_i, None), lambda: at(None))
         sampled = None
@@ -376,21 +383,32 @@ class BeyondExplorer(Explorer):
             **options,
         )
         st.verdict = loop_verdict(loop)
+
         # the region of the loop shown: continuous, or sampled at T (notebook 06 draws both)
-        region = self._regions.get(
-            (*skey, T), lambda: integral_region(ctl, k_E, T=T, points=64, **structure)
-        )
-        if T is None:
+        def region_of():
+            try:
+                return integral_region(ctl, k_E, T=T, points=64, **structure)
+            except BoundPrecisionError as err:  # shown as such, the rest of the setting stands
+                return err
+
+        region = self._regions.get((*skey, T), region_of)
+        if isinstance(region, BoundPrecisionError):
+            st.region_error = (
+                "not certified at this setting: near one of its edges the loop's eigenvalues "
+                "move by less than their rounding error"
+            )
+        elif T is None:
             st.region = region
         else:
             st.region_sampled = region
-        st.k_i_bound = self._k_i_bounds.get((*skey, T, k_f), lambda: region.bound_at(k_f))
+        if st.region_error is None:
+            st.k_i_bound = self._k_i_bounds.get((*skey, T, k_f), lambda: region.bound_at(k_f))
         if options["sensor"] == "wrist":
             st.free_bound = self._k_i_bounds.get(
                 (*skey, T, "free"),
                 lambda: free_motion_force_bound(ctl, T=T, k_i=options["k_i"], **structure),
             )
-        t_end = max(1, round(self.duration / (T or 1e-3))) * (T or 1e-3)
+        t_end = run_length(self.duration, T)
         run_key = (st.poles, k_f, T, st.f_d, st.delta, key, base.x_E, base.x0, t_end)
 
         def run():
@@ -401,7 +419,7 @@ class BeyondExplorer(Explorer):
             return r, dense, measured
 
         st.run, st.dense, st.measured = self._runs.get(run_key, run)
-        st.rest, st.rest_note = _rest(loop, st.run)
+        st.rest, st.rest_note = _rest(loop, st.run, st.verdict)
         return st
 
     # -- display -----------------------------------------------------------------------------
@@ -410,10 +428,11 @@ class BeyondExplorer(Explorer):
         """The bounds in words; with ``k_i > 0`` the stable interval of ``k_f k_E`` at this ``k_i``
         need not start at 0 (the integral needs enough ``k_f``): it is given whole."""
         rows = []
+        at = f"at k_E = {st.k_E:,.0f} N/m"
         for label, b, css in (
-            ("bound, continuous", st.bound, "fp-bound"),
+            (f"bound {at}, continuous", st.bound, "fp-bound"),
             (
-                f"bound, T = {st.T * 1e3:.4g} ms" if st.T else "",
+                f"bound {at}, T = {st.T * 1e3:.4g} ms" if st.T else "",
                 st.bound_sampled,
                 "fp-bound-sampled",
             ),
@@ -466,8 +485,14 @@ class BeyondExplorer(Explorer):
         self._say(head, f"in permanent contact: {st.verdict.message}; run: {st.run.message}", ok)
         rows = [
             *self._bound_rows(st),
-            ("largest stable k_i at this k_f", st.k_i_bound.describe(), "fp-k-i-max"),
+            (
+                "largest stable k_i at this k_f",
+                st.region_error if st.k_i_bound is None else st.k_i_bound.describe(),
+                "fp-k-i-max",
+            ),
         ]
+        if st.region_error is not None:
+            rows.append(("(k_f, k_i) region", st.region_error, "fp-region"))
         if st.region is not None:
             rows.append(("(k_f, k_i) region", st.region.describe(), "fp-region"))
         if st.region_sampled is not None:
@@ -482,11 +507,19 @@ class BeyondExplorer(Explorer):
         self._readout(st, rows)
 
 
-def _rest(loop: Loop, run: SimulationResult):
-    """The rest state the run's end points to, and a line comparing them."""
+def _rest(loop: Loop, run: SimulationResult, verdict):
+    """The rest state the run's end points to, and a line comparing them.
+
+    None for a run that diverged or ends in contact with a loop unstable in contact: it has
+    no rest to tend to (the line says what is unstable and how fast).
+    """
+    if run.diverged:
+        return None, f"none: the run diverged ({run.message})"
     names = run.state_names
     w = float(run.states[-1, names.index("w")]) if "w" in names else 0.0
     off = run.x_e[-1] < loop.x_E
+    if not off and not verdict.stable:
+        return None, f"none: the loop in contact is {verdict.message}"
     try:
         rest = free_equilibrium(loop, w=w) if off else contact_equilibrium(loop)
     except ValueError as err:

@@ -30,6 +30,9 @@ __all__ = [
     "readout_html",
     "pole_text",
     "sampling_text",
+    "run_length",
+    "bound_note",
+    "loop_text",
 ]
 
 #: Range of the pole sliders: magnitudes ``|p_i|`` (1/s) of the real poles ``p_i = -|p_i|``.
@@ -250,7 +253,17 @@ def dropdown(name, options, value, tooltip):
 
 
 # ----------------------------------------------------------------------------- readout text
-def readout_html(g: float, g_max, g_max_sampled, verdict: str, *, ok=None, rows=()) -> str:
+def readout_html(
+    g: float,
+    g_max,
+    g_max_sampled,
+    verdict: str,
+    *,
+    ok=None,
+    rows=(),
+    notes=("", ""),
+    subject: str = "",
+) -> str:
     """The readout of every explorer, as HTML with the browser tests' span classes.
 
     ``<span class="fp-g">`` holds ``f"{g:.6g}"`` (the current ``k_f k_E``),
@@ -269,21 +282,64 @@ def readout_html(g: float, g_max, g_max_sampled, verdict: str, *, ok=None, rows=
     ok : bool or None
         Colour of the verdict line (green stable, red unstable/failed).
     rows : sequence of (str, str, str)
+    notes : (str, str)
+        Words after each bound, outside its span (:func:`bound_note`: a bound of 0 is a loop
+        unstable at ``k_f = 0``).
+    subject : str
+        What the verdict is for (the loop and barrier), before its span.
     """
 
     def num(x):
-        return "n/a" if x is None else f"{x:.6g}"
+        return "n/a" if x is None or math.isnan(x) else f"{x:.6g}"
+
+    def note(text):
+        return f" <i>({html.escape(text)})</i>" if text else ""
 
     color = plots.VERDICT_COLORS[ok]
+    lead = f"{html.escape(subject)}: " if subject else ""
     lines = [
         f'<b>k_f k_E</b> = <span class="fp-g">{num(g)}</span> &nbsp; '
-        f'<b>max k_f k_E</b>: continuous <span class="fp-g-max">{num(g_max)}</span>, '
-        f'sampled <span class="fp-g-max-sampled">{num(g_max_sampled)}</span>',
-        f'<b style="color:{color}"><span class="fp-verdict">{html.escape(verdict)}</span></b>',
+        f'<b>max k_f k_E</b>: continuous <span class="fp-g-max">{num(g_max)}</span>'
+        f"{note(notes[0])}, "
+        f'sampled <span class="fp-g-max-sampled">{num(g_max_sampled)}</span>{note(notes[1])}',
+        f'{lead}<b style="color:{color}"><span class="fp-verdict">{html.escape(verdict)}</span></b>',
     ]
     for label, text, css in rows:
         lines.append(f'{html.escape(label)}: <span class="{css}">{html.escape(text)}</span>')
     return '<div style="line-height:1.45">' + "<br>".join(lines) + "</div>"
+
+
+def bound_note(bound) -> str:
+    """What a bound's number does not say: ``""``, or for a loop unstable already at
+    ``k_f = 0`` (``g_max = 0``) ``"unstable at k_f = 0; stable for 12.3 < k_f k_E < 456"``.
+
+    Parameters
+    ----------
+    bound : ForceGainBound or None
+    """
+    if bound is None or getattr(bound, "k_E", 0.0) == 0.0 or bound.stable_at_zero:
+        return ""
+    spans = ", ".join(f"{lo:.4g} < k_f k_E < {hi:.4g}" for lo, hi in bound.intervals)
+    return f"unstable at k_f = 0; stable for {spans}" if spans else "unstable at k_f = 0, any k_f"
+
+
+def loop_text(k_E: float, k_f: float, T, integrator: str = "forward") -> str:
+    """The loop a verdict is for: ``"in contact at k_E = 100,000 N/m, k_f = 0.02 m/N, sampled,
+    T = 10 ms"``.
+
+    Parameters
+    ----------
+    k_E : float
+        Barrier stiffness (N/m).
+    k_f : float
+        Force-feedback gain (m/N).
+    T : float or None
+        Sampling period (s).
+    integrator : str
+        The sampled controller's integrator (named unless ``"forward"``).
+    """
+    how = "" if T is None or integrator == "forward" else f", {integrator} integrator"
+    return f"in contact at k_E = {k_E:,.0f} N/m, k_f = {k_f:.4g} m/N, {sampling_text(T)}{how}"
 
 
 def pole_text(p) -> str:
@@ -298,6 +354,24 @@ def pole_text(p) -> str:
     if p.imag == 0:
         return f"{p.real:.4g}"
     return f"{p.real:.4g} ± j{abs(p.imag):.4g}"
+
+
+def run_length(t_end: float, T) -> float:
+    """``t_end`` rounded to a whole number (at least one) of sampling periods (s).
+
+    A run of a sampled loop must end on a sample; the explorers' runs are as long as asked to
+    within half a period, whatever period the ``T`` slider is at.
+
+    Parameters
+    ----------
+    t_end : float
+        The run length asked for (s).
+    T : float or None
+        Sampling period (s); ``None`` (continuous controller): the simulation's output step of
+        1 ms.
+    """
+    step = 1e-3 if T is None else float(T)
+    return max(1, round(float(t_end) / step)) * step
 
 
 def sampling_text(T) -> str:

@@ -13,11 +13,21 @@ from .. import plots, search
 from ..controller import ControllerPeriodWarning
 from ..plant import Plant
 from ..shortcuts import force_gain_bound, simulate, stability
+from ..simulation import SETTLE_WINDOW
 from ..study import paper
-from .base import Explorer, Memo, State
-from .controls import check_range, dropdown, linear_slider, log_slider, pole_text, sampling_text
+from .base import Explorer, Memo, State, certified_bound
+from .controls import (
+    check_range,
+    dropdown,
+    linear_slider,
+    log_slider,
+    loop_text,
+    pole_text,
+    run_length,
+    sampling_text,
+)
 
-__all__ = ["DigitalExplorer", "SETTLING_RANGE", "DAMPING_RANGE", "DELAY_RANGE"]
+__all__ = ["DigitalExplorer", "still_bouncing", "SETTLING_RANGE", "DAMPING_RANGE", "DELAY_RANGE"]
 
 #: Range of the settling-time spec slider (s).
 SETTLING_RANGE = (0.2, 10.0)
@@ -29,7 +39,8 @@ DELAY_RANGE = (0, 3)
 MAP_BANDWIDTHS = np.geomspace(1.0, 100.0, 8)
 MAP_SPREADS = np.geomspace(1.5, 30.0, 4)
 COMPLEX_SPREADS = np.geomspace(1.5, 30.0, 2)
-#: The contact run the explorer shows: Fig. 8's approach (x_E = 0.2 m, x_d = 0.202 m) for 3 s.
+#: The contact run the explorer shows: Fig. 8's approach (x_E = 0.2 m, x_d = 0.202 m) for 3 s
+#: (rounded to a whole number of sampling periods, :func:`~forcepos.widgets.run_length`).
 RUN = {"x_E": 0.2, "x_d": 0.202, "f_d": 0.0, "t_end": 3.0}
 
 
@@ -44,6 +55,22 @@ class _DigitalState(State):
     step: object = None
     response: tuple = field(default=None, repr=False)
     run: object = field(default=None, repr=False)
+
+
+def still_bouncing(run, window: float = SETTLE_WINDOW) -> bool:
+    """Whether a run makes and breaks contact in its last ``window`` seconds (or diverged):
+    :meth:`forcepos.BatchResult.bouncing_within`'s test, for one run.
+
+    Parameters
+    ----------
+    run : forcepos.simulation.SimulationResult
+    window : float
+        The last part of the run looked at (s).
+    """
+    if run.diverged:
+        return True
+    late = [k for t, k in zip(run.contact_times, run.contact_kinds) if t > run.t_end - window]
+    return "make" in late and "break" in late
 
 
 class DigitalExplorer(Explorer):
@@ -249,8 +276,12 @@ class DigitalExplorer(Explorer):
         if st.T is not None:
             st.bound_sampled = self._sampled.get(
                 (st.poles, st.k_E, *run_kw),
-                lambda: force_gain_bound(
-                    st.ctl, st.k_E, T=st.T, integrator=st.integrator, delay=st.delay
+                lambda: certified_bound(
+                    lambda: force_gain_bound(
+                        st.ctl, st.k_E, T=st.T, integrator=st.integrator, delay=st.delay
+                    ),
+                    st.k_E,
+                    st.T,
                 ),
             )
         extra = {} if st.T is None else {"delay": st.delay}
@@ -259,8 +290,14 @@ class DigitalExplorer(Explorer):
         st.run = self._runs.get(
             (st.poles, st.k_E, st.k_f, *run_kw),
             lambda: simulate(
-                st.ctl, k_E=st.k_E, k_f=st.k_f, T=st.T, integrator=st.integrator, **extra, **RUN
-            ),
+                st.ctl,
+                k_E=st.k_E,
+                k_f=st.k_f,
+                T=st.T,
+                integrator=st.integrator,
+                **extra,
+                **{**RUN, "t_end": run_length(RUN["t_end"], st.T)},
+            ),  # fmt: skip
         )
         return st
 
@@ -270,7 +307,7 @@ class DigitalExplorer(Explorer):
         for the comparison, without the period warning)."""
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ControllerPeriodWarning)
-            return force_gain_bound(st.ctl, st.k_E)
+            return certified_bound(lambda: force_gain_bound(st.ctl, st.k_E), st.k_E, None)
 
     def _step(self, st):
         perf = search.step_performance(st.ctl, T=st.T, delay=st.delay, integrator=st.integrator)
@@ -293,7 +330,8 @@ class DigitalExplorer(Explorer):
                 kw["delay"] = st.delay
             perf = search.step_performance(ctl, **kw)
             t, y = search.step_response(ctl, **kw)
-            return perf, t, y, force_gain_bound(ctl, st.k_E, **kw).g_max
+            bound = certified_bound(lambda: force_gain_bound(ctl, st.k_E, **kw), st.k_E, st.T)
+            return perf, t, y, bound.g_max
 
         return self._reference.get((s, st.k_E, st.T, st.delay, st.integrator), compute)
 
@@ -341,16 +379,35 @@ class DigitalExplorer(Explorer):
         top = float(np.max(st.run.f_e)) if np.all(np.isfinite(st.run.f_e)) else 1.0
         ax.set_ylim(-0.05 * max(top, 1e-3), 1.1 * max(top, 1e-3))
         ax.set_title(f"Fig. 8's approach at k_f = {st.k_f:.4g} m/N", fontsize="small")
-        self._say(f"{head}", f"chosen {self._poles_text(st.poles)}: {st.verdict.message}",
-                  ok=st.verdict.stable)  # fmt: skip
+        bouncing = still_bouncing(st.run)
+        # green only if the loop in contact is stable and the run shown has stopped bouncing
+        ok = False if not st.verdict.stable or st.run.diverged else (None if bouncing else True)
+        run_text = st.run.message
+        if bouncing and not st.run.diverged:
+            run_text = (
+                f"still bouncing at {st.run.t_end:g} s (contact made and broken in its last "
+                f"{SETTLE_WINDOW:g} s; last contact event at {st.run.contact_times[-1]:.3g} s); "
+                f"{st.run.message}"
+            )
+        self._say(f"{head}", f"chosen {self._poles_text(st.poles)}: {st.verdict.message}; "
+                  f"run {'still bouncing' if bouncing else 'settled'}", ok=ok)  # fmt: skip
         rows = [
             ("chosen poles (1/s)", self._poles_text(st.poles), "fp-poles"),
             ("free-motion step", perf.describe(), "fp-step"),
             *self._bound_rows(st),
+            ("contact run (Fig. 8's approach)", run_text, "fp-run"),
         ]
         if st.bound_sampled is not None and st.delay:
             rows.append(("delay", f"{st.delay} sample(s) in the sampled bound", "fp-delay"))
         self._readout(st, rows)
+        if ok is None:  # the verdict's colour: stable in contact, but the run not settled
+            self.readout.value = self.readout.value.replace(
+                plots.VERDICT_COLORS[True], plots.VERDICT_COLORS[None]
+            )
+
+    def _verdict_subject(self, st) -> str:
+        delay = f", delay {st.delay} sample(s)" if st.T is not None and st.delay else ""
+        return f"chosen design {loop_text(st.k_E, st.k_f, st.T, st.integrator)}{delay}"
 
     @staticmethod
     def _poles_text(poles) -> str:

@@ -9,6 +9,7 @@ import numpy as np
 
 from .. import plots
 from .._checks import check_positive
+from ..analysis import ForceGainBound
 from ..plant import Plant
 from ..shortcuts import force_loop_poles, root_locus
 from ..study import paper
@@ -128,6 +129,8 @@ class ForceLoopExplorer(Explorer):
         reuses the wider locus. One ``root_locus`` per range, given the bound already computed.
         """
         hi = 1.05 * bound.g_max if 0 < bound.g_max < math.inf else 1e4
+        if not isinstance(bound, ForceGainBound):  # an uncertified bound: the locus finds its own
+            bound = None
         if g > hi:
             hi = 2.0 ** math.ceil(math.log2(1.1 * g))
         return self._loci.get(
@@ -141,6 +144,8 @@ class ForceLoopExplorer(Explorer):
             return None
         hi = float(st.rl.gains[-1])
         bound = st.bound_sampled if st.T == T and st.integrator == integrator else None
+        if not isinstance(bound, ForceGainBound):  # an uncertified bound: the locus finds its own
+            bound = None
         return self._loci.get(
             (st.poles, st.k_E, hi, T),
             lambda: root_locus(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections import OrderedDict
 from dataclasses import dataclass
 
@@ -9,13 +10,23 @@ import ipywidgets as widgets
 
 from .. import plots
 from .._checks import check_integer
-from ..montecarlo import MonteCarloResult, format_force, monte_carlo
+from ..montecarlo import MonteCarloResult, estimate_text, monte_carlo
 from ..shortcuts import stability
 from ..study import paper
 from .base import Explorer, State
-from .controls import K_F_RANGE, check_range, dropdown, linear_slider, log_slider
+from .controls import K_F_RANGE, check_range, dropdown, linear_slider, log_slider, loop_text
 
-__all__ = ["RobustnessExplorer", "K_E_UNCERTAINTY_RANGE", "X_E_SPREAD_RANGE", "N_RANGE"]
+__all__ = [
+    "RobustnessExplorer",
+    "K_E_UNCERTAINTY_RANGE",
+    "X_E_SPREAD_RANGE",
+    "N_RANGE",
+    "settled_view",
+    "outcomes_exact",
+    "bouncing_text",
+    "force_mN",
+    "interval_mN",
+]
 
 #: Range of the sliders bounding the uncertain barrier stiffness ``k_E`` (N/m).
 K_E_UNCERTAINTY_RANGE = (1e2, 1e8)
@@ -44,6 +55,7 @@ class _RobustnessState(State):
     x_E_spread: float
     n: int
     t_end: float
+    swapped: bool = False
     result: MonteCarloResult | None = None
 
 
@@ -172,7 +184,9 @@ class RobustnessExplorer(Explorer):
     def _settings(self, cls=_RobustnessState, poles=None, **extra):
         c = self.controls
         pole_set = int(c["pole_set"].value)
-        k_E_range = (float(c["k_E_low"].value), float(c["k_E_high"].value))
+        # k_E low slid above k_E high: the same range, its ends swapped (the readout says so)
+        ends = (float(c["k_E_low"].value), float(c["k_E_high"].value))
+        k_E_range = tuple(sorted(ends))
         return cls(
             tuple(paper.POLE_SETS[pole_set]) if poles is None else poles,
             k_E_range[1],  # the stiffest barrier: where the bound is tightest
@@ -183,6 +197,7 @@ class RobustnessExplorer(Explorer):
             x_E_spread=float(c["x_E_spread"].value) * 1e-3,
             n=int(c["n"].value),
             t_end=float(c["t_end"].value),
+            swapped=ends[0] > ends[1],
             **extra,
         )
 
@@ -242,6 +257,12 @@ class RobustnessExplorer(Explorer):
         return self._settings().g
 
     # -- drawing -------------------------------------------------------------------------------
+    def _verdict_subject(self, st) -> str:
+        return (
+            f"pole set #{st.pole_set} at the range's stiffest barrier: "
+            f"{loop_text(st.k_E, st.k_f, st.T)}"
+        )
+
     def _render(self, st: _RobustnessState):
         lo, hi = st.k_E_range
         head = (
@@ -252,30 +273,122 @@ class RobustnessExplorer(Explorer):
             self._show_failure(st.error, head)
             return
         plots.set_stale(self._stale_artists(), False)
-        plots.update_force_error_histogram(self.artists["force_error"], st.result)
-        plots.update_bouncing_by_stiffness(self.artists["stiffness"], st.result)
-        s = st.result.summary
+        result = st.result
+        settled = settled_view(result)
+        plots.update_force_error_histogram(self.artists["force_error"], settled)
+        plots.update_bouncing_by_stiffness(self.artists["stiffness"], result)
+        s, q = result.summary, settled.summary
+        exact = outcomes_exact(result.table)
+        unstable_quiet = s.quiet - q.quiet  # runs unstable in contact without late bouncing
+        self.artists["force_error"].empty.set_text(
+            "no run stable in contact stopped bouncing"
+            if s.unstable
+            else "every run still bouncing"
+        )
         low, high = s.p_bouncing_ci
-        self._say(head, s.describe(), ok=True if high < 0.05 else False if low > 0.5 else None)
-        quantiles = (
-            "; ".join(
-                f"{e.q:.0%}: {format_force(e.value)} N (95 % CI {format_force(e.low)} to "
-                f"{format_force(e.high)})"
-                for e in s.force_error
+        bouncing = bouncing_text(s, exact)
+        self._say(head, bouncing, ok=True if high < 0.05 else False if low > 0.5 else None)
+        if q.quiet:
+            quantiles = "; ".join(
+                f"{e.q:.0%}: {force_mN(e.value, exact)} ({interval_mN(e, q.quiet, exact)})"
+                for e in q.force_error
             )
-            if s.quiet
-            else "none: every run still bouncing"
-        )
-        self._readout(
-            st,
-            [
-                *self._bound_rows(st),
-                ("bouncing", s.describe(), "fp-p-bouncing"),
+        else:
+            quantiles = "none: no run is stable in contact and stopped bouncing"
+        label = f"final force error, {q.quiet} runs stable in contact that stopped bouncing"
+        if unstable_quiet:
+            label += (
+                f" ({unstable_quiet} runs unstable in contact left out: no steady force to "
+                "compare with)"
+            )
+        rows = [*self._bound_rows(st)]
+        if st.swapped:
+            rows.append(
                 (
-                    f"final force error, {s.quiet} runs that stopped bouncing",
-                    quantiles,
-                    "fp-quantiles",
-                ),
-                ("loop unstable in contact", f"{s.unstable} of {s.n} runs", "fp-unstable"),
-            ],
-        )
+                    "k_E range",
+                    f"k_E low is above k_E high: the runs draw k_E in [{lo:.3g}, {hi:.3g}] N/m",
+                    "fp-k-E-range",
+                )
+            )
+        rows += [
+            ("bouncing", bouncing, "fp-p-bouncing"),
+            (label, quantiles, "fp-quantiles"),
+            ("loop unstable in contact", f"{s.unstable} of {s.n} runs", "fp-unstable"),
+        ]
+        self._readout(st, rows)
+
+
+def settled_view(result: MonteCarloResult) -> MonteCarloResult:
+    """``result`` with the runs whose loop is unstable in contact counted as not completed: the
+    sample of its force-error quantiles is then the runs stable in contact that stopped bouncing
+    (an unstable loop's last sample is a snapshot of growing oscillation, not a steady error).
+
+    Parameters
+    ----------
+    result : MonteCarloResult
+    """
+    t = result.table
+    table = t.assign(completed=t["completed"] & t["stable"])
+    return MonteCarloResult(table, drawn=result.drawn, seed=result.seed, settings=result.settings)
+
+
+def outcomes_exact(table) -> bool:
+    """Whether every run's bouncing outcome is reproducible to the run: no run that touched the
+    barrier and neither diverged (a diverged run bounces whatever the rounding, one without
+    contact never does; :func:`forcepos.montecarlo.chattering` for the others).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        :attr:`MonteCarloResult.table`.
+    """
+    return not bool(((table["contact_count"] > 0) & ~table["diverged"]).any())
+
+
+def bouncing_text(s, exact: bool) -> str:
+    """``"P(sustained bouncing) = 0.020 (95 % CI 0.007 to 0.057; 4 of 200 runs)"``, with ``≈``
+    before the numbers only where the outcomes depend on rounding (:func:`outcomes_exact`).
+
+    Parameters
+    ----------
+    s : MonteCarloSummary
+    exact : bool
+    """
+    p, lo, hi = (estimate_text(x, exact, ".3f") for x in (s.p_bouncing, *s.p_bouncing_ci))
+    k = estimate_text(s.bouncing, exact, "d")
+    return f"P(sustained bouncing) = {p} (95 % CI {lo} to {hi}; {k} of {s.n} runs)"
+
+
+def force_mN(x: float, exact: bool) -> str:
+    """A force error given in N, shown in mN to 1e-3 mN and 2 significant digits (the
+    histogram's unit), ``≈`` in front unless ``exact``.
+
+    Parameters
+    ----------
+    x : float
+        Force (N).
+    exact : bool
+    """
+    text = f"{round(x * 1e3, 3) + 0.0:.2g} mN"
+    return text if exact else f"≈{text}"
+
+
+def interval_mN(est, m: int, exact: bool) -> str:
+    """The 95 % interval of a quantile in mN; an end that ``m`` runs are too few to give is
+    said in words, not as an infinity.
+
+    Parameters
+    ----------
+    est : QuantileEstimate
+    m : int
+        The runs it is estimated from.
+    exact : bool
+    """
+    lo, hi = est.low, est.high
+    if math.isinf(lo) and math.isinf(hi):
+        return f"{m} runs are too few for a 95 % interval"
+    if math.isinf(lo):
+        return f"95 % CI: at most {force_mN(hi, exact)}; too few runs for a lower end"
+    if math.isinf(hi):
+        return f"95 % CI: at least {force_mN(lo, exact)}; too few runs for an upper end"
+    return f"95 % CI {force_mN(lo, exact)} to {force_mN(hi, exact)}"

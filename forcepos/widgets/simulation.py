@@ -14,7 +14,7 @@ from ..shortcuts import simulate
 from ..simulation import SimulationResult
 from ..study import paper
 from .base import Explorer, Memo, State
-from .controls import T_END_RANGE, dropdown, linear_slider, sampling_text
+from .controls import T_END_RANGE, dropdown, linear_slider, run_length, sampling_text
 
 __all__ = ["SimulationExplorer"]
 
@@ -172,9 +172,7 @@ class SimulationExplorer(Explorer):
 
     def t_end(self) -> float:
         """Duration of the runs (s): the ``t_end`` slider's, rounded to a whole number of periods."""
-        T = self.T()
-        step = 1e-3 if T is None else T
-        return max(1, round(float(self.controls["t_end"].value) / step)) * step
+        return run_length(float(self.controls["t_end"].value), self.T())
 
     def _compute(self, poles=None) -> _SimState:
         c = self.controls
@@ -224,21 +222,32 @@ class SimulationExplorer(Explorer):
             return
         plots.set_stale(self._stale_artists(), False)
         plots.update_time_response(a, st.run, dense=st.dense)
+        reached = not st.run.diverged and (st.verdict.stable or not st.run.expected.in_contact)
+        for line in (a.x_ss, a.f_ss):  # no steady-state line for a rest the loop never reaches
+            line.set_visible(reached)
         plots.update_near_barrier(self.near_barrier, st.run, dense=st.dense)
         ok = st.verdict.stable and not st.run.diverged
         self._say(head, f"in permanent contact: {st.verdict.message}; run: {st.run.message}", ok=ok)
-        ss = st.run.expected
-        where = "on the barrier" if ss.in_contact else "off the barrier"
         self._readout(
             st,
             [
                 ("run", st.run.message, "fp-run"),
-                (
-                    "steady state, eqs. (19)-(24)",
-                    f"x_e = {ss.y * 1e3:.6g} mm ({where}), f_e = {ss.f_e:.6g} N, "
-                    f"e_y = {ss.e_y * 1e3:.4g} mm, e_f = {ss.e_f:.4g} N",
-                    "fp-steady-state",
-                ),
+                ("steady state, eqs. (19)-(24)", self._steady_text(st), "fp-steady-state"),
                 *self._bound_rows(st),
             ],
+        )
+
+    @staticmethod
+    def _steady_text(st: _SimState) -> str:
+        """The steady state of eqs. (19)-(24), or why there is none: a run that diverged, or a
+        steady state in contact of a loop unstable in contact (it is never reached)."""
+        ss = st.run.expected
+        if st.run.diverged:
+            return f"none: the run diverged ({st.run.message})"
+        if ss.in_contact and not st.verdict.stable:
+            return f"none: the loop in contact is {st.verdict.message}"
+        where = "on the barrier" if ss.in_contact else "off the barrier"
+        return (
+            f"x_e = {ss.y * 1e3:.6g} mm ({where}), f_e = {ss.f_e:.6g} N, "
+            f"e_y = {ss.e_y * 1e3:.4g} mm, e_f = {ss.e_f:.4g} N"
         )

@@ -1,0 +1,178 @@
+"""Every control of every explorer at every position (or a dense sample with both ends): no setting a slider can reach is refused, none raises."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import html  # noqa: E402
+import re  # noqa: E402
+
+import ipywidgets  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import forcepos  # noqa: E402
+from forcepos import plots, widgets  # noqa: E402
+from forcepos.simulation.run import check_duration  # noqa: E402
+from forcepos.study import paper  # noqa: E402
+from forcepos.widgets.digital import RUN  # noqa: E402
+
+#: The explorers as notebooks 02-08 build them.
+EXPLORERS = {
+    "02": lambda: widgets.PositionDesignExplorer(pole_set=1),
+    "03": lambda: widgets.ForceLoopExplorer(pole_set=1, k_E=1e5, k_f=0.02, T=paper.T),
+    "04": lambda: widgets.SimulationExplorer(scenario=paper.FIG8),
+    "05": lambda: widgets.SimulationExplorer(scenario=paper.FIG13),
+    "06": lambda: widgets.BeyondExplorer(),
+    "07": lambda: widgets.DigitalExplorer(),
+    "08": lambda: widgets.RobustnessExplorer(pole_set=1, k_f=0.02, n=20, t_end=5.0),
+}
+#: Positions per slider (both ends included); notebook 07 recomputes its map per period and 08
+#: runs a Monte Carlo per position, so they get fewer.
+SAMPLES = {"07": 7, "08": 6}
+DEFAULT_SAMPLES = 13
+#: Settings of minutes, walked elsewhere: notebook 07's analog-integrator map (one bound scan
+#: per design of the map; tests/test_digital_widgets.py moves it).
+SKIP = {("07", "integrator")}
+
+
+def grid(control):
+    """Every value the browser's slider can send (its grid), as the slider computes them."""
+    if isinstance(control, ipywidgets.FloatLogSlider):
+        n = round((control.max - control.min) / control.step)
+        return [control.base ** (control.min + k * control.step) for k in range(n + 1)]
+    if isinstance(control, (ipywidgets.FloatSlider, ipywidgets.IntSlider)):
+        n = round((control.max - control.min) / control.step)
+        values = [control.min + k * control.step for k in range(n + 1)]
+        return [int(v) for v in values] if isinstance(control, ipywidgets.IntSlider) else values
+    if isinstance(control, ipywidgets.Checkbox):
+        return [not control.value, control.value]
+    if isinstance(control, ipywidgets.Dropdown):
+        return [v for _, v in control.options]
+    raise AssertionError(f"a control the walk does not know: {control!r}")
+
+
+def sample(values, n):
+    """``n`` of ``values`` evenly spread, both ends included (all of them if fewer)."""
+    if len(values) <= n:
+        return list(values)
+    return [values[i] for i in sorted(set(np.linspace(0, len(values) - 1, n).round().astype(int)))]
+
+
+def verdict(ex) -> str:
+    found = re.findall(r'<span class="fp-verdict">([^<]*)</span>', ex.readout.value)
+    return found[0] if found else ex.readout.value[:300]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(EXPLORERS))
+def test_every_control_is_valid_at_every_position(name):
+    ex = EXPLORERS[name]()
+    ex.auto_draw = False
+    try:
+        if "continuous" in ex.controls:  # the sampled controller: the period matters
+            ex.controls["continuous"].value = False
+        refused = []
+        for key, control in list(ex.controls.items()):
+            if (name, key) in SKIP:
+                continue
+            start = control.value
+            for value in sample(grid(control), SAMPLES.get(name, DEFAULT_SAMPLES)):
+                ex.last_error = None
+                control.value = value
+                text = ex.readout.value
+                if "cannot compute" in text or "internal error" in text or ex.last_error:
+                    refused.append(f"{key} = {value!r}: {verdict(ex)}")
+            control.value = start
+        assert not refused, "\n".join(refused)
+    finally:
+        ex.close()
+
+
+def test_notebook_07s_run_ends_on_a_sample_at_every_period():
+    """All 341 positions of notebook 07's T slider: the contact run is a whole number of
+    periods, within half a period of Fig. 8's 3 s (the simulation refuses anything else)."""
+    ex = widgets.PositionDesignExplorer(pole_set=1)  # every explorer's T slider is the same
+    periods = grid(ex.controls["T"])
+    ex.close()
+    assert len(periods) == 341
+    for T in periods:
+        t_end = widgets.run_length(RUN["t_end"], T)
+        n = check_duration(t_end, T, 8)  # raises unless a whole number of steps
+        assert abs(n * T - RUN["t_end"]) <= T / 2
+
+
+# ----------------------------------------------------------------------------- one truth per readout
+def span(ex, css):
+    found = re.findall(f'<span class="{css}">([^<]*)</span>', ex.readout.value)
+    assert len(found) == 1, (css, ex.readout.value)
+    return html.unescape(found[0])
+
+
+def plain(ex) -> str:
+    return html.unescape(re.sub(r"<[^>]+>", "", ex.readout.value.replace("<br>", "\n")))
+
+
+def test_06_gives_no_rest_for_a_loop_unstable_in_contact_and_says_why_its_bound_is_0():
+    """Notebook 06's start (Fig. 14, k_i = 0.05 m/(N s)): unstable at k_f = 0, stable on a band
+    of k_f k_E; at k_f = 0.5 m/N (k_f k_E = 5e4, above the band) unstable in contact."""
+    ex = widgets.BeyondExplorer()
+    ex.auto_draw = False
+    try:
+        ctl = paper.controller(paper.FIG14.pole_set)
+        options = {"sensor": "tip", "actuator_lag": 0.0, "observer": ex.state.options["observer"]}
+        bound = forcepos.force_gain_bound(ctl, 1e5, k_i=0.05, **options)
+        assert not bound.stable_at_zero and bound.g_max == 0.0
+        lo, hi = bound.intervals[0]
+        # the header's 0 is said to be a loop unstable at k_f = 0, with its stable band
+        assert f"continuous 0 (unstable at k_f = 0; stable for {lo:.4g} < k_f k_E < {hi:.4g})" in (
+            plain(ex)
+        )
+        ex.controls["k_f"].value = 0.5
+        assert ex.last_error is None
+        verdict = span(ex, "fp-verdict")
+        assert verdict.startswith("unstable")
+        assert span(ex, "fp-rest").startswith("none: ")
+        assert not ex.artists["run"].x_rest.get_visible()
+        # the verdict names the loop and barrier it is for
+        assert "in contact at k_E = 100,000 N/m, k_f = 0.5 m/N, sampled, T = 10 ms: " in plain(ex)
+    finally:
+        ex.close()
+
+
+def test_07_is_not_green_beside_a_contact_run_still_bouncing():
+    """07's start: the chosen design is stable in contact at k_f = 0.02, but Fig. 8's approach
+    still makes and breaks contact in the last second of its 3 s (counted here from the run)."""
+    ex = widgets.DigitalExplorer()
+    ex.auto_draw = False
+    try:
+        st = ex.state
+        run = forcepos.simulate(st.ctl, k_E=1e5, k_f=0.02, T=paper.T, **RUN)
+        late = [k for t, k in zip(run.contact_times, run.contact_kinds) if t > 2.0]
+        assert st.verdict.stable and "make" in late and "break" in late
+        assert span(ex, "fp-run").startswith("still bouncing at 3 s")
+        colour = re.search(r'<b style="color:([^"]*)"><span class="fp-verdict">', ex.readout.value)
+        assert colour.group(1) != plots.VERDICT_COLORS[True]
+        assert "chosen design in contact at k_E = 100,000 N/m, k_f = 0.02 m/N" in plain(ex)
+    finally:
+        ex.close()
+
+
+def test_08_names_the_barrier_of_its_verdict_and_swaps_a_crossed_range_in_words():
+    ex = widgets.RobustnessExplorer(pole_set=1, k_f=0.002, k_E_range=(1e4, 1e6), n=20, t_end=5.0)
+    ex.auto_draw = False
+    try:
+        # the verdict and the bounds are the loop's at the range's stiffest barrier, 1e6 N/m
+        assert (
+            span(ex, "fp-verdict")
+            == forcepos.stability(paper.controller(1), 1e6, 0.002, T=paper.T).message
+        )
+        text = plain(ex)
+        assert "stiffest barrier: in contact at k_E = 1,000,000 N/m, k_f = 0.002 m/N" in text
+        assert "bound at k_E = 1,000,000 N/m, T = 10 ms" in text
+        ex.controls["k_E_low"].value = 10.0 ** ex.controls["k_E_low"].max  # 1e8 N/m
+        assert ex.last_error is None and "lo <= hi" not in text
+        assert span(ex, "fp-k-E-range").startswith("k_E low is above k_E high: the runs draw k_E")
+        assert "k_E = 100,000,000 N/m" in plain(ex)
+    finally:
+        ex.close()
