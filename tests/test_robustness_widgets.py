@@ -167,7 +167,7 @@ def test_sliders_update_on_release():
     sliders = [c for c in e.controls.values() if hasattr(c, "continuous_update")]
     assert len(sliders) == 6 and not any(c.continuous_update for c in sliders)
     for c in e.controls.values():
-        assert "(" in c.description or c.description in ("pole_set", "runs")
+        assert "(" in c.description or c.description in ("pole set", "runs")
 
 
 @pytest.mark.parametrize(

@@ -176,3 +176,77 @@ def test_08_names_the_barrier_of_its_verdict_and_swaps_a_crossed_range_in_words(
         assert "k_E = 100,000,000 N/m" in plain(ex)
     finally:
         ex.close()
+
+
+# ----------------------------------------------------------------------------- labels and figures
+@pytest.fixture(scope="module")
+def explorers():
+    built = {name: make() for name, make in EXPLORERS.items()}
+    for ex in built.values():
+        ex.auto_draw = False
+    yield built
+    for ex in built.values():
+        ex.close()
+
+
+def test_every_label_fits_its_width_and_names_one_control(explorers):
+    """Labels of at most 15 characters in 8.5em (13 px text: about 0.55 em a character, so none
+    is cut as "delay (sa…" was), readable names (not pole_set, obs_k_E), one "integral"."""
+    for name, ex in explorers.items():
+        labels = [c.description for c in ex.controls.values()]
+        assert len(labels) == len(set(labels)), (name, labels)
+        for key, c in ex.controls.items():
+            assert len(c.description) <= 15, (name, key, c.description)
+            assert "_" not in key or c.description != key, (name, key)  # not a code name
+            if isinstance(c, (ipywidgets.Dropdown, ipywidgets.FloatLogSlider)):
+                assert c.style.description_width == "8.5em", (name, key)
+            if isinstance(c, ipywidgets.Dropdown):  # room for "continuous design"
+                assert int(c.layout.width.rstrip("px")) >= 300, (name, key)
+    c06 = explorers["06"].controls
+    assert c06["obs_k_E"].description == "obs. k_E (×k_E)"
+    assert c06["pole_set"].description == "pole set"
+    assert [c.description for c in c06.values()].count("integrator") == 1
+    assert not [d for d in (c.description for c in c06.values()) if d.startswith("integral")]
+
+
+def test_every_figure_fits_a_1000_px_column(explorers):
+    for name, ex in explorers.items():
+        width, height = ex.figure.get_size_inches() * ex.figure.dpi
+        assert width <= 1000, (name, width)
+        assert height <= 850, (name, height)
+
+
+def test_07s_map_has_a_colour_bar_labelled_ticks_and_every_marker_in_its_legend(explorers):
+    ex = explorers["07"]
+    ax = ex.artists["map"].ax
+    assert len(ex.figure.axes) == 4  # map, step, run and the map's colour bar
+    ex.figure.canvas.draw()
+    labelled = [t for t in ax.get_xticklabels() if t.get_text() and t.get_visible()]
+    lo, hi = ax.get_xlim()
+    assert len([t for t in labelled if lo <= t.get_position()[0] <= hi]) >= 3
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    for entry in ("Pareto front", "set #1", "set #2", "chosen", "spec t_s", "complex pair"):
+        assert entry in legend
+    # the legend is below the map's axes, not over its points
+    box = ax.get_legend().get_window_extent()
+    assert box.y1 <= ax.get_window_extent().y0
+
+
+def test_07s_error_state_clears_the_chosen_ring():
+    ex = widgets.DigitalExplorer()
+    ex.auto_draw = False
+    try:
+        assert len(ex.artists["map"].chosen.get_xdata()) == 1
+        ex.controls["settling"].value = ex.controls["settling"].value * 0 + 0.2
+        assert "relax the spec" in span(ex, "fp-verdict")
+        assert len(ex.artists["map"].chosen.get_xdata()) == 0
+    finally:
+        ex.close()
+
+
+def test_06s_legend_has_no_entry_for_a_region_without_points(explorers):
+    ex = explorers["06"]
+    assert ex.state.region is None  # sampled: the continuous region is not computed
+    texts = [t.get_text() for t in ex._legend.get_texts()]
+    assert "sampled" in texts and "continuous" not in texts
+    assert all(ax.get_legend() is None for ax in ex.axes)  # one legend, below the panels

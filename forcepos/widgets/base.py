@@ -41,7 +41,14 @@ from .controls import (
     readout_html,
 )
 
-__all__ = ["Explorer", "State", "Memo", "UncertifiedBound", "certified_bound"]
+__all__ = [
+    "Explorer",
+    "State",
+    "Memo",
+    "UncertifiedBound",
+    "certified_bound",
+    "labelled_log_ticks",
+]
 
 _PRESETS = [("set #1", 1), ("set #2", 2), ("custom", "custom")]
 #: What a pole_set that is neither a preset's number nor N_GAINS poles in the sliders' range gets.
@@ -138,6 +145,26 @@ def certified_bound(compute, k_E: float, T):
         return compute()
     except BoundPrecisionError as err:
         return UncertifiedBound(k_E, T, str(err))
+
+
+def labelled_log_ticks(ax, *, x=None, y=None):
+    """Labelled ticks at the given multiples of each decade on a log axis (e.g. ``(1, 2, 5)``):
+    an axis that spans less than a decade or two still reads (not one labelled tick).
+
+    Parameters
+    ----------
+    ax : Axes
+    x, y : sequence of float, optional
+        The multiples for the x and y axes; ``None`` leaves that axis as it is.
+    """
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    for axis, subs in ((ax.xaxis, x), (ax.yaxis, y)):
+        if subs is None:
+            continue
+        axis.set_major_locator(LogLocator(base=10.0, subs=subs))
+        axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        axis.set_minor_formatter(NullFormatter())
 
 
 def _check_pole_set(pole_set):
@@ -660,6 +687,42 @@ class Explorer:
         self.figure.set_layout_engine(engine)
         engine.execute(self.figure)
         self.figure.set_layout_engine("none")
+
+    def _figure_legend(self, *axes, ncols: int = 5):
+        """One legend below the figure (outside the data) for the labelled artists of ``axes``
+        that show something: the axes' own legends go, a curve without points has no entry.
+
+        Called at construction (the layout makes room for it once) and again when which
+        artists are empty changes; the entries are rebuilt only then.
+        """
+
+        def shows(artist) -> bool:
+            if hasattr(artist, "get_xdata"):
+                return len(artist.get_xdata()) > 0 and artist.get_visible()
+            if hasattr(artist, "get_offsets"):
+                return len(artist.get_offsets()) > 0
+            return artist.get_visible()
+
+        handles, labels = [], []
+        for ax in axes:
+            if ax.get_legend() is not None:
+                ax.get_legend().remove()
+            for h, lab in zip(*ax.get_legend_handles_labels()):
+                if not lab.startswith("_") and lab not in labels and shows(h):
+                    handles.append(h)
+                    labels.append(lab)
+        key = tuple(labels)
+        old = getattr(self, "_legend", None)
+        if old is not None and getattr(self, "_legend_key", None) == key:
+            return old
+        if old is not None:
+            old.remove()
+        loc = "outside lower center" if self.figure.get_layout_engine() else "lower center"
+        self._legend = self.figure.legend(
+            handles, labels, loc=loc, ncols=min(ncols, max(1, len(labels))), fontsize="x-small"
+        )
+        self._legend_key = key
+        return self._legend
 
     def _say(self, head: str, verdict: str, ok):
         """The figure's verdict: exactly two lines, each cut to the figure's width."""

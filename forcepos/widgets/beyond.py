@@ -176,7 +176,7 @@ class BeyondExplorer(Explorer):
         t_end: float | None = None,
         plant: Plant = paper.PLANT,
         max_points: int = 2000,
-        figsize=(9.6, 6.2),
+        figsize=(9.6, 5.2),
     ):
         super().__init__(plant)
         if not isinstance(scenario, paper.Scenario):
@@ -283,6 +283,7 @@ class BeyondExplorer(Explorer):
                 dense=seed.dense,
             ),
         }
+        self._figure_legend(*self.axes)
         self._verdict = plots.add_verdict(self.figure, "\n")
         self._finish(state)
 
@@ -481,6 +482,7 @@ class BeyondExplorer(Explorer):
             measured=st.measured,
             dense=st.dense,
         )
+        self._figure_legend(*self.axes)  # no entry for a region or line without points
         ok = st.verdict.stable and not st.run.diverged
         self._say(head, f"in permanent contact: {st.verdict.message}; run: {st.run.message}", ok)
         rows = [

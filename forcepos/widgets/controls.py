@@ -21,6 +21,7 @@ __all__ = [
     "PAIR_DAMPING_RANGE",
     "INTEGRATOR_OPTIONS",
     "LABELS",
+    "CONTROL_STYLE",
     "control_label",
     "control_key",
     "check_range",
@@ -66,21 +67,36 @@ LABELS = {
     "f_d": "f_d (N)",
     "delta": "δ (mm)",
     "t_end": "run (s)",
-    "integrator": "integral",
-    # notebook 06's explorer (section IV's parts): distinct from the integrator's "integral"
-    "integral": "integral action",
+    "pole_set": "pole set",
+    # how a sampled controller integrates x_i - x_e (eq. 9); not notebook 06's force integral
+    "integrator": "integrator",
+    # notebook 06's explorer (section IV's parts)
+    "integral": "force k_i/s",
     "k_i": "k_i (m/(N s))",
     "f_res": "f_res (N)",
     "tau": "lag τ (s)",
     "obs_a": "obs. a (1/s)",
+    "obs_k_E": "obs. k_E (×k_E)",
+    # notebook 07's explorer
+    "delay": "delay (samples)",
+    "settling": "spec t_s (s)",
+    "domain": "design",
+    # notebook 08's explorer
+    "k_E_low": "k_E low (N/m)",
+    "k_E_high": "k_E high (N/m)",
+    "x_E_spread": "±x_E (mm)",
+    "n": "runs",
     # the complex pole pair of the pole sliders (p1, p2)
     "pair": "complex pair",
     "zeta": "damping ζ",
 }
 _KEYS = {label: key for key, label in LABELS.items()}
 
-_SLIDER_LAYOUT = {"width": "360px"}
-_STYLE = {"description_width": "6.5em"}
+#: Three columns of controls fit a 1000-px notebook column; every label fits its width.
+_SLIDER_LAYOUT = {"width": "320px"}
+_STYLE = {"description_width": "8.5em"}
+#: What an explorer's own controls (a checkbox, an integer slider) share with the factories'.
+CONTROL_STYLE = _STYLE
 
 
 def control_label(key: str) -> str:
@@ -248,7 +264,7 @@ def dropdown(name, options, value, tooltip):
         description=control_label(name),
         tooltip=tooltip,
         style=_STYLE,
-        layout={"width": "220px"},
+        layout={"width": "320px"},
     )
 
 
@@ -320,7 +336,7 @@ def bound_note(bound) -> str:
     if bound is None or getattr(bound, "k_E", 0.0) == 0.0 or bound.stable_at_zero:
         return ""
     spans = ", ".join(f"{lo:.4g} < k_f k_E < {hi:.4g}" for lo, hi in bound.intervals)
-    return f"unstable at k_f = 0; stable for {spans}" if spans else "unstable at k_f = 0, any k_f"
+    return f"unstable at k_f = 0; stable for {spans}" if spans else "unstable at every k_f >= 0"
 
 
 def loop_text(k_E: float, k_f: float, T, integrator: str = "forward") -> str:

@@ -15,9 +15,11 @@ from ..plant import Plant
 from ..shortcuts import force_gain_bound, simulate, stability
 from ..simulation import SETTLE_WINDOW
 from ..study import paper
-from .base import Explorer, Memo, State, certified_bound
+from .base import Explorer, Memo, State, certified_bound, labelled_log_ticks
 from .controls import (
+    CONTROL_STYLE,
     check_range,
+    control_label,
     dropdown,
     linear_slider,
     log_slider,
@@ -73,6 +75,16 @@ def still_bouncing(run, window: float = SETTLE_WINDOW) -> bool:
     return "make" in late and "break" in late
 
 
+def _widen_to(ax, x, y):
+    """Widen a log-log axes' limits to hold the finite positive points ``(x, y)``."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    good = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)
+    if good.any():
+        (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+        ax.set_xlim(min(x0, x[good].min() / 1.3), max(x1, x[good].max() * 1.3))
+        ax.set_ylim(min(y0, y[good].min() / 1.5), max(y1, y[good].max() * 1.5))
+
+
 class DigitalExplorer(Explorer):
     """The controller as it runs on a computer: trade-off map, best design for a spec, its responses.
 
@@ -126,7 +138,7 @@ class DigitalExplorer(Explorer):
         domain: str = "continuous",
         damping: float | None = None,
         plant: Plant = paper.PLANT,
-        figsize=(12.5, 4.6),
+        figsize=(9.8, 5.6),
     ):
         super().__init__(plant)
         self._add_gain_controls(k_E, k_f, T)
@@ -135,9 +147,10 @@ class DigitalExplorer(Explorer):
             value=int(check_range("delay", delay, *DELAY_RANGE, "samples")),
             min=DELAY_RANGE[0],
             max=DELAY_RANGE[1],
-            description="delay (samples)",
+            description=control_label("delay"),
             tooltip="whole samples between reading the state and applying the command",
-            style={"description_width": "6.5em"},
+            style=CONTROL_STYLE,
+            layout={"width": "320px"},
         )
         c["settling"] = log_slider(
             "settling",
@@ -148,7 +161,6 @@ class DigitalExplorer(Explorer):
             fmt=".3g",
             step=0.02,
         )
-        c["settling"].description = "spec t_s (s)"
         c["domain"] = dropdown(
             "domain",
             [("continuous design", "continuous"), ("discrete design", "discrete")],
@@ -175,23 +187,35 @@ class DigitalExplorer(Explorer):
         self._sampled = Memo(128)
         self._reference = Memo(32)
 
-        self.figure, axes = plots.new_figure(
-            1, 3, figsize=figsize, gridspec_kw={"width_ratios": [1.2, 1.0, 1.0]}
+        # the map on the left, the step over the contact run on the right: 980 px wide
+        self.figure, grid = plots.new_figure(
+            2, 2, figsize=figsize, gridspec_kw={"width_ratios": [1.25, 1.0]}
         )
-        self.axes = tuple(axes)
+        gs = grid[0, 0].get_gridspec()
+        for ax in grid[:, 0]:
+            ax.remove()
+        ax_map = self.figure.add_subplot(gs[:, 0])
+        ax_step, ax_run = grid[0, 1], grid[1, 1]
+        self.axes = (ax_map, ax_step, ax_run)
         state = self._compute()
         seed = state
         if state.error:
             seed = self._compute(settling=SETTLING_RANGE[1])
-        ax_map, ax_step, ax_run = self.axes
         self.artists = {
             "map": plots.plot_tradeoff_map(
-                ax_map, seed.tmap, marks=self._marks(seed), spec=seed.settling_spec
+                ax_map, seed.tmap, marks=self._marks(seed), spec=seed.settling_spec, colorbar=True
             ),
-            "complex": ax_map.scatter([], [], marker="^", s=16, color="tab:purple"),
+            "complex": ax_map.scatter(
+                [], [], marker="^", s=16, color="tab:purple", label="complex pair"
+            ),
             "steps": plots.plot_steps(ax_step, self._responses(seed)),
             "run": ax_run.plot([], [], lw=0.8)[0],
         }
+        self.artists["map"].spec.set_label("spec t_s")
+        self._step_legend()
+        labelled_log_ticks(ax_map, x=(1.0, 2.0, 5.0), y=(1.0, 3.0))
+        # every marker in the legend, below the map (outside the data)
+        ax_map.legend(fontsize="x-small", loc="upper center", bbox_to_anchor=(0.5, -0.12), ncols=3)
         ax_run.set(xlabel="t (s)", ylabel="f_e (N)", xlim=(0, RUN["t_end"]))
         self._verdict = plots.add_verdict(self.figure, "\n")
         self._finish(state)
@@ -338,7 +362,8 @@ class DigitalExplorer(Explorer):
     def _responses(self, st):
         perf, t, y = st.step
         _, t1, y1, _ = self._paper_set(1, st)
-        return [("chosen design", t, y), ("pole set #1", t1, y1)]
+        chosen = f"chosen: t_s = {perf.settling_time:.3g} s, overshoot {100 * perf.overshoot:.2g} %"
+        return [(chosen, t, y), ("pole set #1", t1, y1)]
 
     # -- drawing -------------------------------------------------------------------------------
     def _stale_artists(self):
@@ -352,6 +377,9 @@ class DigitalExplorer(Explorer):
             f"{st.delay}, {st.domain} design, spec t_s <= {st.settling_spec:.3g} s"
         )
         if st.error:
+            # no chosen design for this setting: its ring and the complex family go, the rest fades
+            a["map"].chosen.set_data([], [])
+            a["complex"].set_offsets(np.empty((0, 2)))
             self._show_failure(st.error, head)
             return
         plots.set_stale(self._stale_artists(), False)
@@ -367,13 +395,10 @@ class DigitalExplorer(Explorer):
         else:
             g = np.where(st.cmap.g_max > 0, st.cmap.g_max, np.nan)
             a["complex"].set_offsets(np.column_stack([st.cmap.settling_time, g]))
+            _widen_to(a["map"].ax, st.cmap.settling_time, g)
         a["map"].ax.set_title(f"trade-off at k_E = {st.k_E:,.0f} N/m", fontsize="small")
         plots.update_steps(a["steps"], st.response)
-        a["steps"][0].axes.set_title(
-            f"free-motion step: t_s = {perf.settling_time:.3g} s, overshoot "
-            f"{100 * perf.overshoot:.2g} %",
-            fontsize="small",
-        )
+        self._step_legend()
         a["run"].set_data(st.run.t, st.run.f_e)
         ax = a["run"].axes
         top = float(np.max(st.run.f_e)) if np.all(np.isfinite(st.run.f_e)) else 1.0
@@ -408,6 +433,14 @@ class DigitalExplorer(Explorer):
     def _verdict_subject(self, st) -> str:
         delay = f", delay {st.delay} sample(s)" if st.T is not None and st.delay else ""
         return f"chosen design {loop_text(st.k_E, st.k_f, st.T, st.integrator)}{delay}"
+
+    def _step_legend(self):
+        """The step panel's legend above its axes, outside the responses."""
+        # its legend above the responses (outside them), in place of a title
+        ax = self.artists["steps"][0].axes
+        ax.set_title("")
+        ax.legend(fontsize="x-small", loc="lower left", bbox_to_anchor=(0.0, 1.02), ncols=1,
+                  borderaxespad=0.0, title="free-motion step", title_fontsize="x-small")  # fmt: skip
 
     @staticmethod
     def _poles_text(poles) -> str:

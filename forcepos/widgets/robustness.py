@@ -13,8 +13,17 @@ from .._checks import check_integer
 from ..montecarlo import MonteCarloResult, estimate_text, monte_carlo
 from ..shortcuts import stability
 from ..study import paper
-from .base import Explorer, State
-from .controls import K_F_RANGE, check_range, dropdown, linear_slider, log_slider, loop_text
+from .base import Explorer, State, labelled_log_ticks
+from .controls import (
+    CONTROL_STYLE,
+    K_F_RANGE,
+    check_range,
+    control_label,
+    dropdown,
+    linear_slider,
+    log_slider,
+    loop_text,
+)
 
 __all__ = [
     "RobustnessExplorer",
@@ -38,14 +47,6 @@ N_RANGE = (10, 1000)
 RUN_RANGE = (3.0, 30.0)
 
 _CACHED_SETTINGS = 16
-
-_LABELS = {
-    "k_E_low": "k_E low (N/m)",
-    "k_E_high": "k_E high (N/m)",
-    "x_E_spread": "±x_E (mm)",
-    "n": "runs",
-    "t_end": "run (s)",
-}
 
 
 @dataclass(kw_only=True)
@@ -115,7 +116,7 @@ class RobustnessExplorer(Explorer):
         n: int = 200,
         t_end: float = 10.0,
         seed: int = 8,
-        figsize=(10.0, 4.2),
+        figsize=(9.6, 4.2),
     ):
         super().__init__(paper.PLANT)
         if pole_set not in paper.POLE_SETS or isinstance(pole_set, bool):
@@ -165,8 +166,10 @@ class RobustnessExplorer(Explorer):
         c["t_end"] = linear_slider(
             "t_end", t_end, RUN_RANGE, "s", "length of each run (s)", step=1.0, fmt=".0f"
         )
-        for key, control in c.items():
-            control.description = _LABELS.get(key, control.description)
+        c["n"].description = control_label("n")
+        c["n"].style = CONTROL_STYLE
+        c["n"].layout.width = "320px"
+        for control in c.values():
             if hasattr(control, "continuous_update"):
                 control.continuous_update = False  # a setting is a batch of runs: on release
 
@@ -177,6 +180,12 @@ class RobustnessExplorer(Explorer):
             "force_error": plots.plot_force_error_histogram(axes[0], state.result),
             "stiffness": plots.plot_bouncing_by_stiffness(axes[1], state.result),
         }
+        axes[0].set_title("force error of the runs stable in contact that stopped bouncing",
+                          fontsize="medium")  # fmt: skip
+        labelled_log_ticks(axes[1], x=(1.0, 3.0))
+        for q, line in self.artists["force_error"].quantiles.items():
+            line.set_label(f"{q:.0%} quantile")
+        self._figure_legend(*self.axes)
         self._verdict = plots.add_verdict(self.figure, "\n")
         self._finish(state)
 
@@ -277,6 +286,7 @@ class RobustnessExplorer(Explorer):
         settled = settled_view(result)
         plots.update_force_error_histogram(self.artists["force_error"], settled)
         plots.update_bouncing_by_stiffness(self.artists["stiffness"], result)
+        self._figure_legend(*self.axes)  # the quantile lines listed only where drawn
         s, q = result.summary, settled.summary
         exact = outcomes_exact(result.table)
         unstable_quiet = s.quiet - q.quiet  # runs unstable in contact without late bouncing
