@@ -688,6 +688,29 @@ class Explorer:
         engine.execute(self.figure)
         self.figure.set_layout_engine("none")
 
+    def _tall_left_figure(self, figsize, width_ratios):
+        """The figure as one tall panel on the left and two stacked on the right.
+
+        Parameters
+        ----------
+        figsize : (float, float)
+            Inches.
+        width_ratios : (float, float)
+            Of the left and right columns.
+
+        Returns
+        -------
+        (Axes, Axes, Axes)
+            Left, top right, bottom right.
+        """
+        self.figure, grid = plots.new_figure(
+            2, 2, figsize=figsize, gridspec_kw={"width_ratios": list(width_ratios)}
+        )
+        gs = grid[0, 0].get_gridspec()
+        for ax in grid[:, 0]:
+            ax.remove()
+        return self.figure.add_subplot(gs[:, 0]), grid[0, 1], grid[1, 1]
+
     def _figure_legend(self, *axes, ncols: int = 5):
         """One legend below the figure (outside the data) for the labelled artists of ``axes``
         that show something: the axes' own legends go, a curve without points has no entry.

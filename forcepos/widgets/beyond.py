@@ -256,14 +256,7 @@ class BeyondExplorer(Explorer):
         self._option_bounds = Memo(64)
         self._runs = Memo(16)
 
-        self.figure, grid = plots.new_figure(
-            2, 2, figsize=figsize, gridspec_kw={"width_ratios": [1.0, 1.3]}
-        )
-        gs = grid[0, 0].get_gridspec()
-        for ax in grid[:, 0]:
-            ax.remove()
-        ax_region = self.figure.add_subplot(gs[:, 0])
-        ax_x, ax_f = grid[0, 1], grid[1, 1]
+        ax_region, ax_x, ax_f = self._tall_left_figure(figsize, (1.0, 1.3))
         ax_f.sharex(ax_x)
         self.axes = (ax_region, ax_x, ax_f)
         state, seed = self._first_states()

@@ -188,14 +188,7 @@ class DigitalExplorer(Explorer):
         self._reference = Memo(32)
 
         # the map on the left, the step over the contact run on the right: 980 px wide
-        self.figure, grid = plots.new_figure(
-            2, 2, figsize=figsize, gridspec_kw={"width_ratios": [1.25, 1.0]}
-        )
-        gs = grid[0, 0].get_gridspec()
-        for ax in grid[:, 0]:
-            ax.remove()
-        ax_map = self.figure.add_subplot(gs[:, 0])
-        ax_step, ax_run = grid[0, 1], grid[1, 1]
+        ax_map, ax_step, ax_run = self._tall_left_figure(figsize, (1.25, 1.0))
         self.axes = (ax_map, ax_step, ax_run)
         state = self._compute()
         seed = state
