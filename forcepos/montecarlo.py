@@ -398,7 +398,7 @@ def monte_carlo(
     x0=None,
     executor=None,
     chunk_size: int | None = None,
-    progress: bool = True,
+    progress=True,
     **options,
 ) -> MonteCarloResult:
     """``n`` exact runs of the combined loop with uncertain parameters, tabulated.
@@ -445,8 +445,9 @@ def monte_carlo(
         chunk steps its runs on one thread (the parallelism is the executor's).
     chunk_size : int, optional
         Runs per chunk (default 100).
-    progress : bool
-        A tqdm progress bar over the runs; ``False`` silences it.
+    progress : bool or callable
+        A tqdm progress bar over the runs; ``False`` silences it; a callable is called as
+        ``progress(done, n)`` after each chunk instead (:func:`forcepos.parallel.map_chunks`).
     **options
         Loop options (:data:`forcepos.loop.LOOP_OPTIONS`), fixed or one per run.
 

@@ -147,8 +147,10 @@ def map_chunks(fn, chunks, *, executor=None, progress=True, desc="", sizes=None,
         The arguments of each call.
     executor : None, "processes" or concurrent.futures.Executor
         See :func:`resolve_executor`.
-    progress : bool
-        A progress bar (tqdm: a widget in JupyterLab, text in a terminal) counting ``sizes``.
+    progress : bool or callable
+        A progress bar (tqdm: a widget in JupyterLab, text in a terminal) counting ``sizes``;
+        a callable instead is called as ``progress(done, total)`` (items) after each chunk
+        (e.g. an explorer's own progress bar).
     desc : str
         The bar's label.
     sizes : sequence of int, optional
@@ -169,7 +171,9 @@ def map_chunks(fn, chunks, *, executor=None, progress=True, desc="", sizes=None,
     pool, owned = resolve_executor(executor)
     results: list = [None] * len(chunks)
     failed: dict = {}
-    bar = tqdm(total=sum(sizes), desc=desc or None, disable=not progress, leave=False)
+    report = progress if callable(progress) else None
+    bar = tqdm(total=sum(sizes), desc=desc or None, disable=report or not progress, leave=False)
+    done_items = 0
 
     def submit(i):
         """The chunk's future; a submission that raises (a shut-down pool, a lost scheduler)
@@ -203,6 +207,9 @@ def map_chunks(fn, chunks, *, executor=None, progress=True, desc="", sizes=None,
                         failed[i] = err
                     continue
                 bar.update(sizes[i])
+                if report is not None:
+                    done_items += sizes[i]
+                    report(done_items, sum(sizes))
     finally:
         bar.close()
         if owned:

@@ -218,6 +218,7 @@ def bounds_of(
     domain: str = "continuous",
     rows=None,
     controllers=None,
+    progress=None,
 ) -> np.ndarray:
     """The force-loop bounds ``max k_f k_E`` of many pole sets at once (``nan`` where not asked).
 
@@ -238,6 +239,8 @@ def bounds_of(
         Which rows to compute (default all); a row without a design gets ``nan``.
     controllers : sequence of PositionController or None, optional
         The designs of the rows, when the caller has them already.
+    progress : callable, optional
+        Called as ``progress(done, total)`` (rows) after each bound computed one by one.
     """
     poles = np.asarray(poles)
     rows = np.ones(len(poles), bool) if rows is None else np.asarray(rows, bool)
@@ -257,14 +260,18 @@ def bounds_of(
         failed = (why != "") & (why != UNSTABLE_AT_ZERO)  # no design: nan, as one by one
         g[which] = np.where(failed, math.nan, g_rows)
         return g
-    for i in np.flatnonzero(rows):
+    which = np.flatnonzero(rows)
+    for done, i in enumerate(which, 1):
         ctl = None if controllers is None else controllers[i]
         if ctl is None:
             try:
                 ctl = design(plant, poles[i], domain=domain, T=T)
             except ValueError:
-                continue
-        g[i] = _bound(ctl, k_E, T, delay, integrator)
+                ctl = None
+        if ctl is not None:
+            g[i] = _bound(ctl, k_E, T, delay, integrator)
+        if progress is not None:
+            progress(done, len(which))
     return g
 
 
@@ -435,6 +442,7 @@ def tradeoff_map(
     integrator: str = "forward",
     domain: str = "continuous",
     reuse: TradeoffMap | None = None,
+    progress=None,
 ) -> TradeoffMap:
     """Settling time, overshoot, peak force and force-loop bound over a grid of pole sets.
 
@@ -455,6 +463,9 @@ def tradeoff_map(
         A map of the same pole sets, ``T``, delay, integrator and domain at another ``k_E``:
         its step performances are taken over (they do not depend on ``k_E``), only the bounds
         are computed.
+    progress : callable, optional
+        Called as ``progress(done, total)`` as the bounds computed one by one (the analog
+        integrator's) are done (:func:`bounds_of`).
     """
     check_plant(plant)
     k_E = check_positive("k_E", k_E, "N/m")
@@ -473,7 +484,7 @@ def tradeoff_map(
         raise ValueError("reuse must be a map of the same pole sets, T, delay, integrator, domain")
     if reuse is not None:
         g = bounds_of(plant, poles, k_E, T=T, delay=delay, integrator=integrator, domain=domain,
-                      rows=np.isfinite(reuse.settling_time))  # fmt: skip
+                      rows=np.isfinite(reuse.settling_time), progress=progress)  # fmt: skip
         return dataclasses.replace(reuse, g_max=g, k_E=k_E)
     cands = [
         evaluate(plant, p, k_E, T=T, delay=delay, integrator=integrator, domain=domain, bound=False)
@@ -481,7 +492,8 @@ def tradeoff_map(
     ]
     designed = np.array([c.step is not None for c in cands])
     g = bounds_of(plant, poles, k_E, T=T, delay=delay, integrator=integrator, domain=domain,
-                  rows=designed, controllers=[c.controller for c in cands])  # fmt: skip
+                  rows=designed, controllers=[c.controller for c in cands],
+                  progress=progress)  # fmt: skip
 
     def field_of(name):
         return np.array([getattr(c.step, name) if c.step else nan for c in cands], dtype=float)

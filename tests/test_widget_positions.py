@@ -250,3 +250,62 @@ def test_06s_legend_has_no_entry_for_a_region_without_points(explorers):
     texts = [t.get_text() for t in ex._legend.get_texts()]
     assert "sampled" in texts and "continuous" not in texts
     assert all(ax.get_legend() is None for ax in ex.axes)  # one legend, below the panels
+
+
+# ----------------------------------------------------------------------------- feedback during work
+def watch(ex, monkeypatch):
+    """What the explorer shows while its update computes (readout, view classes, progress)."""
+    seen = {}
+    refresh = ex._refresh
+
+    def spy():
+        seen["readout"] = ex.readout.value
+        seen["view"] = list(ex._view._dom_classes)
+        seen["computing"] = ex.computing
+        values = []
+        bar = ex.progress
+        if bar is not None:
+            bar.observe(lambda ch: values.append((ch["new"], bar.max)), names="value")
+        refresh()
+        seen["progress"] = values
+
+    monkeypatch.setattr(ex, "_refresh", spy)
+    return seen
+
+
+def test_08_marks_a_new_batch_as_computing_and_moves_its_progress_bar(monkeypatch):
+    ex = widgets.RobustnessExplorer(pole_set=1, k_f=0.002, n=200, t_end=3.0)
+    ex.auto_draw = False
+    try:
+        assert ex.widget is not None  # the view the marks go on
+        seen = watch(ex, monkeypatch)
+        ex.controls["k_f"].value = 0.001
+        assert seen["computing"] and "fp-computing" in seen["view"]
+        assert "computing…" in seen["readout"] and "k_f (m/N) = 0.001" in seen["readout"]
+        # 200 runs in chunks of 50: the bar at 50, 100, 150, 200 of 200
+        moved = [v for v in seen["progress"] if v[0]]
+        assert moved == [(50, 200), (100, 200), (150, 200), (200, 200)]
+        assert not ex.computing and "fp-computing" not in ex._view._dom_classes
+        assert "computing…" not in ex.readout.value
+        assert ex.progress.layout.visibility == "hidden"
+        # fewer runs of the same setting come from the cache: no mark
+        ex.controls["n"].value = 100
+        assert not seen["computing"] and "computing…" not in seen["readout"]
+    finally:
+        ex.close()
+
+
+def test_07_marks_a_new_map_as_computing(monkeypatch):
+    ex = widgets.DigitalExplorer()
+    ex.auto_draw = False
+    try:
+        assert ex.widget is not None
+        seen = watch(ex, monkeypatch)
+        ex.controls["T"].value = 0.02
+        assert seen["computing"] and "computing…" in seen["readout"]
+        assert "T (s) = 0.02" in seen["readout"] and "fp-computing" in seen["view"]
+        assert "computing…" not in ex.readout.value and ex.last_error is None
+        ex.controls["k_f"].value = 0.01  # the map is cached: no mark
+        assert not seen["computing"]
+    finally:
+        ex.close()

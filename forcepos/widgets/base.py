@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import html
 import io
 import math
 import time
@@ -48,7 +49,33 @@ __all__ = [
     "UncertifiedBound",
     "certified_bound",
     "labelled_log_ticks",
+    "progress_bar",
+    "SLOW_UPDATE_MS",
+    "COMPUTING_CSS",
 ]
+
+#: An update longer than this (ms) is marked as computing while it runs (issue: updates of
+#: seconds with no sign of work).
+SLOW_UPDATE_MS = 300.0
+#: The style of the marks: the figure faded, the readout's old lines greyed.
+COMPUTING_CSS = (
+    "<style>.fp-computing{opacity:0.35;transition:opacity 0.1s}"
+    ".fp-computing-readout{color:#777}"
+    ".fp-computing-note{color:#000;background:#fff3c4;padding:0 4px}</style>"
+)
+
+
+def progress_bar():
+    """The explorers' progress bar (hidden until a long update starts)."""
+    return widgets.IntProgress(
+        value=0,
+        min=0,
+        max=1,
+        description="",
+        style={"description_width": "8.5em"},
+        layout={"width": "480px", "visibility": "hidden"},
+    )
+
 
 _PRESETS = [("set #1", 1), ("set #2", 2), ("custom", "custom")]
 #: What a pole_set that is neither a preset's number nor N_GAINS poles in the sliders' range gets.
@@ -71,6 +98,9 @@ class Memo:
     def __init__(self, size: int = 64):
         self._data: OrderedDict = OrderedDict()
         self.size = size
+
+    def __contains__(self, key) -> bool:
+        return key in self._data
 
     def get(self, key, compute):
         """The value cached under ``key``, else ``compute()`` cached under it.
@@ -307,6 +337,13 @@ class Explorer:
         self._batch = 0
         self._widget = None
         self._image = None
+        self._view = None
+        #: Whether an update is under way that was marked as computing (:meth:`_mark_computing`).
+        self.computing = False
+        #: The controls whose last change took longer than :data:`SLOW_UPDATE_MS`.
+        self._slow_controls: set = set()
+        #: A progress bar for the long updates (07's map, 08's runs), or ``None``.
+        self.progress = None
         self._designs = Memo(256)
         self._bound_memo = Memo(128)
 
@@ -410,16 +447,80 @@ class Explorer:
     def _on_change(self, change):
         if self._batch:
             return
+        key = self._key_of(change["owner"])
         try:
             self._batch += 1
             try:
-                self._control_changed(self._key_of(change["owner"]), change["new"])
+                self._control_changed(key, change["new"])
             finally:
                 self._batch -= 1
-            self.update(draw=self.auto_draw)
+            if key in self._slow_controls or self._expect_slow(key):
+                self._mark_computing(key, change["new"])
+            try:
+                self.update(draw=self.auto_draw)
+            finally:
+                self._unmark_computing()
+            if self.last_update_ms > SLOW_UPDATE_MS:
+                self._slow_controls.add(key)
+            else:
+                self._slow_controls.discard(key)
         except Exception as err:  # a slider callback must leave the explorer usable
             self.last_error = err
             self._show_internal_error(err)
+
+    # -- feedback during long updates ------------------------------------------------------------
+    def _expect_slow(self, key) -> bool:
+        """Whether the update a change of control ``key`` starts will be long (a map or a
+        batch of runs not in the cache); each explorer with long updates says. The base
+        explorer also marks a control whose last update took over :data:`SLOW_UPDATE_MS`."""
+        return False
+
+    def _mark_computing(self, key, value):
+        """At the start of a long update: the readout says what is being computed, with the
+        control's new value, and the figure is faded (CSS class ``fp-computing`` on its view:
+        the browser shows it at once, before the kernel's work ends)."""
+        self.computing = True
+        control = self.controls.get(key)
+        label = control.description if control is not None else key
+        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
+        note = (
+            f'<div class="fp-computing-note"><b>computing…</b> {html.escape(label)} = '
+            f"{html.escape(shown)}: the figure and the lines below are the last setting's</div>"
+        )
+        self.readout.value = note + self.readout.value
+        self.readout.add_class("fp-computing-readout")
+        if self._view is not None:
+            self._view.add_class("fp-computing")
+
+    def _unmark_computing(self):
+        if not self.computing:
+            return
+        self.computing = False
+        self.readout.remove_class("fp-computing-readout")
+        if self._view is not None:
+            self._view.remove_class("fp-computing")
+        self._progress_done()
+
+    def _progress_callback(self, what: str):
+        """A ``progress(done, total)`` for the core's long computations that moves
+        :attr:`progress` (shown while they run), or ``None`` without a bar."""
+        bar = self.progress
+        if bar is None:
+            return None
+
+        def report(done, total):
+            bar.max = max(1, int(total))
+            bar.value = int(done)
+            bar.description = what
+            bar.layout.visibility = "visible"
+
+        report(0, 1)
+        return report
+
+    def _progress_done(self):
+        if self.progress is not None:
+            self.progress.layout.visibility = "hidden"
+            self.progress.value = 0
 
     def _key_of(self, control) -> str:
         """The key of ``control`` in :attr:`controls` (its label's key if it is not there)."""
@@ -578,7 +679,11 @@ class Explorer:
             else:  # no ipympl: a static image refreshed on every update
                 self._image = widgets.Image(value=self.png(), format="png")
                 view = self._image
-            self._widget = widgets.VBox([self._controls_box(), self.readout, view])
+            self._view = view
+            parts = [widgets.HTML(COMPUTING_CSS), self._controls_box(), self.readout]
+            if self.progress is not None:
+                parts.append(self.progress)
+            self._widget = widgets.VBox([*parts, view])
         return self._widget
 
     def _repr_mimebundle_(self, **kwargs):
@@ -647,6 +752,7 @@ class Explorer:
         except (ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
             # The core's way of saying a setting cannot be analysed: a verdict, not a traceback.
             self._show_failure(f"cannot compute this setting: {err}")
+        self._progress_done()
         self.last_update_ms = (time.perf_counter() - t0) * 1e3
         if draw:
             self.draw()
@@ -667,6 +773,7 @@ class Explorer:
         self.state = state
         self._sync_controls()
         self._render(state)
+        self._progress_done()
         self.relayout()
         # ipympl lets the user resize the canvas: lay out again for the new size.
         self.figure.canvas.mpl_connect("resize_event", lambda event: self.relayout())

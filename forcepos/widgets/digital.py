@@ -15,7 +15,14 @@ from ..plant import Plant
 from ..shortcuts import force_gain_bound, simulate, stability
 from ..simulation import SETTLE_WINDOW
 from ..study import paper
-from .base import Explorer, Memo, State, certified_bound, labelled_log_ticks
+from .base import (
+    Explorer,
+    Memo,
+    State,
+    certified_bound,
+    labelled_log_ticks,
+    progress_bar,
+)
 from .controls import (
     CONTROL_STYLE,
     check_range,
@@ -186,6 +193,7 @@ class DigitalExplorer(Explorer):
         self._runs = Memo(64)
         self._sampled = Memo(128)
         self._reference = Memo(32)
+        self.progress = progress_bar()
 
         # the map on the left, the step over the contact run on the right: 980 px wide
         ax_map, ax_step, ax_run = self._tall_left_figure(figsize, (1.25, 1.0))
@@ -241,6 +249,24 @@ class DigitalExplorer(Explorer):
         return widgets.HBox([widgets.VBox(left), widgets.VBox(right)])
 
     # -- computing -----------------------------------------------------------------------------
+    def _map_keys(self):
+        """The cache keys of the maps the controls' setting shows."""
+        c = self.controls
+        T = self.T()
+        integrator = "forward" if T is None else self.integrator()
+        delay = 0 if T is None else int(c["delay"].value)
+        head = (float(c["k_E"].value), T, delay, integrator, str(c["domain"].value))
+        keys = [(*head, None)]
+        if c["complex"].value:
+            keys.append((*head, float(c["damping"].value)))
+        return keys
+
+    def _expect_slow(self, key) -> bool:
+        """A map not in the cache is long (the analog integrator's: one bound scan a design)."""
+        if self.controls["domain"].value == "discrete" and self.T() is None:
+            return False
+        return any(k not in self._maps for k in self._map_keys())
+
     def _map(self, k_E, T, delay, integrator, domain, damping=None):
         """The map (real family, or the complex one at ``damping``), cached."""
         spreads = MAP_SPREADS if damping is None else COMPLEX_SPREADS
@@ -248,9 +274,11 @@ class DigitalExplorer(Explorer):
 
         def compute():
             reuse = self._map_steps.get(steps)
+            family = "real" if damping is None else f"complex ζ = {damping:.2f}"
             tmap = search.tradeoff_map(
                 self.plant, k_E, bandwidths=MAP_BANDWIDTHS, spreads=spreads, damping=damping,
                 T=T, delay=delay, integrator=integrator, domain=domain, reuse=reuse,
+                progress=self._progress_callback(f"map, {family}"),
             )  # fmt: skip
             self._map_steps[steps] = tmap
             return tmap

@@ -13,7 +13,7 @@ from .._checks import check_integer
 from ..montecarlo import MonteCarloResult, estimate_text, monte_carlo
 from ..shortcuts import stability
 from ..study import paper
-from .base import Explorer, State, labelled_log_ticks
+from .base import Explorer, State, labelled_log_ticks, progress_bar
 from .controls import (
     CONTROL_STYLE,
     K_F_RANGE,
@@ -133,6 +133,7 @@ class RobustnessExplorer(Explorer):
         self.seed = check_integer("seed", seed)
         self.scenario = paper.FIG8
         self._runs: OrderedDict = OrderedDict()  # setting -> its largest Monte Carlo so far
+        self.progress = progress_bar()
 
         c = self.controls
         c["pole_set"] = dropdown(
@@ -228,9 +229,19 @@ class RobustnessExplorer(Explorer):
         )
 
     # -- computing -----------------------------------------------------------------------------
+    @staticmethod
+    def _run_key(st):
+        return (st.pole_set, st.k_f, st.k_E_range, st.x_E_spread, st.t_end)
+
+    def _expect_slow(self, key) -> bool:
+        """A Monte Carlo not in the cache (nor a larger one of the same setting) is long."""
+        st = self._settings()
+        cached = self._runs.get(self._run_key(st))
+        return cached is None or len(cached) < st.n
+
     def _monte_carlo(self, st) -> MonteCarloResult:
         """The runs of a setting; a cached larger ``n`` of the same setting gives its first ``n``."""
-        key = (st.pole_set, st.k_f, st.k_E_range, st.x_E_spread, st.t_end)
+        key = self._run_key(st)
         cached = self._runs.get(key)
         if cached is not None and len(cached) >= st.n:
             self._runs.move_to_end(key)
@@ -245,8 +256,9 @@ class RobustnessExplorer(Explorer):
             k_E=st.k_E_range,
             x_E=(x_E - spread, x_E + spread),
             t_end=st.t_end,
-            chunk_size=st.n,  # one batch: no progress bar to move here, and 1.5x faster
-            progress=False,
+            # a few chunks: the explorer's bar moves between them (one batch is 1.5x faster)
+            chunk_size=max(50, -(-st.n // 4)),
+            progress=self._progress_callback(f"{st.n} runs") or False,
         )
         self._runs[key] = result
         if len(self._runs) > _CACHED_SETTINGS:
