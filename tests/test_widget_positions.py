@@ -309,3 +309,16 @@ def test_07_marks_a_new_map_as_computing(monkeypatch):
         assert not seen["computing"]
     finally:
         ex.close()
+
+
+def test_06_lays_out_again_when_a_rescale_widens_the_k_i_ticks(explorers):
+    """A k_i range of 1e-4 m/(N s) puts wider tick labels on the region's axis than the
+    layout was made for: the layout is redone, so its label is not clipped."""
+    ex = explorers["06"]
+    ax = ex.axes[0]
+    ex.controls["k_i"].value = 1e-4
+    ex.controls["k_f"].value = 1e-5
+    ex.figure.canvas.draw()
+    label = ax.yaxis.label.get_window_extent()
+    assert label.x0 >= 0, label  # inside the figure
+    assert ex._laid_widths == ex._tick_widths()

@@ -753,6 +753,7 @@ class Explorer:
             # The core's way of saying a setting cannot be analysed: a verdict, not a traceback.
             self._show_failure(f"cannot compute this setting: {err}")
         self._progress_done()
+        self._relayout_if_wider()
         self.last_update_ms = (time.perf_counter() - t0) * 1e3
         if draw:
             self.draw()
@@ -780,6 +781,27 @@ class Explorer:
         for c in self.controls.values():  # the sliders update while dragged (continuous_update)
             c.observe(self._on_change, names="value")
 
+    def _tick_widths(self) -> tuple:
+        """The longest y tick label of each axes (characters): what the frozen layout fits."""
+        widths = []
+        for ax in self.axes:
+            axis = ax.yaxis
+            lo, hi = sorted(ax.get_ylim())
+            ticks = [t for t in axis.get_majorticklocs() if lo <= t <= hi]
+            labels = axis.get_major_formatter().format_ticks(ticks) if ticks else []
+            widths.append(max((len(t) for t in labels), default=0))
+        return tuple(widths)
+
+    def _relayout_if_wider(self):
+        """Lay out again when an axes' y tick labels grew wider than the layout was made for
+        (a rescale would clip its axis label, as 06's k_i did)."""
+        if self.figure is None or not hasattr(self, "axes"):
+            return
+        widths = self._tick_widths()
+        laid = getattr(self, "_laid_widths", None)
+        if laid is not None and any(w > old for w, old in zip(widths, laid)):
+            self.relayout()
+
     def relayout(self):
         """Lay the figure out again (constrained layout, once) and freeze it.
 
@@ -794,6 +816,7 @@ class Explorer:
         self.figure.set_layout_engine(engine)
         engine.execute(self.figure)
         self.figure.set_layout_engine("none")
+        self._laid_widths = self._tick_widths()
 
     def _tall_left_figure(self, figsize, width_ratios):
         """The figure as one tall panel on the left and two stacked on the right.
@@ -847,9 +870,8 @@ class Explorer:
             return old
         if old is not None:
             old.remove()
-        loc = "outside lower center" if self.figure.get_layout_engine() else "lower center"
-        self._legend = self.figure.legend(
-            handles, labels, loc=loc, ncols=min(ncols, max(1, len(labels))), fontsize="x-small"
+        self._legend = self.figure.legend(  # "outside": a later layout makes room for it
+            handles, labels, loc="outside lower center", ncols=min(ncols, max(1, len(labels))), fontsize="x-small"
         )
         self._legend_key = key
         return self._legend

@@ -47,6 +47,9 @@ N_RANGE = (10, 1000)
 RUN_RANGE = (3.0, 30.0)
 
 _CACHED_SETTINGS = 16
+#: The force error's resolution (mN) in the readout and on the histogram's axis: 1e-6 N, as
+#: :func:`forcepos.montecarlo.format_force` (a settled run's 1e-14 N is rounding).
+FORCE_RESOLUTION_MN = 1e-3
 
 
 @dataclass(kw_only=True)
@@ -181,6 +184,7 @@ class RobustnessExplorer(Explorer):
             "force_error": plots.plot_force_error_histogram(axes[0], state.result),
             "stiffness": plots.plot_bouncing_by_stiffness(axes[1], state.result),
         }
+        axes[0].ticklabel_format(axis="x", useOffset=False)
         axes[0].set_title("force error of the runs stable in contact that stopped bouncing",
                           fontsize="medium")  # fmt: skip
         labelled_log_ticks(axes[1], x=(1.0, 3.0))
@@ -297,6 +301,11 @@ class RobustnessExplorer(Explorer):
         result = st.result
         settled = settled_view(result)
         plots.update_force_error_histogram(self.artists["force_error"], settled)
+        ax = self.artists["force_error"].ax
+        lo_x, hi_x = ax.get_xlim()
+        if hi_x - lo_x < 2 * FORCE_RESOLUTION_MN:  # no axis finer than the readout's 1e-3 mN
+            mid = 0.5 * (lo_x + hi_x)
+            ax.set_xlim(mid - FORCE_RESOLUTION_MN, mid + FORCE_RESOLUTION_MN)
         plots.update_bouncing_by_stiffness(self.artists["stiffness"], result)
         self._figure_legend(*self.axes)  # the quantile lines listed only where drawn
         s, q = result.summary, settled.summary
@@ -391,7 +400,7 @@ def force_mN(x: float, exact: bool) -> str:
         Force (N).
     exact : bool
     """
-    text = f"{round(x * 1e3, 3) + 0.0:.2g} mN"
+    text = f"{round(x * 1e3, 3) + 0.0:.2g} mN"  # to FORCE_RESOLUTION_MN
     return text if exact else f"≈{text}"
 
 
