@@ -15,7 +15,13 @@ on the page's performance.now() clock):
 - for reference, the explorer's Python update (controller design, poles, both bounds, verdict)
   timed in this process.
 
-Run: python benchmarks/bench_browser.py [--presses N]   (needs /usr/bin/chromium)
+With ``--explorers 02 06 ...`` it drives those notebooks' explorers instead, as
+tests/test_browser.py does (every move checked against forcepos), and prints each control's
+keypress -> redraw median beside its budget: 150 ms for the pole, k_E and k_f sliders, 300 ms
+for the others (issue "the explorers as a user meets them").
+
+Run: python benchmarks/bench_browser.py [--presses N] [--explorers NN ...]
+(needs /usr/bin/chromium)
 """
 
 import argparse
@@ -125,14 +131,69 @@ def python_update_ms(repeat=50):
     return statistics.median(times)
 
 
+#: Keypress -> redraw budgets (ms): the sliders a user moves most, and every other control.
+FAST_CONTROLS = ("p1", "p2", "p3", "p4", "p5", "k_E", "k_f")
+FAST_BUDGET_MS, BUDGET_MS = 150.0, 300.0
+
+
+def control_medians(runs) -> list:
+    """``(control, median ms, moves, budget ms)`` per control over the moves of ``runs``."""
+    moves = {}
+    for move in runs:
+        if move.redraw_ms is not None:
+            moves.setdefault(move.slider, []).append(move.redraw_ms)
+    return [
+        (
+            name,
+            statistics.median(ms),
+            len(ms),
+            FAST_BUDGET_MS if name in FAST_CONTROLS else BUDGET_MS,
+        )
+        for name, ms in moves.items()
+    ]
+
+
+def explorers(numbers, presses) -> int:
+    """Drive the notebooks ``numbers`` (e.g. ``["02", "06"]``) and print each control's median."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    import test_browser  # the specs the browser test drives
+
+    specs = [s for s in test_browser.EXPLORERS if s.notebook.stem[:2] in numbers]
+    missing = sorted(set(numbers) - {s.notebook.stem[:2] for s in specs})
+    if missing:
+        print(f"not driven (no browser spec): {', '.join(missing)}")
+    specs = [
+        ExplorerSpec.of(s.notebook, **{**test_browser.SPECS.get(s.notebook.stem, {}),
+                                       "presses": ("ArrowRight",) * max(1, presses)})
+        for s in specs
+    ]  # fmt: skip
+    print(f"{'explorer':24s} {'control':12s} {'median':>9s} {'budget':>8s}  moves")
+    with chromium_context() as ctx, JupyterLabServer([s.notebook for s in specs]) as server:
+        for spec in specs:
+            page = ctx.new_page()
+            try:
+                run = drive_explorer(page, server, spec)
+            finally:
+                page.close()
+            for name, median, n, budget in control_medians(run.checked):
+                verdict = "met" if median <= budget else "NOT met"
+                print(f"{spec.id:24s} {name:12s} {median:6.0f} ms {budget:5.0f} ms  {n}  {verdict}")
+    return 0
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--presses", type=int, default=10, help="key presses per slider kind")
+    parser.add_argument(
+        "--explorers", nargs="*", default=None, help="notebook numbers whose explorers to drive"
+    )
     args = parser.parse_args(argv)
     reason = chromium_missing()
     if reason:
         print(f"skipped: {reason}")
         return 0
+    if args.explorers:
+        return explorers(args.explorers, args.presses)
     with tempfile.TemporaryDirectory() as tmp:
         base_nb = Path(tmp) / "bench_baselines.ipynb"
         nb = new_notebook(cells=BASELINES)
