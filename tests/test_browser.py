@@ -51,7 +51,7 @@ SPECS = {
 }
 
 #: Explorers the browser contract (pole sliders p1..p5 and k_f against the readout's bounds)
-#: does not fit, with the reason; their readouts are checked against the core elsewhere.
+#: does not fit, with the reason; test_07_and_08_in_the_browser drives them on their own.
 NOT_DRIVEN = {
     # no pole sliders: it chooses its design from the trade-off map; the readout, map, step and
     # run panels are recomputed from the core in tests/test_digital_widgets.py
@@ -255,3 +255,156 @@ def _links_of_index(context, index: Path) -> list[str]:
     with _offline_page(context, index) as page:
         page.screenshot(path=str(ARTIFACTS / "report-api-index.png"), full_page=True)
         return _links(page, "a.fp-module")
+
+
+# ----------------------------------------------------------------------------- 07 and 08
+#: Notebooks 07's and 08's explorers on their own (a small Monte Carlo for 08): what a user of
+#: those notebooks meets, without the notebooks' minutes of other cells.
+SMALL_EXPLORERS = {
+    "07_explorer": "explorer = widgets.DigitalExplorer()\nexplorer",
+    "08_explorer": (
+        "explorer = widgets.RobustnessExplorer(pole_set=1, k_f=0.002, n=20, t_end=3.0)\nexplorer"
+    ),
+}
+
+
+def _small_notebook(directory: Path, name: str) -> Path:
+    import nbformat
+    from nbformat.v4 import new_code_cell, new_notebook
+
+    nb = new_notebook(
+        cells=[
+            new_code_cell("%matplotlib widget\nfrom forcepos import widgets"),
+            new_code_cell(SMALL_EXPLORERS[name]),
+        ]
+    )
+    nb.metadata["kernelspec"] = {
+        "name": "python3",
+        "display_name": "Python 3",
+        "language": "python",
+    }
+    path = directory / f"{name}.ipynb"
+    nbformat.write(nb, path)
+    return path
+
+
+def _expected_07(values: dict) -> dict:
+    """07's readout for the kernel's values: the chosen design (the map's best for the spec,
+    rebuilt here) and forcepos's verdict and bounds of it."""
+    import forcepos
+    from forcepos.widgets import DigitalExplorer
+
+    # 07's checkbox and damping slider show the pole sliders' labels: their keys are those
+    pair, zeta = values["pair"], float(values["zeta"])
+    T = None if values["continuous"] else float(values["T"])
+    ex = DigitalExplorer(
+        k_E=float(values["k_E"]),
+        k_f=float(values["k_f"]),
+        T=T,
+        delay=int(values["delay"]),
+        settling_time=float(values["settling"]),
+        domain=values["domain"],
+        damping=zeta if pair else None,
+    )
+    st = ex.state
+    ex.close()
+    k_E, k_f = float(values["k_E"]), float(values["k_f"])
+    extra = {} if T is None else {"delay": int(values["delay"])}
+    want = {
+        "fp-g": f"{k_f * k_E:.6g}",
+        "fp-verdict": forcepos.stability(st.ctl, k_E, k_f, T=T, **extra).message,
+    }
+    if T is not None:
+        want["fp-g-max-sampled"] = (
+            f"{forcepos.force_gain_bound(st.ctl, k_E, T=T, **extra).g_max:.6g}"
+        )
+    return want
+
+
+def _expected_08(values: dict) -> dict:
+    """08's readout: forcepos's verdict of the loop at the range's stiffest barrier."""
+    import forcepos
+    from forcepos.study import paper
+
+    hi = max(float(values["k_E_low"]), float(values["k_E_high"]))
+    k_f = float(values["k_f"])
+    ctl = paper.controller(int(values["pole_set"]))
+    return {
+        "fp-g": f"{k_f * hi:.6g}",
+        "fp-verdict": forcepos.stability(ctl, hi, k_f, T=paper.T).message,
+        "fp-g-max-sampled": f"{forcepos.max_force_gain(ctl, hi, T=paper.T):.6g}",
+    }
+
+
+@pytest.mark.parametrize("name", sorted(SMALL_EXPLORERS))
+def test_07_and_08_in_the_browser(context, tmp_path, name, capsys):
+    """Each control kind moved as a user would (a slider by keyboard, a dropdown, a checkbox
+    for 07), the figure redrawn after each, the readout equal to forcepos's numbers for the
+    kernel's values, no "cannot compute", no console error."""
+    import time
+
+    from browser import LabNotebook, dropdown, quiesce, slider_handle, time_action, watch
+
+    notebook = _small_notebook(tmp_path, name)
+    expected = _expected_07 if name.startswith("07") else _expected_08
+    moves = [
+        ("k_f", "ArrowRight", lambda cell: slider_handle(cell, "k_f").press("ArrowRight")),
+    ]
+    if name.startswith("07"):
+        moves += [
+            ("domain", "discrete", lambda cell: dropdown(cell, "domain").select_option(
+                label="discrete design")),
+            ("pair", "tick", lambda cell: cell.locator(".widget-checkbox").filter(
+                has_text="complex pair").locator("input").click()),
+        ]  # fmt: skip
+    else:
+        moves += [
+            ("pole_set", "set #2", lambda cell: dropdown(cell, "pole_set").select_option(
+                label="set #2")),
+        ]  # fmt: skip
+    with JupyterLabServer([notebook]) as server:
+        page = context.new_page()
+        try:
+            nb = LabNotebook(page, server, notebook).open().run_all()
+            cell = nb.panel.locator(".jp-Notebook .jp-Cell").filter(has=page.locator(".fp-readout"))
+            cell = cell.first
+            readout = cell.locator(".fp-readout").first
+            readout.locator(".fp-verdict").wait_for(timeout=120_000)
+            canvas = cell.locator(".jupyter-matplotlib-canvas-div > canvas").first
+            canvas.wait_for(timeout=60_000)
+            watch(canvas, readout)
+            index = cell.evaluate(
+                "(el) => window.__fp.panel.content.widgets.findIndex(w => w.node === el)"
+            )
+            quiesce(page)
+            for control, what, act in moves:
+                before = nb.kernel_values(index)
+
+                def push_and_act(act=act):
+                    page.evaluate("() => window.__fp.keys.push({t: performance.now(), key: 'act'})")
+                    act(cell)
+
+                timing = time_action(
+                    page, push_and_act, canvas, what=f"{name}: {control}", timeout_ms=120_000
+                )
+                after = nb.kernel_values(index)
+                assert after[control] != before[control], (control, after[control])
+                want = expected(after)
+                deadline = time.monotonic() + 30
+                while True:
+                    got = {k: readout.locator(f".{k}").first.inner_text() for k in want}
+                    if got == want or time.monotonic() > deadline:
+                        break
+                    time.sleep(0.2)
+                assert got == want, (control, after)
+                text = readout.inner_text()
+                assert "cannot compute" not in text and "internal error" not in text
+                with capsys.disabled():
+                    print(f"\n{name}: {control} -> {what}: redraw {timing.redraw_ms:.0f} ms")
+            ARTIFACTS.mkdir(parents=True, exist_ok=True)
+            cell.scroll_into_view_if_needed()
+            page.screenshot(path=str(ARTIFACTS / f"lab-{name}.png"))
+            assert not nb.console_errors, nb.console_errors
+            assert not nb.failed_requests, nb.failed_requests
+        finally:
+            page.close()

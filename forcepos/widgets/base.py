@@ -871,7 +871,11 @@ class Explorer:
         if old is not None:
             old.remove()
         self._legend = self.figure.legend(  # "outside": a later layout makes room for it
-            handles, labels, loc="outside lower center", ncols=min(ncols, max(1, len(labels))), fontsize="x-small"
+            handles,
+            labels,
+            loc="outside lower center",
+            ncols=min(ncols, max(1, len(labels))),
+            fontsize="x-small",
         )
         self._legend_key = key
         return self._legend

@@ -432,7 +432,7 @@ class DigitalExplorer(Explorer):
         if bouncing and not st.run.diverged:
             run_text = (
                 f"still bouncing at {st.run.t_end:g} s (contact made and broken in its last "
-                f"{SETTLE_WINDOW:g} s; last contact event at {st.run.contact_times[-1]:.3g} s); "
+                f"{SETTLE_WINDOW:g} s; last contact event at {st.run.contact_times[-1]:.4g} s); "
                 f"{st.run.message}"
             )
         self._say(f"{head}", f"chosen {self._poles_text(st.poles)}: {st.verdict.message}; "
