@@ -282,9 +282,10 @@ def test_08_marks_a_new_batch_as_computing_and_moves_its_progress_bar(monkeypatc
         ex.controls["k_f"].value = 0.001
         assert seen["computing"] and "fp-computing" in seen["view"]
         assert "computing…" in seen["readout"] and "k_f (m/N) = 0.001" in seen["readout"]
-        # 200 runs in chunks of 50: the bar at 50, 100, 150, 200 of 200
+        # 200 runs in chunks of 100 (at least 100 a chunk: a batch runs faster whole): the bar
+        # at 100, then 200 of 200
         moved = [v for v in seen["progress"] if v[0]]
-        assert moved == [(50, 200), (100, 200), (150, 200), (200, 200)]
+        assert moved == [(100, 200), (200, 200)]
         assert not ex.computing and "fp-computing" not in ex._view._dom_classes
         assert "computing…" not in ex.readout.value
         assert ex.progress.layout.visibility == "hidden"

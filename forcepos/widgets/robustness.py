@@ -260,8 +260,9 @@ class RobustnessExplorer(Explorer):
             k_E=st.k_E_range,
             x_E=(x_E - spread, x_E + spread),
             t_end=st.t_end,
-            # a few chunks: the explorer's bar moves between them (one batch is 1.5x faster)
-            chunk_size=max(50, -(-st.n // 4)),
+            # up to 4 chunks of at least 100 runs: the explorer's bar moves between them, and a
+            # batch stays large enough to run at nearly its one-batch speed
+            chunk_size=max(100, -(-st.n // 4)),
             progress=self._progress_callback(f"{st.n} runs") or False,
         )
         self._runs[key] = result
