@@ -138,6 +138,12 @@ class UncertifiedBound:
         Sampling period (s), ``None`` for the continuous loop.
     reason : str
         The core's message.
+    g_max, omega : float
+        ``nan``: no bound and no crossing frequency (the readout shows ``n/a``).
+    stable_at_zero : bool
+        ``True``: nothing is claimed about ``k_f = 0`` (no "unstable at k_f = 0" note).
+    intervals : tuple
+        Empty: no stable band is claimed.
     """
 
     k_E: float
