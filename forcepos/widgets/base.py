@@ -686,7 +686,7 @@ class Explorer:
                 self._image = widgets.Image(value=self.png(), format="png")
                 view = self._image
             self._view = view
-            parts = [widgets.HTML(COMPUTING_CSS), self._controls_box(), self.readout]
+            parts = [self._controls_box(), self.readout, widgets.HTML(COMPUTING_CSS)]
             if self.progress is not None:
                 parts.append(self.progress)
             self._widget = widgets.VBox([*parts, view])
