@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import html
 import io
 import math
 import time
@@ -14,7 +15,7 @@ import numpy as np
 
 from .. import plots
 from .._checks import check_array_finite
-from ..analysis import ForceGainBound, Verdict
+from ..analysis import BoundPrecisionError, ForceGainBound, Verdict
 from ..controller import N_GAINS, PositionController
 from ..design import design_position_controller
 from ..options import check_integrator
@@ -30,16 +31,51 @@ from .controls import (
     PAIR_DAMPING_RANGE,
     POLE_RANGE,
     T_RANGE,
+    bound_note,
     check_range,
     control_key,
     control_label,
     dropdown,
     linear_slider,
     log_slider,
+    loop_text,
     readout_html,
 )
 
-__all__ = ["Explorer", "State", "Memo"]
+__all__ = [
+    "Explorer",
+    "State",
+    "Memo",
+    "UncertifiedBound",
+    "certified_bound",
+    "labelled_log_ticks",
+    "progress_bar",
+    "SLOW_UPDATE_MS",
+    "COMPUTING_CSS",
+]
+
+#: An update longer than this (ms) is marked as computing while it runs (issue: updates of
+#: seconds with no sign of work).
+SLOW_UPDATE_MS = 300.0
+#: The style of the marks: the figure faded, the readout's old lines greyed.
+COMPUTING_CSS = (
+    "<style>.fp-computing{opacity:0.35;transition:opacity 0.1s}"
+    ".fp-computing-readout{color:#777}"
+    ".fp-computing-note{color:#000;background:#fff3c4;padding:0 4px}</style>"
+)
+
+
+def progress_bar():
+    """The explorers' progress bar (hidden until a long update starts)."""
+    return widgets.IntProgress(
+        value=0,
+        min=0,
+        max=1,
+        description="",
+        style={"description_width": "8.5em"},
+        layout={"width": "480px", "visibility": "hidden"},
+    )
+
 
 _PRESETS = [("set #1", 1), ("set #2", 2), ("custom", "custom")]
 #: What a pole_set that is neither a preset's number nor N_GAINS poles in the sliders' range gets.
@@ -63,6 +99,9 @@ class Memo:
         self._data: OrderedDict = OrderedDict()
         self.size = size
 
+    def __contains__(self, key) -> bool:
+        return key in self._data
+
     def get(self, key, compute):
         """The value cached under ``key``, else ``compute()`` cached under it.
 
@@ -81,6 +120,87 @@ class Memo:
         if len(self._data) > self.size:
             self._data.popitem(last=False)
         return value
+
+
+@dataclass(frozen=True)
+class UncertifiedBound:
+    """What a readout shows where the core refuses a bound rounding cannot certify.
+
+    :func:`forcepos.force_gain_bound` raises :class:`~forcepos.BoundPrecisionError` rather than
+    give a bound that may be wrong; an explorer's slider can reach such a setting, and shows
+    this instead (``g_max`` is ``nan``: the readout's number is ``n/a``).
+
+    Attributes
+    ----------
+    k_E : float
+        Barrier stiffness (N/m).
+    T : float or None
+        Sampling period (s), ``None`` for the continuous loop.
+    reason : str
+        The core's message.
+    g_max, omega : float
+        ``nan``: no bound and no crossing frequency (the readout shows ``n/a``).
+    stable_at_zero : bool
+        ``True``: nothing is claimed about ``k_f = 0`` (no "unstable at k_f = 0" note).
+    intervals : tuple
+        Empty: no stable band is claimed.
+    """
+
+    k_E: float
+    T: float | None
+    reason: str
+    g_max: float = math.nan
+    omega: float = math.nan
+    stable_at_zero: bool = True
+    intervals: tuple = ()
+
+    def describe(self) -> str:
+        """One line for a readout: no bound, and why."""
+        where = "continuous" if self.T is None else f"sampled, T = {self.T * 1e3:.3g} ms"
+        return (
+            f"max k_f k_E not certified ({where}, k_E = {self.k_E:,.0f} N/m): near the crossing "
+            "the loop's eigenvalues move by less than their rounding error at this setting; "
+            "the verdict at this k_f stands"
+        )
+
+
+def certified_bound(compute, k_E: float, T):
+    """``compute()`` (a :class:`~forcepos.ForceGainBound`), or an :class:`UncertifiedBound`
+    where the core cannot certify it.
+
+    Parameters
+    ----------
+    compute : callable
+        Computes the bound, without arguments.
+    k_E : float
+        Barrier stiffness (N/m), for the message.
+    T : float or None
+        Sampling period (s), for the message.
+    """
+    try:
+        return compute()
+    except BoundPrecisionError as err:
+        return UncertifiedBound(k_E, T, str(err))
+
+
+def labelled_log_ticks(ax, *, x=None, y=None):
+    """Labelled ticks at the given multiples of each decade on a log axis (e.g. ``(1, 2, 5)``):
+    an axis that spans less than a decade or two still reads (not one labelled tick).
+
+    Parameters
+    ----------
+    ax : Axes
+    x, y : sequence of float, optional
+        The multiples for the x and y axes; ``None`` leaves that axis as it is.
+    """
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    for axis, subs in ((ax.xaxis, x), (ax.yaxis, y)):
+        if subs is None:
+            continue
+        axis.set_major_locator(LogLocator(base=10.0, subs=subs))
+        axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        axis.set_minor_formatter(NullFormatter())
 
 
 def _check_pole_set(pole_set):
@@ -223,6 +343,13 @@ class Explorer:
         self._batch = 0
         self._widget = None
         self._image = None
+        self._view = None
+        #: Whether an update is under way that was marked as computing (:meth:`_mark_computing`).
+        self.computing = False
+        #: The controls whose last change took longer than :data:`SLOW_UPDATE_MS`.
+        self._slow_controls: set = set()
+        #: A progress bar for the long updates (07's map, 08's runs), or ``None``.
+        self.progress = None
         self._designs = Memo(256)
         self._bound_memo = Memo(128)
 
@@ -326,16 +453,80 @@ class Explorer:
     def _on_change(self, change):
         if self._batch:
             return
+        key = self._key_of(change["owner"])
         try:
             self._batch += 1
             try:
-                self._control_changed(self._key_of(change["owner"]), change["new"])
+                self._control_changed(key, change["new"])
             finally:
                 self._batch -= 1
-            self.update(draw=self.auto_draw)
+            if key in self._slow_controls or self._expect_slow(key):
+                self._mark_computing(key, change["new"])
+            try:
+                self.update(draw=self.auto_draw)
+            finally:
+                self._unmark_computing()
+            if self.last_update_ms > SLOW_UPDATE_MS:
+                self._slow_controls.add(key)
+            else:
+                self._slow_controls.discard(key)
         except Exception as err:  # a slider callback must leave the explorer usable
             self.last_error = err
             self._show_internal_error(err)
+
+    # -- feedback during long updates ------------------------------------------------------------
+    def _expect_slow(self, key) -> bool:
+        """Whether the update a change of control ``key`` starts will be long (a map or a
+        batch of runs not in the cache); each explorer with long updates says. The base
+        explorer also marks a control whose last update took over :data:`SLOW_UPDATE_MS`."""
+        return False
+
+    def _mark_computing(self, key, value):
+        """At the start of a long update: the readout says what is being computed, with the
+        control's new value, and the figure is faded (CSS class ``fp-computing`` on its view:
+        the browser shows it at once, before the kernel's work ends)."""
+        self.computing = True
+        control = self.controls.get(key)
+        label = control.description if control is not None else key
+        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
+        note = (
+            f'<div class="fp-computing-note"><b>computing…</b> {html.escape(label)} = '
+            f"{html.escape(shown)}: the figure and the lines below are the last setting's</div>"
+        )
+        self.readout.value = note + self.readout.value
+        self.readout.add_class("fp-computing-readout")
+        if self._view is not None:
+            self._view.add_class("fp-computing")
+
+    def _unmark_computing(self):
+        if not self.computing:
+            return
+        self.computing = False
+        self.readout.remove_class("fp-computing-readout")
+        if self._view is not None:
+            self._view.remove_class("fp-computing")
+        self._progress_done()
+
+    def _progress_callback(self, what: str):
+        """A ``progress(done, total)`` for the core's long computations that moves
+        :attr:`progress` (shown while they run), or ``None`` without a bar."""
+        bar = self.progress
+        if bar is None:
+            return None
+
+        def report(done, total):
+            bar.max = max(1, int(total))
+            bar.value = int(done)
+            bar.description = what
+            bar.layout.visibility = "visible"
+
+        report(0, 1)
+        return report
+
+    def _progress_done(self):
+        if self.progress is not None:
+            self.progress.layout.visibility = "hidden"
+            self.progress.value = 0
 
     def _key_of(self, control) -> str:
         """The key of ``control`` in :attr:`controls` (its label's key if it is not there)."""
@@ -421,12 +612,17 @@ class Explorer:
         With ``integrator="analog"`` the sampled bound is a scan (a few tenths of a second,
         :func:`forcepos.force_gain_bound`), computed once per setting.
         """
-        bound = self._bound_memo.get((poles, k_E), lambda: force_gain_bound(controller, k_E))
+        bound = self._bound_memo.get(
+            (poles, k_E),
+            lambda: certified_bound(lambda: force_gain_bound(controller, k_E), k_E, None),
+        )
         sampled = None
         if T is not None:
             sampled = self._bound_memo.get(
                 (poles, k_E, T, integrator),
-                lambda: force_gain_bound(controller, k_E, T=T, integrator=integrator),
+                lambda: certified_bound(
+                    lambda: force_gain_bound(controller, k_E, T=T, integrator=integrator), k_E, T
+                ),
             )
         return bound, sampled
 
@@ -489,7 +685,11 @@ class Explorer:
             else:  # no ipympl: a static image refreshed on every update
                 self._image = widgets.Image(value=self.png(), format="png")
                 view = self._image
-            self._widget = widgets.VBox([self._controls_box(), self.readout, view])
+            self._view = view
+            parts = [self._controls_box(), self.readout, widgets.HTML(COMPUTING_CSS)]
+            if self.progress is not None:
+                parts.append(self.progress)
+            self._widget = widgets.VBox([*parts, view])
         return self._widget
 
     def _repr_mimebundle_(self, **kwargs):
@@ -558,6 +758,8 @@ class Explorer:
         except (ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
             # The core's way of saying a setting cannot be analysed: a verdict, not a traceback.
             self._show_failure(f"cannot compute this setting: {err}")
+        self._progress_done()
+        self._relayout_if_wider()
         self.last_update_ms = (time.perf_counter() - t0) * 1e3
         if draw:
             self.draw()
@@ -578,11 +780,33 @@ class Explorer:
         self.state = state
         self._sync_controls()
         self._render(state)
+        self._progress_done()
         self.relayout()
         # ipympl lets the user resize the canvas: lay out again for the new size.
         self.figure.canvas.mpl_connect("resize_event", lambda event: self.relayout())
         for c in self.controls.values():  # the sliders update while dragged (continuous_update)
             c.observe(self._on_change, names="value")
+
+    def _tick_widths(self) -> tuple:
+        """The longest y tick label of each axes (characters): what the frozen layout fits."""
+        widths = []
+        for ax in self.axes:
+            axis = ax.yaxis
+            lo, hi = sorted(ax.get_ylim())
+            ticks = [t for t in axis.get_majorticklocs() if lo <= t <= hi]
+            labels = axis.get_major_formatter().format_ticks(ticks) if ticks else []
+            widths.append(max((len(t) for t in labels), default=0))
+        return tuple(widths)
+
+    def _relayout_if_wider(self):
+        """Lay out again when an axes' y tick labels grew wider than the layout was made for
+        (a rescale would clip its axis label, as 06's k_i did)."""
+        if self.figure is None or not hasattr(self, "axes"):
+            return
+        widths = self._tick_widths()
+        laid = getattr(self, "_laid_widths", None)
+        if laid is not None and any(w > old for w, old in zip(widths, laid)):
+            self.relayout()
 
     def relayout(self):
         """Lay the figure out again (constrained layout, once) and freeze it.
@@ -598,6 +822,69 @@ class Explorer:
         self.figure.set_layout_engine(engine)
         engine.execute(self.figure)
         self.figure.set_layout_engine("none")
+        self._laid_widths = self._tick_widths()
+
+    def _tall_left_figure(self, figsize, width_ratios):
+        """The figure as one tall panel on the left and two stacked on the right.
+
+        Parameters
+        ----------
+        figsize : (float, float)
+            Inches.
+        width_ratios : (float, float)
+            Of the left and right columns.
+
+        Returns
+        -------
+        (Axes, Axes, Axes)
+            Left, top right, bottom right.
+        """
+        self.figure, grid = plots.new_figure(
+            2, 2, figsize=figsize, gridspec_kw={"width_ratios": list(width_ratios)}
+        )
+        gs = grid[0, 0].get_gridspec()
+        for ax in grid[:, 0]:
+            ax.remove()
+        return self.figure.add_subplot(gs[:, 0]), grid[0, 1], grid[1, 1]
+
+    def _figure_legend(self, *axes, ncols: int = 5):
+        """One legend below the figure (outside the data) for the labelled artists of ``axes``
+        that show something: the axes' own legends go, a curve without points has no entry.
+
+        Called at construction (the layout makes room for it once) and again when which
+        artists are empty changes; the entries are rebuilt only then.
+        """
+
+        def shows(artist) -> bool:
+            if hasattr(artist, "get_xdata"):
+                return len(artist.get_xdata()) > 0 and artist.get_visible()
+            if hasattr(artist, "get_offsets"):
+                return len(artist.get_offsets()) > 0
+            return artist.get_visible()
+
+        handles, labels = [], []
+        for ax in axes:
+            if ax.get_legend() is not None:
+                ax.get_legend().remove()
+            for h, lab in zip(*ax.get_legend_handles_labels()):
+                if not lab.startswith("_") and lab not in labels and shows(h):
+                    handles.append(h)
+                    labels.append(lab)
+        key = tuple(labels)
+        old = getattr(self, "_legend", None)
+        if old is not None and getattr(self, "_legend_key", None) == key:
+            return old
+        if old is not None:
+            old.remove()
+        self._legend = self.figure.legend(  # "outside": a later layout makes room for it
+            handles,
+            labels,
+            loc="outside lower center",
+            ncols=min(ncols, max(1, len(labels))),
+            fontsize="x-small",
+        )
+        self._legend_key = key
+        return self._legend
 
     def _say(self, head: str, verdict: str, ok):
         """The figure's verdict: exactly two lines, each cut to the figure's width."""
@@ -624,16 +911,23 @@ class Explorer:
             st.verdict.message,
             ok=st.verdict.stable if colour else None,
             rows=rows,
+            notes=(bound_note(st.bound), bound_note(sampled)),
+            subject=self._verdict_subject(st),
         )
+
+    def _verdict_subject(self, st: State) -> str:
+        """What the readout's verdict is for: the loop in contact at this ``k_E`` and ``k_f``."""
+        return loop_text(st.k_E, st.k_f, st.T, st.integrator)
 
     @staticmethod
     def _bound_rows(st: State):
-        rows = [("bound, continuous", st.bound.describe(), "fp-bound")]
+        at = f"at k_E = {st.k_E:,.0f} N/m"
+        rows = [(f"bound {at}, continuous", st.bound.describe(), "fp-bound")]
         if st.bound_sampled is not None:
             how = "" if st.integrator == "forward" else f", {st.integrator} integrator"
             rows.append(
                 (
-                    f"bound, T = {st.T * 1e3:.4g} ms{how}",
+                    f"bound {at}, T = {st.T * 1e3:.4g} ms{how}",
                     st.bound_sampled.describe(),
                     "fp-bound-sampled",
                 )

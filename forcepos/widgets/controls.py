@@ -21,6 +21,7 @@ __all__ = [
     "PAIR_DAMPING_RANGE",
     "INTEGRATOR_OPTIONS",
     "LABELS",
+    "CONTROL_STYLE",
     "control_label",
     "control_key",
     "check_range",
@@ -30,6 +31,9 @@ __all__ = [
     "readout_html",
     "pole_text",
     "sampling_text",
+    "run_length",
+    "bound_note",
+    "loop_text",
 ]
 
 #: Range of the pole sliders: magnitudes ``|p_i|`` (1/s) of the real poles ``p_i = -|p_i|``.
@@ -63,21 +67,36 @@ LABELS = {
     "f_d": "f_d (N)",
     "delta": "δ (mm)",
     "t_end": "run (s)",
-    "integrator": "integral",
-    # notebook 06's explorer (section IV's parts): distinct from the integrator's "integral"
-    "integral": "integral action",
+    "pole_set": "pole set",
+    # how a sampled controller integrates x_i - x_e (eq. 9); not notebook 06's force integral
+    "integrator": "integrator",
+    # notebook 06's explorer (section IV's parts)
+    "integral": "force k_i/s",
     "k_i": "k_i (m/(N s))",
     "f_res": "f_res (N)",
     "tau": "lag τ (s)",
     "obs_a": "obs. a (1/s)",
+    "obs_k_E": "obs. k_E (×k_E)",
+    # notebook 07's explorer
+    "delay": "delay (samples)",
+    "settling": "spec t_s (s)",
+    "domain": "design",
+    # notebook 08's explorer
+    "k_E_low": "k_E low (N/m)",
+    "k_E_high": "k_E high (N/m)",
+    "x_E_spread": "±x_E (mm)",
+    "n": "runs",
     # the complex pole pair of the pole sliders (p1, p2)
     "pair": "complex pair",
     "zeta": "damping ζ",
 }
 _KEYS = {label: key for key, label in LABELS.items()}
 
-_SLIDER_LAYOUT = {"width": "360px"}
-_STYLE = {"description_width": "6.5em"}
+#: Three columns of controls fit a 1000-px notebook column; every label fits its width.
+_SLIDER_LAYOUT = {"width": "320px"}
+_STYLE = {"description_width": "8.5em"}
+#: What an explorer's own controls (a checkbox, an integer slider) share with the factories'.
+CONTROL_STYLE = _STYLE
 
 
 def control_label(key: str) -> str:
@@ -245,12 +264,22 @@ def dropdown(name, options, value, tooltip):
         description=control_label(name),
         tooltip=tooltip,
         style=_STYLE,
-        layout={"width": "220px"},
+        layout={"width": "320px"},
     )
 
 
 # ----------------------------------------------------------------------------- readout text
-def readout_html(g: float, g_max, g_max_sampled, verdict: str, *, ok=None, rows=()) -> str:
+def readout_html(
+    g: float,
+    g_max,
+    g_max_sampled,
+    verdict: str,
+    *,
+    ok=None,
+    rows=(),
+    notes=("", ""),
+    subject: str = "",
+) -> str:
     """The readout of every explorer, as HTML with the browser tests' span classes.
 
     ``<span class="fp-g">`` holds ``f"{g:.6g}"`` (the current ``k_f k_E``),
@@ -269,21 +298,64 @@ def readout_html(g: float, g_max, g_max_sampled, verdict: str, *, ok=None, rows=
     ok : bool or None
         Colour of the verdict line (green stable, red unstable/failed).
     rows : sequence of (str, str, str)
+    notes : (str, str)
+        Words after each bound, outside its span (:func:`bound_note`: a bound of 0 is a loop
+        unstable at ``k_f = 0``).
+    subject : str
+        What the verdict is for (the loop and barrier), before its span.
     """
 
     def num(x):
-        return "n/a" if x is None else f"{x:.6g}"
+        return "n/a" if x is None or math.isnan(x) else f"{x:.6g}"
+
+    def note(text):
+        return f" <i>({html.escape(text)})</i>" if text else ""
 
     color = plots.VERDICT_COLORS[ok]
+    lead = f"{html.escape(subject)}: " if subject else ""
     lines = [
         f'<b>k_f k_E</b> = <span class="fp-g">{num(g)}</span> &nbsp; '
-        f'<b>max k_f k_E</b>: continuous <span class="fp-g-max">{num(g_max)}</span>, '
-        f'sampled <span class="fp-g-max-sampled">{num(g_max_sampled)}</span>',
-        f'<b style="color:{color}"><span class="fp-verdict">{html.escape(verdict)}</span></b>',
+        f'<b>max k_f k_E</b>: continuous <span class="fp-g-max">{num(g_max)}</span>'
+        f"{note(notes[0])}, "
+        f'sampled <span class="fp-g-max-sampled">{num(g_max_sampled)}</span>{note(notes[1])}',
+        f'{lead}<b style="color:{color}"><span class="fp-verdict">{html.escape(verdict)}</span></b>',
     ]
     for label, text, css in rows:
         lines.append(f'{html.escape(label)}: <span class="{css}">{html.escape(text)}</span>')
     return '<div style="line-height:1.45">' + "<br>".join(lines) + "</div>"
+
+
+def bound_note(bound) -> str:
+    """What a bound's number does not say: ``""``, or for a loop unstable already at
+    ``k_f = 0`` (``g_max = 0``) ``"unstable at k_f = 0; stable for 12.3 < k_f k_E < 456"``.
+
+    Parameters
+    ----------
+    bound : ForceGainBound or None
+    """
+    if bound is None or getattr(bound, "k_E", 0.0) == 0.0 or bound.stable_at_zero:
+        return ""
+    spans = ", ".join(f"{lo:.4g} < k_f k_E < {hi:.4g}" for lo, hi in bound.intervals)
+    return f"unstable at k_f = 0; stable for {spans}" if spans else "unstable at every k_f >= 0"
+
+
+def loop_text(k_E: float, k_f: float, T, integrator: str = "forward") -> str:
+    """The loop a verdict is for: ``"in contact at k_E = 100,000 N/m, k_f = 0.02 m/N, sampled,
+    T = 10 ms"``.
+
+    Parameters
+    ----------
+    k_E : float
+        Barrier stiffness (N/m).
+    k_f : float
+        Force-feedback gain (m/N).
+    T : float or None
+        Sampling period (s).
+    integrator : str
+        The sampled controller's integrator (named unless ``"forward"``).
+    """
+    how = "" if T is None or integrator == "forward" else f", {integrator} integrator"
+    return f"in contact at k_E = {k_E:,.0f} N/m, k_f = {k_f:.4g} m/N, {sampling_text(T)}{how}"
 
 
 def pole_text(p) -> str:
@@ -298,6 +370,24 @@ def pole_text(p) -> str:
     if p.imag == 0:
         return f"{p.real:.4g}"
     return f"{p.real:.4g} ± j{abs(p.imag):.4g}"
+
+
+def run_length(t_end: float, T) -> float:
+    """``t_end`` rounded to a whole number (at least one) of sampling periods (s).
+
+    A run of a sampled loop must end on a sample; the explorers' runs are as long as asked to
+    within half a period, whatever period the ``T`` slider is at.
+
+    Parameters
+    ----------
+    t_end : float
+        The run length asked for (s).
+    T : float or None
+        Sampling period (s); ``None`` (continuous controller): the simulation's output step of
+        1 ms.
+    """
+    step = 1e-3 if T is None else float(T)
+    return max(1, round(float(t_end) / step)) * step
 
 
 def sampling_text(T) -> str:

@@ -13,11 +13,30 @@ from .. import plots, search
 from ..controller import ControllerPeriodWarning
 from ..plant import Plant
 from ..shortcuts import force_gain_bound, simulate, stability
+from ..simulation import SETTLE_WINDOW
 from ..study import paper
-from .base import Explorer, Memo, State
-from .controls import check_range, dropdown, linear_slider, log_slider, pole_text, sampling_text
+from .base import (
+    Explorer,
+    Memo,
+    State,
+    certified_bound,
+    labelled_log_ticks,
+    progress_bar,
+)
+from .controls import (
+    CONTROL_STYLE,
+    check_range,
+    control_label,
+    dropdown,
+    linear_slider,
+    log_slider,
+    loop_text,
+    pole_text,
+    run_length,
+    sampling_text,
+)
 
-__all__ = ["DigitalExplorer", "SETTLING_RANGE", "DAMPING_RANGE", "DELAY_RANGE"]
+__all__ = ["DigitalExplorer", "still_bouncing", "SETTLING_RANGE", "DAMPING_RANGE", "DELAY_RANGE"]
 
 #: Range of the settling-time spec slider (s).
 SETTLING_RANGE = (0.2, 10.0)
@@ -29,7 +48,8 @@ DELAY_RANGE = (0, 3)
 MAP_BANDWIDTHS = np.geomspace(1.0, 100.0, 8)
 MAP_SPREADS = np.geomspace(1.5, 30.0, 4)
 COMPLEX_SPREADS = np.geomspace(1.5, 30.0, 2)
-#: The contact run the explorer shows: Fig. 8's approach (x_E = 0.2 m, x_d = 0.202 m) for 3 s.
+#: The contact run the explorer shows: Fig. 8's approach (x_E = 0.2 m, x_d = 0.202 m) for 3 s
+#: (rounded to a whole number of sampling periods, :func:`~forcepos.widgets.run_length`).
 RUN = {"x_E": 0.2, "x_d": 0.202, "f_d": 0.0, "t_end": 3.0}
 
 
@@ -44,6 +64,32 @@ class _DigitalState(State):
     step: object = None
     response: tuple = field(default=None, repr=False)
     run: object = field(default=None, repr=False)
+
+
+def still_bouncing(run, window: float = SETTLE_WINDOW) -> bool:
+    """Whether a run makes and breaks contact in its last ``window`` seconds (or diverged):
+    :meth:`forcepos.BatchResult.bouncing_within`'s test, for one run.
+
+    Parameters
+    ----------
+    run : forcepos.simulation.SimulationResult
+    window : float
+        The last part of the run looked at (s).
+    """
+    if run.diverged:
+        return True
+    late = [k for t, k in zip(run.contact_times, run.contact_kinds) if t > run.t_end - window]
+    return "make" in late and "break" in late
+
+
+def _widen_to(ax, x, y):
+    """Widen a log-log axes' limits to hold the finite positive points ``(x, y)``."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    good = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)
+    if good.any():
+        (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+        ax.set_xlim(min(x0, x[good].min() / 1.3), max(x1, x[good].max() * 1.3))
+        ax.set_ylim(min(y0, y[good].min() / 1.5), max(y1, y[good].max() * 1.5))
 
 
 class DigitalExplorer(Explorer):
@@ -99,7 +145,7 @@ class DigitalExplorer(Explorer):
         domain: str = "continuous",
         damping: float | None = None,
         plant: Plant = paper.PLANT,
-        figsize=(12.5, 4.6),
+        figsize=(9.8, 5.6),
     ):
         super().__init__(plant)
         self._add_gain_controls(k_E, k_f, T)
@@ -108,9 +154,10 @@ class DigitalExplorer(Explorer):
             value=int(check_range("delay", delay, *DELAY_RANGE, "samples")),
             min=DELAY_RANGE[0],
             max=DELAY_RANGE[1],
-            description="delay (samples)",
+            description=control_label("delay"),
             tooltip="whole samples between reading the state and applying the command",
-            style={"description_width": "6.5em"},
+            style=CONTROL_STYLE,
+            layout={"width": "320px"},
         )
         c["settling"] = log_slider(
             "settling",
@@ -121,7 +168,6 @@ class DigitalExplorer(Explorer):
             fmt=".3g",
             step=0.02,
         )
-        c["settling"].description = "spec t_s (s)"
         c["domain"] = dropdown(
             "domain",
             [("continuous design", "continuous"), ("discrete design", "discrete")],
@@ -147,24 +193,30 @@ class DigitalExplorer(Explorer):
         self._runs = Memo(64)
         self._sampled = Memo(128)
         self._reference = Memo(32)
+        self.progress = progress_bar()
 
-        self.figure, axes = plots.new_figure(
-            1, 3, figsize=figsize, gridspec_kw={"width_ratios": [1.2, 1.0, 1.0]}
-        )
-        self.axes = tuple(axes)
+        # the map on the left, the step over the contact run on the right: 980 px wide
+        ax_map, ax_step, ax_run = self._tall_left_figure(figsize, (1.25, 1.0))
+        self.axes = (ax_map, ax_step, ax_run)
         state = self._compute()
         seed = state
         if state.error:
             seed = self._compute(settling=SETTLING_RANGE[1])
-        ax_map, ax_step, ax_run = self.axes
         self.artists = {
             "map": plots.plot_tradeoff_map(
-                ax_map, seed.tmap, marks=self._marks(seed), spec=seed.settling_spec
+                ax_map, seed.tmap, marks=self._marks(seed), spec=seed.settling_spec, colorbar=True
             ),
-            "complex": ax_map.scatter([], [], marker="^", s=16, color="tab:purple"),
+            "complex": ax_map.scatter(
+                [], [], marker="^", s=16, color="tab:purple", label="complex pair"
+            ),
             "steps": plots.plot_steps(ax_step, self._responses(seed)),
             "run": ax_run.plot([], [], lw=0.8)[0],
         }
+        self.artists["map"].spec.set_label("spec t_s")
+        self._step_legend()
+        labelled_log_ticks(ax_map, x=(1.0, 2.0, 5.0), y=(1.0, 3.0))
+        # every marker in the legend, below the map (outside the data)
+        ax_map.legend(fontsize="x-small", loc="upper center", bbox_to_anchor=(0.5, -0.12), ncols=3)
         ax_run.set(xlabel="t (s)", ylabel="f_e (N)", xlim=(0, RUN["t_end"]))
         self._verdict = plots.add_verdict(self.figure, "\n")
         self._finish(state)
@@ -197,6 +249,24 @@ class DigitalExplorer(Explorer):
         return widgets.HBox([widgets.VBox(left), widgets.VBox(right)])
 
     # -- computing -----------------------------------------------------------------------------
+    def _map_keys(self):
+        """The cache keys of the maps the controls' setting shows."""
+        c = self.controls
+        T = self.T()
+        integrator = "forward" if T is None else self.integrator()
+        delay = 0 if T is None else int(c["delay"].value)
+        head = (float(c["k_E"].value), T, delay, integrator, str(c["domain"].value))
+        keys = [(*head, None)]
+        if c["complex"].value:
+            keys.append((*head, float(c["damping"].value)))
+        return keys
+
+    def _expect_slow(self, key) -> bool:
+        """A map not in the cache is long (the analog integrator's: one bound scan a design)."""
+        if self.controls["domain"].value == "discrete" and self.T() is None:
+            return False
+        return any(k not in self._maps for k in self._map_keys())
+
     def _map(self, k_E, T, delay, integrator, domain, damping=None):
         """The map (real family, or the complex one at ``damping``), cached."""
         spreads = MAP_SPREADS if damping is None else COMPLEX_SPREADS
@@ -204,9 +274,11 @@ class DigitalExplorer(Explorer):
 
         def compute():
             reuse = self._map_steps.get(steps)
+            family = "real" if damping is None else f"complex ζ = {damping:.2f}"
             tmap = search.tradeoff_map(
                 self.plant, k_E, bandwidths=MAP_BANDWIDTHS, spreads=spreads, damping=damping,
                 T=T, delay=delay, integrator=integrator, domain=domain, reuse=reuse,
+                progress=self._progress_callback(f"map, {family}"),
             )  # fmt: skip
             self._map_steps[steps] = tmap
             return tmap
@@ -249,8 +321,12 @@ class DigitalExplorer(Explorer):
         if st.T is not None:
             st.bound_sampled = self._sampled.get(
                 (st.poles, st.k_E, *run_kw),
-                lambda: force_gain_bound(
-                    st.ctl, st.k_E, T=st.T, integrator=st.integrator, delay=st.delay
+                lambda: certified_bound(
+                    lambda: force_gain_bound(
+                        st.ctl, st.k_E, T=st.T, integrator=st.integrator, delay=st.delay
+                    ),
+                    st.k_E,
+                    st.T,
                 ),
             )
         extra = {} if st.T is None else {"delay": st.delay}
@@ -259,8 +335,14 @@ class DigitalExplorer(Explorer):
         st.run = self._runs.get(
             (st.poles, st.k_E, st.k_f, *run_kw),
             lambda: simulate(
-                st.ctl, k_E=st.k_E, k_f=st.k_f, T=st.T, integrator=st.integrator, **extra, **RUN
-            ),
+                st.ctl,
+                k_E=st.k_E,
+                k_f=st.k_f,
+                T=st.T,
+                integrator=st.integrator,
+                **extra,
+                **{**RUN, "t_end": run_length(RUN["t_end"], st.T)},
+            ),  # fmt: skip
         )
         return st
 
@@ -270,7 +352,7 @@ class DigitalExplorer(Explorer):
         for the comparison, without the period warning)."""
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ControllerPeriodWarning)
-            return force_gain_bound(st.ctl, st.k_E)
+            return certified_bound(lambda: force_gain_bound(st.ctl, st.k_E), st.k_E, None)
 
     def _step(self, st):
         perf = search.step_performance(st.ctl, T=st.T, delay=st.delay, integrator=st.integrator)
@@ -293,14 +375,16 @@ class DigitalExplorer(Explorer):
                 kw["delay"] = st.delay
             perf = search.step_performance(ctl, **kw)
             t, y = search.step_response(ctl, **kw)
-            return perf, t, y, force_gain_bound(ctl, st.k_E, **kw).g_max
+            bound = certified_bound(lambda: force_gain_bound(ctl, st.k_E, **kw), st.k_E, st.T)
+            return perf, t, y, bound.g_max
 
         return self._reference.get((s, st.k_E, st.T, st.delay, st.integrator), compute)
 
     def _responses(self, st):
         perf, t, y = st.step
         _, t1, y1, _ = self._paper_set(1, st)
-        return [("chosen design", t, y), ("pole set #1", t1, y1)]
+        chosen = f"chosen: t_s = {perf.settling_time:.3g} s, overshoot {100 * perf.overshoot:.2g} %"
+        return [(chosen, t, y), ("pole set #1", t1, y1)]
 
     # -- drawing -------------------------------------------------------------------------------
     def _stale_artists(self):
@@ -314,6 +398,9 @@ class DigitalExplorer(Explorer):
             f"{st.delay}, {st.domain} design, spec t_s <= {st.settling_spec:.3g} s"
         )
         if st.error:
+            # no chosen design for this setting: its ring and the complex family go, the rest fades
+            a["map"].chosen.set_data([], [])
+            a["complex"].set_offsets(np.empty((0, 2)))
             self._show_failure(st.error, head)
             return
         plots.set_stale(self._stale_artists(), False)
@@ -329,28 +416,52 @@ class DigitalExplorer(Explorer):
         else:
             g = np.where(st.cmap.g_max > 0, st.cmap.g_max, np.nan)
             a["complex"].set_offsets(np.column_stack([st.cmap.settling_time, g]))
+            _widen_to(a["map"].ax, st.cmap.settling_time, g)
         a["map"].ax.set_title(f"trade-off at k_E = {st.k_E:,.0f} N/m", fontsize="small")
         plots.update_steps(a["steps"], st.response)
-        a["steps"][0].axes.set_title(
-            f"free-motion step: t_s = {perf.settling_time:.3g} s, overshoot "
-            f"{100 * perf.overshoot:.2g} %",
-            fontsize="small",
-        )
+        self._step_legend()
         a["run"].set_data(st.run.t, st.run.f_e)
         ax = a["run"].axes
         top = float(np.max(st.run.f_e)) if np.all(np.isfinite(st.run.f_e)) else 1.0
         ax.set_ylim(-0.05 * max(top, 1e-3), 1.1 * max(top, 1e-3))
         ax.set_title(f"Fig. 8's approach at k_f = {st.k_f:.4g} m/N", fontsize="small")
-        self._say(f"{head}", f"chosen {self._poles_text(st.poles)}: {st.verdict.message}",
-                  ok=st.verdict.stable)  # fmt: skip
+        bouncing = still_bouncing(st.run)
+        # green only if the loop in contact is stable and the run shown has stopped bouncing
+        ok = False if not st.verdict.stable or st.run.diverged else (None if bouncing else True)
+        run_text = st.run.message
+        if bouncing and not st.run.diverged:
+            run_text = (
+                f"still bouncing at {st.run.t_end:g} s (contact made and broken in its last "
+                f"{SETTLE_WINDOW:g} s; last contact event at {st.run.contact_times[-1]:.4g} s); "
+                f"{st.run.message}"
+            )
+        self._say(f"{head}", f"chosen {self._poles_text(st.poles)}: {st.verdict.message}; "
+                  f"run {'still bouncing' if bouncing else 'settled'}", ok=ok)  # fmt: skip
         rows = [
             ("chosen poles (1/s)", self._poles_text(st.poles), "fp-poles"),
             ("free-motion step", perf.describe(), "fp-step"),
             *self._bound_rows(st),
+            ("contact run (Fig. 8's approach)", run_text, "fp-run"),
         ]
         if st.bound_sampled is not None and st.delay:
             rows.append(("delay", f"{st.delay} sample(s) in the sampled bound", "fp-delay"))
         self._readout(st, rows)
+        if ok is None:  # the verdict's colour: stable in contact, but the run not settled
+            self.readout.value = self.readout.value.replace(
+                plots.VERDICT_COLORS[True], plots.VERDICT_COLORS[None]
+            )
+
+    def _verdict_subject(self, st) -> str:
+        delay = f", delay {st.delay} sample(s)" if st.T is not None and st.delay else ""
+        return f"chosen design {loop_text(st.k_E, st.k_f, st.T, st.integrator)}{delay}"
+
+    def _step_legend(self):
+        """The step panel's legend above its axes, outside the responses."""
+        # its legend above the responses (outside them), in place of a title
+        ax = self.artists["steps"][0].axes
+        ax.set_title("")
+        ax.legend(fontsize="x-small", loc="lower left", bbox_to_anchor=(0.0, 1.02), ncols=1,
+                  borderaxespad=0.0, title="free-motion step", title_fontsize="x-small")  # fmt: skip
 
     @staticmethod
     def _poles_text(poles) -> str:
