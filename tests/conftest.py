@@ -1,4 +1,13 @@
-"""Shared fixtures: the report's controllers, built once per session."""
+"""Shared fixtures (the report's controllers, built once per session) and the test markers.
+
+The markers (registered in pyproject.toml, ``--strict-markers``): ``notebooks`` (a notebook's
+cells under nbval; added here to every ``.ipynb`` item), ``browser`` (Chromium through
+Playwright: every test of ``tests/test_browser.py``, added here) and ``slow`` (more than a few
+seconds, marked where the test is). ``python -m pytest -m "not slow and not browser and not
+notebooks"`` is the fast run.
+"""
+
+from pathlib import Path
 
 import pytest
 
@@ -6,6 +15,18 @@ from forcepos.study import paper
 
 # tests/data holds notebooks the tests execute themselves; nbval must not collect them.
 collect_ignore_glob = ["data/*.ipynb"]
+
+#: Test modules whose every test drives a browser.
+BROWSER_MODULES = {"test_browser.py"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        path = Path(str(item.path))
+        if path.suffix == ".ipynb":
+            item.add_marker(pytest.mark.notebooks)
+        elif path.name in BROWSER_MODULES:
+            item.add_marker(pytest.mark.browser)
 
 
 @pytest.fixture(scope="session", params=[1, 2], ids=["set1", "set2"])

@@ -414,3 +414,31 @@ def plant_zoh(plant, k_E, T):
     M[3, 5] = 1.0 / plant.m_e
     E = expm(M * T)
     return E[:4, :4], E[:4, 4:5], E[:4, 5:6]
+
+
+def spec_sampled_bound(ctl, k_E, T, g_hi=1e7, n=4000):
+    """The largest ``g = k_f k_E`` below which the sampled loop in contact is stable, from
+    :func:`spec_sample_matrix` alone: the spectral radius scanned on ``n`` log-spaced gains up
+    to ``g_hi``, the first crossing of 1 refined by brentq (to 1e-12 relative). 0.0 when the
+    loop is unstable already at ``g = 0+`` (``Go`` unstable), ``inf`` when no crossing is found.
+    """
+    from scipy.optimize import brentq
+
+    M0 = spec_sample_matrix(ctl, k_E, 0.0, T)
+
+    def radius(g):
+        M = M0.copy()
+        M[4, 2] -= T * g  # the force loop enters q[k+1] as -T g x_e (see spec_sample_matrix)
+        return float(np.max(np.abs(np.linalg.eigvals(M))))
+
+    gains = np.geomspace(1e-6, g_hi, n)
+    Ms = np.repeat(M0[None], n, axis=0)
+    Ms[:, 4, 2] -= T * gains
+    rho = np.max(np.abs(np.linalg.eigvals(Ms)), axis=1)
+    if rho[0] >= 1.0:
+        return 0.0
+    above = np.flatnonzero(rho >= 1.0)
+    if not above.size:
+        return float("inf")
+    j = int(above[0])
+    return brentq(lambda g: radius(g) - 1.0, gains[j - 1], gains[j], xtol=1e-14, rtol=1e-12)

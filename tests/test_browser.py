@@ -5,7 +5,9 @@
     new pixels and the readout must equal what forcepos computes for the kernel's new values.
     Prints the median keypress-to-redraw latency (target <= 300 ms; a warning above it).
 (b) The offline HTML report: every page loads with no console error and no request beyond
-    file:// (any other is refused and fails the test), and every image decodes.
+    file:// (any other is refused and fails the test), and every image decodes. The study's
+    pages are exported with the saved outputs (``--executed``: nbval has run the notebooks);
+    a fixture notebook with an explorer is executed for its static snapshot.
 
 Screenshots and the latency numbers go to ``artifacts/browser/`` (ignored by git). Skipped only
 when Chromium is missing (``/usr/bin/chromium``, or ``FORCEPOS_CHROMIUM``).
@@ -13,6 +15,7 @@ when Chromium is missing (``/usr/bin/chromium``, or ``FORCEPOS_CHROMIUM``).
 
 import contextlib
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -77,6 +80,8 @@ EXPLORERS = [
 
 #: Notebooks exported to HTML and loaded offline: the study's own.
 REPORT_NOTEBOOKS = NOTEBOOKS
+#: A notebook with a live explorer, executed for its report page (the snapshot).
+EXPLORER_FIXTURE = REPO / "tests" / "data" / "explorer_fixture.ipynb"
 
 LATENCY_TARGET_MS = 300.0
 
@@ -138,54 +143,87 @@ def test_explorer_redraws_and_readout_matches_core(context, lab_server, spec, ca
     assert not run.failed_requests, f"failed requests in JupyterLab: {run.failed_requests}"
 
 
-@pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    """The offline report of ``REPORT_NOTEBOOKS``, built by the command line in a subprocess."""
-    src = tmp_path_factory.mktemp("notebooks")
-    for i, nb in enumerate(REPORT_NOTEBOOKS, 1):
-        shutil.copy(nb, src / f"{i:02d}_{nb.stem}.ipynb")
-    out = tmp_path_factory.mktemp("report")
+def _report_command(*args):
+    """``python -m forcepos.report ARGS`` in a subprocess, as a user runs it; must succeed."""
     proc = subprocess.run(
-        [sys.executable, "-m", "forcepos.report", "--notebooks", str(src), "--out", str(out)],
+        [sys.executable, "-m", "forcepos.report", *map(str, args)],
         capture_output=True,
         text=True,
         cwd=REPO,
         timeout=600,
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    """The offline report of ``REPORT_NOTEBOOKS``, built by the command line in a subprocess.
+
+    ``--executed``: the pages show the outputs saved in the notebooks, which nbval checks
+    against a fresh run of each (``python -m pytest`` runs every notebook once); this test
+    checks what a browser makes of the pages. A live explorer's snapshot needs a run:
+    ``explorer_report`` has one.
+    """
+    src = tmp_path_factory.mktemp("notebooks")
+    for i, nb in enumerate(REPORT_NOTEBOOKS, 1):
+        shutil.copy(nb, src / f"{i:02d}_{nb.stem}.ipynb")
+    out = tmp_path_factory.mktemp("report")
+    _report_command("--executed", "--notebooks", src, "--out", out)
     return out
 
 
-@contextlib.contextmanager
-def _offline_page(context, path: Path):
-    """A new page loading ``path`` with every request beyond file:// refused; on leaving, the
-    page must have asked for nothing else, failed no request and logged no console error."""
-    page = context.new_page()
-    errors, refused, failed = [], [], []
-    page.on("console", lambda m, e=errors: e.append(m.text) if m.type == "error" else None)
-    page.on("pageerror", lambda exc, e=errors: e.append(f"pageerror: {exc}"))
-    page.on("requestfailed", lambda r, f=failed: f.append(f"{r.url[:120]}: {r.failure}"))
-
-    def route(r, refused=refused):
-        if r.request.url.startswith("file://"):
-            r.continue_()
-        else:
-            refused.append(r.request.url[:200])
-            r.abort()
-
-    page.route("**/*", route)
-    try:
-        page.goto(path.as_uri(), wait_until="load")
-        page.wait_for_load_state("networkidle")
-        yield page
-    finally:
-        page.close()
-    assert not refused, f"{path.name} asked for non-file resources: {refused}"
-    assert not failed, f"{path.name}: failed requests: {failed}"
-    assert not errors, f"{path.name}: console errors: {errors}"
+@pytest.fixture(scope="module")
+def explorer_report(tmp_path_factory):
+    """The report of ``tests/data/explorer_fixture.ipynb`` (an explorer of forcepos.widgets),
+    executed through the report path: its page holds the explorer's static snapshot."""
+    src = tmp_path_factory.mktemp("explorer-notebook")
+    shutil.copy(EXPLORER_FIXTURE, src / "01_explorer_fixture.ipynb")
+    out = tmp_path_factory.mktemp("explorer-report")
+    _report_command("--no-api", "--notebooks", src, "--out", out)
+    return out
 
 
-def test_report_pages_load_offline(context, report):
+#: Every URL but file:// ones: refused by the offline tab.
+NOT_FILE = re.compile(r"^(?!file://)")
+
+
+class OfflineTab:
+    """One Chromium tab loading the report's pages in turn, with every request beyond file://
+    refused. The pages have no scripts, so every request starts before ``load``."""
+
+    def __init__(self, context):
+        self.page = context.new_page()
+        self.errors, self.refused, self.failed = [], [], []
+        self.page.on("console", lambda m: self.errors.append(m.text) if m.type == "error" else None)
+        self.page.on("pageerror", lambda exc: self.errors.append(f"pageerror: {exc}"))
+        self.page.on("requestfailed", lambda r: self.failed.append(f"{r.url[:120]}: {r.failure}"))
+        self.page.route(NOT_FILE, self._refuse)
+
+    def _refuse(self, route):
+        self.refused.append(route.request.url[:200])
+        route.abort()
+
+    @contextlib.contextmanager
+    def load(self, path: Path):
+        """The tab with ``path`` loaded; on leaving, the page must have asked for nothing beyond
+        file://, failed no request and logged no console error."""
+        for seen in (self.errors, self.refused, self.failed):
+            seen.clear()
+        self.page.goto(path.as_uri(), wait_until="load")
+        yield self.page
+        assert not self.refused, f"{path.name} asked for non-file resources: {self.refused}"
+        assert not self.failed, f"{path.name}: failed requests: {self.failed}"
+        assert not self.errors, f"{path.name}: console errors: {self.errors}"
+
+
+@pytest.fixture(scope="module")
+def tab(context):
+    tab = OfflineTab(context)
+    yield tab
+    tab.page.close()
+
+
+def test_report_pages_load_offline(tab, report):
     pages = [
         report / "index.html",
         *sorted(p for p in report.glob("*.html") if p.name != "index.html"),
@@ -193,7 +231,7 @@ def test_report_pages_load_offline(context, report):
     assert len(pages) == 1 + len(REPORT_NOTEBOOKS)
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     for path in pages:
-        with _offline_page(context, path) as page:
+        with tab.load(path) as page:
             images = _decoded_images(page)
             page.screenshot(path=str(ARTIFACTS / f"report-{path.stem}.png"), full_page=True)
             if path.name == "index.html":
@@ -205,9 +243,24 @@ def test_report_pages_load_offline(context, report):
                 assert _links(page, "a.fp-api") == [(report / "api" / "index.html").as_uri()]
             else:
                 assert images, f"{path.name}: no images"
-                source = next(nb for nb in REPORT_NOTEBOOKS if path.stem.endswith(nb.stem))
-                if "Explorer(" in source.read_text():  # a live explorer: its static snapshot
-                    assert page.locator(".fp-widget-note").count() >= 1
+            # exported with the saved outputs (--executed), and saying so
+            assert page.locator(".fp-saved").count() == 1, path.name
+        bad = [i for i in images if not (i["complete"] and i["width"] > 0 and i["height"] > 0)]
+        assert not bad, f"{path.name}: images that did not decode: {bad}"
+
+
+def test_report_explorer_snapshot_loads_offline(tab, explorer_report):
+    """A notebook executed through the report: its explorer is a static snapshot (the note,
+    the figure drawn by the kernel at the end of the run) and loads offline like the others."""
+    pages = [explorer_report / "index.html", explorer_report / "01_explorer_fixture.html"]
+    for path in pages:
+        with tab.load(path) as page:
+            images = _decoded_images(page)
+            assert page.locator(".fp-saved").count() == 0, path.name  # executed, not saved
+            if path.name != "index.html":
+                page.screenshot(path=str(ARTIFACTS / "report-explorer.png"), full_page=True)
+                assert page.locator(".fp-widget-note").count() >= 1
+                assert page.locator(".fp-widget-static img.fp-static-figure").count() >= 1
         bad = [i for i in images if not (i["complete"] and i["width"] > 0 and i["height"] > 0)]
         assert not bad, f"{path.name}: images that did not decode: {bad}"
 
@@ -227,17 +280,17 @@ def _links(page, selector: str) -> list[str]:
     return page.eval_on_selector_all(selector, "as => as.map(a => a.href)")
 
 
-def test_report_api_pages_load_offline(context, report):
+def test_report_api_pages_load_offline(tab, report):
     """Every page of the API reference (``out/api/``): no request beyond file://, no console
     error, every image decoded, and every link between the pages leads to a file."""
     api = report / "api"
     pages = [api / "index.html", *sorted(p for p in api.rglob("*.html") if p.name != "index.html")]
-    modules = _links_of_index(context, api / "index.html")
+    modules = _links_of_index(tab, api / "index.html")
     assert len(modules) == len(pages) - 1 and any(
         m.endswith("/forcepos/loop.html") for m in modules
     )
     for path in pages:
-        with _offline_page(context, path) as page:
+        with tab.load(path) as page:
             images = _decoded_images(page)
             local = [u for u in _links(page, "a[href]") if u.startswith("file://")]
             if path.name != "index.html" or path.parent != api:
@@ -251,7 +304,7 @@ def test_report_api_pages_load_offline(context, report):
         assert not bad, f"{path}: images that did not decode: {bad}"
 
 
-def _links_of_index(context, index: Path) -> list[str]:
-    with _offline_page(context, index) as page:
+def _links_of_index(tab, index: Path) -> list[str]:
+    with tab.load(index) as page:
         page.screenshot(path=str(ARTIFACTS / "report-api-index.png"), full_page=True)
         return _links(page, "a.fp-module")

@@ -86,17 +86,48 @@ def notebooks(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def built(notebooks, tmp_path_factory):
-    """The report with code hidden, and what it printed."""
+    """The report with code hidden, and what it printed: the notebooks executed through the
+    report path (the explorer's static snapshot needs a run), the API reference written."""
     out = tmp_path_factory.mktemp("report")
     lines = []
     results = report.build_report(notebooks, out, progress=lambda *a, **k: lines.append(a[0]))
     return out, results, "".join(lines)
 
 
+def _as_saved(nb):
+    """``nb`` as ``python -m forcepos execute`` would have saved it, without a kernel: every
+    code cell numbered and given a printed line (the tagged notebook's plot a PNG too)."""
+    for count, cell in enumerate((c for c in nb.cells if c.cell_type == "code"), 1):
+        cell.execution_count = count
+        cell.outputs = [nbformat.v4.new_output("stream", name="stdout", text=f"ran {count}\n")]
+        if "plt.plot" in cell.source:
+            cell.outputs.append(
+                nbformat.v4.new_output("display_data", data={"image/png": TINY_PNG})
+            )
+    return nb
+
+
+#: A 1 x 1 PNG (base64), as a saved figure.
+TINY_PNG = "iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAYAAAAfFcSJAAAADUlEQVR42mP8z8BQDwAEhQGAhKmMIQAAAABJRU5ErkJggg=="
+
+
 @pytest.fixture(scope="module")
-def built_with_code(notebooks, tmp_path_factory):
+def saved_notebooks(tmp_path_factory):
+    """The same two notebooks, saved with outputs (written here, not run)."""
+    d = tmp_path_factory.mktemp("saved")
+    _write(d, "01_explorer_fixture.ipynb", _as_saved(nbformat.read(FIXTURE, as_version=4)))
+    _write(d, "02_tagged.ipynb", _as_saved(_tagged_notebook()))
+    return d
+
+
+@pytest.fixture(scope="module")
+def built_with_code(saved_notebooks, tmp_path_factory):
+    """The report with code shown, of the saved outputs (``executed=True``: no kernel)."""
     out = tmp_path_factory.mktemp("report-code")
-    report.build_report(notebooks, out, with_code=True, progress=None)
+    results = report.build_report(
+        saved_notebooks, out, with_code=True, executed=True, api=False, progress=None
+    )
+    assert all(r.ok for r in results), [r.error for r in results]
     return out
 
 
@@ -168,6 +199,7 @@ def _assert_offline(name: str, page: str):
 
 
 # ----------------------------------------------------------------------------- the report
+@pytest.mark.slow  # the built report: two notebooks run, the API reference
 def test_pages_and_index_exist_with_links_and_summaries(built):
     out, results, _ = built
     pages = _pages(out)
@@ -185,12 +217,14 @@ def test_pages_and_index_exist_with_links_and_summaries(built):
     assert FIXTURE_SUMMARY in pages["01_explorer_fixture.html"]
 
 
+@pytest.mark.slow  # the built report: two notebooks run, the API reference
 def test_progress_lines(built):
     _, _, printed = built
     assert re.search(r"\[1/2\] 01_explorer_fixture\.ipynb \.\.\. ok \(\d+\.\d s\)", printed)
     assert re.search(r"\[2/2\] 02_tagged\.ipynb \.\.\. ok \(\d+\.\d s\)", printed)
 
 
+@pytest.mark.slow  # the built report: two notebooks run, the API reference
 def test_pages_load_nothing_from_the_network(built, built_with_code):
     for out in (built[0], built_with_code):
         for name, page in _pages(out).items():
@@ -198,6 +232,7 @@ def test_pages_load_nothing_from_the_network(built, built_with_code):
             assert report.remote_resources(page) == []
 
 
+@pytest.mark.slow  # the built report: two notebooks run, the API reference
 def test_images_are_data_uris_of_png(built):
     pages = _pages(built[0])
     for name in ("01_explorer_fixture.html", "02_tagged.html"):
@@ -214,6 +249,7 @@ def test_images_are_data_uris_of_png(built):
     )
 
 
+@pytest.mark.slow  # the built report: two notebooks run, the API reference
 def test_code_hidden_unless_with_code(built, built_with_code):
     hidden, shown = _pages(built[0]), _pages(built_with_code)
     for name in ("01_explorer_fixture.html", "02_tagged.html"):
@@ -227,6 +263,7 @@ def test_code_hidden_unless_with_code(built, built_with_code):
     assert "Explorer fixture" in hidden["01_explorer_fixture.html"]
 
 
+@pytest.mark.slow  # the built report: two notebooks run, the API reference
 def test_widgets_are_a_static_snapshot_with_a_note(built):
     page = _pages(built[0])["01_explorer_fixture.html"]
     notes = re.findall(r'<p class="fp-widget-note">(.*?)</p>', page, re.S)
@@ -245,6 +282,7 @@ def test_widgets_are_a_static_snapshot_with_a_note(built):
     assert 'class="fp-widget-note"' not in _pages(built[0])["02_tagged.html"]
 
 
+@pytest.mark.slow  # the built report: two notebooks run, the API reference
 def test_math_is_mathml_with_its_tex_kept(built):
     page = _pages(built[0])["01_explorer_fixture.html"]
     assert '<span class="fp-math" data-tex="k_f k_E &lt; g_{\\max}"><math ' in page
@@ -270,7 +308,7 @@ def test_failure_names_notebook_and_cell_and_exits_nonzero(tmp_path, capsys):
     _write(d, "01_tagged.ipynb", _tagged_notebook())
     _write(d, "02_fails.ipynb", _failing_notebook())
     out = tmp_path / "out"
-    assert _run("--notebooks", d, "--out", out) == 1
+    assert _run("--notebooks", d, "--out", out, "--no-api") == 1
     captured = capsys.readouterr()
     assert re.search(r"\[1/2\] 01_tagged\.ipynb \.\.\. ok", captured.out)
     assert re.search(r"\[2/2\] 02_fails\.ipynb \.\.\. FAILED \(\d+\.\d s\)", captured.out)
@@ -304,6 +342,8 @@ def test_help_is_complete(capsys):
     text = capsys.readouterr().out
     for option in ("--out", "--with-code", "--notebooks", "--timeout", "Summary:", "Exit status"):
         assert option in text
+    text = " ".join(text.split())
+    assert "--executed" in text and "without executing them" in text
 
 
 # ----------------------------------------------------------------------------- units
@@ -394,7 +434,7 @@ def test_failing_cell_shows_its_code_when_code_is_hidden(tmp_path):
     nbformat.write(old, d / "02_fails_v44.ipynb")
     assert "id" not in nbformat.read(d / "02_fails_v44.ipynb", as_version=4).cells[2]
     out = tmp_path / "out"
-    results = report.build_report(d, out, progress=None)
+    results = report.build_report(d, out, api=False, progress=None)
     assert [r.error.cell_index for r in results] == [2, 2]
     for name in ("01_fails.html", "02_fails_v44.html"):
         page = (out / name).read_text()
@@ -443,6 +483,71 @@ def test_save_executed_keeps_outputs_and_no_widget_state_or_timestamps(tmp_path)
     assert [c.execution_count for c in saved.cells] == [1, 2]
 
 
+# ----------------------------------------------------------------------------- saved outputs
+def test_saved_notebook_takes_the_saved_outputs_and_refuses_cells_never_run(tmp_path):
+    good = _as_saved(_tagged_notebook())
+    skipped = new_code_cell("never_run_on_purpose()")
+    skipped.metadata["tags"] = ["skip-execution"]
+    good.cells.append(skipped)
+    good.cells.append(new_code_cell("   "))  # an empty cell needs no output
+    nb, snapshots, error = report.saved_notebook(_write(tmp_path, "01_good.ipynb", good))
+    assert error is None and snapshots == {}
+    assert nbformat.writes(nb) == nbformat.writes(good)  # as saved, outputs included
+    # a code cell with neither an execution count nor outputs: the notebook was saved unrun
+    unrun = _as_saved(_tagged_notebook())
+    unrun.cells.append(new_code_cell("z = 3  # never run"))
+    path = _write(tmp_path, "02_unrun.ipynb", unrun)
+    _, _, error = report.saved_notebook(path)
+    assert error.notebook == "02_unrun.ipynb" and error.cell_index == 3
+    assert error.message.startswith("not executed: this code cell has no saved outputs")
+    assert f"python -m forcepos execute {path}" in error.message
+    assert "z = 3" in error.describe()
+
+
+def test_saved_notebook_refuses_a_saved_error_unless_the_cell_expects_it(tmp_path):
+    nb = _as_saved(_failing_notebook())
+    nb.cells[2].outputs = [
+        nbformat.v4.new_output(
+            "error", ename="ZeroDivisionError", evalue="division by zero", traceback=[]
+        )
+    ]
+    _, _, error = report.saved_notebook(_write(tmp_path, "01_fails.ipynb", nb))
+    assert error.cell_index == 2
+    assert error.message == "ZeroDivisionError: division by zero (saved)"
+    nb.cells[2].metadata["tags"] = ["raises-exception"]
+    assert report.saved_notebook(_write(tmp_path, "02_expected.ipynb", nb))[2] is None
+    with pytest.raises(report.NotebookReadError, match="the file is empty"):
+        (tmp_path / "03_empty.ipynb").write_text("")
+        report.saved_notebook(tmp_path / "03_empty.ipynb")
+
+
+def test_an_executed_report_shows_the_saved_outputs_and_says_so(built_with_code):
+    pages = _pages(built_with_code)
+    assert set(pages) == {"index.html", "01_explorer_fixture.html", "02_tagged.html"}
+    assert "not executed (python -m forcepos report --executed)" in pages["index.html"]
+    assert TAGGED_SUMMARY in pages["index.html"]
+    for name in ("01_explorer_fixture.html", "02_tagged.html"):
+        assert pages[name].count('class="fp-saved"') == 1, name
+        assert "Outputs as saved in the notebook" in pages[name]
+        assert "ran 1" in pages[name]  # the saved output, not a run's
+    assert f"data:image/png;base64,{TINY_PNG}" in pages["02_tagged.html"]
+
+
+def test_the_executed_flag_fails_on_a_notebook_saved_unrun_without_a_kernel(tmp_path, capsys):
+    d = tmp_path / "nbs"
+    d.mkdir()
+    marker = tmp_path / "a-notebook-ran"
+    _write(d, "01_saved.ipynb", _as_saved(_tagged_notebook()))
+    _write(d, "02_unrun.ipynb", _notebook(new_code_cell(f"open({str(marker)!r}, 'w')")))
+    out = tmp_path / "out"
+    assert _run("--executed", "--no-api", "--notebooks", d, "--out", out) == 1
+    captured = capsys.readouterr()
+    assert re.search(r"\[1/2\] 01_saved\.ipynb \.\.\. ok", captured.out)
+    assert "error: 02_unrun.ipynb: cell 0" in captured.err and "not executed" in captured.err
+    assert not marker.exists(), "a notebook ran"
+    assert (out / "01_saved.html").is_file() and "FAILED" in (out / "index.html").read_text()
+
+
 def test_a_dead_kernel_is_reported_with_its_output(tmp_path):
     nb = _notebook(
         new_code_cell("x = 1"),
@@ -479,7 +584,9 @@ def test_a_timeout_need_not_be_an_integer(tmp_path, capsys):
     _write(d, "01_quick.ipynb", _notebook(new_code_cell("print('Summary: quick')")))
     _write(d, "02_slow.ipynb", _notebook(new_code_cell("import time\ntime.sleep(30)")))
     out = tmp_path / "out"
-    status = cli.main(["report", "--notebooks", str(d), "--out", str(out), "--timeout", "1.5"])
+    status = cli.main(
+        ["report", "--notebooks", str(d), "--out", str(out), "--timeout", "1.5", "--no-api"]
+    )
     captured = capsys.readouterr()
     assert status == 1, captured.err
     assert "TraitError" not in captured.out + captured.err
@@ -539,7 +646,7 @@ def broken_run(tmp_path_factory):
         _write(d / "nbs", name, _notebook(new_code_cell(probe)))
     stdout, stderr = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-        status = cli.main(["report", "--notebooks", str(d / "nbs"), "--out", str(out)])
+        status = cli.main(["report", "--notebooks", str(d / "nbs"), "--out", str(out), "--no-api"])
     return status, out, stdout.getvalue(), stderr.getvalue()
 
 
@@ -714,6 +821,7 @@ def _assert_self_contained(name: str, page: str):
     assert not [r for css in res.css for r in _css_refs(css) if not r.startswith("data:")], name
 
 
+@pytest.mark.slow  # the built report: two notebooks run, the API reference
 def test_api_reference_is_written_and_linked_from_the_index(built):
     out, results, printed = built
     assert results.api is not None and results.api.ok, results.api.error
@@ -735,6 +843,7 @@ def test_api_reference_is_written_and_linked_from_the_index(built):
     assert 'href="../../index.html"' in pages["forcepos/study/paper.html"]
 
 
+@pytest.mark.slow  # the built report: two notebooks run, the API reference
 def test_api_reference_documents_the_loop_and_the_shortcuts(built):
     pages = _api_pages(built[0])
     loop, shortcuts = pages["forcepos/loop.html"], pages["forcepos/shortcuts.html"]
@@ -748,6 +857,7 @@ def test_api_reference_documents_the_loop_and_the_shortcuts(built):
     )
 
 
+@pytest.mark.slow  # the built report: two notebooks run, the API reference
 def test_api_pages_load_nothing_from_the_network(built):
     for name, page in _api_pages(built[0]).items():
         _assert_self_contained(name, page)

@@ -4,14 +4,15 @@ The oracles are written here from SPEC's equations (plant ``A``, ``B`` of eqs. 1
 ``u = k5 q - k.x`` of eq. 9 with ``dq/dt = x_d - x_e``): the continuous step by scipy's
 ``solve_ivp`` with events at the band's edges, the sampled one by the zero-order hold
 (``expm``), the forward-rectangle sum and the delay state, read 400 times per sample between
-the samples.
+the samples. The sampled bounds are checked against ``reference.spec_sampled_bound`` (the
+spectral radius of SPEC's sample-to-sample matrix, scanned and refined).
 """
 
 import math
 
 import numpy as np
 import pytest
-from reference import spec_A
+from reference import A_cl, is_stable, spec_A, spec_sample_matrix, spec_sampled_bound
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 from scipy.optimize import brentq
@@ -137,12 +138,19 @@ def sampled_map():
     )
 
 
-def test_the_map_holds_the_core_numbers_and_its_front_is_not_dominated(sampled_map):
+def assert_bound_is_the_reference(ctl, k_E, g_max):
+    """``g_max`` is the sampled bound of SPEC's sample matrix (0.0 if Go is unstable)."""
+    ref = spec_sampled_bound(ctl, k_E, T)
+    assert g_max == (0.0 if ref == 0.0 else pytest.approx(ref, rel=1e-9)), (g_max, ref)
+
+
+def test_the_map_holds_each_design_s_step_and_bound_and_its_front_is_not_dominated(sampled_map):
     m = sampled_map
-    for i in (0, 7, 20):
+    for i in (7, 12, 13, 16):  # settling in 6.0, 0.64, 0.76, 0.31 s; bound 0 (Go unstable) and not
         ctl = forcepos.design_position_controller(PLANT, m.poles[i])
-        assert m.settling_time[i] == search.step_performance(ctl, T=T).settling_time
-        assert m.g_max[i] == forcepos.force_gain_bound(ctl, 1e5, T=T).g_max
+        ts, over, _ = sampled_step(ctl, 2.0 * m.settling_time[i] + 1.0)
+        assert m.settling_time[i] == pytest.approx(ts, abs=1e-7)
+        assert_bound_is_the_reference(ctl, 1e5, m.g_max[i])
     front = m.pareto()
     ok = np.flatnonzero(m.feasible())
     assert front.size >= 2
@@ -153,9 +161,10 @@ def test_the_map_holds_the_core_numbers_and_its_front_is_not_dominated(sampled_m
         PLANT, 1e4, bandwidths=np.geomspace(2, 60, 6), spreads=np.geomspace(1.5, 20, 4), T=T,
         reuse=m,
     )  # fmt: skip
+    np.testing.assert_array_equal(other.settling_time, m.settling_time)  # free motion: no k_E
     i = int(np.flatnonzero(np.isfinite(other.g_max))[3])
     ctl = forcepos.design_position_controller(PLANT, m.poles[i])
-    assert other.g_max[i] == forcepos.force_gain_bound(ctl, 1e4, T=T).g_max
+    assert_bound_is_the_reference(ctl, 1e4, other.g_max[i])
     with pytest.raises(ValueError, match="reuse"):
         search.tradeoff_map(PLANT, 1e4, bandwidths=[2, 3], spreads=[2], T=T, reuse=m)
 
@@ -172,30 +181,42 @@ def test_the_bound_has_an_interior_optimum_in_pole_speed(sampled_map):
     assert g[1] > 1000.0 and g[0] == 0.0 and g[2] == 0.0
 
 
+#: A small search: the global stage (a 12 x 8 grid and 64 draws) and one local refinement of
+#: 60 evaluations, 220 designs in all (the default, 800, is what notebook 07 runs under nbval).
+SEARCH = {"starts": 1, "iterations": 60}
+#: Draws of the random search best_poles must beat.
+RANDOM_DRAWS = 100
+
+
 @pytest.fixture(scope="module")
 def contest():
-    """best_poles and random_search at each paper set's own settling time (10 ms, 1e5 N/m)."""
-    out = {}
-    for s in (1, 2):
-        perf = search.step_performance(paper.controller(s), T=T)
-        spec = {"settling_time": perf.settling_time, "overshoot": perf.overshoot, "T": T}
-        best = search.best_poles(PLANT, 1e5, **spec)
-        rand = search.random_search(PLANT, 1e5, 2000, 7, **spec)
-        out[s] = perf, best, rand
-    return out
+    """One small best_poles search and one random search, at pole set #1's own settling time
+    and overshoot (10 ms, 1e5 N/m); notebook 07 runs both pole sets' full searches under nbval."""
+    perf = search.step_performance(paper.controller(1), T=T)
+    spec = {"settling_time": perf.settling_time, "overshoot": perf.overshoot, "T": T}
+    best = search.best_poles(PLANT, 1e5, **spec, **SEARCH)
+    rand = search.random_search(PLANT, 1e5, RANDOM_DRAWS, 7, **spec)
+    return perf, best, rand
 
 
-@pytest.mark.parametrize("s", [1, 2])
-def test_best_poles_meets_its_spec_and_beats_the_paper_and_random_search(contest, s):
-    perf, best, rand = contest[s]
-    paper_g = paper.bound(s, 1e5, T).g_max
+def test_best_poles_meets_its_spec_and_beats_the_paper_and_random_search(contest):
+    perf, best, rand = contest
+    paper_g = spec_sampled_bound(paper.controller(1), 1e5, T)  # 1386.12 (README)
+    assert paper_g == pytest.approx(1386.12, abs=0.005)
     print(
-        f"\npole set #{s} (t_s = {perf.settling_time:.4g} s at 10 ms, 1e5 N/m): paper "
-        f"{paper_g:.6g}, random search over 2000 sets {rand.best.g_max:.6g}, best_poles "
-        f"{best.g_max:.6g} ({best.evaluations} evaluations)"
+        f"\npole set #1 (t_s = {perf.settling_time:.4g} s at 10 ms, 1e5 N/m): paper "
+        f"{paper_g:.6g}, random search over {RANDOM_DRAWS} sets {rand.best.g_max:.6g}, "
+        f"best_poles {best.g_max:.6g} ({best.evaluations} evaluations)"
     )
     assert best.g_max > paper_g
-    assert best.g_max - paper_g >= rand.best.g_max - paper_g
+    assert best.g_max >= rand.best.g_max
+    assert best.evaluations <= 96 + 64 + 60
+    # the controller places the poles it reports: eigenvalues of eq. (10)'s A_uz - B_z k^T
+    np.testing.assert_allclose(
+        np.sort_complex(np.linalg.eigvals(A_cl(best.controller))),
+        np.sort_complex(np.asarray(best.poles, dtype=complex)),
+        rtol=1e-6,
+    )
     # the spec, by the hand-written sampled loop
     ts, over, u = sampled_step(best.controller, 1.5 * perf.settling_time + 1.0)
     assert ts <= perf.settling_time + 1e-7
@@ -203,17 +224,25 @@ def test_best_poles_meets_its_spec_and_beats_the_paper_and_random_search(contest
     # and by forcepos.simulate (the exact hybrid stepper)
     assert best.check.settling_time <= perf.settling_time + 1e-3
     assert best.check.stable_below_bound
-    # the bound is where the loop goes unstable
-    k = best.g_max / 1e5
-    assert forcepos.stability(best.controller, 1e5, 0.999 * k, T=T).stable
-    assert not forcepos.stability(best.controller, 1e5, 1.001 * k, T=T).stable
+    # the bound is where SPEC's sample matrix leaves the unit circle
+    assert_bound_is_the_reference(best.controller, 1e5, best.g_max)
+    assert is_stable(spec_sample_matrix(best.controller, 1e5, 0.999 * best.g_max, T), True)
+    assert not is_stable(spec_sample_matrix(best.controller, 1e5, 1.001 * best.g_max, T), True)
+    # the random search's winner: its spec and bound, by the same references
+    ts, over, _ = sampled_step(rand.best.controller, 1.5 * perf.settling_time + 1.0)
+    assert ts <= perf.settling_time + 1e-7 and over <= perf.overshoot + 1e-9
+    assert_bound_is_the_reference(rand.best.controller, 1e5, rand.best.g_max)
 
 
 def test_best_poles_with_a_force_limit():
-    best = search.best_poles(PLANT, 1e5, settling_time=2.0, overshoot=0.05, T=T, u_max=150.0)
+    # one local refinement of 60 evaluations: the limit is a constraint of every candidate
+    best = search.best_poles(
+        PLANT, 1e5, settling_time=2.0, overshoot=0.05, T=T, u_max=150.0, starts=1, iterations=60
+    )
     _, over, u = sampled_step(best.controller, 3.0)
     assert search.STEP * u <= 150.0 + 1e-9 and over <= 0.05 + 1e-9
-    assert best.candidate.step.peak_force <= 150.0
+    assert best.candidate.step.peak_force == pytest.approx(search.STEP * u, rel=1e-9)
+    assert_bound_is_the_reference(best.controller, 1e5, best.g_max)
 
 
 @pytest.mark.parametrize(
@@ -241,11 +270,16 @@ def test_random_search_is_seeded():
 
 def test_discrete_design_places_the_sampled_free_motion_poles():
     ctl = search.design(PLANT, paper.POLE_SETS[1], domain="discrete", T=T)
+    # free motion sampled (k_E = 0, no force loop): SPEC's sample matrix has the poles e^{pT}
+    z = np.linalg.eigvals(spec_sample_matrix(ctl, 0.0, 0.0, T))
+    np.testing.assert_allclose(
+        np.sort(z.real), np.sort(np.exp(np.asarray(paper.POLE_SETS[1]) * T)), rtol=1e-7
+    )
+    assert np.abs(z.imag).max() < 1e-7
+    # so its sampled step is close to the continuous design's continuous step (solve_ivp)
     cont = forcepos.design_position_controller(PLANT, paper.POLE_SETS[1])
-    # the sampled step of the discrete design is the continuous design's continuous step at
-    # the samples: nearly the same settling time
-    a = search.step_performance(ctl, T=T).settling_time
-    b = search.step_performance(cont).settling_time
-    assert a == pytest.approx(b, abs=0.02)
+    a, _, _ = sampled_step(ctl, 2.5)
+    b, _, _ = continuous_step(cont, 2.5)
+    assert a == pytest.approx(b, abs=0.01)  # 1.1552 and 1.1499 s
     with pytest.raises(ValueError, match="T"):
         search.design(PLANT, paper.POLE_SETS[1], domain="discrete")

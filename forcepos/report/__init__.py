@@ -1,4 +1,4 @@
-"""Offline HTML report: ``python -m forcepos report [--out reports/] [--with-code] [--no-api] [--notebooks DIR]``.
+"""Offline HTML report: ``python -m forcepos report [--out reports/] [--with-code] [--no-api] [--executed] [--notebooks DIR]``.
 
 Executes every notebook ``DIR/[0-9]*.ipynb`` (sorted by name) top to bottom in a fresh kernel of
 the running Python (the ``python3`` kernel of this environment, whatever kernelspecs are
@@ -16,6 +16,13 @@ The pages load nothing from the network and need no JavaScript:
 - a live widget (an ipywidgets explorer, an ipympl figure) appears as a static snapshot of its
   state at the end of the run: the figure as a PNG drawn by the kernel from the figure itself,
   the readouts' HTML, each slider's name and value, and a note that the sliders need JupyterLab.
+
+With ``--executed`` (``build_report(executed=True)``) no notebook runs: each page shows the
+outputs saved in the notebook by ``python -m forcepos execute`` (which ``python -m pytest``
+checks against a fresh run under nbval), a live widget as the text saved with it (a saved
+notebook keeps no widget state, hence no snapshot), and the pages and the index say so. A
+notebook with a code cell that was never run, or with a saved error outside a
+``raises-exception`` cell, fails (:func:`saved_notebook`).
 
 Every page is checked before it is written: a ``<script src>``, ``<link href>``, ``<img src>``
 (or other embedded resource), CSS ``@import`` or ``url(...)`` that is not a ``data:`` URI or an
@@ -78,7 +85,7 @@ from .cli import (
     parse_seconds,
     run,
 )
-from .execute import NotebookResult, ReportError, execute_notebook, save_executed
+from .execute import NotebookResult, ReportError, execute_notebook, save_executed, saved_notebook
 from .html import export_html
 from .mathml import tex_to_html
 from .notebooks import (
@@ -116,6 +123,7 @@ __all__ = [
     "find_summary",
     "remote_resources",
     "save_executed",
+    "saved_notebook",
     "parse_seconds",
     "output_directory",
     "notebook_directory",

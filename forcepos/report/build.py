@@ -7,7 +7,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from .api import API_NAME, ApiResult, build_api
-from .execute import NotebookResult, ReportError, execute_notebook, not_run
+from .execute import NotebookResult, ReportError, execute_notebook, not_run, saved_notebook
 from .html import export_html, index_html
 from .notebooks import NotebookReadError, require_notebooks
 from .offline import remote_resources
@@ -88,6 +88,7 @@ def build_report(
     with_code: bool = False,
     timeout: float | None = 600,
     api: bool = True,
+    executed: bool = False,
     progress: Callable[..., None] | None = _print,
 ) -> ReportResults:
     """Execute the notebooks and write ``out/<name>.html`` for each, ``out/api/`` and ``out/index.html``.
@@ -108,6 +109,11 @@ def build_report(
         Write the API reference into ``out/api/`` first (:func:`forcepos.report.api.build_api`),
         linked from the index; a module that cannot be documented is named there and in the
         result's ``api.error``, and the notebooks still run.
+    executed : bool
+        Export the outputs saved in the notebooks instead of executing them
+        (:func:`forcepos.report.execute.saved_notebook`: no kernel starts, ``timeout`` is not
+        used, live widgets appear as their saved text); a notebook with a code cell that was
+        never run, or with a saved error, fails. The pages and the index say so.
     progress : callable or None
         Called like ``print`` with ``[i/n] name ... ok (3.1 s)`` lines (``end=""`` then the
         outcome); ``None`` for silence.
@@ -138,13 +144,20 @@ def build_report(
     out = Path(out)
     # Before any notebook runs: out is writable, and no index of an earlier run is left
     # looking current if this one stops half-way.
-    _write_index(out, index_html([], with_code, pending=[p.name for p in paths]), mkdir=True)
+    _write_index(
+        out,
+        index_html([], with_code, pending=[p.name for p in paths], executed=executed),
+        mkdir=True,
+    )
     api_result = _build_api(out, progress) if api else None
 
     def build_page(path: Path):
         page = out / (path.stem + ".html")
         try:
-            nb, snapshots, error = execute_notebook(path, timeout=timeout)
+            if executed:
+                nb, snapshots, error = saved_notebook(path)
+            else:
+                nb, snapshots, error = execute_notebook(path, timeout=timeout)
         except NotebookReadError as exc:
             _remove_stale(page)
             return (None, ""), not_run(exc)
@@ -159,6 +172,7 @@ def build_report(
                 error=error,
                 notebook_hint=_hint(path),
                 path=path.parent,
+                executed=executed,
             )
             remote = remote_resources(text)
             if remote:
@@ -181,7 +195,7 @@ def build_report(
         ),
         api=api_result,
     )
-    _write_index(out, index_html(results, with_code, api=api_result))
+    _write_index(out, index_html(results, with_code, api=api_result, executed=executed))
     return results
 
 

@@ -205,12 +205,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
             "index with the reason) or a module could not be documented (named with the reason "
             "in the API index and on an error line; the others still get their pages), 2 on a "
             "usage error such as no notebooks found or an --out "
-            "that cannot be written (refused before any notebook runs)."
+            "that cannot be written (refused before any notebook runs). With --executed no "
+            "notebook runs: the pages show the outputs saved in the notebooks (by python -m "
+            "forcepos execute; python -m pytest checks them against a fresh run under nbval)."
         )
     if parser.epilog is None:
         parser.epilog = (
             "Examples: python -m forcepos report; "
-            "python -m forcepos report --with-code --out /tmp/report"
+            "python -m forcepos report --with-code --out /tmp/report; "
+            "python -m forcepos report --executed --no-api"
         )
     parser.add_argument(
         "--out",
@@ -235,6 +238,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         "--no-api",
         action="store_true",
         help="do not write the API reference DIR/api/ (default: written; about 20 s of CPU time)",
+    )
+    parser.add_argument(
+        "--executed",
+        action="store_true",
+        help="export the outputs saved in the notebooks, without executing them: no kernel "
+        "starts, --timeout is not used, a live widget appears as the text saved with it (no "
+        "snapshot), and a notebook with a code cell never run or a saved error fails "
+        "(default: execute every notebook)",
     )
     parser.add_argument(
         "--timeout",
@@ -268,6 +279,7 @@ def run(args: argparse.Namespace) -> int:
             with_code=args.with_code,
             timeout=args.timeout,
             api=not getattr(args, "no_api", False),
+            executed=getattr(args, "executed", False),
         )
     except OSError as exc:  # no notebooks, or out cannot be written
         print(f"error: {exc}", file=sys.stderr)

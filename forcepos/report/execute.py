@@ -11,7 +11,14 @@ from pathlib import Path
 
 from .notebooks import WIDGET_VIEW, NotebookReadError, read_notebook
 
-__all__ = ["ReportError", "NotebookResult", "not_run", "execute_notebook", "save_executed"]
+__all__ = [
+    "ReportError",
+    "NotebookResult",
+    "not_run",
+    "execute_notebook",
+    "saved_notebook",
+    "save_executed",
+]
 
 
 @dataclass
@@ -251,6 +258,55 @@ def execute_notebook(path: Path | str, *, timeout: float | None = 600, widgets: 
         first = _first_line(nb.cells[index].source) if index is not None else None
         error = ReportError(path.name, message, index, first)
     return nb, snapshots, error
+
+
+def saved_notebook(path: Path | str):
+    """The notebook at ``path`` with the outputs saved in it, as :func:`execute_notebook` returns
+    an executed one, without running it (no kernel starts).
+
+    The saved outputs are those of the last ``python -m forcepos execute`` (which nbval, under
+    ``python -m pytest``, checks against a fresh run). A notebook saved so keeps no widget
+    state: a live widget is the text saved with it, and there are no canvas snapshots.
+
+    Parameters
+    ----------
+    path : path
+        The notebook file.
+
+    Returns
+    -------
+    nb : nbformat.NotebookNode
+        The notebook as saved.
+    snapshots : dict of str to str
+        Empty: a saved notebook has no canvas snapshots.
+    error : ReportError or None
+        The first code cell (not tagged ``skip-execution``) that was never run (no execution
+        count and no output: the notebook was saved unexecuted), or that holds a saved error
+        while not tagged ``raises-exception``; ``None`` when every cell has its outputs.
+
+    Raises
+    ------
+    NotebookReadError
+        When ``path`` is not a readable notebook.
+    """
+    path = Path(path)
+    nb = read_notebook(path)
+    for index, cell in enumerate(nb.cells):
+        tags = cell.metadata.get("tags", [])
+        if cell.cell_type != "code" or "skip-execution" in tags or not cell.source.strip():
+            continue
+        message = None
+        errors = [o for o in cell.get("outputs", ()) if o.get("output_type") == "error"]
+        if cell.get("execution_count") is None and not cell.get("outputs"):
+            message = (
+                "not executed: this code cell has no saved outputs "
+                f"(save them with: python -m forcepos execute {path})"
+            )
+        elif errors and "raises-exception" not in tags:
+            message = f"{errors[0].get('ename', 'Error')}: {errors[0].get('evalue', '')} (saved)"
+        if message is not None:
+            return nb, {}, ReportError(path.name, message, index, _first_line(cell.source))
+    return nb, {}, None
 
 
 def save_executed(path: Path | str, *, timeout: float | None = 600) -> ReportError | None:

@@ -63,7 +63,17 @@ def _exporter(with_code: bool):
     return exporter
 
 
-def _header(title: str, summary: str, error: ReportError | None, with_code: bool) -> str:
+#: How the pages' outputs were obtained, by ``executed`` (see :func:`export_html`).
+_HOW_RUN = {
+    False: "Executed {now}",
+    True: '<span class="fp-saved">Outputs as saved in the notebook (not executed for this '
+    "page; exported {now}; live widgets appear as their saved text)</span>",
+}
+
+
+def _header(
+    title: str, summary: str, error: ReportError | None, with_code: bool, executed: bool = False
+) -> str:
     now = _now()
     code = (
         "code shown"
@@ -78,7 +88,7 @@ def _header(title: str, summary: str, error: ReportError | None, with_code: bool
         '<p class="fp-meta"><a href="index.html">&larr; all notebooks</a></p>'
         f"<h1>{html.escape(title)}</h1>"
         f'<p class="fp-summary">{html.escape(summary)}</p>{failed}'
-        f'<p class="fp-meta">Executed {now} with forcepos {html.escape(__version__)}, '
+        f'<p class="fp-meta">{_HOW_RUN[executed].format(now=now)} with forcepos {html.escape(__version__)}, '
         f"Python {sys.version.split()[0]}; {code}. This page loads nothing from the network; "
         "math is MathML, rendered by the browser.</p>"
         "</header>"
@@ -95,6 +105,7 @@ def export_html(
     error: ReportError | None = None,
     notebook_hint: str | None = None,
     path: Path | str = ".",
+    executed: bool = False,
 ) -> str:
     """One self-contained HTML page for the executed notebook ``nb`` (which is left unchanged).
 
@@ -122,6 +133,9 @@ def export_html(
         ``jupyter lab <name>``).
     path : path
         The notebook's directory, where Markdown images by relative path are looked up.
+    executed : bool
+        ``nb`` holds the outputs saved in the file, not those of a run for this page: the
+        header says so.
 
     Returns
     -------
@@ -146,7 +160,7 @@ def export_html(
         "metadata": {"name": title, "path": str(path)},
         "forcepos": {
             "css": template("page.css"),
-            "header": _header(name, summary, error, with_code),
+            "header": _header(name, summary, error, with_code, executed),
         },
     }
     body, _ = exporter.from_notebook_node(nb, resources=resources)
@@ -177,12 +191,21 @@ def _api_line(api: ApiResult | None) -> str:
     )
 
 
+_INDEX_HOW_RUN = {
+    False: "every notebook executed top to bottom in a fresh kernel",
+    True: '<span class="fp-saved">every notebook exported with the outputs saved in it, '
+    "not executed (python -m forcepos report --executed)</span>",
+}
+_INDEX_WIDGETS = {False: "static snapshots", True: "the text saved with them"}
+
+
 def index_html(
     results: list[NotebookResult],
     with_code: bool,
     *,
     pending: Sequence[str] = (),
     api: ApiResult | None = None,
+    executed: bool = False,
 ) -> str:
     """The index page: one row per notebook with its link, summary, status and time.
 
@@ -199,6 +222,9 @@ def index_html(
         report is incomplete, and lists them as pending.
     api : ApiResult or None
         The API reference, linked above the table (or why it failed); ``None``: not mentioned.
+    executed : bool
+        The pages hold the outputs saved in the notebooks (``build_report(executed=True)``),
+        not those of a run: said in the page's header line.
 
     Returns
     -------
@@ -234,10 +260,10 @@ def index_html(
         '<meta name="viewport" content="width=device-width, initial-scale=1.0">\n'
         f"<title>forcepos report</title>\n<style>\n{template('index.css')}</style>\n</head>\n<body>\n"
         "<h1>forcepos: combined position/force control of a one-dimensional manipulator</h1>\n"
-        '<p class="fp-meta">Offline report: every notebook executed top to bottom in a fresh '
-        f"kernel, {now}, forcepos {html.escape(__version__)}, Python {sys.version.split()[0]}, "
-        f"{code}. The pages load nothing from the network; the live explorers appear as static "
-        "snapshots (their sliders need JupyterLab).</p>\n"
+        f'<p class="fp-meta">Offline report: {_INDEX_HOW_RUN[executed]}, {now}, forcepos '
+        f"{html.escape(__version__)}, Python {sys.version.split()[0]}, {code}. The pages load "
+        f"nothing from the network; the live explorers appear as {_INDEX_WIDGETS[executed]} "
+        "(their sliders need JupyterLab).</p>\n"
         + incomplete
         + _api_line(api)
         + "<table>\n<thead><tr><th>notebook</th><th>summary</th><th>status</th><th>time</th></tr>"
