@@ -442,3 +442,46 @@ def spec_sampled_bound(ctl, k_E, T, g_hi=1e7, n=4000):
         return float("inf")
     j = int(above[0])
     return brentq(lambda g: radius(g) - 1.0, gains[j - 1], gains[j], xtol=1e-14, rtol=1e-12)
+
+
+def spec_contact_matrix(ctl, k_E, g, actuator_lag=0.0):
+    """The continuous loop in permanent contact with the force loop closed (``g = k_f k_E``),
+    written from SPEC: state ``[x_r, v_r, x_e, v_e, q]`` with ``A(k_E)`` of eqs. (1)-(6),
+    ``u = k5 q - k1 x_r - k2 v_r - k3 x_e - k4 v_e`` (eq. 9) and ``dq/dt = x_i - x_e`` with
+    ``x_i = -k_f k_E x_e`` (set points and x_E at 0). With ``actuator_lag = tau > 0`` (s) the
+    robot gets ``u_a``, ``tau du_a/dt = u - u_a``: a sixth state."""
+    k = np.asarray(ctl.gains, dtype=float)
+    n = 6 if actuator_lag > 0 else 5
+    M = np.zeros((n, n))
+    M[:4, :4] = spec_A(ctl.plant, k_E)
+    M[4, 2] = -(1.0 + g)
+    law = np.concatenate([-k[:4], [k[4]]])
+    if n == 6:
+        M[1, 5] = 1.0 / ctl.plant.m_r
+        M[5, :5] = law / actuator_lag
+        M[5, 5] = -1.0 / actuator_lag
+    else:
+        M[1, :5] += law / ctl.plant.m_r
+    return M
+
+
+def spec_continuous_bound(ctl, k_E, actuator_lag=0.0, g_hi=1e7, n=4000):
+    """The largest ``g = k_f k_E`` below which :func:`spec_contact_matrix` is stable (all
+    eigenvalues in the left half-plane): the largest real part scanned on ``n`` log-spaced
+    gains up to ``g_hi``, the first crossing of 0 refined by brentq (to 1e-12 relative). 0.0
+    when unstable at ``g = 0+``, ``inf`` when no crossing is found."""
+    from scipy.optimize import brentq
+
+    def growth(g):
+        return float(np.max(np.linalg.eigvals(spec_contact_matrix(ctl, k_E, g, actuator_lag)).real))
+
+    gains = np.geomspace(1e-6, g_hi, n)
+    Ms = np.array([spec_contact_matrix(ctl, k_E, g, actuator_lag) for g in gains])
+    alpha = np.max(np.linalg.eigvals(Ms).real, axis=1)
+    if alpha[0] >= 0.0:
+        return 0.0
+    above = np.flatnonzero(alpha >= 0.0)
+    if not above.size:
+        return float("inf")
+    j = int(above[0])
+    return brentq(growth, gains[j - 1], gains[j], xtol=1e-14, rtol=1e-12)

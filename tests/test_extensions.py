@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from reference import spec_continuous_bound
 
 import forcepos
 from forcepos.study import beyond, paper
@@ -48,7 +49,9 @@ def test_off_barrier_rests_are_where_the_runs_end():
 def test_the_tables_hold_the_core_s_numbers():
     ctl = paper.controller(1)
     rows = beyond.actuator_lag_bounds(taus=(0.0, 5e-3)).rows
-    assert rows[1][2] == f"{forcepos.max_force_gain(ctl, 1e5, actuator_lag=5e-3):.2f}"
+    # the continuous bound with a 5 ms lag, from SPEC's contact matrix with the lag's state
+    assert rows[1][2] == f"{spec_continuous_bound(ctl, 1e5, actuator_lag=5e-3):.2f}" == "1793.07"
+    assert rows[0][2] == "2041.34"  # the report's 2041 (Table 1), no lag
     curves = beyond.actuator_lag_curves([0.0, 5e-3])
     assert curves["set #1, continuous"][0] == 1.0
     assert curves["set #1, 10 ms"][1] == pytest.approx(1263.17 / 1386.12, rel=1e-5)

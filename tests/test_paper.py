@@ -112,25 +112,36 @@ def test_which_simulated_figures_fall_outside_the_theory():
     assert rows["Fig. 9"].note.endswith("stable.")
 
 
-def test_scenario_bounds_are_computed_once_and_shared(monkeypatch):
-    # Eight figures, four distinct (pole set, k_E) pairs: each bound is computed once, however
-    # often the scenarios, the tables or the command line ask; what is shared is immutable.
+def _count_bounds(monkeypatch):
+    """The bounds ``paper`` computes from now on, as ``(poles, k_E, T, integrator)``: its
+    ``force_gain_bound`` wrapped (the results are the real ones)."""
     calls = []
 
     def counting(ctl, k_E, *, T=None, integrator="forward"):
         calls.append((tuple(ctl.poles), k_E, T, integrator))
         return forcepos.force_gain_bound(ctl, k_E, T=T, integrator=integrator)
 
-    paper._bound_of.cache_clear()
     monkeypatch.setattr(paper, "force_gain_bound", counting)
+    return calls
+
+
+def test_scenario_bounds_are_computed_once_and_shared(monkeypatch):
+    # Eight figures, four distinct (pole set, k_E) pairs, three bounds each: each bound is
+    # computed at most once, however often the scenarios, the tables or the command line ask
+    # (earlier tests may have asked already); what is shared is immutable.
+    calls = _count_bounds(monkeypatch)
     first = paper.scenario_stability()
     assert isinstance(first, tuple) and len(first) == 8
-    assert len(calls) == 3 * 4
-    assert paper.scenario_stability() == first and len(calls) == 12
+    assert len(calls) <= 3 * 4 and len(set(calls)) == len(calls)
+    done = len(calls)
+    assert paper.scenario_stability() == first and len(calls) == done
     with pytest.raises(dataclasses.FrozenInstanceError):
         first[0].g_max = 0.0
-    b = paper.bound(1, 1e5, 0.01, "analog")
-    assert isinstance(b.intervals, tuple) and b is paper.bound(1, 1e5, 0.01, "analog")
+    # a bound nothing asked for before: computed on the first call only, then the same object
+    b = paper.bound(1, 54321.0, 0.01, "analog")
+    assert calls[done:] == [(tuple(paper.POLE_SETS[1]), 54321.0, 0.01, "analog")]
+    assert isinstance(b.intervals, tuple) and b is paper.bound(1, 54321.0, 0.01, "analog")
+    assert len(calls) == done + 1
     with pytest.raises(dataclasses.FrozenInstanceError):
         b.g_max = 0.0
     # the controller is designed once per pole set; its arrays are read-only
@@ -142,12 +153,14 @@ def test_scenario_bounds_are_computed_once_and_shared(monkeypatch):
         ctl.gains = None
     with pytest.raises(ValueError, match="pole_set must be 1 or 2; got 3"):
         paper.bound(3, 1e5)
-    paper._bound_of.cache_clear()  # the counting wrapper's entries are correct, but leave none
 
 
-def teststable_sampled_needs_no_analog_scan():
-    paper._bound_of.cache_clear()
+def test_stable_sampled_needs_no_analog_scan(monkeypatch):
+    calls = _count_bounds(monkeypatch)
     flags = {sc.figure: paper.stable_sampled(sc) for sc in paper.SCENARIOS.values()}
-    assert paper._bound_of.cache_info().currsize == 4  # the 10 ms bounds of the four pairs
+    assert all(T == paper.T and how == "forward" for _, _, T, how in calls), calls
+    assert len(calls) <= 4  # the 10 ms bounds of the four (pole set, k_E) pairs, at most
     assert flags == {r.scenario.figure: r.stable_sampled for r in paper.scenario_stability()}
-    assert paper._bound_of.cache_info().currsize == 12  # and now the others
+    # Fig. 8 (set #1 at 1e5 N/m, k_f = 0.02) is unstable sampled at 10 ms: 2000 is above the
+    # bound 1386.12; Fig. 9 (set #2) is stable
+    assert not flags["Fig. 8"] and flags["Fig. 9"]

@@ -1,6 +1,8 @@
 """Tests of forcepos.study.tables: the study's tables hold the numbers the core computes."""
 
+import numpy as np
 import pytest
+from reference import spec_contact_matrix
 
 import forcepos
 from forcepos.study import paper, tables
@@ -67,18 +69,27 @@ def test_root_loci_use_the_printed_ranges():
     assert [label for label, *_ in loci] == ["Fig. 6a", "Fig. 6b", "Fig. 6c"]
     label, k_E, rl, at = loci[2]
     assert rl.gains[-1] == 2100.0  # "Fig. 6c: k_f k_E = 0-2100"
-    assert at == pytest.approx(forcepos.force_loop_poles(paper.controller(1), 1e5, 0.02))
+    # the marked poles at k_f = 0.02: eigenvalues of SPEC's contact loop at k_f k_E = 2000
+    ref = np.linalg.eigvals(spec_contact_matrix(paper.controller(1), 1e5, 2000.0))
+    np.testing.assert_allclose(np.sort_complex(at), np.sort_complex(ref), rtol=1e-9)
 
 
-def test_runs_and_steady_states_need_no_analog_scan():
+def test_runs_and_steady_states_need_no_analog_scan(monkeypatch):
     # They only say whether the 10 ms loop is stable: the analog-integrator bound (a scan) is
-    # not computed for them, only the 10 ms bound of each figure's pole set and k_E.
-    paper._bound_of.cache_clear()
+    # not computed for them, only the 10 ms bound of each figure's pole set and k_E (at most:
+    # earlier tests may have asked for them already).
+    calls = []
+
+    def counting(ctl, k_E, *, T=None, integrator="forward"):
+        calls.append((tuple(ctl.poles), k_E, T, integrator))
+        return forcepos.force_gain_bound(ctl, k_E, T=T, integrator=integrator)
+
+    monkeypatch.setattr(paper, "force_gain_bound", counting)
     sc = paper.FIG9
     run = forcepos.simulate(sc.controller(), **{**sc, "t_end": 0.1})
     assert row(tables.runs({"Fig. 9": run}), "Fig. 9")[7] == "stable"
     assert row(tables.steady_states([paper.FIG12], t_end=10.0), "Fig. 12")[2] == "(bouncing)"
-    assert paper._bound_of.cache_info().currsize == 2
+    assert len(calls) <= 2 and all(T == paper.T and how == "forward" for *_, T, how in calls)
 
 
 def test_margins_table_holds_the_core_margins():
