@@ -10,9 +10,20 @@ from forcepos import cli
 
 
 def run(*args):
+    """``python -m forcepos ARGS`` in a subprocess, as a user runs it."""
     return subprocess.run(
         [sys.executable, "-m", "forcepos", *args], capture_output=True, text=True, timeout=120
     )
+
+
+def main(capsys, *args):
+    """``cli.main(ARGS)`` in this process (argparse's exit included): status, stdout, stderr."""
+    try:
+        status = cli.main(list(args))
+    except SystemExit as exc:
+        status = exc.code
+    captured = capsys.readouterr()
+    return status, captured.out, captured.err
 
 
 def test_tables_prints_both_tables_with_paper_beside_computed():
@@ -38,30 +49,31 @@ def test_tables_with_sampling_period_adds_the_sampled_bound():
     assert "Pole set #2" not in out
 
 
-def test_scenarios_command():
-    out = run("scenarios")
-    assert out.returncode == 0, out.stderr
-    line = next(x for x in out.stdout.splitlines() if x.startswith("Fig. 8 "))
+def test_scenarios_command(capsys):
+    status, out, err = main(capsys, "scenarios")
+    assert status == 0, err
+    line = next(x for x in out.splitlines() if x.startswith("Fig. 8 "))
     assert "2041.34" in line and "1386.12" in line and "UNSTABLE" in line
-    assert "UNSTABLE (even in continuous time)" in out.stdout
+    assert "UNSTABLE (even in continuous time)" in out
 
 
 @pytest.mark.parametrize("args", [["--help"], ["tables", "--help"], ["scenarios", "--help"]])
-def test_help(args):
-    out = run(*args)
-    assert out.returncode == 0
-    assert "usage: python -m forcepos" in out.stdout
+def test_help(capsys, args):
+    status, out, _ = main(capsys, *args)
+    assert status == 0
+    assert "usage: python -m forcepos" in out
 
 
-def test_bad_arguments_exit_nonzero_with_a_message():
-    out = run("tables", "--T", "-1")
-    assert out.returncode == 2 and "must be a finite number > 0, got '-1'" in out.stderr
-    out = run("tables", "--set", "3")
-    assert out.returncode == 2 and "invalid choice" in out.stderr
-    out = run()
-    assert out.returncode == 2 and "tables" in out.stdout
+def test_bad_arguments_exit_nonzero_with_a_message(capsys):
+    status, _, err = main(capsys, "tables", "--T", "-1")
+    assert status == 2 and "must be a finite number > 0, got '-1'" in err
+    status, _, err = main(capsys, "tables", "--set", "3")
+    assert status == 2 and "invalid choice" in err
+    status, out, _ = main(capsys)
+    assert status == 2 and "tables" in out
 
 
+@pytest.mark.slow
 def test_execute_saves_notebooks_and_names_the_failing_one(tmp_path):
     import nbformat
     from nbformat.v4 import new_code_cell, new_notebook
@@ -115,7 +127,7 @@ def test_execute_refuses_what_is_not_a_notebook(tmp_path, capsys, name, content,
 
 
 def test_execute_on_a_bad_path_prints_no_traceback(tmp_path):
-    out = run("execute", str(tmp_path / "missing.ipynb"))
+    out = run("execute", str(tmp_path / "missing.ipynb"))  # as a user runs it: the whole stderr
     assert out.returncode == 2
     assert "Traceback" not in out.stderr
     assert (

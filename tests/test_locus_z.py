@@ -62,6 +62,7 @@ def test_z_plane_zeros_do_not_move_with_the_gain():
     assert z == pytest.approx([0.5])
 
 
+@pytest.mark.slow
 def test_the_analog_z_plane_locus_has_the_analog_bound():
     ctl = paper.controller(1)
     rl = forcepos.root_locus(ctl, 1e5, 2100.0, T=0.01, integrator="analog")

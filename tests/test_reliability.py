@@ -382,7 +382,7 @@ def test_report_on_broken_notebooks_names_them_and_rewrites_the_index(tmp_path, 
     nbs, out = _broken_notebooks(tmp_path), tmp_path / "out"
     out.mkdir()
     (out / "index.html").write_text("<p>an old index that looks valid</p>")
-    status, _, err = _main(capsys, "report", "--notebooks", str(nbs), "--out", str(out))
+    status, _, err = _main(capsys, "report", "--notebooks", str(nbs), "--out", str(out), "--no-api")
     index = (out / "index.html").read_text()
     assert status == 1 and "old index" not in index
     assert "01_truncated.ipynb: not run: not JSON, or JSON cut short" in index
@@ -472,6 +472,7 @@ def period_and_poles(draw):
     return T, [-draw(log_uniform(1e-3, top)) for _ in range(5)]
 
 
+@pytest.mark.slow
 @settings(
     max_examples=300,
     deadline=None,

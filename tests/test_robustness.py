@@ -59,6 +59,7 @@ def test_a_process_pool_gives_the_same_table(serial):
     pd.testing.assert_frame_equal(out.table, serial.table)
 
 
+@pytest.mark.slow
 def test_a_dask_cluster_gives_the_same_table(serial):
     distributed = pytest.importorskip("distributed")
     with (
@@ -340,6 +341,7 @@ def test_bouncing_counts_of_runs_that_touch_the_barrier_are_quoted_approximately
     assert far.summary.exact and far.summary.p_text() == "0.000 [0.000, 0.434]"
 
 
+@pytest.mark.slow
 def test_best_poles_case_judges_notebook_7s_design_over_the_same_barriers():
     # best_poles at set #2's settling time (2.405 s, 10 ms, 100,000 N/m): a bound ten times
     # set #2's 17,320 (notebook 7), run over report_cases' barriers (same seed: same draws)

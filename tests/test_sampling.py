@@ -31,6 +31,7 @@ def test_the_sampled_bound_tends_to_the_continuous_one_as_T_goes_to_zero(pole_se
     assert printed.truncated(sw.g_max_continuous) == printed.value  # the tables, truncated
 
 
+@pytest.mark.slow
 def test_the_analog_integrator_bound_tends_to_the_continuous_one_too():
     sw = sampling.bound_against_period(paper.controller(1), 1e5, [1e-2, 1e-4], "analog")
     gap = np.abs(sw.g_max / sw.g_max_continuous - 1.0)

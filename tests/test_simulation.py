@@ -475,7 +475,10 @@ def test_the_simulated_loop_is_the_analysed_one(integrator):
 
 
 # ----------------------------------------------------------------------------- stiff contact, memory
-@pytest.mark.parametrize("k_E", [1e8, 1e9, 1e10])
+@pytest.mark.parametrize(
+    "k_E",
+    [1e8, pytest.param(1e9, marks=pytest.mark.slow), pytest.param(1e10, marks=pytest.mark.slow)],
+)
 def test_stiff_barrier_matches_both_references_at_the_contact_instants(k_E):
     # Fig. 8 with a steel-like barrier (k_f k_E = 2000 as in the report) through its first
     # impacts (the loop is unstable as sampled, so the bouncing that follows amplifies rounding
@@ -547,11 +550,11 @@ def test_a_far_barrier_costs_no_digits():
 def test_the_python_fallback_is_the_compiled_kernel(monkeypatch):
     # Before numba has compiled the kernel (or without numba) the same functions run as plain
     # Python: the same numbers, to the last bit.
-    from forcepos.simulation import kernel
+    from forcepos.simulation import jit
 
     sc = paper.FIG9
     compiled = simulate(sc.controller(), **{**sc, "t_end": 3.0})
-    monkeypatch.setattr(kernel, "compiled", lambda wait=True: None)
+    monkeypatch.setattr(jit, "compiled", lambda wait=True: None)
     plain = simulate(sc.controller(), **{**sc, "t_end": 3.0})
     np.testing.assert_array_equal(plain.states, compiled.states)
     np.testing.assert_array_equal(plain.contact_times, compiled.contact_times)

@@ -21,6 +21,7 @@ def test_parameters_and_modes():
     assert fast[3] == "226.94" and fast[4] == "0.0055"
 
 
+@pytest.mark.slow
 def test_bounds_and_sampled_bounds():
     b = tables.bounds()
     assert b.rows[2][:4] == ["#1", "100,000", "2041.3380", "12.059"]  # tables of section 5

@@ -849,6 +849,7 @@ def test_plant_natural_frequencies_reject_bad_arguments():
 
 
 # ----------------------------------------------------------------------------- under ipympl
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", ["widget", "module://ipympl.backend_nbagg"])
 def test_explorers_under_ipympl_without_a_frontend(backend):
     # As in a notebook with %matplotlib widget executed by nbconvert: the canvas is a widget.
