@@ -271,11 +271,11 @@ def test_widgets_are_a_static_snapshot_with_a_note(built):
     assert all("sliders" in n and "need JupyterLab" in n for n in notes)
     assert "application/vnd.jupyter.widget" not in page  # no widget state or views left
     # the readout as the kernel left it, per the readout contract
-    ctl = paper.controller(1)
-    assert f'<span class="fp-g-max">{forcepos.max_force_gain(ctl, 1e5):.6g}</span>' in page
-    sampled = forcepos.max_force_gain(ctl, 1e5, T=0.01)
-    assert f'<span class="fp-g-max-sampled">{sampled:.6g}</span>' in page
-    verdict = forcepos.stability(ctl, 1e5, 0.002, T=0.01).message
+    # set #1 at k_E = 1e5 N/m: the report's 2041 (2041.34), 1386.12 sampled at 10 ms (README)
+    assert '<span class="fp-g-max">2041.34</span>' in page
+    assert '<span class="fp-g-max-sampled">1386.12</span>' in page
+    verdict = forcepos.stability(paper.controller(1), 1e5, 0.002, T=0.01).message
+    assert verdict.startswith("stable")  # k_f k_E = 200, far below both bounds
     assert f'<span class="fp-verdict">{verdict}</span>' in page
     assert re.search(r'fp-static-label">k_f</span> <b>0.002</b>', page)
     # no widget notes where there are no widgets
