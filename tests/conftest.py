@@ -16,6 +16,8 @@ from forcepos.study import paper
 # tests/data holds notebooks the tests execute themselves; nbval must not collect them.
 collect_ignore_glob = ["data/*.ipynb"]
 
+#: The study's notebooks.
+NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 #: Test modules whose every test drives a browser.
 BROWSER_MODULES = {"test_browser.py"}
 
@@ -27,6 +29,22 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.notebooks)
         elif path.name in BROWSER_MODULES:
             item.add_marker(pytest.mark.browser)
+
+
+@pytest.fixture(scope="session")
+def saved_report(tmp_path_factory):
+    """The offline report of the study's notebooks from the outputs saved in them
+    (``build_report(executed=True)``: no kernel starts; nbval checks those outputs against a
+    fresh run), with the API reference: ``(out, results, printed)``. Built once, for the
+    report's API tests and the browser's."""
+    from forcepos import report
+
+    out = tmp_path_factory.mktemp("saved-report")
+    lines = []
+    results = report.build_report(
+        NOTEBOOKS, out, executed=True, progress=lambda *a, **k: lines.append(a[0] if a else "")
+    )
+    return out, results, "".join(lines)
 
 
 @pytest.fixture(scope="session", params=[1, 2], ids=["set1", "set2"])

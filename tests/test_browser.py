@@ -156,19 +156,13 @@ def _report_command(*args):
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    """The offline report of ``REPORT_NOTEBOOKS``, built by the command line in a subprocess.
-
-    ``--executed``: the pages show the outputs saved in the notebooks, which nbval checks
-    against a fresh run of each (``python -m pytest`` runs every notebook once); this test
-    checks what a browser makes of the pages. A live explorer's snapshot needs a run:
-    ``explorer_report`` has one.
-    """
-    src = tmp_path_factory.mktemp("notebooks")
-    for i, nb in enumerate(REPORT_NOTEBOOKS, 1):
-        shutil.copy(nb, src / f"{i:02d}_{nb.stem}.ipynb")
-    out = tmp_path_factory.mktemp("report")
-    _report_command("--executed", "--notebooks", src, "--out", out)
+def report(saved_report):
+    """The offline report of the study's notebooks (``REPORT_NOTEBOOKS``) with the outputs
+    saved in them (``saved_report`` of tests/conftest.py: ``--executed``, which nbval checks
+    against a fresh run of each): this test checks what a browser makes of the pages. A live
+    explorer's snapshot needs a run: ``explorer_report`` has one."""
+    out, results, _ = saved_report
+    assert all(r.ok for r in results), [r.error.describe() for r in results if not r.ok]
     return out
 
 

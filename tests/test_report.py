@@ -87,10 +87,13 @@ def notebooks(tmp_path_factory):
 @pytest.fixture(scope="module")
 def built(notebooks, tmp_path_factory):
     """The report with code hidden, and what it printed: the notebooks executed through the
-    report path (the explorer's static snapshot needs a run), the API reference written."""
+    report path (the explorer's static snapshot needs a run). The API reference is tested on
+    ``saved_report`` (tests/conftest.py), the study's own."""
     out = tmp_path_factory.mktemp("report")
     lines = []
-    results = report.build_report(notebooks, out, progress=lambda *a, **k: lines.append(a[0]))
+    results = report.build_report(
+        notebooks, out, api=False, progress=lambda *a, **k: lines.append(a[0])
+    )
     return out, results, "".join(lines)
 
 
@@ -199,7 +202,7 @@ def _assert_offline(name: str, page: str):
 
 
 # ----------------------------------------------------------------------------- the report
-@pytest.mark.slow  # the built report: two notebooks run, the API reference
+@pytest.mark.slow  # the built report: two notebooks run
 def test_pages_and_index_exist_with_links_and_summaries(built):
     out, results, _ = built
     pages = _pages(out)
@@ -217,14 +220,14 @@ def test_pages_and_index_exist_with_links_and_summaries(built):
     assert FIXTURE_SUMMARY in pages["01_explorer_fixture.html"]
 
 
-@pytest.mark.slow  # the built report: two notebooks run, the API reference
+@pytest.mark.slow  # the built report: two notebooks run
 def test_progress_lines(built):
     _, _, printed = built
     assert re.search(r"\[1/2\] 01_explorer_fixture\.ipynb \.\.\. ok \(\d+\.\d s\)", printed)
     assert re.search(r"\[2/2\] 02_tagged\.ipynb \.\.\. ok \(\d+\.\d s\)", printed)
 
 
-@pytest.mark.slow  # the built report: two notebooks run, the API reference
+@pytest.mark.slow  # the built report: two notebooks run
 def test_pages_load_nothing_from_the_network(built, built_with_code):
     for out in (built[0], built_with_code):
         for name, page in _pages(out).items():
@@ -232,7 +235,7 @@ def test_pages_load_nothing_from_the_network(built, built_with_code):
             assert report.remote_resources(page) == []
 
 
-@pytest.mark.slow  # the built report: two notebooks run, the API reference
+@pytest.mark.slow  # the built report: two notebooks run
 def test_images_are_data_uris_of_png(built):
     pages = _pages(built[0])
     for name in ("01_explorer_fixture.html", "02_tagged.html"):
@@ -249,7 +252,7 @@ def test_images_are_data_uris_of_png(built):
     )
 
 
-@pytest.mark.slow  # the built report: two notebooks run, the API reference
+@pytest.mark.slow  # the built report: two notebooks run
 def test_code_hidden_unless_with_code(built, built_with_code):
     hidden, shown = _pages(built[0]), _pages(built_with_code)
     for name in ("01_explorer_fixture.html", "02_tagged.html"):
@@ -263,7 +266,7 @@ def test_code_hidden_unless_with_code(built, built_with_code):
     assert "Explorer fixture" in hidden["01_explorer_fixture.html"]
 
 
-@pytest.mark.slow  # the built report: two notebooks run, the API reference
+@pytest.mark.slow  # the built report: two notebooks run
 def test_widgets_are_a_static_snapshot_with_a_note(built):
     page = _pages(built[0])["01_explorer_fixture.html"]
     notes = re.findall(r'<p class="fp-widget-note">(.*?)</p>', page, re.S)
@@ -282,7 +285,7 @@ def test_widgets_are_a_static_snapshot_with_a_note(built):
     assert 'class="fp-widget-note"' not in _pages(built[0])["02_tagged.html"]
 
 
-@pytest.mark.slow  # the built report: two notebooks run, the API reference
+@pytest.mark.slow  # the built report: two notebooks run
 def test_math_is_mathml_with_its_tex_kept(built):
     page = _pages(built[0])["01_explorer_fixture.html"]
     assert '<span class="fp-math" data-tex="k_f k_E &lt; g_{\\max}"><math ' in page
@@ -821,9 +824,9 @@ def _assert_self_contained(name: str, page: str):
     assert not [r for css in res.css for r in _css_refs(css) if not r.startswith("data:")], name
 
 
-@pytest.mark.slow  # the built report: two notebooks run, the API reference
-def test_api_reference_is_written_and_linked_from_the_index(built):
-    out, results, printed = built
+@pytest.mark.slow  # the study's report, the API reference written
+def test_api_reference_is_written_and_linked_from_the_index(saved_report):
+    out, results, printed = saved_report
     assert results.api is not None and results.api.ok, results.api.error
     assert re.search(r"\[api\] API reference \.\.\. ok \(\d+\.\d s, \d+ modules\)", printed)
     index = (out / "index.html").read_text()
@@ -843,9 +846,9 @@ def test_api_reference_is_written_and_linked_from_the_index(built):
     assert 'href="../../index.html"' in pages["forcepos/study/paper.html"]
 
 
-@pytest.mark.slow  # the built report: two notebooks run, the API reference
-def test_api_reference_documents_the_loop_and_the_shortcuts(built):
-    pages = _api_pages(built[0])
+@pytest.mark.slow  # the study's report, the API reference written
+def test_api_reference_documents_the_loop_and_the_shortcuts(saved_report):
+    pages = _api_pages(saved_report[0])
     loop, shortcuts = pages["forcepos/loop.html"], pages["forcepos/shortcuts.html"]
     assert 'id="Loop.gain_bound"' in loop
     assert "The exact stability bound in" in loop
@@ -857,11 +860,11 @@ def test_api_reference_documents_the_loop_and_the_shortcuts(built):
     )
 
 
-@pytest.mark.slow  # the built report: two notebooks run, the API reference
-def test_api_pages_load_nothing_from_the_network(built):
-    for name, page in _api_pages(built[0]).items():
+@pytest.mark.slow  # the study's report, the API reference written
+def test_api_pages_load_nothing_from_the_network(saved_report):
+    for name, page in _api_pages(saved_report[0]).items():
         _assert_self_contained(name, page)
-    _assert_offline("index.html", (built[0] / "index.html").read_text())
+    _assert_offline("index.html", (saved_report[0] / "index.html").read_text())
 
 
 def _probe_package(directory: Path) -> str:
