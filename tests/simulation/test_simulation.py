@@ -480,7 +480,10 @@ def test_the_simulated_loop_is_the_analysed_one(integrator):
 
 
 # ----------------------------------------------------------------------------- stiff contact, memory
-@pytest.mark.parametrize("k_E", [1e8, 1e9, 1e10])
+@pytest.mark.parametrize(
+    "k_E",
+    [1e8, pytest.param(1e9, marks=pytest.mark.slow), pytest.param(1e10, marks=pytest.mark.slow)],
+)
 def test_stiff_barrier_matches_both_references_at_the_contact_instants(k_E):
     # Fig. 8 with a steel-like barrier (k_f k_E = 2000 as in the report) through its first
     # impacts (the loop is unstable as sampled, so the bouncing that follows amplifies rounding
