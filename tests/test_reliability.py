@@ -963,6 +963,17 @@ def test_verify_step_sizes_its_dense_output_from_the_run():
     assert check.settling_time == pytest.approx(_settling_of_the_continuous_step(c), abs=1e-4)
 
 
+@pytest.mark.parametrize("pole_set", [1, 2])
+@pytest.mark.parametrize("delay", [0, 1])
+def test_the_step_at_the_shortest_period_is_the_continuous_step(pole_set, delay):
+    # At T = 10 us the step needs 2.9e7 grid points at two per sample: it failed with "does
+    # not settle within 288 s" (a grid capped at 400,000 points); the grid now steps whole
+    # samples, at most 0.2 over the fastest mode apart, and fills in the samples it refines.
+    c = paper.controller(pole_set)
+    perf = forcepos.step_performance(c, T=1e-5, delay=delay)
+    assert perf.settling_time == pytest.approx(_settling_of_the_continuous_step(c), abs=1e-4)
+
+
 @pytest.mark.slow
 def test_best_poles_at_the_shortest_period_completes():
     r = forcepos.search.best_poles(Plant(), 1e5, settling_time=1.15, T=1e-5)

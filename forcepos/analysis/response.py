@@ -131,14 +131,31 @@ def _decay_rate(loop) -> float:
 
 @dataclass
 class _Grid:
-    """The unit step on a grid: post-jump states ``Z[i]`` at ``t[i]``, flow ``G`` between."""
+    """The unit step on a grid ``t``: the post-jump states ``post[n]`` at the samples and the
+    sub-sample flows ``sub[j]`` (``Z[n m + j] = sub[j] post[n]``, formed only where asked:
+    :meth:`state`), flow ``G`` between grid points of spacing ``h``; ``x_e`` and the command
+    on the whole grid."""
 
     t: np.ndarray
-    Z: np.ndarray
+    post: np.ndarray
+    sub: np.ndarray
     G: np.ndarray
     h: float
     x_e: np.ndarray
     u_rows: np.ndarray = field(default=None)
+    #: Samples between grid points (more than 1 only when the sampled controller's period is
+    #: far below the grid spacing the modes need: the grid then steps whole samples, and
+    #: :func:`_fine` gives the samples between two grid points).
+    stride: int = 1
+    #: The sample map ``J E``, the flow over one period ``E`` and the command's row (sampled).
+    P: np.ndarray = None
+    E: np.ndarray = None
+    row: np.ndarray = None
+
+    def state(self, i: int) -> np.ndarray:
+        """The state at grid point ``i``."""
+        m = len(self.sub)
+        return self.sub[i % m] @ self.post[i // m]
 
 
 def _powers(P: np.ndarray, n: int) -> np.ndarray:
@@ -167,38 +184,66 @@ def _states(P: np.ndarray, z0: np.ndarray, n: int) -> np.ndarray:
 def _grid(loop, horizon: float) -> _Grid:
     hy = loop.hybrid()
     G, J = hy.flow[0], hy.jump[0]
-    d = len(G)
     fastest = float(np.max(np.abs(np.linalg.eigvals(G))))
     h = _GRID_PER_MODE / max(fastest, 1e-12)
+    stride = 1
     if loop.T is None:
         m = 32
         period = m * h
     else:
         period = loop.T
         m = int(min(_MAX_SUBSTEPS, max(2, math.ceil(period / h))))
-        h = period / m
-    n_samples = int(min(math.ceil(horizon / period) + 1, _MAX_GRID // m + 1))
-    Eh = flow_map(G, h)
+        needed = math.ceil(horizon / period) + 1
+        if needed * m > _MAX_GRID and 2.0 * period <= h:
+            # many samples per grid spacing (a period far below the modes' time scales): grid
+            # points every `stride` samples, at most h apart; _fine fills them in
+            m = 1
+            stride = max(1, int(h // period))
+        else:
+            h = period / m
     E = flow_map(G, period)
+    P = J @ E
+    spacing = period * stride
+    n_grid = int(min(math.ceil(horizon / spacing) + 1, _MAX_GRID // m + 1))
     z0 = -np.asarray(hy.offsets, dtype=float)
     z0[hy.index("one")] = 1.0
-    post = _states(J @ E, J @ z0, n_samples)  # post-jump states at the samples
-    sub = _powers(Eh, m)
-    Z = (post @ sub.reshape(-1, d).T).reshape(-1, d)  # Z[n m + j] = sub[j] post[n]
-    t = (np.arange(n_samples)[:, None] * period + np.arange(m)[None, :] * h).ravel()
-    grid = _Grid(t=t, Z=Z, G=G, h=h, x_e=Z[:, hy.index("x_e")])
+    step = np.linalg.matrix_power(P, stride)
+    post = _states(step, J @ z0, n_grid)  # post-jump states at the grid's samples
+    sub = _powers(flow_map(G, h), m)
+    t = (np.arange(n_grid)[:, None] * spacing + np.arange(m)[None, :] * h).ravel()
+    ie = hy.index("x_e")
+    x_e = (post @ sub[:, ie, :].T).ravel()  # x_e[n m + j] = sub[j][ie] post[n]
     row = hy.signals["u"][0]
+    grid = _Grid(t=t, post=post, sub=sub, G=G, h=h, x_e=x_e, stride=stride, P=P, E=E, row=row)
     if loop.T is None:
-        grid.u_rows = Z @ row
+        grid.u_rows = (post @ np.einsum("jkl,k->lj", sub, row)).ravel()  # row @ sub[j] @ post[n]
     else:  # the command computed at each sample from the state before the jump
-        pre = np.vstack([z0, post[:-1] @ E.T])
-        grid.u_rows = pre @ row
+        before = E @ np.linalg.matrix_power(P, stride - 1)  # post-jump grid state -> next pre
+        grid.u_rows = np.concatenate([[z0 @ row], post[:-1] @ (before.T @ row)])
     return grid
+
+
+def _fine(grid: _Grid, i0: int, i1: int, ie: int) -> _Grid:
+    """The samples between grid points ``i0`` and ``i1`` of a strided grid, as a grid of two
+    points per sample, starting at grid point ``i0`` (``x_e`` at index ``ie`` of the state)."""
+    i0, i1 = max(i0, 0), min(i1, len(grid.post) - 1)
+    n = (i1 - i0) * grid.stride + 1
+    post = _states(grid.P, grid.post[i0], n)
+    h = grid.t[1] / grid.stride / 2.0  # half a sample
+    sub = _powers(flow_map(grid.G, h), 2)
+    t = grid.t[i0] + (np.arange(n)[:, None] * 2 * h + np.arange(2)[None, :] * h).ravel()
+    x_e = (post @ sub[:, ie, :].T).ravel()
+    fine = _Grid(t=t, post=post, sub=sub, G=grid.G, h=h, x_e=x_e, P=grid.P, E=grid.E)
+    u = np.empty(n)
+    u[0] = grid.u_rows[i0]
+    u[1:] = post[:-1] @ (grid.E.T @ grid.row)
+    fine.u_rows = u
+    return fine
 
 
 def _refine_settling(grid: _Grid, i: int, ie: int) -> float:
     """Where ``|x_e - 1| = BAND`` inside ``[t_i, t_i + h]`` (brentq on the exact flow)."""
-    z = grid.Z[i]
+    z = grid.state(i)
 
     def excess(tau):
         return abs(flow_map(grid.G, tau)[ie] @ z - 1.0) - BAND
@@ -212,11 +257,11 @@ def _refine_peak(grid: _Grid, i: int, row) -> tuple[float, float]:
     """Largest ``row @ z`` near grid point ``i``: the two neighbouring intervals on a 64-point
     sub-grid of their exact flow, then the vertex of the parabola through the best three."""
     fine = _powers(flow_map(grid.G, grid.h / _SUBGRID), _SUBGRID + 1)
-    best = (float(grid.Z[i] @ row), float(grid.t[i]))
+    best = (float(grid.state(i) @ row), float(grid.t[i]))
     for j in (i - 1, i):
         if j < 0 or j + 1 >= len(grid.t):
             continue
-        y = np.einsum("k,nkl,l->n", row, fine, grid.Z[j])
+        y = np.einsum("k,nkl,l->n", row, fine, grid.state(j))
         k = int(np.clip(np.argmax(y), 1, _SUBGRID - 1))
         y0, y1, y2 = y[k - 1 : k + 2]
         curv = y0 - 2 * y1 + y2
@@ -234,7 +279,10 @@ def step_performance(loop) -> StepPerformance:
     The loop of Fig. 3 (:class:`forcepos.Loop` with no barrier, ``x_d`` a unit step at
     ``t = 0`` from rest) is stepped exactly: its post-jump states at the samples by powers of
     the sample map, the states between them by the exact flow on a grid of spacing at most
-    0.2 over the fastest mode's magnitude (at most 64 points per sample). The last grid interval
+    0.2 over the fastest mode's magnitude (at most 64 points per sample; a controller sampled
+    so fast that two points per sample would exceed 400,000 points is gridded every few
+    samples, still at most that spacing apart, and the samples around the settling time and the
+    peaks are filled in). The last grid interval
     where ``|x_e - 1| >= BAND`` is refined by Brent's method on the exact flow to
     :data:`SETTLING_XTOL`; the overshoot and the continuous controller's peak force are refined
     on a 64-point sub-grid of the exact flow and a parabola. An excursion out of the band and back inside one grid interval
@@ -271,13 +319,23 @@ def step_performance(loop) -> StepPerformance:
             f"the step response of this controller does not settle within {horizon:.3g} s "
             f"(slowest decay rate {rate:.3g} 1/s): too slow for the grid of {_MAX_GRID} points"
         )
-    settling = _refine_settling(grid, int(outside[-1]), ie)
+    last = int(outside[-1])
+    if grid.stride > 1:  # the samples between the last grid point outside and the next
+        fine = _fine(grid, last, last + 1, ie)
+        settling = _refine_settling(
+            fine, int(np.flatnonzero(np.abs(fine.x_e - 1.0) >= BAND)[-1]), ie
+        )
+    else:
+        settling = _refine_settling(grid, last, ie)
     i_max = int(np.argmax(grid.x_e))
-    row_x = np.zeros(grid.Z.shape[1])
+    row_x = np.zeros(grid.post.shape[1])
     row_x[ie] = 1.0
-    peak_x, peak_t = float(grid.x_e[i_max]), float(grid.t[i_max])
+    near = grid if grid.stride == 1 else _fine(grid, i_max - 1, i_max + 1, ie)
+    if near is not grid:
+        i_max = int(np.argmax(near.x_e))
+    peak_x, peak_t = float(near.x_e[i_max]), float(near.t[i_max])
     if peak_x > 1.0 - BAND:  # the maximum may pass x_d: locate it
-        peak_x, peak_t = _refine_peak(grid, i_max, row_x)
+        peak_x, peak_t = _refine_peak(near, i_max, row_x)
     u = grid.u_rows
     if T is None:
         row = loop.hybrid().signals["u"][0]
@@ -286,6 +344,9 @@ def step_performance(loop) -> StepPerformance:
         peak_u = abs(_refine_peak(grid, i_u, sign * row)[0])
     else:
         peak_u = float(np.max(np.abs(u)))
+        if grid.stride > 1:  # the samples around the largest grid command
+            i_u = int(np.argmax(np.abs(u)))
+            peak_u = max(peak_u, float(np.max(np.abs(_fine(grid, i_u - 1, i_u + 1, ie).u_rows))))
     return StepPerformance(
         settling_time=settling,
         overshoot=max(0.0, peak_x - 1.0),
