@@ -66,7 +66,15 @@ from .shortcuts import (
     step_performance,
     step_response,
 )
-from .simulation import BatchResult, ContactEvent, SimulationResult, event_horizon
+from .simulation import (
+    BatchResult,
+    Classification,
+    ContactEvent,
+    PeriodicOrbit,
+    SimulationResult,
+    classify,
+    event_horizon,
+)
 
 __all__ = [
     # the plant, the controller, the loop
@@ -129,6 +137,9 @@ __all__ = [
     "ContactEvent",
     "BatchResult",
     "event_horizon",
+    "classify",
+    "Classification",
+    "PeriodicOrbit",
     # helpers
     "Table",
     "ArgumentTypeError",

@@ -28,9 +28,23 @@ def _direction(A, w, x, thresholds=(1e-12, 1e-8, 1e-5, 1e-2, 1e1)):
 
 
 def reference(
-    ctl, *, k_E, k_f, x_E, x_d, f_d, T, t_end, x0=None, rtol=1e-12, atol=1e-14, integrator="forward"
+    ctl,
+    *,
+    k_E,
+    k_f,
+    x_E,
+    x_d,
+    f_d,
+    T,
+    t_end,
+    x0=None,
+    rtol=1e-12,
+    atol=1e-14,
+    integrator="forward",
+    q0=0.0,
 ):
-    """Returns (t, x_e at the samples, contact times, contact kinds).
+    """Returns (t, x_e at the samples, contact times, contact kinds); ``q0`` the integral at
+    t = 0 (m s).
 
     ``integrator="forward"``: SPEC's forward-rectangle sum of the samples; ``"analog"``: the
     integral of ``x_i - x_e`` integrated with the plant inside the sample."""
@@ -40,7 +54,7 @@ def reference(
     K4, k5 = ctl.gains[:4], ctl.gains[4]
     n = int(round(t_end / T))
     x = np.zeros(4) if x0 is None else np.asarray(x0, float).copy()
-    q = 0.0
+    q = float(q0)
     s = 1 if x[2] >= x_E else 0
     xs, events = [x[2]], []
     for k in range(n):

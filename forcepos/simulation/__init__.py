@@ -2,6 +2,8 @@
 
 - :mod:`~forcepos.simulation.run`: :func:`simulate_loop` (what :meth:`forcepos.Loop.simulate`
   runs) and :func:`event_horizon`;
+- :mod:`~forcepos.simulation.classify`: :func:`classify`, where a run goes after its transient
+  (at rest, periodic, chaotic, diverging), decided exactly;
 - :mod:`~forcepos.simulation.stepper`: the exact stepper of a :class:`~forcepos.hybrid.HybridLoop`;
 - :mod:`~forcepos.simulation.kernel`: the stepper's inner loop (numerics, compiled by numba);
 - :mod:`~forcepos.simulation.result`: :class:`SimulationResult` with the dense output;
@@ -13,6 +15,7 @@ may run its own simulation (:meth:`forcepos.Loop.simulate`).
 """
 
 from .batch import SETTLE_WINDOW, BatchResult, simulate_batch_loop
+from .classify import Classification, PeriodicOrbit, classify
 from .result import ContactEvent, SimulationResult
 from .run import DIVERGENCE_LIMIT, MAX_SAMPLES, MEMORY_BUDGET, event_horizon, simulate_loop
 
@@ -22,6 +25,9 @@ __all__ = [
     "simulate_loop",
     "simulate_batch_loop",
     "event_horizon",
+    "classify",
+    "Classification",
+    "PeriodicOrbit",
     "MAX_SAMPLES",
     "MEMORY_BUDGET",
     "DIVERGENCE_LIMIT",

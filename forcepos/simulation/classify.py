@@ -1,0 +1,549 @@
+"""Where a run goes after its transient, decided exactly: at rest in contact or off the barrier, a periodic orbit of the contact events, chaotic, or diverging."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.linalg import (
+    cholesky,
+    expm,
+    matrix_balance,
+    solve_discrete_lyapunov,
+    solve_triangular,
+)
+
+from .._checks import check_integer, check_positive
+from ..analysis.verdict import loop_verdict
+from .result import SimulationResult
+from .run import event_horizon, simulate_loop
+
+__all__ = [
+    "Classification",
+    "PeriodicOrbit",
+    "classify",
+    "KINDS",
+    "T_LIMIT",
+    "CHUNK",
+    "MAX_PERIOD",
+    "REST_GRID",
+    "GROWTH_CHUNKS",
+]
+
+#: The kinds of :attr:`Classification.kind`.
+KINDS = ("at rest in contact", "at rest off the barrier", "periodic", "chaotic", "diverging")
+
+#: Default limit (s) of simulated time up to which :func:`classify` continues a run.
+T_LIMIT = 120.0
+
+#: Default length (s) of each continuation of the run.
+CHUNK = 10.0
+
+#: Default longest period sought, in samples (5 s at the report's T = 10 ms).
+MAX_PERIOD = 500
+
+#: Chunks over which a steadily growing amplitude (each larger than the one before by 1 %, the
+#: last at least twice the first chunk's) classifies a bouncing run as diverging.
+GROWTH_CHUNKS = 5
+
+#: Instants a sample at which the rest criterion bounds the motion between samples.
+REST_GRID = 256
+
+_DETECT = 1e-2  # distance of z_k and z_{k+N} (in the late spread) at which a period is tried
+_NEWTON = (
+    1e-9  # residual (in the orbit's spread per component) at which the fixed point is accepted
+)
+_NEAR = 0.1  # the run's largest distance (in the late spread) from an orbit it approaches
+
+
+@dataclass(frozen=True, eq=False)
+class PeriodicOrbit:
+    """A fixed point of the ``N``-sample map of a sampled loop, found by Newton's method on the
+    exact piecewise map (:func:`classify`).
+
+    Attributes
+    ----------
+    samples : int
+        ``N``, the samples a period.
+    period : float
+        ``N T`` (s).
+    events : int
+        Contact events a period (makes and breaks).
+    pattern : tuple of str
+        The event kinds of one period, in order, from the orbit's sample.
+    state : ndarray
+        The fixed point: the loop's state at a sample, before the controller acts
+        (:attr:`SimulationResult.state_names`; positions absolute, m, m/s, ...).
+    time : float
+        The run's sample instant (s) from which Newton's method started.
+    multipliers : ndarray
+        Eigenvalues of the composed linear part of the ``N``-sample map at the orbit (the
+        Jacobian of the Poincaré map, exact: the flows and jumps of the two contact modes agree
+        on ``x_e = x_E``), largest modulus first.
+    residual : float
+        ``|F^N(z*) - z*|`` in the scaled max-norm at the end of the iteration.
+    distance : float
+        ``|z* - z_k|`` in the same norm: how close the run was to the orbit at ``time``.
+    """
+
+    samples: int
+    period: float
+    events: int
+    pattern: tuple
+    state: np.ndarray
+    time: float
+    multipliers: np.ndarray
+    residual: float
+    distance: float
+
+    @property
+    def stable(self) -> bool:
+        """Whether every multiplier lies inside the unit circle."""
+        return bool(np.max(np.abs(self.multipliers)) < 1.0)
+
+    def describe(self) -> str:
+        """One line: period (s), samples, events a period, the largest multiplier."""
+        rho = float(np.max(np.abs(self.multipliers)))
+        return (
+            f"period {self.period:.9g} s ({self.samples} samples), {self.events} contact events "
+            f"a period, largest multiplier |mu| = {rho:.6g} "
+            f"({'stable' if self.stable else 'unstable'})"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class Classification:
+    """What a run does after its transient (:func:`classify`).
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`KINDS`.
+    reason : str
+        The evidence in words.
+    decided_at : float
+        Simulated time (s, from the run's start) at which the kind was decided.
+    last_event : float
+        The last contact event seen (s; NaN if none).
+    events : int
+        Contact events seen up to ``decided_at``.
+    margin : float
+        For the kinds at rest: the criterion's margin (m): the smallest distance to the
+        barrier the envelope of the decaying motion allows from ``decided_at`` on (positive:
+        no further event possible); NaN otherwise.
+    orbit : PeriodicOrbit or None
+        For ``"periodic"``: the orbit.
+    horizon : float
+        For ``"chaotic"``: :func:`forcepos.event_horizon` of the last part of the run (s from
+        the run's start; inf if its events do not depend on rounding); NaN otherwise.
+    t_limit : float
+        The limit (s) up to which the run was continued.
+    state : ndarray or None
+        For the kinds at rest: the rest point (the fixed point of the mode's sample map, the
+        loop's states at a sample before the controller acts, :attr:`SimulationResult.state_names`,
+        positions absolute); for ``"periodic"`` the orbit's :attr:`PeriodicOrbit.state`.
+    """
+
+    kind: str
+    reason: str
+    decided_at: float
+    last_event: float
+    events: int
+    margin: float = math.nan
+    orbit: PeriodicOrbit | None = None
+    horizon: float = math.nan
+    t_limit: float = T_LIMIT
+    state: np.ndarray | None = field(default=None, repr=False)
+
+    def describe(self) -> str:
+        """Two lines: the kind and when it was decided, then the evidence."""
+        last = (
+            "no contact" if math.isnan(self.last_event) else f"last event {self.last_event:.9g} s"
+        )
+        head = (
+            f"{self.kind} (decided at {self.decided_at:g} s; {self.events} contact events, {last})"
+        )
+        return f"{head}\n{self.reason}"
+
+
+def classify(
+    run: SimulationResult,
+    *,
+    t_limit: float = T_LIMIT,
+    chunk: float = CHUNK,
+    max_period: int = MAX_PERIOD,
+) -> Classification:
+    """Classify where a run goes, continuing it in chunks until decided or ``t_limit``.
+
+    Between events the loop is affine in each contact mode (a flow ``G_s``, a jump ``J_s`` at
+    each sample: :meth:`forcepos.Loop.hybrid`), so each question has an exact answer:
+
+    - **at rest** (in contact, or off the barrier): after the last event the run is in mode
+      ``s`` whose sample map ``z -> e^{G_s T} J_s z`` is stable (spectral radius < 1), with fixed
+      point ``z*``. With ``P`` the solution of ``Phi^T P Phi - P = -I`` (``Phi`` its linear part
+      in scaled states), ``|e_k|_P`` of the deviation ``e_k = z_k - z*`` never grows, and the
+      distance to the barrier at ``tau`` into any later sample differs from the rest value
+      ``p*(tau)`` by at most ``K(tau) |e_k|_P``, ``K(tau) = |P^{-1/2} r(tau)|`` with
+      ``r(tau)`` the row of ``x_e`` in ``e^{G_s tau} J_s``. The run is at rest once
+      ``min_tau (|p*(tau)| - K(tau) |e_k|_P) > 0`` with ``p*`` on the mode's side of the barrier
+      (``tau`` on :data:`REST_GRID` instants a sample, ``K`` raised by ``1 + rho(G_s) h`` for
+      the instants between): no event can follow, ever.
+    - **periodic** (sampled loops): the run's late samples repeat after ``N`` samples
+      (``|z_{k+N} - z_k|`` below 1e-2 of their late spread); Newton's method then solves ``F^N(z) = z`` on the
+      exact map (each evaluation a simulation of ``N`` samples), whose Jacobian is the
+      composition of the ``e^{G_s dt}`` between samples and events and the jumps ``J_s``
+      (exact: the two modes' flows and jumps agree on ``x_e = x_E``, so no saltation term), to
+      ``1e-9`` of the orbit's spread in each component (the rounding floor); the orbit's event pattern must be the run's. The multipliers are that
+      Jacobian's eigenvalues. A sampled loop's orbit has a period of whole samples.
+    - **diverging**: the run left the simulated region (:data:`forcepos.DIVERGENCE_LIMIT`), or
+      it keeps bouncing with an amplitude (largest ``|v_r|``, ``|v_e|``, ``|u|``) that rose in
+      each of the last :data:`GROWTH_CHUNKS` chunks to at least twice the first's;
+    - **chaotic**: events still come at ``t_limit`` and no period of at most ``max_period``
+      samples was found; the reason gives :func:`forcepos.event_horizon` of the last chunk
+      (finite: its event timing depends on rounding).
+
+    Parameters
+    ----------
+    run : SimulationResult
+        A run (:func:`forcepos.simulate`, :meth:`forcepos.Loop.simulate`).
+    t_limit : float
+        Simulated time (s) up to which the run is continued, >= its own length.
+    chunk : float
+        Length (s) of each continuation, a whole number of samples.
+    max_period : int
+        Longest period sought (samples), >= 1.
+
+    Returns
+    -------
+    Classification
+    """
+    if not isinstance(run, SimulationResult):
+        raise ValueError(f"run must be a forcepos.SimulationResult; got {type(run).__name__}")
+    t_limit = check_positive("t_limit", t_limit)
+    chunk = check_positive("chunk", chunk)
+    max_period = check_integer("max_period", max_period, minimum=1)
+    if t_limit < run.t_end:
+        raise ValueError(
+            f"t_limit must be at least the run's length {run.t_end:g} s; got {t_limit!r}"
+        )
+    maps = _Maps(run.loop)
+    offset, events, last = 0.0, 0, math.nan
+    part = run
+    amplitudes = []
+    while True:
+        amplitudes.append(maps.amplitude(part))
+        events += len(part.contact_times)
+        if len(part.contact_times):
+            last = offset + float(part.contact_times[-1])
+        now = offset + part.t_end
+        found = _decide(maps, part, offset, max_period)
+        growth = _growth(amplitudes)
+        if found is None and growth is not None:
+            found = (
+                "diverging",
+                f"the motion grows while it bounces: its amplitude (the largest of |v_r|, |v_e|, "
+                f"|u| against the first part's) rose in each of the last {GROWTH_CHUNKS} parts of "
+                f"{chunk:g} s, x{growth:.3g} in all (the loop in contact is "
+                f"{loop_verdict(run.loop).message})",
+                {},
+            )
+        if found is not None:
+            kind, reason, extra = found
+            at = extra.pop("at", now)
+            return Classification(kind, reason, at, last, events, t_limit=t_limit, **extra)
+        if now >= t_limit * (1 - 1e-12):
+            break
+        length = maps.period * max(1, round(min(chunk, t_limit - now) / maps.period))
+        part = _continue(part, length)
+        offset = now
+    horizon = event_horizon(part) + offset if len(part.contact_times) else math.inf
+    if math.isfinite(horizon):
+        why = f"its contact events depend on rounding from t = {horizon:.6g} s (event_horizon)"
+    else:
+        why = (
+            f"no period of at most {max_period} samples and no rest within {t_limit:g} s "
+            f"(its events do not depend on rounding over the last {part.t_end:g} s)"
+        )
+    return Classification(
+        "chaotic",
+        f"still bouncing at {now:g} s: {why}",
+        now,
+        last,
+        events,
+        horizon=horizon,
+        t_limit=t_limit,
+    )
+
+
+def _decide(maps, part: SimulationResult, offset: float, max_period: int):
+    """``(kind, reason, fields)`` if one part of the run (starting ``offset`` s into it) decides
+    it: diverged, at rest, or on a periodic orbit; else None."""
+    loop = maps.loop
+    if part.diverged:
+        return "diverging", part.describe(), {}
+    rest = maps.rest(part)
+    if rest is not None:
+        k, mode, margin, z_star = rest
+        where = "in contact" if mode else "off the barrier"
+        v = loop_verdict(loop if mode else loop.free_motion())
+        at = offset + float(part.t[k])
+        reason = (
+            f"from t = {at:.6g} s no event can follow: the envelope of the decaying motion keeps "
+            f"x_e at least {margin * 1e6:.4g} um "
+            f"{'into the barrier' if mode else 'short of the barrier'} (the loop {where} is "
+            f"{v.message})"
+        )
+        state = z_star[:-1] + maps.h.offsets[:-1]
+        return f"at rest {where}", reason, {"at": at, "margin": margin, "state": state}
+    if maps.sampled and len(part.contact_times):
+        orbit = maps.periodic(part, max_period, offset)
+        if orbit is not None:
+            reason = (
+                f"a fixed point of the {orbit.samples}-sample map: {orbit.describe()}; the run "
+                f"at {orbit.time:.6g} s lies {orbit.distance:.3g} (scaled) from it"
+            )
+            return "periodic", reason, {"orbit": orbit, "state": orbit.state}
+    return None
+
+
+def _growth(amplitudes):
+    """The amplitude's growth over the last :data:`GROWTH_CHUNKS` chunks if it rose in each and
+    reached twice the first chunk's, else None."""
+    if len(amplitudes) <= GROWTH_CHUNKS:
+        return None
+    last = np.array(amplitudes[-GROWTH_CHUNKS - 1 :])
+    if np.all(np.diff(last) > 0.01 * last[:-1]) and last[-1] >= 2.0:
+        return float(last[-1] / last[0])
+    return None
+
+
+def _continue(run: SimulationResult, t_end: float) -> SimulationResult:
+    """The run continued from its last sample for ``t_end`` s (a new run from t = 0)."""
+    names = run.state_names
+    plant = run.x.shape[1]
+    initial = {n: float(v) for n, v in zip(names[plant:], run.states[-1, plant:])}
+    return simulate_loop(run.loop, t_end=t_end, x0=run.states[-1, :plant], initial=initial)
+
+
+class _Maps:
+    """The affine maps of one loop's two contact modes, and the tests built on them."""
+
+    def __init__(self, loop):
+        self.loop = loop
+        h = loop.hybrid()
+        self.h = h
+        self.period = h.period
+        self.sampled = loop.T is not None
+        self.d = len(h.names)
+        self.i_x = h.index("x_e")
+        self.c = np.zeros(self.d)  # distance into the barrier: c @ z = x_e - barrier
+        self.c[self.i_x] = 1.0
+        self.c[-1] = -h.barrier
+        self.sample = [expm(h.flow[s] * self.period) @ h.jump[s] for s in (0, 1)]
+        self._rest = {}
+
+    def z(self, run: SimulationResult, k) -> np.ndarray:
+        """The hybrid state(s) ``z`` of the run at sample(s) ``k`` (relative positions, 1 last)."""
+        states = np.atleast_2d(run.states[k])
+        z = np.concatenate([states - self.h.offsets[:-1], np.ones((len(states), 1))], axis=1)
+        return z
+
+    def amplitude(self, run: SimulationResult) -> float:
+        """The run's largest ``|v_r|``, ``|v_e|`` and ``|u|``, each against the first run's
+        seen (1.0 for the first)."""
+        h = self.h
+        cols = [h.index("v_r"), h.index("v_e")]
+        peaks = np.append(np.max(np.abs(run.states[:, cols]), axis=0), np.max(np.abs(run.u)))
+        if not hasattr(self, "_first"):
+            self._first = np.maximum(peaks, 1e-300)
+        return float(np.max(peaks / self._first))
+
+    # -- at rest ---------------------------------------------------------------------------------
+    def _rest_data(self, s: int):
+        """``(z*, Lt, Dinv, p*(tau), K(tau))`` of mode ``s``, or None if its map is not stable."""
+        if s in self._rest:
+            return self._rest[s]
+        A = self.sample[s]
+        Phi, beta = A[:-1, :-1], A[:-1, -1]
+        out = None
+        if np.max(np.abs(np.linalg.eigvals(Phi))) < 1.0:
+            n = len(Phi)
+            x_star = np.linalg.solve(np.eye(n) - Phi, beta)
+            z_star = np.append(x_star, 1.0)
+            # scaled states: each component by the size of its column's coupling
+            Phi_s, (D, _) = matrix_balance(Phi, permute=False, separate=True)
+            P = solve_discrete_lyapunov(Phi_s.T, np.eye(n))
+            P = 0.5 * (P + P.T)
+            # the decrease |e_{k+1}|_P^2 = |e_k|_P^2 - |e_k|^2 must hold, to rounding
+            check = Phi_s.T @ P @ Phi_s - P + np.eye(n)
+            try:
+                L = cholesky(P, lower=True)  # P = L L^T
+            except np.linalg.LinAlgError:
+                L = None
+            if L is None or np.max(np.abs(check)) > 1e-6:
+                self._rest[s] = None
+                return None
+            taus = np.linspace(0.0, self.period, REST_GRID + 1)
+            G, J = self.h.flow[s], self.h.jump[s]
+            step = expm(G * (taus[1] - taus[0]))
+            M = J.copy()
+            rows = np.empty((len(taus), self.d))
+            for i in range(len(taus)):
+                rows[i] = self.c @ M
+                M = step @ M
+            p_star = rows @ z_star
+            r = rows[:, :-1] * D[None, :]  # the rows on scaled deviations
+            K = np.linalg.norm(solve_triangular(L, r.T, lower=True), axis=0)
+            h = taus[1] - taus[0]
+            K = K * (1.0 + np.max(np.abs(np.linalg.eigvals(G))) * h)
+            out = (z_star, L, D, p_star, K)
+        self._rest[s] = out
+        return out
+
+    def rest(self, run: SimulationResult):
+        """``(k, mode, margin, z*)``: the first sample after the run's last event from which no event
+        can follow, or None."""
+        if run.diverged:
+            return None
+        i_t = self.i_x
+        x_e = run.states[:, i_t] - self.h.offsets[i_t] - self.h.barrier
+        s = int(x_e[-1] > 0)
+        data = self._rest_data(s)
+        if data is None:
+            return None
+        z_star, L, D, p_star, K = data
+        sign = 1.0 if s else -1.0
+        if np.min(sign * p_star) <= 0:
+            return None  # the rest point lies on the other side of the barrier
+        first = 0
+        if len(run.contact_times):
+            first = int(np.searchsorted(run.t, run.contact_times[-1], side="right"))
+        if first >= len(run.t):
+            return None
+        e = (self.z(run, slice(first, None))[:, :-1] - z_star[:-1]) / D[None, :]
+        size = np.linalg.norm(e @ L, axis=1)  # |e|_P = |L^T e|
+        margins = np.min(sign * p_star[None, :] - K[None, :] * size[:, None], axis=1)
+        ok = np.flatnonzero(margins > 0)
+        if not len(ok):
+            return None
+        k = int(ok[0])
+        return first + k, s, float(margins[k]), z_star
+
+    # -- periodic ---------------------------------------------------------------------------------
+    def _scale(self, z: np.ndarray) -> np.ndarray:
+        """A scale per component of ``z`` (its spread over the run's late samples)."""
+        spread = np.max(np.abs(z - np.mean(z, axis=0)), axis=0)
+        size = np.max(np.abs(z), axis=0)
+        return np.maximum(np.maximum(spread, 1e-9 * size), 1e-300)
+
+    def periodic(self, run: SimulationResult, max_period: int, offset: float):
+        """The orbit of the run's late samples, or None."""
+        n = len(run.t) - 1
+        window = min(n // 2, 4 * max_period)
+        N_max = min(max_period, window // 2)
+        if N_max < 1:
+            return None
+        Z = self.z(run, slice(n - window, n + 1))[:, :-1]
+        scale = self._scale(Z)
+        Zs = Z / scale
+        m = window // 2 + 1  # the comparisons made for each N
+        found = None
+        for N in range(1, N_max + 1):
+            gap = np.max(np.abs(Zs[-m:] - Zs[-m - N : len(Zs) - N]))
+            if gap < _DETECT:
+                found = N
+                break
+        if found is None:
+            return None
+        N = found
+        k0 = n - N  # start the iteration one period before the end
+        z = self.z(run, k0)[0]
+        z_run = z.copy()
+        image, M, pattern = self._map(z, N)
+        if image is None:
+            return None
+        best = None
+        for _ in range(20):  # Newton's method, each step halved until the residual falls
+            r = (image - z)[:-1]
+            residual = float(np.max(np.abs(r / scale)))
+            if best is None or residual < best[0]:
+                best = (residual, z, M, pattern)
+            if residual < _NEWTON * 1e-3:
+                break
+            try:
+                dz = np.linalg.solve(M[:-1, :-1] - np.eye(self.d - 1), -r)
+            except np.linalg.LinAlgError:
+                break  # a multiplier 1: no isolated fixed point
+            for _ in range(12):
+                trial = z.copy()
+                trial[:-1] += dz
+                t_image, t_M, t_pattern = self._map(trial, N)
+                if t_image is not None:
+                    t_res = float(np.max(np.abs((t_image - trial)[:-1] / scale)))
+                    if t_res < residual:
+                        break
+                dz = 0.5 * dz
+            else:
+                break  # no step lowers the residual: at the rounding floor
+            z, image, M, pattern = trial, t_image, t_M, t_pattern
+        if best is None or best[0] >= _NEWTON:
+            return None
+        residual, z, M, pattern = best
+        observed = tuple(self._pattern(run, k0, N))
+        if pattern != observed:
+            return None  # the fixed point's events are not the run's
+        mult = np.linalg.eigvals(M[:-1, :-1])
+        mult = mult[np.argsort(-np.abs(mult))]
+        distance = float(np.max(np.abs((z - z_run)[:-1] / scale)))
+        if np.max(np.abs(mult)) >= 1.0 or distance > _NEAR:
+            return None  # an orbit the run does not approach
+        return PeriodicOrbit(
+            samples=N,
+            period=N * self.period,
+            events=len(pattern),
+            pattern=pattern,
+            state=z[:-1] + self.h.offsets[:-1],
+            time=offset + float(run.t[k0]),
+            multipliers=mult,
+            residual=residual,
+            distance=distance,
+        )
+
+    def _pattern(self, run, k0, N):
+        """The event kinds of the run in samples ``k0 .. k0 + N``."""
+        a, b = run.t[k0], run.t[k0] + N * self.period
+        sel = (run.contact_times >= a) & (run.contact_times < b)
+        return [k for k, on in zip(run.contact_kinds, sel) if on]
+
+    def _map(self, z: np.ndarray, N: int):
+        """``(F^N(z), dF^N/dz, pattern)``: ``N`` samples simulated exactly from ``z`` and the
+        composition of the flows and jumps along them."""
+        h = self.h
+        absolute = z[:-1] + h.offsets[:-1]
+        names = h.names[:-1]
+        plant = 4
+        initial = {nm: float(v) for nm, v in zip(names[plant:], absolute[plant:])}
+        run = simulate_loop(self.loop, t_end=N * self.period, x0=absolute[:plant], initial=initial)
+        if run.diverged or len(run.t) != N + 1:
+            return None, None, None
+        image = self.z(run, N)[0]
+        times, kinds = run.contact_times, run.contact_kinds
+        if len(kinds):
+            mode = 0 if kinds[0] == "make" else 1
+        else:
+            mode = int(z[self.i_x] - h.barrier > 0)
+        M = np.eye(self.d)
+        e = 0
+        for k in range(N):
+            t0 = k * self.period
+            t1 = t0 + self.period
+            M = h.jump[mode] @ M
+            t = t0
+            while e < len(times) and times[e] < t1:
+                M = expm(h.flow[mode] * (times[e] - t)) @ M
+                t = times[e]
+                mode = 1 if kinds[e] == "make" else 0
+                e += 1
+            M = expm(h.flow[mode] * (t1 - t)) @ M
+        return image, M, tuple(kinds)
