@@ -78,9 +78,10 @@ class PeriodicOrbit:
     time : float
         The run's sample instant (s) from which Newton's method started.
     multipliers : ndarray
-        Eigenvalues of the composed linear part of the ``N``-sample map at the orbit (the
-        Jacobian of the Poincaré map, exact: the flows and jumps of the two contact modes agree
-        on ``x_e = x_E``), largest modulus first.
+        Eigenvalues of the composed linear part of the ``N``-sample map at the orbit, saltation
+        matrices included (the Jacobian of the Poincaré map; for the report's loop the flows of
+        the two contact modes agree on ``x_e = x_E`` and the saltation matrices are the
+        identity), largest modulus first.
     residual : float
         ``|F^N(z*) - z*|`` in the scaled max-norm at the end of the iteration.
     distance : float
@@ -192,8 +193,9 @@ def classify(
     - **periodic** (sampled loops): the run's late samples repeat after ``N`` samples
       (``|z_{k+N} - z_k|`` below 1e-2 of their late spread); Newton's method then solves ``F^N(z) = z`` on the
       exact map (each evaluation a simulation of ``N`` samples), whose Jacobian is the
-      composition of the ``e^{G_s dt}`` between samples and events and the jumps ``J_s``
-      (exact: the two modes' flows and jumps agree on ``x_e = x_E``, so no saltation term), to
+      composition of the ``e^{G_s dt}`` between samples and events, the jumps ``J_s`` and at
+      each event the saltation matrix (the identity for the report's loop: its two modes' flows
+      agree on ``x_e = x_E``, where the contact force is zero), to
       ``1e-9`` of the orbit's spread in each component (the rounding floor); the orbit's event pattern must be the run's. The multipliers are that
       Jacobian's eigenvalues. A sampled loop's orbit has a period of whole samples.
     - **diverging**: the run left the simulated region (:data:`forcepos.DIVERGENCE_LIMIT`), or
@@ -516,13 +518,24 @@ class _Maps:
         sel = (run.contact_times >= a) & (run.contact_times < b)
         return [k for k, on in zip(run.contact_kinds, sel) if on]
 
+    def _saltation(self, z_event: np.ndarray, before: int, after: int) -> np.ndarray:
+        """The saltation matrix of a crossing at ``z_event``: ``I + (f+ - f-) n^T / (n f-)``
+        with ``n`` the gradient of ``x_e`` (the identity when the two flows agree on the
+        surface, as the report's loop's do: the contact force is zero there)."""
+        f_b = self.h.flow[before] @ z_event
+        f_a = self.h.flow[after] @ z_event
+        S = np.eye(self.d)
+        if f_b[self.i_x] != 0.0:
+            S[:, self.i_x] += (f_a - f_b) / f_b[self.i_x]
+        return S
+
     def _map(self, z: np.ndarray, N: int):
         """``(F^N(z), dF^N/dz, pattern)``: ``N`` samples simulated exactly from ``z`` and the
         composition of the flows and jumps along them."""
         h = self.h
         absolute = z[:-1] + h.offsets[:-1]
         names = h.names[:-1]
-        plant = 4
+        plant = len(self.loop.parts(contact=True)[0].states)
         initial = {nm: float(v) for nm, v in zip(names[plant:], absolute[plant:])}
         run = simulate_loop(self.loop, t_end=N * self.period, x0=absolute[:plant], initial=initial)
         if run.diverged or len(run.t) != N + 1:
@@ -543,7 +556,9 @@ class _Maps:
             while e < len(times) and times[e] < t1:
                 M = expm(h.flow[mode] * (times[e] - t)) @ M
                 t = times[e]
-                mode = 1 if kinds[e] == "make" else 0
+                after = 1 if kinds[e] == "make" else 0
+                M = self._saltation(M @ z, mode, after) @ M
+                mode = after
                 e += 1
             M = expm(h.flow[mode] * (t1 - t)) @ M
         return image, M, tuple(kinds)

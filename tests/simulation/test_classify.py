@@ -32,9 +32,25 @@ def _run(controller, t_end=10.0, **changes):
     return forcepos.simulate(controller, **kw)
 
 
+# Its poles (1/s), to the last bit: design_position_controller gives its gains exactly.
+BEST_POLES = (
+    -189.92430348508262,
+    -18.769513268287746,
+    -3.9908561616149063,
+    -3.434464799214432,
+    -2.544457792637787,
+)
+
+
 @pytest.fixture(scope="module")
 def design():
-    return best_poles(paper.PLANT, 1e5, settling_time=2.405, T=paper.T).controller
+    return forcepos.design_position_controller(paper.PLANT, BEST_POLES)
+
+
+@pytest.mark.slow
+def test_best_poles_design_is_the_one_classified(design):
+    found = best_poles(paper.PLANT, 1e5, settling_time=2.405, T=paper.T).controller
+    assert np.array_equal(found.gains, design.gains)
 
 
 @pytest.mark.parametrize("label", sorted(SET2_SUSTAINED))
@@ -72,6 +88,15 @@ def test_stable_scenarios_come_to_rest_in_contact(scenario, pole_set, k_f):
     assert long.f_e[-1] == pytest.approx(f_ss, rel=1e-6)
 
 
+def test_continuous_time_controller_comes_to_rest_in_contact():
+    kw = {**dict(paper.FIG9), "T": None}
+    c = classify(forcepos.simulate(paper.controller(2), **kw))
+    assert c.kind == "at rest in contact"
+    long = forcepos.simulate(paper.controller(2), **{**kw, "t_end": 60.0})
+    assert long.contact_times[-1] == pytest.approx(c.last_event, abs=1e-9)
+    assert np.all(long.x_e[long.t >= c.decided_at] > paper.FIG9.x_E)
+
+
 def test_a_set_point_short_of_the_barrier_rests_off_it():
     run = _run(paper.controller(2), x_d=0.195)
     c = classify(run)
@@ -107,6 +132,12 @@ def test_a_limit_cycle_on_a_loop_stable_in_contact(design):
     k_same = k - ((k - phase) % orbit.samples)
     scale = np.maximum(np.abs(orbit.state), 1e-3)
     assert np.max(np.abs(long.states[k_same] - orbit.state) / scale) < 1e-9
+    # the largest multiplier is the rate at which the run closes on the orbit (10 s to 20 s)
+    a, b = (int(round(t / paper.T)) for t in (10.0, 20.0))
+    a, b = a - (a - phase) % orbit.samples, b - (b - phase) % orbit.samples
+    gap = [np.max(np.abs(long.states[i] - orbit.state) / scale) for i in (a, b)]
+    rate = (gap[1] / gap[0]) ** (orbit.samples / (b - a))
+    assert rate == pytest.approx(np.max(np.abs(orbit.multipliers)), abs=1e-3)
     # the late event spacing is the period's pattern, to 1e-9 s
     late = long.contact_times[-20:]
     assert np.allclose(late[2:] - late[:-2], orbit.period, atol=1e-9, rtol=0)
