@@ -17,7 +17,8 @@ from scipy.linalg import (
 from .._checks import check_integer, check_positive
 from ..analysis.verdict import loop_verdict
 from .result import SimulationResult
-from .run import event_horizon, simulate_loop
+from .run import DIVERGENCE_LIMIT, event_horizon, initial_state, max_events, simulate_loop
+from .stepper import Stepper
 
 __all__ = [
     "Classification",
@@ -214,7 +215,7 @@ def classify(
     chunk : float
         Length (s) of each continuation, a whole number of samples.
     max_period : int
-        Longest period sought (samples), >= 1.
+        Longest period sought (samples), >= 1; at most half a chunk's samples are sought.
 
     Returns
     -------
@@ -281,20 +282,19 @@ def classify(
 def _decide(maps, part: SimulationResult, offset: float, max_period: int):
     """``(kind, reason, fields)`` if one part of the run (starting ``offset`` s into it) decides
     it: diverged, at rest, or on a periodic orbit; else None."""
-    loop = maps.loop
     if part.diverged:
         return "diverging", part.describe(), {}
     rest = maps.rest(part)
     if rest is not None:
         k, mode, margin, z_star = rest
         where = "in contact" if mode else "off the barrier"
-        v = loop_verdict(loop if mode else loop.free_motion())
         at = offset + float(part.t[k])
         reason = (
             f"from t = {at:.6g} s no event can follow: the envelope of the decaying motion keeps "
             f"x_e at least {margin * 1e6:.4g} um "
             f"{'into the barrier' if mode else 'short of the barrier'} (the loop {where} is "
-            f"{v.message})"
+            f"stable: its map over {maps.period * 1e3:g} ms has spectral radius "
+            f"{maps.radius[mode]:.6f})"
         )
         state = z_star[:-1] + maps.h.offsets[:-1]
         return f"at rest {where}", reason, {"at": at, "margin": margin, "state": state}
@@ -344,6 +344,9 @@ class _Maps:
         self.c[-1] = -h.barrier
         self.sample = [expm(h.flow[s] * self.period) @ h.jump[s] for s in (0, 1)]
         self._rest = {}
+        self._stepper = None
+        #: spectral radius of each mode's sample map (constant left out)
+        self.radius = [float(np.max(np.abs(np.linalg.eigvals(A[:-1, :-1])))) for A in self.sample]
 
     def z(self, run: SimulationResult, k) -> np.ndarray:
         """The hybrid state(s) ``z`` of the run at sample(s) ``k`` (relative positions, 1 last)."""
@@ -369,7 +372,7 @@ class _Maps:
         A = self.sample[s]
         Phi, beta = A[:-1, :-1], A[:-1, -1]
         out = None
-        if np.max(np.abs(np.linalg.eigvals(Phi))) < 1.0:
+        if self.radius[s] < 1.0:
             n = len(Phi)
             x_star = np.linalg.solve(np.eye(n) - Phi, beta)
             z_star = np.append(x_star, 1.0)
@@ -425,12 +428,14 @@ class _Maps:
             return None
         e = (self.z(run, slice(first, None))[:, :-1] - z_star[:-1]) / D[None, :]
         size = np.linalg.norm(e @ L, axis=1)  # |e|_P = |L^T e|
-        margins = np.min(sign * p_star[None, :] - K[None, :] * size[:, None], axis=1)
-        ok = np.flatnonzero(margins > 0)
+        # the margin min_tau (sign p* - K size) is positive exactly while size < this
+        most = float(np.min(sign * p_star / np.maximum(K, 1e-300)))
+        ok = np.flatnonzero(size < most)
         if not len(ok):
             return None
         k = int(ok[0])
-        return first + k, s, float(margins[k]), z_star
+        margin = float(np.min(sign * p_star - K * size[k]))
+        return first + k, s, margin, z_star
 
     # -- periodic ---------------------------------------------------------------------------------
     def _scale(self, z: np.ndarray) -> np.ndarray:
@@ -442,17 +447,16 @@ class _Maps:
     def periodic(self, run: SimulationResult, max_period: int, offset: float):
         """The orbit of the run's late samples, or None."""
         n = len(run.t) - 1
-        window = min(n // 2, 4 * max_period)
-        N_max = min(max_period, window // 2)
+        N_max = min(max_period, n // 2)
         if N_max < 1:
             return None
-        Z = self.z(run, slice(n - window, n + 1))[:, :-1]
-        scale = self._scale(Z)
+        Z = self.z(run, slice(None))[:, :-1]
+        scale = self._scale(Z[n // 2 :])
         Zs = Z / scale
-        m = window // 2 + 1  # the comparisons made for each N
+        m = n + 1 - n // 2  # the same comparisons for each N: the last half of the part
         found = None
         for N in range(1, N_max + 1):
-            gap = np.max(np.abs(Zs[-m:] - Zs[-m - N : len(Zs) - N]))
+            gap = np.max(np.abs(Zs[-m:] - Zs[n + 1 - m - N : n + 1 - N]))
             if gap < _DETECT:
                 found = N
                 break
@@ -465,19 +469,21 @@ class _Maps:
         image, M, pattern = self._map(z, N)
         if image is None:
             return None
-        best = None
+        best, polished = None, False
         for _ in range(20):  # Newton's method, each step halved until the residual falls
             r = (image - z)[:-1]
             residual = float(np.max(np.abs(r / scale)))
             if best is None or residual < best[0]:
                 best = (residual, z, M, pattern)
-            if residual < _NEWTON * 1e-3:
-                break
+            if residual < _NEWTON:
+                if polished:
+                    break  # one step past the tolerance reaches the rounding floor
+                polished = True
             try:
                 dz = np.linalg.solve(M[:-1, :-1] - np.eye(self.d - 1), -r)
             except np.linalg.LinAlgError:
                 break  # a multiplier 1: no isolated fixed point
-            for _ in range(12):
+            for _ in range(1 if polished else 12):
                 trial = z.copy()
                 trial[:-1] += dz
                 t_image, t_M, t_pattern = self._map(trial, N)
@@ -533,19 +539,25 @@ class _Maps:
         """``(F^N(z), dF^N/dz, pattern)``: ``N`` samples simulated exactly from ``z`` and the
         composition of the flows and jumps along them."""
         h = self.h
-        absolute = z[:-1] + h.offsets[:-1]
-        names = h.names[:-1]
-        plant = len(self.loop.parts(contact=True)[0].states)
-        initial = {nm: float(v) for nm, v in zip(names[plant:], absolute[plant:])}
-        run = simulate_loop(self.loop, t_end=N * self.period, x0=absolute[:plant], initial=initial)
-        if run.diverged or len(run.t) != N + 1:
+        if self._stepper is None:  # one stepper (its tables) for every evaluation
+            absolute = z[:-1] + h.offsets[:-1]
+            plant = len(self.loop.parts(contact=True)[0].states)
+            initial = {nm: float(v) for nm, v in zip(h.names[plant:-1], absolute[plant:])}
+            _, _, scale = initial_state(self.loop, absolute[:plant], initial)
+            self._stepper = (Stepper(h, scale), DIVERGENCE_LIMIT * scale)
+        stepper, limit = self._stepper
+        # the mode at the start as simulate decides it (on the surface: where the motion goes)
+        s = 1 if z[self.i_x] >= h.barrier else 0
+        out = stepper.run(z, s, N, limit, max_events(self.d))
+        if out["diverged"] or out["capped"] or len(out["pre"]) != N + 1:
             return None, None, None
-        image = self.z(run, N)[0]
-        times, kinds = run.contact_times, run.contact_kinds
+        image = out["pre"][-1].copy()
+        times = out["event_t"]
+        kinds = tuple("make" if m else "break" for m in out["event_mode"].tolist())
         if len(kinds):
             mode = 0 if kinds[0] == "make" else 1
         else:
-            mode = int(z[self.i_x] - h.barrier > 0)
+            mode = s
         M = np.eye(self.d)
         e = 0
         for k in range(N):
@@ -561,4 +573,4 @@ class _Maps:
                 mode = after
                 e += 1
             M = expm(h.flow[mode] * (t1 - t)) @ M
-        return image, M, tuple(kinds)
+        return image, M, kinds
