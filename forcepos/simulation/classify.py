@@ -52,9 +52,8 @@ GROWTH_CHUNKS = 5
 REST_GRID = 256
 
 _DETECT = 1e-2  # distance of z_k and z_{k+N} (in the late spread) at which a period is tried
-_NEWTON = (
-    1e-9  # residual (in the orbit's spread per component) at which the fixed point is accepted
-)
+# residual (in the orbit's spread per component) at which the fixed point is accepted
+_NEWTON = 1e-9
 _NEAR = 0.1  # the run's largest distance (in the late spread) from an orbit it approaches
 
 
@@ -141,6 +140,12 @@ class Classification:
         the run's start; inf if its events do not depend on rounding); NaN otherwise.
     t_limit : float
         The limit (s) up to which the run was continued.
+    exact : bool
+        Whether the kind is proved: True for a rest or an orbit found by the criteria above, a
+        run that left the simulated region, and a chaotic run whose events depend on rounding
+        (:func:`forcepos.event_horizon` finite); False for what the limit left open: bouncing
+        that grows (not yet out of the region), no period found, or a run with no event in its
+        last part whose envelope did not yet exclude one (classified at rest, unproved).
     state : ndarray or None
         For the kinds at rest: the rest point (the fixed point of the mode's sample map, the
         loop's states at a sample before the controller acts, :attr:`SimulationResult.state_names`,
@@ -156,6 +161,7 @@ class Classification:
     orbit: PeriodicOrbit | None = None
     horizon: float = math.nan
     t_limit: float = T_LIMIT
+    exact: bool = True
     state: np.ndarray | None = field(default=None, repr=False)
 
     def describe(self) -> str:
@@ -163,9 +169,8 @@ class Classification:
         last = (
             "no contact" if math.isnan(self.last_event) else f"last event {self.last_event:.9g} s"
         )
-        head = (
-            f"{self.kind} (decided at {self.decided_at:g} s; {self.events} contact events, {last})"
-        )
+        kind = self.kind if self.exact else f"{self.kind}, not proved"
+        head = f"{kind} (decided at {self.decided_at:g} s; {self.events} contact events, {last})"
         return f"{head}\n{self.reason}"
 
 
@@ -204,7 +209,12 @@ def classify(
       each of the last :data:`GROWTH_CHUNKS` chunks to at least twice the first's;
     - **chaotic**: events still come at ``t_limit`` and no period of at most ``max_period``
       samples was found; the reason gives :func:`forcepos.event_horizon` of the last chunk
-      (finite: its event timing depends on rounding).
+      (finite: its event timing depends on rounding, :attr:`Classification.exact`; infinite:
+      no period within the limit, not proved chaotic).
+
+    A run with no event in its last chunk at ``t_limit`` whose envelope has not yet excluded
+    one (a rest point on the barrier itself, ``p* = 0``) is classified at rest on the side it
+    is, with ``exact=False``.
 
     Parameters
     ----------
@@ -249,7 +259,7 @@ def classify(
                 f"|u| against the first part's) rose in each of the last {GROWTH_CHUNKS} parts of "
                 f"{chunk:g} s, x{growth:.3g} in all (the loop in contact is "
                 f"{loop_verdict(run.loop).message})",
-                {},
+                {"exact": False},
             )
         if found is not None:
             kind, reason, extra = found
@@ -260,7 +270,20 @@ def classify(
         length = maps.period * max(1, round(min(chunk, t_limit - now) / maps.period))
         part = _continue(part, length)
         offset = now
-    horizon = event_horizon(part) + offset if len(part.contact_times) else math.inf
+    if not len(part.contact_times):  # quiet, but the envelope does not yet exclude an event
+        i_x = maps.i_x
+        on = part.states[-1, i_x] - maps.h.offsets[i_x] > maps.h.barrier
+        return Classification(
+            "at rest in contact" if on else "at rest off the barrier",
+            f"no contact event in the last {part.t_end:g} s of {now:g} s, but the envelope of "
+            "the motion did not yet exclude one",
+            now,
+            last,
+            events,
+            t_limit=t_limit,
+            exact=False,
+        )
+    horizon = event_horizon(part) + offset
     if math.isfinite(horizon):
         why = f"its contact events depend on rounding from t = {horizon:.6g} s (event_horizon)"
     else:
@@ -276,6 +299,7 @@ def classify(
         events,
         horizon=horizon,
         t_limit=t_limit,
+        exact=math.isfinite(horizon),
     )
 
 

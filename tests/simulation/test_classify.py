@@ -105,12 +105,23 @@ def test_a_set_point_short_of_the_barrier_rests_off_it():
     assert c.events == 0 and math.isnan(c.last_event)
 
 
+def test_a_rest_point_on_the_barrier_is_not_proved():
+    # x_d = x_E and no force loop: the rest point is on the barrier (p* = 0), no envelope
+    # keeps it off; a rest 1 nm short of it is proved
+    on = classify(_run(paper.controller(2), x_d=0.2, k_f=0.0), t_limit=30.0)
+    assert on.kind == "at rest off the barrier" and not on.exact
+    assert "not proved" in on.describe()
+    short = classify(_run(paper.controller(2), x_d=0.2 - 1e-9, k_f=0.0), t_limit=30.0)
+    assert short.kind == "at rest off the barrier" and short.exact
+    assert 0 < short.margin < 1e-9
+
+
 def test_fig8_unstable_in_contact_bounces_chaotically():
     run = forcepos.simulate(paper.FIG8.controller(), **paper.FIG8)
     assert not run.verdict.stable  # the report: Fig. 8 is unstable in contact
     c = classify(run, t_limit=60.0)
     assert c.kind == "chaotic"
-    assert c.horizon < 60.0  # its events depend on rounding (event_horizon)
+    assert c.horizon < 60.0 and c.exact  # its events depend on rounding (event_horizon)
     assert c.events > 500 and c.last_event > 59.0
 
 
@@ -119,7 +130,7 @@ def test_a_limit_cycle_on_a_loop_stable_in_contact(design):
     run = _run(design, k_E=k_E, x_E=x_E)
     assert run.verdict.stable
     c = classify(run)
-    assert c.kind == "periodic"
+    assert c.kind == "periodic" and c.exact
     orbit = c.orbit
     assert orbit.samples == 2 and orbit.period == pytest.approx(0.02, abs=1e-15)
     assert orbit.events == 2 and set(orbit.pattern) == {"make", "break"}
@@ -157,7 +168,7 @@ def test_bouncing_that_grows_is_diverging(design):
     run = _run(design, k_E=5635256.472351425, x_E=0.19920375148405978)
     assert run.verdict.stable
     c = classify(run)
-    assert c.kind == "diverging"
+    assert c.kind == "diverging" and not c.exact  # growing, not yet out of the region
     # independent: the 120 s run's actuator force keeps growing
     long = _run(design, t_end=120.0, k_E=5635256.472351425, x_E=0.19920375148405978)
     peaks = [np.max(np.abs(long.u[(long.t >= a) & (long.t < a + 20)])) for a in range(0, 120, 20)]
