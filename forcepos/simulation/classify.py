@@ -197,13 +197,16 @@ def classify(
       (``tau`` on :data:`REST_GRID` instants a sample, ``K`` raised by ``1 + rho(G_s) h`` for
       the instants between): no event can follow, ever.
     - **periodic** (sampled loops): the run's late samples repeat after ``N`` samples
-      (``|z_{k+N} - z_k|`` below 1e-2 of their late spread); Newton's method then solves ``F^N(z) = z`` on the
-      exact map (each evaluation a simulation of ``N`` samples), whose Jacobian is the
-      composition of the ``e^{G_s dt}`` between samples and events, the jumps ``J_s`` and at
-      each event the saltation matrix (the identity for the report's loop: its two modes' flows
-      agree on ``x_e = x_E``, where the contact force is zero), to
-      ``1e-9`` of the orbit's spread in each component (the rounding floor); the orbit's event pattern must be the run's. The multipliers are that
-      Jacobian's eigenvalues. A sampled loop's orbit has a period of whole samples.
+      (``|z_{k+N} - z_k|`` below 1e-2 of their late spread); Newton's method then solves
+      ``F^N(z) = z`` on the exact map (each evaluation ``N`` samples of the exact stepper),
+      whose Jacobian is the composition of the ``e^{G_s dt}`` between samples and events, the
+      jumps ``J_s`` and at each event the saltation matrix (the identity for the report's
+      loop: its two modes' flows agree on ``x_e = x_E``, where the contact force is zero), to
+      ``1e-9`` of the orbit's spread in each component (the rounding floor). The orbit's event
+      pattern must be the run's, its multipliers (that Jacobian's eigenvalues) inside the unit
+      circle and the run within 0.1 of the spread from it (an unstable orbit is not where the
+      run goes). A sampled loop's orbit has a period of whole samples; continuous-time loops
+      (``T=None``) are not searched for orbits.
     - **diverging**: the run left the simulated region (:data:`forcepos.DIVERGENCE_LIMIT`), or
       it keeps bouncing with an amplitude (largest ``|v_r|``, ``|v_e|``, ``|u|``) that rose in
       each of the last :data:`GROWTH_CHUNKS` chunks to at least twice the first's;
