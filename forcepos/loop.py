@@ -81,7 +81,7 @@ from .reduction import LoopPolynomials, loop_polynomials
 from .simulation.run import simulate_loop
 from .wiring import interconnect
 
-__all__ = ["Loop"]
+__all__ = ["Loop", "sample_maps_at"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -640,6 +640,35 @@ class Loop:
         G0, dG, J0, dJ, E = self._in_g
         return _after_jump(G0 + g * dG, J0 + g * dJ, self.T, self._kept, E)
 
+    def terms_in_g(self) -> tuple:
+        """``(G0, dG, J0, dJ)``: the contact flow and jump over the dynamic states (the
+        constant 1 left out) at ``g = k_f k_E = 0`` and their change per unit ``g``, so that
+        ``M(g)`` of :meth:`sample_matrix_at` is :func:`sample_maps_at` of these terms.
+
+        Each loop's terms are affine in the position gains, so that the bounds of many designs
+        (:func:`forcepos.designs.force_gain_bounds`) stack them.
+        """
+        G0, dG, J0, dJ, _ = self._in_g
+        return G0[:-1, :-1], dG[:-1, :-1], J0[:-1, :-1], dJ[:-1, :-1]
+
+    def sample_matrices_at(self, g) -> tuple:
+        """``(M, dM)``: the contact sample-to-sample matrices at each ``g = k_f k_E`` and their
+        derivative in ``g``, for a stack of gains (:func:`sample_maps_at` of
+        :meth:`terms_in_g`; equal to :meth:`sample_matrix_at` to rounding).
+
+        Parameters
+        ----------
+        g : array_like, shape (K,)
+            The force-loop gains (dimensionless).
+
+        Returns
+        -------
+        M, dM : ndarray, shape (K, k, k)
+        """
+        g = np.atleast_1d(np.asarray(g, dtype=float))
+        terms = [np.broadcast_to(t, (len(g), *t.shape)) for t in self.terms_in_g()]
+        return sample_maps_at(*terms, self.T, self._kept, g)
+
     def sample_matrices_in_g(self):
         """``(M0, M1)`` with the contact sample-to-sample matrix ``M(g) = M0 + g (M1 - M0)``.
 
@@ -928,6 +957,46 @@ class Loop:
         SimulationResult
         """
         return simulate_loop(self, t_end=t_end, x0=x0, initial=initial)
+
+
+def sample_maps_at(G0, dG, J0, dJ, T: float, keep, g) -> tuple:
+    """``(M, dM/dg)`` of ``M(g) = expm((G0 + g dG) T) (J0 + g dJ)`` on the kept states, for
+    stacks of loops each at its own ``g`` (the sample map of :meth:`Loop.sample_matrix_at`).
+
+    The exponential and its Frechet derivative come from one exponential of the block matrix
+    ``[[X, dX], [0, X]]`` (``X = (G0 + g dG) T``, ``dX = dG T``; Higham, *Functions of
+    Matrices*, eq. 3.16), balanced by ``X``'s scale factors (:func:`forcepos.linalg.balance`)
+    and exponentiated for the whole stack at once (:func:`forcepos.linalg.expm_stack`).
+
+    Parameters
+    ----------
+    G0, dG, J0, dJ : ndarray, shape (N, d, d)
+        Each loop's :meth:`Loop.terms_in_g` (flows in 1/s, jumps dimensionless).
+    T : float
+        Sampling period (s).
+    keep : array of int
+        The states kept (:meth:`Loop.state_indices`).
+    g : ndarray, shape (N,)
+        Each loop's gain ``k_f k_E`` (dimensionless).
+
+    Returns
+    -------
+    M, dM : ndarray, shape (N, k, k)
+    """
+    g = np.asarray(g, dtype=float)
+    n, d = len(g), G0.shape[-1]
+    X = (G0 + g[:, None, None] * dG) * T
+    block = np.zeros((n, 2 * d, 2 * d))
+    block[:, :d, :d] = block[:, d:, d:] = X
+    block[:, :d, d:] = dG * T
+    scale = np.stack([balance(x)[1] for x in X]) if n else np.ones((0, d))
+    F = expm_stack(block, np.concatenate([scale, scale], axis=1))
+    E, L = F[:, :d, :d], F[:, :d, d:]
+    J = J0 + g[:, None, None] * dJ
+    M = E + E @ (J - np.eye(d))
+    dM = L @ J + E @ dJ
+    ix = np.ix_(np.arange(n), keep, keep)
+    return M[ix], dM[ix]
 
 
 def _stacked_matrices(parts, which) -> tuple:

@@ -31,12 +31,22 @@ __all__ = [
     "SCAN_RTOL",
     "BoundPrecisionError",
     "CERTIFY_RTOLS",
+    "ANALOG_METHODS",
+    "first_unit_circle_crossing",
 ]
 
 #: Relative tolerance on ``k_f k_E`` of the one bound that has no closed form (sampled loop with
 #: an analog integrator): a scan on a logarithmic grid brackets the crossing, Brent's method
 #: refines it to this tolerance.
 SCAN_RTOL = 1e-10
+
+
+#: How the bound of the sampled loop with an analog integrator is found: ``"step"`` (default),
+#: guarded steps on the eigenvalues' moduli and Newton's method
+#: (:func:`first_unit_circle_crossing`); ``"scan"``, a scan of the spectral radius on a
+#: logarithmic grid of about 4,000 gains refined by Brent's method (the reference, about 500
+#: times slower).
+ANALOG_METHODS = ("step", "scan")
 
 
 class BoundPrecisionError(ValueError):
@@ -262,7 +272,7 @@ def _bound_from_crossings(crossings, margin_fn, k_E, T, integrator, method, to_o
     )
 
 
-def loop_gain_bound(loop) -> ForceGainBound:
+def loop_gain_bound(loop, *, method: str = "step") -> ForceGainBound:
     """:func:`~forcepos.force_gain_bound` of a :class:`~forcepos.loop.Loop` (its own ``k_f`` is
     ignored): the exact bound in ``g = k_f k_E`` (eqs. 16-18, the tables' "max k_f k_E").
 
@@ -271,7 +281,8 @@ def loop_gain_bound(loop) -> ForceGainBound:
     crossings of ``M(g) = M0 + g dM`` (:func:`unit_circle_crossings`, any ``delay``), each
     polished on the eigenvalue that crosses (:func:`polish_crossings`). With an analog
     integrator (``g`` inside the exponential): a scan of the spectral radius refined by Brent's
-    method to :data:`SCAN_RTOL`. Every bound is certified on the loop's own eigenvalues
+    method to :data:`SCAN_RTOL` (:data:`ANALOG_METHODS`: guarded steps on the eigenvalues by
+    default, :func:`first_unit_circle_crossing`). Every bound is certified on the loop's own eigenvalues
     (:attr:`ForceGainBound.rtol`). These are the functions
     :func:`forcepos.designs.force_gain_bounds` runs on many designs at once.
 
@@ -293,6 +304,8 @@ def loop_gain_bound(loop) -> ForceGainBound:
         For ``k_E = 0`` with the wrist sensor (no ``g`` parameterizes that loop).
     """
     check_loop(loop)
+    if method not in ANALOG_METHODS:
+        raise ValueError(f"method must be one of {ANALOG_METHODS}; got {method!r}")
     k_E, T = loop.k_E, loop.T
     integrator = None if T is None else loop.integrator
     if k_E == 0.0 and loop.sensor == "wrist":
@@ -372,7 +385,9 @@ def loop_gain_bound(loop) -> ForceGainBound:
     def rho(g):
         return spectral_radius(loop.sample_matrix_at(g))
 
-    bound = _scan_bound(rho, loop)
+    bound = _step_bound(rho, loop) if method == "step" else None
+    if bound is None:
+        bound = _scan_bound(rho, loop)
     noise = _sampled_noise(loop.sample_matrix_at, _flow_size(loop))
     return _certified(bound, lambda g: rho(g) - 1.0, noise, "spectral radius of M(g)")
 
@@ -510,11 +525,57 @@ def _continuous_noise(P, N, last=None):
     return noise
 
 
+def _scan_range(loop) -> tuple:
+    """``(g_cont, hi)``: the continuous-time bound of the loop and the end of the analog scan."""
+    g_cont = loop_gain_bound(replace(loop, T=None, integrator="forward", delay=0)).g_max
+    hi = 10.0 * g_cont if math.isfinite(g_cont) and g_cont > 0 else 1e6
+    return g_cont, hi
+
+
+#: Gains past the analog bound (up to the scan's end) at which :func:`_step_bound` checks that
+#: the loop does not become stable again (if it does, the scan finds every stable interval).
+_PAST_POINTS = 48
+
+
+def _step_bound(rho, loop):
+    """Bound of the sampled loop with an analog integrator by :func:`first_unit_circle_crossing`
+    (``None`` where the scan must answer: unstable at ``g = 0``, a crossing the steps do not
+    settle, or a loop that is stable again past its bound)."""
+    T = loop.T
+    if not rho(0.0) < 1.0:
+        return None
+    g_cont, hi = _scan_range(loop)
+    scale = g_cont if math.isfinite(g_cont) and g_cont > 0 else hi / 10.0
+
+    def maps(g, rows):
+        return loop.sample_matrices_at(g)
+
+    g, lam = first_unit_circle_crossing(maps, np.array([scale]), np.array([hi]))
+    g, lam = float(g[0]), complex(lam[0])
+    if math.isnan(g):
+        return None
+    if math.isfinite(g):
+        past = np.geomspace(g * (1.0 + 1e-3), max(hi, 2.0 * g), _PAST_POINTS)
+        M, _ = loop.sample_matrices_at(past)
+        if np.any(spectral_radius(M) < 1.0):
+            return None
+    crossings = [(g, abs(np.angle(lam)))] if math.isfinite(g) else []
+    return _bound_from_crossings(
+        crossings,
+        lambda x: rho(x) - 1.0,
+        loop.k_E,
+        T,
+        loop.integrator,
+        "guarded steps on the eigenvalues' moduli + Newton's method, relative tolerance "
+        f"{SCAN_RTOL:g}",
+        lambda theta: theta / T,
+    )
+
+
 def _scan_bound(rho, loop):
     """Bound of the sampled loop with an analog integrator: scan, then Brent to SCAN_RTOL."""
     T = loop.T
-    g_cont = loop_gain_bound(replace(loop, T=None, integrator="forward", delay=0)).g_max
-    hi = 10.0 * g_cont if math.isfinite(g_cont) and g_cont > 0 else 1e6
+    g_cont, hi = _scan_range(loop)
     grid = np.concatenate([[0.0], np.geomspace(hi * 1e-9, hi, int(np.log(1e9) / np.log1p(0.005)))])
     unstable = np.array([rho(g) >= 1.0 for g in grid])
     crossings = []
@@ -536,3 +597,144 @@ def _scan_bound(rho, loop):
         f"scan of the spectral radius + Brent, relative tolerance {SCAN_RTOL:g}",
         omega_at,
     )
+
+
+# ----------------------------------------------------------------------------- analog integrator
+#: Largest step of :func:`first_unit_circle_crossing`, as a fraction of the first-order distance
+#: to the unit circle from the step's start; a step aimed at the crossing goes this far past.
+_STEP_SAFETY, _STEP_AIM = 0.9, 1.2
+#: Where the stepping aims at the crossing: its first-order distance below this fraction of g;
+#: a bracket is taken when a step this short (half of it) ends unstable.
+_AIM_BELOW = 0.01
+
+
+def _moduli_and_rates(M, dM):
+    """``(|lam|, d|lam|/dg, lam)`` of every eigenvalue of each matrix of the stack ``M`` (R, k, k),
+    ``d lam/dg = u^H dM v / (u^H v)`` (the left eigenvectors the rows of ``V^-1``)."""
+    lam, V = np.linalg.eig(M)
+    with np.errstate(all="ignore"):
+        U = np.linalg.inv(V)
+        rate = np.einsum("rki,rij,rjk->rk", U, dM, V)
+        mod = np.abs(lam)
+        radial = np.where(mod > 0.0, (np.conj(lam) * rate).real / mod, np.abs(rate))
+    radial = np.where(np.isfinite(radial), radial, np.inf)  # a defective eigenvalue: no step
+    return mod, radial, lam
+
+
+def _reach(mod, radial):
+    """First-order distance in ``g`` to the unit circle of each row's eigenvalues (the smallest
+    over those whose modulus moves outwards at ``radial``; ``inf`` if none does)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = np.where(radial > 0.0, (1.0 - mod) / radial, np.inf)
+    return np.min(d, axis=1, initial=np.inf)
+
+
+def first_unit_circle_crossing(maps, scale, upper, *, rtol: float = SCAN_RTOL, max_steps=400):
+    """The first ``g > 0`` at which the spectral radius of ``M(g)`` reaches 1, for a stack of
+    loops stable at ``g = 0``, with ``M`` any smooth function of ``g`` (the sampled loop with an
+    analog integrator, where ``g`` enters a matrix exponential: :func:`sample_maps_at`).
+
+    Guarded steps from ``g = 0``: at each step's start ``a`` every eigenvalue's modulus and its
+    rate ``d|lam|/dg = Re(conj(lam) lam') / |lam|`` (``lam' = u^H M' v / (u^H v)``) give the
+    first-order distance ``d_a`` in ``g`` to the unit circle (the least over the eigenvalues
+    moving out); the step is ``h <= 0.9 d_a`` (at most doubling ``g``, at least ``scale / 8``
+    from 0). At the step's end ``b`` the same from the other side: every eigenvalue's tangent
+    followed back to ``a`` must stay inside the circle (``h <= d_b``), else the step is halved.
+
+    **What guarantees that no earlier crossing is skipped**: every accepted step is inside the
+    circle on every eigenvalue's tangent from both of its ends, so an eigenvalue could leave the
+    disk and come back inside one step only if its modulus curved away from both tangents by
+    more than their 10 % margin within the step; the steps shrink where the eigenvalues move
+    fast or sit near the circle (a crossing that the tangents see is never stepped over). Once
+    the first-order distance is below 1 % of ``g`` the step aims 20 % past it: the bracket
+    found holds the crossing in its last sliver (below 0.5 % of ``g``, the old scan's grid
+    spacing) and is refined by Newton's method on ``log rho``, kept inside the bracket by
+    bisection, to ``rtol``. A row whose steps stall (``max_steps``) is reported unsettled.
+
+    Parameters
+    ----------
+    maps : callable
+        ``maps(g, rows) -> (M, dM)``: the matrices of loops ``rows`` (int array) at gains ``g``
+        (their shape) and their derivatives in ``g``, stacks (R, k, k).
+    scale : ndarray, shape (N,)
+        A gain of the size of each loop's bound (e.g. its continuous-time bound), > 0: the
+        first steps.
+    upper : ndarray, shape (N,)
+        Where the search ends: no crossing below it gives ``inf``.
+    rtol : float
+        Relative accuracy of the crossings.
+    max_steps : int
+        Most steps (the refinement's included) per loop.
+
+    Returns
+    -------
+    g : ndarray, shape (N,)
+        The first crossing (``inf``: none below ``upper``; ``nan``: unsettled, or unstable at
+        ``g = 0``).
+    lam : ndarray of complex, shape (N,)
+        The eigenvalue of largest modulus at ``g`` (``nan`` where ``g`` is not finite).
+    """
+    scale = np.asarray(scale, dtype=float)
+    upper = np.asarray(upper, dtype=float)
+    n = len(scale)
+    rows = np.arange(n)
+    out, top = np.full(n, np.nan), np.full(n, np.nan, dtype=complex)
+    a = np.zeros(n)
+    mod, radial, _ = _moduli_and_rates(*maps(a, rows))
+    live = np.max(mod, axis=1) < 1.0
+    d_a = _reach(mod, radial)
+    shrink = np.ones(n)
+    lo, hi = np.full(n, np.nan), np.full(n, np.nan)  # the brackets found
+    for _ in range(max_steps):
+        idx = np.flatnonzero(live & np.isnan(hi))
+        if not idx.size:
+            break
+        ga = a[idx]
+        aim = d_a[idx] < _AIM_BELOW * ga
+        cap = np.maximum(ga, scale[idx] / 8.0)
+        h = np.where(aim, _STEP_AIM * d_a[idx], np.minimum(_STEP_SAFETY * d_a[idx], cap))
+        h = h * shrink[idx]
+        gb = np.minimum(ga + h, upper[idx])
+        h = gb - ga
+        mod, radial, _ = _moduli_and_rates(*maps(gb, idx))
+        unstable = np.max(mod, axis=1) >= 1.0
+        bracket = unstable & ((aim & (shrink[idx] == 1.0)) | (h <= 0.5 * _AIM_BELOW * ga))
+        lo[idx[bracket]], hi[idx[bracket]] = ga[bracket], gb[bracket]
+        back = _reach(mod, -radial)  # following each tangent back towards a
+        accept = ~unstable & (back >= h)
+        new = idx[accept]
+        a[new], d_a[new], shrink[new] = gb[accept], _reach(mod, radial)[accept], 1.0
+        retry = ~bracket & ~accept
+        shrink[idx[retry]] *= np.where(unstable[retry], 0.25, 0.5)
+        done = accept & (gb >= upper[idx])
+        out[idx[done]] = np.inf
+        live[idx[done]] = False
+        stalled = retry & (h < 1e-12 * np.maximum(ga, scale[idx]))
+        live[idx[stalled]] = False
+    # Newton's method on log rho inside each bracket, bisection when a step leaves it
+    idx = np.flatnonzero(live & np.isfinite(hi))
+    g = lo + d_a  # where the tangent from the bracket's stable end crosses
+    g = np.where((g > lo) & (g < hi), g, 0.5 * (lo + hi))
+    for _ in range(60):
+        if not idx.size:
+            break
+        mod, radial, lam = _moduli_and_rates(*maps(g[idx], idx))
+        k = np.argmax(mod, axis=1)
+        r = np.arange(len(idx))
+        rho, slope = mod[r, k], radial[r, k]
+        below = rho < 1.0
+        lo[idx[below]] = g[idx[below]]
+        hi[idx[~below]] = g[idx[~below]]
+        with np.errstate(all="ignore"):
+            step = np.log(rho) * rho / slope
+        new = g[idx] - step
+        inside = np.isfinite(new) & (new > lo[idx]) & (new < hi[idx])
+        new = np.where(inside, new, 0.5 * (lo[idx] + hi[idx]))
+        converged = (np.abs(new - g[idx]) <= 0.1 * rtol * g[idx]) | (
+            hi[idx] - lo[idx] <= rtol * hi[idx]
+        )
+        g[idx] = new
+        fin = idx[converged]
+        out[fin], top[fin] = g[fin], lam[r[converged], k[converged]]
+        idx = idx[~converged]
+    return out, top
