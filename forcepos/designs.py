@@ -10,6 +10,7 @@ import numpy as np
 
 from ._assign import match_roots
 from ._checks import check_integer
+from .analysis.bounds import first_unit_circle_crossing
 from .analysis.crossings import (
     axis_crossings_batch,
     polish_crossings,
@@ -21,7 +22,7 @@ from .analysis.roots import companion_roots, eigenvalues
 from .controller import N_GAINS, ControllerPeriodWarning, PositionController, check_design_period
 from .design import check_pole_sets, design_gains, design_position_controller, poly_rows
 from .envelope import BOUND_RTOL, ENVELOPE, check_envelope
-from .loop import Loop
+from .loop import Loop, sample_maps_at
 from .options import check_period
 from .plant import check_plant
 from .shortcuts import force_gain_bound
@@ -77,14 +78,20 @@ def force_gain_bounds(
       polynomials (:func:`~forcepos.analysis.crossings.unit_circle_crossings_batch`), each polished
       by Newton's method on the eigenvalue that crosses
       (:func:`~forcepos.analysis.crossings.polish_crossings`);
+    - sampled, analog integrator: ``M(g) = expm((G0 + g dG) T) (J0 + g dJ)`` with the terms
+      affine in the gains (:meth:`forcepos.Loop.terms_in_g` at the unit gain vectors), every
+      design's first crossing of the unit circle by the guarded steps of
+      :func:`~forcepos.analysis.bounds.first_unit_circle_crossing`, all designs' matrix
+      exponentials at each step in one stack (:func:`forcepos.loop.sample_maps_at`), from the
+      designs' continuous-time bounds (batched as above) as the scale;
     - each bound certified: stable at ``g_max (1 - BOUND_RTOL)``, unstable at
       ``g_max (1 + BOUND_RTOL)`` by the loop's eigenvalues, clear of rounding.
 
     Designs the batch cannot verify (invalid or near-repeated poles, a placement it cannot
     confirm) are designed one by one by :func:`~forcepos.design_position_controller` (a
     ``ValueError`` there becomes that row's reason and its bound 0), their bounds still batched;
-    bounds it cannot settle (a loop stable for every ``g``, a crossing it cannot certify,
-    ``integrator="analog"``, which has no closed form, or ``k_E = 0``) are computed one by one
+    bounds it cannot settle (a loop stable for every ``g``, a crossing it cannot certify, or
+    ``k_E = 0``) are computed one by one
     by :func:`~forcepos.analysis.force_gain_bound`.
 
     Parameters
@@ -134,7 +141,7 @@ def force_gain_bounds(
     g_max = np.zeros(n)
     why = np.full(n, "", dtype=object)
     single = np.ones(n, dtype=bool)
-    if n and k_E > 0 and integrator == "forward":
+    if n and k_E > 0 and (integrator == "forward" or T is not None):
         gains, ok = _designs(plant, poles, k_E, design_period)
         for i in np.flatnonzero(~ok):  # the design's own checks; its bound still batched
             try:
@@ -144,9 +151,8 @@ def force_gain_bounds(
                 why[i], single[i] = str(err), False
         rows = np.flatnonzero(ok)
         if rows.size:
-            bound, settled = (_continuous if T is None else _sampled)(
-                plant, gains[rows], k_E, T, delay
-            )
+            batch = _continuous if T is None else _sampled if integrator == "forward" else _analog
+            bound, settled = batch(plant, gains[rows], k_E, T, delay)
             g_max[rows] = bound
             why[rows[settled & (bound == 0.0)]] = UNSTABLE_AT_ZERO
             single[rows[settled]] = False
@@ -194,12 +200,12 @@ def _one(plant, poles, k_E, T, delay, integrator, design_period):
 _GAIN_STEP = 1e3
 
 
-def _unit_loops(plant, k_E, T=None, delay=0):
+def _unit_loops(plant, k_E, T=None, delay=0, integrator="forward"):
     """The report's loop at the zero gains and at ``_GAIN_STEP`` times each unit gain vector
     (the poles are irrelevant)."""
     zero = np.zeros(N_GAINS)
     return [
-        Loop(PositionController(plant, zero, g), k_E=k_E, T=T, delay=delay)
+        Loop(PositionController(plant, zero, g), k_E=k_E, T=T, delay=delay, integrator=integrator)
         for g in (zero, *(_GAIN_STEP * np.eye(N_GAINS)))
     ]
 
@@ -252,6 +258,15 @@ def _sample_terms(plant, k_E, T, delay):
         _affine([lp.sample_matrix_at(0.0) for lp in loops]),
         _affine([lp.sample_matrix_slope() for lp in loops]),
     )
+
+
+@functools.lru_cache(maxsize=32)
+def _analog_terms(plant, k_E, T, delay):
+    """:meth:`forcepos.Loop.terms_in_g` of the analog-integrator loop, each affine in the gains,
+    and the states kept."""
+    loops = _unit_loops(plant, k_E, T, delay, "analog")
+    terms = [lp.terms_in_g() for lp in loops]
+    return tuple(_affine([t[i] for t in terms]) for i in range(4)), loops[0].state_indices()
 
 
 # ----------------------------------------------------------------------------- the designs
@@ -343,6 +358,28 @@ def _sampled(plant, gains, k_E, T, delay):
     first, unsure, live = _unsettled(margin0)
     if live.size:  # the crossings of the loops stable at g = 0 only
         first[live], unsure[live] = _unit_circle_crossing(M0[live], dM[live], T)
+    return _settle(first, margin0, unsure, margin)
+
+
+def _analog(plant, gains, k_E, T, delay):
+    """Bounds of the sampled loops with an analog integrator: ``(g_max, settled)``."""
+    terms, keep = _analog_terms(plant, k_E, T, delay)
+    G0, dG, J0, dJ = (_combine(t, gains) for t in terms)
+
+    def maps(g, rows):
+        return sample_maps_at(G0[rows], dG[rows], J0[rows], dJ[rows], T, keep, g)
+
+    def margin(g, rows=slice(None)):
+        rows = np.arange(len(G0))[rows]
+        return spectral_radius(maps(g, rows)[0]) - 1.0
+
+    margin0 = margin(np.zeros(len(G0)))
+    first, unsure, live = _unsettled(margin0)
+    if live.size:  # as the single bound: scaled by the continuous-time bound, to 10 times it
+        g_cont, _ = _continuous(plant, gains[live], k_E, None, 0)
+        upper = np.where(np.isfinite(g_cont) & (g_cont > 0.0), 10.0 * g_cont, 1e6)
+        g, _ = first_unit_circle_crossing(lambda g, rows: maps(g, live[rows]), upper / 10, upper)
+        first[live] = np.where(np.isfinite(g), g, np.inf)  # none or unsettled: one by one
     return _settle(first, margin0, unsure, margin)
 
 

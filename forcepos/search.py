@@ -226,8 +226,8 @@ def bounds_of(
     """The force-loop bounds ``max k_f k_E`` of many pole sets at once (``nan`` where not asked).
 
     The one place the studies compute bounds in bulk: :func:`forcepos.force_gain_bounds` over all
-    rows at once (forward-rectangle or continuous controllers, designs made here), else one
-    :func:`forcepos.force_gain_bound` per row (the analog integrator, or given controllers).
+    rows at once (designs made here, or the analog integrator's designs remade from the poles as
+    the batch does), else one :func:`forcepos.force_gain_bound` per row (given controllers).
 
     Parameters
     ----------
@@ -248,8 +248,9 @@ def bounds_of(
     poles = np.asarray(poles)
     rows = np.ones(len(poles), bool) if rows is None else np.asarray(rows, bool)
     g = np.full(len(poles), math.nan)
-    if controllers is None and integrator == "forward" and rows.any():
-        # all rows at once (forcepos.force_gain_bounds, equal to the single bounds to 1e-9)
+    if (controllers is None or integrator == "analog") and rows.any():
+        # all rows at once (forcepos.force_gain_bounds, equal to the single bounds to 1e-9);
+        # the analog integrator's always (its single bound costs most of a map)
         which = np.flatnonzero(rows)
         g_rows, why = force_gain_bounds(
             plant,
@@ -257,6 +258,7 @@ def bounds_of(
             k_E,
             T=T,
             delay=delay,
+            integrator=integrator,
             design_period=T if domain == "discrete" else None,
             reasons=True,
         )

@@ -101,8 +101,7 @@ def test_rows_the_batch_cannot_settle_are_computed_one_by_one():
         assert why.tolist() == [e[1] for e in expected]
         assert "open left half-plane" in why[1] and "conjugate" in why[3]
         assert g[1] == 0.0 and g[3] == 0.0
-    # the analog integrator has no closed form: its rows go one by one too (its scan takes
-    # seconds a design, so only the refused designs here)
+    # the analog integrator: refused designs get their reasons as well
     g, why = force_gain_bounds(
         PLANT, poles[[1, 3]], 1e5, T=paper.T, integrator="analog", reasons=True
     )
@@ -122,3 +121,20 @@ def test_bad_batch_arguments_are_refused():
     with pytest.raises(ValueError, match="k_E must be >= 0"):
         force_gain_bounds(PLANT, [[-5, -9, -14, -18, -20]], -1.0)
     assert force_gain_bounds(PLANT, np.zeros((0, 5)), 1e5).shape == (0,)
+
+
+def test_analog_batch_equals_the_single_scan():
+    # the single bound by the scan (method="scan", about 4,000 spectral radii and Brent) is
+    # the reference; rows: two stable in contact, one unstable at k_f = 0 (T = 50 ms)
+    from forcepos.analysis.bounds import loop_gain_bound
+
+    poles = np.array([paper.POLE_SETS[1], paper.POLE_SETS[2]], dtype=float)
+    for T in (paper.T, 0.05):
+        g, why = force_gain_bounds(PLANT, poles, 1e4, T=T, integrator="analog", reasons=True)
+        for i, p in enumerate(poles):
+            loop = forcepos.Loop(
+                design_position_controller(PLANT, p), 1e4, T=T, integrator="analog"
+            )
+            ref = loop_gain_bound(loop, method="scan")
+            assert g[i] == pytest.approx(ref.g_max, rel=1e-9, abs=0.0)
+            assert why[i] == ("" if ref.stable_at_zero else UNSTABLE_AT_ZERO)

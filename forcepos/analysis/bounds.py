@@ -651,6 +651,15 @@ def first_unit_circle_crossing(maps, scale, upper, *, rtol: float = SCAN_RTOL, m
     spacing) and is refined by Newton's method on ``log rho``, kept inside the bracket by
     bisection, to ``rtol``. A row whose steps stall (``max_steps``) is reported unsettled.
 
+    **What it does not guarantee**: an unstable window whose eigenvalue is flat on both ends
+    of one step (a hump of the modulus narrower than the step, away from both ends) is not
+    seen, as no sampling of ``g`` sees it; the steps grow to at most doubling ``g``, and on a
+    synthetic pair whose modulus has a Gaussian hump above 1 (``tests/analysis/test_bounds.py``)
+    windows of width (1/e) down to about 20 % of their ``g`` are found, 10 % are not. The scan
+    (:data:`ANALOG_METHODS`, ``"scan"``) resolves 0.5 %. The loops of the study have no such
+    window (their analog bounds from both methods agree to 1.3e-11 over both paper sets, four
+    barriers, three periods and two delays).
+
     Parameters
     ----------
     maps : callable

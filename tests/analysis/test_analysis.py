@@ -264,7 +264,7 @@ def test_sampled_bounds_at_10_ms_are_below_the_papers(controllers):
 def test_analog_integrator_bound_to_scan_tolerance(controllers):
     ctl = controllers[1]
     b = force_gain_bound(ctl, 1e5, T=0.01, integrator="analog")
-    assert "Brent" in b.method
+    assert "Newton" in b.method
 
     def rho(g):
         M = sampled_loop_matrix(ctl, 1e5, g / 1e5, 0.01, "analog")
