@@ -280,9 +280,11 @@ def force_gain_bound(
       bilinear map ``z = (1 + w)/(1 - w)`` takes the unit circle to the imaginary axis (plus
       ``z = -1``).
     - ``T`` given, ``integrator="analog"``: ``g`` enters the matrix exponential, so there is
-      no closed form; a logarithmic scan of the spectral radius brackets the crossing and Brent's
-      method refines it to ``SCAN_RTOL`` relative. A stable window narrower than the scan's step
-      (0.5 % of ``g``) could be missed.
+      no closed form; guarded steps on the eigenvalues' moduli bracket the first crossing and
+      Newton's method refines it to ``SCAN_RTOL`` relative
+      (:func:`forcepos.analysis.bounds.first_unit_circle_crossing`, which states what it
+      guarantees); a loop unstable at ``g = 0`` or stable again past its bound is scanned
+      (about 4,000 gains and Brent's method).
 
     Parameters
     ----------

@@ -291,6 +291,9 @@ def loop_gain_bound(loop, *, method: str = "step") -> ForceGainBound:
     loop : Loop
         The closed loop: its plant, controller and parts, ``k_E`` (N/m), ``T`` (s, or ``None``
         for continuous time), integrator and ``delay`` (samples).
+    method : {"step", "scan"}
+        With an analog integrator, how the crossing is found (:data:`ANALOG_METHODS`; the two
+        agree to :data:`SCAN_RTOL`); ignored otherwise.
 
     Returns
     -------

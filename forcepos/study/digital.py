@@ -62,7 +62,7 @@ def sig3(x: float) -> str:
 def sweeps(analog_every: int = 6) -> tuple:
     """The bound against ``T`` for both pole sets and k_E = 1e3, 1e4, 1e5 N/m: forward sums on
     :data:`forcepos.sampling.PERIODS`, analog integrators on every ``analog_every``-th period
-    (each is a scan of about a second).
+    (each about 20 ms).
 
     Parameters
     ----------

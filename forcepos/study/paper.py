@@ -276,7 +276,8 @@ def bound(
 ) -> ForceGainBound:
     """:func:`force_gain_bound` of a pole set's controller, computed once per set of arguments.
 
-    The analog-integrator bound is a scan (a quarter of a second); the scenarios, the tables and
+    The analog-integrator bound has no closed form (guarded steps and Newton's method, about
+    20 ms); the scenarios, the tables and
     the command line ask for the same few bounds again and again. A ``ForceGainBound`` is a
     frozen dataclass of floats, strings and tuples, so the cached one can be shared.
 

@@ -189,7 +189,7 @@ def sampled_bounds(T: float = paper.T) -> Table:
     """The bounds of the continuous-time loop against the loop sampled at ``T`` (s).
 
     Both integrals of the sampled controller: SPEC's forward-rectangle sum (exact bound) and an
-    analog integrator inside the sampled loop (scan and Brent's method).
+    analog integrator inside the sampled loop (guarded steps and Newton's method).
 
     Parameters
     ----------
