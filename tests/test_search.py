@@ -249,3 +249,16 @@ def test_discrete_design_places_the_sampled_free_motion_poles():
     assert a == pytest.approx(b, abs=0.02)
     with pytest.raises(ValueError, match="T"):
         search.design(PLANT, paper.POLE_SETS[1], domain="discrete")
+
+
+def test_analog_bounds_of_given_controllers_are_batched_and_equal_the_single_bounds():
+    # the analog integrator's rows go to forcepos.force_gain_bounds even with the controllers
+    # given (the designs remade from the poles); each equals the single bound of its controller
+    from forcepos.shortcuts import force_gain_bound as single_bound
+
+    poles = search.pole_family(np.array([3.0, 8.0, 20.0, 60.0]), np.array([2.0, 3.0, 6.0, 12.0]))
+    ctls = [search.design(paper.PLANT, p) for p in poles]
+    g = search.bounds_of(paper.PLANT, poles, 1e5, T=paper.T, integrator="analog", controllers=ctls)
+    expected = [single_bound(c, 1e5, T=paper.T, integrator="analog").g_max for c in ctls]
+    np.testing.assert_allclose(g, expected, rtol=1e-9)
+    assert np.count_nonzero(g) >= 1  # a stable design among them, not only zeros

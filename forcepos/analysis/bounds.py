@@ -85,7 +85,8 @@ class ForceGainBound:
     integrator : str or None
         The sampled controller's integrator (see :data:`INTEGRATORS`).
     method : str
-        How the bound was found (exact crossing, or scan with :data:`SCAN_RTOL`).
+        How the bound was found (exact crossing, or, with an analog integrator, guarded steps or
+        a scan refined to :data:`SCAN_RTOL`).
     rtol : float
         The relative accuracy the bound is certified to: the loop is stable at
         ``g_max (1 - rtol)`` and unstable at ``g_max (1 + rtol)`` by its own eigenvalues (the
