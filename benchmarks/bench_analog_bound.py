@@ -3,7 +3,8 @@
 Times (medians) of one bound, ``Loop(controller, k_E, T=0.01, integrator="analog").gain_bound()``
 for pole set #1, by the guarded steps on the eigenvalues (default, ``method="step"``) against the
 scan of the spectral radius on about 4,000 gains with Brent (``method="scan"``, the previous
-algorithm) in the same run; and of ``forcepos.designs.force_gain_bounds(..., integrator="analog")``
+algorithm, its grid now evaluated in stacks of sample maps: about 8 times faster than one gain
+at a time, which took 1 to 3 s a loop) in the same run; and of ``forcepos.designs.force_gain_bounds(..., integrator="analog")``
 over 100 designs of ``forcepos.search.pole_family`` against the scan one by one over the first
 10 of them (scaled to 100). The largest relative difference of the bounds is printed.
 

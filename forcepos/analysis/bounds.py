@@ -44,8 +44,8 @@ SCAN_RTOL = 1e-10
 #: How the bound of the sampled loop with an analog integrator is found: ``"step"`` (default),
 #: guarded steps on the eigenvalues' moduli and Newton's method
 #: (:func:`first_unit_circle_crossing`); ``"scan"``, a scan of the spectral radius on a
-#: logarithmic grid of about 4,000 gains refined by Brent's method (the reference, about 500
-#: times slower).
+#: logarithmic grid of about 4,000 gains (their sample maps in stacks) refined by Brent's
+#: method (the reference, about 10 times slower).
 ANALOG_METHODS = ("step", "scan")
 
 
@@ -576,12 +576,22 @@ def _step_bound(rho, loop):
     )
 
 
+#: Gains per stack of sample maps in the scan.
+_SCAN_CHUNK = 512
+
+
 def _scan_bound(rho, loop):
     """Bound of the sampled loop with an analog integrator: scan, then Brent to SCAN_RTOL."""
     T = loop.T
     g_cont, hi = _scan_range(loop)
     grid = np.concatenate([[0.0], np.geomspace(hi * 1e-9, hi, int(np.log(1e9) / np.log1p(0.005)))])
-    unstable = np.array([rho(g) >= 1.0 for g in grid])
+    # the grid's spectral radii from stacks of sample maps (Loop.sample_matrices_at), in chunks
+    unstable = np.concatenate(
+        [
+            spectral_radius(loop.sample_matrices_at(chunk)[0]) >= 1.0
+            for chunk in np.array_split(grid, max(1, len(grid) // _SCAN_CHUNK))
+        ]
+    )
     crossings = []
     for i in np.nonzero(unstable[1:] != unstable[:-1])[0]:
         a, b = grid[i], grid[i + 1]
