@@ -617,6 +617,8 @@ def _scan_bound(rho, loop):
 #: Largest step of :func:`first_unit_circle_crossing`, as a fraction of the first-order distance
 #: to the unit circle from the step's start; a step aimed at the crossing goes this far past.
 _STEP_SAFETY, _STEP_AIM = 0.9, 1.2
+#: Largest step in ``g`` as a fraction of ``g`` (away from 0): the steps grow by at most 10 %.
+_STEP_GROWTH = 0.1
 #: Where the stepping aims at the crossing: its first-order distance below this fraction of g;
 #: a bracket is taken when a step this short (half of it) ends unstable.
 _AIM_BELOW = 0.01
@@ -638,7 +640,7 @@ def _moduli_and_rates(M, dM):
 def _reach(mod, radial):
     """First-order distance in ``g`` to the unit circle of each row's eigenvalues (the smallest
     over those whose modulus moves outwards at ``radial``; ``inf`` if none does)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         d = np.where(radial > 0.0, (1.0 - mod) / radial, np.inf)
     return np.min(d, axis=1, initial=np.inf)
 
@@ -651,7 +653,7 @@ def first_unit_circle_crossing(maps, scale, upper, *, rtol: float = SCAN_RTOL, m
     Guarded steps from ``g = 0``: at each step's start ``a`` every eigenvalue's modulus and its
     rate ``d|lam|/dg = Re(conj(lam) lam') / |lam|`` (``lam' = u^H M' v / (u^H v)``) give the
     first-order distance ``d_a`` in ``g`` to the unit circle (the least over the eigenvalues
-    moving out); the step is ``h <= 0.9 d_a`` (at most doubling ``g``, at least ``scale / 8``
+    moving out); the step is ``h <= 0.9 d_a`` (at most 10 % of ``g``, at least ``scale / 8``
     from 0). At the step's end ``b`` the same from the other side: every eigenvalue's tangent
     followed back to ``a`` must stay inside the circle (``h <= d_b``), else the step is halved.
 
@@ -667,9 +669,9 @@ def first_unit_circle_crossing(maps, scale, upper, *, rtol: float = SCAN_RTOL, m
 
     **What it does not guarantee**: an unstable window whose eigenvalue is flat on both ends
     of one step (a hump of the modulus narrower than the step, away from both ends) is not
-    seen, as no sampling of ``g`` sees it; the steps grow to at most doubling ``g``, and on a
+    seen, as no sampling of ``g`` sees it; the steps grow by at most 10 % of ``g``, and on a
     synthetic pair whose modulus has a Gaussian hump above 1 (``tests/analysis/test_bounds.py``)
-    windows of width (1/e) down to about 20 % of their ``g`` are found, 10 % are not. The scan
+    windows of width (1/e) down to about 2 % of their ``g`` are found, 1 % are not. The scan
     (:data:`ANALOG_METHODS`, ``"scan"``) resolves 0.5 %. The loops of the study have no such
     window (their analog bounds from both methods agree to 1.3e-11 over both paper sets, four
     barriers, three periods and two delays).
@@ -714,7 +716,7 @@ def first_unit_circle_crossing(maps, scale, upper, *, rtol: float = SCAN_RTOL, m
             break
         ga = a[idx]
         aim = d_a[idx] < _AIM_BELOW * ga
-        cap = np.maximum(ga, scale[idx] / 8.0)
+        cap = np.maximum(_STEP_GROWTH * ga, scale[idx] / 8.0)
         h = np.where(aim, _STEP_AIM * d_a[idx], np.minimum(_STEP_SAFETY * d_a[idx], cap))
         h = h * shrink[idx]
         gb = np.minimum(ga + h, upper[idx])

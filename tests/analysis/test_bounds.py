@@ -86,13 +86,20 @@ def rotation_maps(hump_at, width, peak, slope):
 
 @pytest.mark.parametrize(
     ("hump_at", "width", "peak"),
-    [(5.0, 1.5, 1.05), (40.0, 8.0, 1.01), (2.0, 0.5, 1.2), (150.0, 30.0, 1.001)],
+    [
+        (5.0, 1.5, 1.05),
+        (40.0, 8.0, 1.01),
+        (2.0, 0.5, 1.2),
+        (150.0, 30.0, 1.001),
+        (100.0, 5.0, 1.05),
+        (100.0, 2.0, 1.05),
+    ],
 )
 def test_the_first_of_several_crossings_is_found(hump_at, width, peak):
     # stable at 0; the pair leaves the unit disk on a window around hump_at and comes back;
     # the real eigenvalue crosses for good at g = 250: the bound is the window's left end,
     # hump_at - width sqrt(ln((peak - 0.9) / 0.1)), not 250. (A hump narrower than about
-    # 10 % of its g, flat at both ends of a step, is not seen: first_unit_circle_crossing's
+    # 1 % of its g, flat at both ends of a step, is not seen: first_unit_circle_crossing's
     # docstring states the resolution.)
     maps = rotation_maps(hump_at, width, peak, 0.5 / 250.0)
     g, lam = first_unit_circle_crossing(maps, np.array([10.0]), np.array([1e4]))
