@@ -325,6 +325,29 @@ class ExplorerSpec:
         return self.notebook.stem
 
 
+def explorer_notebook(notebook: Path, directory: Path) -> Path:
+    """A copy of ``notebook`` holding only its explorer: ``%matplotlib widget``, the study's
+    import and the notebook's own explorer cell (its first code cell that makes one), written
+    to ``directory`` under the same name. The browser drives the explorer a user of the notebook
+    meets without running the notebook's other cells again (nbval has run them)."""
+    import nbformat
+    from nbformat.v4 import new_code_cell, new_notebook
+
+    source = nbformat.read(notebook, as_version=4)
+    cell = next(c for c in source.cells if c.cell_type == "code" and "Explorer(" in c.source)
+    nb = new_notebook(
+        cells=[
+            new_code_cell("%matplotlib widget\nfrom forcepos.study import paper"),
+            new_code_cell(cell.source),
+        ],
+        metadata=source.metadata,
+    )
+    directory.mkdir(parents=True, exist_ok=True)
+    path = directory / Path(notebook).name
+    nbformat.write(nb, path)
+    return path
+
+
 def contract_expected(values: dict, spec: ExplorerSpec) -> dict:
     """The readout spans for the explorer's widget values (``{key: value}``, from the kernel),
     recomputed with forcepos: a ``str`` must match the span's text exactly, a ``float`` to the

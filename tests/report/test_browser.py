@@ -1,6 +1,7 @@
 """The study in a real browser: Debian's Chromium, driven by Playwright.
 
-(a) JupyterLab: open each explorer notebook of ``EXPLORERS``, run all cells, move the k_f slider
+(a) JupyterLab: open each explorer of ``EXPLORERS`` (the notebook's explorer cell on its own:
+    nbval runs the notebooks' other cells), run its cells, move the k_f slider
     and a pole slider with the keyboard; after every press the ipympl figure must redraw with
     new pixels and the readout must equal what forcepos computes for the kernel's new values.
     Prints the median keypress-to-redraw latency (target <= 300 ms; a warning above it).
@@ -14,6 +15,7 @@ when Chromium is missing (``/usr/bin/chromium``, or ``FORCEPOS_CHROMIUM``).
 """
 
 import contextlib
+import dataclasses
 import json
 import re
 import shutil
@@ -31,6 +33,7 @@ from browser import (
     chromium_context,
     chromium_missing,
     drive_explorer,
+    explorer_notebook,
 )
 
 pytestmark = pytest.mark.skipif(chromium_missing() is not None, reason=str(chromium_missing()))
@@ -93,15 +96,26 @@ def context():
 
 
 @pytest.fixture(scope="module")
-def lab_server():
-    server = JupyterLabServer(sorted({spec.notebook for spec in EXPLORERS})).start()
+def explorer_notebooks(tmp_path_factory):
+    """Each explorer notebook's explorer on its own (:func:`browser.explorer_notebook`): the
+    study's notebooks run once per test run, under nbval."""
+    directory = tmp_path_factory.mktemp("explorers")
+    return {spec.notebook: explorer_notebook(spec.notebook, directory) for spec in EXPLORERS}
+
+
+@pytest.fixture(scope="module")
+def lab_server(explorer_notebooks):
+    server = JupyterLabServer(sorted(explorer_notebooks.values())).start()
     yield server
     if not server.stop():
         pytest.fail(f"JupyterLab did not shut down cleanly; log:\n{server.log()[-3000:]}")
 
 
 @pytest.mark.parametrize("spec", EXPLORERS, ids=lambda s: s.id)
-def test_explorer_redraws_and_readout_matches_core(context, lab_server, spec, capsys):
+def test_explorer_redraws_and_readout_matches_core(
+    context, lab_server, explorer_notebooks, spec, capsys
+):
+    spec = dataclasses.replace(spec, notebook=explorer_notebooks[spec.notebook])
     page = context.new_page()
     try:
         run = drive_explorer(
