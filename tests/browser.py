@@ -549,6 +549,22 @@ class LabNotebook:
             raise AssertionError(f"{self.notebook.name}: error outputs: {errors}")
         return self
 
+    def kernel_eval(self, expr: str) -> str:
+        """The ``repr`` of ``expr`` evaluated in the notebook's kernel (silently, no history)."""
+        content = self.page.evaluate(
+            f"""async (expr) => {{
+                const k = {_PANEL_JS}.sessionContext.session.kernel;
+                const f = k.requestExecute({{code: '', silent: true, store_history: false,
+                    user_expressions: {{v: expr}}, allow_stdin: false, stop_on_error: false}});
+                return (await f.done).content;
+            }}""",
+            expr,
+        )
+        result = content.get("user_expressions", {}).get("v", {})
+        if content.get("status") != "ok" or result.get("status") != "ok":
+            raise AssertionError(f"evaluating {expr!r} in the kernel failed: {content}")
+        return result["data"]["text/plain"]
+
     def kernel_values(self, cell_index: int) -> dict:
         """``{key: value}`` of the widgets displayed by cell ``cell_index``, exactly, from the
         kernel (a description is turned into its control's key, see :func:`label_key`)."""

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import asyncio
 import base64
 import html
 import io
 import math
+import threading
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -45,6 +47,7 @@ from .controls import (
 __all__ = [
     "Explorer",
     "State",
+    "Superseded",
     "Memo",
     "UncertifiedBound",
     "certified_bound",
@@ -75,6 +78,39 @@ def progress_bar():
         style={"description_width": "8.5em"},
         layout={"width": "480px", "visibility": "hidden"},
     )
+
+
+class Superseded(Exception):
+    """A long update stopped at a chunk because a newer setting arrived (the explorer catches
+    it and shows the newer setting instead)."""
+
+
+@dataclass(eq=False)
+class _Job:
+    """A long update running in a worker thread: its control, its cancel flag, its progress."""
+
+    key: str
+    cancel: threading.Event
+    started: float
+    thread: threading.Thread | None = None
+    done: tuple = (0, 0)
+
+
+def _change_from_frontend() -> bool:
+    """Whether the kernel is handling a message from the browser (a control moved there, a
+    ``comm_msg``), not running a cell that set a control's value."""
+    try:
+        from IPython import get_ipython
+    except ImportError:  # pragma: no cover - IPython comes with ipywidgets
+        return False
+    kernel = getattr(get_ipython(), "kernel", None)
+    if kernel is None or not hasattr(kernel, "get_parent"):
+        return False
+    try:
+        parent = kernel.get_parent("shell")
+    except TypeError:  # older ipykernel: no channel argument
+        parent = kernel.get_parent()
+    return (parent or {}).get("header", {}).get("msg_type") == "comm_msg"
 
 
 _PRESETS = [("set #1", 1), ("set #2", 2), ("custom", "custom")]
@@ -352,6 +388,19 @@ class Explorer:
         self.progress = None
         self._designs = Memo(256)
         self._bound_memo = Memo(128)
+        #: Where a long update runs: ``"auto"`` in a worker thread when the change comes from
+        #: the browser in a Jupyter kernel (so the kernel reads the next move while it runs, and
+        #: the move supersedes it), in the observer otherwise; ``True`` in a worker thread
+        #: whenever an asyncio loop runs (tests); ``False`` always in the observer.
+        self.background = "auto"
+        #: The long updates stopped because a newer setting arrived: ``(key, done, total)``
+        #: each, ``done`` of ``total`` items (runs, map rows) computed when it stopped.
+        self.superseded: list = []
+        #: How many long updates ran in a worker thread (each move of a control that started one).
+        self.background_updates = 0
+        self._job = None
+        self._local = threading.local()
+        self._unmarked_readout = ""
 
     # -- controls ----------------------------------------------------------------------------
     def _add_pole_controls(self, pole_set):
@@ -460,7 +509,12 @@ class Explorer:
                 self._control_changed(key, change["new"])
             finally:
                 self._batch -= 1
-            if key in self._slow_controls or self._expect_slow(key):
+            slow = key in self._slow_controls or self._expect_slow(key)
+            loop = self._background_loop() if slow or self._job is not None else None
+            if loop is not None:
+                self._start_job(key, change["new"], loop)
+                return
+            if slow:
                 self._mark_computing(key, change["new"])
             try:
                 self.update(draw=self.auto_draw)
@@ -474,6 +528,92 @@ class Explorer:
             self.last_error = err
             self._show_internal_error(err)
 
+    # -- long updates: in a worker thread, superseded by the next move ---------------------------
+    def _background_loop(self):
+        """The event loop to hand a long update's result back to, or ``None`` to run it in the
+        observer (:attr:`background`)."""
+        if self.background is False:
+            return None
+        try:
+            loop = asyncio.get_running_loop()
+        except RuntimeError:
+            return None
+        return loop if self.background is True or _change_from_frontend() else None
+
+    def _start_job(self, key, value, loop):
+        """Compute the controls' setting in a worker thread; a running one is told to stop.
+
+        The kernel's event loop goes on reading the browser's messages meanwhile: the next
+        move of a control comes here again, sets the running update's cancel flag (its
+        progress callback raises :class:`Superseded` after the chunk under way) and starts the
+        newest setting once the stopped one has returned. Only the newest setting's result is
+        drawn, on the loop's thread (:meth:`_job_done`); the caches are touched by one thread
+        at a time.
+        """
+        previous = self._job
+        if previous is not None:
+            previous.cancel.set()
+        self._mark_computing(key, value)
+        self._sync_controls()
+        job = _Job(key, threading.Event(), time.perf_counter())
+        self._job = job
+        self.background_updates += 1
+
+        def work():
+            if previous is not None and previous.thread is not None:
+                previous.thread.join()
+            self._local.job, self._local.loop = job, loop
+            state = error = None
+            try:
+                if job.cancel.is_set():
+                    raise Superseded(key)
+                state = self._compute()
+            except Superseded:
+                pass
+            except BaseException as err:  # noqa: BLE001 - shown by _job_done, in the loop
+                error = err
+            finally:
+                self._local.job = None
+            loop.call_soon_threadsafe(self._job_done, job, state, error)
+
+        job.thread = threading.Thread(target=work, name="forcepos-explorer-update", daemon=True)
+        job.thread.start()
+
+    def _job_done(self, job, state, error):
+        """On the loop's thread: show a finished update, unless a newer one has replaced it."""
+        if job is not self._job:
+            if job.cancel.is_set():
+                self.superseded.append((job.key, *job.done))
+            return
+        self._job = None
+        try:
+            if isinstance(error, (ValueError, ArithmeticError, np.linalg.LinAlgError)):
+                self._show_failure(f"cannot compute this setting: {error}")
+            elif error is not None:
+                raise error
+            else:
+                self.state = state
+                self._render(state)
+            self._progress_done()
+            self._relayout_if_wider()
+            self.last_update_ms = (time.perf_counter() - job.started) * 1e3
+            if self.auto_draw:
+                self.draw()
+        except Exception as err:  # a slider callback must leave the explorer usable
+            self.last_error = err
+            self._show_internal_error(err)
+        finally:
+            self._unmark_computing()
+        if self.last_update_ms > SLOW_UPDATE_MS:
+            self._slow_controls.add(job.key)
+        else:
+            self._slow_controls.discard(job.key)
+
+    @property
+    def busy(self) -> bool:
+        """Whether a long update is running in a worker thread."""
+        return self._job is not None
+
     # -- feedback during long updates ------------------------------------------------------------
     def _expect_slow(self, key) -> bool:
         """Whether the update a change of control ``key`` starts will be long (a map or a
@@ -485,6 +625,8 @@ class Explorer:
         """At the start of a long update: the readout says what is being computed, with the
         control's new value, and the figure is faded (CSS class ``fp-computing`` on its view:
         the browser shows it at once, before the kernel's work ends)."""
+        base = self._unmarked_readout if self.computing else self.readout.value
+        self._unmarked_readout = base
         self.computing = True
         control = self.controls.get(key)
         label = control.description if control is not None else key
@@ -493,7 +635,7 @@ class Explorer:
             f'<div class="fp-computing-note"><b>computing…</b> {html.escape(label)} = '
             f"{html.escape(shown)}: the figure and the lines below are the last setting's</div>"
         )
-        self.readout.value = note + self.readout.value
+        self.readout.value = note + base
         self.readout.add_class("fp-computing-readout")
         if self._view is not None:
             self._view.add_class("fp-computing")
@@ -509,16 +651,33 @@ class Explorer:
 
     def _progress_callback(self, what: str):
         """A ``progress(done, total)`` for the core's long computations that moves
-        :attr:`progress` (shown while they run), or ``None`` without a bar."""
+        :attr:`progress` (shown while they run), or ``None`` without a bar.
+
+        In a worker thread (:meth:`_start_job`) it also stops the computation, raising
+        :class:`Superseded`, once a newer setting has arrived, and it moves the bar on the
+        loop's thread.
+        """
         bar = self.progress
-        if bar is None:
+        job = getattr(self._local, "job", None)
+        loop = getattr(self._local, "loop", None)
+        if bar is None and job is None:
             return None
 
+        def show(done, total):
+            if bar is not None:
+                bar.max = max(1, int(total))
+                bar.value = int(done)
+                bar.description = what
+                bar.layout.visibility = "visible"
+
         def report(done, total):
-            bar.max = max(1, int(total))
-            bar.value = int(done)
-            bar.description = what
-            bar.layout.visibility = "visible"
+            if job is None:
+                show(done, total)
+                return
+            job.done = (int(done), int(total))
+            if job.cancel.is_set():
+                raise Superseded(f"{what}: stopped after {done} of {total}")
+            loop.call_soon_threadsafe(show, done, total)
 
         report(0, 1)
         return report
@@ -738,6 +897,9 @@ class Explorer:
         """Release the figure (pyplot keeps ipympl figures until closed)."""
         import matplotlib.pyplot as plt
 
+        if self._job is not None:
+            self._job.cancel.set()
+            self._job = None
         plt.close(self.figure)
 
     def update(self, draw: bool = True):

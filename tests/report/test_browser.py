@@ -401,6 +401,10 @@ def test_07_and_08_in_the_browser(context, tmp_path, name, capsys):
                 assert "cannot compute" not in text and "internal error" not in text
                 with capsys.disabled():
                     print(f"\n{name}: {control} -> {what}: redraw {timing.redraw_ms:.0f} ms")
+            # the new map or batch of runs ran in a worker thread (the kernel kept reading the
+            # browser's moves meanwhile, so a next move could supersede it)
+            assert int(nb.kernel_eval("explorer.background_updates")) >= 1
+            assert nb.kernel_eval("explorer.last_error") == "None"
             ARTIFACTS.mkdir(parents=True, exist_ok=True)
             cell.scroll_into_view_if_needed()
             page.screenshot(path=str(ARTIFACTS / f"lab-{name}.png"))
