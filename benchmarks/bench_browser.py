@@ -15,12 +15,17 @@ on the page's performance.now() clock):
 - for reference, the explorer's Python update (controller design, poles, both bounds, verdict)
   timed in this process.
 
-With ``--explorers 02 06 ...`` it drives those notebooks' explorers instead, as
-tests/test_browser.py does (every move checked against forcepos), and prints each control's
-keypress -> redraw median beside its budget: 150 ms for the pole, k_E and k_f sliders, 300 ms
-for the others (issue "the explorers as a user meets them").
+With ``--explorers [NN ...]`` (none given: 02 to 08) it drives every control of those
+notebooks' explorers instead (each explorer built as its notebook builds it, alone in a
+notebook): a slider by keyboard, a dropdown through its options, a checkbox ticked and
+unticked, ``--presses`` moves each, and the controls a ticked box enables while it is ticked.
+It prints per control the median, min and max keypress -> redraw beside its budget, 150 ms for
+the pole, k_E and k_f sliders and 300 ms for the others (issue "the explorers as a user meets
+them"), and OK or OVER. A move that starts a new map or batch of runs (07's map, 08's Monte
+Carlo: counted by the explorer's ``background_updates``) has its own line, the time to the
+finished redraw, with no budget.
 
-Run: python benchmarks/bench_browser.py [--presses N] [--explorers NN ...]
+Run: python benchmarks/bench_browser.py [--presses N] [--explorers [NN ...]]
 (needs /usr/bin/chromium)
 """
 
@@ -135,64 +140,247 @@ def python_update_ms(repeat=50):
 FAST_CONTROLS = ("p1", "p2", "p3", "p4", "p5", "k_E", "k_f")
 FAST_BUDGET_MS, BUDGET_MS = 150.0, 300.0
 
+#: The explorer of each notebook, as its notebook builds it: driven alone (a notebook of two
+#: cells), without the notebook's other cells.
+NOTEBOOK_EXPLORERS = {
+    "02": "widgets.PositionDesignExplorer(pole_set=1)",
+    "03": "widgets.ForceLoopExplorer(pole_set=1, k_E=1e5, k_f=0.02, T=paper.T)",
+    "04": "widgets.SimulationExplorer(scenario=paper.FIG8)",
+    "05": "widgets.SimulationExplorer(scenario=paper.FIG13)",
+    "06": "widgets.BeyondExplorer()",
+    "07": "widgets.DigitalExplorer()",
+    "08": "widgets.RobustnessExplorer(pole_set=1, k_f=0.02, n=100)",
+}
 
-def control_medians(runs) -> list:
-    """``(control, median ms, moves, budget ms)`` per control over the moves of ``runs``."""
-    moves = {}
-    for move in runs:
-        if move.redraw_ms is not None:
-            moves.setdefault(move.slider, []).append(move.redraw_ms)
-    return [
-        (
-            name,
-            statistics.median(ms),
-            len(ms),
-            FAST_BUDGET_MS if name in FAST_CONTROLS else BUDGET_MS,
+# In the kernel: each control's key, kind, label, state and (sliders) position in its range.
+_CONTROLS_PY = r"""
+def _fp_bench_controls():
+    import json, math
+    out = []
+    for key, c in explorer.controls.items():
+        kind = type(c).__name__
+        row = dict(key=key, kind=kind, label=c.description, disabled=bool(c.disabled))
+        if kind.endswith("Slider"):
+            log = kind == "FloatLogSlider"
+            pos = math.log10(c.value) if log else c.value
+            row.update(left=(pos - c.min) / c.step, right=(c.max - pos) / c.step)
+        if kind == "Dropdown":
+            row["options"] = [o[0] if isinstance(o, tuple) else str(o) for o in c.options]
+            row["value"] = c.label
+        if kind == "Checkbox":
+            row["value"] = bool(c.value)
+        out.append(row)
+    return json.dumps(out)
+"""
+
+
+def _explorer_notebook(directory: Path, number: str) -> Path:
+    nb = new_notebook(
+        cells=[
+            new_code_cell(
+                "%matplotlib widget\nfrom forcepos import widgets\nfrom forcepos.study import paper"
+            ),
+            new_code_cell(f"explorer = {NOTEBOOK_EXPLORERS[number]}\nexplorer"),
+        ]
+    )
+    nb.metadata["kernelspec"] = {
+        "name": "python3",
+        "display_name": "Python 3",
+        "language": "python",
+    }
+    path = directory / f"bench_{number}_explorer.ipynb"
+    nbformat.write(nb, path)
+    return path
+
+
+class _Driven:
+    """One explorer open in JupyterLab: its controls found by their labels, each move timed
+    from its key event to the canvas's new pixels."""
+
+    def __init__(self, page, server, notebook, timeout_ms):
+        from browser import Explorer
+
+        self.nb = LabNotebook(page, server, notebook).open().run_all()
+        self.explorer = Explorer(self.nb, ExplorerSpec(notebook))
+        ex = self.explorer
+        ex.readout.locator(".fp-verdict").wait_for(timeout=120_000)
+        ex.canvas.wait_for(timeout=60_000)
+        watch(ex.canvas, ex.readout)
+        self.page, self.cell, self.timeout_ms = page, ex.cell, timeout_ms
+        self.nb.kernel_eval("exec(" + repr(_CONTROLS_PY) + ")")
+
+    def controls(self) -> dict:
+        import ast
+        import json
+
+        text = self.nb.kernel_eval("_fp_bench_controls()")
+        return {row["key"]: row for row in json.loads(ast.literal_eval(text))}
+
+    def batches(self) -> int:
+        return int(self.nb.kernel_eval("explorer.background_updates"))
+
+    def _time(self, act, what) -> tuple:
+        """``(ms or None, started a map or batch)`` of one move."""
+        from browser import time_action
+
+        before = self.batches()
+        try:
+            ms = time_action(
+                self.page, act, self.explorer.canvas, what=what, timeout_ms=self.timeout_ms
+            ).redraw_ms
+        except AssertionError:  # the figure did not change (a value the figure does not show)
+            ms = None
+        quiesce(self.page, timeout_ms=300_000)
+        return ms, self.batches() > before
+
+    def _mark(self, key):
+        self.page.evaluate(f"() => window.__fp.keys.push({{t: performance.now(), key: {key!r}}})")
+
+    def press(self, row, key):
+        handle = self.cell.locator(".widget-slider").filter(has=self._label(row)).first
+        handle = handle.locator(".noUi-handle").first
+
+        def act():
+            handle.focus()
+            handle.press(key)
+
+        return self._time(act, f"{row['key']} {key}")
+
+    def choose(self, row, option):
+        select = self.cell.locator(".widget-dropdown").filter(has=self._label(row))
+        select = select.locator("select").first
+
+        def act():
+            self._mark("choose")
+            select.select_option(label=option)
+
+        return self._time(act, f"{row['key']} -> {option}")
+
+    def toggle(self, row):
+        box = self.cell.locator(".widget-checkbox").filter(has_text=row["label"]).first
+
+        def act():
+            self._mark("toggle")
+            box.locator("input").click()
+
+        return self._time(act, f"{row['key']} toggled")
+
+    def _label(self, row):
+        import re
+
+        return self.page.locator(
+            ".widget-label", has_text=re.compile(rf"^\s*{re.escape(row['label'])}\s*$")
         )
-        for name, ms in moves.items()
-    ]
 
 
-def explorers(numbers, presses) -> int:
-    """Drive the notebooks ``numbers`` (e.g. ``["02", "06"]``) and print each control's median."""
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-    import test_browser  # the specs the browser test drives
+def _slider_moves(driven, row, presses, out):
+    # the presses go the way the slider has room for (every press a new value)
+    key = "ArrowRight" if row["right"] >= presses + 1 else "ArrowLeft"
+    for _ in range(presses):
+        out.append((row["key"], "slider", *driven.press(row, key)))
 
-    specs = [s for s in test_browser.EXPLORERS if s.notebook.stem[:2] in numbers]
-    missing = sorted(set(numbers) - {s.notebook.stem[:2] for s in specs})
-    if missing:
-        print(f"not driven (no browser spec): {', '.join(missing)}")
-    specs = [
-        ExplorerSpec.of(s.notebook, **{**test_browser.SPECS.get(s.notebook.stem, {}),
-                                       "presses": ("ArrowRight",) * max(1, presses)})
-        for s in specs
-    ]  # fmt: skip
-    print(f"{'explorer':24s} {'control':12s} {'median':>9s} {'budget':>8s}  moves")
-    with chromium_context() as ctx, JupyterLabServer([s.notebook for s in specs]) as server:
-        for spec in specs:
-            page = ctx.new_page()
-            try:
-                run = drive_explorer(page, server, spec)
-            finally:
-                page.close()
-            for name, median, n, budget in control_medians(run.checked):
-                verdict = "met" if median <= budget else "NOT met"
-                print(f"{spec.id:24s} {name:12s} {median:6.0f} ms {budget:5.0f} ms  {n}  {verdict}")
+
+def drive_every_control(driven, presses) -> list:
+    """Every enabled control moved ``presses`` times: a slider by keyboard, a dropdown through
+    its options (not "custom": the preset the values match), a checkbox ticked and unticked;
+    the controls a ticked box enables are moved while it is ticked. ``[(key, kind, ms, batch)]``."""
+    out = []
+    rows = driven.controls()
+    for row in rows.values():
+        if row["disabled"]:
+            continue
+        if row["kind"].endswith("Slider"):
+            _slider_moves(driven, row, presses, out)
+        elif row["kind"] == "Dropdown":
+            options = [o for o in row["options"] if o != "custom"]
+            i = options.index(row["value"]) if row["value"] in options else 0
+            for k in range(presses):  # the next option each time, round the list
+                option = options[(i + 1 + k) % len(options)]
+                out.append((row["key"], "dropdown", *driven.choose(row, option)))
+            if options[(i + presses) % len(options)] != row["value"] and row["value"] in options:
+                driven.choose(row, row["value"])  # back to the start (untimed)
+    for row in rows.values():
+        if row["kind"] != "Checkbox" or row["disabled"]:
+            continue
+        for k in range(presses):
+            out.append((row["key"], "checkbox", *driven.toggle(row)))
+            if k == 0:  # the controls this box enables (p2 off with the pair, zeta on, ...)
+                now = driven.controls()
+                for key, other in now.items():
+                    if rows[key]["disabled"] and not other["disabled"]:
+                        if other["kind"].endswith("Slider"):
+                            _slider_moves(driven, other, presses, out)
+        if presses % 2:
+            driven.toggle(row)  # back to the start (untimed)
+    return out
+
+
+def explorers(numbers, presses, timeout_ms=180_000) -> int:
+    """Drive every control of the explorers of notebooks ``numbers`` (``"02"`` .. ``"08"``) and
+    print, per control, the median, min and max keypress -> redraw over its moves beside its
+    budget. A move that started a new map or batch of runs (07, 08) is printed on its own line,
+    as the time to the finished redraw, with no budget."""
+    numbers = numbers or sorted(NOTEBOOK_EXPLORERS)
+    unknown = sorted(set(numbers) - set(NOTEBOOK_EXPLORERS))
+    if unknown:
+        print(f"no explorer in notebooks {', '.join(unknown)}")
+        return 2
+    header = (
+        f"{'nb':3s} {'control':12s} {'kind':9s} {'median':>8s} {'min':>6s} {'max':>6s}  n  budget"
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        notebooks = [_explorer_notebook(Path(tmp), n) for n in numbers]
+        with chromium_context() as ctx, JupyterLabServer(notebooks) as server:
+            for number, notebook in zip(numbers, notebooks):
+                page = ctx.new_page()
+                try:
+                    driven = _Driven(page, server, notebook, timeout_ms)
+                    moves = drive_every_control(driven, presses)
+                finally:
+                    page.close()
+                print(header if number == numbers[0] else "", flush=True)
+                _print_moves(number, moves)
     return 0
+
+
+def _print_moves(number, moves):
+    groups = {}
+    for key, kind, ms, batch in moves:
+        groups.setdefault((key, kind, batch), []).append(ms)
+    for (key, kind, batch), values in groups.items():
+        ms = [v for v in values if v is not None]
+        missed = len(values) - len(ms)
+        note = f"  ({missed} moves without new pixels)" if missed else ""
+        if not ms:
+            print(f"{number:3s} {key:12s} {kind:9s} {'-':>8s} {'':>6s} {'':>6s} {0:2d}{note}")
+            continue
+        line = (
+            f"{number:3s} {key:12s} {kind:9s} {statistics.median(ms):5.0f} ms {min(ms):6.0f} "
+            f"{max(ms):6.0f} {len(ms):2d}"
+        )
+        if batch:
+            print(f"{line}  new map/batch: time to the finished redraw, no budget{note}")
+        else:
+            budget = FAST_BUDGET_MS if key in FAST_CONTROLS else BUDGET_MS
+            verdict = "OK" if statistics.median(ms) <= budget else "OVER"
+            print(f"{line}  {budget:3.0f} ms {verdict}{note}", flush=True)
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--presses", type=int, default=10, help="key presses per slider kind")
     parser.add_argument(
-        "--explorers", nargs="*", default=None, help="notebook numbers whose explorers to drive"
+        "--explorers",
+        nargs="*",
+        default=None,
+        help="drive every control of these notebooks' explorers (02 .. 08; none given: all)",
     )
     args = parser.parse_args(argv)
     reason = chromium_missing()
     if reason:
         print(f"skipped: {reason}")
         return 0
-    if args.explorers:
+    if args.explorers is not None:
         return explorers(args.explorers, args.presses)
     with tempfile.TemporaryDirectory() as tmp:
         base_nb = Path(tmp) / "bench_baselines.ipynb"
