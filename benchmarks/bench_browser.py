@@ -175,22 +175,13 @@ def _fp_bench_controls():
 
 
 def _explorer_notebook(directory: Path, number: str) -> Path:
-    nb = new_notebook(
-        cells=[
-            new_code_cell(
-                "%matplotlib widget\nfrom forcepos import widgets\nfrom forcepos.study import paper"
-            ),
-            new_code_cell(f"explorer = {NOTEBOOK_EXPLORERS[number]}\nexplorer"),
-        ]
+    from browser import explorer_notebook
+
+    return explorer_notebook(
+        directory / f"bench_{number}_explorer.ipynb",
+        f"explorer = {NOTEBOOK_EXPLORERS[number]}\nexplorer",
+        imports="from forcepos import widgets\nfrom forcepos.study import paper",
     )
-    nb.metadata["kernelspec"] = {
-        "name": "python3",
-        "display_name": "Python 3",
-        "language": "python",
-    }
-    path = directory / f"bench_{number}_explorer.ipynb"
-    nbformat.write(nb, path)
-    return path
 
 
 class _Driven:

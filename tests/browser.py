@@ -282,6 +282,24 @@ class JupyterLabServer:
 # ----------------------------------------------------------------------------- explorers
 #: Where every explorer starts: pole set #1, k_E = 1e5 N/m, T = 10 ms. The readout is recomputed
 #: from these where the explorer has no slider of that name.
+def explorer_notebook(path: Path, explorer: str, imports: str = "from forcepos import widgets"):
+    """Write a notebook of two cells at ``path``: ``%matplotlib widget`` with ``imports``, then
+    ``explorer`` (the code that builds and shows one explorer); return ``path``."""
+    import nbformat
+    from nbformat.v4 import new_code_cell, new_notebook
+
+    nb = new_notebook(
+        cells=[new_code_cell(f"%matplotlib widget\n{imports}"), new_code_cell(explorer)]
+    )
+    nb.metadata["kernelspec"] = {
+        "name": "python3",
+        "display_name": "Python 3",
+        "language": "python",
+    }
+    nbformat.write(nb, path)
+    return path
+
+
 START_POLE_SET = 1
 START_K_E = 1e5
 START_T = 0.01

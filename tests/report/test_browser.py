@@ -269,23 +269,9 @@ SMALL_EXPLORERS = {
 
 
 def _small_notebook(directory: Path, name: str) -> Path:
-    import nbformat
-    from nbformat.v4 import new_code_cell, new_notebook
+    from browser import explorer_notebook
 
-    nb = new_notebook(
-        cells=[
-            new_code_cell("%matplotlib widget\nfrom forcepos import widgets"),
-            new_code_cell(SMALL_EXPLORERS[name]),
-        ]
-    )
-    nb.metadata["kernelspec"] = {
-        "name": "python3",
-        "display_name": "Python 3",
-        "language": "python",
-    }
-    path = directory / f"{name}.ipynb"
-    nbformat.write(nb, path)
-    return path
+    return explorer_notebook(directory / f"{name}.ipynb", SMALL_EXPLORERS[name])
 
 
 def _expected_07(values: dict) -> dict:
