@@ -980,11 +980,48 @@ class Explorer:
         """
         from matplotlib.layout_engine import ConstrainedLayoutEngine
 
+        self._free_axis_texts()
         engine = ConstrainedLayoutEngine()
         self.figure.set_layout_engine(engine)
         engine.execute(self.figure)
         self.figure.set_layout_engine("none")
         self._laid_widths = self._tick_widths()
+        self._freeze_axis_texts()
+
+    def _freeze_axis_texts(self):
+        """Keep the axis labels and titles where matplotlib placed them for this layout.
+
+        At every draw matplotlib places each axis label beside its axis's tick labels and each
+        title above its axes, measuring every tick label of the figure to do so: a quarter to a
+        third of an explorer's draw. With the layout frozen the explorers place them once, in
+        axes coordinates (so a change of resolution, e.g. ipympl's device pixel ratio, keeps
+        them in place), and :meth:`relayout` places them again.
+        """
+        renderer = self.figure.canvas.get_renderer()
+        for ax in self.axes:
+            ax.get_tightbbox(renderer)  # matplotlib's placement for this layout
+            for axis in (ax.xaxis, ax.yaxis):
+                label = axis.label
+                if label.get_text():
+                    shown = label.get_transform().transform(label.get_position())
+                    axis.set_label_coords(*ax.transAxes.inverted().transform(shown))
+            if hasattr(ax, "_autotitlepos"):
+                ax._autotitlepos = False  # the titles stay at the height just computed
+
+    def _free_axis_texts(self):
+        """Give the axis labels and titles back to matplotlib's placement (before a layout)."""
+        from matplotlib.transforms import IdentityTransform, blended_transform_factory
+
+        for ax in self.axes:
+            for axis, blend, xy in (
+                (ax.xaxis, (ax.transAxes, IdentityTransform()), (0.5, 0.0)),
+                (ax.yaxis, (IdentityTransform(), ax.transAxes), (0.0, 0.5)),
+            ):
+                if getattr(axis, "_autolabelpos", True) is False:
+                    axis.label.set(position=xy, transform=blended_transform_factory(*blend))
+                    axis._autolabelpos = True
+            if getattr(ax, "_autotitlepos", None) is False:
+                ax._autotitlepos = True
 
     def _tall_left_figure(self, figsize, width_ratios):
         """The figure as one tall panel on the left and two stacked on the right.

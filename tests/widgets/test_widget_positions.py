@@ -323,3 +323,47 @@ def test_06_lays_out_again_when_a_rescale_widens_the_k_i_ticks(explorers):
     label = ax.yaxis.label.get_window_extent()
     assert label.x0 >= 0, label  # inside the figure
     assert ex._laid_widths == ex._tick_widths()
+
+
+def _label_gaps(ax, renderer):
+    """The gaps (px) between each axis label and its axis's tick labels (or the axes' edge)."""
+    ax.figure.canvas.draw()
+
+    def shown(axis):  # the tick labels drawn: of the ticks within the view
+        lo, hi = sorted(axis.get_view_interval())
+        ticks = zip(axis.get_majorticklocs(), axis.get_majorticklabels())
+        return [t.get_window_extent(renderer) for v, t in ticks if lo <= v <= hi and t.get_text()]
+
+    xticks, yticks = shown(ax.xaxis), shown(ax.yaxis)
+    box = ax.get_window_extent(renderer)
+    bottom = min([box.y0, *(b.y0 for b in xticks)])
+    left = min([box.x0, *(b.x0 for b in yticks)])
+    x_label = ax.xaxis.label.get_window_extent(renderer)
+    y_label = ax.yaxis.label.get_window_extent(renderer)
+    return bottom - x_label.y1, left - y_label.x1
+
+
+@pytest.mark.parametrize("name", ["02", "06"])
+@pytest.mark.parametrize("dpi", [100.0, 200.0])
+def test_axis_labels_stay_labelpad_from_their_tick_labels(explorers, name, dpi):
+    """The explorers place the axis labels once per layout (matplotlib measures every tick label
+    to place them at each draw): each label sits its labelpad (4 pt) from its axis's tick
+    labels, as matplotlib places it, after moves and at a doubled resolution (ipympl's device
+    pixel ratio 2) too."""
+    ex = explorers[name]
+    fig = ex.figure
+    old = fig.dpi
+    try:
+        fig.set_dpi(dpi)
+        renderer = fig.canvas.get_renderer()
+        ex.controls["k_f"].value = ex.controls["k_f"].value * 1.5
+        ex.controls["p1"].value = ex.controls["p1"].value * 1.1
+        for ax in ex.axes:
+            for axis, gap in zip((ax.xaxis, ax.yaxis), _label_gaps(ax, renderer)):
+                if axis.label.get_text() and axis.get_visible():
+                    # matplotlib's placement: labelpad points below (left of) the tick labels;
+                    # a label may only end up farther if the tick labels narrowed since
+                    assert gap >= axis.labelpad * dpi / 72 - 1.0, (name, ax.get_title(), gap)
+                    assert gap <= axis.labelpad * dpi / 72 + 0.25 * fig.dpi, (name, gap)
+    finally:
+        fig.set_dpi(old)
