@@ -22,8 +22,9 @@ unticked, ``--presses`` moves each, and the controls a ticked box enables while 
 It prints per control the median, min and max keypress -> redraw beside its budget, 150 ms for
 the pole, k_E and k_f sliders and 300 ms for the others (issue "the explorers as a user meets
 them"), and OK or OVER. A move that starts a new map or batch of runs (07's map, 08's Monte
-Carlo: counted by the explorer's ``background_updates``) has its own line, the time to the
-finished redraw, with no budget.
+Carlo: the moves the explorer's ``long_updates`` counts) has its own line, the time to the
+finished redraw, with no budget. 02-06's first choice of the analog integrator is a bound scan
+of seconds under load: it shows in that dropdown's max.
 
 Run: python benchmarks/bench_browser.py [--presses N] [--explorers [NN ...]]
 (needs /usr/bin/chromium)
@@ -208,7 +209,7 @@ class _Driven:
         return {row["key"]: row for row in json.loads(ast.literal_eval(text))}
 
     def batches(self) -> int:
-        return int(self.nb.kernel_eval("explorer.background_updates"))
+        return int(self.nb.kernel_eval("explorer.long_updates"))
 
     def _time(self, act, what) -> tuple:
         """``(ms or None, started a map or batch)`` of one move."""
@@ -350,7 +351,7 @@ def _print_moves(number, moves):
             f"{max(ms):6.0f} {len(ms):2d}"
         )
         if batch:
-            print(f"{line}  new map/batch: time to the finished redraw, no budget{note}")
+            print(f"{line}  new map/batch: to the finished redraw, no budget{note}")
         else:
             budget = FAST_BUDGET_MS if key in FAST_CONTROLS else BUDGET_MS
             verdict = "OK" if statistics.median(ms) <= budget else "OVER"

@@ -398,6 +398,9 @@ class Explorer:
         self.superseded: list = []
         #: How many long updates ran in a worker thread (each move of a control that started one).
         self.background_updates = 0
+        #: How many moves started an update the explorer knows to be long (a map, a batch of
+        #: runs, a bound scan not in the cache: :meth:`_expect_slow`).
+        self.long_updates = 0
         self._job = None
         self._local = threading.local()
         self._unmarked_readout = ""
@@ -509,7 +512,9 @@ class Explorer:
                 self._control_changed(key, change["new"])
             finally:
                 self._batch -= 1
-            slow = key in self._slow_controls or self._expect_slow(key)
+            expected = self._expect_slow(key)
+            self.long_updates += expected
+            slow = expected or key in self._slow_controls
             loop = self._background_loop() if slow or self._job is not None else None
             if loop is not None:
                 self._start_job(key, change["new"], loop)
