@@ -11,6 +11,7 @@ Screenshots and the latency numbers go to ``artifacts/browser/`` (ignored by git
 when Chromium is missing (``/usr/bin/chromium``, or ``FORCEPOS_CHROMIUM``).
 """
 
+import ast
 import contextlib
 import json
 import shutil
@@ -396,5 +397,57 @@ def test_07_and_08_in_the_browser(context, tmp_path, name, capsys):
             page.screenshot(path=str(ARTIFACTS / f"lab-{name}.png"))
             assert not nb.console_errors, nb.console_errors
             assert not nb.failed_requests, nb.failed_requests
+        finally:
+            page.close()
+
+
+def test_08_a_second_move_supersedes_the_running_batch(context, tmp_path):
+    """Two quick presses on 08's k_f slider while a batch of 400 runs (four chunks) runs: the
+    kernel reads the second while the first computes, the first stops at a chunk (the
+    explorer's ``superseded`` says after how many runs), and the readout is the second
+    setting's, as forcepos computes it."""
+    import time
+
+    from browser import LabNotebook, explorer_notebook, quiesce, slider_handle, watch
+
+    notebook = explorer_notebook(
+        tmp_path / "08_supersede.ipynb",
+        "explorer = widgets.RobustnessExplorer(pole_set=1, k_f=0.002, n=400, t_end=10.0)\nexplorer",
+    )
+    with JupyterLabServer([notebook]) as server:
+        page = context.new_page()
+        try:
+            nb = LabNotebook(page, server, notebook).open().run_all()
+            cell = nb.panel.locator(".jp-Notebook .jp-Cell").filter(has=page.locator(".fp-readout"))
+            cell = cell.first
+            readout = cell.locator(".fp-readout").first
+            readout.locator(".fp-verdict").wait_for(timeout=120_000)
+            watch(cell.locator(".jupyter-matplotlib-canvas-div > canvas").first, readout)
+            index = cell.evaluate(
+                "(el) => window.__fp.panel.content.widgets.findIndex(w => w.node === el)"
+            )
+            quiesce(page)
+            before = nb.kernel_values(index)["k_f"]
+            handle = slider_handle(cell, "k_f")
+            handle.focus()
+            handle.press("ArrowRight")
+            page.wait_for_timeout(50)  # the first batch under way
+            handle.press("ArrowRight")
+            quiesce(page, timeout_ms=300_000)
+            deadline = time.monotonic() + 120
+            while nb.kernel_eval("explorer.busy") == "True" and time.monotonic() < deadline:
+                time.sleep(0.2)
+            quiesce(page, timeout_ms=60_000)
+            values = nb.kernel_values(index)
+            assert values["k_f"] > before
+            stopped = ast.literal_eval(nb.kernel_eval("explorer.superseded"))
+            assert len(stopped) == 1, stopped
+            key, done, total = stopped[0]
+            assert key == "k_f" and done < total, stopped  # stopped before its last chunk
+            assert nb.kernel_eval("explorer.state.k_f") == repr(values["k_f"])
+            want = _expected_08(values)
+            got = {k: readout.locator(f".{k}").first.inner_text() for k in want}
+            assert got == want
+            assert not nb.console_errors, nb.console_errors
         finally:
             page.close()
