@@ -323,6 +323,21 @@ def _expected_08(values: dict) -> dict:
     }
 
 
+def _open_explorer(page, server, notebook):
+    """Open ``notebook``, run it, watch its explorer: ``(nb, cell, readout, canvas, index)``."""
+    from browser import LabNotebook, watch
+
+    nb = LabNotebook(page, server, notebook).open().run_all()
+    cell = nb.panel.locator(".jp-Notebook .jp-Cell").filter(has=page.locator(".fp-readout")).first
+    readout = cell.locator(".fp-readout").first
+    readout.locator(".fp-verdict").wait_for(timeout=120_000)
+    canvas = cell.locator(".jupyter-matplotlib-canvas-div > canvas").first
+    canvas.wait_for(timeout=60_000)
+    watch(canvas, readout)
+    index = cell.evaluate("(el) => window.__fp.panel.content.widgets.findIndex(w => w.node === el)")
+    return nb, cell, readout, canvas, index
+
+
 @pytest.mark.parametrize("name", sorted(SMALL_EXPLORERS))
 def test_07_and_08_in_the_browser(context, tmp_path, name, capsys):
     """Each control kind moved as a user would (a slider by keyboard, a dropdown, a checkbox
@@ -330,7 +345,7 @@ def test_07_and_08_in_the_browser(context, tmp_path, name, capsys):
     kernel's values, no "cannot compute", no console error."""
     import time
 
-    from browser import LabNotebook, dropdown, quiesce, slider_handle, time_action, watch
+    from browser import dropdown, quiesce, slider_handle, time_action
 
     notebook = _small_notebook(tmp_path, name)
     expected = _expected_07 if name.startswith("07") else _expected_08
@@ -352,17 +367,7 @@ def test_07_and_08_in_the_browser(context, tmp_path, name, capsys):
     with JupyterLabServer([notebook]) as server:
         page = context.new_page()
         try:
-            nb = LabNotebook(page, server, notebook).open().run_all()
-            cell = nb.panel.locator(".jp-Notebook .jp-Cell").filter(has=page.locator(".fp-readout"))
-            cell = cell.first
-            readout = cell.locator(".fp-readout").first
-            readout.locator(".fp-verdict").wait_for(timeout=120_000)
-            canvas = cell.locator(".jupyter-matplotlib-canvas-div > canvas").first
-            canvas.wait_for(timeout=60_000)
-            watch(canvas, readout)
-            index = cell.evaluate(
-                "(el) => window.__fp.panel.content.widgets.findIndex(w => w.node === el)"
-            )
+            nb, cell, readout, canvas, index = _open_explorer(page, server, notebook)
             quiesce(page)
             for control, what, act in moves:
                 before = nb.kernel_values(index)
@@ -408,7 +413,7 @@ def test_08_a_second_move_supersedes_the_running_batch(context, tmp_path):
     setting's, as forcepos computes it."""
     import time
 
-    from browser import LabNotebook, explorer_notebook, quiesce, slider_handle, watch
+    from browser import explorer_notebook, quiesce, slider_handle
 
     notebook = explorer_notebook(
         tmp_path / "08_supersede.ipynb",
@@ -417,15 +422,7 @@ def test_08_a_second_move_supersedes_the_running_batch(context, tmp_path):
     with JupyterLabServer([notebook]) as server:
         page = context.new_page()
         try:
-            nb = LabNotebook(page, server, notebook).open().run_all()
-            cell = nb.panel.locator(".jp-Notebook .jp-Cell").filter(has=page.locator(".fp-readout"))
-            cell = cell.first
-            readout = cell.locator(".fp-readout").first
-            readout.locator(".fp-verdict").wait_for(timeout=120_000)
-            watch(cell.locator(".jupyter-matplotlib-canvas-div > canvas").first, readout)
-            index = cell.evaluate(
-                "(el) => window.__fp.panel.content.widgets.findIndex(w => w.node === el)"
-            )
+            nb, cell, readout, _, index = _open_explorer(page, server, notebook)
             quiesce(page)
             before = nb.kernel_values(index)["k_f"]
             handle = slider_handle(cell, "k_f")
