@@ -153,6 +153,9 @@ NOTEBOOK_EXPLORERS = {
     "08": "widgets.RobustnessExplorer(pole_set=1, k_f=0.02, n=100)",
 }
 
+#: The notebooks whose explorers start long updates (a map, a batch of runs).
+LONG_UPDATES = ("07", "08")
+
 # In the kernel: each control's key, kind, label, state and (sliders) position in its range.
 _CONTROLS_PY = r"""
 def _fp_bench_controls():
@@ -326,7 +329,10 @@ def explorers(numbers, presses, timeout_ms=180_000) -> int:
             for number, notebook in zip(numbers, notebooks):
                 page = ctx.new_page()
                 try:
-                    driven = _Driven(page, server, notebook, timeout_ms)
+                    # a move the figure does not show waits out the timeout: short where no
+                    # move starts a map or a batch of runs
+                    wait = timeout_ms if number in LONG_UPDATES else 20_000
+                    driven = _Driven(page, server, notebook, wait)
                     moves = drive_every_control(driven, presses)
                 finally:
                     page.close()
