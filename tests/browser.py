@@ -282,6 +282,24 @@ class JupyterLabServer:
 # ----------------------------------------------------------------------------- explorers
 #: Where every explorer starts: pole set #1, k_E = 1e5 N/m, T = 10 ms. The readout is recomputed
 #: from these where the explorer has no slider of that name.
+def explorer_notebook(path: Path, explorer: str, imports: str = "from forcepos import widgets"):
+    """Write a notebook of two cells at ``path``: ``%matplotlib widget`` with ``imports``, then
+    ``explorer`` (the code that builds and shows one explorer); return ``path``."""
+    import nbformat
+    from nbformat.v4 import new_code_cell, new_notebook
+
+    nb = new_notebook(
+        cells=[new_code_cell(f"%matplotlib widget\n{imports}"), new_code_cell(explorer)]
+    )
+    nb.metadata["kernelspec"] = {
+        "name": "python3",
+        "display_name": "Python 3",
+        "language": "python",
+    }
+    nbformat.write(nb, path)
+    return path
+
+
 START_POLE_SET = 1
 START_K_E = 1e5
 START_T = 0.01
@@ -571,6 +589,22 @@ class LabNotebook:
         if errors:
             raise AssertionError(f"{self.notebook.name}: error outputs: {errors}")
         return self
+
+    def kernel_eval(self, expr: str) -> str:
+        """The ``repr`` of ``expr`` evaluated in the notebook's kernel (silently, no history)."""
+        content = self.page.evaluate(
+            f"""async (expr) => {{
+                const k = {_PANEL_JS}.sessionContext.session.kernel;
+                const f = k.requestExecute({{code: '', silent: true, store_history: false,
+                    user_expressions: {{v: expr}}, allow_stdin: false, stop_on_error: false}});
+                return (await f.done).content;
+            }}""",
+            expr,
+        )
+        result = content.get("user_expressions", {}).get("v", {})
+        if content.get("status") != "ok" or result.get("status") != "ok":
+            raise AssertionError(f"evaluating {expr!r} in the kernel failed: {content}")
+        return result["data"]["text/plain"]
 
     def kernel_values(self, cell_index: int) -> dict:
         """``{key: value}`` of the widgets displayed by cell ``cell_index``, exactly, from the

@@ -14,6 +14,7 @@ Screenshots and the latency numbers go to ``artifacts/browser/`` (ignored by git
 when Chromium is missing (``/usr/bin/chromium``, or ``FORCEPOS_CHROMIUM``).
 """
 
+import ast
 import contextlib
 import dataclasses
 import json
@@ -330,23 +331,9 @@ SMALL_EXPLORERS = {
 
 
 def _small_notebook(directory: Path, name: str) -> Path:
-    import nbformat
-    from nbformat.v4 import new_code_cell, new_notebook
+    from browser import explorer_notebook
 
-    nb = new_notebook(
-        cells=[
-            new_code_cell("%matplotlib widget\nfrom forcepos import widgets"),
-            new_code_cell(SMALL_EXPLORERS[name]),
-        ]
-    )
-    nb.metadata["kernelspec"] = {
-        "name": "python3",
-        "display_name": "Python 3",
-        "language": "python",
-    }
-    path = directory / f"{name}.ipynb"
-    nbformat.write(nb, path)
-    return path
+    return explorer_notebook(directory / f"{name}.ipynb", SMALL_EXPLORERS[name])
 
 
 def _expected_07(values: dict) -> dict:
@@ -397,6 +384,21 @@ def _expected_08(values: dict) -> dict:
     }
 
 
+def _open_explorer(page, server, notebook):
+    """Open ``notebook``, run it, watch its explorer: ``(nb, cell, readout, canvas, index)``."""
+    from browser import LabNotebook, watch
+
+    nb = LabNotebook(page, server, notebook).open().run_all()
+    cell = nb.panel.locator(".jp-Notebook .jp-Cell").filter(has=page.locator(".fp-readout")).first
+    readout = cell.locator(".fp-readout").first
+    readout.locator(".fp-verdict").wait_for(timeout=120_000)
+    canvas = cell.locator(".jupyter-matplotlib-canvas-div > canvas").first
+    canvas.wait_for(timeout=60_000)
+    watch(canvas, readout)
+    index = cell.evaluate("(el) => window.__fp.panel.content.widgets.findIndex(w => w.node === el)")
+    return nb, cell, readout, canvas, index
+
+
 @pytest.mark.parametrize("name", sorted(SMALL_EXPLORERS))
 def test_07_and_08_in_the_browser(context, tmp_path, name, capsys):
     """Each control kind moved as a user would (a slider by keyboard, a dropdown, a checkbox
@@ -404,7 +406,7 @@ def test_07_and_08_in_the_browser(context, tmp_path, name, capsys):
     kernel's values, no "cannot compute", no console error."""
     import time
 
-    from browser import LabNotebook, dropdown, quiesce, slider_handle, time_action, watch
+    from browser import dropdown, quiesce, slider_handle, time_action
 
     notebook = _small_notebook(tmp_path, name)
     expected = _expected_07 if name.startswith("07") else _expected_08
@@ -426,17 +428,7 @@ def test_07_and_08_in_the_browser(context, tmp_path, name, capsys):
     with JupyterLabServer([notebook]) as server:
         page = context.new_page()
         try:
-            nb = LabNotebook(page, server, notebook).open().run_all()
-            cell = nb.panel.locator(".jp-Notebook .jp-Cell").filter(has=page.locator(".fp-readout"))
-            cell = cell.first
-            readout = cell.locator(".fp-readout").first
-            readout.locator(".fp-verdict").wait_for(timeout=120_000)
-            canvas = cell.locator(".jupyter-matplotlib-canvas-div > canvas").first
-            canvas.wait_for(timeout=60_000)
-            watch(canvas, readout)
-            index = cell.evaluate(
-                "(el) => window.__fp.panel.content.widgets.findIndex(w => w.node === el)"
-            )
+            nb, cell, readout, canvas, index = _open_explorer(page, server, notebook)
             quiesce(page)
             for control, what, act in moves:
                 before = nb.kernel_values(index)
@@ -462,10 +454,58 @@ def test_07_and_08_in_the_browser(context, tmp_path, name, capsys):
                 assert "cannot compute" not in text and "internal error" not in text
                 with capsys.disabled():
                     print(f"\n{name}: {control} -> {what}: redraw {timing.redraw_ms:.0f} ms")
+            # the new map or batch of runs ran in a worker thread (the kernel kept reading the
+            # browser's moves meanwhile, so a next move could supersede it)
+            assert int(nb.kernel_eval("explorer.background_updates")) >= 1
+            assert nb.kernel_eval("explorer.last_error") == "None"
             ARTIFACTS.mkdir(parents=True, exist_ok=True)
             cell.scroll_into_view_if_needed()
             page.screenshot(path=str(ARTIFACTS / f"lab-{name}.png"))
             assert not nb.console_errors, nb.console_errors
             assert not nb.failed_requests, nb.failed_requests
+        finally:
+            page.close()
+
+
+def test_08_a_second_move_supersedes_the_running_batch(context, tmp_path):
+    """Two quick presses on 08's k_f slider while a batch of 400 runs (four chunks) runs: the
+    kernel reads the second while the first computes, the first stops at a chunk (the
+    explorer's ``superseded`` says after how many runs), and the readout is the second
+    setting's, as forcepos computes it."""
+    import time
+
+    from browser import explorer_notebook, quiesce, slider_handle
+
+    notebook = explorer_notebook(
+        tmp_path / "08_supersede.ipynb",
+        "explorer = widgets.RobustnessExplorer(pole_set=1, k_f=0.002, n=400, t_end=10.0)\nexplorer",
+    )
+    with JupyterLabServer([notebook]) as server:
+        page = context.new_page()
+        try:
+            nb, cell, readout, _, index = _open_explorer(page, server, notebook)
+            quiesce(page)
+            before = nb.kernel_values(index)["k_f"]
+            handle = slider_handle(cell, "k_f")
+            handle.focus()
+            handle.press("ArrowRight")
+            page.wait_for_timeout(50)  # the first batch under way
+            handle.press("ArrowRight")
+            quiesce(page, timeout_ms=300_000)
+            deadline = time.monotonic() + 120
+            while nb.kernel_eval("explorer.busy") == "True" and time.monotonic() < deadline:
+                time.sleep(0.2)
+            quiesce(page, timeout_ms=60_000)
+            values = nb.kernel_values(index)
+            assert values["k_f"] > before
+            stopped = ast.literal_eval(nb.kernel_eval("explorer.superseded"))
+            assert len(stopped) == 1, stopped
+            key, done, total = stopped[0]
+            assert key == "k_f" and done < total, stopped  # stopped before its last chunk
+            assert nb.kernel_eval("explorer.state.k_f") == repr(values["k_f"])
+            want = _expected_08(values)
+            got = {k: readout.locator(f".{k}").first.inner_text() for k in want}
+            assert got == want
+            assert not nb.console_errors, nb.console_errors
         finally:
             page.close()
