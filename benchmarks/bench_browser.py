@@ -179,9 +179,9 @@ def _fp_bench_controls():
 
 
 def _explorer_notebook(directory: Path, number: str) -> Path:
-    from browser import explorer_notebook
+    from browser import explorer_code_notebook
 
-    return explorer_notebook(
+    return explorer_code_notebook(
         directory / f"bench_{number}_explorer.ipynb",
         f"explorer = {NOTEBOOK_EXPLORERS[number]}\nexplorer",
         imports="from forcepos import widgets\nfrom forcepos.study import paper",

@@ -282,7 +282,9 @@ class JupyterLabServer:
 # ----------------------------------------------------------------------------- explorers
 #: Where every explorer starts: pole set #1, k_E = 1e5 N/m, T = 10 ms. The readout is recomputed
 #: from these where the explorer has no slider of that name.
-def explorer_notebook(path: Path, explorer: str, imports: str = "from forcepos import widgets"):
+def explorer_code_notebook(
+    path: Path, explorer: str, imports: str = "from forcepos import widgets"
+):
     """Write a notebook of two cells at ``path``: ``%matplotlib widget`` with ``imports``, then
     ``explorer`` (the code that builds and shows one explorer); return ``path``."""
     import nbformat

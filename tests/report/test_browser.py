@@ -331,9 +331,9 @@ SMALL_EXPLORERS = {
 
 
 def _small_notebook(directory: Path, name: str) -> Path:
-    from browser import explorer_notebook
+    from browser import explorer_code_notebook
 
-    return explorer_notebook(directory / f"{name}.ipynb", SMALL_EXPLORERS[name])
+    return explorer_code_notebook(directory / f"{name}.ipynb", SMALL_EXPLORERS[name])
 
 
 def _expected_07(values: dict) -> dict:
@@ -474,9 +474,9 @@ def test_08_a_second_move_supersedes_the_running_batch(context, tmp_path):
     setting's, as forcepos computes it."""
     import time
 
-    from browser import explorer_notebook, quiesce, slider_handle
+    from browser import explorer_code_notebook, quiesce, slider_handle
 
-    notebook = explorer_notebook(
+    notebook = explorer_code_notebook(
         tmp_path / "08_supersede.ipynb",
         "explorer = widgets.RobustnessExplorer(pole_set=1, k_f=0.002, n=400, t_end=10.0)\nexplorer",
     )
