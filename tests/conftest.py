@@ -2,16 +2,24 @@
 
 The markers (registered in pyproject.toml, ``--strict-markers``): ``notebooks`` (a notebook's
 cells under nbval; added here to every ``.ipynb`` item), ``browser`` (Chromium through
-Playwright: every test of ``tests/test_browser.py``, added here) and ``slow`` (more than a few
+Playwright: every test of ``tests/report/test_browser.py``, added here) and ``slow`` (more than a few
 seconds, marked where the test is). ``python -m pytest -m "not slow and not browser and not
 notebooks"`` is the fast run.
 """
 
+import os
 from pathlib import Path
 
 import pytest
 
 from forcepos.study import paper
+
+# The suite runs in one worker process per core (pytest-xdist, pyproject.toml's addopts): one BLAS
+# thread each, so the workers do not oversubscribe the cores. Set here, in the pytest process,
+# before the workers start: they inherit it (this process's BLAS is already loaded); a value
+# already in the environment is kept.
+for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
 
 # tests/data holds notebooks the tests execute themselves; nbval must not collect them.
 collect_ignore_glob = ["data/*.ipynb"]

@@ -387,7 +387,7 @@ def public_callables():
                     yield f"{module.__name__}.{name}", obj.__init__, obj
 
 
-@pytest.mark.parametrize("name, fn, owner", list(public_callables()), ids=lambda x: str(x))
+@pytest.mark.parametrize("name, fn, owner", [pytest.param(*c, id=c[0]) for c in public_callables()])
 def test_every_argument_is_documented(name, fn, owner):
     import inspect
 
