@@ -1,7 +1,8 @@
 """Helpers for the browser tests: Debian's Chromium through Playwright, a throw-away JupyterLab
 server, and a driver for the study's live explorers in it.
 
-Used by ``tests/report/test_browser.py`` and ``benchmarks/bench_browser.py``. Nothing here downloads a
+Used by ``tests/report/test_browser.py``, ``test_long_updates.py``, ``test_offline_pages.py``
+and ``benchmarks/bench_browser.py``. Nothing here downloads a
 browser: Playwright drives the system's ``/usr/bin/chromium`` (``FORCEPOS_CHROMIUM`` overrides).
 
 The explorers follow the readout contract of ``forcepos.widgets``: an ``ipywidgets.HTML`` with

@@ -2,8 +2,9 @@
 
 The markers (registered in pyproject.toml, ``--strict-markers``): ``notebooks`` (a notebook's
 cells under nbval; added here to every ``.ipynb`` item), ``browser`` (Chromium through
-Playwright: every test of ``tests/report/test_browser.py``, added here) and ``slow`` (more than a few
-seconds, marked where the test is). ``python -m pytest -m "not slow and not browser and not
+Playwright: every test of ``tests/report/test_browser.py``, ``test_offline_pages.py`` and
+``test_long_updates.py``, added here) and ``slow`` (more than a few seconds, marked where the
+test is). ``python -m pytest -m "not slow and not browser and not
 notebooks"`` is the fast run.
 """
 
@@ -27,7 +28,7 @@ collect_ignore_glob = ["data/*.ipynb"]
 #: The study's notebooks.
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 #: Test modules whose every test drives a browser.
-BROWSER_MODULES = {"test_browser.py"}
+BROWSER_MODULES = {"test_browser.py", "test_offline_pages.py", "test_long_updates.py"}
 
 
 def pytest_collection_modifyitems(config, items):
