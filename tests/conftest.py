@@ -29,6 +29,26 @@ collect_ignore_glob = ["data/*.ipynb"]
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 #: Test modules whose every test drives a browser.
 BROWSER_MODULES = {"test_browser.py", "test_offline_pages.py", "test_long_updates.py"}
+#: The files that take longest (about 130, 90, 50, 50 and 50 s of one worker on 2 cores), given
+#: to the workers first so that no worker starts a long one near the end (pyproject.toml runs
+#: the files in this order, ``--no-loadscope-reorder``); the other notebooks and browser
+#: modules next, then the rest in collection order.
+LONGEST_FIRST = (
+    "test_browser.py",
+    "07_digital_controller.ipynb",
+    "09_findings.ipynb",
+    "test_long_updates.py",
+    "test_offline_pages.py",
+)
+
+
+def _schedule_rank(item) -> tuple[int, int]:
+    name = Path(str(item.path)).name
+    if name in LONGEST_FIRST:
+        return (0, LONGEST_FIRST.index(name))
+    if name.endswith(".ipynb") or name in BROWSER_MODULES:
+        return (1, 0)
+    return (2, 0)
 
 
 def pytest_collection_modifyitems(config, items):
@@ -38,6 +58,7 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.notebooks)
         elif path.name in BROWSER_MODULES:
             item.add_marker(pytest.mark.browser)
+    items.sort(key=_schedule_rank)  # stable: each file's tests keep their order
 
 
 @pytest.fixture(scope="session")
