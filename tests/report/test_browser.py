@@ -67,8 +67,12 @@ NOT_DRIVEN = {
 #: Notebook 08's RobustnessExplorer is not driven: its sliders update on release (each move is a
 #: Monte Carlo of seconds), it has no pole sliders, and its readout's bound is at the stiffest
 #: barrier of its k_E range (tests/widgets/test_robustness_widgets.py checks it against the core).
+#: Each slider pressed twice: one step (ArrowRight) and one page (PageUp), the two kinds of
+#: keyboard move (the benchmark presses more, for its medians).
+PRESSES = ("ArrowRight", "PageUp")
+
 EXPLORERS = [
-    ExplorerSpec.of(nb, **SPECS.get(nb.stem, {}))
+    ExplorerSpec.of(nb, presses=PRESSES, **SPECS.get(nb.stem, {}))
     for nb in NOTEBOOKS
     if "Explorer(" in nb.read_text() and nb.stem not in NOT_DRIVEN
 ]
