@@ -269,9 +269,15 @@ class _Driven:
 
 
 def _slider_moves(driven, row, presses, out):
-    # the presses go the way the slider has room for (every press a new value)
-    key = "ArrowRight" if row["right"] >= presses + 1 else "ArrowLeft"
-    for _ in range(presses):
+    # every press a new value: the way the slider has room for, or, on a short slider (07's
+    # delay, 0-3 samples), to and fro
+    if row["right"] >= presses + 1 or row["left"] >= presses + 1:
+        keys = ["ArrowRight" if row["right"] >= presses + 1 else "ArrowLeft"] * presses
+    else:
+        first = "ArrowRight" if row["right"] >= 1 else "ArrowLeft"
+        back = "ArrowLeft" if first == "ArrowRight" else "ArrowRight"
+        keys = [first if k % 2 == 0 else back for k in range(presses)]
+    for key in keys:
         out.append((row["key"], "slider", *driven.press(row, key)))
 
 
