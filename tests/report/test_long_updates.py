@@ -21,6 +21,21 @@ def context():
         yield ctx
 
 
+@pytest.fixture(scope="module")
+def notebooks(tmp_path_factory):
+    """The small notebooks of this module: 07's and 08's explorers, and 08's with a batch of 400
+    runs for the supersede test, ``{name: path}``."""
+    directory = tmp_path_factory.mktemp("long-updates")
+    return {name: _small_notebook(directory, name) for name in (*SMALL_EXPLORERS, SUPERSEDE)}
+
+
+@pytest.fixture(scope="module")
+def server(notebooks):
+    """One JupyterLab server for the module's notebooks (each test opens its own kernel)."""
+    with JupyterLabServer(sorted(notebooks.values())) as server:
+        yield server
+
+
 #: Notebooks 07's and 08's explorers on their own (a small Monte Carlo for 08): what a user of
 #: those notebooks meets, without the notebooks' minutes of other cells.
 SMALL_EXPLORERS = {
@@ -31,10 +46,20 @@ SMALL_EXPLORERS = {
 }
 
 
+#: 08's explorer with a batch of 400 runs (four chunks): the second of two quick moves stops it.
+SUPERSEDE = "08_supersede"
+CODE = {
+    **SMALL_EXPLORERS,
+    SUPERSEDE: (
+        "explorer = widgets.RobustnessExplorer(pole_set=1, k_f=0.002, n=400, t_end=10.0)\nexplorer"
+    ),
+}
+
+
 def _small_notebook(directory: Path, name: str) -> Path:
     from browser import explorer_code_notebook
 
-    return explorer_code_notebook(directory / f"{name}.ipynb", SMALL_EXPLORERS[name])
+    return explorer_code_notebook(directory / f"{name}.ipynb", CODE[name])
 
 
 def _expected_07(values: dict) -> dict:
@@ -101,7 +126,7 @@ def _open_explorer(page, server, notebook):
 
 
 @pytest.mark.parametrize("name", sorted(SMALL_EXPLORERS))
-def test_07_and_08_in_the_browser(context, tmp_path, name, capsys):
+def test_07_and_08_in_the_browser(context, server, notebooks, name, capsys):
     """Each control kind moved as a user would (a slider by keyboard, a dropdown, a checkbox
     for 07), the figure redrawn after each, the readout equal to forcepos's numbers for the
     kernel's values, no "cannot compute", no console error."""
@@ -109,7 +134,7 @@ def test_07_and_08_in_the_browser(context, tmp_path, name, capsys):
 
     from browser import dropdown, quiesce, slider_handle, time_action
 
-    notebook = _small_notebook(tmp_path, name)
+    notebook = notebooks[name]
     expected = _expected_07 if name.startswith("07") else _expected_08
     moves = [
         ("k_f", "ArrowRight", lambda cell: slider_handle(cell, "k_f").press("ArrowRight")),
@@ -126,87 +151,82 @@ def test_07_and_08_in_the_browser(context, tmp_path, name, capsys):
             ("pole_set", "set #2", lambda cell: dropdown(cell, "pole_set").select_option(
                 label="set #2")),
         ]  # fmt: skip
-    with JupyterLabServer([notebook]) as server:
-        page = context.new_page()
-        try:
-            nb, cell, readout, canvas, index = _open_explorer(page, server, notebook)
-            quiesce(page)
-            for control, what, act in moves:
-                before = nb.kernel_values(index)
+    page = context.new_page()
+    try:
+        nb, cell, readout, canvas, index = _open_explorer(page, server, notebook)
+        quiesce(page)
+        for control, what, act in moves:
+            before = nb.kernel_values(index)
 
-                def push_and_act(act=act):
-                    page.evaluate("() => window.__fp.keys.push({t: performance.now(), key: 'act'})")
-                    act(cell)
+            def push_and_act(act=act):
+                page.evaluate("() => window.__fp.keys.push({t: performance.now(), key: 'act'})")
+                act(cell)
 
-                timing = time_action(
-                    page, push_and_act, canvas, what=f"{name}: {control}", timeout_ms=120_000
-                )
-                after = nb.kernel_values(index)
-                assert after[control] != before[control], (control, after[control])
-                want = expected(after)
-                deadline = time.monotonic() + 30
-                while True:
-                    got = {k: readout.locator(f".{k}").first.inner_text() for k in want}
-                    if got == want or time.monotonic() > deadline:
-                        break
-                    time.sleep(0.2)
-                assert got == want, (control, after)
-                text = readout.inner_text()
-                assert "cannot compute" not in text and "internal error" not in text
-                with capsys.disabled():
-                    print(f"\n{name}: {control} -> {what}: redraw {timing.redraw_ms:.0f} ms")
-            # the new map or batch of runs ran in a worker thread (the kernel kept reading the
-            # browser's moves meanwhile, so a next move could supersede it)
-            assert int(nb.kernel_eval("explorer.background_updates")) >= 1
-            assert nb.kernel_eval("explorer.last_error") == "None"
-            ARTIFACTS.mkdir(parents=True, exist_ok=True)
-            cell.scroll_into_view_if_needed()
-            page.screenshot(path=str(ARTIFACTS / f"lab-{name}.png"))
-            assert not nb.console_errors, nb.console_errors
-            assert not nb.failed_requests, nb.failed_requests
-        finally:
-            page.close()
+            timing = time_action(
+                page, push_and_act, canvas, what=f"{name}: {control}", timeout_ms=120_000
+            )
+            after = nb.kernel_values(index)
+            assert after[control] != before[control], (control, after[control])
+            want = expected(after)
+            deadline = time.monotonic() + 30
+            while True:
+                got = {k: readout.locator(f".{k}").first.inner_text() for k in want}
+                if got == want or time.monotonic() > deadline:
+                    break
+                time.sleep(0.2)
+            assert got == want, (control, after)
+            text = readout.inner_text()
+            assert "cannot compute" not in text and "internal error" not in text
+            with capsys.disabled():
+                print(f"\n{name}: {control} -> {what}: redraw {timing.redraw_ms:.0f} ms")
+        # the new map or batch of runs ran in a worker thread (the kernel kept reading the
+        # browser's moves meanwhile, so a next move could supersede it)
+        assert int(nb.kernel_eval("explorer.background_updates")) >= 1
+        assert nb.kernel_eval("explorer.last_error") == "None"
+        ARTIFACTS.mkdir(parents=True, exist_ok=True)
+        cell.scroll_into_view_if_needed()
+        page.screenshot(path=str(ARTIFACTS / f"lab-{name}.png"))
+        assert not nb.console_errors, nb.console_errors
+        assert not nb.failed_requests, nb.failed_requests
+    finally:
+        page.close()
 
 
-def test_08_a_second_move_supersedes_the_running_batch(context, tmp_path):
+def test_08_a_second_move_supersedes_the_running_batch(context, server, notebooks):
     """Two quick presses on 08's k_f slider while a batch of 400 runs (four chunks) runs: the
     kernel reads the second while the first computes, the first stops at a chunk (the
     explorer's ``superseded`` says after how many runs), and the readout is the second
     setting's, as forcepos computes it."""
     import time
 
-    from browser import explorer_code_notebook, quiesce, slider_handle
+    from browser import quiesce, slider_handle
 
-    notebook = explorer_code_notebook(
-        tmp_path / "08_supersede.ipynb",
-        "explorer = widgets.RobustnessExplorer(pole_set=1, k_f=0.002, n=400, t_end=10.0)\nexplorer",
-    )
-    with JupyterLabServer([notebook]) as server:
-        page = context.new_page()
-        try:
-            nb, cell, readout, _, index = _open_explorer(page, server, notebook)
-            quiesce(page)
-            before = nb.kernel_values(index)["k_f"]
-            handle = slider_handle(cell, "k_f")
-            handle.focus()
-            handle.press("ArrowRight")
-            page.wait_for_timeout(50)  # the first batch under way
-            handle.press("ArrowRight")
-            quiesce(page, timeout_ms=300_000)
-            deadline = time.monotonic() + 120
-            while nb.kernel_eval("explorer.busy") == "True" and time.monotonic() < deadline:
-                time.sleep(0.2)
-            quiesce(page, timeout_ms=60_000)
-            values = nb.kernel_values(index)
-            assert values["k_f"] > before
-            stopped = ast.literal_eval(nb.kernel_eval("explorer.superseded"))
-            assert len(stopped) == 1, stopped
-            key, done, total = stopped[0]
-            assert key == "k_f" and done < total, stopped  # stopped before its last chunk
-            assert nb.kernel_eval("explorer.state.k_f") == repr(values["k_f"])
-            want = _expected_08(values)
-            got = {k: readout.locator(f".{k}").first.inner_text() for k in want}
-            assert got == want
-            assert not nb.console_errors, nb.console_errors
-        finally:
-            page.close()
+    notebook = notebooks[SUPERSEDE]
+    page = context.new_page()
+    try:
+        nb, cell, readout, _, index = _open_explorer(page, server, notebook)
+        quiesce(page)
+        before = nb.kernel_values(index)["k_f"]
+        handle = slider_handle(cell, "k_f")
+        handle.focus()
+        handle.press("ArrowRight")
+        page.wait_for_timeout(50)  # the first batch under way
+        handle.press("ArrowRight")
+        quiesce(page, timeout_ms=300_000)
+        deadline = time.monotonic() + 120
+        while nb.kernel_eval("explorer.busy") == "True" and time.monotonic() < deadline:
+            time.sleep(0.2)
+        quiesce(page, timeout_ms=60_000)
+        values = nb.kernel_values(index)
+        assert values["k_f"] > before
+        stopped = ast.literal_eval(nb.kernel_eval("explorer.superseded"))
+        assert len(stopped) == 1, stopped
+        key, done, total = stopped[0]
+        assert key == "k_f" and done < total, stopped  # stopped before its last chunk
+        assert nb.kernel_eval("explorer.state.k_f") == repr(values["k_f"])
+        want = _expected_08(values)
+        got = {k: readout.locator(f".{k}").first.inner_text() for k in want}
+        assert got == want
+        assert not nb.console_errors, nb.console_errors
+    finally:
+        page.close()
