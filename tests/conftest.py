@@ -9,9 +9,15 @@ notebooks"`` is the fast run.
 """
 
 import os
+import pickle
 from pathlib import Path
 
 import pytest
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: each worker builds the saved report itself
+    fcntl = None
 
 from forcepos.study import paper
 
@@ -62,14 +68,32 @@ def pytest_collection_modifyitems(config, items):
 
 
 @pytest.fixture(scope="session")
-def saved_report(tmp_path_factory):
+def saved_report(tmp_path_factory, worker_id):
     """The offline report of the study's notebooks from the outputs saved in them
     (``build_report(executed=True)``: no kernel starts; nbval checks those outputs against a
-    fresh run), with the API reference: ``(out, results, printed)``. Built once, for the
-    report's API tests and the browser's."""
+    fresh run), with the API reference: ``(out, results, printed)``. Built once per test run,
+    for the report's API tests and the browser's: by the first worker that needs it, the others
+    waiting on a lock file and reading what it wrote (each worker's own on a system without
+    ``fcntl``)."""
+    if worker_id == "master" or fcntl is None:
+        return _build_saved_report(tmp_path_factory.mktemp("saved-report"))
+    shared = tmp_path_factory.getbasetemp().parent  # one directory for the run's workers
+    built = shared / "saved-report.pickle"
+    with open(shared / "saved-report.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            if not built.exists():
+                report = _build_saved_report(shared / "saved-report")
+                built.write_bytes(pickle.dumps(report))
+            return pickle.loads(built.read_bytes())
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def _build_saved_report(out: Path):
     from forcepos import report
 
-    out = tmp_path_factory.mktemp("saved-report")
+    out.mkdir(parents=True, exist_ok=True)
     lines = []
     results = report.build_report(
         NOTEBOOKS, out, executed=True, progress=lambda *a, **k: lines.append(a[0] if a else "")
