@@ -20,7 +20,7 @@ from .crossings import (
     unit_circle_crossings,
 )
 from .roots import eigentriple, eigenvalues, poly_roots
-from .verdict import loop_verdict
+from .verdict import loop_verdict, period_text
 
 __all__ = [
     "ForceGainBound",
@@ -118,7 +118,7 @@ class ForceGainBound:
         position loop is stable in free motion. A bound certified to less than
         :data:`~forcepos.envelope.BOUND_RTOL` says to what (:attr:`rtol`).
         """
-        where = "continuous" if self.T is None else f"sampled, T = {self.T * 1e3:.3g} ms"
+        where = period_text(self.T)
         if self.k_E == 0.0:
             state = "stable" if self.stable_at_zero else "unstable"
             return (

@@ -138,7 +138,7 @@ class IntegralBound:
 
     def describe(self) -> str:
         """One line, e.g. ``max k_i = 0.0107 m/(N s) at k_f = 0.01 m/N (continuous; ...)``."""
-        where = "continuous" if self.T is None else f"sampled, T = {self.T * 1e3:.3g} ms"
+        where = period_text(self.T)
         head = f"max k_i = {self.k_i_max:.6g} m/(N s) at k_f = {self.k_f:.4g} m/N ({where}"
         if math.isfinite(self.omega):
             return f"{head}; crossing at {self.omega:.4g} rad/s)"
@@ -297,7 +297,7 @@ class IntegralRegion:
 
     def describe(self) -> str:
         """One line: the largest stable ``k_i`` and where, and the ``k_f`` range."""
-        where = "continuous" if self.T is None else f"sampled, T = {self.T * 1e3:.3g} ms"
+        where = period_text(self.T)
         if not len(self.k_f):
             return f"no stable (k_f, k_i > 0) at k_E = {self.k_E:,.0f} N/m ({where})"
         return (

@@ -13,6 +13,7 @@ from ..options import check_loop
 from .bounds import ForceGainBound, loop_gain_bound
 from .crossings import tustin_polynomial
 from .roots import jw_poly, poly_roots
+from .verdict import period_text
 
 __all__ = [
     "OpenLoop",
@@ -256,7 +257,7 @@ class LoopMargins:
 
     def describe(self) -> str:
         """One line, e.g. ``gain margin 1.021 (0.18 dB) at 12.06 rad/s, phase margin 0.20 deg at 11.94 rad/s``."""
-        where = "continuous" if self.T is None else f"sampled, T = {self.T * 1e3:.3g} ms"
+        where = period_text(self.T)
         gm = f"gain margin {self.gain_margin:.4g} ({self.gain_margin_db:+.2f} dB)"
         if math.isfinite(self.phase_crossover):
             gm += f" at {self.phase_crossover:.4g} rad/s"

@@ -30,6 +30,7 @@ from .._checks import check_integer, check_real
 from ..envelope import BOUND_RTOL, ENVELOPE, check_envelope
 from .bounds import BoundPrecisionError
 from .roots import poly_roots
+from .verdict import period_text
 
 __all__ = [
     "RobustBound",
@@ -127,7 +128,7 @@ class RobustBound:
         """One line, e.g. ``robust k_f = 0.0185769 m/N for k_E in [1e+04, 1e+06] N/m
         (continuous): worst at k_E = 1e+04 N/m, ...``."""
         lo, hi = self.k_E_range
-        where = "continuous" if self.T is None else f"sampled, T = {self.T * 1e3:.3g} ms"
+        where = period_text(self.T)
         return (
             f"robust k_f = {self.k_f:.6g} m/N for k_E in [{lo:.4g}, {hi:.4g}] N/m ({where}): "
             f"worst at k_E = {self.k_E_worst:.6g} N/m; {self.reason} (rtol {self.rtol:.0e})"
@@ -171,7 +172,7 @@ class StableRegion:
 
     def describe(self) -> str:
         """One line: the range (N/m), the number of points and the least single bound (m/N)."""
-        where = "continuous" if self.T is None else f"sampled, T = {self.T * 1e3:.3g} ms"
+        where = period_text(self.T)
         k = self.k_f_max
         i = int(np.nanargmin(k))
         refused = int(np.sum(~self.certified))

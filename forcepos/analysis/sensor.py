@@ -8,6 +8,7 @@ from dataclasses import dataclass, replace
 from .._poly import psub
 from ..options import check_loop
 from .bounds import affine_crossings, first_stable_interval
+from .verdict import period_text
 
 __all__ = [
     "FreeMotionBound",
@@ -53,7 +54,7 @@ class FreeMotionBound:
 
     def describe(self) -> str:
         """One line, e.g. ``free motion, wrist sensor: max k_f = 0.0931 m/N (...)``."""
-        where = "continuous" if self.T is None else f"sampled, T = {self.T * 1e3:.3g} ms"
+        where = period_text(self.T)
         head = f"free motion, {self.sensor} sensor: max k_f = {self.k_f_max:.6g} m/N ({where}"
         if math.isinf(self.k_f_max):
             return head + "; the free-motion loop does not depend on k_f)"

@@ -18,6 +18,7 @@ import numpy as np
 from .. import plots
 from .._checks import check_array_finite
 from ..analysis import BoundPrecisionError, ForceGainBound, Verdict
+from ..analysis.verdict import period_text
 from ..controller import N_GAINS, PositionController
 from ..design import design_position_controller
 from ..options import check_integrator
@@ -192,7 +193,7 @@ class UncertifiedBound:
 
     def describe(self) -> str:
         """One line for a readout: no bound, and why."""
-        where = "continuous" if self.T is None else f"sampled, T = {self.T * 1e3:.3g} ms"
+        where = period_text(self.T)
         return (
             f"max k_f k_E not certified ({where}, k_E = {self.k_E:,.0f} N/m): near the crossing "
             "the loop's eigenvalues move by less than their rounding error at this setting; "
