@@ -14,9 +14,9 @@ Nothing here builds a loop from a controller (that is :mod:`forcepos.shortcuts`'
 may run its own simulation (:meth:`forcepos.Loop.simulate`).
 """
 
-from .batch import SETTLE_WINDOW, BatchResult, simulate_batch_loop
+from .batch import BatchResult, simulate_batch_loop
 from .classify import Classification, PeriodicOrbit, classify
-from .result import ContactEvent, SimulationResult
+from .result import SETTLE_WINDOW, ContactEvent, SimulationResult
 from .run import DIVERGENCE_LIMIT, MAX_SAMPLES, MEMORY_BUDGET, event_horizon, simulate_loop
 
 __all__ = [

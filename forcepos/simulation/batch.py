@@ -24,7 +24,7 @@ from ..options import (
 )
 from . import jit, kernel
 from .family import family_of_loops, loop_family
-from .result import SimulationResult
+from .result import SETTLE_WINDOW, SimulationResult
 from .run import (
     DIVERGENCE_LIMIT,
     MEMORY_BUDGET,
@@ -45,14 +45,10 @@ from .stepper import (
     substeps,
 )
 
-__all__ = ["simulate_batch_loop", "check_batch", "max_batch_runs", "BatchResult", "SETTLE_WINDOW"]
+__all__ = ["simulate_batch_loop", "check_batch", "max_batch_runs", "BatchResult"]
 
 _SLICE_BYTES = 32 * 1024**2  # tables built at once for the runs of one slice
 _SLICE_RUNS = 256  # most runs in one slice
-
-#: The window (s) at the end of a run over which :attr:`BatchResult.settled` and
-#: :attr:`BatchResult.bouncing` are judged.
-SETTLE_WINDOW = 1.0
 
 
 def simulate_batch_loop(

@@ -12,7 +12,17 @@ from ..analysis.verdict import loop_verdict
 from ..hybrid import HybridLoop
 from .stepper import TAYLOR_ORDER, ModeTables
 
-__all__ = ["ContactEvent", "SimulationResult", "DENSE_BYTES_PER_POINT", "DENSE_BUDGET"]
+__all__ = [
+    "ContactEvent",
+    "SimulationResult",
+    "DENSE_BYTES_PER_POINT",
+    "DENSE_BUDGET",
+    "SETTLE_WINDOW",
+]
+
+#: The window (s) at the end of a run over which :meth:`SimulationResult.bouncing_within`,
+#: :attr:`forcepos.BatchResult.settled` and :attr:`forcepos.BatchResult.bouncing` are judged.
+SETTLE_WINDOW = 1.0
 
 #: Peak bytes per point of :meth:`SimulationResult.dense` (its times, positions, forces and
 #: their merge with the contact instants; the states are computed in blocks).
@@ -134,6 +144,23 @@ class SimulationResult:
     def t_end(self) -> float:
         """Last instant simulated (s); earlier than requested if the run diverged."""
         return float(self.t[-1])
+
+    def bouncing_within(self, window: float = SETTLE_WINDOW) -> bool:
+        """Contact made and broken within the last ``window`` seconds of the run, or a run that
+        diverged: :meth:`forcepos.BatchResult.bouncing_within`'s window test, for this run. A
+        window test, not a classification (:func:`forcepos.classify` decides where a run goes).
+
+        Parameters
+        ----------
+        window : float
+            The last part of the run looked at (s); default :data:`SETTLE_WINDOW`.
+        """
+        if self.diverged:
+            return True
+        late = [
+            k for t, k in zip(self.contact_times, self.contact_kinds) if t > self.t_end - window
+        ]
+        return "make" in late and "break" in late
 
     def describe(self) -> str:
         """One line, e.g. ``completed: 5 s at T = 10 ms, 52 contact events, final x_e =

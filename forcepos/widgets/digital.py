@@ -36,7 +36,7 @@ from .controls import (
     sampling_text,
 )
 
-__all__ = ["DigitalExplorer", "still_bouncing", "SETTLING_RANGE", "DAMPING_RANGE", "DELAY_RANGE"]
+__all__ = ["DigitalExplorer", "SETTLING_RANGE", "DAMPING_RANGE", "DELAY_RANGE"]
 
 #: Range of the settling-time spec slider (s).
 SETTLING_RANGE = (0.2, 10.0)
@@ -64,22 +64,6 @@ class _DigitalState(State):
     step: object = None
     response: tuple = field(default=None, repr=False)
     run: object = field(default=None, repr=False)
-
-
-def still_bouncing(run, window: float = SETTLE_WINDOW) -> bool:
-    """Whether a run makes and breaks contact in its last ``window`` seconds (or diverged):
-    :meth:`forcepos.BatchResult.bouncing_within`'s test, for one run.
-
-    Parameters
-    ----------
-    run : forcepos.simulation.SimulationResult
-    window : float
-        The last part of the run looked at (s).
-    """
-    if run.diverged:
-        return True
-    late = [k for t, k in zip(run.contact_times, run.contact_kinds) if t > run.t_end - window]
-    return "make" in late and "break" in late
 
 
 def _widen_to(ax, x, y):
@@ -425,7 +409,7 @@ class DigitalExplorer(Explorer):
         top = float(np.max(st.run.f_e)) if np.all(np.isfinite(st.run.f_e)) else 1.0
         ax.set_ylim(-0.05 * max(top, 1e-3), 1.1 * max(top, 1e-3))
         ax.set_title(f"Fig. 8's approach at k_f = {st.k_f:.4g} m/N", fontsize="small")
-        bouncing = still_bouncing(st.run)
+        bouncing = st.run.bouncing_within()
         # green only if the loop in contact is stable and the run shown has stopped bouncing
         ok = False if not st.verdict.stable or st.run.diverged else (None if bouncing else True)
         run_text = st.run.message

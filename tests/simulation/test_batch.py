@@ -368,3 +368,17 @@ def test_tables_of_runs_with_different_sub_steps_are_each_runs_own():
                 padding = mine.copy()
                 padding[short] = np.nan
                 assert np.all(np.isnan(padding) | (padding == 0.0)), name
+
+
+def test_a_runs_bouncing_window_is_the_batchs():
+    # Set #1 at k_f = 0.002 m/N over a spread of barriers (as notebook 04's Fig. 9 family): 4 of
+    # the 12 runs still make and break contact in the last second of 3 s, the others do not.
+    ctl = paper.controller(1)
+    k_E = np.geomspace(3e4, 3e5, 12)
+    batch = simulate_batch(ctl, k_E=k_E, k_f=0.002, x_E=0.2, x_d=0.202, f_d=0.0, T=0.01, t_end=3.0)
+    for window in (0.5, 1.0, 2.0):
+        want = batch.bouncing_within(window)
+        got = np.array([batch[i].bouncing_within(window) for i in range(len(batch))])
+        np.testing.assert_array_equal(got, want)
+        if window == 1.0:
+            assert want.any() and not want.all()  # both outcomes present: the test can fail
