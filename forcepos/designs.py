@@ -11,17 +11,12 @@ import numpy as np
 from ._assign import match_roots
 from ._checks import check_integer
 from .analysis.bounds import first_unit_circle_crossing
-from .analysis.crossings import (
-    axis_crossings_batch,
-    polish_crossings,
-    root_margin,
-    spectral_radius,
-    unit_circle_crossings_batch,
-)
+from .analysis.crossings import axis_crossings_batch, root_margin, spectral_radius
 from .analysis.roots import companion_roots, eigenvalues
+from .analysis.stacked import first_positive, sampled_bounds, settle_bounds, unsettled_rows
 from .controller import N_GAINS, ControllerPeriodWarning, PositionController, check_design_period
 from .design import check_pole_sets, design_gains, design_position_controller, poly_rows
-from .envelope import BOUND_RTOL, ENVELOPE, check_envelope
+from .envelope import ENVELOPE, check_envelope
 from .loop import Loop, sample_maps_at
 from .options import check_period
 from .plant import check_plant
@@ -39,9 +34,6 @@ _NEAR_REPEATED = 1e-3
 # than this is verified one by one (the design's own check is the statistical one of
 # forcepos.design.PLACEMENT_RTOL).
 _BATCH_PLACEMENT_RTOL = 1e-6
-# A margin (spectral radius - 1, or largest real part over the largest root) this close to 0
-# at g_max (1 -+ BOUND_RTOL) is left to the single-design certification.
-_CLEAR = 1e-11
 
 
 def force_gain_bounds(
@@ -310,15 +302,6 @@ def _designs(plant, poles, k_E, design_period=None):
     return gains, ok
 
 
-# ----------------------------------------------------------------------------- crossings
-def _first_crossing(g):
-    """Index and value of each row's smallest positive finite candidate (``inf`` if none)."""
-    c = np.where(np.isfinite(g) & (g > 0.0), g, np.inf)
-    j = np.argmin(c, axis=1) if c.shape[1] else np.zeros(len(g), dtype=int)
-    first = c[np.arange(len(c)), j] if c.shape[1] else np.full(len(g), np.inf)
-    return j, first
-
-
 # ----------------------------------------------------------------------------- the bounds
 def _continuous(plant, gains, k_E, T, delay):
     """Bounds of the continuous-time loops: ``(g_max, settled)``."""
@@ -332,33 +315,18 @@ def _continuous(plant, gains, k_E, T, delay):
         return root_margin(companion_roots(P[rows] + g[:, None] * N[rows]))
 
     margin0 = margin(np.zeros(len(P)))
-    first, unsure, live = _unsettled(margin0)
+    first, unsure, live = unsettled_rows(margin0)
     if live.size:  # the crossings of the loops stable at g = 0 only
         cand, _, unsure[live] = axis_crossings_batch(P[live], N[live])
-        first[live] = _first_crossing(cand)[1]
-    return _settle(first, margin0, unsure, margin)
-
-
-def _unsettled(margin0):
-    """``(first, unsure, live)``: no crossing yet, nothing unsure, and the rows clearly stable
-    at ``g = 0``, whose crossings are sought."""
-    n = len(margin0)
-    return np.full(n, np.inf), np.zeros(n, dtype=bool), np.flatnonzero(margin0 < -_CLEAR)
+        first[live] = first_positive(cand)[1]
+    return settle_bounds(first, margin0, unsure, margin)
 
 
 def _sampled(plant, gains, k_E, T, delay):
     """Bounds of the forward-rectangle sampled loops: ``(g_max, settled)``."""
     M0_terms, dM_terms = _sample_terms(plant, k_E, T, delay)
-    M0, dM = _combine(M0_terms, gains), _combine(dM_terms, gains)
-
-    def margin(g, rows=slice(None)):
-        return spectral_radius(M0[rows] + g[:, None, None] * dM[rows]) - 1.0
-
-    margin0 = margin(np.zeros(len(M0)))
-    first, unsure, live = _unsettled(margin0)
-    if live.size:  # the crossings of the loops stable at g = 0 only
-        first[live], unsure[live] = _unit_circle_crossing(M0[live], dM[live], T)
-    return _settle(first, margin0, unsure, margin)
+    g_max, _, settled = sampled_bounds(_combine(M0_terms, gains), _combine(dM_terms, gains), T)
+    return g_max, settled
 
 
 def _analog(plant, gains, k_E, T, delay):
@@ -374,42 +342,10 @@ def _analog(plant, gains, k_E, T, delay):
         return spectral_radius(maps(g, rows)[0]) - 1.0
 
     margin0 = margin(np.zeros(len(G0)))
-    first, unsure, live = _unsettled(margin0)
+    first, unsure, live = unsettled_rows(margin0)
     if live.size:  # as the single bound: scaled by the continuous-time bound, to 10 times it
         g_cont, _ = _continuous(plant, gains[live], k_E, None, 0)
         upper = np.where(np.isfinite(g_cont) & (g_cont > 0.0), 10.0 * g_cont, 1e6)
         g, _ = first_unit_circle_crossing(lambda g, rows: maps(g, live[rows]), upper / 10, upper)
         first[live] = np.where(np.isfinite(g), g, np.inf)  # none or unsettled: one by one
-    return _settle(first, margin0, unsure, margin)
-
-
-def _unit_circle_crossing(M0, dM, T):
-    """Each row's first positive ``g`` where ``M0 + g dM`` has an eigenvalue on the unit circle
-    (:func:`~forcepos.analysis.crossings.unit_circle_crossings_batch`), polished on that eigenvalue
-    (:func:`~forcepos.analysis.crossings.polish_crossings`; ``inf`` if none), and whether its
-    polynomial was unsure."""
-    cand, theta, unsure = unit_circle_crossings_batch(M0, M0 + dM, T)
-    j, first = _first_crossing(cand)
-    rows = np.flatnonzero(np.isfinite(first))
-    if rows.size:
-        near = np.exp(1j * theta[rows, j[rows]])
-        first[rows] = polish_crossings(M0[rows], dM[rows], first[rows], near)
-    return first, unsure
-
-
-def _settle(first, margin0, unsure, margin):
-    """``(g_max, settled)``: 0 where clearly unstable at ``g = 0`` (``margin0 > 0``); the first
-    crossing where the margin is clearly negative just below it and clearly positive just above
-    it (the certification of :func:`~forcepos.analysis.force_gain_bound` at
-    :data:`~forcepos.envelope.BOUND_RTOL`); the rest (no crossing, a margin within rounding of
-    0, an unsure polynomial) is left unsettled."""
-    stable0 = margin0 < 0.0
-    g_max = np.where(stable0, first, 0.0)
-    check = (margin0 < -_CLEAR) & np.isfinite(first) & ~unsure
-    settled = margin0 > _CLEAR
-    if check.any():
-        rows = np.flatnonzero(check)
-        inside = margin(first[rows] * (1.0 - BOUND_RTOL), rows)
-        outside = margin(first[rows] * (1.0 + BOUND_RTOL), rows)
-        settled[rows] = (inside < -_CLEAR) & (outside > _CLEAR)
-    return g_max, settled
+    return settle_bounds(first, margin0, unsure, margin)

@@ -13,8 +13,8 @@ range, not only at grid points:
   ``k_f > 0`` on that curve over ``[lo, hi]``; it is certified by exact edge tests (see
   :func:`loop_robust_bound`);
 - sampled (``T`` given): ``k_E`` enters a matrix exponential, so the least single bound
-  ``k_f_max(k_E)`` is found on a logarithmic grid, each local minimum refined by bounded
-  Brent, and checked on a finer grid around the minimum.
+  ``k_f_max(k_E)`` is found on a logarithmic grid, each local minimum refined by zooming
+  grids, and checked on a finer grid around the minimum.
 """
 
 from __future__ import annotations
@@ -28,8 +28,10 @@ from scipy.optimize import brentq, minimize_scalar
 
 from .._checks import check_integer, check_real
 from ..envelope import BOUND_RTOL, ENVELOPE, check_envelope
+from ..linalg import balance, expm_stack
 from .bounds import BoundPrecisionError
 from .roots import poly_roots
+from .stacked import sampled_bounds
 from .verdict import period_text
 
 __all__ = [
@@ -576,9 +578,18 @@ class _Single:
     omega: float
 
 
-def _single_bounds(loop):
-    """``bound(k)``: the single bound of ``loop`` at ``k_E = k`` (cached); ``bound.refused``
-    lists the ``k_E`` where it was found from the loop's own poles instead.
+def _single_bounds(loop, lo: float | None = None, hi: float | None = None):
+    """``bound(k)``: the single bound of ``loop`` at ``k_E = k`` (cached); ``bound.many(ks)``
+    the same for an array of ``k_E`` at once; ``bound.refused`` lists the ``k_E`` where it was
+    found from the loop's own poles instead.
+
+    ``bound.many`` of a forward-rectangle sampled loop over ``[lo, hi]`` (``hi >= 2 lo``) is one
+    stack: the contact flow and jump (:meth:`forcepos.Loop.terms_in_g`) are fitted as
+    ``A + k_E B + C / k_E`` entry by entry from three barriers and checked at a fourth (1e-10
+    relative; otherwise every ``k_E`` goes one by one), every sample matrix ``M0`` and slope
+    ``dM`` formed from one stacked exponential, and the bounds found and certified by
+    :func:`~forcepos.analysis.stacked.sampled_bounds`. A row it cannot settle goes to the single
+    bound.
 
     Where the single bound refuses a point (:class:`BoundPrecisionError`: its certification
     judges a margin within rounding, e.g. a slow pole within 1e-5 of the unit circle), the
@@ -595,6 +606,7 @@ def _single_bounds(loop):
         return _Single(b.k_f_max if b.stable_at_zero else 0.0, b.stable_at_zero, b.omega)
 
     def bound(k):
+        k = float(k)
         if k in at:
             return at[k]
         try:
@@ -606,8 +618,87 @@ def _single_bounds(loop):
             hint[0] = at[k].k_f_max
         return at[k]
 
+    stack = _sample_stack(loop, lo, hi) if lo is not None else None
+
+    def many(ks):
+        ks = [float(k) for k in np.atleast_1d(ks)]
+        new = sorted({k for k in ks if k not in at})
+        if stack is not None and new:
+            g_max, theta, settled = sampled_bounds(*stack(np.array(new)), loop.T)
+            for k, g, th, ok in zip(new, g_max, theta, settled):
+                if ok and math.isfinite(g):
+                    at[k] = _Single(g / k, bool(g > 0.0), abs(th) / loop.T if g > 0.0 else math.nan)
+        return [bound(k) for k in ks]
+
+    bound.many = many
     bound.refused = []
+    bound.maps = stack
     return bound
+
+
+#: Relative accuracy to which the fitted ``A + k_E B + C / k_E`` must reproduce a fourth barrier.
+_FIT_RTOL = 1e-10
+
+
+def _sample_stack(loop, lo: float, hi: float):
+    """``maps(ks) -> (M0, dM)`` for a stack of ``k_E`` (forward-rectangle sampled loops over a
+    range at least a factor 2 wide), or ``None`` when the batch does not apply."""
+    if loop.T is None or loop.integrator != "forward" or not hi >= 2.0 * lo:
+        return None
+    mid = math.sqrt(lo * hi)
+    fit_k = np.array([lo, mid, hi])
+    check_k = math.sqrt(mid * hi)
+    terms = [replace(loop, k_E=float(k), k_f=0.0).terms_in_g() for k in (*fit_k, check_k)]
+    if any(np.any(t[1]) for t in terms):  # g in the flow: not the forward loop's structure
+        return None
+    u = fit_k / mid
+    basis = np.column_stack([np.ones(3), u, 1.0 / u])
+    fitted = []
+    for i in (0, 2, 3):  # G0, J0, dJ
+        values = np.stack([t[i] for t in terms[:3]])
+        coef = np.linalg.solve(basis, values.reshape(3, -1)).reshape(values.shape)
+        uc = check_k / mid
+        predicted = coef[0] + uc * coef[1] + coef[2] / uc
+        scale = np.abs(terms[3][i]).max()
+        if not np.all(np.abs(predicted - terms[3][i]) <= _FIT_RTOL * max(scale, 1e-300)):
+            return None
+        fitted.append(coef)
+    keep = replace(loop, k_E=lo, k_f=0.0).state_indices()
+    active = np.flatnonzero(np.any(fitted[0] != 0.0, axis=(0, 2)))
+    if active.size:
+        active = np.union1d(
+            active, np.flatnonzero(np.any(fitted[0][:, active] != 0.0, axis=(0, 1)))
+        )
+    T = loop.T
+
+    def at(coef, ks):
+        u = (ks / mid)[:, None, None]
+        return coef[0] + u * coef[1] + coef[2] / u
+
+    scales = {}
+
+    def scale_of(k, x):
+        # any powers of 2 give the same exponential; those of the nearest 1/8 decade serve
+        key = round(8.0 * math.log10(k))
+        if key not in scales:
+            scales[key] = balance(x)[1]
+        return scales[key]
+
+    def maps(ks):
+        ks = np.asarray(ks, dtype=float)
+        G, J0, dJ = (at(c, ks) for c in fitted)
+        d = G.shape[-1]
+        E = np.broadcast_to(np.eye(d), G.shape).copy()
+        if active.size:
+            X = G[:, active][:, :, active] * T
+            scale = np.stack([scale_of(k, x) for k, x in zip(ks, X)])
+            E[np.ix_(np.arange(len(ks)), active, active)] = expm_stack(X, scale)
+        M0 = E + E @ (J0 - np.eye(d))
+        dM = E @ dJ
+        ix = np.ix_(np.arange(len(ks)), keep, keep)
+        return M0[ix], dM[ix]
+
+    return maps
 
 
 def _margin(loop) -> float:
@@ -729,50 +820,41 @@ def _mode_text(omega: float, T: float | None) -> str:
 # ----------------------------------------------------------------------------- sampled
 def _sampled(loop, lo: float, hi: float, rtol: float):
     """The robust bound of the sampled loop on a logarithmic grid of single bounds."""
-    bound = _single_bounds(loop)
+    bound = _single_bounds(loop, lo, hi)
 
     def k_f_of(k):
-        return bound(k).k_f_max
+        return bound.many([k])[0].k_f_max
 
     decades = math.log10(hi / lo)
     n = max(16, math.ceil(SAMPLED_GRID_PER_DECADE * decades) + 1)
     grid = np.geomspace(lo, hi, n)
     grid[0], grid[-1] = lo, hi
-    values = np.array([k_f_of(k) for k in grid])
-    stable = np.array([bound(k).stable_at_zero for k in grid])
+    singles = bound.many(grid)
+    values = np.array([b.k_f_max for b in singles])
+    stable = np.array([b.stable_at_zero for b in singles])
     if not stable.all():
         return _sampled_unstable(grid, stable, bound)
     cands = [(values[i], grid[i]) for i in range(n)]
     minima = [
         i for i in range(1, n - 1) if values[i] <= values[i - 1] and values[i] <= values[i + 1]
     ]
-    for i in minima:
-        r = minimize_scalar(
-            lambda x: k_f_of(math.exp(x)),
-            bounds=(math.log(grid[i - 1]), math.log(grid[i + 1])),
-            method="bounded",
-            options={"xatol": 1e-6},
-        )
-        cands.append((float(r.fun), math.exp(r.x)))
+    brackets = [(grid[i - 1], grid[i + 1]) for i in minima]
+    aliased = _aliasing_brackets(loop, bound, lo, hi)
+    cands += _zoom(bound, brackets + aliased)
     f_star, k_w = min(cands)
     # finer check: 8 times the grid's density over the two grid steps around the minimum
     j = int(np.clip(np.searchsorted(grid, k_w), 1, n - 1))
     fine = np.geomspace(grid[max(j - 2, 0)], grid[min(j + 1, n - 1)], 25)
-    fine_values = np.array([k_f_of(k) for k in fine])
+    fine_values = np.array([b.k_f_max for b in bound.many(fine)])
     if fine_values.min() < f_star * (1 - rtol):
         i = int(np.argmin(fine_values))
-        r = minimize_scalar(
-            lambda x: k_f_of(math.exp(x)),
-            bounds=(math.log(fine[max(i - 1, 0)]), math.log(fine[min(i + 1, 24)])),
-            method="bounded",
-            options={"xatol": 1e-6},
-        )
-        f_star, k_w = min((float(r.fun), math.exp(r.x)), (fine_values[i], fine[i]))
+        f_star, k_w = min(_zoom(bound, [(fine[max(i - 1, 0)], fine[min(i + 1, 24)])]))
     b = bound(k_w)
     method = (
         f"sampled: single bounds on a {n}-point log grid of k_E over [{lo:g}, {hi:g}] N/m "
-        f"({SAMPLED_GRID_PER_DECADE} a decade), {len(minima)} local minim(a) refined by bounded "
-        f"Brent to 1e-6 in ln k_E (k_f to about 1e-12), checked on a 25-point grid around the least (each single "
+        f"({SAMPLED_GRID_PER_DECADE} a decade), {len(minima)} local minim(a) and "
+        f"{len(aliased)} narrow dip(s) where the contact mode aliases to z = -1 or +1 refined by three "
+        f"rounds of 9-point zooms and a parabola's vertex in ln k_E, checked on a 25-point grid around the least (each single "
         f"bound certified to {BOUND_RTOL:g}); a dip narrower than the grid step "
         f"({math.log10(grid[1] / grid[0]):.3g} decades) away from the minima could be missed"
     )
@@ -790,6 +872,93 @@ def _sampled(loop, lo: float, hi: float, rtol: float):
         unstable_k_E=None,
         method=method,
     )
+
+
+#: Half-width (relative) and points of the windows of ``k_E`` searched around each barrier where
+#: the contact mode ``sqrt((k_s + k_E)/m_e)`` is a multiple of ``pi/T``.
+_ALIAS_WIDTH, _ALIAS_POINTS = 0.1, 81
+
+
+def _aliasing_brackets(loop, bound, lo: float, hi: float) -> list:
+    """Brackets ``(a, b)`` of ``k_E`` around the narrow dips of the sampled bound where the
+    contact mode aliases onto the real axis.
+
+    The contact mode ``sqrt((k_s + k_E)/m_e)`` is lightly damped (its sample-map eigenvalues
+    near radius ``exp(-c_s T / (2 m_e))``); where ``w T`` is a multiple ``m pi`` its conjugate
+    pair meets at ``z = -1`` (odd ``m``) or ``z = +1`` (even ``m``), the eigenvalues' sensitivity
+    to ``g`` is large, and the bound dips over a few per cent of ``k_E``, narrower than the
+    grid's step. Around each such ``k_m = m_e (m pi/T)^2 - k_s`` in the range, the real-axis
+    crossings ``g = -det(I -+ M0) / (det(I -+ M(1)) - det(I -+ M0))`` (``M(g)`` is affine in
+    ``g``, so these determinants are) on :data:`_ALIAS_POINTS` log-spaced ``k_E`` within
+    ``(1 -+ _ALIAS_WIDTH) k_m``; each local minimum of ``g / k_E`` gives a bracket of two of its
+    steps for :func:`_zoom`. Only for the stacked forward-rectangle loop (``bound.maps``)."""
+    maps = bound.maps
+    if maps is None:
+        return []
+    plant = loop.plant
+    top = math.sqrt((plant.k_s + hi * (1 + _ALIAS_WIDTH)) / plant.m_e) * loop.T / math.pi
+    out = []
+    for m in range(1, int(top) + 1):
+        k_m = plant.m_e * (m * math.pi / loop.T) ** 2 - plant.k_s
+        a, b = max(lo, k_m * (1 - _ALIAS_WIDTH)), min(hi, k_m * (1 + _ALIAS_WIDTH))
+        if not a < b:
+            continue
+        ks = np.geomspace(a, b, _ALIAS_POINTS)
+        M0, dM = maps(ks)
+        eye = np.eye(M0.shape[-1])
+        sign = 1.0 if m % 2 else -1.0  # z = -1: det(I + M); z = +1: det(I - M)
+        d0 = np.linalg.det(eye + sign * M0)
+        d1 = np.linalg.det(eye + sign * (M0 + dM))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            g = -d0 / (d1 - d0)
+        f = np.where(np.isfinite(g) & (g > 0.0), g / ks, np.inf)
+        for i in range(len(ks)):
+            if not math.isfinite(f[i]):
+                continue
+            left = f[i - 1] if i > 0 else math.inf
+            right = f[i + 1] if i < len(ks) - 1 else math.inf
+            if f[i] <= left and f[i] <= right:
+                out.append((ks[max(i - 1, 0)], ks[min(i + 1, len(ks) - 1)]))
+    return out
+
+
+#: Points of each bracket in a zoom round, and the rounds: each round keeps the two steps around
+#: its least point, so the bracket shrinks 4-fold a round (to 1/64 of the grid's two steps in
+#: three rounds, about 1e-3 of a decade), then one point at the vertex of the parabola through
+#: the least three (in ``ln k_E``).
+_ZOOM_POINTS, _ZOOM_ROUNDS = 9, 3
+
+
+def _zoom(bound, brackets):
+    """``[(k_f, k_E), ...]``: the least single bound found in each ``(a, b)`` bracket of ``k_E``
+    by rounds of :data:`_ZOOM_POINTS` log-spaced points, then the vertex of the parabola through
+    the last round's least three, every bracket's points of a round in one stack
+    (``bound.many``). At a smooth minimum the vertex is within about 1e-6 of a decade of the
+    least, so ``k_f`` is above it by parts in 1e12 of the curvature."""
+    out = []
+    live = [(math.log(a), math.log(b)) for a, b in brackets]
+    last = []
+    for _ in range(_ZOOM_ROUNDS):
+        grids = [np.linspace(a, b, _ZOOM_POINTS) for a, b in live]
+        singles = bound.many(np.exp(np.concatenate(grids))) if grids else []
+        values = np.array([b.k_f_max for b in singles]).reshape(len(live), _ZOOM_POINTS)
+        live, last = [], []
+        for xs, vs in zip(grids, values):
+            i = int(np.argmin(vs))
+            out.append((float(vs[i]), float(math.exp(xs[i]))))
+            j = min(max(i, 1), _ZOOM_POINTS - 2)
+            live.append((xs[j - 1], xs[j + 1]))
+            last.append((xs[j - 1 : j + 2], vs[j - 1 : j + 2]))
+    vertices = []
+    for xs, vs in last:
+        h = xs[1] - xs[0]
+        curve = vs[0] - 2.0 * vs[1] + vs[2]
+        if np.all(np.isfinite(vs)) and curve > 0.0:
+            vertices.append(xs[1] + 0.5 * h * (vs[0] - vs[2]) / curve)
+    if vertices:
+        ks = np.exp(np.array(vertices))
+        out += [(b.k_f_max, float(k)) for b, k in zip(bound.many(ks), ks)]
+    return out
 
 
 def _sampled_unstable(grid, stable, bound):
@@ -874,7 +1043,8 @@ def loop_robust_bound(loop, k_E, *, rtol: float = ROBUST_RTOL) -> RobustBound:
 
     Sampled (``T`` given): ``k_E`` enters a matrix exponential, so nothing is affine. The
     single bounds on a log grid (:data:`SAMPLED_GRID_PER_DECADE` a decade, at least 16 points,
-    both ends included); each local minimum refined by bounded Brent in ``ln k_E`` (to 1e-6, so ``k_f`` to about 1e-12 relative at a smooth minimum);
+    both ends included); each local minimum refined by three rounds of 9-point zooming grids
+    and the vertex of a parabola (:func:`_zoom`; the bracket 4 times narrower a round);
     checked on a 25-point grid over the two grid steps around the least (a lower value there is
     refined again). What is checked: the single bound (itself certified to
     :data:`~forcepos.envelope.BOUND_RTOL`) at every grid point and the finer points; between
@@ -882,9 +1052,11 @@ def loop_robust_bound(loop, k_E, *, rtol: float = ROBUST_RTOL) -> RobustBound:
     (:attr:`RobustBound.method` says the step). ``Go``'s stability is read at the grid points,
     an unstable stretch's ends refined by bisection. The contact mode
     ``sqrt((k_s + k_E)/m_e)`` reaching ``pi/T`` at or below ``hi`` is flagged in the reason.
-    One call costs about 100-200 single bounds: a few tenths of a second with the
-    forward-rectangle integrator; with ``integrator="analog"`` each single bound is itself a
-    scan (seconds), so the search takes minutes.
+    With the forward-rectangle integrator over a range at least a factor 2 wide, each grid or
+    zoom round is one stack (:func:`_single_bounds`: every sample matrix from one stacked
+    exponential, the bounds by :func:`~forcepos.analysis.stacked.sampled_bounds`), about 10 ms
+    for three decades; with ``integrator="analog"`` each single bound is itself a scan
+    (seconds), so the search takes minutes.
 
     Parameters
     ----------
