@@ -259,3 +259,23 @@ def test_a_loop_not_affine_in_k_E_is_refused():
     assert np.allclose(P / P[-1], poly.P[::-1] / poly.P[0], rtol=1e-10)
     N = np.pad(k * poly.N[::-1], (0, len(M) - len(poly.N)))
     assert np.allclose(M / P[-1], N / poly.P[0], rtol=1e-10)
+
+
+def test_the_narrow_dip_where_the_contact_mode_aliases_to_minus_one_is_found():
+    # a design best_poles finds at set #2's spec: its sampled bound dips over about 2.5 % of
+    # k_E around k_1 = m_e (pi/T)^2 - k_s = 194,392 N/m (the contact mode's pair meets at
+    # z = -1), narrower than the 24-a-decade grid's 10 % step; the grid alone reported
+    # 0.294653 m/N (worst at 1e4 N/m). The reference: the hand-written loop's first unstable
+    # k_f on 600 log-spaced barriers (a 1.2 % step) and 201 around their least
+    ctl = forcepos.design_position_controller(
+        paper.PLANT, [-89.7035, -25.8633, -9.99821, -5.1211, -1.94706]
+    )
+    r = forcepos.robust_gain_bound(ctl, (1e4, 1e7), T=paper.T)
+    ref, k_ref, _, _ = reference_min(ctl, (1e4, 1e7), paper.T, r.k_f, n=600)
+    # never above the reference's least, within its fine grid's step (4e-6 here) of it
+    assert r.k_f <= ref * (1 + 1e-9)
+    assert r.k_f == pytest.approx(ref, rel=1e-5)
+    assert r.k_f == pytest.approx(0.103859, rel=1e-5)
+    assert 0.98 * 194392 < r.k_E_worst < 194392 and r.k_E_worst == pytest.approx(k_ref, rel=2e-3)
+    assert "z = -1" in r.reason and "dip" in r.method
+    assert not stable(ctl, r.k_E_worst, 1.001 * r.k_f, paper.T)
