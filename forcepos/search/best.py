@@ -11,6 +11,7 @@ from scipy.optimize import minimize
 
 from .._checks import check_integer, check_nonnegative, check_positive
 from ..analysis.response import BAND, STEP
+from ..analysis.robust import RobustBound, check_k_E_range
 from ..analysis.verdict import rate_text
 from ..controller import PositionController
 from ..envelope import ENVELOPE
@@ -240,12 +241,20 @@ class BestDesign:
         The independent simulation of its step and the contact verdict below its bound.
     evaluations : int
         Pole sets evaluated.
+    robust : RobustBound or None
+        Against a range of barriers (``best_poles(plant, (lo, hi), ...)``): the design's
+        robust bound over the range, the quantity maximised; ``None`` for the single-``k_E``
+        search.
+    k_E : float or tuple of float
+        The barrier the search was for: ``k_E`` (N/m), or ``(lo, hi)`` (N/m) for a range.
     """
 
     candidate: Candidate
     spec: dict
     check: StepCheck
     evaluations: int
+    robust: RobustBound | None = None
+    k_E: float | tuple | None = None
 
     @property
     def controller(self) -> PositionController:
@@ -259,8 +268,17 @@ class BestDesign:
 
     @property
     def g_max(self) -> float:
-        """Its bound ``max k_f k_E``."""
+        """Its bound ``max k_f k_E`` at the search's ``k_E`` (at the worst barrier of the range
+        for the search against a range)."""
         return self.candidate.g_max
+
+    @property
+    def k_f(self) -> float:
+        """The largest force gain (m/N) the design allows: stable for every ``k_E`` of the range
+        (:attr:`robust`), or at the single ``k_E`` searched (``g_max / k_E``)."""
+        if self.robust is not None:
+            return self.robust.k_f
+        return self.candidate.g_max / self.k_E
 
     def describe(self) -> str:
         """Three lines: the spec (s, %, N) and the pole sets evaluated; the best
@@ -273,9 +291,16 @@ class BestDesign:
             asked.append(f"overshoot <= {100 * spec['overshoot']:g} %")
         if spec.get("u_max") is not None:
             asked.append(f"peak |u| <= {spec['u_max']:g} N")
+        if self.robust is None:
+            return (
+                f"best of {self.evaluations} pole sets for {', '.join(asked) or 'no spec'} at "
+                f"k_E = {self.k_E:.6g} N/m:\n{self.candidate.describe()}\n{self.check.describe()}"
+            )
+        lo, hi = self.k_E
         return (
-            f"best of {self.evaluations} pole sets for {', '.join(asked) or 'no spec'}:\n"
-            f"{self.candidate.describe()}\n{self.check.describe()}"
+            f"best of {self.evaluations} pole sets for {', '.join(asked) or 'no spec'} over "
+            f"k_E in [{lo:.4g}, {hi:.4g}] N/m:\n{self.candidate.describe()} (at the worst "
+            f"barrier)\n{self.robust.describe()}\n{self.check.describe()} (at the worst barrier)"
         )
 
 
@@ -296,7 +321,7 @@ def _penalty(c: Candidate, spec) -> float:
 
 def best_poles(
     plant,
-    k_E: float,
+    k_E,
     *,
     settling_time: float,
     overshoot: float = 0.0,
@@ -311,6 +336,19 @@ def best_poles(
 ) -> BestDesign:
     """The controller with the highest force-loop bound whose free-motion step meets the spec.
 
+    Two searches, by what ``k_E`` is:
+
+    - a barrier ``k_E`` (N/m): the highest bound ``g_max = max k_f k_E`` at that one barrier.
+      Good for a barrier known well (a test rig, a fixture of known stiffness) and for
+      reproducing the study's single-barrier comparisons; the design it finds can be poor on a
+      stiffer or softer barrier (its gains are large, and the contact mode
+      ``sqrt((k_s + k_E)/m_e)`` may reach ``pi/T`` nearby): check it with
+      :func:`forcepos.robust_gain_bound` before using it elsewhere;
+    - a range ``(lo, hi)`` (N/m): the highest **robust** bound, the largest ``k_f`` (m/N)
+      stable for every ``k_E`` in ``[lo, hi]``
+      (:func:`~forcepos.analysis.robust.loop_robust_bound`), the worst barrier decided for each
+      candidate. For a barrier known only to lie in a range.
+
     The bound is not monotone in pole speed (slow poles leave the force loop a slow pair
     near -180 degrees, fast ones a loop the sampler cannot follow: the sampled bound vanishes
     for poles much faster than 1/T), so the search is global: the real family of
@@ -318,13 +356,14 @@ def best_poles(
     (log-uniform in :data:`SEARCH_RANGE`, ``numpy.random.default_rng(seed)``), then Nelder-Mead
     on the five log-magnitudes from the ``starts`` best feasible ones, the spec as a penalty.
     Deterministic for a given seed. The winner is checked by an independent simulation
-    (:func:`verify_step`).
+    (:func:`verify_step`; against a range, in contact at the worst barrier).
 
     Parameters
     ----------
     plant : Plant
-    k_E : float
-        Barrier stiffness (N/m) of the bound.
+    k_E : float or tuple of float
+        Barrier stiffness (N/m) of the bound, or ``(lo, hi)``: the range (N/m) every barrier of
+        which the bound must hold on (``0 < lo <= hi``, within the validity envelope).
     settling_time : float
         Largest 2 % settling time (s) of the free-motion step.
     overshoot : float
@@ -347,14 +386,20 @@ def best_poles(
     Returns
     -------
     BestDesign
+        With :attr:`BestDesign.robust` (the range's :class:`RobustBound`) for a range.
 
     Raises
     ------
     ValueError
-        A spec that no pole set of the search meets (naming the argument to relax).
+        A spec that no pole set of the search meets (naming the argument to relax), a bad
+        ``k_E`` or range.
     """
     check_plant(plant)
-    k_E = check_positive("k_E", k_E, "N/m")
+    if isinstance(k_E, (tuple, list, np.ndarray)):
+        k_range = check_k_E_range(k_E)
+    else:
+        k_range = None
+        k_E = check_positive("k_E", k_E, "N/m")
     spec = _check_spec(settling_time, overshoot, u_max)
     T, integrator = check_period(T, integrator)
     delay = check_delay(delay, T)
@@ -369,26 +414,48 @@ def best_poles(
         [pole_family(B.ravel(), S.ravel()), _draw(np.random.default_rng(seed), 64, lo, hi)]
     )
     seen: dict = {}
+    robust: dict = {}
 
     def cand(poles) -> Candidate:
-        key = tuple(np.round(np.asarray(poles).real, 12))
+        key = _key(poles)
         if key not in seen:
-            seen[key] = evaluate(plant, poles, k_E, spec=spec, **kw)
+            if k_range is None:
+                seen[key] = evaluate(plant, poles, k_E, spec=spec, **kw)
+            else:
+                c = evaluate(plant, poles, k_range[0], bound=False, **kw)
+                if c.meets(**spec):
+                    r = Loop(
+                        c.controller, k_E=k_range[0], T=T, delay=delay, integrator=integrator
+                    ).robust_gain_bound(k_range)
+                    robust[key] = r
+                    c = dataclasses.replace(c, g_max=r.g_worst)
+                seen[key] = c
         return seen[key]
 
     first = [cand(p) for p in seeds]
     feasible = [c for c in first if c.meets(**spec) and c.g_max > 0]
     if not feasible:
+        if k_range is not None and any(c.meets(**spec) for c in first):
+            raise ValueError(
+                f"no pole set of the search that meets the spec is stable in contact at k_f = 0 "
+                f"for every k_E in [{k_range[0]:g}, {k_range[1]:g}] N/m: narrow the range k_E or "
+                "relax settling_time"
+            )
         _refuse(first, spec)
+
+    def score(c: Candidate) -> float:  # what is maximised: k_f (m/N) robust, g_max single
+        if k_range is None:
+            return c.g_max
+        return robust[_key(c.poles)].k_f
 
     def objective(x):
         c = cand(-np.sort(np.exp(np.clip(x, math.log(lo), math.log(hi))))[::-1])
         p = _penalty(c, spec)
         if p > 0 or not c.g_max > 0:
             return 10.0 + p
-        return -math.log(c.g_max)
+        return -math.log(score(c))
 
-    feasible.sort(key=lambda c: -c.g_max)
+    feasible.sort(key=lambda c: -score(c))
     for c in feasible[:starts]:
         minimize(
             objective,
@@ -397,13 +464,27 @@ def best_poles(
             options={"maxfev": iterations, "xatol": 1e-4, "fatol": 1e-7, "initial_simplex": None},
         )
     ok = [c for c in seen.values() if c.meets(**spec) and c.g_max > 0]
-    best = max(ok, key=lambda c: c.g_max)
+    best = max(ok, key=score)
+    r = None if k_range is None else robust[_key(best.poles)]
+    k_check = k_E if r is None else r.k_E_worst
     check = verify_step(
-        best.controller, k_E, best.g_max, t_end=min(1e3, 1.5 * best.step.settling_time + 1.0), **{
+        best.controller, k_check, best.g_max, t_end=min(1e3, 1.5 * best.step.settling_time + 1.0), **{
             k: v for k, v in kw.items() if k != "domain"
         }
     )  # fmt: skip
-    return BestDesign(candidate=best, spec=spec, check=check, evaluations=len(seen))
+    return BestDesign(
+        candidate=best,
+        spec=spec,
+        check=check,
+        evaluations=len(seen),
+        robust=r,
+        k_E=k_E if k_range is None else k_range,
+    )
+
+
+def _key(poles) -> tuple:
+    """The search's key of a pole set (its real parts rounded to 12 decimals)."""
+    return tuple(np.round(np.asarray(poles).real, 12))
 
 
 def _refuse(cands, spec):

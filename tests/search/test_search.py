@@ -296,3 +296,48 @@ def test_analog_bounds_of_given_controllers_are_batched_and_equal_the_single_bou
     expected = [single_bound(c, 1e5, T=paper.T, integrator="analog").g_max for c in ctls]
     np.testing.assert_allclose(g, expected, rtol=1e-9)
     assert np.count_nonzero(g) >= 1  # a stable design among them, not only zeros
+
+
+# ----------------------------------------------------------------------------- against a range
+#: The barrier range of the robust search (N/m): a barrier known only to lie in it.
+RANGE = (1e4, 1e7)
+
+
+def robust_reference(ctl, k_f, n=400):
+    """Stability of SPEC's sample matrix at ``k_f`` (m/N) on ``n`` log-spaced barriers of
+    :data:`RANGE` (the hand-written loop, not forcepos's)."""
+    return [
+        is_stable(spec_sample_matrix(ctl, k, k_f * k, T), True) for k in np.geomspace(*RANGE, n)
+    ]
+
+
+@pytest.mark.parametrize("pole_set", [1, 2])
+def test_robust_best_poles_beats_the_paper_over_the_range(pole_set):
+    # at the pole set's own spec (settling time and overshoot at 10 ms), the design for the
+    # worst barrier of [1e4, 1e7] N/m against the paper's set over the same range
+    perf = search.step_performance(paper.controller(pole_set), T=T)
+    spec = {"settling_time": perf.settling_time, "overshoot": perf.overshoot, "T": T}
+    best = search.best_poles(PLANT, RANGE, **spec, starts=1, iterations=20)
+    paper_k_f = forcepos.robust_gain_bound(paper.controller(pole_set), RANGE, T=T).k_f
+    # the paper's sets over [1e4, 1e7] N/m at 10 ms: 0.0132791 (#1), 0.138853 (#2) m/N, both
+    # at 1e4 N/m; the reference's own grid agrees (stable at 0.999x everywhere)
+    assert paper_k_f == pytest.approx({1: 0.0132791, 2: 0.138853}[pole_set], rel=1e-5)
+    assert all(robust_reference(paper.controller(pole_set), 0.999 * paper_k_f))
+    r = best.robust
+    assert r is not None and best.k_E == RANGE and best.k_f == r.k_f
+    assert best.k_f > paper_k_f
+    # the spec, by the hand-written sampled loop
+    ts, over, _ = sampled_step(best.controller, 1.5 * perf.settling_time + 1.0)
+    assert ts <= perf.settling_time + 1e-7 and over <= perf.overshoot + 1e-9
+    # stable at 0.999 k_f on 400 barriers of the range, unstable at 1.001 k_f at the worst
+    assert all(robust_reference(best.controller, 0.999 * best.k_f))
+    assert not is_stable(
+        spec_sample_matrix(best.controller, r.k_E_worst, 1.001 * r.g_worst, T), True
+    )
+    assert best.check.stable_below_bound
+    assert "N/m" in best.describe() and "worst barrier" in best.describe()
+
+
+def test_best_poles_refuses_a_bad_range():
+    with pytest.raises(ValueError, match="k_E"):
+        search.best_poles(PLANT, (1e6, 1e4), settling_time=2.0, T=T)
