@@ -16,11 +16,13 @@ Medians of several repeats. Run: python benchmarks/bench_robust.py
 
 import dataclasses
 import os
+import time
 
 import numpy as np
 from _timing import median_time, parse_args
 
 import forcepos
+from forcepos import search
 from forcepos.study import paper
 
 RANGE = (1e4, 1e7)
@@ -63,12 +65,15 @@ def bounds():
             )
 
 
-def search():
-    perf = forcepos.step_performance(paper.controller(1), T=paper.T)
+def search_range():
+    perf = search.step_performance(paper.controller(1), T=paper.T)
     spec = dict(settling_time=perf.settling_time, overshoot=perf.overshoot, T=paper.T)
-    t_single = median_time(lambda: forcepos.best_poles(paper.PLANT, 1e5, **spec), 1)
-    robust = forcepos.best_poles(paper.PLANT, RANGE, **spec)
-    t_robust = median_time(lambda: forcepos.best_poles(paper.PLANT, RANGE, **spec), 1)
+    t0 = time.perf_counter()
+    search.best_poles(paper.PLANT, 1e5, **spec)
+    t_single = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    robust = search.best_poles(paper.PLANT, RANGE, **spec)
+    t_robust = time.perf_counter() - t0  # one call each: a search takes seconds
     print(
         f"\nbest_poles at set #1's spec (t_s <= {perf.settling_time:.4g} s, T = 10 ms; target <= 60 s):"
         f"\n  over [{RANGE[0]:g}, {RANGE[1]:g}] N/m {t_robust:7.2f} s "
@@ -98,8 +103,7 @@ def main():
     )
     bounds()
     classification()
-    if hasattr(forcepos.best_poles(paper.PLANT, 1e5, settling_time=5.0), "robust"):
-        search()
+    search_range()
 
 
 if __name__ == "__main__":
