@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import inspect
 
 import numpy as np
 
@@ -46,6 +47,23 @@ RANDOM_SEED = 7
 U_MAX = 150.0
 
 
+def _once(fn):
+    """``functools.cache`` keyed by the arguments as bound to ``fn``'s signature, defaults
+    applied: ``contest()``, ``contest(0.01)`` and ``contest(T=0.01)`` are one entry (a plain
+    cache keys them apart and computes each again)."""
+    signature = inspect.signature(fn)
+    cached = functools.cache(fn)
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        bound = signature.bind(*args, **kwargs)
+        bound.apply_defaults()
+        return cached(*bound.args)
+
+    wrapper.cache_clear = cached.cache_clear
+    return wrapper
+
+
 def sig3(x: float) -> str:
     """``x`` to 3 significant digits, written out (``19975.7`` -> ``"20,000"``): for the numbers
     a local search ends on, whose further digits follow the rounding of the machine.
@@ -58,7 +76,7 @@ def sig3(x: float) -> str:
     return f"{float(f'{x:.3g}'):,.0f}" if abs(x) >= 100 else f"{x:.3g}"
 
 
-@functools.cache
+@_once
 def sweeps(analog_every: int = 6) -> tuple:
     """The bound against ``T`` for both pole sets and k_E = 1e3, 1e4, 1e5 N/m: forward sums on
     :data:`forcepos.sampling.PERIODS`, analog integrators on every ``analog_every``-th period
@@ -140,13 +158,13 @@ def delay_cost(pole_set: int, k_E: float, T: float = paper.T, delays=(0, 1, 2)):
     return sampling.delay_cost(paper.controller(pole_set), k_E, T, delays, label=f"set #{pole_set}")
 
 
-@functools.cache
+@_once
 def limits() -> tuple:
     """``(PeriodLimit, pole_set, k_E)`` of each figure of section 5 (forward sum)."""
     return tuple((period_limit(sc), sc.pole_set, sc.k_E) for sc in paper.SCENARIOS.values())
 
 
-@functools.cache
+@_once
 def run_checks(T: float = paper.T, t_end: float = 10.0) -> tuple:
     """A ``t_end`` s run of each figure at ``T`` against the bound's verdict.
 
@@ -230,7 +248,7 @@ def delay_table(T: float = paper.T) -> Table:
     )
 
 
-@functools.cache
+@_once
 def designs(T: float = paper.T) -> dict:
     """``(pole_set, domain) -> (controller, StepPerformance, {k_E: g_max})`` at ``T``.
 
@@ -274,7 +292,7 @@ def design_table(T: float = paper.T) -> Table:
     )
 
 
-@functools.cache
+@_once
 def domain_contest(T: float = paper.T) -> dict:
     """``(pole_set, domain) -> BestDesign``: best_poles designed each way, at each paper set's
     own settling time and overshoot at ``T``.
@@ -319,7 +337,7 @@ def domain_table(T: float = paper.T) -> Table:
     )
 
 
-@functools.cache
+@_once
 def maps(T: float = paper.T, delay: int = 0) -> tuple:
     """The real-pole map and a complex-pair map (damping 0.7) at :data:`K_E`, ``T``, delay.
 
@@ -337,7 +355,7 @@ def maps(T: float = paper.T, delay: int = 0) -> tuple:
     return real, pair
 
 
-@functools.cache
+@_once
 def contest(T: float = paper.T) -> dict:
     """Per pole set: its step at ``T``, its bound, random search and best_poles at its spec.
 
