@@ -6,16 +6,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import (
-    cholesky,
-    expm,
-    matrix_balance,
-    solve_discrete_lyapunov,
-    solve_triangular,
-)
 
 from .._checks import check_integer, check_positive
 from ..analysis.verdict import loop_verdict
+from ..linalg import balance, expm
 from .result import SimulationResult
 from .run import DIVERGENCE_LIMIT, event_horizon, initial_state, max_events, simulate_loop
 from .stepper import Stepper
@@ -355,6 +349,19 @@ def _continue(run: SimulationResult, t_end: float) -> SimulationResult:
     return simulate_loop(run.loop, t_end=t_end, x0=run.states[-1, :plant], initial=initial)
 
 
+#: The last samples compared for every candidate period at once, before the whole last half.
+_PERIOD_PROBE = 8
+
+
+def _lyapunov(a: np.ndarray) -> np.ndarray:
+    """``X`` with ``a X a^T - X + I = 0`` (the discrete Lyapunov equation), by the Kronecker
+    form ``(I - a (x) a) vec X = vec I``: numpy's solve, which a busy machine's threaded BLAS
+    does not slow (scipy's direct solver takes milliseconds there for this size)."""
+    n = len(a)
+    x = np.linalg.solve(np.eye(n * n) - np.kron(a, a), np.eye(n).ravel())
+    return x.reshape(n, n)
+
+
 class _Maps:
     """The affine maps of one loop's two contact modes, and the tests built on them."""
 
@@ -404,13 +411,14 @@ class _Maps:
             x_star = np.linalg.solve(np.eye(n) - Phi, beta)
             z_star = np.append(x_star, 1.0)
             # scaled states: each component by the size of its column's coupling
-            Phi_s, (D, _) = matrix_balance(Phi, permute=False, separate=True)
-            P = solve_discrete_lyapunov(Phi_s.T, np.eye(n))
+            D = balance(Phi)[1]
+            Phi_s = Phi / D[:, None] * D[None, :]
+            P = _lyapunov(Phi_s.T)
             P = 0.5 * (P + P.T)
             # the decrease |e_{k+1}|_P^2 = |e_k|_P^2 - |e_k|^2 must hold, to rounding
             check = Phi_s.T @ P @ Phi_s - P + np.eye(n)
             try:
-                L = cholesky(P, lower=True)  # P = L L^T
+                L = np.linalg.cholesky(P)  # P = L L^T
             except np.linalg.LinAlgError:
                 L = None
             if L is None or np.max(np.abs(check)) > 1e-6:
@@ -426,7 +434,7 @@ class _Maps:
                 M = step @ M
             p_star = rows @ z_star
             r = rows[:, :-1] * D[None, :]  # the rows on scaled deviations
-            K = np.linalg.norm(solve_triangular(L, r.T, lower=True), axis=0)
+            K = np.linalg.norm(np.linalg.solve(L, r.T), axis=0)
             h = taus[1] - taus[0]
             K = K * (1.0 + np.max(np.abs(np.linalg.eigvals(G))) * h)
             out = (z_star, L, D, p_star, K)
@@ -482,10 +490,16 @@ class _Maps:
         Zs = Z / scale
         m = n + 1 - n // 2  # the same comparisons for each N: the last half of the part
         found = None
-        for N in range(1, N_max + 1):
-            gap = np.max(np.abs(Zs[-m:] - Zs[n + 1 - m - N : n + 1 - N]))
-            if gap < _DETECT:
-                found = N
+        late = Zs[-m:]
+        # a necessary test first, on the last few samples for every N at once; the whole last
+        # half only for the candidates it leaves
+        Ns = np.arange(1, N_max + 1)
+        few = min(m, _PERIOD_PROBE)
+        probe = Zs[(n + 1 - few - Ns)[:, None] + np.arange(few)[None, :]]  # (N_max, few, d)
+        gaps = np.max(np.abs(probe - Zs[-few:][None]), axis=(1, 2))
+        for N in Ns[gaps < _DETECT]:
+            if np.max(np.abs(late - Zs[n + 1 - m - N : n + 1 - N])) < _DETECT:
+                found = int(N)
                 break
         if found is None:
             return None
