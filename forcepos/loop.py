@@ -813,6 +813,20 @@ class Loop:
         """
         return margins.loop_margins(self, bound=bound)
 
+    def margin_gain_bound(self, *, phase_margin: float = 0.0, gain_margin: float = 1.0):
+        """The largest ``k_f`` (m/N) that keeps a phase and a gain margin in contact, exactly
+        (:func:`forcepos.analysis.margins.margin_gain_bound`; this loop's own ``k_f`` is
+        ignored): :class:`~forcepos.analysis.margins.MarginBound`.
+
+        Parameters
+        ----------
+        phase_margin : float
+            The phase margin to keep (degrees), ``0 <= phase_margin < 90``.
+        gain_margin : float
+            The gain margin to keep: a finite factor >= 1 on the loop gain.
+        """
+        return margins.margin_gain_bound(self, phase_margin=phase_margin, gain_margin=gain_margin)
+
     def frequency_response(self, omega=None):
         """The open-loop frequency response ``k_f k_E G`` of the force loop on ``omega``
         (rad/s; default 1e-3 to 1e4 rad/s, or to ``pi/T``), with its margins
