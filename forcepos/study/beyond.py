@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
 
 import numpy as np
+from scipy.optimize import minimize_scalar
 
-from .._checks import check_positive
+from .._checks import check_integer, check_positive
 from .._table import Table
 from ..analysis.equilibria import contact_equilibrium, free_drift, free_equilibrium
+from ..analysis.impact import first_impact, peak_force
 from ..analysis.transfer import loop_poles
 from ..analysis.verdict import loop_verdict
 from ..loop import Loop
@@ -35,7 +38,10 @@ __all__ = [
     "scenario_loop",
     "measured_force_at",
     "inertia_force_at",
+    "peak_inertia_reading",
+    "PEAK_XATOL",
     "integral_bounds",
+    "common_integral_top",
     "regions",
     "findings",
     "integral_force_error",
@@ -69,6 +75,10 @@ OBSERVER_MODELS = {
 
 #: Actuator lags (s) of the study.
 ACTUATOR_LAGS = (0.0, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2)
+
+#: Time tolerance (s) to which :func:`peak_inertia_reading` refines each peak (``xatol`` of
+#: :func:`scipy.optimize.minimize_scalar`, bounded).
+PEAK_XATOL = 1e-12
 
 
 def observer_poles(a: float) -> np.ndarray:
@@ -148,10 +158,15 @@ def measured_force_at(run: SimulationResult, t=None, *, sensor: str = "wrist") -
     if sensor == "tip":
         return run.f_e if t is None else run.f_e_at(t)
     x = run.x if t is None else run.state_at(t)
+    return _wrist_reading(run)(x)
+
+
+def _wrist_reading(run: SimulationResult):
+    """``f_s`` (N) of plant states ``x`` (rows ``[x_r, v_r, x_e, v_e]``), as a function."""
     part = plant_part(run.loop.plant, run.k_E, contact=False, x_E=run.x_E)
     row = part.C[part.outputs.index("f_s")]  # on positions relative to the barrier
-    rel = x - part.offsets
-    return rel @ row
+    offsets = part.offsets
+    return lambda x: (x - offsets) @ row
 
 
 def inertia_force_at(run: SimulationResult, t, *, h: float = 1e-6) -> np.ndarray:
@@ -176,12 +191,69 @@ def inertia_force_at(run: SimulationResult, t, *, h: float = 1e-6) -> np.ndarray
     return run.loop.plant.m_e * (v_plus - v_minus) / (2.0 * h)
 
 
+def peak_inertia_reading(run: SimulationResult, *, points: int = 40) -> tuple[float, float]:
+    """The largest ``|f_s - f_e|`` (N) of a run and when it occurs (s), exact between samples.
+
+    ``f_s - f_e = m_e d^2x_e/dt^2``: what the wrist sensor reads beyond the contact force.
+    Bracketed on a grid of ``points`` per sample (per output step for a continuous
+    controller) over the whole run, on the exact state (:meth:`SimulationResult.state_at`);
+    each local maximum of the grid is refined by :func:`scipy.optimize.minimize_scalar`
+    (bounded, on the bracket of its two neighbours, ``xatol`` = :data:`PEAK_XATOL` = 1e-12 s)
+    on the exact reading, and the largest is returned.
+
+    Parameters
+    ----------
+    run : SimulationResult
+        A simulated run.
+    points : int
+        Grid points per sample (per output step with ``T=None``) on which the peaks are
+        bracketed, >= 2.
+
+    Returns
+    -------
+    peak : float
+        ``max |f_s - f_e|`` (N).
+    time : float
+        When it occurs (s).
+    """
+    points = check_integer("points", points, minimum=2)
+    f_s = _wrist_reading(run)
+
+    def gap(t):
+        x = run.state_at(t)
+        return np.abs(f_s(x) - run.k_E * np.maximum(x[:, 2] - run.x_E, 0.0))
+
+    step = (run.T or run.loop.output_step) / points
+    t = np.linspace(0.0, run.t_end, max(3, int(math.ceil(run.t_end / step)) + 1))
+    d = gap(t)
+    j = int(np.argmax(d))
+    best_f, best_t = float(d[j]), float(t[j])
+    inner = np.r_[-np.inf, d, -np.inf]  # the ends bracket on one side
+    peaks = np.flatnonzero((d >= inner[:-2]) & (d > inner[2:]) & (d > 0.0))
+    for i in peaks:
+        lo, hi = t[max(i - 1, 0)], t[min(i + 1, len(t) - 1)]
+        res = minimize_scalar(
+            lambda s: -float(gap([s])[0]),
+            bounds=(lo, hi),
+            method="bounded",
+            options={"xatol": PEAK_XATOL},
+        )
+        if -res.fun > best_f:
+            best_f, best_t = -float(res.fun), float(res.x)
+    return best_f, best_t
+
+
 # ----------------------------------------------------------------------------- integral action
 def integral_bounds(T: float = paper.T, k_E_values: Iterable[float] = paper.K_E_VALUES) -> Table:
     """The largest stable ``k_i`` per pole set and barrier: the top of the (k_f, k_i) region and at the paper's ``k_f``.
 
-    Continuous and sampled at ``T`` (s), exact (:func:`forcepos.integral_region`,
-    :func:`forcepos.integral_gain_bound`).
+    Continuous and sampled at ``T`` (s), exact (:func:`forcepos.integral_region` and its
+    bound at each ``k_f``, :meth:`IntegralRegion.bound_at`, as
+    :func:`forcepos.integral_gain_bound`). After each pole set's barriers a row "every
+    barrier listed" gives what is stable on all of them at once: the largest ``k_i`` stable at
+    one ``k_f`` on every barrier (the top of the regions' intersection,
+    :func:`common_integral_top`), that ``k_f``, the common ``k_f`` range (the least
+    ``k_f_end``) and, at each of the paper's ``k_f``, the least of the barriers' bounds.
 
     Parameters
     ----------
@@ -190,18 +262,33 @@ def integral_bounds(T: float = paper.T, k_E_values: Iterable[float] = paper.K_E_
     k_E_values : iterable of float
         Barrier stiffnesses (N/m); default the report's :data:`forcepos.study.paper.K_E_VALUES`.
     """
+    k_E_values = tuple(k_E_values)
     rows = []
     for s in paper.POLE_SETS:
         ctl = paper.controller(s)
-        for k_E in k_E_values:
+        regs = {Ts: [integral_region(ctl, k_E, T=Ts) for k_E in k_E_values] for Ts in (None, T)}
+        at = {
+            (k_f, Ts): [r.bound_at(k_f).k_i_max for r in regs[Ts]]
+            for k_f in paper.K_F_VALUES
+            for Ts in (None, T)
+        }
+        for n, k_E in enumerate(k_E_values):
             cells = [f"#{s}", f"{k_E:,.0f}"]
             for Ts in (None, T):
-                r = integral_region(ctl, k_E, T=Ts)
+                r = regs[Ts][n]
                 cells += [f"{r.k_i_top:.4g}", f"{r.k_f_top:.4g}", f"{r.k_f_end:.4g}"]
             for k_f in paper.K_F_VALUES:
                 for Ts in (None, T):
-                    cells.append(f"{integral_gain_bound(ctl, k_E, k_f, T=Ts).k_i_max:.4g}")
+                    cells.append(f"{at[(k_f, Ts)][n]:.4g}")
             rows.append(cells)
+        cells = [f"#{s}", "every barrier listed"]
+        for Ts in (None, T):
+            k_i, k_f = common_integral_top(regs[Ts])
+            cells += [f"{k_i:.4g}", f"{k_f:.4g}", f"{min(r.k_f_end for r in regs[Ts]):.4g}"]
+        for k_f in paper.K_F_VALUES:
+            for Ts in (None, T):
+                cells.append(f"{min(at[(k_f, Ts)]):.4g}")
+        rows.append(cells)
     ms = f"{T * 1e3:g} ms"
     head = ["pole set", "k_E (N/m)"]
     for where in ("continuous", ms):
@@ -209,6 +296,50 @@ def integral_bounds(T: float = paper.T, k_E_values: Iterable[float] = paper.K_E_
     for k_f in paper.K_F_VALUES:
         head += [f"max k_i at k_f = {k_f:g}", f"({ms})"]
     return Table(head, rows, title="k_i in m/(N s), k_f in m/N; k_f range: 0 <= k_f < value")
+
+
+def common_integral_top(regions: Iterable, *, points: int = 60) -> tuple[float, float]:
+    """The largest ``k_i`` (m/(N s)) stable at one ``k_f`` on every region's barrier, and that ``k_f`` (m/N).
+
+    The top of the regions' intersection, ``max over k_f of min over regions of
+    k_i_max(k_f)``, with ``k_f`` in the common range ``[0, min k_f_end)``. When the lowest
+    region's top lies inside every other region it is the answer, exactly; otherwise the
+    least bound (:meth:`IntegralRegion.bound_at`, exact at each ``k_f``) is bracketed on
+    ``points`` values of ``k_f`` (and each region's top) and its largest refined by
+    :func:`scipy.optimize.minimize_scalar` (bounded, ``xatol`` 1e-12 of the range).
+
+    Parameters
+    ----------
+    regions : iterable of IntegralRegion
+        The regions (:func:`forcepos.integral_region`), one per barrier, none empty.
+    points : int
+        Grid points in ``k_f`` on which the top is bracketed, >= 3.
+    """
+    regions = list(regions)
+    points = check_integer("points", points, minimum=3)
+    if not regions or any(not len(r.k_f) for r in regions):
+        raise ValueError("regions must be one or more non-empty IntegralRegions")
+    low = min(regions, key=lambda r: r.k_i_top)
+    if all(r is low or r.bound_at(low.k_f_top).k_i_max >= low.k_i_top for r in regions):
+        return float(low.k_i_top), float(low.k_f_top)
+    end = min(r.k_f_end for r in regions)
+
+    def least(k_f):
+        return min(r.bound_at(k_f).k_i_max for r in regions)
+
+    grid = np.union1d(
+        np.linspace(0.0, end, points, endpoint=False),
+        [r.k_f_top for r in regions if r.k_f_top < end],
+    )
+    k_i = np.array([least(k_f) for k_f in grid])
+    i = int(np.argmax(k_i))
+    lo, hi = grid[max(i - 1, 0)], grid[i + 1] if i + 1 < len(grid) else end
+    res = minimize_scalar(
+        lambda k_f: -least(k_f), bounds=(lo, hi), method="bounded", options={"xatol": 1e-12 * end}
+    )
+    if -res.fun > k_i[i]:
+        return -float(res.fun), float(res.x)
+    return float(k_i[i]), float(grid[i])
 
 
 def integral_force_error(cases: Mapping | None = None, t_end: float = 40.0) -> Table:
@@ -288,7 +419,10 @@ def off_barrier(cases: Mapping[str, dict], t_end: float = 20.0) -> tuple[Table, 
     table : Table
         Per case: contact events, the last, ``w`` at the end, the closed-form rest position
         (off the barrier ``x_d + k_f f_set + k_i w``; in contact ``x_E + f_set/k_E`` with
-        ``k_i > 0``, else eq. 19), the run's ``x_e`` and ``f_e`` at ``t_end``.
+        ``k_i > 0``, else eq. 19), the run's ``x_e`` and ``f_e`` at ``t_end``, and its first
+        impact (:func:`forcepos.analysis.impact.first_impact`): the approach speed at the
+        first contact and the first contact's peak force, exact between samples ("-": no
+        contact).
     runs : dict of label -> SimulationResult
     rests : dict of label -> Equilibrium
         The closed-form rest state of each run.
@@ -317,6 +451,7 @@ def off_barrier(cases: Mapping[str, dict], t_end: float = 20.0) -> tuple[Table, 
                 ("off: " if off else "on: ") + f"{rest.x_e * 1e3:.6f}",
                 f"{run.x_e[-1] * 1e3:.6f}",
                 f"{run.f_e[-1]:.6g}",
+                *_impact_cells(run),
             ]
         )
     table = Table(
@@ -331,10 +466,20 @@ def off_barrier(cases: Mapping[str, dict], t_end: float = 20.0) -> tuple[Table, 
             "rest x_e, closed form (mm)",
             f"x_e at {t_end:g} s (mm)",
             f"f_e at {t_end:g} s (N)",
+            "first impact (mm/s)",
+            "its peak f_e, exact (N)",
         ],
         rows,
     )
     return table, runs, rests
+
+
+def _impact_cells(run: SimulationResult) -> list[str]:
+    """The first impact's approach speed (mm/s) and peak force (N, exact), or dashes."""
+    im = first_impact(run)
+    if im is None:
+        return ["-", "-"]
+    return [f"{im.velocity * 1e3:.4g}", f"{im.peak_force:.4g}"]
 
 
 def residual_force_cost(
@@ -342,12 +487,15 @@ def residual_force_cost(
     f_res_values: Iterable[float] = (0.5, 1.0, 2.0),
     k_i_values: Iterable[float] = (0.0, 0.1),
 ) -> Table:
-    """What the residual force costs in free space: the positioning error before contact.
+    """What the residual force costs in free space: the positioning error before contact, and the impact.
 
     In free space the force set point ``f_res`` moves the command by ``k_f f_res`` and, with
     integral action, ramps it at ``k_i f_res``; the end effector follows with a lag
     (:func:`forcepos.free_drift`). Beside it, the run's error ``x_e - x_e(f_res = 0)`` just
-    before its first contact (``x_d = x_E + delta`` from rest at the origin, as in Fig. 9).
+    before its first contact (``x_d = x_E + delta`` from rest at the origin, as in Fig. 9), and
+    its first impact with and without ``f_res`` (:func:`forcepos.analysis.impact.first_impact`):
+    the approach speed at the first contact (mm/s, the exact state there) and the first
+    contact's peak force (N, exact between samples).
 
     Parameters
     ----------
@@ -362,6 +510,11 @@ def residual_force_cost(
     base = {}
     for k_i in k_i_values:
         base[k_i] = simulate_loop(scenario_loop(sc, k_i=k_i), t_end=sc.t_end)
+
+    def impact(run):
+        im = first_impact(run)
+        return im.velocity * 1e3, im.peak_force
+
     for k_i in k_i_values:
         for f_res in f_res_values:
             loop = scenario_loop(sc, k_i=k_i, f_res=f_res)
@@ -380,6 +533,7 @@ def residual_force_cost(
                     f"{run.contact_times[0]:.3f}",
                     f"{ref.contact_times[0]:.3f}",
                     f"{(run.x_e[k] - ref.x_e[k]) * 1e3:.4g}",
+                    *(f"{v:.4g}" for pair in zip(impact(run), impact(ref)) for v in pair),
                 ]
             )
     return Table(
@@ -392,24 +546,34 @@ def residual_force_cost(
             "first contact (s)",
             "without f_res (s)",
             "x_e error before contact (mm)",
+            "first impact (mm/s)",
+            "without f_res (mm/s)",
+            "its peak f_e, exact (N)",
+            "without f_res (N)",
         ],
         rows,
     )
 
 
 # ----------------------------------------------------------------------------- the wrist sensor
-def wrist_bounds(T: float = paper.T) -> Table:
-    """The bounds of ``k_f k_E`` with the force measured at the tip and at the wrist.
+def wrist_bounds(T: float = paper.T, k_E_values: Iterable[float] = paper.K_E_VALUES) -> Table:
+    """The bounds of ``k_f k_E`` with the force measured at the tip and at the wrist, per barrier.
+
+    Exact (:func:`forcepos.force_gain_bound`); "change" is wrist / tip - 1, which depends
+    strongly on ``k_E``.
 
     Parameters
     ----------
     T : float
         Sampling period (s) of the sampled loops beside the continuous ones.
+    k_E_values : iterable of float
+        Barrier stiffnesses (N/m), > 0; default the report's
+        :data:`forcepos.study.paper.K_E_VALUES`.
     """
     rows = []
     for s in paper.POLE_SETS:
         ctl = paper.controller(s)
-        for k_E in paper.K_E_VALUES:
+        for k_E in k_E_values:
             cells = [f"#{s}", f"{k_E:,.0f}"]
             for Ts in (None, T):
                 tip = force_gain_bound(ctl, k_E, T=Ts).g_max
@@ -429,7 +593,7 @@ def wrist_bounds(T: float = paper.T) -> Table:
             "change",
         ],
         rows,
-        title="max k_f k_E, exact",
+        title="max k_f k_E, exact; change: wrist / tip - 1",
     )
 
 
@@ -524,9 +688,15 @@ def wrist_figures(
 ) -> tuple[Table, dict]:
     """Figs. 8 and 13 with the force measured at the tip (the report's) and at the wrist.
 
-    Returns the table (contact events, peak contact force, peak inertia force in the wrist
-    reading ``max |f_s - f_e|`` at the samples, ``x_e`` at the end) and the runs by
-    ``(figure, sensor)``.
+    Returns the table and the runs by ``(figure, sensor)``. The table: contact events, the
+    first impact's approach speed (mm/s, :func:`forcepos.analysis.impact.first_impact`), the
+    peak contact force (N) over the whole run (:func:`forcepos.analysis.impact.peak_force`:
+    bracketed on 40 points a sample, refined by Brent's method on the exact state), the peak
+    inertia force in the wrist reading ``max |f_s - f_e|`` (N) over the whole run
+    (:func:`peak_inertia_reading`: bracketed on 40 points a sample, each bracket refined by
+    bounded :func:`scipy.optimize.minimize_scalar` with ``xatol`` = 1e-12 s on the exact
+    reading), both exact between samples, ``x_e`` at the end (mm) and the verdict in permanent
+    contact.
 
     Parameters
     ----------
@@ -538,14 +708,15 @@ def wrist_figures(
         for sensor in ("tip", "wrist"):
             run = simulate(sc.controller(), **sc, sensor=sensor)
             runs[(sc.figure, sensor)] = run
-            inertia = np.abs(measured_force_at(run) - run.f_e)
+            im = first_impact(run)
             rows.append(
                 [
                     sc.figure,
                     sensor,
                     str(len(run.contact_times)),
-                    f"{run.f_e.max():.4g}",
-                    f"{inertia.max():.4g}",
+                    "-" if im is None else f"{im.velocity * 1e3:.4g}",
+                    f"{peak_force(run, 0.0, run.t_end)[0]:.4g}",
+                    f"{peak_inertia_reading(run)[0]:.4g}",
                     f"{run.x_e[-1] * 1e3:.4f}",
                     run.verdict.message,
                 ]
@@ -555,8 +726,9 @@ def wrist_figures(
             "figure",
             "sensor",
             "contact events",
-            "peak f_e (N)",
-            "peak |f_s - f_e| (N)",
+            "first impact (mm/s)",
+            "peak f_e, exact, between samples (N)",
+            "peak |f_s - f_e|, exact, between samples (N)",
             f"x_e at {sc.t_end:g} s (mm)",
             "in permanent contact, as sampled",
         ],
