@@ -24,6 +24,7 @@ from .options import (
 from .parallel import ChunkFailure, chunk_ranges, map_chunks
 from .shortcuts import simulate_batch
 from .simulation.batch import check_batch, max_batch_runs
+from .simulation.classify import KINDS, T_LIMIT, classify
 from .statistics import QuantileEstimate, quantile_interval, wilson_interval
 
 __all__ = [
@@ -35,6 +36,7 @@ __all__ = [
     "BouncingMap",
     "format_force",
     "chattering",
+    "classified_columns",
     "estimate_text",
     "UNCERTAIN",
     "LOG_UNIFORM",
@@ -90,8 +92,14 @@ class MonteCarloSummary:
         over the quiet runs.
     chattering : int
         Runs whose bouncing outcome depends on rounding (:func:`chattering`: every run that
-        touched the barrier). With any of them the counts, the probability and the quantiles
-        are quoted with ``≈`` (:func:`estimate_text`); their digits are this machine's.
+        touched the barrier; with classified runs, those whose kind is not proved). With any of
+        them the counts, the probability and the quantiles are quoted with ``≈``
+        (:func:`estimate_text`); their digits are this machine's.
+    kinds : dict or None
+        With classified runs (``monte_carlo(..., classify=True)``): how many runs of each
+        :data:`forcepos.simulation.classify.KINDS`; then ``bouncing`` counts the runs not at
+        rest, ``quiet`` those at rest, and the force error is each rest point's, exact.
+        ``None`` for the window test.
     """
 
     n: int
@@ -103,6 +111,7 @@ class MonteCarloSummary:
     quiet: int
     force_error: tuple
     chattering: int = 0
+    kinds: dict | None = None
 
     @property
     def exact(self) -> bool:
@@ -131,13 +140,17 @@ class MonteCarloSummary:
         raise ValueError(f"q must be one of {[e.q for e in self.force_error]}; got {q!r}")
 
     def describe(self) -> str:
-        """One line: the bouncing probability with its interval (``≈`` unless :attr:`exact`)."""
+        """One line: the bouncing probability with its interval (``≈`` unless :attr:`exact`),
+        and with classified runs the count of each kind."""
         lo, hi = (estimate_text(x, self.exact, ".3f") for x in self.p_bouncing_ci)
-        return (
+        text = (
             f"P(sustained bouncing) = {estimate_text(self.p_bouncing, self.exact, '.3f')} "
             f"(95 % CI {lo} to {hi}; {estimate_text(self.bouncing, self.exact, 'd')} of "
             f"{self.n} runs)"
         )
+        if self.kinds is not None:
+            text += " [" + ", ".join(f"{k}: {v}" for k, v in self.kinds.items() if v) + "]"
+        return text
 
 
 def chattering(table: pd.DataFrame) -> np.ndarray:
@@ -150,11 +163,16 @@ def chattering(table: pd.DataFrame) -> np.ndarray:
     verdict, do not depend on rounding, so the counts these runs make are quoted with ``≈`` on
     every machine (:func:`estimate_text`).
 
+    With classified runs (``monte_carlo(..., classify=True)``) the outcome is the run's kind,
+    decided exactly or not: the runs whose kind is not proved (``kind_exact`` false).
+
     Parameters
     ----------
     table : pandas.DataFrame
-        :attr:`MonteCarloResult.table` (its ``contact_count`` column).
+        :attr:`MonteCarloResult.table` (its ``contact_count`` column, or ``kind_exact``).
     """
+    if "kind_exact" in table:
+        return ~table["kind_exact"].to_numpy(dtype=bool)
     return table["contact_count"].to_numpy() > 0
 
 
@@ -178,8 +196,17 @@ def estimate_text(x, exact: bool, fmt: str) -> str:
 def _summarise(table: pd.DataFrame) -> MonteCarloSummary:
     n = len(table)
     k = int(table["bouncing"].sum())
-    quiet = table["completed"] & ~table["bouncing"]
-    errors = table.loc[quiet, "final_force_error"].to_numpy(dtype=float)
+    classified = "kind" in table
+    if classified:  # the runs at rest, each with its rest point's force error
+        quiet = table["kind"].str.startswith("at rest")
+        errors = table.loc[quiet, "rest_force_error"].to_numpy(dtype=float)
+        unsure = int(chattering(table).sum())
+        kinds = {kind: int((table["kind"] == kind).sum()) for kind in KINDS}
+    else:
+        quiet = table["completed"] & ~table["bouncing"]
+        errors = table.loc[quiet, "final_force_error"].to_numpy(dtype=float)
+        unsure = int(chattering(table).sum())
+        kinds = None
     estimates = tuple(
         QuantileEstimate(
             q,
@@ -197,7 +224,8 @@ def _summarise(table: pd.DataFrame) -> MonteCarloSummary:
         settled=int(table["settled"].sum()),
         quiet=int(quiet.sum()),
         force_error=estimates,
-        chattering=int(chattering(table).sum()),
+        chattering=unsure,
+        kinds=kinds,
     )
 
 
@@ -246,16 +274,24 @@ class MonteCarloResult:
         s = self.summary
         ok = s.exact
         lo, hi = (estimate_text(x, ok, ".3f") for x in s.p_bouncing_ci)
+        quiet, error = (
+            ("runs at rest", "force error at rest")
+            if s.kinds is not None
+            else ("runs without sustained bouncing", "final force error")
+        )
         rows = [
             ["runs", f"{s.n}", ""],
             ["loop unstable in contact (runs)", f"{s.unstable}", ""],
             ["P(sustained bouncing)", estimate_text(s.p_bouncing, ok, ".3f"), f"{lo} to {hi}"],
-            ["runs without sustained bouncing", estimate_text(s.quiet, ok, "d"), ""],
+            [quiet, estimate_text(s.quiet, ok, "d"), ""],
         ]
         for est in s.force_error:
+            if not s.quiet:
+                rows.append([f"{error}, {est.q:.0%} quantile (N)", f"none of {s.n} runs", ""])
+                continue
             rows.append(
                 [
-                    f"final force error, {est.q:.0%} quantile (N)",
+                    f"{error}, {est.q:.0%} quantile (N; {s.quiet} runs)",
                     estimate_text(est.value, ok, ""),
                     f"{estimate_text(est.low, ok, '')} to {estimate_text(est.high, ok, '')}",
                 ]
@@ -289,14 +325,19 @@ class MonteCarloResult:
             f"{s.n} runs of {t_end:g} s {how} (drawn: {drawn}; seed {self.seed}): "
             f"{s.unstable} loops unstable in contact, {s.settled} settled"
         )
+        quiet, error = (
+            ("at rest", "force error at rest")
+            if s.kinds is not None
+            else ("without sustained bouncing", "final force error")
+        )
         if not s.quiet:
-            return f"{head}\n{s.describe()}; no run without sustained bouncing"
+            return f"{head}\n{s.describe()}; no run {quiet}"
         median = s.quantile(0.5)
         lo, hi = (estimate_text(x, s.exact, "") for x in (median.low, median.high))
         return (
-            f"{head}\n{s.describe()}; median final force error "
+            f"{head}\n{s.describe()}; median {error} "
             f"{estimate_text(median.value, s.exact, '')} N ({lo} to {hi} N, over {s.quiet} runs "
-            "without sustained bouncing)"
+            f"{quiet})"
         )
 
     def __len__(self) -> int:
@@ -351,10 +392,60 @@ class MonteCarloFailure(ChunkFailure):
 
 
 # ----------------------------------------------------------------------------- Monte Carlo
-def _run_chunk(controller, columns: dict, common: dict) -> dict:
-    """One chunk of runs (a module-level function: pickled to processes and Dask workers)."""
+def _run_chunk(controller, columns: dict, common: dict, t_limit: float | None = None) -> dict:
+    """One chunk of runs (a module-level function: pickled to processes and Dask workers);
+    with ``t_limit``, each run classified (:func:`classified_columns`)."""
     batch = simulate_batch(controller, **columns, **common)
-    return {k: np.asarray(v) for k, v in batch.summary().items()}
+    out = {k: np.asarray(v) for k, v in batch.summary().items()}
+    if t_limit is not None:
+        out.update(classified_columns(batch, t_limit))
+    return out
+
+
+def classified_columns(batch, t_limit: float = T_LIMIT) -> dict:
+    """Each run of ``batch`` classified (:func:`forcepos.classify`, ``until="rest"``): the
+    columns ``kind``, ``kind_exact``, ``rest_force_error`` (N: the rest point's contact force
+    less the expected steady force of eqs. (19)-(24); a rest not yet proved at ``t_limit``,
+    the run's last sample; NaN for a run not at rest),
+    ``last_event`` (s: the run's last contact event up to its decision, exact; NaN without
+    contact), and
+    ``bouncing`` (not at rest), which replaces the window test (kept as
+    ``bouncing_last_second``).
+
+    Parameters
+    ----------
+    batch : forcepos.BatchResult
+        The runs (:func:`forcepos.simulate_batch`).
+    t_limit : float
+        Simulated time (s) up to which a run is continued to decide it.
+    """
+    n = len(batch)
+    kind = np.empty(n, dtype=object)
+    exact = np.zeros(n, dtype=bool)
+    rest_error = np.full(n, math.nan)
+    last_event = np.full(n, math.nan)
+    expected = np.asarray(batch.expected_force, dtype=float)
+    final = np.asarray(batch.final_force_error, dtype=float)
+    for i in range(n):
+        run = batch[i]
+        c = classify(run, t_limit=max(t_limit, run.t_end), until="rest")
+        kind[i], exact[i], last_event[i] = c.kind, c.exact, c.last_event
+        if c.kind == "at rest in contact" and c.state is not None:
+            x_e = c.state[run.state_names.index("x_e")]
+            rest_error[i] = run.k_E * max(0.0, x_e - run.x_E) - expected[i]
+        elif c.kind == "at rest in contact":  # not proved: the run's last sample, kind_exact off
+            rest_error[i] = final[i]
+        elif c.kind == "at rest off the barrier":
+            rest_error[i] = -expected[i]
+    at_rest = np.array([k.startswith("at rest") for k in kind], dtype=bool)
+    return {
+        "kind": kind.astype(str),
+        "kind_exact": exact,
+        "rest_force_error": rest_error,
+        "last_event": last_event,
+        "bouncing_last_second": np.asarray(batch.bouncing),
+        "bouncing": ~at_rest,
+    }
 
 
 def _scenario_values(scenario) -> dict:
@@ -417,6 +508,8 @@ def monte_carlo(
     executor=None,
     chunk_size: int | None = None,
     progress=True,
+    classify: bool = False,
+    t_limit: float = T_LIMIT,
     **options,
 ) -> MonteCarloResult:
     """``n`` exact runs of the combined loop with uncertain parameters, tabulated.
@@ -453,8 +546,9 @@ def monte_carlo(
         Sampling period (s); default the scenario's, or ``None`` (the continuous-time
         controller) without one.
     t_end : float, optional
-        Duration of each run (s); default the scenario's. Sustained bouncing is judged over
-        its last second.
+        Duration of each run (s); default the scenario's. Without ``classify``, sustained
+        bouncing is judged over its last second (a window test: a late transient and a limit
+        cycle look alike).
     x0 : array_like, shape (4,), optional
         Initial plant state; default the scenario's.
     executor : None, "processes" or concurrent.futures.Executor
@@ -466,6 +560,15 @@ def monte_carlo(
     progress : bool or callable
         A tqdm progress bar over the runs; ``False`` silences it; a callable is called as
         ``progress(done, n)`` after each chunk instead (:func:`forcepos.parallel.map_chunks`).
+    classify : bool
+        Classify each run exactly (:func:`forcepos.classify` with ``until="rest"``, continued
+        up to ``t_limit``): ``bouncing`` is then "not at rest" (a limit cycle, chaos, growth, or
+        provably never at rest), the force-error quantiles are over the runs at rest, each at
+        its rest point (exact, not a snapshot at ``t_end``), and ``≈`` marks only numbers a
+        run's unproved kind leaves open (:func:`classified_columns`). Costs about 10 ms a run at
+        rest, more for the runs continued.
+    t_limit : float
+        With ``classify``: the simulated time (s) up to which a run is continued.
     **options
         Loop options (:data:`forcepos.loop.LOOP_OPTIONS`), fixed or one per run.
 
@@ -494,6 +597,11 @@ def monte_carlo(
     check_controller(controller)
     n = check_integer("n", n, minimum=1, maximum=MAX_RUNS)
     seed = check_integer("seed", seed, minimum=0)
+    if not isinstance(classify, (bool, np.bool_)):
+        raise ValueError(f"classify must be True or False; got {classify!r}")
+    t_limit = check_real("t_limit", t_limit)
+    if not t_limit > 0:
+        raise ValueError(f"t_limit must be > 0 s; got {t_limit!r}")
     check_loop_options(options)
     base = _scenario_values(scenario)
     given = {"k_E": k_E, "k_f": k_f, "x_E": x_E, "x_d": x_d, "f_d": f_d}
@@ -551,10 +659,13 @@ def monte_carlo(
             controller,
             {**fixed, **{k: (v[a:b] if np.ndim(v) else v) for k, v in per_run.items()}},
             common,
+            t_limit if classify else None,
         )
         for a, b in ranges
     ]
     settings = {"T": T, "t_end": t_end, "x0": x0, **fixed}
+    if classify:
+        settings["t_limit"] = max(t_limit, t_end)
     settings.update({k: v for k, v in options.items() if not np.ndim(v)})
 
     def table_of(results):

@@ -289,13 +289,15 @@ def test_the_findings_of_notebook_08_are_the_monte_carlo_numbers(monkeypatch):
     rows = findings.findings("08")
     s = [r.summary for r in small.values()]
     lo, hi = wilson_interval(s[0].bouncing, 12)
-    # every run touched the barrier, so the bouncing counts are quoted with ≈ (rounding-dependent)
+    # each run classified: set #1 at 0.02 m/N is proved never at rest, exactly (no ≈)
     assert rows[0].numbers.startswith(
-        f"P(sustained bouncing at 4-5 s) = ≈{s[0].p_bouncing:.3f} [≈{lo:.3f}, ≈{hi:.3f}] "
-        "(95 % CI, 12 runs); 12 of 12 loops unstable; bound k_f < 0.01328 to 0.01395 m/N"
+        f"P(sustained bouncing, each run classified) = {s[0].p_bouncing:.3f} [{lo:.3f}, "
+        f"{hi:.3f}] (95 % CI, 12 runs); 12 of 12 proved never at rest; bound k_f < 0.01328 "
+        "to 0.01395 m/N"
     )
-    assert s[0].chattering == 12 and not s[0].exact
+    assert s[0].p_bouncing == 1.0 and s[0].exact and s[0].kinds["never at rest"] == 12
     assert f"{s[1].unstable} loops unstable" in rows[1].numbers
+    assert f"({s[1].quiet} of 12 at rest)" in rows[1].numbers
     assert s[0].unstable == 12 and s[1].unstable == 0  # set #1 at 0.02 m/N: above its bound
 
 
@@ -349,9 +351,66 @@ def test_best_poles_case_judges_notebook_7s_design_over_the_same_barriers():
 
     design, case = robustness.best_poles_case(n=6, t_end=2.0)
     ((label, result),) = case.items()
-    assert label == "best_poles, t_s <= 2.405 s, k_f = 0.02"
+    assert label == "best_poles (k_E = 1e5 N/m), t_s <= 2.405 s, k_f = 0.02"
     assert design.candidate.g_max > 10 * 17_320
     assert design.check.settling_time <= 2.405
     report = robustness.report_cases(n=6, t_end=2.0)["set #2, k_f = 0.02 (Fig. 9)"]
     np.testing.assert_array_equal(result.table["k_E"], report.table["k_E"])
     assert len(result.table) == 6
+
+
+# ----------------------------------------------------------------------------- classified runs
+@pytest.fixture(scope="module")
+def classified():
+    """Notebook 08's set #2 case at k_f = 0.02 (150 runs of 10 s, seed 8), each run classified."""
+    return monte_carlo(
+        CTL, paper.FIG9, n=150, seed=8, k_E=(1e4, 1e7), x_E=(0.199, 0.201), t_end=10.0,
+        progress=False, classify=True,
+    )  # fmt: skip
+
+
+def test_classified_runs_rest_where_the_window_test_saw_bouncing(classified):
+    t = classified.table
+    s = classified.summary
+    # every run comes to rest in contact, proved; no ≈ anywhere
+    assert (t["kind"] == "at rest in contact").all() and t["kind_exact"].all()
+    assert s.bouncing == 0 and s.quiet == 150 and s.exact
+    assert s.kinds["at rest in contact"] == 150 and "≈" not in classified.describe()
+    # the window test (a contact in the last second of 10 s) calls 3 runs bouncing for good
+    late = t.index[t["bouncing_last_second"]]
+    assert len(late) == 3
+    for i in late:  # each: its last contact event after 10 s, where a 20 s run has it too
+        row = t.loc[i]
+        long = simulate(CTL, **{**dict(paper.FIG9), "k_E": row.k_E, "x_E": row.x_E, "t_end": 20.0})
+        assert 10.0 < row.last_event < 12.0
+        # the classification continues the run from its last sample (a restart, rounded once):
+        # late bounces amplify that to 3e-8 s here
+        assert long.contact_times[-1] == pytest.approx(row.last_event, abs=1e-6)
+
+
+def test_the_force_error_at_rest_is_the_rest_point_s(classified):
+    # k_i = 0: the rest point is eqs. (19)-(24)'s steady state, so the force error at rest is
+    # rounding; a 40 s run of the same barrier ends within 1e-6 N of it (a 10 s snapshot does
+    # not: set #2's runs are still settling there)
+    t = classified.table
+    assert np.all(np.abs(t["rest_force_error"]) < 1e-9)
+    for i in (0, 1, 2):
+        row = t.loc[i]
+        long = simulate(CTL, **{**dict(paper.FIG9), "k_E": row.k_E, "x_E": row.x_E, "t_end": 40.0})
+        f_ss = steady_state(x_d=0.202, f_d=0.0, x_E=row.x_E, k_E=row.k_E, k_f=0.02).f_e
+        assert long.f_e[-1] - f_ss == pytest.approx(row.rest_force_error, abs=1e-6)
+
+
+def test_an_unstable_loop_is_proved_never_at_rest():
+    # pole set #1 at k_f = 0.02 is sampled-unstable in contact on every barrier of [1e4, 1e7]
+    mc = monte_carlo(
+        paper.controller(1), paper.FIG8, n=20, seed=8, k_E=(1e4, 1e7), t_end=5.0,
+        progress=False, classify=True,
+    )  # fmt: skip
+    t = mc.table
+    assert (t["kind"] == "never at rest").all() and t["kind_exact"].all()
+    assert mc.summary.bouncing == 20 and mc.summary.quiet == 0
+    assert np.isnan(t["rest_force_error"]).all()
+    assert "none of 20 runs" in str(mc.summary_table())
+    with pytest.raises(ValueError, match="classify"):
+        monte_carlo(CTL, paper.FIG9, n=2, seed=1, progress=False, classify="yes")

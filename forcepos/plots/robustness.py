@@ -1,4 +1,4 @@
-"""Drawing of Monte Carlo results: force-error and barrier-stiffness histograms, maps of the bouncing probability over (k_f, k_E)."""
+"""Drawing of the results over uncertain barriers: Monte Carlo histograms, maps of the bouncing probability over (k_f, k_E), the force-gain bound over a range of k_E."""
 
 from __future__ import annotations
 
@@ -17,6 +17,8 @@ __all__ = [
     "update_bouncing_by_stiffness",
     "BouncingMapArtists",
     "plot_bouncing_map",
+    "plot_rest_times",
+    "plot_bounds_over_k_E",
 ]
 
 _MN = 1e3  # N -> mN, the unit the force-error axis shows
@@ -135,6 +137,47 @@ class StiffnessArtists:
     runs: object
     bouncing: object
     bins: int
+
+
+def plot_rest_times(ax: Axes, result, *, bins: int = 30, title: str | None = None):
+    """Histogram of when the bouncing ends (s): the last contact event of each run classified at
+    rest in contact (``monte_carlo(..., classify=True)``), with the runs' length ``t_end`` as a
+    dashed line: the runs right of it were still bouncing in its last second, and rest later.
+
+    Parameters
+    ----------
+    ax : Axes
+    result : forcepos.montecarlo.MonteCarloResult
+        Classified runs (the table's ``kind`` and ``last_event`` columns).
+    bins : int
+    title : str, optional
+    """
+    t = result.table
+    if "kind" not in t:
+        raise ValueError("result must hold classified runs: monte_carlo(..., classify=True)")
+    at_rest = t["kind"].str.startswith("at rest")
+    ends = t.loc[at_rest, "last_event"].to_numpy(dtype=float)
+    ends = ends[np.isfinite(ends)]
+    t_end = float(result.settings["t_end"])
+    top = max(t_end * 1.2, float(ends.max()) * 1.05 if len(ends) else 0.0)
+    late = int(np.count_nonzero(ends > t_end - 1.0))
+    ax.hist(
+        ends,
+        bins=np.linspace(0.0, top, bins + 1),
+        color="C0",
+        label=f"{len(ends)} of {len(t)} runs at rest ({late} with a contact\nin the last second "
+        f"of {t_end:g} s)",
+    )
+    ax.axvline(t_end, color="black", ls="--", lw=1.0, label=f"t_end = {t_end:g} s")
+    ax.set(
+        xlabel="last contact event (s)",
+        ylabel="runs",
+        title=title or "when the bouncing ends",
+    )
+    if not len(ends):
+        ax.text(0.5, 0.4, "no run at rest", transform=ax.transAxes, ha="center")
+    ax.legend(fontsize="x-small", loc="upper right")
+    return ax
 
 
 def plot_bouncing_by_stiffness(
@@ -268,3 +311,39 @@ def plot_bouncing_map(
     )
     ax.legend(fontsize="x-small", loc="lower left")
     return BouncingMapArtists(ax, mesh, colorbar, unstable, art_marks)
+
+
+def plot_bounds_over_k_E(ax: Axes, regions: dict, *, robust: dict | None = None, aliases=()):
+    """The single bound ``k_f_max`` (m/N) against the barrier stiffness, one curve per design.
+
+    Parameters
+    ----------
+    ax : Axes
+    regions : dict of str -> StableRegion
+        Label -> :func:`forcepos.stable_region` of a design (exact at its points).
+    robust : dict of str -> RobustBound, optional
+        Label -> :func:`forcepos.robust_gain_bound` over the range: drawn as a dashed line at
+        its ``k_f``, with its worst barrier marked, in the curve's colour.
+    aliases : sequence of float
+        Barrier stiffnesses (N/m) to mark with a dotted vertical line (e.g. where the contact
+        mode reaches ``pi/T``).
+    """
+    robust = robust or {}
+    for i, (label, region) in enumerate(regions.items()):
+        colour = f"C{i}"
+        k = np.asarray(region.k_f_max, dtype=float)
+        shown = np.where(k > 0, k, np.nan)
+        ax.loglog(region.k_E, shown, color=colour, lw=1.4, label=label)
+        r = robust.get(label)
+        if r is not None and r.k_f > 0:
+            ax.axhline(r.k_f, color=colour, ls="--", lw=1.0)
+            ax.plot([r.k_E_worst], [r.k_f], "o", color=colour, ms=5)
+    for k in aliases:
+        ax.axvline(k, color="0.5", ls=":", lw=1.0)
+    ax.plot([], [], "k--", lw=1.0, label="robust k_f over the range (worst barrier: dot)")
+    if aliases:
+        ax.plot([], [], ":", color="0.5", label="contact mode at pi/T")
+    ax.set(xlabel="barrier stiffness k_E (N/m)", ylabel="largest stable k_f (m/N)")
+    ax.grid(True, which="major", alpha=0.3)
+    ax.legend(fontsize="x-small", loc="best")
+    return ax

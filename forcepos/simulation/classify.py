@@ -19,6 +19,7 @@ __all__ = [
     "PeriodicOrbit",
     "classify",
     "KINDS",
+    "UNTIL",
     "T_LIMIT",
     "CHUNK",
     "MAX_PERIOD",
@@ -26,8 +27,19 @@ __all__ = [
     "GROWTH_CHUNKS",
 ]
 
-#: The kinds of :attr:`Classification.kind`.
-KINDS = ("at rest in contact", "at rest off the barrier", "periodic", "chaotic", "diverging")
+#: The kinds of :attr:`Classification.kind`; ``"never at rest"`` only with ``until="rest"``: a run
+#: that provably never comes to rest, not classified further.
+KINDS = (
+    "at rest in contact",
+    "at rest off the barrier",
+    "periodic",
+    "chaotic",
+    "diverging",
+    "never at rest",
+)
+
+#: What :func:`classify` decides: every kind, or only whether the run comes to rest.
+UNTIL = ("kind", "rest")
 
 #: Default limit (s) of simulated time up to which :func:`classify` continues a run.
 T_LIMIT = 120.0
@@ -174,6 +186,7 @@ def classify(
     t_limit: float = T_LIMIT,
     chunk: float = CHUNK,
     max_period: int = MAX_PERIOD,
+    until: str = "kind",
 ) -> Classification:
     """Classify where a run goes, continuing it in chunks until decided or ``t_limit``.
 
@@ -223,6 +236,15 @@ def classify(
         Length (s) of each continuation, a whole number of samples.
     max_period : int
         Longest period sought (samples), >= 1; at most half a chunk's samples are sought.
+    until : {"kind", "rest"}
+        ``"kind"``: every kind above. ``"rest"``: only whether the run comes to rest (what a
+        Monte Carlo of sustained bouncing asks): a sampled run that provably never does is
+        returned at once as ``"never at rest"`` (exact), without being continued. The proof:
+        the loop in contact is unstable (its sample map's spectral radius >= 1), so no rest in
+        contact attracts the run, and the loop in free motion is stable with its rest point
+        beyond the barrier, so no rest exists off it and every flight ends on the barrier
+        (whether the run then bounces for ever or diverges into the barrier is not decided).
+        Otherwise as ``"kind"``.
 
     Returns
     -------
@@ -237,7 +259,14 @@ def classify(
         raise ValueError(
             f"t_limit must be at least the run's length {run.t_end:g} s; got {t_limit!r}"
         )
+    if until not in UNTIL:
+        raise ValueError(f"until must be one of {', '.join(map(repr, UNTIL))}; got {until!r}")
     maps = _Maps(run.loop)
+    if until == "rest" and (never := maps.never_at_rest()) is not None:
+        last = float(run.contact_times[-1]) if len(run.contact_times) else math.nan
+        return Classification(
+            "never at rest", never, run.t_end, last, len(run.contact_times), t_limit=t_limit
+        )
     offset, events, last = 0.0, 0, math.nan
     part = run
     amplitudes = []
@@ -397,6 +426,24 @@ class _Maps:
         if not hasattr(self, "_first"):
             self._first = np.maximum(peaks, 1e-300)
         return float(np.max(peaks / self._first))
+
+    def never_at_rest(self):
+        """Why no run of this loop can come to rest (see :func:`classify`'s ``until``), or None."""
+        if not self.sampled or self.radius[1] < 1.0:
+            return None
+        free = self._rest_data(0)
+        if free is None:
+            return None
+        beyond = float(self.c @ free[0])  # the free-motion rest point's x_e - barrier (m)
+        if beyond <= 0.0:
+            return None
+        return (
+            f"no rest in contact attracts the run (the loop in contact is unstable: its map over "
+            f"{self.period * 1e3:g} ms has spectral radius {self.radius[1]:.6f}) and none exists "
+            f"off the barrier (the loop in free motion, stable with radius "
+            f"{self.radius[0]:.6f}, rests {beyond * 1e3:.4g} mm beyond it): every flight ends "
+            "on the barrier"
+        )
 
     # -- at rest ---------------------------------------------------------------------------------
     def _rest_data(self, s: int):

@@ -242,41 +242,47 @@ def _robustness() -> list[Finding]:
     label1, label2, label10, label20 = robustness.REPORT_CASES
     k_f_max = [paper.bound(1, k_E, paper.T).k_f_max for k_E in (1e4, 1e7)]
 
-    def p(label):  # with ≈ where chattering runs make the count depend on rounding
+    def p(label):  # with ≈ where a run's kind is not proved
         return s[label].p_text()
 
     def q(label):
         ok = s[label].exact
         return ", ".join(estimate_text(e.value, ok, "") for e in s[label].force_error) + " N"
 
+    def late(label):  # runs at rest whose last contact falls in the last second of t_end
+        t = cases[label].table
+        rest = t["kind"].str.startswith("at rest")
+        return int((rest & (t["last_event"] > t_end - 1.0)).sum())
+
     n = s[label1].n
     t_end = cases[label1].settings["t_end"]
     return [
         Finding(
             "Over barriers of 1e4 to 1e7 N/m (log-uniform) and x_E +- 1 mm, pole set #1 at the "
-            "report's k_f = 0.02 m/N bounces for good on every barrier: its sampled loop is "
-            "unstable in contact on all of them",
-            f"P(sustained bouncing at {t_end - 1:g}-{t_end:g} s) = {p(label1)} (95 % CI, {n} "
-            f"runs); "
-            f"{s[label1].unstable} of {n} loops unstable; bound k_f < {k_f_max[0]:.4g} to "
-            f"{k_f_max[1]:.4g} m/N at 10 ms",
+            "report's k_f = 0.02 m/N never comes to rest: its sampled loop is unstable in contact "
+            "on every barrier",
+            f"P(sustained bouncing, each run classified) = {p(label1)} (95 % CI, {n} runs); "
+            f"{s[label1].kinds['never at rest']} of {n} proved never at rest; bound "
+            f"k_f < {k_f_max[0]:.4g} to {k_f_max[1]:.4g} m/N at 10 ms",
             "08 · Robustness over an uncertain barrier",
         ),
         Finding(
-            "Pole set #2 at the same k_f stops bouncing on almost every barrier; the exceptions "
-            "are the stiffest ones, with a loop stable in contact",
-            f"P = {p(label2)}, {s[label2].unstable} loops unstable",
+            "Pole set #2 at the same k_f comes to rest on every barrier drawn; a test over the "
+            f"last second of {t_end:g} s would count its latest runs as bouncing for good",
+            f"P = {p(label2)} ({s[label2].quiet} of {n} at rest); {late(label2)} runs have a "
+            f"contact in the last second and rest later; {s[label2].unstable} loops unstable",
             "08 · The distributions",
         ),
         Finding(
-            "At k_f = 0.002 m/N both pole sets stop bouncing on every barrier drawn",
-            f"set #1: P = {p(label10)}; set #2: P = {p(label20)}",
+            "At k_f = 0.002 m/N both pole sets come to rest on every barrier drawn",
+            f"set #1: P = {p(label10)}; set #2: P = {p(label20)} ({n} runs each)",
             "08 · Robustness over an uncertain barrier",
         ),
         Finding(
-            "Of the runs that stopped bouncing, 90 % end within 10 mN of eqs. (19)-(24) after "
-            f"{t_end:g} s (5/50/95 % quantiles of f_e - f_ss)",
-            f"set #2, 0.02: {q(label2)}; set #1, 0.002: {q(label10)}; set #2, 0.002: {q(label20)}",
+            "Every run at rest rests at the steady force of eqs. (19)-(24): the force error at "
+            "the rest point (5/50/95 % quantiles of f_e - f_ss) is rounding",
+            f"set #2, 0.02: {q(label2)}; set #1, 0.002: {q(label10)}; set #2, 0.002: "
+            f"{q(label20)} (over the runs at rest, {n} each)",
             "08 · Robustness over an uncertain barrier",
         ),
     ]

@@ -49,7 +49,9 @@ def report_cases(n: int = 150, seed: int = 8, t_end: float = 10.0) -> dict:
     seed : int
         The same seed for every case (the same barriers).
     t_end : float
-        Length of each run (s); sustained bouncing is judged over its last second.
+        Length of each run (s). Each run is then classified exactly
+        (``monte_carlo(..., classify=True)``: continued up to 120 s until it is proved at rest,
+        periodic, chaotic or never at rest), so sustained bouncing is not judged on a window.
 
     Returns
     -------
@@ -64,6 +66,7 @@ def report_cases(n: int = 150, seed: int = 8, t_end: float = 10.0) -> dict:
             k_f=k_f,
             t_end=t_end,
             progress=False,
+            classify=True,
             **UNCERTAIN_BARRIER,
         )
         for label, (pole_set, scenario, k_f) in REPORT_CASES.items()
@@ -76,14 +79,16 @@ def best_poles_case(
     seed: int = 8,
     t_end: float = 10.0,
     k_f: float = 0.02,
+    k_E=1e5,
 ) -> tuple:
-    """:func:`forcepos.tradeoff.best_poles`' design judged over :data:`UNCERTAIN_BARRIER`.
+    """:func:`forcepos.search.best_poles`' design judged over :data:`UNCERTAIN_BARRIER`.
 
-    The design is the pole set with the highest force-loop bound at ``k_E`` = 100,000 N/m and
-    the report's ``T`` = 10 ms whose free-motion step settles within ``settling_time`` (s; the
-    default is pole set #2's, 2.405 s); its Monte Carlo is that of :func:`report_cases` (the
-    same barriers for the same ``n`` and ``seed``) on Fig. 9's scenario at force gain ``k_f``
-    (m/N).
+    The design is the pole set with the highest force-loop bound at the report's ``T`` = 10 ms
+    whose free-motion step settles within ``settling_time`` (s; the default is pole set #2's,
+    2.405 s): at one barrier ``k_E`` (N/m, default 100,000 N/m, notebook 07's design), or for
+    every barrier of a range ``(lo, hi)`` (the robust design). Its Monte Carlo is that of
+    :func:`report_cases` (the same barriers for the same ``n`` and ``seed``, each run
+    classified) on Fig. 9's scenario at force gain ``k_f`` (m/N).
 
     Parameters
     ----------
@@ -97,6 +102,8 @@ def best_poles_case(
         Length of each run (s).
     k_f : float
         Force-feedback gain (m/N) of Fig. 9's scenario.
+    k_E : float or tuple of float
+        The barrier (N/m) or the range (N/m) the design is for.
 
     Returns
     -------
@@ -104,8 +111,11 @@ def best_poles_case(
         ``(design, {label: MonteCarloResult})``: the :class:`forcepos.search.BestDesign` and
         one case, to add to :func:`report_cases`' for :func:`comparison_table`.
     """
-    design = best_poles(paper.PLANT, 1e5, settling_time=settling_time, T=paper.T)
-    label = f"best_poles, t_s <= {settling_time:g} s, k_f = {k_f:g}"
+    design = best_poles(paper.PLANT, k_E, settling_time=settling_time, T=paper.T)
+    where = (
+        f"k_E {k_E[0]:.0e}-{k_E[1]:.0e} N/m" if np.ndim(k_E) else f"k_E = {k_E:.0e} N/m"
+    ).replace("e+0", "e")
+    label = f"best_poles ({where}), t_s <= {settling_time:g} s, k_f = {k_f:g}"
     result = monte_carlo(
         design.controller,
         paper.FIG9,
@@ -114,6 +124,7 @@ def best_poles_case(
         k_f=k_f,
         t_end=t_end,
         progress=False,
+        classify=True,
         **UNCERTAIN_BARRIER,
     )
     return design, {label: result}
@@ -131,19 +142,25 @@ def comparison_table(results: Mapping, title: str = "") -> Table:
     Returns
     -------
     Table
-        One row per result: runs, runs unstable in contact, P(sustained bouncing) with its
-        Wilson 95 % CI, the runs that stopped bouncing, and their final force error's 5, 50 and
-        95 % quantiles (N) with the order-statistic 95 % CIs.
+        One row per result (its runs classified: :func:`report_cases`): runs, runs unstable in
+        contact, P(sustained bouncing) with its Wilson 95 % CI, the runs at rest, on a limit
+        cycle, chaotic or growing, and provably never at rest, and the force error at rest's
+        5, 50 and 95 % quantiles (N; each run's rest point, exact) with the order-statistic
+        95 % CIs over the runs at rest.
     """
     rows = []
     for label, result in results.items():
         s = result.summary
         ok = s.exact
-        quantiles = [
-            f"{estimate_text(e.value, ok, '')} [{estimate_text(e.low, ok, '')}, "
-            f"{estimate_text(e.high, ok, '')}]"
-            for e in s.force_error
-        ]
+        if s.quiet:
+            quantiles = [
+                f"{estimate_text(e.value, ok, '')} [{estimate_text(e.low, ok, '')}, "
+                f"{estimate_text(e.high, ok, '')}]"
+                for e in s.force_error
+            ]
+        else:
+            quantiles = [f"none at rest (0 of {s.n})"] * len(s.force_error)
+        kinds = s.kinds or {}
         rows.append(
             [
                 label,
@@ -151,6 +168,9 @@ def comparison_table(results: Mapping, title: str = "") -> Table:
                 s.unstable,
                 s.p_text(),
                 estimate_text(s.quiet, ok, "d"),
+                kinds.get("periodic", 0),
+                kinds.get("chaotic", 0) + kinds.get("diverging", 0),
+                kinds.get("never at rest", 0),
                 *quantiles,
             ]
         )
@@ -159,8 +179,11 @@ def comparison_table(results: Mapping, title: str = "") -> Table:
         "runs",
         "unstable in contact",
         "P(sustained bouncing) [95 % CI]",
-        "stopped bouncing",
-        *(f"force error {q:.0%} (N) [95 % CI]" for q in QUANTILES),
+        "at rest",
+        "limit cycle",
+        "chaotic or growing",
+        "never at rest (unstable in contact)",
+        *(f"force error at rest {q:.0%} (N) [95 % CI]" for q in QUANTILES),
     ]
     return Table(header, rows, title=title)
 
@@ -168,14 +191,16 @@ def comparison_table(results: Mapping, title: str = "") -> Table:
 def map_table(bmap: BouncingMap, title: str = "") -> Table:
     """A :class:`BouncingMap` as a table: one row per ``k_f``, one column per ``k_E``.
 
-    Each cell is the bouncing probability; ``*`` marks a loop unstable in contact.
+    Each cell is the count of runs with sustained bouncing out of the cell's ``n`` (a
+    probability read from a few runs is a count, not a trend: 1 of 6 has the Wilson interval
+    [0.03, 0.56]); ``*`` marks a loop unstable in contact.
 
     Parameters
     ----------
     bmap : BouncingMap
     title : str
     """
-    header = ["k_f (m/N) \\ k_E (N/m)", *(f"{k:.3g}" for k in bmap.k_E)]
+    header = [f"k_f (m/N) \\ k_E (N/m); runs bouncing of {bmap.n}", *(f"{k:.3g}" for k in bmap.k_E)]
     t = bmap.result.table
     chatter = np.zeros(bmap.p.shape, dtype=bool)
     np.logical_or.at(
@@ -187,7 +212,7 @@ def map_table(bmap: BouncingMap, title: str = "") -> Table:
         [
             f"{kf:.3g}",
             *(
-                estimate_text(p, not c, ".2f") + ("" if ok else "*")
+                estimate_text(round(p * bmap.n), not c, "d") + ("" if ok else "*")
                 for p, ok, c in zip(ps, stable, cs)
             ),
         ]

@@ -208,3 +208,23 @@ def test_bad_arguments(kwargs, match):
 def test_refuses_what_is_not_a_run():
     with pytest.raises(ValueError, match="run must be a forcepos.SimulationResult"):
         classify(paper.FIG9)
+
+
+def test_until_rest_proves_fig8_never_at_rest_at_once():
+    # Fig. 8's loop is sampled-unstable in contact (spectral radius 1.004502, README) and its
+    # free-motion loop rests at x_d = 0.202 m, 2 mm beyond the barrier: no rest exists, so
+    # until="rest" decides at the run's own end without continuing it; the full classification
+    # of the same run goes on to 120 s and finds it chaotic (test above)
+    run = forcepos.simulate(paper.FIG8.controller(), **paper.FIG8)
+    c = forcepos.classify(run, until="rest")
+    assert c.kind == "never at rest" and c.exact
+    assert c.decided_at == run.t_end and c.events == len(run.contact_times) == 52
+    assert "1.004502" in c.reason and "2 mm beyond" in c.reason
+    # and the exact run goes on touching the barrier: the last second of 60 s has contacts
+    long = forcepos.simulate(paper.FIG8.controller(), **{**paper.FIG8, "t_end": 60.0})
+    assert np.any(long.contact_times > 59.0)
+    # a loop stable in contact is classified as without until="rest"
+    run9 = forcepos.simulate(paper.FIG9.controller(), **paper.FIG9)
+    assert forcepos.classify(run9, until="rest").kind == forcepos.classify(run9).kind
+    with pytest.raises(ValueError, match="until"):
+        forcepos.classify(run, until="forever")
