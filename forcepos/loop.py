@@ -746,17 +746,26 @@ class Loop:
         :func:`forcepos.force_gain_bound` for the method."""
         return loop_gain_bound(self)
 
-    def robust_gain_bound(self, k_E) -> robust.RobustBound:
+    def robust_gain_bound(
+        self, k_E, *, phase_margin: float = 0.0, gain_margin: float = 1.0
+    ) -> robust.RobustBound:
         """The largest ``k_f`` (m/N) stable for every barrier stiffness in ``k_E = (lo, hi)``
-        N/m, this loop otherwise (its own ``k_E`` and ``k_f`` are ignored); see
+        N/m (and, when asked, keeping a phase and a gain margin on each), this loop otherwise
+        (its own ``k_E`` and ``k_f`` are ignored); see
         :func:`forcepos.analysis.robust.loop_robust_bound`.
 
         Parameters
         ----------
         k_E : tuple of float
             ``(lo, hi)``, barrier stiffnesses (N/m), ``0 < lo <= hi``.
+        phase_margin : float
+            Degrees, ``0 <= phase_margin < 90``.
+        gain_margin : float
+            A factor >= 1 on the loop gain.
         """
-        return robust.loop_robust_bound(self, k_E)
+        return robust.loop_robust_bound(
+            self, k_E, phase_margin=phase_margin, gain_margin=gain_margin
+        )
 
     def stable_region(self, k_E, *, points: int = 200) -> robust.StableRegion:
         """The stable ``k_f`` intervals (m/N) for ``points`` barrier stiffnesses log-spaced over

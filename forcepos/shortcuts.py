@@ -325,6 +325,8 @@ def robust_gain_bound(
     T: float | None = None,
     delay: int = 0,
     integrator: str = "forward",
+    phase_margin: float = 0.0,
+    gain_margin: float = 1.0,
     **options,
 ) -> RobustBound:
     """The largest force gain ``k_f`` (m/N) stable for **every** barrier stiffness in ``k_E = (lo, hi)``.
@@ -348,6 +350,12 @@ def robust_gain_bound(
         Whole samples between reading the plant and applying the command (needs ``T``).
     integrator : {"forward", "analog"}
         Only with ``T``: how the controller integrates ``x_i - x_e``.
+    phase_margin : float
+        Phase margin (degrees, ``0 <= phase_margin < 90``) to keep on every barrier: the
+        answer is then the least margin-limited ``k_f``
+        (:func:`~forcepos.analysis.margins.margin_gain_bound`) over the range, on a grid.
+    gain_margin : float
+        Gain margin (a factor >= 1 on the loop gain) to keep likewise.
     **options
         The loop's further parts, :data:`forcepos.options.LOOP_OPTIONS` (``k_i`` m/(N s),
         ``actuator_lag`` s, ``f_res`` N, ``sensor``, ``observer``); see :class:`forcepos.Loop`.
@@ -366,7 +374,7 @@ def robust_gain_bound(
     """
     lo, hi = check_k_E_range(k_E)
     loop = _loop(controller, lo, T=T, integrator=integrator, delay=delay, **options)
-    return loop.robust_gain_bound((lo, hi))
+    return loop.robust_gain_bound((lo, hi), phase_margin=phase_margin, gain_margin=gain_margin)
 
 
 def stable_region(

@@ -27,6 +27,7 @@ __all__ = [
     "default_frequencies",
     "sampling_phase_lag",
     "MarginBound",
+    "check_margins",
     "margin_gain_bound",
 ]
 
@@ -510,6 +511,29 @@ class MarginBound:
         )
 
 
+def check_margins(phase_margin, gain_margin) -> tuple:
+    """``(phase_margin, gain_margin)`` as floats, or ``ValueError`` naming the one outside its
+    range: degrees with ``0 <= phase_margin < 90``, a finite factor ``gain_margin >= 1``.
+
+    Parameters
+    ----------
+    phase_margin : float
+        Degrees.
+    gain_margin : float
+        A factor on the loop gain (2 is 6.02 dB).
+    """
+    pm = _margin_argument(
+        "phase_margin",
+        phase_margin,
+        lambda v: 0.0 <= v < 90.0,
+        "in degrees, 0 <= phase_margin < 90",
+    )
+    gm = _margin_argument(
+        "gain_margin", gain_margin, lambda v: v >= 1.0, "a finite factor >= 1 (2 is 6.02 dB)"
+    )
+    return pm, gm
+
+
 def margin_gain_bound(loop, *, phase_margin: float = 0.0, gain_margin: float = 1.0) -> MarginBound:
     """The largest ``k_f`` (m/N) that keeps a phase margin and a gain margin, exactly.
 
@@ -568,15 +592,7 @@ def margin_gain_bound(loop, *, phase_margin: float = 0.0, gain_margin: float = 1
         ``integrator="analog"``.
     """
     check_loop(loop)
-    pm = _margin_argument(
-        "phase_margin",
-        phase_margin,
-        lambda v: 0.0 <= v < 90.0,
-        "in degrees, 0 <= phase_margin < 90",
-    )
-    gm = _margin_argument(
-        "gain_margin", gain_margin, lambda v: v >= 1.0, "a finite factor >= 1 (2 is 6.02 dB)"
-    )
+    pm, gm = check_margins(phase_margin, gain_margin)
     if loop.T is not None and loop.integrator != "forward":
         raise ValueError(
             "margin_gain_bound needs a continuous loop or a sampled one with "

@@ -30,6 +30,7 @@ from .._checks import check_integer, check_real
 from ..envelope import BOUND_RTOL, ENVELOPE, check_envelope
 from ..linalg import balance, expm_stack
 from .bounds import BoundPrecisionError
+from .margins import check_margins, margin_gain_bound
 from .roots import poly_roots
 from .stacked import sampled_bounds
 from .verdict import period_text
@@ -107,6 +108,11 @@ class RobustBound:
         The stated relative tolerance: the loop is stable at ``k_f (1 - rtol)`` over the range
         and unstable at ``k_f (1 + rtol)`` at ``k_E_worst`` (certified exactly between grid
         points in continuous time; on the grids :attr:`method` names when sampled).
+    phase_margin, gain_margin : float
+        The margins asked for (degrees; a factor on the loop gain): with either, ``k_f`` is the
+        least over the range of :func:`~forcepos.analysis.margins.margin_gain_bound` (the
+        largest ``k_f`` keeping both margins at every smaller gain), found on the grids
+        :attr:`method` names; 0 and 1: stability alone.
     """
 
     k_f: float
@@ -120,6 +126,8 @@ class RobustBound:
     contact_mode_k_E: float | None = None
     method: str = ""
     rtol: float = ROBUST_RTOL
+    phase_margin: float = 0.0
+    gain_margin: float = 1.0
 
     @property
     def g_worst(self) -> float:
@@ -131,6 +139,11 @@ class RobustBound:
         (continuous): worst at k_E = 1e+04 N/m, ...``."""
         lo, hi = self.k_E_range
         where = period_text(self.T)
+        if self.phase_margin or self.gain_margin != 1.0:
+            where += (
+                f", phase margin >= {self.phase_margin:g} deg, gain margin >= "
+                f"{self.gain_margin:g} ({20 * math.log10(self.gain_margin):.3g} dB)"
+            )
         return (
             f"robust k_f = {self.k_f:.6g} m/N for k_E in [{lo:.4g}, {hi:.4g}] N/m ({where}): "
             f"worst at k_E = {self.k_E_worst:.6g} N/m; {self.reason} (rtol {self.rtol:.0e})"
@@ -953,12 +966,94 @@ def _zoom(bound, brackets):
     for xs, vs in last:
         h = xs[1] - xs[0]
         curve = vs[0] - 2.0 * vs[1] + vs[2]
-        if np.all(np.isfinite(vs)) and curve > 0.0:
-            vertices.append(xs[1] + 0.5 * h * (vs[0] - vs[2]) / curve)
+        if np.all(np.isfinite(vs)) and curve > 0.0:  # the vertex, kept inside the bracket
+            vertices.append(min(max(xs[1] + 0.5 * h * (vs[0] - vs[2]) / curve, xs[0]), xs[2]))
     if vertices:
         ks = np.exp(np.array(vertices))
         out += [(b.k_f_max, float(k)) for b, k in zip(bound.many(ks), ks)]
     return out
+
+
+def _margin_bounds(loop, pm: float, gm: float):
+    """``bound`` for :func:`_zoom`: :func:`margin_gain_bound` of ``loop`` at ``k_E = k``
+    (cached), as a :class:`_Single` (``k_f_max`` the margin-limited ``k_f``); ``bound.limits``
+    maps each ``k_E`` to what limits it there."""
+    at, limits = {}, {}
+
+    def one(k):
+        k = float(k)
+        if k not in at:
+            m = margin_gain_bound(replace(loop, k_E=k, k_f=0.0), phase_margin=pm, gain_margin=gm)
+            at[k] = _Single(m.k_f, bool(m.bound.stable_at_zero), m.omega)
+            limits[k] = m.limit
+        return at[k]
+
+    def bound(k):
+        return one(k)
+
+    bound.many = lambda ks: [one(k) for k in np.atleast_1d(ks)]
+    bound.limits = limits
+    bound.maps = None
+    return bound
+
+
+def _with_margins(loop, lo: float, hi: float, pm: float, gm: float) -> dict:
+    """The least margin-limited ``k_f`` over ``[lo, hi]`` (see :func:`loop_robust_bound`)."""
+    bound = _margin_bounds(loop, pm, gm)
+    if lo == hi:
+        grid = np.array([lo])
+    else:
+        n = max(16, math.ceil(SAMPLED_GRID_PER_DECADE * math.log10(hi / lo)) + 1)
+        grid = np.geomspace(lo, hi, n)
+        grid[0], grid[-1] = lo, hi
+    singles = bound.many(grid)
+    values = np.array([b.k_f_max for b in singles])
+    stable = np.array([b.stable_at_zero for b in singles])
+    if not stable.all():
+        out = _sampled_unstable(grid, stable, _single_bounds(loop))
+        out["method"] += f" (margins asked for: phase {pm:g} deg, gain x{gm:g})"
+        return out
+    cands = [(values[i], grid[i]) for i in range(len(grid))]
+    n = len(grid)
+    minima = [
+        i for i in range(1, n - 1) if values[i] <= values[i - 1] and values[i] <= values[i + 1]
+    ]
+    aliased = []
+    if loop.T is not None and n > 1:  # where the stability bound dips, a window of 9 points
+        for a, b in _aliasing_brackets(loop, _single_bounds(loop, lo, hi), lo, hi):
+            mid = math.sqrt(a * b)
+            aliased.append((max(lo, 0.97 * mid), min(hi, 1.03 * mid)))
+    cands += _zoom(bound, [(grid[i - 1], grid[i + 1]) for i in minima] + aliased)
+    f_star, k_w = min(cands)
+    if n > 1:
+        j = int(np.clip(np.searchsorted(grid, k_w), 1, n - 1))
+        fine = np.geomspace(grid[max(j - 2, 0)], grid[min(j + 1, n - 1)], 25)
+        fine_values = np.array([b.k_f_max for b in bound.many(fine)])
+        if fine_values.min() < f_star:
+            i = int(np.argmin(fine_values))
+            f_star, k_w = min(
+                [(fine_values[i], fine[i])]
+                + _zoom(bound, [(fine[max(i - 1, 0)], fine[min(i + 1, 24)])])
+            )
+    b = bound(k_w)
+    limit = bound.limits[float(k_w)]
+    reason = f"limited by the {limit} at k_E_worst (w = {b.omega:.6g} rad/s)"
+    method = (
+        f"margin_gain_bound on a {n}-point log grid of k_E over [{lo:g}, {hi:g}] N/m "
+        f"({SAMPLED_GRID_PER_DECADE} a decade), {len(minima)} local minim(a) and "
+        f"{len(aliased)} window(s) where the contact mode aliases zoomed (three rounds of 9 "
+        "points and a parabola's vertex in ln k_E), checked on a 25-point grid around the least; "
+        "a dip narrower than the grid step away from those could be missed"
+    )
+    return dict(
+        k_f=f_star,
+        k_E_worst=k_w,
+        omega=b.omega,
+        reason=reason,
+        stable_at_zero=True,
+        unstable_k_E=None,
+        method=method,
+    )
 
 
 def _sampled_unstable(grid, stable, bound):
@@ -1008,7 +1103,9 @@ def _contact_mode_k_E(loop) -> float:
 
 
 # ----------------------------------------------------------------------------- public
-def loop_robust_bound(loop, k_E, *, rtol: float = ROBUST_RTOL) -> RobustBound:
+def loop_robust_bound(
+    loop, k_E, *, rtol: float = ROBUST_RTOL, phase_margin: float = 0.0, gain_margin: float = 1.0
+) -> RobustBound:
     """The largest ``k_f`` (m/N) for which ``loop`` in contact is stable for every ``k_E`` in ``[lo, hi]``.
 
     The loop's own ``k_E`` and ``k_f`` are ignored; everything else (controller, sensor,
@@ -1067,6 +1164,16 @@ def loop_robust_bound(loop, k_E, *, rtol: float = ROBUST_RTOL) -> RobustBound:
         ``lo == hi`` gives the single bound.
     rtol : float
         The relative tolerance to certify to (dimensionless), default :data:`ROBUST_RTOL`.
+    phase_margin : float
+        Phase margin (degrees, ``0 <= phase_margin < 90``) to keep on every barrier of the
+        range: the answer is then the least over the range of
+        :func:`~forcepos.analysis.margins.margin_gain_bound`, found on a log grid of ``k_E``
+        (:data:`SAMPLED_GRID_PER_DECADE` a decade), each local minimum and (sampled) each dip
+        where the contact mode aliases zoomed (three rounds of 9 points and a parabola's vertex),
+        checked on a 25-point grid around the least; between grid points a dip narrower than the
+        grid step could be missed (:attr:`RobustBound.method`).
+    gain_margin : float
+        Gain margin (a factor >= 1 on the loop gain) to keep likewise.
 
     Returns
     -------
@@ -1082,8 +1189,11 @@ def loop_robust_bound(loop, k_E, *, rtol: float = ROBUST_RTOL) -> RobustBound:
     rtol = check_real("rtol", rtol)
     if not 0.0 < rtol < 0.1:
         raise ValueError(f"rtol must lie in (0, 0.1); got {rtol!r}")
+    pm, gm = check_margins(phase_margin, gain_margin)
     T = loop.T
-    if lo == hi:
+    if pm or gm != 1.0:
+        fields = _with_margins(loop, lo, hi, pm, gm)
+    elif lo == hi:
         b = replace(loop, k_E=lo, k_f=0.0).gain_bound()
         if b.stable_at_zero:
             fields = dict(
@@ -1118,7 +1228,15 @@ def loop_robust_bound(loop, k_E, *, rtol: float = ROBUST_RTOL) -> RobustBound:
         fields[name] = float(fields[name])
     if fields["unstable_k_E"] is not None:
         fields["unstable_k_E"] = tuple(float(x) for x in fields["unstable_k_E"])
-    return RobustBound(k_E_range=(lo, hi), T=T, contact_mode_k_E=mode_k, rtol=float(rtol), **fields)
+    return RobustBound(
+        k_E_range=(lo, hi),
+        T=T,
+        contact_mode_k_E=mode_k,
+        rtol=float(rtol),
+        phase_margin=pm,
+        gain_margin=gm,
+        **fields,
+    )
 
 
 def loop_stable_region(loop, k_E, *, points: int = 200) -> StableRegion:

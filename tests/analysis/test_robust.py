@@ -10,6 +10,7 @@ eigenvalues, and the single bound at each k_E found from them by bisection on a 
 import math
 from dataclasses import dataclass, field, replace
 
+import control
 import numpy as np
 import pytest
 from reference import is_stable, plant_rows_by_hand, spec_sample_matrix
@@ -279,3 +280,22 @@ def test_the_narrow_dip_where_the_contact_mode_aliases_to_minus_one_is_found():
     assert 0.98 * 194392 < r.k_E_worst < 194392 and r.k_E_worst == pytest.approx(k_ref, rel=2e-3)
     assert "z = -1" in r.reason and "dip" in r.method
     assert not stable(ctl, r.k_E_worst, 1.001 * r.k_f, paper.T)
+
+
+@pytest.mark.parametrize("T", [None, paper.T], ids=["continuous", "T=10ms"])
+def test_robust_bound_with_a_phase_margin_over_the_range(ctl, T):
+    # the largest k_f keeping 45 deg of phase margin on every barrier of [1e4, 1e7] N/m: never
+    # above the least of 200 single margin-limited bounds, and within 1e-6 of it
+    r = forcepos.robust_gain_bound(ctl, (1e4, 1e7), T=T, phase_margin=45.0)
+    ks = np.geomspace(1e4, 1e7, 200)
+    singles = [forcepos.Loop(ctl, k_E=k, T=T).margin_gain_bound(phase_margin=45.0).k_f for k in ks]
+    assert r.k_f <= min(singles) * (1 + 1e-9)
+    assert r.k_f == pytest.approx(min(singles), rel=1e-4)
+    assert 1e4 <= r.k_E_worst <= 1e7 and r.phase_margin == 45.0
+    assert "phase margin >= 45 deg" in r.describe()
+    if T is None:  # python-control's margins of g Go (eq. 14) at 0.999 k_f on 40 barriers
+        for k in np.geomspace(1e4, 1e7, 40):
+            pm = control.stability_margins(0.999 * r.k_f * k * forcepos.Go(ctl, k))[1]
+            assert pm >= 45.0 - 1e-6
+    # the margin is what limits it: far below the stability bound over the same range
+    assert r.k_f < 0.5 * forcepos.robust_gain_bound(ctl, (1e4, 1e7), T=T).k_f
