@@ -292,9 +292,10 @@ class BestDesign:
         if spec.get("u_max") is not None:
             asked.append(f"peak |u| <= {spec['u_max']:g} N")
         if self.robust is None:
+            where = "" if self.k_E is None else f" at k_E = {self.k_E:.6g} N/m"
             return (
-                f"best of {self.evaluations} pole sets for {', '.join(asked) or 'no spec'} at "
-                f"k_E = {self.k_E:.6g} N/m:\n{self.candidate.describe()}\n{self.check.describe()}"
+                f"best of {self.evaluations} pole sets for {', '.join(asked) or 'no spec'}"
+                f"{where}:\n{self.candidate.describe()}\n{self.check.describe()}"
             )
         lo, hi = self.k_E
         return (
@@ -434,13 +435,8 @@ def best_poles(
 
     first = [cand(p) for p in seeds]
     feasible = [c for c in first if c.meets(**spec) and c.g_max > 0]
-    if not feasible:
-        if k_range is not None and any(c.meets(**spec) for c in first):
-            raise ValueError(
-                f"no pole set of the search that meets the spec is stable in contact at k_f = 0 "
-                f"for every k_E in [{k_range[0]:g}, {k_range[1]:g}] N/m: narrow the range k_E or "
-                "relax settling_time"
-            )
+    meeting = [c for c in first if c.meets(**spec)]
+    if not feasible and (k_range is None or not meeting):
         _refuse(first, spec)
 
     def score(c: Candidate) -> float:  # what is maximised: k_f (m/N) robust, g_max single
@@ -448,15 +444,32 @@ def best_poles(
             return c.g_max
         return robust[_key(c.poles)].k_f
 
+    def unstable_part(c: Candidate) -> float:
+        """Against a range: the share of ``ln k_E`` between the least and the largest barrier
+        where ``Go`` is unstable (0 to 1), the penalty that leads the search to stable designs."""
+        r = robust[_key(c.poles)]
+        if r.unstable_k_E is None:
+            return 0.0
+        a, b = r.unstable_k_E
+        return (math.log(b / a) + 1e-3) / (math.log(k_range[1] / k_range[0]) + 1e-3)
+
     def objective(x):
         c = cand(-np.sort(np.exp(np.clip(x, math.log(lo), math.log(hi))))[::-1])
         p = _penalty(c, spec)
-        if p > 0 or not c.g_max > 0:
-            return 10.0 + p
+        if p > 0:
+            return 12.0 + p
+        if not c.g_max > 0:
+            return 10.0 + (unstable_part(c) if k_range is not None else 1.0)
         return -math.log(score(c))
 
-    feasible.sort(key=lambda c: -score(c))
-    for c in feasible[:starts]:
+    # from the best feasible sets; against a range with none, from the spec-meeting sets whose
+    # Go is unstable on the least part of it (the penalty leads to a stable design, if any)
+    if feasible:
+        feasible.sort(key=lambda c: -score(c))
+        origins = feasible[:starts]
+    else:
+        origins = sorted(meeting, key=unstable_part)[:starts]
+    for c in origins:
         minimize(
             objective,
             np.log(-c.poles.real),
@@ -464,6 +477,12 @@ def best_poles(
             options={"maxfev": iterations, "xatol": 1e-4, "fatol": 1e-7, "initial_simplex": None},
         )
     ok = [c for c in seen.values() if c.meets(**spec) and c.g_max > 0]
+    if not ok:
+        raise ValueError(
+            f"no pole set of the search that meets the spec is stable in contact at k_f = 0 "
+            f"for every k_E in [{k_range[0]:g}, {k_range[1]:g}] N/m ({len(seen)} evaluated): "
+            "narrow the range k_E, relax settling_time or u_max, or sample faster (T)"
+        )
     best = max(ok, key=score)
     r = None if k_range is None else robust[_key(best.poles)]
     k_check = k_E if r is None else r.k_E_worst

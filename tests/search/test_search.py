@@ -341,3 +341,21 @@ def test_robust_best_poles_beats_the_paper_over_the_range(pole_set):
 def test_best_poles_refuses_a_bad_range():
     with pytest.raises(ValueError, match="k_E"):
         search.best_poles(PLANT, (1e6, 1e4), settling_time=2.0, T=T)
+
+
+@pytest.mark.slow
+def test_robust_best_poles_finds_a_stable_design_where_every_seed_is_unstable():
+    # one sample of delay at 10 ms: the 3 seeds that meet the spec (t_s <= 2.5 s, 2 %
+    # overshoot, 150 N) all leave Go unstable somewhere in [1e4, 1e7] N/m; the search,
+    # penalised by the share of the range where Go is unstable, reaches a design stable on all
+    best = search.best_poles(
+        PLANT, RANGE, settling_time=2.5, overshoot=0.02, u_max=150.0, T=T, delay=1,
+        starts=1, iterations=120,
+    )  # fmt: skip
+    assert best.robust.stable_at_zero and best.k_f > 0
+    assert best.candidate.step.settling_time <= 2.5 and best.candidate.step.peak_force <= 150.0
+    # stable at 0.999 k_f on 200 barriers: numpy's eigenvalues of the delayed loop's sample
+    # matrix (forcepos.Loop.poles), not the bound's crossing polynomials
+    for k in np.geomspace(*RANGE, 200):
+        loop = forcepos.Loop(best.controller, k_E=k, k_f=0.999 * best.k_f, T=T, delay=1)
+        assert np.max(np.abs(loop.poles())) < 1.0
