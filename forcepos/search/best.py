@@ -456,10 +456,8 @@ def best_poles(
     def objective(x):
         c = cand(-np.sort(np.exp(np.clip(x, math.log(lo), math.log(hi))))[::-1])
         p = _penalty(c, spec)
-        if p > 0:
-            return 12.0 + p
-        if not c.g_max > 0:
-            return 10.0 + (unstable_part(c) if k_range is not None else 1.0)
+        if p > 0 or not c.g_max > 0:  # against a range, + the unstable share of it
+            return 10.0 + p + (unstable_part(c) if k_range is not None and p == 0 else 0.0)
         return -math.log(score(c))
 
     # from the best feasible sets; against a range with none, from the spec-meeting sets whose
