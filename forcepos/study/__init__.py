@@ -1,3 +1,3 @@
 """The study: the report's plant, pole sets and scenarios, its tables, each notebook's cases and the findings (above the library, which never imports it)."""
 
-__all__ = ["paper", "tables", "beyond", "digital", "robustness", "findings"]
+__all__ = ["paper", "tables", "beyond", "digital", "robustness", "procedure", "findings"]
