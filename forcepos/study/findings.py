@@ -14,8 +14,15 @@ from ..analysis.impact import first_contact_loss
 from ..controller import PositionController
 from ..loop import Loop
 from ..montecarlo import estimate_text
-from ..shortcuts import force_gain_bound, force_loop_margins, force_loop_poles, root_locus, simulate
-from . import beyond, digital, paper, robustness
+from ..shortcuts import (
+    force_gain_bound,
+    force_loop_margins,
+    force_loop_poles,
+    robust_gain_bound,
+    root_locus,
+    simulate,
+)
+from . import beyond, digital, paper, procedure, robustness
 from .tables import count_text, instant_text, quantity_text, reproducible
 
 __all__ = ["Finding", "SECTIONS", "findings", "table", "advice", "HORIZON"]
@@ -300,6 +307,11 @@ def _digital() -> list[Finding]:
     def period(fig):
         return f"{lims[fig].T_max * 1e3:.4g} ms"
 
+    def over(design):  # the robust k_f (m/N) over [1e4, 1e7] N/m at 10 ms
+        ctl = getattr(design, "controller", design)
+        r = robust_gain_bound(ctl, procedure.BARRIER, T=paper.T)
+        return f"{r.k_f:.4g}" if r.stable_at_zero else "0 (Go unstable on part of it)"
+
     (_, p1c, g1c), (_, p1d, g1d) = des[1, "continuous"], des[1, "discrete"]
     (_, p2c, g2c), (_, p2d, g2d) = des[2, "continuous"], des[2, "discrete"]
     (t1, b1, r1, best1), (t2, b2, r2, best2) = contest[1], contest[2]
@@ -336,11 +348,14 @@ def _digital() -> list[Finding]:
         ),
         Finding(
             "At the paper's own settling times other pole sets allow a force gain ten times "
-            "higher; a global search beats random search",
+            "higher at 100,000 N/m, and only there: over [1e4, 1e7] N/m they fall below the "
+            "paper's sets; a global search beats random search",
             f"10 ms, 100,000 N/m: t_s <= {t1.settling_time:.4g} s: {digital.sig3(best1.g_max)} vs set "
             f"#1's {b1:.6g} ({best1.g_max / b1:.3g}x; random search of {digital.RANDOM_DRAWS} "
             f"sets {r1.best.g_max:.6g}); t_s <= {t2.settling_time:.4g} s: {digital.sig3(best2.g_max)} vs "
-            f"set #2's {b2:.6g} ({best2.g_max / b2:.3g}x; random {r2.best.g_max:.6g})",
+            f"set #2's {b2:.6g} ({best2.g_max / b2:.3g}x; random {r2.best.g_max:.6g}); over "
+            f"[1e4, 1e7] N/m: k_f < {over(best1)} vs set #1's {over(paper.controller(1))} m/N, "
+            f"{over(best2)} vs set #2's {over(paper.controller(2))} m/N (notebook 08)",
             "07 · best_poles against the paper's sets",
         ),
     ]
@@ -415,52 +430,87 @@ def table(key: str) -> Table:
 
 
 def advice() -> Table:
-    """What the findings mean for a design, each with the number behind it."""
-    ctl1, ctl2 = paper.controller(1), paper.controller(2)
+    """The design procedure the findings teach, as numbered steps, each with its target and
+    the number behind it (notebook 10 works it through)."""
+    ctl1 = paper.controller(1)
     cont, samp = paper.bound(1, 1e5), paper.bound(1, 1e5, paper.T)
     analog = paper.bound(1, 1e5, paper.T, "analog")
-    m2 = force_loop_margins(ctl2, 1e5, 0.02, T=paper.T)
+    wrist = first_impact(simulate(ctl1, **paper.FIG8, sensor="wrist"))
+    rng = procedure.BARRIER
+    robust1 = robust_gain_bound(ctl1, rng, T=paper.T)
+    single = digital.contest()[2][3]  # best_poles at set #2's settling time, at 1e5 N/m
+    single_range = robust_gain_bound(single.controller, rng, T=paper.T)
     m1 = force_loop_margins(ctl1, 1e5, 0.002, T=paper.T)
+    margin1 = robust_gain_bound(ctl1, rng, T=paper.T, phase_margin=procedure.PHASE_MARGIN)
     im = first_impact(_long(paper.FIG8))
     loss15 = first_contact_loss(_long(paper.FIG15))
-    cont_run = _long(paper.FIG8, T=None)
-    cont_bouncing = bouncing(cont_run)
+    cases = robustness.report_cases()
+    label2 = list(robustness.REPORT_CASES)[1]
+    t2 = cases[label2].table
+    late = int((t2["kind"].str.startswith("at rest") & (t2["last_event"] > 9.0)).sum())
+    a, b = single_range.unstable_k_E or (math.nan, math.nan)
     rows = [
         [
-            "Bound the force gain with the sampled loop as it runs, not the continuous one",
+            "1",
+            "Design for the range of barriers, not one: every bound and search over [lo, hi]",
+            "robust_gain_bound and best_poles(plant, (lo, hi)) > 0 on the whole range",
+            f"best_poles for 1e5 N/m only (set #2's t_s): Go unstable in contact for k_E in "
+            f"[{a:,.0f}, {b:,.0f}] N/m; set #1 over [1e4, 1e7] N/m: k_f < {robust1.k_f:.4g} m/N",
+        ],
+        [
+            "2",
+            "Bound the force gain with the sampled loop as it runs (period, delay, integrator), "
+            "not the continuous one",
+            "k_f below the sampled robust bound",
             f"set #1 at 100,000 N/m, 10 ms: k_f k_E < {samp.g_max:.6g}, i.e. k_f < "
             f"{samp.k_f_max:.4g} m/N (the report's {cont.g_max:.6g} is "
             f"{cont.g_max / samp.g_max - 1:.0%} too high)",
         ],
         [
-            "Keep phase margin at the slow pair: design the position poles for the force loop "
-            "in contact, not for free motion alone",
-            f"at k_f k_E = 2000, 10 ms: set #2 keeps PM {m2.phase_margin:.1f} deg, GM "
-            f"{m2.gain_margin_db:+.1f} dB; set #1 needs k_f = 0.002 for PM "
-            f"{m1.phase_margin:.1f} deg",
+            "3",
+            "Keep phase margin at the slow pair on every barrier: choose k_f for it",
+            f"phase margin >= {procedure.PHASE_MARGIN:g} deg on every barrier",
+            f"set #1 over [1e4, 1e7] N/m, 10 ms: k_f < {margin1.k_f:.3g} m/N for "
+            f"{procedure.PHASE_MARGIN:g} deg against {robust1.k_f:.4g} for stability; at "
+            f"k_f = 0.002 and 1e5 N/m its PM is {m1.phase_margin:.1f} deg",
         ],
         [
-            "If the loop must run near its bound, integrate in analog (or sample faster): the "
-            "forward sum costs the most lag",
-            f"set #1, 10 ms: {analog.g_max:.6g} with an analog integrator against {samp.g_max:.6g}",
+            "4",
+            "Check the loop as the hardware runs it: delay, actuator lag, rounded gains",
+            "the chosen k_f inside each robust bound",
+            f"set #1, 10 ms: {analog.g_max:.6g} with an analog integrator against "
+            f"{samp.g_max:.6g} forward; notebook 10: a 5 ms lag breaks a design made without it",
         ],
         [
-            "Expect the impact whatever the loop: limit the approach speed, the end-effector "
-            "mass or the barrier stiffness, since f_peak ~ v sqrt(m_e k_E)",
-            f"{im.velocity * 1e3:.2f} mm/s gives {im.peak_force:.3g} N in "
-            f"{im.duration * 1e3:.1f} ms, {im.peak_force / im.steady_force:.0f}x the steady force",
+            "5",
+            "Limit the approach speed: the impact comes whatever the loop, f_peak ~ v "
+            "sqrt(m_e k_E), worst on the stiffest barrier",
+            f"v <= f_max / sqrt(m_e k_E,max) ({procedure.largest_approach_speed() * 1e3:.3g} mm/s "
+            f"for {procedure.F_LIMIT:g} N on 1e7 N/m)",
+            f"Fig. 8: {im.velocity * 1e3:.2f} mm/s gives {im.peak_force:.3g} N in "
+            f"{im.duration * 1e3:.1f} ms, {im.peak_force / im.steady_force:.0f}x the steady "
+            f"force; with the wrist sensor (closed in free motion) {wrist.velocity * 1e3:.2f} mm/s "
+            f"and {wrist.peak_force:.4g} N (notebook 06)",
         ],
         [
-            "Judge settling on long runs: 5 s do not show whether the bouncing stops",
-            f"Fig. 8's continuous controller stops at "
-            f"{instant_text(cont_bouncing.last_break, reproducible(cont_run), 1)} s",
+            "6",
+            "Judge bouncing by classifying each run (at rest, limit cycle, chaotic), never by a "
+            "time window",
+            "P(not at rest) from classified runs, with its interval and n",
+            f"set #2 at k_f = 0.02: all {len(t2)} runs rest, {late} of them after a contact in the "
+            "last second of 10 s (a window test counts them as bouncing for good)",
         ],
         [
+            "7",
             "In pure force control, a large force overshoot loses the contact: lower k_f or "
             "use the better-damped design",
+            "no contact loss in the step",
             f"Fig. 15 (k_f = 0.002) peaks at {loss15.peak_force:.0f} N and stays on",
         ],
     ]
     return Table(
-        ["advice", "because (computed now)"], rows, title="Design advice", align=["left", "left"]
+        ["step", "advice", "target", "because (computed now)"],
+        rows,
+        title="Design procedure: the findings as steps",
+        align=["right", "left", "left", "left"],
     )

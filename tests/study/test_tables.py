@@ -166,7 +166,13 @@ def test_findings_hold_the_core_numbers():
     stops = cont.split("continuous: last break at ")[1].split(" s")[0]
     assert stops.startswith("≈") and 25.0 < float(stops[1:]) < 40.0  # rounded: it is chaotic
     advice = findings.advice()
-    assert "k_f < 0.01386 m/N" in advice.rows[0][1]
+    assert [r[0] for r in advice.rows] == [str(i) for i in range(1, 8)]
+    assert "k_f < 0.01386 m/N" in advice.rows[1][3]
+    # set #1 over [1e4, 1e7] N/m at 10 ms (tests/analysis/test_robust.py); best_poles at 1e5
+    # N/m at set #2's t_s (2.40511 s, notebook 07) unstable at k_f = 0 from 144,962 N/m
+    assert "k_f < 0.01328 m/N" in advice.rows[0][3] and "[144,962, 302,038]" in advice.rows[0][3]
+    # Fig. 8 with the wrist sensor: 91.45 mm/s and 40.33 N (notebook 06, exact peaks)
+    assert "91.45 mm/s and 40.33 N" in advice.rows[4][3]
     with pytest.raises(
         ValueError, match="key must be one of 01, 02, 03, 04, 05, 06, 07, 08; got '6'"
     ):
