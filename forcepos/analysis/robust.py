@@ -853,7 +853,15 @@ def _sampled(loop, lo: float, hi: float, rtol: float):
     ]
     brackets = [(grid[i - 1], grid[i + 1]) for i in minima]
     aliased = _aliasing_brackets(loop, bound, lo, hi)
-    cands += _zoom(bound, brackets + aliased)
+    centres = [math.sqrt(a * b) for a, b in aliased]
+    at_centres = [b.k_f_max for b in bound.many(centres)] if centres else []
+    cands += list(zip(at_centres, centres))
+    # zoomed: the brackets whose value is within _ZOOM_REACH of the least so far (a smooth
+    # minimum's refinement lowers a bracket's value by far less)
+    least = min(cands)[0]
+    values_of = [values[i] for i in minima] + at_centres
+    chosen = [br for br, v in zip(brackets + aliased, values_of) if v <= _ZOOM_REACH * least]
+    cands += _zoom(bound, chosen)
     f_star, k_w = min(cands)
     # finer check: 8 times the grid's density over the two grid steps around the minimum
     j = int(np.clip(np.searchsorted(grid, k_w), 1, n - 1))
@@ -866,7 +874,8 @@ def _sampled(loop, lo: float, hi: float, rtol: float):
     method = (
         f"sampled: single bounds on a {n}-point log grid of k_E over [{lo:g}, {hi:g}] N/m "
         f"({SAMPLED_GRID_PER_DECADE} a decade), {len(minima)} local minim(a) and "
-        f"{len(aliased)} narrow dip(s) where the contact mode aliases to z = -1 or +1 refined by three "
+        f"{len(aliased)} narrow dip(s) where the contact mode aliases to z = -1 or +1 (those "
+        f"within {_ZOOM_REACH:g}x of the least) refined by two "
         f"rounds of 9-point zooms and a parabola's vertex in ln k_E, checked on a 25-point grid around the least (each single "
         f"bound certified to {BOUND_RTOL:g}); a dip narrower than the grid step "
         f"({math.log10(grid[1] / grid[0]):.3g} decades) away from the minima could be missed"
@@ -936,18 +945,21 @@ def _aliasing_brackets(loop, bound, lo: float, hi: float) -> list:
 
 
 #: Points of each bracket in a zoom round, and the rounds: each round keeps the two steps around
-#: its least point, so the bracket shrinks 4-fold a round (to 1/64 of the grid's two steps in
-#: three rounds, about 1e-3 of a decade), then one point at the vertex of the parabola through
+#: its least point, so the bracket shrinks 4-fold a round (to 1/16 of the grid's two steps in
+#: two rounds, about 5e-3 of a decade), then one point at the vertex of the parabola through
 #: the least three (in ``ln k_E``).
-_ZOOM_POINTS, _ZOOM_ROUNDS = 9, 3
+_ZOOM_POINTS, _ZOOM_ROUNDS = 9, 2
+
+#: A bracket is zoomed only if its value is within this factor of the least value found.
+_ZOOM_REACH = 1.2
 
 
 def _zoom(bound, brackets):
     """``[(k_f, k_E), ...]``: the least single bound found in each ``(a, b)`` bracket of ``k_E``
     by rounds of :data:`_ZOOM_POINTS` log-spaced points, then the vertex of the parabola through
     the last round's least three, every bracket's points of a round in one stack
-    (``bound.many``). At a smooth minimum the vertex is within about 1e-6 of a decade of the
-    least, so ``k_f`` is above it by parts in 1e12 of the curvature."""
+    (``bound.many``). At a smooth minimum the vertex is within about 1e-4 of a decade of the
+    least, so ``k_f`` is above it by parts in 1e8 of the curvature, below the stated rtol."""
     out = []
     live = [(math.log(a), math.log(b)) for a, b in brackets]
     last = []
@@ -1041,7 +1053,7 @@ def _with_margins(loop, lo: float, hi: float, pm: float, gm: float) -> dict:
     method = (
         f"margin_gain_bound on a {n}-point log grid of k_E over [{lo:g}, {hi:g}] N/m "
         f"({SAMPLED_GRID_PER_DECADE} a decade), {len(minima)} local minim(a) and "
-        f"{len(aliased)} window(s) where the contact mode aliases zoomed (three rounds of 9 "
+        f"{len(aliased)} window(s) where the contact mode aliases zoomed (two rounds of 9 "
         "points and a parabola's vertex in ln k_E), checked on a 25-point grid around the least; "
         "a dip narrower than the grid step away from those could be missed"
     )
@@ -1140,7 +1152,7 @@ def loop_robust_bound(
 
     Sampled (``T`` given): ``k_E`` enters a matrix exponential, so nothing is affine. The
     single bounds on a log grid (:data:`SAMPLED_GRID_PER_DECADE` a decade, at least 16 points,
-    both ends included); each local minimum refined by three rounds of 9-point zooming grids
+    both ends included); each local minimum refined by two rounds of 9-point zooming grids
     and the vertex of a parabola (:func:`_zoom`; the bracket 4 times narrower a round);
     checked on a 25-point grid over the two grid steps around the least (a lower value there is
     refined again). What is checked: the single bound (itself certified to
@@ -1169,7 +1181,7 @@ def loop_robust_bound(
         range: the answer is then the least over the range of
         :func:`~forcepos.analysis.margins.margin_gain_bound`, found on a log grid of ``k_E``
         (:data:`SAMPLED_GRID_PER_DECADE` a decade), each local minimum and (sampled) each dip
-        where the contact mode aliases zoomed (three rounds of 9 points and a parabola's vertex),
+        where the contact mode aliases zoomed (two rounds of 9 points and a parabola's vertex),
         checked on a 25-point grid around the least; between grid points a dip narrower than the
         grid step could be missed (:attr:`RobustBound.method`).
     gain_margin : float
