@@ -8,8 +8,8 @@ design over [1e4, 1e7] N/m at 10 ms in <= 20 ms; the robust ``best_poles`` in <=
   value is printed beside the robust one (the robust bound is never above it).
 - ``best_poles`` against the range (``k_E=(1e4, 1e7)``, set #1's free-motion settling time
   and overshoot at 10 ms); baseline: the single-k_E ``best_poles`` at 1e5 N/m on the same spec.
-- ``classify`` of Fig. 10's setting run for 60 s; baseline: the 60 s run itself
-  (``simulate``).
+- ``classify`` of Fig. 10's setting (at rest) and Fig. 8's (chaotic) run for 60 s; baseline:
+  the 60 s run itself (``simulate``).
 
 Medians of several repeats. Run: python benchmarks/bench_robust.py
 """
@@ -83,17 +83,18 @@ def search_range():
 
 
 def classification():
-    ctl = paper.FIG10.controller()
-    kw = {k: v for k, v in paper.FIG10.items() if k != "t_end"}
-    run = forcepos.simulate(ctl, **kw, t_end=60.0)
-    t_run = median_time(lambda: forcepos.simulate(ctl, **kw, t_end=60.0), 7)
-    c = forcepos.classify(run)
-    t_cls = median_time(lambda: forcepos.classify(run), 7)
-    print(
-        f"\nclassify of Fig. 10's setting run 60 s ({c.kind}; target <= 10 ms beyond the run):"
-        f"\n  classify {t_cls * 1e3:7.2f} ms; the 60 s run itself {t_run * 1e3:7.2f} ms;"
-        f" ratio {t_cls / t_run:.2f}x"
-    )
+    print("\nclassify of a 60 s run (target <= 10 ms beyond the run itself):")
+    for sc in (paper.FIG10, paper.FIG8):
+        ctl = sc.controller()
+        kw = {**dict(sc), "t_end": 60.0}
+        run = forcepos.simulate(ctl, **kw)
+        c = forcepos.classify(run, t_limit=60.0)
+        t_cls = median_time(lambda run=run: forcepos.classify(run, t_limit=60.0), 7)
+        t_run = median_time(lambda ctl=ctl, kw=kw: forcepos.simulate(ctl, **kw), 7)
+        print(
+            f"  {sc.figure}'s setting ({c.kind}): classify {t_cls * 1e3:7.2f} ms; the run "
+            f"itself {t_run * 1e3:7.2f} ms; ratio {t_cls / t_run:.2f}x"
+        )
 
 
 def main():
