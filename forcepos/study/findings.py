@@ -438,7 +438,7 @@ def advice() -> Table:
     wrist = first_impact(simulate(ctl1, **paper.FIG8, sensor="wrist"))
     rng = procedure.BARRIER
     robust1 = robust_gain_bound(ctl1, rng, T=paper.T)
-    single = digital.contest()[2][3]  # best_poles at set #2's settling time, at 1e5 N/m
+    single = robustness.designed_for(1e5)  # best_poles at set #2's settling time, at 1e5 N/m
     single_range = robust_gain_bound(single.controller, rng, T=paper.T)
     m1 = force_loop_margins(ctl1, 1e5, 0.002, T=paper.T)
     margin1 = robust_gain_bound(ctl1, rng, T=paper.T, phase_margin=procedure.PHASE_MARGIN)
@@ -454,7 +454,7 @@ def advice() -> Table:
             "1",
             "Design for the range of barriers, not one: every bound and search over [lo, hi]",
             "robust_gain_bound and best_poles(plant, (lo, hi)) > 0 on the whole range",
-            f"best_poles for 1e5 N/m only (set #2's t_s): Go unstable in contact for k_E in "
+            f"best_poles for 1e5 N/m only (t_s <= 2.405 s, set #2's): Go unstable in contact for k_E in "
             f"[{a:,.0f}, {b:,.0f}] N/m; set #1 over [1e4, 1e7] N/m: k_f < {robust1.k_f:.4g} m/N",
         ],
         [

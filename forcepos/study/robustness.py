@@ -19,6 +19,7 @@ __all__ = [
     "REPORT_CASES",
     "report_cases",
     "best_poles_case",
+    "designed_for",
     "comparison_table",
     "map_table",
     "stiffness_split",
@@ -73,6 +74,26 @@ def report_cases(n: int = 150, seed: int = 8, t_end: float = 10.0) -> dict:
     }
 
 
+@functools.lru_cache(maxsize=8)
+def designed_for(k_E=1e5, settling_time: float = 2.405):
+    """:func:`forcepos.search.best_poles` at the report's ``T`` = 10 ms for the barrier ``k_E``
+    (N/m) or the range ``(lo, hi)`` (N/m), its free-motion step settling within
+    ``settling_time`` (s; default pole set #2's 2.405 s); computed once per process.
+
+    Parameters
+    ----------
+    k_E : float or tuple of float
+        The barrier or the range (N/m).
+    settling_time : float
+        Largest 2 % settling time (s).
+
+    Returns
+    -------
+    forcepos.search.BestDesign
+    """
+    return best_poles(paper.PLANT, k_E, settling_time=settling_time, T=paper.T)
+
+
 def best_poles_case(
     settling_time: float = 2.405,
     n: int = 150,
@@ -111,7 +132,7 @@ def best_poles_case(
         ``(design, {label: MonteCarloResult})``: the :class:`forcepos.search.BestDesign` and
         one case, to add to :func:`report_cases`' for :func:`comparison_table`.
     """
-    design = best_poles(paper.PLANT, k_E, settling_time=settling_time, T=paper.T)
+    design = designed_for(k_E, settling_time)
     where = (
         f"k_E {k_E[0]:.0e}-{k_E[1]:.0e} N/m" if np.ndim(k_E) else f"k_E = {k_E:.0e} N/m"
     ).replace("e+0", "e")

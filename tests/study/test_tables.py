@@ -169,8 +169,8 @@ def test_findings_hold_the_core_numbers():
     assert [r[0] for r in advice.rows] == [str(i) for i in range(1, 8)]
     assert "k_f < 0.01386 m/N" in advice.rows[1][3]
     # set #1 over [1e4, 1e7] N/m at 10 ms (tests/analysis/test_robust.py); best_poles at 1e5
-    # N/m at set #2's t_s (2.40511 s, notebook 07) unstable at k_f = 0 from 144,962 N/m
-    assert "k_f < 0.01328 m/N" in advice.rows[0][3] and "[144,962, 302,038]" in advice.rows[0][3]
+    # N/m at set #2's t_s (2.405 s) unstable at k_f = 0 from 144,861 N/m (notebook 08)
+    assert "k_f < 0.01328 m/N" in advice.rows[0][3] and "[144,861, 302,047]" in advice.rows[0][3]
     # Fig. 8 with the wrist sensor: 91.45 mm/s and 40.33 N (notebook 06, exact peaks)
     assert "91.45 mm/s and 40.33 N" in advice.rows[4][3]
     with pytest.raises(
