@@ -21,7 +21,26 @@ def _summary_in_text(text: str) -> str | None:
     return None
 
 
+#: TeX commands of the study's markdown and the characters a plain summary shows for them.
+_TEX_SYMBOLS = {
+    r"\approx": "≈", r"\cdot": "·", r"\times": "×", r"\le": "≤", r"\leq": "≤",
+    r"\ge": "≥", r"\geq": "≥", r"\pm": "±", r"\pi": "π", r"\in": "∈", r"\tfrac12": "½",
+    r"\omega": "ω", r"\zeta": "ζ", r"\infty": "∞", r"\to": "→",
+}  # fmt: skip
+
+
+def _tex_text(math: str) -> str:
+    """Inline TeX as plain text: ``v\\sqrt{m_e k_E}`` -> ``v√(m_e k_E)``, symbols by
+    :data:`_TEX_SYMBOLS`, ``\\mathrm{x}`` -> ``x``, other braces dropped."""
+    math = re.sub(r"\\sqrt\{([^{}]*)\}", r"√(\1)", math)
+    math = re.sub(r"\\(?:mathrm|text|mathit)\{([^{}]*)\}", r"\1", math)
+    for command, symbol in sorted(_TEX_SYMBOLS.items(), key=lambda kv: -len(kv[0])):
+        math = re.sub(re.escape(command) + r"(?![A-Za-z])", symbol, math)
+    return math.replace("{", "").replace("}", "").replace("\\,", " ")
+
+
 def _strip_markdown(line: str) -> str:
+    line = re.sub(r"\$([^$]+)\$", lambda m: _tex_text(m.group(1)), line)  # inline math first
     line = re.sub(r"^\s*(#+|[-+>]|\*(?=\s)|\d+\.)\s*", "", line)
     line = re.sub(r"\*\*|__(?=\w)|(?<=\w)__|[*`$]", "", line)  # emphasis, code, math; k_f stays
     line = re.sub(r"\[([^\]]*)\]\([^)]*\)", r"\1", line)

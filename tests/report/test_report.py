@@ -935,3 +935,21 @@ def test_help_describes_the_api_reference(capsys):
     report.add_arguments(argparse.ArgumentParser()).print_help()
     text = " ".join(capsys.readouterr().out.split())
     assert "--no-api" in text and "DIR/api/" in text and "pdoc" in text
+
+
+def test_a_summary_shows_inline_tex_as_text():
+    # notebook 04's summary quotes the elastic impact force in TeX; the index shows text
+    nb = _notebook(
+        new_markdown_cell(
+            r"**Summary:** a peak force near $v\sqrt{m_e k_E}$, $\tfrac12 m_e v^2$ of energy, "
+            r"$k_E \in [10^4, 10^7]$ N/m, below $\pi/T$, $f_{ss} \approx 0$"
+        )
+    )
+    assert report.find_summary(nb) == (
+        "a peak force near v√(m_e k_E), ½ m_e v^2 of energy, k_E ∈ [10^4, 10^7] N/m, below π/T, "
+        "f_ss ≈ 0"
+    )
+    repo = Path(__file__).resolve().parents[2]
+    saved = nbformat.read(repo / "notebooks" / "04_combined_simulation.ipynb", as_version=4)
+    text = report.find_summary(saved)
+    assert "v√(m_e k_E)" in text and "\\" not in text and "$" not in text
