@@ -101,6 +101,9 @@ def plot_bound_against_period(ax: Axes, sweeps, *, limits=(), report_T=None) -> 
 def plot_scenario_runs(axes, checks) -> list:
     """Contact force of each figure's short run at one period, titled with both verdicts.
 
+    The force is drawn from the exact trajectory between samples (:meth:`SimulationResult.dense`:
+    20 points a sample and every contact instant), so its peaks are the run's, not the samples'.
+
     Parameters
     ----------
     axes : sequence of Axes
@@ -110,7 +113,8 @@ def plot_scenario_runs(axes, checks) -> list:
     lines = []
     for ax, c in zip(axes, checks):
         run = c.run
-        (line,) = ax.plot(run.t, run.f_e, lw=0.7, color="tab:blue" if c.settled else "tab:red")
+        t, _, f_e = run.dense()
+        (line,) = ax.plot(t, f_e, lw=0.7, color="tab:blue" if c.settled else "tab:red")
         bound = "stable" if c.stable else "unstable"
         run_says = "settles" if c.settled else "keeps bouncing"
         ax.set_title(f"{c.label}, T = {c.T * 1e3:g} ms: {bound}, {run_says}", fontsize="x-small")

@@ -404,9 +404,10 @@ class DigitalExplorer(Explorer):
         a["map"].ax.set_title(f"trade-off at k_E = {st.k_E:,.0f} N/m", fontsize="small")
         plots.update_steps(a["steps"], st.response)
         self._step_legend()
-        a["run"].set_data(st.run.t, st.run.f_e)
+        t, _, f_e = st.run.dense(st.run.dense_points_per_sample(10))  # exact between samples
+        a["run"].set_data(t, f_e)
         ax = a["run"].axes
-        top = float(np.max(st.run.f_e)) if np.all(np.isfinite(st.run.f_e)) else 1.0
+        top = float(np.max(f_e)) if np.all(np.isfinite(f_e)) else 1.0
         ax.set_ylim(-0.05 * max(top, 1e-3), 1.1 * max(top, 1e-3))
         ax.set_title(f"Fig. 8's approach at k_f = {st.k_f:.4g} m/N", fontsize="small")
         bouncing = st.run.bouncing_within()

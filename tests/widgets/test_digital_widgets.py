@@ -80,7 +80,14 @@ def check_against_core(ex, k_E, k_f, T, delay, spec, domain="continuous", dampin
     run = forcepos.simulate(
         ctl, k_E=k_E, k_f=k_f, T=T, **kw, x_E=0.2, x_d=0.202, f_d=0.0, t_end=3.0
     )
-    np.testing.assert_array_equal(ex.artists["run"].get_ydata(), run.f_e)
+    # drawn from the exact trajectory between samples: the samples' forces are among its points,
+    # and its peak is the run's exact first-impact peak (analysis.impact.peak_force) to 1e-3
+    drawn_t, drawn_f = ex.artists["run"].get_xdata(), ex.artists["run"].get_ydata()
+    at = np.searchsorted(drawn_t, run.t)
+    np.testing.assert_allclose(drawn_f[at], run.f_e, rtol=1e-9, atol=1e-12)  # dense: Taylor tables
+    if len(run.contact_times):
+        peak, _ = forcepos.analysis.impact.peak_force(run, 0.0, run.t_end)
+        assert drawn_f.max() == pytest.approx(peak, rel=1e-3)
 
 
 def test_initial_state_is_the_core_choice(ex):
