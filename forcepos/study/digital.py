@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import functools
 import inspect
+import math
 
 import numpy as np
 
 from .. import sampling, search
 from .._table import Table
-from ..shortcuts import force_gain_bound
+from ..shortcuts import force_gain_bound, stability
 from . import paper
 
 __all__ = [
@@ -24,6 +25,7 @@ __all__ = [
     "confirm",
     "delay_cost",
     "limits",
+    "just_below",
     "run_checks",
     "period_table",
     "run_table",
@@ -162,6 +164,21 @@ def delay_cost(pole_set: int, k_E: float, T: float = paper.T, delays=(0, 1, 2)):
 def limits() -> tuple:
     """``(PeriodLimit, pole_set, k_E)`` of each figure of section 5 (forward sum)."""
     return tuple((period_limit(sc), sc.pole_set, sc.k_E) for sc in paper.SCENARIOS.values())
+
+
+def just_below(limit, scenario) -> tuple:
+    """``(T, verdict)``: the scenario's loop in contact at the period ``limit.T_max`` rounded down
+    to 0.01 ms, and its verdict there (how much margin the limit leaves).
+
+    Parameters
+    ----------
+    limit : forcepos.sampling.PeriodLimit
+        The scenario's period limit (:func:`limits`).
+    scenario : forcepos.study.paper.Scenario
+        The scenario (its controller, ``k_E``, ``k_f``).
+    """
+    T = math.floor(limit.T_max * 1e5) / 1e5
+    return T, stability(scenario.controller(), scenario.k_E, scenario.k_f, T=T)
 
 
 @_once

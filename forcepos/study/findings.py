@@ -11,6 +11,7 @@ import numpy as np
 from .._table import Table
 from ..analysis import bouncing, critical_pair, first_impact, sampling_phase_lag
 from ..analysis.impact import first_contact_loss
+from ..analysis.verdict import rate_text
 from ..controller import PositionController
 from ..loop import Loop
 from ..montecarlo import estimate_text
@@ -21,6 +22,7 @@ from ..shortcuts import (
     robust_gain_bound,
     root_locus,
     simulate,
+    stability,
 )
 from . import beyond, digital, paper, procedure, robustness
 from .tables import count_text, instant_text, quantity_text, reproducible
@@ -307,6 +309,13 @@ def _digital() -> list[Finding]:
     def period(fig):
         return f"{lims[fig].T_max * 1e3:.4g} ms"
 
+    def margin_below(fig, sc):  # how stable the loop is just below its limit: the margin there
+        T_low = math.floor(lims[fig].T_max * 1e5) / 1e5  # the limit rounded down to 0.01 ms
+        v = stability(sc.controller(), sc.k_E, sc.k_f, T=T_low)
+        return (
+            f"at {T_low * 1e3:.3g} ms its growth rate is only {rate_text(v.growth_rate)}: no margin"
+        )
+
     def over(design):  # the robust k_f (m/N) over [1e4, 1e7] N/m at 10 ms
         ctl = getattr(design, "controller", design)
         r = robust_gain_bound(ctl, procedure.BARRIER, T=paper.T)
@@ -319,7 +328,8 @@ def _digital() -> list[Finding]:
         Finding(
             "Sampling faster makes each figure stable only below a period far from the "
             "report's 10 ms for Figs. 8 and 13; Figs. 11 and 12 are stable at no period",
-            f"Figs. 8, 13: T < {period('Fig. 8')}; Figs. 9, 14: T < {period('Fig. 9')}; "
+            f"Figs. 8, 13: T < {period('Fig. 8')} ({margin_below('Fig. 8', paper.FIG8)}); "
+            f"Figs. 9, 14: T < {period('Fig. 9')}; "
             f"Figs. 10, 15: T < {period('Fig. 10')}; Figs. 11, 12: none (above the continuous "
             f"bound); {sum(c.agrees for c in checks)} of {len(checks)} 10 s runs at 10 ms agree "
             "with the exact bound",

@@ -251,3 +251,20 @@ def test_every_notebook_of_the_series_has_its_findings_on_the_findings_page():
     calls = ["".join(c["source"]).strip() for c in page["cells"] if c["cell_type"] == "code"]
     for key in series:
         assert f'findings.table("{key}")' in calls, key
+
+
+def test_the_period_limit_of_fig8_has_no_margin():
+    from reference import spec_sample_matrix
+
+    from forcepos.study import digital
+
+    # Fig. 8 (set #1, k_f k_E = 2000) is stable as sampled only below 0.4256 ms, and at 0.42 ms
+    # barely: the spectral radius of SPEC's sample matrix there, written by hand, gives the
+    # growth rate ln(rho)/T that notebook 07's finding prints
+    lim = {lim.label: lim for lim, _, _ in digital.limits()}["Fig. 8"]
+    T, verdict = digital.just_below(lim, paper.FIG8)
+    assert T == 0.00042 and lim.T_max == pytest.approx(0.00042558, rel=1e-5)
+    rho = max(abs(np.linalg.eigvals(spec_sample_matrix(paper.controller(1), 1e5, 2000.0, T))))
+    rate = np.log(rho) / T
+    assert -0.0003 < rate < -0.00025
+    assert verdict.stable and verdict.growth_rate == pytest.approx(rate, rel=1e-4)
