@@ -831,49 +831,66 @@ def _mode_text(omega: float, T: float | None) -> str:
 
 
 # ----------------------------------------------------------------------------- sampled
+def _log_grid(lo: float, hi: float) -> np.ndarray:
+    """The log grid of ``k_E`` over ``[lo, hi]``: :data:`SAMPLED_GRID_PER_DECADE` a decade, at
+    least 16 points, the ends exact (one point when ``lo == hi``)."""
+    if lo == hi:
+        return np.array([lo])
+    n = max(16, math.ceil(SAMPLED_GRID_PER_DECADE * math.log10(hi / lo)) + 1)
+    grid = np.geomspace(lo, hi, n)
+    grid[0], grid[-1] = lo, hi
+    return grid
+
+
+def _least_over(bound, grid, values, extra, rtol: float):
+    """``(k_f, k_E, minima)``: the least of ``bound`` (see :func:`_single_bounds`) over the
+    grid: its local minima and the ``extra`` brackets (evaluated at their centres) zoomed when
+    within :data:`_ZOOM_REACH` of the least so far (a smooth minimum's refinement lowers a
+    bracket's value by far less), then a 25-point check over the two grid steps around the least
+    (a value lower by more than ``rtol`` there is zoomed again); ``minima`` counts the grid's."""
+    n = len(grid)
+    cands = list(zip(values, grid))
+    minima = [
+        i for i in range(1, n - 1) if values[i] <= values[i - 1] and values[i] <= values[i + 1]
+    ]
+    centres = [math.sqrt(a * b) for a, b in extra]
+    at_centres = [b.k_f_max for b in bound.many(centres)] if centres else []
+    cands += list(zip(at_centres, centres))
+    least = min(cands)[0]
+    brackets = [(grid[i - 1], grid[i + 1]) for i in minima] + list(extra)
+    values_of = [values[i] for i in minima] + at_centres
+    chosen = [br for br, v in zip(brackets, values_of) if v <= _ZOOM_REACH * least]
+    cands += _zoom(bound, chosen)
+    f_star, k_w = min(cands)
+    if n > 1:  # finer check: 8 times the grid's density over the two grid steps around the least
+        j = int(np.clip(np.searchsorted(grid, k_w), 1, n - 1))
+        fine = np.geomspace(grid[max(j - 2, 0)], grid[min(j + 1, n - 1)], 25)
+        fine_values = np.array([b.k_f_max for b in bound.many(fine)])
+        if fine_values.min() < f_star * (1 - rtol):
+            i = int(np.argmin(fine_values))
+            f_star, k_w = min(
+                [(fine_values[i], fine[i])]
+                + _zoom(bound, [(fine[max(i - 1, 0)], fine[min(i + 1, 24)])])
+            )
+    return f_star, k_w, len(minima)
+
+
 def _sampled(loop, lo: float, hi: float, rtol: float):
     """The robust bound of the sampled loop on a logarithmic grid of single bounds."""
     bound = _single_bounds(loop, lo, hi)
-
-    def k_f_of(k):
-        return bound.many([k])[0].k_f_max
-
-    decades = math.log10(hi / lo)
-    n = max(16, math.ceil(SAMPLED_GRID_PER_DECADE * decades) + 1)
-    grid = np.geomspace(lo, hi, n)
-    grid[0], grid[-1] = lo, hi
+    grid = _log_grid(lo, hi)
+    n = len(grid)
     singles = bound.many(grid)
     values = np.array([b.k_f_max for b in singles])
     stable = np.array([b.stable_at_zero for b in singles])
     if not stable.all():
         return _sampled_unstable(grid, stable, bound)
-    cands = [(values[i], grid[i]) for i in range(n)]
-    minima = [
-        i for i in range(1, n - 1) if values[i] <= values[i - 1] and values[i] <= values[i + 1]
-    ]
-    brackets = [(grid[i - 1], grid[i + 1]) for i in minima]
     aliased = _aliasing_brackets(loop, bound, lo, hi)
-    centres = [math.sqrt(a * b) for a, b in aliased]
-    at_centres = [b.k_f_max for b in bound.many(centres)] if centres else []
-    cands += list(zip(at_centres, centres))
-    # zoomed: the brackets whose value is within _ZOOM_REACH of the least so far (a smooth
-    # minimum's refinement lowers a bracket's value by far less)
-    least = min(cands)[0]
-    values_of = [values[i] for i in minima] + at_centres
-    chosen = [br for br, v in zip(brackets + aliased, values_of) if v <= _ZOOM_REACH * least]
-    cands += _zoom(bound, chosen)
-    f_star, k_w = min(cands)
-    # finer check: 8 times the grid's density over the two grid steps around the minimum
-    j = int(np.clip(np.searchsorted(grid, k_w), 1, n - 1))
-    fine = np.geomspace(grid[max(j - 2, 0)], grid[min(j + 1, n - 1)], 25)
-    fine_values = np.array([b.k_f_max for b in bound.many(fine)])
-    if fine_values.min() < f_star * (1 - rtol):
-        i = int(np.argmin(fine_values))
-        f_star, k_w = min(_zoom(bound, [(fine[max(i - 1, 0)], fine[min(i + 1, 24)])]))
+    f_star, k_w, minima = _least_over(bound, grid, values, aliased, rtol)
     b = bound(k_w)
     method = (
         f"sampled: single bounds on a {n}-point log grid of k_E over [{lo:g}, {hi:g}] N/m "
-        f"({SAMPLED_GRID_PER_DECADE} a decade), {len(minima)} local minim(a) and "
+        f"({SAMPLED_GRID_PER_DECADE} a decade), {minima} local minim(a) and "
         f"{len(aliased)} narrow dip(s) where the contact mode aliases to z = -1 or +1 (those "
         f"within {_ZOOM_REACH:g}x of the least) refined by two "
         f"rounds of 9-point zooms and a parabola's vertex in ln k_E, checked on a 25-point grid around the least (each single "
@@ -1000,60 +1017,39 @@ def _margin_bounds(loop, pm: float, gm: float):
             limits[k] = m.limit
         return at[k]
 
-    def bound(k):
-        return one(k)
-
-    bound.many = lambda ks: [one(k) for k in np.atleast_1d(ks)]
-    bound.limits = limits
-    bound.maps = None
-    return bound
+    one.many = lambda ks: [one(k) for k in np.atleast_1d(ks)]
+    one.limits = limits
+    one.maps = None
+    return one
 
 
 def _with_margins(loop, lo: float, hi: float, pm: float, gm: float) -> dict:
     """The least margin-limited ``k_f`` over ``[lo, hi]`` (see :func:`loop_robust_bound`)."""
     bound = _margin_bounds(loop, pm, gm)
-    if lo == hi:
-        grid = np.array([lo])
-    else:
-        n = max(16, math.ceil(SAMPLED_GRID_PER_DECADE * math.log10(hi / lo)) + 1)
-        grid = np.geomspace(lo, hi, n)
-        grid[0], grid[-1] = lo, hi
+    grid = _log_grid(lo, hi)
+    n = len(grid)
     singles = bound.many(grid)
     values = np.array([b.k_f_max for b in singles])
     stable = np.array([b.stable_at_zero for b in singles])
+    stability = _single_bounds(loop, lo, hi) if n > 1 else _single_bounds(loop)
     if not stable.all():
-        out = _sampled_unstable(grid, stable, _single_bounds(loop))
+        out = _sampled_unstable(grid, stable, stability)
         out["method"] += f" (margins asked for: phase {pm:g} deg, gain x{gm:g})"
         return out
-    cands = [(values[i], grid[i]) for i in range(len(grid))]
-    n = len(grid)
-    minima = [
-        i for i in range(1, n - 1) if values[i] <= values[i - 1] and values[i] <= values[i + 1]
-    ]
     aliased = []
-    if loop.T is not None and n > 1:  # where the stability bound dips, a window of 9 points
-        for a, b in _aliasing_brackets(loop, _single_bounds(loop, lo, hi), lo, hi):
+    if loop.T is not None and n > 1:  # where the stability bound dips, a window of +-3 %
+        for a, b in _aliasing_brackets(loop, stability, lo, hi):
             mid = math.sqrt(a * b)
             aliased.append((max(lo, 0.97 * mid), min(hi, 1.03 * mid)))
-    cands += _zoom(bound, [(grid[i - 1], grid[i + 1]) for i in minima] + aliased)
-    f_star, k_w = min(cands)
-    if n > 1:
-        j = int(np.clip(np.searchsorted(grid, k_w), 1, n - 1))
-        fine = np.geomspace(grid[max(j - 2, 0)], grid[min(j + 1, n - 1)], 25)
-        fine_values = np.array([b.k_f_max for b in bound.many(fine)])
-        if fine_values.min() < f_star:
-            i = int(np.argmin(fine_values))
-            f_star, k_w = min(
-                [(fine_values[i], fine[i])]
-                + _zoom(bound, [(fine[max(i - 1, 0)], fine[min(i + 1, 24)])])
-            )
+    f_star, k_w, minima = _least_over(bound, grid, values, aliased, 0.0)
     b = bound(k_w)
     limit = bound.limits[float(k_w)]
     reason = f"limited by the {limit} at k_E_worst (w = {b.omega:.6g} rad/s)"
     method = (
         f"margin_gain_bound on a {n}-point log grid of k_E over [{lo:g}, {hi:g}] N/m "
-        f"({SAMPLED_GRID_PER_DECADE} a decade), {len(minima)} local minim(a) and "
-        f"{len(aliased)} window(s) where the contact mode aliases zoomed (two rounds of 9 "
+        f"({SAMPLED_GRID_PER_DECADE} a decade), {minima} local minim(a) and "
+        f"{len(aliased)} window(s) where the contact mode aliases (those within "
+        f"{_ZOOM_REACH:g}x of the least) zoomed (two rounds of 9 "
         "points and a parabola's vertex in ln k_E), checked on a 25-point grid around the least; "
         "a dip narrower than the grid step away from those could be missed"
     )
