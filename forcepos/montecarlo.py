@@ -100,6 +100,9 @@ class MonteCarloSummary:
         :data:`forcepos.simulation.classify.KINDS`; then ``bouncing`` counts the runs not at
         rest, ``quiet`` those at rest, and the force error is each rest point's, exact.
         ``None`` for the window test.
+    rested_late : int or None
+        With classified runs: the runs at rest that the window test (a contact made and broken
+        in the last second) would call sustained bouncing, late transients; ``None`` otherwise.
     """
 
     n: int
@@ -112,6 +115,7 @@ class MonteCarloSummary:
     force_error: tuple
     chattering: int = 0
     kinds: dict | None = None
+    rested_late: int | None = None
 
     @property
     def exact(self) -> bool:
@@ -202,11 +206,12 @@ def _summarise(table: pd.DataFrame) -> MonteCarloSummary:
         errors = table.loc[quiet, "rest_force_error"].to_numpy(dtype=float)
         unsure = int(chattering(table).sum())
         kinds = {kind: int((table["kind"] == kind).sum()) for kind in KINDS}
+        rested_late = int((quiet & table["bouncing_last_second"]).sum())
     else:
         quiet = table["completed"] & ~table["bouncing"]
         errors = table.loc[quiet, "final_force_error"].to_numpy(dtype=float)
         unsure = int(chattering(table).sum())
-        kinds = None
+        kinds = rested_late = None
     estimates = tuple(
         QuantileEstimate(
             q,
@@ -226,6 +231,7 @@ def _summarise(table: pd.DataFrame) -> MonteCarloSummary:
         force_error=estimates,
         chattering=unsure,
         kinds=kinds,
+        rested_late=rested_late,
     )
 
 

@@ -378,7 +378,7 @@ def test_classified_runs_rest_where_the_window_test_saw_bouncing(classified):
     assert s.kinds["at rest in contact"] == 150 and "≈" not in classified.describe()
     # the window test (a contact in the last second of 10 s) calls 3 runs bouncing for good
     late = t.index[t["bouncing_last_second"]]
-    assert len(late) == 3
+    assert len(late) == 3 and s.rested_late == 3
     for i in late:  # each: its last contact event after 10 s, where a 20 s run has it too
         row = t.loc[i]
         long = simulate(CTL, **{**dict(paper.FIG9), "k_E": row.k_E, "x_E": row.x_E, "t_end": 20.0})

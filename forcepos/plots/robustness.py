@@ -160,7 +160,7 @@ def plot_rest_times(ax: Axes, result, *, bins: int = 30, title: str | None = Non
     ends = ends[np.isfinite(ends)]
     t_end = float(result.settings["t_end"])
     top = max(t_end * 1.2, float(ends.max()) * 1.05 if len(ends) else 0.0)
-    late = int(np.count_nonzero(ends > t_end - 1.0))
+    late = result.summary.rested_late
     ax.hist(
         ends,
         bins=np.linspace(0.0, top, bins + 1),

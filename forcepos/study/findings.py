@@ -258,11 +258,6 @@ def _robustness() -> list[Finding]:
         ok = s[label].exact
         return ", ".join(estimate_text(e.value, ok, "") for e in s[label].force_error) + " N"
 
-    def late(label):  # runs at rest whose last contact falls in the last second of t_end
-        t = cases[label].table
-        rest = t["kind"].str.startswith("at rest")
-        return int((rest & (t["last_event"] > t_end - 1.0)).sum())
-
     n = s[label1].n
     t_end = cases[label1].settings["t_end"]
     return [
@@ -278,7 +273,7 @@ def _robustness() -> list[Finding]:
         Finding(
             "Pole set #2 at the same k_f comes to rest on every barrier drawn; a test over the "
             f"last second of {t_end:g} s would count its latest runs as bouncing for good",
-            f"P = {p(label2)} ({s[label2].quiet} of {n} at rest); {late(label2)} runs have a "
+            f"P = {p(label2)} ({s[label2].quiet} of {n} at rest); {s[label2].rested_late} runs have a "
             f"contact in the last second and rest later; {s[label2].unstable} loops unstable",
             "08 · The distributions",
         ),
@@ -456,8 +451,7 @@ def advice() -> Table:
     loss15 = first_contact_loss(_long(paper.FIG15))
     cases = robustness.report_cases()
     label2 = list(robustness.REPORT_CASES)[1]
-    t2 = cases[label2].table
-    late = int((t2["kind"].str.startswith("at rest") & (t2["last_event"] > 9.0)).sum())
+    s2 = cases[label2].summary
     a, b = single_range.unstable_k_E or (math.nan, math.nan)
     rows = [
         [
@@ -507,8 +501,8 @@ def advice() -> Table:
             "Judge bouncing by classifying each run (at rest, limit cycle, chaotic), never by a "
             "time window",
             "P(not at rest) from classified runs, with its interval and n",
-            f"set #2 at k_f = 0.02: all {len(t2)} runs rest, {late} of them after a contact in the "
-            "last second of 10 s (a window test counts them as bouncing for good)",
+            f"set #2 at k_f = 0.02: {s2.quiet} of {s2.n} runs rest, {s2.rested_late} of them after "
+            "a contact in the last second of 10 s (a window test counts them as bouncing for good)",
         ],
         [
             "7",
