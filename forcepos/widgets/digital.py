@@ -64,6 +64,15 @@ class _DigitalState(State):
     step: object = None
     response: tuple = field(default=None, repr=False)
     run: object = field(default=None, repr=False)
+    #: ``(t, f_e)`` of the run from its exact trajectory between samples (drawn)
+    trace: tuple = field(default=None, repr=False)
+
+
+def _exact_trace(run) -> tuple:
+    """``(t, f_e)`` of a run at 10 points a sample and every contact instant, from the exact
+    trajectory between samples (:meth:`SimulationResult.dense`): the peaks drawn are the run's."""
+    t, _, f_e = run.dense(run.dense_points_per_sample(10))
+    return t, f_e
 
 
 def _widen_to(ax, x, y):
@@ -175,6 +184,7 @@ class DigitalExplorer(Explorer):
         self._map_steps: dict = {}  # a map per (T, delay, integrator, domain, damping): its steps
         self._steps = Memo(128)
         self._runs = Memo(64)
+        self._traces = Memo(64)  # the drawn contact force of each run, beside it
         self._sampled = Memo(128)
         self._reference = Memo(32)
         self.progress = progress_bar()
@@ -316,8 +326,9 @@ class DigitalExplorer(Explorer):
         extra = {} if st.T is None else {"delay": st.delay}
         st.verdict = stability(st.ctl, st.k_E, st.k_f, T=st.T, integrator=st.integrator, **extra)
         st.response = self._responses(st)
+        run_key = (st.poles, st.k_E, st.k_f, *run_kw)
         st.run = self._runs.get(
-            (st.poles, st.k_E, st.k_f, *run_kw),
+            run_key,
             lambda: simulate(
                 st.ctl,
                 k_E=st.k_E,
@@ -328,6 +339,7 @@ class DigitalExplorer(Explorer):
                 **{**RUN, "t_end": run_length(RUN["t_end"], st.T)},
             ),  # fmt: skip
         )
+        st.trace = self._traces.get(run_key, lambda: _exact_trace(st.run))
         return st
 
     @staticmethod
@@ -404,7 +416,7 @@ class DigitalExplorer(Explorer):
         a["map"].ax.set_title(f"trade-off at k_E = {st.k_E:,.0f} N/m", fontsize="small")
         plots.update_steps(a["steps"], st.response)
         self._step_legend()
-        t, _, f_e = st.run.dense(st.run.dense_points_per_sample(10))  # exact between samples
+        t, f_e = st.trace
         a["run"].set_data(t, f_e)
         ax = a["run"].axes
         top = float(np.max(f_e)) if np.all(np.isfinite(f_e)) else 1.0
